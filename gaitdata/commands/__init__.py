@@ -1,0 +1,1 @@
+"""Subcommands of ``gait``: one module each (see :mod:`gaitdata.cli` for the contract)."""

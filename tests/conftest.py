@@ -1,0 +1,47 @@
+"""Shared fixtures: where the real recordings are, hermetic temp paths, and CLI invocation."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path:
+    """``../shared/data`` beside the clone (CI lays a copy there), or ``$GAITDATA_SHARED_DATA``."""
+    env = os.environ.get("GAITDATA_SHARED_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """The real recordings written by other people (read-only). Missing data is a failure, not a skip."""
+    d = shared_data_dir()
+    assert d.is_dir(), f"real test data not found at {d}; set GAITDATA_SHARED_DATA"
+    return d
+
+
+@pytest.fixture(scope="session")
+def bags_dir(shared_data: Path) -> Path:
+    return shared_data / "bags"
+
+
+@pytest.fixture(scope="session")
+def gait_data_dir(shared_data: Path) -> Path:
+    return shared_data / "gait"
+
+
+@pytest.fixture
+def run_gait(capsys: pytest.CaptureFixture[str]):  # type: ignore[no-untyped-def]
+    """Run ``gait ARGS…`` in-process; returns (exit status, stdout, stderr)."""
+    from gaitdata.cli import main
+
+    def _run(*args: str) -> tuple[int, str, str]:
+        status = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return status, out, err
+
+    return _run
