@@ -36,5 +36,5 @@ def test_control_points_follow_logged_phase() -> None:
     phase = (t * 4).astype(np.int64)  # four equal phases
     cp = knee.control_points(t, q, 0.6, phase=phase)
     assert cp[0, 1] == t[24]  # max of the first quarter at its end
-    assert cp[1, 0] == q[50]  # min of the second quarter at its end
+    assert cp[1, 0] == q[49]  # min of the second quarter at its end
     assert np.isclose(cp[3, 0], -1.0, atol=1e-2)
