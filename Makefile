@@ -23,7 +23,7 @@ demo: $(STAMP)
 	$(BIN)/gait demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 -q
+	$(BIN)/python -m pytest -n 2 --dist loadfile -q
 	$(MAKE) lint
 
 lint: $(STAMP)

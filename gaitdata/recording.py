@@ -25,6 +25,7 @@ unreadable files and :class:`gaitdata.errors.MappingError` for requests that do 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from dataclasses import field as _dc_field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -66,11 +67,20 @@ class FieldRef:
 
 @dataclass(frozen=True)
 class TimeSpec:
-    """File-level time base of a non-ROS file (mapping section ``[time]``)."""
+    """File-level time base of a non-ROS file (mapping section ``[time]``).
 
-    topic: str
-    field: str
+    ``topic``/``field``/``unit``: the array or column holding the time of every sample.
+    ``rate_hz``: a fixed sample rate instead, for files without a time column (time = sample
+    index / rate); with ``field`` also set, ``field`` is a sample counter (time = counter / rate).
+    ``per_topic``: MATLAB structs sampled on their own clock: struct path -> name of the time
+    array inside that struct (same ``unit``), e.g. ``{"Sensors": "t"}`` (``[time.per_topic]``).
+    """
+
+    topic: str = ""
+    field: str = ""
     unit: str = "s"  # s | ms | us | ns
+    rate_hz: float | None = None
+    per_topic: dict[str, str] = _dc_field(default_factory=dict, hash=False)
 
 
 @dataclass(frozen=True)

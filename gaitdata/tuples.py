@@ -13,11 +13,17 @@ On disk, one parquet file::
 
 Normalisation (optional) divides each dimension by a positive scale so that values lie in
 [-1, 1]; the scales are stored with the tuples and the arrays held here are always the
-*normalised* ones when ``x_scale`` / ``u_scale`` are set (``denormalize`` undoes it).
+*normalised* ones when ``x_scale`` / ``u_scale`` are set (``denormalize`` undoes it). A per-phase
+normaliser is held in ``phase_x_scale`` / ``phase_u_scale`` ({phase: (dx,)} / {phase: (du,)});
+then each row is divided by its phase's scales and :meth:`TupleSet.select` returns that phase's
+scales as ``x_scale`` / ``u_scale`` (files without these keys load as before).
+
+:func:`extract` builds tuples from a dataset with a :class:`TuplesConfig` (TOML, see there).
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import tempfile
@@ -30,9 +36,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from gaitdata.errors import DatasetFormatError
+from gaitdata.errors import ConfigError, DatasetFormatError
 
-__all__ = ["TupleSet"]
+__all__ = ["TupleSet", "TuplesConfig", "extract", "tuples_from_cycles"]
 
 _META_KEY = b"gaitdata.tuples"
 _FORMAT_VERSION = 1
@@ -59,6 +65,8 @@ class TupleSet:
     x_scale: NDArray[np.float64] | None = None
     u_scale: NDArray[np.float64] | None = None
     provenance: dict[str, Any] = field(default_factory=dict)
+    phase_x_scale: dict[str, NDArray[np.float64]] | None = None
+    phase_u_scale: dict[str, NDArray[np.float64]] | None = None
 
     def __post_init__(self) -> None:
         self.x = np.atleast_2d(np.asarray(self.x, dtype=np.float64))
@@ -72,9 +80,13 @@ class TupleSet:
                 "do not match; expected x and x_next of shape (n, dx) and u of shape (n, du)"
             )
         if len(self.state_names) != self.x.shape[1]:
-            problems.append(f"tuples: {len(self.state_names)} state names for {self.x.shape[1]} states")
+            problems.append(
+                f"tuples: {len(self.state_names)} state names for {self.x.shape[1]} states"
+            )
         if len(self.action_names) != self.u.shape[1]:
-            problems.append(f"tuples: {len(self.action_names)} action names for {self.u.shape[1]} actions")
+            problems.append(
+                f"tuples: {len(self.action_names)} action names for {self.u.shape[1]} actions"
+            )
         if problems:
             raise DatasetFormatError(problems)
         if self.phase.size == 0:
@@ -95,18 +107,43 @@ class TupleSet:
     def select(self, phase: str) -> TupleSet:
         """The tuples of one phase (same names and scales)."""
         m = self.phase == phase
+        xs, us = self.x_scale, self.u_scale
+        if self.phase_x_scale is not None and phase in self.phase_x_scale:
+            xs = self.phase_x_scale[phase]
+        if self.phase_u_scale is not None and phase in self.phase_u_scale:
+            us = self.phase_u_scale[phase]
         return TupleSet(
-            x=self.x[m], u=self.u[m], x_next=self.x_next[m],
-            state_names=list(self.state_names), action_names=list(self.action_names),
-            phase=self.phase[m], episode=self.episode[m],
-            cycle_start=self.cycle_start[m], cycle_end=self.cycle_end[m],
-            x_scale=self.x_scale, u_scale=self.u_scale, provenance=dict(self.provenance),
+            x=self.x[m],
+            u=self.u[m],
+            x_next=self.x_next[m],
+            state_names=list(self.state_names),
+            action_names=list(self.action_names),
+            phase=self.phase[m],
+            episode=self.episode[m],
+            cycle_start=self.cycle_start[m],
+            cycle_end=self.cycle_end[m],
+            x_scale=xs,
+            u_scale=us,
+            provenance=dict(self.provenance),
         )
+
+    def _row_scales(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Per-row scales (n, dx) and (n, du) (ones where not normalised)."""
+        n = len(self)
+        xs = np.ones((n, self.x.shape[1]))
+        us = np.ones((n, self.u.shape[1]))
+        if self.x_scale is not None:
+            xs[:] = self.x_scale
+        if self.u_scale is not None:
+            us[:] = self.u_scale
+        for table, out in ((self.phase_x_scale, xs), (self.phase_u_scale, us)):
+            for ph, sc in (table or {}).items():
+                out[self.phase == ph] = sc
+        return xs, us
 
     def denormalize(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """(x, u, x_next) in physical units (multiplied back by the scales when normalised)."""
-        xs = self.x_scale if self.x_scale is not None else np.ones(self.x.shape[1])
-        us = self.u_scale if self.u_scale is not None else np.ones(self.u.shape[1])
+        xs, us = self._row_scales()
         return self.x * xs, self.u * us, self.x_next * xs
 
     # ------------------------------------------------------------------ parquet I/O
@@ -132,6 +169,14 @@ class TupleSet:
             "u_scale": None if self.u_scale is None else self.u_scale.tolist(),
             "provenance": self.provenance,
         }
+        if self.phase_x_scale is not None:
+            meta["phase_x_scale"] = {
+                k: np.asarray(v).tolist() for k, v in self.phase_x_scale.items()
+            }
+        if self.phase_u_scale is not None:
+            meta["phase_u_scale"] = {
+                k: np.asarray(v).tolist() for k, v in self.phase_u_scale.items()
+            }
         table = pa.table(cols).replace_schema_metadata({_META_KEY: json.dumps(meta).encode()})
         p.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
@@ -146,7 +191,7 @@ class TupleSet:
 
     @classmethod
     def load(cls, path: str | Path) -> TupleSet:
-        """Read a tuple file written by :meth:`save`; raises :class:`DatasetFormatError` otherwise."""
+        """Read a tuple file written by :meth:`save`; else raise :class:`DatasetFormatError`."""
         p = Path(path)
         try:
             table = pq.read_table(p)
@@ -161,7 +206,8 @@ class TupleSet:
         meta = json.loads(raw)
         if meta.get("format_version") != _FORMAT_VERSION:
             raise DatasetFormatError(
-                f"{p}: tuple format version {meta.get('format_version')!r}, expected {_FORMAT_VERSION}"
+                f"{p}: tuple format version {meta.get('format_version')!r}, "
+                f"expected {_FORMAT_VERSION}"
             )
         sn, an = meta["state_names"], meta["action_names"]
 
@@ -173,13 +219,351 @@ class TupleSet:
             )
 
         return cls(
-            x=block("x", sn), u=block("u", an), x_next=block("x_next", sn),
-            state_names=sn, action_names=an,
+            x=block("x", sn),
+            u=block("u", an),
+            x_next=block("x_next", sn),
+            state_names=sn,
+            action_names=an,
             phase=np.asarray(table.column("phase").to_pylist(), dtype=str),
             episode=table.column("episode").to_numpy(),
             cycle_start=table.column("cycle_start").to_numpy(),
             cycle_end=table.column("cycle_end").to_numpy(),
-            x_scale=None if meta["x_scale"] is None else np.asarray(meta["x_scale"], dtype=np.float64),
-            u_scale=None if meta["u_scale"] is None else np.asarray(meta["u_scale"], dtype=np.float64),
+            x_scale=None
+            if meta["x_scale"] is None
+            else np.asarray(meta["x_scale"], dtype=np.float64),
+            u_scale=None
+            if meta["u_scale"] is None
+            else np.asarray(meta["u_scale"], dtype=np.float64),
             provenance=meta.get("provenance", {}),
+            phase_x_scale=_scales(meta.get("phase_x_scale")),
+            phase_u_scale=_scales(meta.get("phase_u_scale")),
         )
+
+
+def _scales(obj: Any) -> dict[str, NDArray[np.float64]] | None:
+    if obj is None:
+        return None
+    return {str(k): np.asarray(v, dtype=np.float64) for k, v in dict(obj).items()}
+
+
+# ---------------------------------------------------------------------------------------------
+# Extraction from a dataset's gait cycles
+
+
+@dataclass(frozen=True)
+class TuplesConfig:
+    """How :func:`extract` builds tuples; loaded from TOML by :meth:`from_toml`::
+
+        knee = "observation.state.knee_angle"   # knee flexion feature (rad); default: found by name
+        contact = "observation.state.load_z"    # contact signal, or:
+        events = "heel_strike"                  # logged events (exclusive with contact)
+        threshold = 0.1                         # contact threshold (fraction, or absolute level)
+        sign = "auto"                           # 1: loading increases the signal, -1: decreases
+        fsm = "observation.fsm_phase"           # logged FSM codes; else derived from kinematics
+        action = "action"                       # the 12 impedance parameters (ACTION_NAMES)
+        average = 7                             # cycles per window (paper: 7)
+        normalize = true                        # scale to [-1, 1]
+        normalize_scope = "phase"               # "phase" (one scale per phase) or "global"
+        target = "winter"                       # or a CSV path of a normalised cycle
+
+    Normalisation: per dimension, scale = max |value| over the set (x and x_next share the state
+    scale), computed per phase (default: each phase has its own learner) or over all phases; a
+    zero scale is replaced by 1.
+    """
+
+    knee: str | None = None
+    contact: str | None = None
+    events: str | None = None
+    threshold: float | None = None
+    sign: float | str = "auto"
+    fsm: str | None = None
+    action: str = "action"
+    average: int = 7
+    normalize: bool = False
+    normalize_scope: str = "phase"
+    target: str = "winter"
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], where: str = "tuples config") -> TuplesConfig:
+        """Validate a mapping; one :class:`ConfigError` lists every problem."""
+        from dataclasses import fields
+
+        known = {f.name for f in fields(cls)}
+        problems = [
+            f"{where}: unknown key {k!r}; expected one of {', '.join(sorted(known))}"
+            for k in d
+            if k not in known
+        ]
+        kw: dict[str, Any] = {}
+        for k in ("knee", "contact", "events", "fsm", "action", "target", "normalize_scope"):
+            if k in d:
+                if not isinstance(d[k], str) or not d[k]:
+                    problems.append(f"{where}: {k} must be a non-empty string, got {d[k]!r}")
+                else:
+                    kw[k] = d[k]
+        if "average" in d:
+            v = d["average"]
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                problems.append(f"{where}: average must be a positive integer (cycles), got {v!r}")
+            else:
+                kw["average"] = v
+        if "normalize" in d:
+            if not isinstance(d["normalize"], bool):
+                problems.append(f"{where}: normalize must be true or false, got {d['normalize']!r}")
+            else:
+                kw["normalize"] = d["normalize"]
+        if "threshold" in d:
+            v = d["threshold"]
+            if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0:
+                problems.append(f"{where}: threshold must be a positive number, got {v!r}")
+            else:
+                kw["threshold"] = float(v)
+        if "sign" in d:
+            v = d["sign"]
+            if v == "auto":
+                kw["sign"] = "auto"
+            elif v not in (1, -1) or isinstance(v, bool):
+                problems.append(f"{where}: sign must be 1, -1 or \"auto\", got {v!r}")
+            else:
+                kw["sign"] = float(v)
+        if kw.get("normalize_scope", "phase") not in ("phase", "global"):
+            problems.append(
+                f"{where}: normalize_scope must be 'phase' or 'global', got "
+                f"{kw['normalize_scope']!r}"
+            )
+        if "contact" in kw and "events" in kw:
+            problems.append(f"{where}: give either contact or events, not both")
+        if problems:
+            raise ConfigError(problems)
+        return cls(**kw)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> TuplesConfig:
+        """Read and validate a TOML file (see the class docstring)."""
+        import tomllib
+
+        p = Path(path)
+        try:
+            data = tomllib.loads(p.read_text())
+        except OSError as err:
+            raise ConfigError(f"{p}: cannot read the tuples config ({err.strerror})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{p}: not valid TOML ({err})") from err
+        return cls.from_dict(data, str(p))
+
+    def as_dict(self) -> dict[str, Any]:
+        from dataclasses import asdict
+
+        return asdict(self)
+
+
+def _windows(cyc: Any, action_cols: list[str], average: int) -> list[tuple[int, int, int, bool]]:
+    """Windows of one episode's cycle rows: (first row, last row incl., first cycle, split).
+
+    ``split`` is True when the window ended only because it reached ``average`` cycles.
+
+    Consecutive cycles (cycle numbers k, k+1) under one action, at most ``average`` long; cycles
+    whose action changed inside are excluded (they end a window and start none).
+    """
+    out: list[tuple[int, int, int, bool]] = []
+    cycles = cyc["cycle"].to_numpy()
+    changed = cyc["action_changed"].to_numpy(dtype=bool)
+    acts = cyc[action_cols].to_numpy(dtype=np.float64)
+    start: int | None = None
+    for i in range(len(cyc)):
+        if changed[i]:
+            if start is not None:
+                out.append((start, i - 1, int(cycles[start]), False))
+            start = None
+            continue
+        if start is not None and (
+            cycles[i] != cycles[i - 1] + 1 or np.any(acts[i] != acts[start]) or i - start >= average
+        ):
+            out.append((start, i - 1, int(cycles[start]), i - start >= average))
+            start = None
+        if start is None:
+            start = i
+    if start is not None:
+        out.append((start, len(cyc) - 1, int(cycles[start]), False))
+    return out
+
+
+def tuples_from_cycles(
+    cycles: Any,
+    *,
+    average: int = 7,
+    normalize: bool = False,
+    normalize_scope: str = "phase",
+    provenance: dict[str, Any] | None = None,
+) -> TupleSet:
+    """Knee-problem tuples from a cycle table (:func:`gaitdata.gait.segment` columns).
+
+    For consecutive windows W_i, W_{i+1} of one episode (W_{i+1} starting at the cycle right after
+    W_i's last), per phase P: x = mean over W_i of [P.peak_error_rad, P.duration_error],
+    x' = the same over W_{i+1}, u = action(W_{i+1}) − action(W_i) on P's three impedance parameters
+    (zero when W_i ended only because it reached ``average`` cycles). ``cycle_start`` is W_i's first
+    cycle, ``cycle_end`` W_{i+1}'s last (inclusive). Rows whose x or x' is not finite are dropped.
+    """
+    from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES
+
+    problems = []
+    need = [f"{p}.{s}" for p in PHASES for s in STATE_NAMES] + ["action_changed"]
+    action_cols = [f"action.{p}.{q}" for p in PHASES for q in IMPEDANCE_PARAMS]
+    missing = [c for c in need + action_cols if len(cycles) and c not in cycles.columns]
+    if missing:
+        problems.append(
+            f"cycle table: missing columns {missing[:6]}{'…' if len(missing) > 6 else ''}; "
+            "the tuples "
+            "need the knee angle (knee=) and the 12 impedance parameters (action=, names "
+            "gaitdata.knee.ACTION_NAMES)"
+        )
+    if normalize_scope not in ("phase", "global"):
+        problems.append(f"normalize_scope: expected 'phase' or 'global', got {normalize_scope!r}")
+    if problems:
+        raise ConfigError(problems)
+    xs: list[list[float]] = []
+    us: list[list[float]] = []
+    xn: list[list[float]] = []
+    phase: list[str] = []
+    epis: list[int] = []
+    c0: list[int] = []
+    c1: list[int] = []
+    if len(cycles):
+        for ep, cyc in cycles.groupby("episode", sort=True):
+            cyc = cyc.sort_values("cycle").reset_index(drop=True)
+            wins = _windows(cyc, action_cols, average)
+            for (a0, a1, _, split), (b0, b1, _, _) in itertools.pairwise(wins):
+                if int(cyc["cycle"][b0]) != int(cyc["cycle"][a1]) + 1:
+                    continue  # an excluded cycle (or a gap) between the windows
+                for p in PHASES:
+                    scols = [f"{p}.{s}" for s in STATE_NAMES]
+                    acols = [f"action.{p}.{q}" for q in IMPEDANCE_PARAMS]
+                    with np.errstate(all="ignore"):
+                        x = np.nanmean(cyc.loc[a0:a1, scols].to_numpy(dtype=np.float64), axis=0)
+                        x2 = np.nanmean(cyc.loc[b0:b1, scols].to_numpy(dtype=np.float64), axis=0)
+                    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(x2))):
+                        continue
+                    du = cyc.loc[b0, acols].to_numpy(dtype=np.float64) - cyc.loc[
+                        a0, acols
+                    ].to_numpy(dtype=np.float64)
+                    if split:
+                        du = np.zeros(len(acols))
+                    xs.append(x.tolist())
+                    xn.append(x2.tolist())
+                    us.append(du.tolist())
+                    phase.append(p)
+                    epis.append(int(str(ep)))
+                    c0.append(int(cyc["cycle"][a0]))
+                    c1.append(int(cyc["cycle"][b1]))
+    dx, du_ = len(STATE_NAMES), len(IMPEDANCE_PARAMS)
+    ts = TupleSet(
+        x=np.asarray(xs, dtype=np.float64).reshape(-1, dx),
+        u=np.asarray(us, dtype=np.float64).reshape(-1, du_),
+        x_next=np.asarray(xn, dtype=np.float64).reshape(-1, dx),
+        state_names=list(STATE_NAMES),
+        action_names=list(IMPEDANCE_PARAMS),
+        phase=np.asarray(phase, dtype=str),
+        episode=np.asarray(epis, dtype=np.int64),
+        cycle_start=np.asarray(c0, dtype=np.int64),
+        cycle_end=np.asarray(c1, dtype=np.int64),
+        provenance=dict(provenance or {}),
+    )
+    if normalize:
+        _normalize_in_place(ts, normalize_scope)
+    return ts
+
+
+def _scale_of(*arrays: NDArray[np.float64]) -> NDArray[np.float64]:
+    stacked = np.concatenate([np.abs(a) for a in arrays], axis=0)
+    sc = stacked.max(axis=0) if stacked.shape[0] else np.ones(stacked.shape[1])
+    return np.where(sc > 0, sc, 1.0)
+
+
+def _normalize_in_place(ts: TupleSet, scope: str) -> None:
+    if scope == "global":
+        ts.x_scale = _scale_of(ts.x, ts.x_next)
+        ts.u_scale = _scale_of(ts.u)
+        ts.x, ts.x_next, ts.u = ts.x / ts.x_scale, ts.x_next / ts.x_scale, ts.u / ts.u_scale
+        return
+    ts.phase_x_scale, ts.phase_u_scale = {}, {}
+    for p in ts.phases:
+        m = ts.phase == p
+        xsc = _scale_of(ts.x[m], ts.x_next[m])
+        usc = _scale_of(ts.u[m])
+        ts.phase_x_scale[p], ts.phase_u_scale[p] = xsc, usc
+        ts.x[m] /= xsc
+        ts.x_next[m] /= xsc
+        ts.u[m] /= usc
+
+
+def dataset_hash(root: str | Path) -> str:
+    """sha256 over the dataset's meta/ and data/ files (relative path + bytes, sorted), hex."""
+    import hashlib
+
+    h = hashlib.sha256()
+    base = Path(root)
+    for f in sorted(
+        p for p in base.rglob("*") if p.is_file() and p.parts[len(base.parts)] in ("meta", "data")
+    ):
+        h.update(str(f.relative_to(base)).encode())
+        with f.open("rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+def extract(ds: Any, config: TuplesConfig | dict[str, Any] | str | Path | None = None) -> TupleSet:
+    """Tuples (x, u, x') of every phase from a :class:`gaitdata.lerobot.Dataset`.
+
+    ``config``: a :class:`TuplesConfig`, a dict of its keys, a TOML path, or ``None`` (defaults).
+    Segments the dataset (:func:`gaitdata.gait.segment`), then :func:`tuples_from_cycles`.
+    Provenance: dataset path and hash, the config, the event source, the toolkit version.
+    """
+    from gaitdata._version import __version__
+    from gaitdata.gait import segment
+    from gaitdata.gait.targets import load_target_cycle, target_points_from_cycle
+    from gaitdata.knee import target_points
+
+    if config is None:
+        cfg = TuplesConfig()
+    elif isinstance(config, TuplesConfig):
+        cfg = config
+    elif isinstance(config, dict):
+        cfg = TuplesConfig.from_dict(config)
+    else:
+        cfg = TuplesConfig.from_toml(config)
+    if cfg.target == "winter":
+        tgt = target_points()
+    else:
+        tgt = target_points_from_cycle(*load_target_cycle(cfg.target))
+    if cfg.action not in ds.features:
+        raise ConfigError(
+            f"{ds.root}: no action feature {cfg.action!r}; features: {list(ds.features)}; set "
+            "`action` in the tuples config to the 12 impedance parameters"
+        )
+    cyc = segment(
+        ds,
+        contact=cfg.contact,
+        threshold=cfg.threshold,
+        knee=cfg.knee,
+        fsm=cfg.fsm,
+        action=cfg.action,
+        events=cfg.events,
+        sign=cfg.sign,
+        target=tgt,
+    )
+    prov = {
+        "dataset": str(Path(ds.root).resolve()),
+        "dataset_sha256": dataset_hash(ds.root),
+        "config": cfg.as_dict(),
+        "event_source": cyc.attrs.get("event_source", ""),
+        "cycles": len(cyc),
+        "gaitdata_version": __version__,
+    }
+    return tuples_from_cycles(
+        cyc,
+        average=cfg.average,
+        normalize=cfg.normalize,
+        normalize_scope=cfg.normalize_scope,
+        provenance=prov,
+    )

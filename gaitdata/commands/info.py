@@ -1,0 +1,173 @@
+"""``gait info PATH [--json]``: what a LeRobot v3.0 dataset holds."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+HELP = "summarise a LeRobot v3.0 dataset: episodes, features, units, tasks, stats, provenance"
+DESCRIPTION = """\
+Open and validate a LeRobot v3.0 dataset (every format problem is listed, one per line, exit 2)
+and print episodes, frames, fps, duration, features with their dimension names and units, tasks,
+per-dimension stats (min / mean / max) and the provenance recorded in meta/gaitdata.json.
+
+  gait info data/knee
+  gait info data/knee --json | jq .features
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("path", help="dataset folder (holds meta/info.json)")
+    p.add_argument("--json", action="store_true", help="print one machine-readable JSON object")
+
+
+def summary(path: str) -> dict[str, Any]:
+    """The ``--json`` object: everything ``gait info`` reports about the dataset at ``path``."""
+    from gaitdata.lerobot import DEFAULT_FEATURES, Dataset
+    from gaitdata.lerobot._format import feature_dim_names
+
+    ds = Dataset.open(path)
+    lengths = ds.episodes["length"].to_numpy()
+    features = []
+    for name, ft in ds.features.items():
+        k = int(ft["shape"][0])
+        dims = feature_dim_names(ft) or ([name] if k == 1 else [f"{name}[{i}]" for i in range(k)])
+        unit = ft.get("unit")
+        units = unit if isinstance(unit, list) else [unit] * k
+        st = ds.stats.get(name, {})
+        stats = [
+            {
+                "name": dims[i],
+                "unit": units[i] if i < len(units) else None,
+                "min": _item(st.get("min"), i),
+                "mean": _item(st.get("mean"), i),
+                "max": _item(st.get("max"), i),
+                "std": _item(st.get("std"), i),
+            }
+            for i in range(k)
+        ]
+        features.append({
+            "name": name,
+            "dtype": ft["dtype"],
+            "shape": list(ft["shape"]),
+            "default": name in DEFAULT_FEATURES,
+            "dims": stats,
+        })
+    task_counts = {t: 0 for t in ds.tasks}
+    for ts in ds.episodes["tasks"]:
+        for t in ts:
+            task_counts[t] = task_counts.get(t, 0) + 1
+    meta = ds.meta
+    provenance = {
+        "toolkit_version": meta.get("toolkit_version"),
+        "created_utc": meta.get("created_utc"),
+        "updated_utc": meta.get("updated_utc"),
+        "sources": meta.get("sources", []),
+        "mapping": meta.get("mapping"),
+        "writes": len(meta.get("writes", [])),
+    } if meta else None
+    return {
+        "path": str(ds.root),
+        "codebase_version": ds.info["codebase_version"],
+        "robot_type": ds.info.get("robot_type"),
+        "episodes": ds.num_episodes,
+        "frames": ds.num_frames,
+        "fps": ds.fps,
+        "duration_s": ds.num_frames / ds.fps,
+        "episode_length_frames": {
+            "min": int(lengths.min()), "mean": float(lengths.mean()), "max": int(lengths.max()),
+        },
+        "data_files": len(ds._files),
+        "tasks": [{"task_index": i, "task": t, "episodes": task_counts.get(t, 0)}
+                  for i, t in enumerate(ds.tasks)],
+        "features": features,
+        "provenance": provenance,
+    }
+
+
+def _item(v: Any, i: int) -> Any:
+    if v is None or i >= len(v):
+        return None
+    x = v[i].item() if hasattr(v[i], "item") else v[i]
+    return x
+
+
+def _fmt(x: Any) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return str(x).lower()
+    if isinstance(x, int):
+        return str(x)
+    return f"{x:.4g}"
+
+
+def render(s: dict[str, Any]) -> str:
+    """The human-readable table of :func:`summary`."""
+    el = s["episode_length_frames"]
+    lines = [
+        f"dataset    {s['path']}  (LeRobot {s['codebase_version']}"
+        + (f", robot {s['robot_type']}" if s["robot_type"] else "") + ")",
+        f"episodes   {s['episodes']}   frames {s['frames']}   fps {s['fps']}   "
+        f"duration {s['duration_s']:.2f} s   data files {s['data_files']}",
+        f"episode    length {el['min']}..{el['max']} frames (mean {el['mean']:.1f}) = "
+        f"{el['min'] / s['fps']:.2f}..{el['max'] / s['fps']:.2f} s",
+        "",
+        "tasks",
+    ]
+    for t in s["tasks"]:
+        lines.append(f"  {t['task_index']:>3}  {t['task']}  ({t['episodes']} episodes)")
+    rows = [("feature", "dtype", "dimension", "unit", "min", "mean", "max")]
+    for ft in s["features"]:
+        if ft["default"]:
+            continue
+        for j, d in enumerate(ft["dims"]):
+            rows.append((
+                ft["name"] if j == 0 else "",
+                f"{ft['dtype']}{ft['shape']}" if j == 0 else "",
+                d["name"], d["unit"] or "-", _fmt(d["min"]), _fmt(d["mean"]), _fmt(d["max"]),
+            ))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines += ["", "features (plus timestamp, frame_index, episode_index, index, task_index)"]
+    for n, r in enumerate(rows):
+        cells = [c.ljust(w) if i < 4 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths,
+                                                                                 strict=True))]
+        lines.append("  " + "  ".join(cells).rstrip())
+        if n == 0:
+            lines.append("  " + "  ".join("-" * w for w in widths))
+    prov = s["provenance"]
+    lines += ["", "provenance (meta/gaitdata.json)"]
+    if prov is None:
+        lines.append("  none (not written by gaitdata)")
+    else:
+        lines.append(f"  written by gaitdata {prov['toolkit_version']}  created "
+                     f"{prov['created_utc']}  updated {prov['updated_utc']}  ({prov['writes']} "
+                     "writes)")
+        sources = prov["sources"] or []
+        lines.append(f"  sources    {len(sources)}")
+        for src in sources[:10]:
+            if isinstance(src, dict):
+                sha = src.get("sha256")
+                lines.append(f"    {src.get('path', '?')}" + (f"  sha256 {sha[:12]}…" if
+                                                               isinstance(sha, str) else ""))
+            else:
+                lines.append(f"    {src}")
+        if len(sources) > 10:
+            lines.append(f"    … {len(sources) - 10} more")
+        mapping = prov["mapping"]
+        if isinstance(mapping, dict):
+            lines.append(f"  mapping    {mapping.get('path', mapping.get('name', '(embedded)'))}")
+        elif mapping:
+            lines.append(f"  mapping    {mapping}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from gaitdata.commands._common import print_json
+
+    s = summary(args.path)
+    if args.json:
+        print_json(s)
+    else:
+        print(render(s))
+    return 0

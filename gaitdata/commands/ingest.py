@@ -1,0 +1,91 @@
+"""``gait ingest SRC... --mapping M --out DIR``: recordings -> one LeRobot v3.0 dataset."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "turn recordings (bags, MCAP, MATLAB, CSV, C3D) into a LeRobot dataset via a TOML mapping"
+DESCRIPTION = """\
+Read each recording, take the fields the mapping names, resample them onto the mapping's fps grid
+(frames only where every mapped field has data: nothing is extrapolated, held values persist until
+they change) and write one LeRobot v3.0 dataset. The mapping and the sources are checked before any
+data is written; any error leaves no output folder, and --append never damages the existing
+dataset. Use `gait inspect FILE` to see the topics and fields a mapping can name.
+
+example mapping (mapping.toml):
+
+  fps = 100                         # output frame rate, integer Hz (required)
+  task = "treadmill walking 1.0 m/s" # default: the first source file's name
+  robot_type = "knee_prosthesis"
+  clock = "header"                  # "header" stamps where present, else log time | "log"
+  episode_gap_s = 0.5               # optional: a longer gap in a mapped topic splits the episode
+
+  [features."observation.state"]    # dimensions in file order become the feature's names
+  knee_angle = { topic = "/knee/joint_states", field = "position", key = "knee", unit = "rad" }
+  knee_velocity = { topic = "/knee/joint_states", field = "velocity[0]", unit = "rad/s" }
+  load_z = { topic = "/load_cell", field = "wrench.force.z", scale = -1.0, unit = "N" }
+
+  [features.action]
+  stiffness = { topic = "/impedance", field = "data[0]", interp = "hold" }
+
+  [events]                          # per-frame bool features events.<name> + exact times
+  heel_strike = { topic = "/fsm", field = "heel_strike", kind = "flag" }
+
+  # non-ROS files (MATLAB, CSV): the file-level time base
+  # [time]
+  # topic = "ControllerOutputs"
+  # field = "time_out"
+  # unit = "s"                      # s | ms | us | ns
+
+dimension keys: topic, field, key (JointState-style name match), unit, scale, offset (applied
+after interpolation: value * scale + offset), interp (linear | hold | nearest; default linear for
+floats, hold for int64/bool), dtype (float32 default | float64 | int64 | bool; or per feature).
+
+examples:
+  gait ingest session_*.mcap --mapping datasets/knee/mapping.toml --out data/knee
+  gait ingest day2.bag --mapping m.toml --out data/knee --append --workers 2
+
+exit status: 0 written, 2 bad input (one line per problem; nothing written)
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sources", nargs="+", metavar="SRC",
+                   help="recordings: files or ROS 2 bag folders (one or more)")
+    p.add_argument("--mapping", required=True, metavar="M", help="the TOML mapping file")
+    p.add_argument("--out", required=True, metavar="DIR", help="the dataset folder to write")
+    p.add_argument("--append", action="store_true",
+                   help="add episodes to the dataset at DIR (created when absent)")
+    p.add_argument("--msg-dir", metavar="D", default=None,
+                   help="folder of custom .msg/.idl message definitions")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="read and align N files in parallel processes (default 1)")
+    p.add_argument("--salvage", action="store_true",
+                   help="ingest every complete chunk / committed row of a damaged recording and "
+                   "report what was lost")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from gaitdata.commands._common import print_json
+    from gaitdata.errors import ConfigError
+    from gaitdata.ingest import ingest_with_summary
+
+    if args.workers < 1:
+        raise ConfigError(f"--workers: {args.workers} is not a positive number of processes")
+    _, summary = ingest_with_summary(
+        args.sources,
+        mapping=args.mapping,
+        out=args.out,
+        append=args.append,
+        msg_dir=args.msg_dir,
+        workers=args.workers,
+        salvage=args.salvage,
+        progress=not args.no_progress and not args.json,
+    )
+    if args.json:
+        print_json(summary.to_dict())
+    else:
+        print("\n".join(summary.lines()))
+    return 0

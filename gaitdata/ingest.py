@@ -1,0 +1,599 @@
+"""Recordings + a mapping -> one LeRobot v3.0 dataset (``gait ingest``).
+
+The pipeline, in three passes::
+
+    validate   mapping file; the output folder is free (or, with append, holds a dataset with the
+               same fps and features); every source exists, is listed once, opens, and — when its
+               reader offers ``validate(fields, *, time, events)`` — fits the mapping: all problems
+               of all files in one error. (A reader without ``validate`` checks the mapping at the
+               start of ``read``, before it decodes any data.)
+    read+align one source at a time -> FileResult (episodes as numpy arrays): a pure function of
+               (path, mapping), run in a process pool when workers > 1
+    write      episode by episode into one DatasetWriter; leaving the writer without an error
+               renames the finished dataset into place, any error leaves no dataset behind
+
+Memory holds at most ``workers`` decoded files at a time, whatever the number of sources.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import sys
+import time
+import types
+from collections import deque
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from gaitdata.align import AlignedEpisode, Span, align, flag_edges
+from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
+from gaitdata.mapping import EVENT_FEATURE_PREFIX, Mapping
+from gaitdata.recording import EventSpec, FieldRef, Recording
+from gaitdata.sources import open_reader, reader_module
+
+if TYPE_CHECKING:
+    from gaitdata.lerobot import Dataset, Feature
+
+__all__ = [
+    "FileResult",
+    "IngestSummary",
+    "SourceInfo",
+    "ingest",
+    "ingest_with_summary",
+    "load_mapping",
+    "process_file",
+    "read_recording",
+]
+
+PathLike = str | Path
+
+
+# ---------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SourceInfo:
+    """One input recording as stored in ``meta/gaitdata.json``."""
+
+    path: str
+    format: str
+    sha256: str
+    size_bytes: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "format": self.format,
+            "sha256": self.sha256,
+            "size_bytes": self.size_bytes,
+        }
+
+
+@dataclass
+class FileResult:
+    """What reading and aligning one source produced (returned by :func:`process_file`)."""
+
+    path: str
+    format: str
+    episodes: list[AlignedEpisode]
+    dropped: list[Span] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    events_outside: dict[str, int] = field(default_factory=dict)
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class IngestSummary:
+    """The closing summary of an ingest: what went in, what came out, what was left out."""
+
+    out: str
+    appended: bool
+    files: list[dict[str, Any]] = field(default_factory=list)
+    episodes: int = 0
+    frames: int = 0
+    total_episodes: int = 0
+    total_frames: int = 0
+    dropped: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "out": self.out,
+            "appended": self.appended,
+            "episodes": self.episodes,
+            "frames": self.frames,
+            "total_episodes": self.total_episodes,
+            "total_frames": self.total_frames,
+            "files": self.files,
+            "dropped": self.dropped,
+            "warnings": self.warnings,
+            "elapsed_s": self.elapsed_s,
+        }
+
+    def lines(self, max_items: int = 20) -> list[str]:
+        """The human-readable summary, one line each (at most ``max_items`` spans / warnings)."""
+        verb = "appended to" if self.appended else "wrote"
+        out = [
+            f"{verb} {self.out}: {self.episodes} episode(s), {self.frames} frame(s) from "
+            f"{len(self.files)} file(s) in {self.elapsed_s:.2f} s"
+        ]
+        if self.appended:
+            out.append(
+                f"dataset now holds {self.total_episodes} episode(s), {self.total_frames} frame(s)"
+            )
+        for f in self.files:
+            out.append(
+                f"  {f['path']} [{f['format']}]: {f['episodes']} episode(s), {f['frames']} frame(s)"
+            )
+        if self.dropped:
+            total = sum(d["duration_s"] for d in self.dropped)
+            out.append(f"dropped or trimmed: {len(self.dropped)} span(s), {total:.3f} s in all")
+            for d in self.dropped[:max_items]:
+                out.append(f"  {d['file']}: {d['duration_s']:.3f} s: {d['reason']}")
+            if len(self.dropped) > max_items:
+                out.append(f"  ... and {len(self.dropped) - max_items} more (all in --json)")
+        if self.warnings:
+            out.append(f"warnings: {len(self.warnings)}")
+            out.extend(f"  {w}" for w in self.warnings[:max_items])
+            if len(self.warnings) > max_items:
+                out.append(f"  ... and {len(self.warnings) - max_items} more (all in --json)")
+        return out
+
+
+# ---------------------------------------------------------------------- helpers
+def load_mapping(mapping: Mapping | PathLike | dict[str, Any]) -> Mapping:
+    """A :class:`Mapping` from a Mapping, a TOML path or a dict (validated)."""
+    if isinstance(mapping, Mapping):
+        return mapping
+    if isinstance(mapping, dict):
+        return Mapping.from_dict(mapping)
+    return Mapping.load(Path(mapping))
+
+
+def _sha256(path: Path) -> tuple[str, int]:
+    """sha256 and size of a file, or of a folder (its files in sorted order, names included)."""
+    h = hashlib.sha256()
+    size = 0
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for f in files:
+        if path.is_dir():
+            h.update(f.relative_to(path).as_posix().encode() + b"\0")
+        with f.open("rb") as fh:
+            while chunk := fh.read(1 << 20):
+                h.update(chunk)
+                size += len(chunk)
+    return h.hexdigest(), size
+
+
+def _jsonable(obj: Any) -> Any:
+    """Recording metadata as plain JSON values (numpy scalars/arrays -> Python, NaN -> None)."""
+    import math
+
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if obj is None or isinstance(obj, bool | int | float | str):
+        return obj
+    return str(obj)
+
+
+def read_recording(
+    path: PathLike, *, msg_dir: PathLike | None = None, fields: Sequence[FieldRef] | None = None
+) -> Recording:
+    """Read a recording of any supported format into columns (every numeric field by default)."""
+    reader = open_reader(path, msg_dir=msg_dir)
+    try:
+        return reader.read(list(fields) if fields is not None else None)
+    finally:
+        reader.close()
+
+
+def process_file(
+    path: PathLike, mapping: Mapping, *, msg_dir: PathLike | None = None, salvage: bool = False
+) -> FileResult:
+    """Read the mapped fields of one source and align them: a pure function of (path, mapping)."""
+    p = Path(path)
+    fields, reader_events, own_flags = _requests(p, mapping)
+    try:
+        reader = open_reader(p, msg_dir=msg_dir)
+        try:
+            rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
+        finally:
+            reader.close()
+    except GaitDataError:
+        raise
+    except Exception as err:  # a reader failing on a file it accepted: still one line for the user
+        raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    mapped = set(mapping.field_refs())
+    for ev in own_flags:
+        ref = FieldRef(ev.topic, ev.field)
+        s = rec.series[ref]
+        rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
+        if ref not in mapped:
+            del rec.series[ref]
+    result = align(rec, mapping)
+    return FileResult(
+        path=str(p),
+        format=rec.format,
+        episodes=result.episodes,
+        dropped=result.dropped,
+        warnings=[*rec.warnings, *result.warnings],
+        events_outside=result.events_outside,
+        metadata=_jsonable(rec.metadata),
+    )
+
+
+def _requests(
+    path: Path, mapping: Mapping
+) -> tuple[list[FieldRef], list[EventSpec], list[EventSpec]]:
+    """What to ask the reader for: (fields, events it converts, flag events converted here).
+
+    ROS messages carry no event table, so a ``kind = "flag"`` event on a ROS recording is read as
+    one more field and its rising edges are found here, on the mapping's clock. The other readers
+    convert their own events (see :class:`~gaitdata.recording.EventSpec`).
+    """
+    fields = mapping.field_refs()
+    events = list(mapping.events)
+    if reader_module(path) != "ros":
+        return fields, events, []
+    own = [e for e in events if e.kind == "flag"]
+    extra = [FieldRef(e.topic, e.field) for e in own]
+    return list(dict.fromkeys([*fields, *extra])), [e for e in events if e.kind != "flag"], own
+
+
+def _process_for_pool(
+    path: str, mapping: Mapping, msg_dir: str | None, salvage: bool
+) -> FileResult:
+    return process_file(path, mapping, msg_dir=msg_dir, salvage=salvage)
+
+
+def _regroup(err: GaitDataError) -> GaitDataError:
+    """An error that crossed a process boundary, with its one-line problems restored."""
+    problems = [line for p in err.problems for line in p.split("\n")]
+    new = type(err)(problems)
+    new.__cause__ = err
+    return new
+
+
+def _validate_sources(
+    sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None
+) -> list[SourceInfo]:
+    """Open every source, let its reader check the mapping, hash it. All problems at once."""
+    source_problems: list[str] = []
+    mapping_problems: list[str] = []
+    infos: list[SourceInfo] = []
+    seen: dict[Path, Path] = {}
+    for p in sources:
+        key = p.resolve()
+        if key in seen:
+            source_problems.append(f"{p}: listed twice (also as {seen[key]}); list it once")
+            continue
+        seen[key] = p
+        if not p.exists():
+            source_problems.append(f"{p}: no such file or folder")
+            continue
+        try:
+            fmt = reader_module(p)
+            reader = open_reader(p, msg_dir=msg_dir)
+        except GaitDataError as err:
+            source_problems.extend(err.problems)
+            continue
+        try:
+            validate = getattr(reader, "validate", None)
+            if validate is not None:
+                fields, events, _ = _requests(p, mapping)
+                validate(fields, time=mapping.time, events=events)
+            fmt = getattr(reader, "format", fmt)
+        except MappingError as err:
+            mapping_problems.extend(err.problems)
+            continue
+        except GaitDataError as err:
+            source_problems.extend(err.problems)
+            continue
+        finally:
+            reader.close()
+        sha, size = _sha256(p)
+        infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
+    if source_problems:
+        raise SourceError(source_problems + mapping_problems)
+    if mapping_problems:
+        raise MappingError(mapping_problems)
+    return infos
+
+
+def _features(mapping: Mapping) -> dict[str, Feature]:
+    from gaitdata.lerobot import Feature
+
+    feats: dict[str, Feature] = {}
+    for name, spec in mapping.features.items():
+        extra: dict[str, Any] = {
+            "unit": spec.units,
+            "source": [str(d.ref) for d in spec.dims],
+            "interp": [d.interp for d in spec.dims],
+        }
+        feats[name] = Feature(dtype=spec.dtype, shape=spec.shape, names=spec.names, extra=extra)
+    for ev in mapping.events:
+        feats[EVENT_FEATURE_PREFIX + ev.name] = Feature(
+            dtype="bool",
+            shape=(1,),
+            names=[ev.name],
+            extra={"event": ev.name, "source": f"{ev.topic}:{ev.field}", "kind": ev.kind},
+        )
+    return feats
+
+
+def _check_append_target(out: Path, mapping: Mapping, features: dict[str, Feature]) -> None:
+    """An existing dataset must have the mapping's fps and features (names, dtypes, shapes)."""
+    from gaitdata.lerobot import Dataset
+
+    ds = Dataset.open(out)
+    problems: list[str] = []
+    if ds.fps != mapping.fps:
+        problems.append(f"{out}: the dataset runs at {ds.fps} fps, the mapping at {mapping.fps}")
+    have = {k: v for k, v in ds.features.items() if not _is_default(k)}
+    for name, feat in features.items():
+        old = have.get(name)
+        if old is None:
+            problems.append(f"{out}: the dataset has no feature {name!r}; the mapping adds it")
+            continue
+        if old.get("dtype") != feat.dtype or tuple(old.get("shape", ())) != tuple(feat.shape):
+            problems.append(
+                f"{out}: feature {name!r} is {old.get('dtype')} {list(old.get('shape', ()))} in "
+                f"the dataset but {feat.dtype} {list(feat.shape)} in the mapping"
+            )
+        elif old.get("names") is not None and list(old["names"]) != list(feat.names or []):
+            problems.append(
+                f"{out}: feature {name!r} has dimensions {list(old['names'])} in the dataset but "
+                f"{list(feat.names or [])} in the mapping"
+            )
+    for name in have:
+        if name not in features:
+            problems.append(f"{out}: the dataset has feature {name!r}, which the mapping lacks")
+    if problems:
+        raise MappingError([*problems, f"{out}: append with the mapping the dataset was made with"])
+
+
+def _is_default(name: str) -> bool:
+    return name in ("timestamp", "frame_index", "episode_index", "index", "task_index")
+
+
+def _results(
+    sources: Sequence[SourceInfo],
+    mapping: Mapping,
+    msg_dir: PathLike | None,
+    salvage: bool,
+    workers: int,
+) -> Iterator[FileResult]:
+    """FileResults in source order; at most ``workers`` files decoded at any time."""
+    if workers <= 1 or len(sources) <= 1:
+        for s in sources:
+            yield process_file(s.path, mapping, msg_dir=msg_dir, salvage=salvage)
+        return
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    md = str(msg_dir) if msg_dir is not None else None
+    workers = min(workers, len(sources))
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        todo = iter(sources)
+        pending: deque[Future[FileResult]] = deque()
+        try:
+            for s in todo:
+                pending.append(pool.submit(_process_for_pool, s.path, mapping, md, salvage))
+                if len(pending) >= workers:
+                    break
+            while pending:
+                fut = pending.popleft()
+                try:
+                    res = fut.result()
+                except GaitDataError as err:
+                    raise _regroup(err) from err
+                nxt = next(todo, None)
+                if nxt is not None:
+                    pending.append(pool.submit(_process_for_pool, nxt.path, mapping, md, salvage))
+                yield res
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+def _episode_metadata(
+    res: FileResult, ep: AlignedEpisode, info: SourceInfo, mapping: Mapping
+) -> dict[str, Any]:
+    meta: dict[str, Any] = dict(res.metadata)
+    meta.update(
+        {
+            "source": info.path,
+            "source_sha256": info.sha256,
+            "format": res.format,
+            "clock": mapping.clock,
+            "start_ns": ep.start_ns,
+            "span_ns": [ep.start_ns, ep.end_ns],
+            "clock_epoch": ep.epoch,
+            "events": ep.events_s,
+        }
+    )
+    return meta
+
+
+# ---------------------------------------------------------------------- the entry points
+def ingest_with_summary(
+    sources: Sequence[PathLike] | PathLike,
+    *,
+    mapping: Mapping | PathLike | dict[str, Any],
+    out: PathLike,
+    append: bool = False,
+    msg_dir: PathLike | None = None,
+    workers: int = 1,
+    salvage: bool = False,
+    progress: bool = True,
+) -> tuple[Dataset, IngestSummary]:
+    """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
+
+    ``mapping``: a :class:`Mapping`, a TOML path or a dict. ``append``: add episodes to an
+    existing dataset at ``out`` (created when absent); otherwise ``out`` must not exist.
+    ``workers``: read and align that many files in parallel processes. ``salvage``: let readers
+    keep every complete chunk / committed row of a damaged file (what was lost is in the
+    warnings).
+
+    Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
+    problem; nothing is written then, and an existing dataset is never damaged.
+    """
+    from gaitdata.lerobot import Dataset, DatasetWriter
+
+    t_start = time.perf_counter()
+    if isinstance(sources, str | Path):
+        sources = [sources]
+    paths = [Path(s) for s in sources]
+    if not paths:
+        raise ConfigError("no source recordings given; pass one or more files or bag folders")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers: {workers!r} is not a positive integer")
+    m = load_mapping(mapping)
+    out_p = Path(out)
+    features = _features(m)
+    exists = out_p.exists()
+    if exists and not append:
+        raise ConfigError(
+            f"{out_p}: already exists; pass --append (append=True) to add episodes to it, "
+            "or choose a new output folder"
+        )
+    if exists:
+        _check_append_target(out_p, m, features)
+    infos = _validate_sources(paths, m, msg_dir)
+
+    task = m.task_for(paths[0])
+    gaitdata_meta: dict[str, Any] = {
+        "mapping": m.to_dict(),
+        "mapping_file": m.source,
+        "sources": [i.to_dict() for i in infos],
+    }
+    summary = IngestSummary(out=str(out_p), appended=exists)
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=len(infos),
+        desc="ingest",
+        unit="file",
+        file=sys.stderr,
+        disable=not progress or not sys.stderr.isatty(),
+        leave=False,
+    )
+    try:
+        with DatasetWriter(
+            out_p,
+            fps=m.fps,
+            features=features,
+            robot_type=m.robot_type,
+            mode="append" if exists else "create",
+            gaitdata_meta=gaitdata_meta,
+        ) as writer:
+            why_empty: list[str] = []  # per file without episodes: why
+            for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
+                frames = 0
+                for ep in res.episodes:
+                    writer.add_episode(
+                        ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
+                    )
+                    frames += ep.n_frames
+                why_empty.extend(_account(summary, info, res, frames))
+                bar.update(1)
+                bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+                res.episodes.clear()  # free the arrays before the next file arrives
+            if summary.episodes == 0:
+                raise SourceError(
+                    [
+                        "no frames to write: no source gave a common time span of the mapped "
+                        "fields; nothing was written",
+                        *why_empty,
+                    ]
+                )
+    finally:
+        bar.close()
+    ds = Dataset.open(out_p)
+    summary.total_episodes = int(ds.num_episodes)
+    summary.total_frames = int(ds.num_frames)
+    summary.elapsed_s = time.perf_counter() - t_start
+    return ds, summary
+
+
+def _account(
+    summary: IngestSummary, info: SourceInfo, res: FileResult, frames: int
+) -> list[str]:
+    """Add one file's result to the summary; returns why it gave no episodes (empty if it did)."""
+    why_none: list[str] = []
+    if not res.episodes:
+        why = [d.reason for d in res.dropped] + [w for w in res.warnings if "no episodes" in w]
+        why_none = [f"{info.path}: {r}" for r in why or ["no common time span"]]
+        summary.warnings.append(
+            f"{info.path}: gave no episodes ({'; '.join(why) or 'no common time span'})"
+        )
+    summary.files.append(
+        {
+            "path": info.path,
+            "format": res.format,
+            "sha256": info.sha256,
+            "size_bytes": info.size_bytes,
+            "episodes": len(res.episodes),
+            "frames": frames,
+        }
+    )
+    summary.episodes += len(res.episodes)
+    summary.frames += frames
+    for d in res.dropped:
+        summary.dropped.append({"file": info.path, **d.to_dict()})
+    summary.warnings.extend(res.warnings)
+    for name, n in res.events_outside.items():
+        summary.warnings.append(f"{info.path}: {n} {name!r} event(s) outside every episode")
+    return why_none
+
+
+def ingest(
+    sources: Sequence[PathLike] | PathLike,
+    *,
+    mapping: Mapping | PathLike | dict[str, Any],
+    out: PathLike,
+    append: bool = False,
+    msg_dir: PathLike | None = None,
+    workers: int = 1,
+    salvage: bool = False,
+    progress: bool = True,
+) -> Dataset:
+    """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
+
+    Same arguments as :func:`ingest_with_summary`; the summary is attached as ``dataset.summary``.
+    """
+    ds, summary = ingest_with_summary(
+        sources,
+        mapping=mapping,
+        out=out,
+        append=append,
+        msg_dir=msg_dir,
+        workers=workers,
+        salvage=salvage,
+        progress=progress,
+    )
+    with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
+        ds.summary = summary  # type: ignore[attr-defined]
+    return ds
+
+
+class _CallableModule(types.ModuleType):
+    """``gaitdata.ingest`` names both this module and its main function (the public API is
+    ``gaitdata.ingest(sources, mapping=..., out=...)``). Importing the submodule rebinds the package
+    attribute to the module, so the module itself is made callable: calling it calls :func:`ingest`.
+    """
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Dataset:
+        return ingest(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

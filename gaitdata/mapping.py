@@ -1,0 +1,599 @@
+"""The declarative TOML mapping: which recorded fields become which dataset features.
+
+The mapping file is a contract shared by the tests, the recipes in ``datasets/`` and users::
+
+    fps = 100                       # output frame rate, integer Hz (required)
+    task = "treadmill walking"      # default: the first source file's stem
+    robot_type = "knee_prosthesis"  # default: none
+    clock = "header"                # "header" (header stamp where present, else log time) | "log"
+    episode_gap_s = 0.5             # optional: a longer gap in any mapped topic splits the episode
+
+    [features."observation.state"]  # one table per feature; its dimensions in file order
+    dtype = "float32"               # optional: float32 (default) | float64 | int64 | bool
+    knee_angle = { topic = "/knee/joint_states", field = "position", key = "knee", unit = "rad" }
+    load_z = { topic = "/load_cell", field = "wrench.force.z", scale = -1.0, unit = "N" }
+
+    [features.action]
+    stiffness = { topic = "/impedance", field = "data[0]", interp = "hold" }
+
+    [time]                          # non-ROS files: the file-level time base
+    topic = "ControllerOutputs"     # struct path ("" for a table)
+    field = "time_out"              # the time array / column ...
+    unit = "s"                      # s | ms | us | ns
+    # rate_hz = 204.8               # ... or a fixed rate (field, if set, is a sample counter)
+    # [time.per_topic]              # MATLAB structs on their own clock: struct = "time array"
+
+    [events]                        # gait events: per-frame bool features + exact times
+    heel_strike = { topic = "ControllerOutputs", field = "HS", kind = "flag" }   # kind: time | flag
+
+A dimension is ``{ topic, field, key?, unit?, scale?, offset?, interp?, dtype? }``. ``interp``
+is ``linear`` (default for float features), ``hold`` (default for int64 / bool features) or
+``nearest``; ``scale`` and ``offset`` apply after interpolation (``value * scale + offset``) and
+only to float features. All dimensions of a feature share one dtype.
+
+Every problem of a mapping is reported at once in one :class:`~gaitdata.errors.MappingError`, one
+line per problem, each naming the mapping file and the key path, e.g.::
+
+    m.toml: features.action.stiffness.interp: "cubic" is not one of linear, hold, nearest
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gaitdata.errors import MappingError
+from gaitdata.recording import EventSpec, FieldRef, TimeSpec
+
+__all__ = [
+    "CLOCKS",
+    "DEFAULT_COLUMNS",
+    "DTYPES",
+    "EVENT_FEATURE_PREFIX",
+    "EVENT_KINDS",
+    "INTERPS",
+    "TIME_UNITS",
+    "DimSpec",
+    "FeatureSpec",
+    "Mapping",
+]
+
+DTYPES: tuple[str, ...] = ("float32", "float64", "int64", "bool")
+INTERPS: tuple[str, ...] = ("linear", "hold", "nearest")
+CLOCKS: tuple[str, ...] = ("header", "log")
+TIME_UNITS: tuple[str, ...] = ("s", "ms", "us", "ns")
+EVENT_KINDS: tuple[str, ...] = ("time", "flag")
+DEFAULT_COLUMNS: tuple[str, ...] = (
+    "timestamp",
+    "frame_index",
+    "episode_index",
+    "index",
+    "task_index",
+)
+"""Columns the dataset writer adds itself; a mapped feature may not take these names."""
+EVENT_FEATURE_PREFIX = "events."
+"""Each declared event ``name`` becomes the per-frame bool feature ``events.<name>``."""
+
+_TOP_KEYS = ("fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events")
+_DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
+_TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
+_EVENT_KEYS = ("topic", "field", "kind")
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")
+
+
+def _key_path(*parts: str) -> str:
+    """A TOML key path, quoting the parts that are not bare keys: ``features."a.b".x``."""
+    return ".".join(p if _BARE_KEY.match(p) else '"' + p.replace('"', '\\"') + '"' for p in parts)
+
+
+def _one_of(value: object, allowed: tuple[str, ...]) -> str:
+    return f"{_show(value)} is not one of {', '.join(allowed)}"
+
+
+def _show(value: object) -> str:
+    if isinstance(value, str):
+        return '"' + value + '"'
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(value)
+
+
+def _type_name(value: object) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int):
+        return "an integer"
+    if isinstance(value, float):
+        return "a float"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "an array"
+    return type(value).__name__
+
+
+@dataclass(frozen=True)
+class DimSpec:
+    """One dimension of a feature: where its samples come from and how they are resampled.
+
+    ``scale`` and ``offset`` are applied after interpolation: ``value * scale + offset`` (SI units
+    are the user's choice of ``scale``; ``unit`` is only recorded in the feature metadata).
+    """
+
+    name: str
+    ref: FieldRef
+    interp: str
+    dtype: str
+    unit: str | None = None
+    scale: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class FeatureSpec:
+    """One dataset feature (a vector of ``len(dims)`` values per frame) and its dimensions."""
+
+    name: str
+    dtype: str
+    dims: tuple[DimSpec, ...]
+
+    @property
+    def names(self) -> list[str]:
+        """Dimension names in mapping-file order (the feature's ``names``)."""
+        return [d.name for d in self.dims]
+
+    @property
+    def units(self) -> list[str | None]:
+        """One unit per dimension (``None`` where the mapping gives none)."""
+        return [d.unit for d in self.dims]
+
+    @property
+    def shape(self) -> tuple[int]:
+        return (len(self.dims),)
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """A validated mapping. Build it with :meth:`load` or :meth:`from_dict`, never by hand."""
+
+    fps: int
+    features: dict[str, FeatureSpec]
+    task: str | None = None
+    robot_type: str | None = None
+    clock: str = "header"
+    episode_gap_s: float | None = None
+    time: TimeSpec | None = None
+    events: tuple[EventSpec, ...] = ()
+    source: str | None = field(default=None, compare=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def load(cls, path: str | Path) -> Mapping:
+        """Parse and validate a mapping TOML file; :class:`MappingError` lists every problem."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError as err:
+            raise MappingError(f"{p}: mapping file not found") from err
+        except (OSError, UnicodeDecodeError) as err:
+            raise MappingError(f"{p}: cannot read the mapping file ({err})") from err
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise MappingError(f"{p}: not valid TOML: {err}") from err
+        return cls.from_dict(data, source=str(p))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any], *, source: str | None = None) -> Mapping:
+        """Validate a mapping given as a dict (parsed TOML, or :meth:`to_dict` output)."""
+        where = source if source is not None else "mapping"
+        problems: list[str] = []
+
+        def bad(path: tuple[str, ...], message: str) -> None:
+            problems.append(f"{where}: {_key_path(*path)}: {message}")
+
+        if not isinstance(d, dict):
+            raise MappingError(f"{where}: expected a table of mapping keys, got {_type_name(d)}")
+        for k in d:
+            if k not in _TOP_KEYS:
+                bad((k,), f"unknown key; expected one of {', '.join(_TOP_KEYS)}")
+
+        fps = _check_fps(d, bad)
+        task = _opt_str(d, ("task",), bad, nonempty=True)
+        robot_type = _opt_str(d, ("robot_type",), bad, nonempty=True)
+        clock = d.get("clock", "header")
+        if not isinstance(clock, str) or clock not in CLOCKS:
+            bad(("clock",), _one_of(clock, CLOCKS))
+            clock = "header"
+        gap = _check_gap(d, bad)
+        features = _check_features(d, bad)
+        time = _check_time(d, bad)
+        events = _check_events(d, bad)
+
+        if problems:
+            raise MappingError(problems)
+        assert fps is not None
+        return cls(
+            fps=fps,
+            features=features,
+            task=task,
+            robot_type=robot_type,
+            clock=clock,
+            episode_gap_s=gap,
+            time=time,
+            events=tuple(events),
+            source=source,
+        )
+
+    # ------------------------------------------------------------------ use
+    def field_refs(self) -> list[FieldRef]:
+        """Every mapped :class:`FieldRef` once, in mapping order (features, then dims)."""
+        seen: dict[FieldRef, None] = {}
+        for feat in self.features.values():
+            for dim in feat.dims:
+                seen.setdefault(dim.ref, None)
+        return list(seen)
+
+    def event_feature_names(self) -> list[str]:
+        """The per-frame bool features the events become: ``events.<name>`` in mapping order."""
+        return [EVENT_FEATURE_PREFIX + e.name for e in self.events]
+
+    def task_for(self, first_source: str | Path) -> str:
+        """The task string: the mapping's ``task``, else the first source's file stem."""
+        return self.task if self.task is not None else Path(first_source).stem
+
+    def to_dict(self) -> dict[str, Any]:
+        """A plain-JSON/TOML dict with every default made explicit; ``from_dict`` reads it back."""
+        out: dict[str, Any] = {"fps": self.fps, "clock": self.clock}
+        if self.task is not None:
+            out["task"] = self.task
+        if self.robot_type is not None:
+            out["robot_type"] = self.robot_type
+        if self.episode_gap_s is not None:
+            out["episode_gap_s"] = self.episode_gap_s
+        feats: dict[str, Any] = {}
+        for name, feat in self.features.items():
+            table: dict[str, Any] = {"dtype": feat.dtype}
+            for dim in feat.dims:
+                entry: dict[str, Any] = {"topic": dim.ref.topic, "field": dim.ref.field}
+                if dim.ref.key is not None:
+                    entry["key"] = dim.ref.key
+                if dim.unit is not None:
+                    entry["unit"] = dim.unit
+                if feat.dtype.startswith("float"):
+                    entry["scale"] = dim.scale
+                    entry["offset"] = dim.offset
+                entry["interp"] = dim.interp
+                table[dim.name] = entry
+            feats[name] = table
+        out["features"] = feats
+        if self.time is not None:
+            t = self.time
+            out["time"] = {"topic": t.topic, "field": t.field, "unit": t.unit}
+            if t.rate_hz is not None:
+                out["time"]["rate_hz"] = t.rate_hz
+            if t.per_topic:
+                out["time"]["per_topic"] = dict(t.per_topic)
+        if self.events:
+            out["events"] = {
+                e.name: {"topic": e.topic, "field": e.field, "kind": e.kind} for e in self.events
+            }
+        return out
+
+
+# ---------------------------------------------------------------------- validation helpers
+_Bad = Callable[[tuple[str, ...], str], None]
+"""Records one problem: (key path, message)."""
+
+
+def _check_fps(d: dict[str, Any], bad: _Bad) -> int | None:
+    if "fps" not in d:
+        bad(("fps",), "missing; the output frame rate is required, e.g. fps = 100")
+        return None
+    fps = d["fps"]
+    if isinstance(fps, bool) or not isinstance(fps, int):
+        hint = f"; use fps = {int(fps)}" if isinstance(fps, float) and fps.is_integer() else ""
+        bad(("fps",), f"{_show(fps)} is not an integer frame rate in Hz (LeRobot needs it){hint}")
+        return None
+    if fps <= 0:
+        bad(("fps",), f"{fps} is not a positive frame rate in Hz")
+        return None
+    return fps
+
+
+def _opt_str(d: dict[str, Any], path: tuple[str, ...], bad: _Bad, *, nonempty: bool) -> str | None:
+    key = path[-1]
+    if key not in d:
+        return None
+    v = d[key]
+    if not isinstance(v, str):
+        bad(path, f"expected a string, got {_type_name(v)} {_show(v)}")
+        return None
+    if nonempty and not v.strip():
+        bad(path, "must not be empty")
+        return None
+    return v
+
+
+def _finite_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(float(v))
+
+
+def _check_gap(d: dict[str, Any], bad: _Bad) -> float | None:
+    if "episode_gap_s" not in d:
+        return None
+    v = d["episode_gap_s"]
+    if not _finite_number(v) or float(v) <= 0.0:
+        bad(("episode_gap_s",), f"{_show(v)} is not a positive number of seconds")
+        return None
+    return float(v)
+
+
+def _check_features(d: dict[str, Any], bad: _Bad) -> dict[str, FeatureSpec]:
+    feats_in = d.get("features")
+    if feats_in is None:
+        bad(("features",), 'missing; declare at least one [features."<name>"] table')
+        return {}
+    if not isinstance(feats_in, dict):
+        bad(("features",), f'expected tables [features."<name>"], got {_type_name(feats_in)}')
+        return {}
+    if not feats_in:
+        bad(("features",), 'is empty; declare at least one [features."<name>"] table')
+    out: dict[str, FeatureSpec] = {}
+    for fname, table in feats_in.items():
+        spec = _check_feature(fname, table, bad)
+        if spec is not None:
+            out[fname] = spec
+    return out
+
+
+def _check_feature(fname: str, table: object, bad: _Bad) -> FeatureSpec | None:
+    path = ("features", fname)
+    ok = True
+    if not fname.strip():
+        bad(path, "a feature name must not be empty")
+        ok = False
+    elif "/" in fname or fname != fname.strip():
+        bad(path, "a feature name may not contain '/' or start/end with whitespace (LeRobot rule)")
+        ok = False
+    elif fname in DEFAULT_COLUMNS:
+        bad(path, f"{_show(fname)} is a column the dataset writer adds itself; choose another name")
+        ok = False
+    elif fname.startswith(EVENT_FEATURE_PREFIX) or fname == "events":
+        bad(path, 'names starting with "events." are reserved for the [events] section')
+        ok = False
+    if not isinstance(table, dict):
+        bad(path, f"expected a table of dimensions, got {_type_name(table)}")
+        return None
+
+    feat_dtype: str | None = None
+    if "dtype" in table:
+        v = table["dtype"]
+        if isinstance(v, str) and v in DTYPES:
+            feat_dtype = v
+        else:
+            bad((*path, "dtype"), _one_of(v, DTYPES))
+            ok = False
+
+    raw_dims = [(k, v) for k, v in table.items() if k != "dtype"]
+    if not raw_dims:
+        bad(path, "has no dimensions; add e.g. knee_angle = { topic = ..., field = ... }")
+        return None
+
+    # First pass: the dtype each dimension asks for, to settle the feature dtype.
+    dim_dtypes: dict[str, str] = {}
+    for dname, entry in raw_dims:
+        if isinstance(entry, dict) and "dtype" in entry:
+            v = entry["dtype"]
+            if isinstance(v, str) and v in DTYPES:
+                dim_dtypes[dname] = v
+            else:
+                bad((*path, dname, "dtype"), _one_of(v, DTYPES))
+                ok = False
+    asked = sorted(set(dim_dtypes.values()))
+    if feat_dtype is not None:
+        for dname, dt in dim_dtypes.items():
+            if dt != feat_dtype:
+                bad(
+                    (*path, dname, "dtype"),
+                    f'"{dt}" differs from the feature dtype "{feat_dtype}"; all dimensions of a '
+                    "feature share one dtype",
+                )
+                ok = False
+        dtype = feat_dtype
+    elif len(asked) > 1:
+        listed = ", ".join(f"{n}={t}" for n, t in dim_dtypes.items())
+        bad(path, f"dimensions ask for different dtypes ({listed}); a feature has one dtype")
+        ok = False
+        dtype = asked[0]
+    else:
+        dtype = asked[0] if asked else "float32"
+
+    dims: list[DimSpec] = []
+    for dname, entry in raw_dims:
+        dim = _check_dim(path, dname, entry, dtype, bad)
+        if dim is None:
+            ok = False
+        else:
+            dims.append(dim)
+    if not ok:
+        return None
+    return FeatureSpec(name=fname, dtype=dtype, dims=tuple(dims))
+
+
+def _check_dim(
+    path: tuple[str, ...], dname: str, entry: object, dtype: str, bad: _Bad
+) -> DimSpec | None:
+    p = (*path, dname)
+    ok = True
+    if not dname.strip() or dname != dname.strip() or "/" in dname:
+        bad(p, "a dimension name must be non-empty, without '/' or surrounding whitespace")
+        ok = False
+    if not isinstance(entry, dict):
+        hint = ""
+        if dname in _DIM_KEYS:
+            hint = (f"; {dname!r} belongs inside a dimension, e.g. knee_angle = {{ topic = ..., "
+                    f"field = ..., {dname} = ... }} (only dtype may be set per feature)")
+        bad(p, f"expected an inline table {{ topic = ..., field = ... }}, got "
+            f"{_type_name(entry)}{hint}")
+        return None
+    for k in entry:
+        if k not in _DIM_KEYS:
+            bad((*p, k), f"unknown key; expected one of {', '.join(_DIM_KEYS)}")
+            ok = False
+    topic = entry.get("topic")
+    if topic is None:
+        bad((*p, "topic"), 'missing; the topic / struct path holding the field ("" for a table)')
+        ok = False
+    elif not isinstance(topic, str):
+        bad((*p, "topic"), f"expected a string, got {_type_name(topic)} {_show(topic)}")
+        ok = False
+    fld = entry.get("field")
+    if fld is None:
+        bad((*p, "field"), "missing; the field path inside the message, e.g. wrench.force.z")
+        ok = False
+    elif not isinstance(fld, str) or not fld.strip():
+        bad((*p, "field"), f"expected a non-empty string, got {_type_name(fld)} {_show(fld)}")
+        ok = False
+    key = entry.get("key")
+    if key is not None and (not isinstance(key, str) or not key):
+        bad((*p, "key"), f"expected a non-empty string, got {_type_name(key)} {_show(key)}")
+        ok = False
+    unit = entry.get("unit")
+    if unit is not None and not isinstance(unit, str):
+        bad((*p, "unit"), f"expected a string, got {_type_name(unit)} {_show(unit)}")
+        ok = False
+    is_float = dtype.startswith("float")
+    scale, offset = 1.0, 0.0
+    for name in ("scale", "offset"):
+        if name not in entry:
+            continue
+        v = entry[name]
+        if not _finite_number(v):
+            bad((*p, name), f"{_show(v)} is not a finite number")
+            ok = False
+        elif not is_float:
+            bad((*p, name), f"applies to float features only; this feature is {dtype}")
+            ok = False
+        elif name == "scale":
+            scale = float(v)
+        else:
+            offset = float(v)
+    default_interp = "linear" if is_float else "hold"
+    interp = entry.get("interp", default_interp)
+    if not isinstance(interp, str) or interp not in INTERPS:
+        bad((*p, "interp"), _one_of(interp, INTERPS))
+        ok = False
+    elif interp == "linear" and not is_float:
+        bad((*p, "interp"), f'"linear" cannot be used for a {dtype} feature; use hold or nearest')
+        ok = False
+    if not ok:
+        return None
+    assert isinstance(topic, str) and isinstance(fld, str)
+    return DimSpec(
+        name=dname,
+        ref=FieldRef(topic=topic, field=fld, key=key),
+        interp=interp,
+        dtype=dtype,
+        unit=unit,
+        scale=scale,
+        offset=offset,
+    )
+
+
+def _check_time(d: dict[str, Any], bad: _Bad) -> TimeSpec | None:
+    if "time" not in d:
+        return None
+    t = d["time"]
+    if not isinstance(t, dict):
+        bad(("time",), f"expected a table {{ topic, field, unit }}, got {_type_name(t)}")
+        return None
+    ok = True
+    for k in t:
+        if k not in _TIME_KEYS:
+            bad(("time", k), f"unknown key; expected one of {', '.join(_TIME_KEYS)}")
+            ok = False
+    topic, fld, unit = t.get("topic", ""), t.get("field", ""), t.get("unit", "s")
+    rate = t.get("rate_hz")
+    per_topic = t.get("per_topic", {})
+    if not isinstance(topic, str):
+        bad(("time", "topic"), f'expected a string (the struct path, "" for a table), got '
+            f"{_type_name(topic)}")
+        ok = False
+    if not isinstance(fld, str):
+        bad(("time", "field"), f"expected a string (the time array / column), got "
+            f"{_type_name(fld)}")
+        ok = False
+    if not isinstance(unit, str) or unit not in TIME_UNITS:
+        bad(("time", "unit"), _one_of(unit, TIME_UNITS))
+        ok = False
+    if rate is not None and (not _finite_number(rate) or float(rate) <= 0.0):
+        bad(("time", "rate_hz"), f"{_show(rate)} is not a positive sample rate in Hz")
+        ok = False
+    if not isinstance(per_topic, dict) or not all(
+        isinstance(k, str) and isinstance(v, str) and v for k, v in per_topic.items()
+    ):
+        bad(("time", "per_topic"), 'expected a table of struct path = "<time array>" strings')
+        ok = False
+    if ok and not fld and rate is None and not per_topic:
+        bad(("time",), 'needs field = "<time array or column>" (with unit) or rate_hz = <Hz>')
+        ok = False
+    if not ok:
+        return None
+    assert isinstance(topic, str) and isinstance(fld, str) and isinstance(unit, str)
+    return TimeSpec(
+        topic=topic,
+        field=fld,
+        unit=unit,
+        rate_hz=float(rate) if rate is not None else None,
+        per_topic=dict(per_topic),
+    )
+
+
+def _check_events(d: dict[str, Any], bad: _Bad) -> list[EventSpec]:
+    if "events" not in d:
+        return []
+    ev = d["events"]
+    if not isinstance(ev, dict):
+        bad(("events",), f"expected a table name = {{ topic, field, kind }}, got {_type_name(ev)}")
+        return []
+    out: list[EventSpec] = []
+    for name, entry in ev.items():
+        p = ("events", name)
+        ok = True
+        if not _NAME.match(name):
+            bad(p, "an event name may use letters, digits, '_' and '-' only")
+            ok = False
+        if not isinstance(entry, dict):
+            bad(p, f"expected an inline table {{ topic, field, kind }}, got {_type_name(entry)}")
+            continue
+        for k in entry:
+            if k not in _EVENT_KEYS:
+                bad((*p, k), f"unknown key; expected one of {', '.join(_EVENT_KEYS)}")
+                ok = False
+        topic, fld, kind = entry.get("topic"), entry.get("field"), entry.get("kind", "time")
+        if not isinstance(topic, str):
+            bad((*p, "topic"), "missing or not a string")
+            ok = False
+        if not isinstance(fld, str) or not fld:
+            bad((*p, "field"), "missing or not a string")
+            ok = False
+        if not isinstance(kind, str) or kind not in EVENT_KINDS:
+            bad((*p, "kind"), _one_of(kind, EVENT_KINDS))
+            ok = False
+        if ok:
+            assert isinstance(topic, str) and isinstance(fld, str) and isinstance(kind, str)
+            out.append(EventSpec(name=name, topic=topic, field=fld, kind=kind))
+    return out

@@ -1,0 +1,695 @@
+"""Reader for ROS 1 bags, ROS 2 bags (sqlite3 / mcap storage, bare files) and plain MCAP files.
+
+``open(path, msg_dir=None)`` returns a :class:`RosReader` (the :class:`gaitdata.recording.Reader`
+contract). ``read(fields)`` decodes only the requested fields of only the mapped topics:
+
+1. every :class:`FieldRef` is checked against the file's topics and message definitions first; one
+   :class:`MappingError` lists every problem (unknown topic -> the file's topics, unknown field ->
+   the type's numeric fields, unknown key -> the message's ``name`` list); a mapped topic whose
+   definition does not parse is a :class:`SourceError` (the file is at fault);
+2. raw message bytes of the mapped topics are collected without deserialising, in pieces of at most
+   :data:`BATCH` messages per topic (bounded memory; see :mod:`gaitdata.sources._ros_backends`
+   for the fast paths: sqlite rows fetched in bulk, ROS 1 records cut from decompressed chunks at
+   rosbags' index offsets);
+3. per topic, messages sharing one byte layout (same length, same string/sequence length prefixes;
+   see :mod:`gaitdata.sources._ros_layout`) are decoded columnar with numpy: one strided view per
+   field over the concatenated bytes. Up to :data:`MAX_LAYOUTS` layouts are tried per piece; what
+   is left is deserialised message by message with rosbags (or ``json``).
+
+Timestamps: ``t_log_ns`` (int64 ns) is the bag's log/receive time; ``t_header_ns`` is
+``header.stamp.sec * 1e9 + header.stamp.nanosec`` for types with a ``std_msgs/Header``. Every
+:class:`Series` is sorted by ``t_log_ns`` (stable: duplicates keep file order).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.errors import MappingError, SourceError
+from gaitdata.recording import (
+    EventSpec,
+    FieldRef,
+    Inspection,
+    Recording,
+    Series,
+    StreamInfo,
+    TimeSpec,
+)
+from gaitdata.sources._ros_backends import Backend, open_backend
+from gaitdata.sources._ros_layout import (
+    Layout,
+    LayoutError,
+    column,
+    conforming_mask,
+    parse_path,
+    walk,
+)
+from gaitdata.sources._ros_types import (
+    build_typestore,
+    check_field,
+    has_header,
+    list_fields,
+    load_msg_dir,
+)
+
+__all__ = ["BATCH", "MAX_LAYOUTS", "RosReader", "open"]
+
+#: messages per topic decoded at a time: peak memory is bounded by this, not by the file
+BATCH = 100_000
+
+#: distinct byte layouts decoded columnar per topic before falling back to per-message decoding
+MAX_LAYOUTS = 16
+#: read(None) skips array elements beyond this index (images, point clouds are not signals)
+MAX_ALL_INDEX = 64
+_HEADER = (FieldRef("", "header.stamp.sec"), FieldRef("", "header.stamp.nanosec"))
+_SAMPLE = 50
+
+
+def open(path: Path, *, msg_dir: Path | None = None) -> RosReader:  # the sources contract
+    """Open a ROS 1 ``.bag``, a ROS 2 bag folder, a bare ``.db3`` / ``.mcap`` file."""
+    return RosReader(Path(path), msg_dir=msg_dir)
+
+
+@dataclass
+class _Collected:
+    t_log_ns: list[int]
+    raws: list[bytes]
+
+
+@dataclass
+class _Piece:
+    """One batch of one field: log times (N,), values (N,), header times (N,) or None."""
+
+    t_log_ns: NDArray[np.int64]
+    values: NDArray[Any]
+    t_header_ns: NDArray[np.int64] | None
+
+
+class _Accumulator:
+    """Gathers decoded batches per field and assembles time-sorted :class:`Series`."""
+
+    def __init__(self) -> None:
+        self.counts: dict[str, int] = {}
+        self.pieces: dict[FieldRef, list[_Piece]] = {}
+
+    def add(self, topic: str, pieces: dict[FieldRef, _Piece], n: int) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + n
+        for ref, piece in pieces.items():
+            self.pieces.setdefault(ref, []).append(piece)
+
+    def finish(
+        self, path: Path, refs: list[FieldRef], warnings: list[str]
+    ) -> tuple[dict[FieldRef, Series], list[str]]:
+        series: dict[FieldRef, Series] = {}
+        problems: list[str] = []
+        for ref in refs:
+            n = self.counts.get(ref.topic, 0)
+            parts = self.pieces.pop(ref, [])
+            if not parts:
+                if n:
+                    problems.append(
+                        f"{path}: {ref}: no message of topic {ref.topic} has it ({n} messages)"
+                    )
+                continue
+            t_log = np.concatenate([p.t_log_ns for p in parts])
+            values = np.concatenate([p.values for p in parts])
+            hdr = [p.t_header_ns for p in parts if p.t_header_ns is not None]
+            t_header: NDArray[np.int64] | None = (
+                np.concatenate(hdr) if len(hdr) == len(parts) else None
+            )
+            if len(t_log) < n:
+                warnings.append(
+                    f"{path}: {ref}: {n - len(t_log)} of {n} messages lack it and were skipped"
+                )
+            order = np.argsort(t_log, kind="stable")
+            series[ref] = Series(
+                t_log_ns=t_log[order],
+                values=values[order],
+                t_header_ns=t_header[order] if t_header is not None else None,
+            )
+        return series, problems
+
+
+def _get(obj: Any, tokens: list[tuple[str, list[int]]]) -> Any:
+    for name, idxs in tokens:
+        obj = obj[name] if isinstance(obj, dict) else getattr(obj, name)
+        for i in idxs:
+            obj = obj[i]
+    return obj
+
+
+def _json_leaves(obj: Any, prefix: str = "") -> Iterator[str]:
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            yield from _json_leaves(v, f"{prefix}{k}.")
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj[: MAX_ALL_INDEX + 1]):
+            base = prefix[:-1]
+            yield from _json_leaves(v, f"{base}[{i}].")
+    elif isinstance(obj, bool | int | float):
+        yield prefix[:-1]
+
+
+class RosReader:
+    """A ROS / MCAP recording opened for :meth:`inspect` and :meth:`read` (see the module doc)."""
+
+    format: str
+
+    def __init__(self, path: Path, *, msg_dir: Path | None = None) -> None:
+        self.path = Path(path)
+        self.msg_dir = Path(msg_dir) if msg_dir is not None else None
+        self._extra: dict[str, Any] = {}
+        if self.msg_dir is not None:
+            try:
+                self._extra = load_msg_dir(self.msg_dir)
+            except ValueError as err:
+                raise SourceError(f"--msg-dir {self.msg_dir}: {err}") from err
+        self._backend: Backend | None = None
+        self._open_error: SourceError | None = None
+        try:
+            self._backend = open_backend(self.path)
+        except SourceError as err:
+            if self.path.suffix.lower() not in (".mcap", ".db3") and not self.path.is_dir():
+                raise
+            self._open_error = err  # maybe salvageable: raised by inspect() / read(salvage=False)
+        self.format = (
+            self._backend.format
+            if self._backend
+            else ("mcap" if self.path.suffix == ".mcap" else "ros2")
+        )
+        self._types: dict[str, tuple[Any, dict[str, str]]] = {}
+
+    # ------------------------------------------------------------------ opening and types
+    def _get_backend(self, salvage: bool) -> Backend:
+        if self._backend is not None:
+            return self._backend
+        if not salvage:
+            assert self._open_error is not None
+            raise self._open_error
+        self._backend = open_backend(self.path, salvage=True)
+        self.format = self._backend.format
+        return self._backend
+
+    def _typestore(self, backend: Backend, wire: str) -> tuple[Any, dict[str, str]]:
+        if wire not in self._types:
+            topics = {
+                t.name: (t.msgtype, t.definitions)
+                for t in backend.topics.values()
+                if t.wire == wire
+            }
+            fallback = wire == "cdr" and any(
+                all(fmt == "none" for fmt, _ in t.definitions)
+                for t in backend.topics.values()
+                if t.wire == wire
+            )
+            self._types[wire] = build_typestore(topics, ros2_fallback=fallback, extra=self._extra)
+        return self._types[wire]
+
+    def _schema_error(self, backend: Backend, topic: str) -> str | None:
+        meta = backend.topics[topic]
+        if meta.wire == "json":
+            return None
+        if meta.wire not in ("cdr", "ros1"):
+            enc = meta.wire.split(":", 1)[-1]
+            return f"message encoding {enc!r} is not supported (cdr, ros1, json are)"
+        return self._typestore(backend, meta.wire)[1].get(topic)
+
+    def close(self) -> None:
+        """Release the file."""
+        if self._backend is not None:
+            self._backend.close()
+            self._backend = None
+
+    # ------------------------------------------------------------------ collecting raw bytes
+    def _collect(
+        self, backend: Backend, topics: set[str], *, limit: int | None = None
+    ) -> dict[str, _Collected]:
+        out = {t: _Collected([], []) for t in topics}
+        for topic, t, raw in backend.iterate(topics):
+            c = out[topic]
+            if limit is not None and len(c.raws) >= limit:
+                c.t_log_ns.append(t)  # keep counting times for spans
+                continue
+            c.t_log_ns.append(t)
+            c.raws.append(raw)
+        return out
+
+    def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, _Collected]]:
+        """Raw messages of ``topics``, at most :data:`BATCH` per topic at a time."""
+        if backend.batches is not None:
+            for topic, times, raws in backend.batches(topics, BATCH):
+                yield topic, _Collected(times, raws)
+            return
+        pending = {t: _Collected([], []) for t in topics}
+        for topic, t, raw in backend.iterate(topics):
+            c = pending[topic]
+            c.t_log_ns.append(t)
+            c.raws.append(raw)
+            if len(c.raws) >= BATCH:
+                yield topic, c
+                pending[topic] = _Collected([], [])
+        for topic, c in pending.items():
+            if c.raws:
+                yield topic, c
+
+    def _first_messages(self, backend: Backend, topics: set[str]) -> dict[str, bytes]:
+        first: dict[str, bytes] = {}
+        if not topics:
+            return first
+        for topic, _t, raw in backend.iterate(topics):
+            first.setdefault(topic, raw)
+            if len(first) == len(topics):
+                break
+        return first
+
+    def _deserialize(self, backend: Backend, topic: str, raw: bytes) -> Any:
+        meta = backend.topics[topic]
+        if meta.wire == "json":
+            return json.loads(raw)
+        ts = self._typestore(backend, meta.wire)[0]
+        if meta.wire == "cdr":
+            return ts.deserialize_cdr(raw, meta.msgtype)
+        return ts.deserialize_ros1(raw, meta.msgtype)
+
+    def _layout(self, backend: Backend, topic: str, raw: bytes) -> Layout:
+        meta = backend.topics[topic]
+        ts = self._typestore(backend, meta.wire)[0]
+        try:
+            return walk(ts, meta.msgtype, raw, cdr=meta.wire == "cdr")
+        except LayoutError as err:
+            try:
+                self._deserialize(backend, topic, raw)
+            except Exception as err2:  # rosbags' own diagnosis, when it has one
+                err = LayoutError(f"{err}; rosbags: {err2}")
+            raise SourceError(
+                f"{self.path}: topic {topic}: messages do not match the definition of "
+                f"{meta.msgtype} "
+                f"({err}); the file carries a wrong definition, pass the right one with --msg-dir"
+            ) from err
+
+    # ------------------------------------------------------------------ inspect
+    def inspect(self) -> Inspection:
+        """Topics, types, counts, rates, time spans, numeric fields, name keys, clock skew."""
+        backend = self._get_backend(False)
+        data = self._collect(backend, set(backend.topics), limit=_SAMPLE)
+        streams: list[StreamInfo] = []
+        notes = list(backend.warnings)
+        for name in sorted(backend.topics):
+            meta = backend.topics[name]
+            c = data[name]
+            info = StreamInfo(name=name, type=meta.msgtype, count=len(c.t_log_ns), fields=[])
+            if c.t_log_ns:
+                t = np.asarray(c.t_log_ns, dtype=np.int64)
+                info.start_ns, info.end_ns = int(t.min()), int(t.max())
+                if len(t) > 1 and info.end_ns > info.start_ns:
+                    info.rate_hz = (len(t) - 1) / ((info.end_ns - info.start_ns) * 1e-9)
+            error = self._schema_error(backend, name)
+            if error is not None:
+                info.notes.append(f"cannot be mapped: {error}")
+                streams.append(info)
+                continue
+            try:
+                self._inspect_fields(backend, meta.wire, name, c, info)
+            except SourceError as err:
+                info.notes.append(f"cannot be mapped: {err.problems[0]}")
+            streams.append(info)
+        total = sum(s.count for s in streams)
+        if backend.claimed_count is not None and backend.claimed_count != total:
+            notes.append(
+                f"{self.path}: metadata.yaml claims {backend.claimed_count} messages, the storage "
+                f"files hold {total}; the storage files were read directly"
+            )
+        return Inspection(path=self.path, format=backend.format, streams=streams, notes=notes)
+
+    def _inspect_fields(
+        self, backend: Backend, wire: str, name: str, c: _Collected, info: StreamInfo
+    ) -> None:
+        meta = backend.topics[name]
+        if wire == "json":
+            if c.raws:
+                info.fields = list(_json_leaves(json.loads(c.raws[0])))
+            return
+        ts = self._typestore(backend, wire)[0]
+        info.fields = list_fields(ts, meta.msgtype)
+        if not c.raws:
+            return
+        layout = self._layout(backend, name, c.raws[0])
+        for spath, (_s, _e, values) in layout.strings.items():
+            if not spath.endswith("name") or spath.rsplit(".", 1)[-1] != "name":
+                continue
+            parent = spath[: -len("name")]
+            arrays = sorted(
+                {
+                    leaf.split("[", 1)[0][len(parent) :]
+                    for leaf in layout.leaves
+                    if leaf.startswith(parent)
+                    and "[" in leaf[len(parent) :]
+                    and "." not in leaf[len(parent) :]
+                }
+            )
+            if arrays and values:
+                info.notes.append(
+                    f"{spath} keys {values} select elements of "
+                    f"{', '.join(parent + a for a in arrays)}: "
+                    f'e.g. field = "{parent}{arrays[0]}", key = "{values[0]}"'
+                )
+        if has_header(ts, meta.msgtype):
+            sec = []
+            for raw in c.raws:
+                try:
+                    lay = walk(ts, meta.msgtype, raw, cdr=wire == "cdr")
+                except LayoutError:
+                    continue
+                s_off, s_dt = lay.leaves["header.stamp.sec"]
+                n_off, n_dt = lay.leaves["header.stamp.nanosec"]
+                s = int(np.frombuffer(raw, s_dt, 1, s_off)[0])
+                ns = int(np.frombuffer(raw, n_dt, 1, n_off)[0])
+                sec.append(s * 1_000_000_000 + ns)
+            if sec:
+                k = len(sec)
+                skew = np.median(
+                    np.asarray(c.t_log_ns[:k], dtype=np.int64) - np.asarray(sec, dtype=np.int64)
+                )
+                info.notes.append(
+                    f"log time - header.stamp: median {skew * 1e-9:+.6f} s "
+                    f"over the first {k} messages"
+                )
+
+    # ------------------------------------------------------------------ read
+    def read(
+        self,
+        fields: Sequence[FieldRef] | None = None,
+        *,
+        time: TimeSpec | None = None,
+        events: Sequence[EventSpec] = (),
+        salvage: bool = False,
+    ) -> Recording:
+        """Decode ``fields`` (every numeric field when None) into :class:`Series` (module doc)."""
+        del time  # ROS recordings carry their own clocks
+        backend = self._get_backend(salvage)
+        warnings = list(backend.warnings)
+        if events:
+            raise MappingError(
+                [
+                    f"{self.path}: [events] {e.name}: ROS recordings have no event table; "
+                    'declare it kind = "flag" on a logged field (rising edges are the events)'
+                    for e in events
+                ]
+            )
+        if fields is None:
+            return self._read_all(backend, warnings)
+        refs = list(dict.fromkeys(fields))
+        problems = self._validate(backend, refs)
+        if any(": mapped topic " in p for p in problems):
+            raise SourceError(
+                problems
+            )  # the file is at fault (unparseable schema), not the mapping
+        if problems:
+            raise MappingError(problems)
+        topics = {r.topic for r in refs}
+        for name in sorted(set(backend.topics) - topics):
+            if (err := self._schema_error(backend, name)) is not None:
+                warnings.append(f"{self.path}: skipped topic {name} (not mapped): {err}")
+        by_topic = {t: [r for r in refs if r.topic == t] for t in topics}
+        acc = _Accumulator()
+        for topic, c in self._batches(backend, topics):
+            acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
+        empty = [t for t in sorted(topics) if acc.counts.get(t, 0) == 0]
+        if empty:
+            raise SourceError(
+                [f"{self.path}: mapped topic {t} has no messages in this file" for t in empty]
+            )
+        series, problems = acc.finish(self.path, refs, warnings)
+        if problems:
+            raise MappingError(problems)
+        return Recording(path=self.path, format=backend.format, series=series, warnings=warnings)
+
+    def _validate(self, backend: Backend, refs: list[FieldRef]) -> list[str]:
+        problems: list[str] = []
+        topics = ", ".join(sorted(backend.topics)) or "(none)"
+        key_refs: list[FieldRef] = []
+        for ref in refs:
+            meta = backend.topics.get(ref.topic)
+            if meta is None:
+                problems.append(
+                    f"{self.path}: unknown topic {ref.topic!r} (for {ref}); the file has: {topics}"
+                )
+                continue
+            err = self._schema_error(backend, ref.topic)
+            if err is not None:
+                problems.append(f"{self.path}: mapped topic {ref.topic} cannot be decoded: {err}")
+                continue
+            if meta.wire == "json":
+                continue  # checked against the first message below
+            ts = self._typestore(backend, meta.wire)[0]
+            _dtype, why = check_field(ts, meta.msgtype, ref.field, ref.key)
+            if why is not None:
+                fields = ", ".join(list_fields(ts, meta.msgtype)) or "(none)"
+                problems.append(
+                    f"{self.path}: {ref}: {why}; numeric fields of {meta.msgtype}: {fields}"
+                )
+            elif ref.key is not None:
+                key_refs.append(ref)
+        json_refs = [
+            r for r in refs if r.topic in backend.topics and backend.topics[r.topic].wire == "json"
+        ]
+        need = {r.topic for r in key_refs + json_refs}
+        first = self._first_messages(backend, need)
+        for ref in key_refs + json_refs:
+            raw = first.get(ref.topic)
+            if raw is None:
+                continue  # reported as "no messages" when read
+            try:
+                msg = self._deserialize(backend, ref.topic, raw)
+                tokens = parse_path(ref.field)
+                if ref.key is not None:
+                    names = list(_get(msg, [*tokens[:-1], ("name", [])]))
+                    if ref.key not in names:
+                        problems.append(
+                            f"{self.path}: {ref}: key {ref.key!r} is not in the message's "
+                            f"name list {names}"
+                        )
+                else:
+                    value = _get(msg, tokens)
+                    if not isinstance(value, bool | int | float):
+                        problems.append(
+                            f"{self.path}: {ref}: not a number in the first message ({value!r:.60})"
+                        )
+            except (KeyError, IndexError, AttributeError, TypeError, ValueError) as err:
+                leaves = ", ".join(_json_leaves(msg)) if isinstance(msg, dict) else ""
+                problems.append(
+                    f"{self.path}: {ref}: not in the first message ({err}); fields: {leaves}"
+                )
+            except Exception as err:  # deserialisation errors of many kinds
+                problems.append(
+                    f"{self.path}: topic {ref.topic}: cannot decode its first message: {err}"
+                )
+        return problems
+
+    def _read_all(self, backend: Backend, warnings: list[str]) -> Recording:
+        topics: set[str] = set()
+        for name in backend.topics:
+            err = self._schema_error(backend, name)
+            if err is not None:
+                warnings.append(f"{self.path}: skipped topic {name}: {err}")
+            else:
+                topics.add(name)
+        acc = _Accumulator()
+        chosen: dict[str, list[FieldRef] | None] = {}
+        for topic, c in self._batches(backend, topics):
+            if topic not in chosen:
+                chosen[topic] = self._all_fields(backend, topic, c.raws[0], warnings)
+            mine = chosen[topic]
+            if mine:
+                acc.add(topic, self._decode(backend, topic, mine, c), len(c.raws))
+        refs = [r for topic in sorted(chosen) for r in chosen[topic] or []]
+        series, problems = acc.finish(self.path, refs, warnings)
+        warnings.extend(problems)
+        if not series:
+            raise SourceError(f"{self.path}: no messages with numeric fields in this file")
+        return Recording(path=self.path, format=backend.format, series=series, warnings=warnings)
+
+    def _all_fields(
+        self, backend: Backend, topic: str, first: bytes, warnings: list[str]
+    ) -> list[FieldRef] | None:
+        """Every numeric field of ``topic``'s first message (array elements up to MAX_ALL_INDEX)."""
+        if backend.topics[topic].wire == "json":
+            return [FieldRef(topic, leaf) for leaf in _json_leaves(json.loads(first))]
+        try:
+            layout = self._layout(backend, topic, first)
+        except SourceError as err:
+            warnings.append(f"skipped: {err.problems[0]}")
+            return None
+        return [
+            FieldRef(topic, leaf)
+            for leaf in layout.leaves
+            if all(int(i) <= MAX_ALL_INDEX for i in _indexes(leaf))
+        ]
+
+    # ------------------------------------------------------------------ decoding one topic
+    def _decode(
+        self,
+        backend: Backend,
+        topic: str,
+        refs: list[FieldRef],
+        c: _Collected,
+    ) -> dict[FieldRef, _Piece]:
+        """Decode one batch of one topic: per ref, the (log times, values, header times) of the
+        messages that have it, in message order."""
+        meta = backend.topics[topic]
+        n = len(c.raws)
+        t_log = np.asarray(c.t_log_ns, dtype=np.int64)
+        header = False
+        if meta.wire in ("cdr", "ros1"):
+            ts = self._typestore(backend, meta.wire)[0]
+            header = has_header(ts, meta.msgtype)
+        wanted = list(refs) + (list(_HEADER) if header else [])
+        values: dict[FieldRef, NDArray[Any]] = {}
+        ok: dict[FieldRef, NDArray[np.bool_]] = {r: np.zeros(n, dtype=bool) for r in wanted}
+        remaining = np.arange(n)
+        if meta.wire in ("cdr", "ros1"):
+            remaining = self._columnar(backend, topic, wanted, c.raws, values, ok)
+        if remaining.size:
+            self._per_message(backend, topic, wanted, c.raws, remaining, values, ok)
+        t_header: NDArray[np.int64] | None = None
+        if header:
+            hs, hn = (values.get(h) for h in _HEADER)
+            if hs is not None and hn is not None:
+                t_header = hs.astype(np.int64) * 1_000_000_000 + hn.astype(np.int64)
+        out: dict[FieldRef, _Piece] = {}
+        for ref in refs:
+            good = ok[ref]
+            if good.any():
+                out[ref] = _Piece(
+                    t_log[good],
+                    values[ref][good],
+                    t_header[good] if t_header is not None else None,
+                )
+        return out
+
+    def _columnar(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        raws: list[bytes],
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> NDArray[np.intp]:
+        """Decode every group of same-layout messages with numpy; returns the rows left over."""
+        meta = backend.topics[topic]
+        cdr = meta.wire == "cdr"
+        n = len(raws)
+        lengths = np.fromiter(map(len, raws), dtype=np.int64, count=n)
+        remaining = np.arange(n)
+        tokens = {r: parse_path(r.field) for r in wanted}
+        for _ in range(MAX_LAYOUTS):
+            if not remaining.size:
+                break
+            layout = self._layout(backend, topic, raws[int(remaining[0])])
+            leaf: dict[FieldRef, str | None] = {}
+            exact: tuple[int, int] | None = None
+            for r in wanted:
+                canon = ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens[r])
+                if r.key is None:
+                    leaf[r] = canon if canon in layout.leaves else None
+                    continue
+                parent = canon[
+                    : len(canon)
+                    - len(tokens[r][-1][0])
+                    - sum(len(f"[{i}]") for i in tokens[r][-1][1])
+                ]
+                names = layout.strings.get(parent + "name")
+                if names is None or r.key not in names[2]:
+                    leaf[r] = None
+                    continue
+                cand = f"{canon}[{names[2].index(r.key)}]"
+                leaf[r] = cand if cand in layout.leaves else None
+                start, end = names[0], names[1]
+                exact = (
+                    (start, end) if exact is None else (min(exact[0], start), max(exact[1], end))
+                )
+            cand_rows = remaining[lengths[remaining] == layout.size]
+            if cand_rows.size == n:
+                buf = b"".join(raws)
+            else:
+                buf = b"".join([raws[int(i)] for i in cand_rows])
+            mask = conforming_mask(layout, buf, int(cand_rows.size), cdr=cdr, exact=exact)
+            mask[0] = True  # cand_rows[0] is the message the layout was taken from
+            rows = cand_rows[mask]
+            for r in wanted:
+                lf = leaf[r]
+                if lf is None:
+                    continue
+                col = column(layout, lf, buf, int(cand_rows.size))[mask]
+                if r not in values:
+                    values[r] = np.zeros(n, dtype=col.dtype)
+                values[r][rows] = col
+                ok[r][rows] = True
+            remaining = np.setdiff1d(remaining, rows, assume_unique=True)
+            if rows.size * 1000 < n and remaining.size > n // 2:
+                break  # layouts vary message by message: columnar decoding does not pay
+        return remaining
+
+    def _per_message(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        raws: list[bytes],
+        rows: NDArray[np.intp],
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> None:
+        """Deserialise ``rows`` one message at a time (rosbags or json) and pick the fields."""
+        n = len(raws)
+        tokens = {r: parse_path(r.field) for r in wanted}
+        picked: dict[FieldRef, list[Any]] = {r: [] for r in wanted}
+        got: dict[FieldRef, list[int]] = {r: [] for r in wanted}
+        for i in rows:
+            try:
+                msg = self._deserialize(backend, topic, raws[int(i)])
+            except Exception as err:  # rosbags / json raise many kinds
+                meta = backend.topics[topic]
+                raise SourceError(
+                    f"{self.path}: topic {topic}: message {int(i)} cannot be decoded as "
+                    f"{meta.msgtype}: {err}"
+                ) from err
+            for r in wanted:
+                try:
+                    if r.key is None:
+                        v = _get(msg, tokens[r])
+                    else:
+                        arr = _get(msg, tokens[r])
+                        names = list(_get(msg, [*tokens[r][:-1], ("name", [])]))
+                        v = arr[names.index(r.key)]
+                except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                    continue
+                if isinstance(v, bool | int | float | np.generic):
+                    picked[r].append(v)
+                    got[r].append(int(i))
+        for r in wanted:
+            if not got[r]:
+                continue
+            arr = np.asarray(picked[r])
+            if arr.dtype.kind == "f" and r in values and values[r].dtype.kind in "iub":
+                values[r] = values[r].astype(arr.dtype)
+            if r not in values:
+                dtype = arr.dtype if arr.dtype.kind != "O" else np.dtype(np.float64)
+                values[r] = np.zeros(n, dtype=dtype)
+            idx = np.asarray(got[r], dtype=np.intp)
+            values[r][idx] = arr.astype(values[r].dtype, copy=False)
+            ok[r][idx] = True
+
+
+def _indexes(leaf: str) -> list[str]:
+    import re
+
+    return re.findall(r"\[(\d+)\]", leaf)

@@ -1,0 +1,377 @@
+"""The learner contract shared by every estimator in :mod:`learners`.
+
+A learner (scikit-learn style):
+
+- takes its configuration as keyword-only ``__init__`` arguments, validated declaratively against
+  :attr:`Learner.params` (every problem reported at once, uniform messages
+  ``"QuadraticPolicyIteration: gamma must be in (0, 1), got 1.5"`` -> :class:`ConfigError`);
+- ``fit(data) -> self``; fitted state in trailing-underscore attributes;
+- ``predict(x)`` (and ``act(x)``, the same) — :class:`NotFittedError` before ``fit``;
+- ``save(dir)`` / :func:`load` — a policy artifact (:mod:`learners.artifact`) that restores
+  identical predictions; never pickle;
+- deterministic: the same data and configuration (and ``seed``, for learners that have one) give
+  the same result.
+
+Subclasses implement ``fit``, ``predict``, ``_fitted_state()`` (JSON-able metadata plus named
+arrays) and ``_restore(...)``, and register themselves with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import abc
+import hashlib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.errors import ConfigError, DatasetFormatError, NotFittedError, PolicyFormatError
+from gaitdata.tuples import TupleSet
+
+__all__ = [
+    "REGISTRY",
+    "Learner",
+    "Param",
+    "as_tuples",
+    "boolean",
+    "cli_learner",
+    "data_hash",
+    "integer",
+    "interval",
+    "load",
+    "one_of",
+    "register",
+    "unit_of",
+]
+
+
+class Invalid(Exception):
+    """Raised by a parameter check with the *expected* description."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter check: ``check(value) -> normalised value`` raising :class:`Invalid`."""
+
+    check: Callable[[Any], Any]
+    doc: str = ""
+
+
+def interval(
+    lo: float, hi: float, *, lo_closed: bool = False, hi_closed: bool = False, doc: str = ""
+) -> Param:
+    """A real number in the interval; message ``in (0, 1)`` / ``in [0, inf)`` …"""
+    text = f"in {'[' if lo_closed else '('}{lo:g}, {hi:g}{']' if hi_closed else ')'}"
+
+    def check(v: Any) -> float:
+        if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
+            raise Invalid(f"a number {text}")
+        f = float(v)
+        ok = (f >= lo if lo_closed else f > lo) and (f <= hi if hi_closed else f < hi)
+        if not ok or math.isnan(f):
+            raise Invalid(text)
+        return f
+
+    return Param(check, doc)
+
+
+def integer(lo: int, hi: int | None = None, *, doc: str = "") -> Param:
+    """An integer in ``[lo, hi]`` (``hi=None``: unbounded)."""
+    text = f"an integer in [{lo}, {hi if hi is not None else 'inf'}{']' if hi is not None else ')'}"
+
+    def check(v: Any) -> int:
+        if isinstance(v, bool) or not isinstance(v, int | np.integer):
+            raise Invalid(text)
+        if v < lo or (hi is not None and v > hi):
+            raise Invalid(text)
+        return int(v)
+
+    return Param(check, doc)
+
+
+def one_of(*choices: str, doc: str = "") -> Param:
+    """One of the given strings."""
+    text = "one of " + ", ".join(repr(c) for c in choices)
+
+    def check(v: Any) -> str:
+        if v not in choices:
+            raise Invalid(text)
+        return str(v)
+
+    return Param(check, doc)
+
+
+def boolean(doc: str = "") -> Param:
+    """``True`` or ``False``."""
+
+    def check(v: Any) -> bool:
+        if not isinstance(v, bool | np.bool_):
+            raise Invalid("True or False")
+        return bool(v)
+
+    return Param(check, doc)
+
+
+def _show(v: Any) -> str:
+    if isinstance(v, np.ndarray):
+        return np.array2string(v, separator=", ", threshold=20)
+    text = repr(v)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+# ------------------------------------------------------------------------------- registry
+
+L = TypeVar("L", bound="Learner")
+REGISTRY: dict[str, type[Learner]] = {}
+"""Every registered learner class by its artifact name (the class name)."""
+
+
+def register(cls: type[L]) -> type[L]:
+    """Class decorator: make ``cls`` loadable by :func:`load` (``gait fit``: via ``cli_name``)."""
+    REGISTRY[cls.__name__] = cls
+    return cls
+
+
+def cli_learner(name: str) -> type[Learner]:
+    """The learner class ``gait fit NAME`` uses; :class:`ConfigError` listing the known names."""
+    by_cli = {c.cli_name: c for c in REGISTRY.values() if c.cli_name}
+    if name not in by_cli:
+        raise ConfigError(
+            f"gait fit: unknown learner {name!r}: expected one of {', '.join(sorted(by_cli))}"
+        )
+    return by_cli[name]
+
+
+# ------------------------------------------------------------------------------- data helpers
+
+def as_tuples(data: Any, who: str) -> TupleSet:
+    """``data`` as a :class:`TupleSet`: a TupleSet, or a tuple ``(x, u, x_next)`` of arrays.
+
+    Arrays get generic names ``x0…``, ``u0…``. Raises :class:`DatasetFormatError` when the shapes
+    do not match or values are not finite.
+    """
+    if isinstance(data, TupleSet):
+        ts = data
+    elif isinstance(data, tuple | list) and len(data) == 3:
+        x, u, xn = (np.asarray(a, dtype=np.float64) for a in data)
+        x, u, xn = (a.reshape(-1, 1) if a.ndim == 1 else a for a in (x, u, xn))
+        if x.ndim != 2 or u.ndim != 2:
+            raise DatasetFormatError(f"{who}: x and u must be 2-D arrays (n, dx), (n, du)")
+        ts = TupleSet(
+            x=x, u=u, x_next=xn,
+            state_names=[f"x{j}" for j in range(x.shape[1])],
+            action_names=[f"u{j}" for j in range(u.shape[1])],
+        )
+    else:
+        raise DatasetFormatError(
+            f"{who}: fit expects a TupleSet or a tuple (x, u, x_next) of arrays, "
+            f"got {type(data).__name__}"
+        )
+    if len(ts) == 0:
+        raise DatasetFormatError(f"{who}: no tuples to fit")
+    blocks = (("x", ts.x), ("u", ts.u), ("x_next", ts.x_next))
+    bad = [n for n, a in blocks if not np.all(np.isfinite(a))]
+    if bad:
+        raise DatasetFormatError(
+            f"{who}: non-finite values in {', '.join(bad)}; drop those tuples before fitting"
+        )
+    return ts
+
+
+def data_hash(ts: TupleSet) -> str:
+    """``"sha256:…"`` of the tuples as stored (arrays, names, phases, scales)."""
+    h = hashlib.sha256()
+    for a in (ts.x, ts.u, ts.x_next):
+        h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    for s in (ts.x_scale, ts.u_scale):
+        h.update(b"-" if s is None else np.ascontiguousarray(s, dtype="<f8").tobytes())
+    h.update("\x1f".join(ts.state_names).encode() + b"\x1e" + "\x1f".join(ts.action_names).encode())
+    h.update("\x1f".join(ts.phase.tolist()).encode())
+    return "sha256:" + h.hexdigest()
+
+
+_UNITS = (
+    ("_nms_per_rad", "N·m·s/rad"),
+    ("_nm_per_rad", "N·m/rad"),
+    ("_nm", "N·m"),
+    ("_rad_s", "rad/s"),
+    ("_rad", "rad"),
+    ("_deg", "deg"),
+    ("_m_s", "m/s"),
+    ("_m", "m"),
+    ("_n", "N"),
+    ("_s", "s"),
+)
+
+
+def unit_of(name: str) -> str:
+    """Unit from a name's suffix (``peak_error_rad`` -> ``rad``); ``"1"``: dimensionless/unknown."""
+    low = name.lower()
+    for suffix, unit in _UNITS:
+        if low.endswith(suffix):
+            return unit
+    return "1"
+
+
+# ------------------------------------------------------------------------------- the contract
+
+class Learner(abc.ABC):
+    """Base class of every learner; see the module docstring for the contract."""
+
+    params: ClassVar[dict[str, Param]] = {}
+    """Declarative parameter checks, in ``__init__`` order."""
+
+    cli_name: ClassVar[str | None] = None
+    """Name under ``gait fit`` (``None``: not a command-line learner)."""
+
+    _fitted_attrs: ClassVar[tuple[str, ...]] = ()
+    """Attributes that exist exactly when the learner is fitted."""
+
+    def _set_params(self, **values: Any) -> None:
+        problems = []
+        for name, spec in self.params.items():
+            try:
+                setattr(self, name, spec.check(values[name]))
+            except Invalid as err:
+                problems.append(
+                    f"{type(self).__name__}: {name} must be {err}, got {_show(values[name])}"
+                )
+        if problems:
+            raise ConfigError(problems)
+
+    def get_params(self) -> dict[str, Any]:
+        """The configuration as given to ``__init__`` (validated)."""
+        return {name: getattr(self, name) for name in self.params}
+
+    def clone(self: L, **overrides: Any) -> L:
+        """A new, unfitted learner with the same configuration except ``overrides``."""
+        cfg = self.get_params()
+        unknown = sorted(set(overrides) - set(cfg))
+        if unknown:
+            raise ConfigError(
+                [f"{type(self).__name__}: unknown parameter {k!r}; expected one of "
+                 f"{', '.join(self.params)}" for k in unknown]
+            )
+        cfg.update(overrides)
+        return type(self)(**cfg)
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={_show(v)}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({args})"
+
+    # -- fitting and prediction
+    @abc.abstractmethod
+    def fit(self: L, data: Any) -> L:
+        """Fit from ``data``; returns ``self``."""
+
+    @abc.abstractmethod
+    def predict(self, x: Any) -> NDArray[np.float64]:
+        """Action(s) for state(s) ``x``."""
+
+    def act(self, x: Any) -> NDArray[np.float64]:
+        """Same as :meth:`predict` (the name a controller calls)."""
+        return self.predict(x)
+
+    @property
+    def is_fitted(self) -> bool:
+        """Whether :meth:`fit` (or :func:`load`) has set the fitted state."""
+        return bool(self._fitted_attrs) and all(a in self.__dict__ for a in self._fitted_attrs)
+
+    def _check_fitted(self, what: str) -> None:
+        if not self.is_fitted:
+            raise NotFittedError(
+                f"{type(self).__name__}: cannot {what} before fit; "
+                "call fit(data) or learners.load(dir)"
+            )
+
+    # -- reports (used by `gait fit`)
+    def summary(self) -> dict[str, Any]:
+        """JSON-able summary of the fit (``gait fit --json``)."""
+        return {"learner": type(self).__name__}
+
+    def report_lines(self) -> list[str]:
+        """Human-readable lines describing the fit (``gait fit``)."""
+        return [repr(self)]
+
+    def plots(self) -> dict[str, Callable[[Path], None]]:
+        """Plot files written beside the artifact: name -> writer(path)."""
+        return {}
+
+    # -- persistence
+    @abc.abstractmethod
+    def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        """``(document fields, arrays)``; the document must hold ``features``, ``units``,
+        ``normaliser``, ``data_hash`` and ``evaluation``."""
+
+    @classmethod
+    @abc.abstractmethod
+    def _restore(cls: type[L], config: dict[str, Any], doc: Mapping[str, Any],
+                 arrays: Mapping[str, NDArray[Any]]) -> L:
+        """Rebuild a fitted learner from :meth:`_fitted_state`'s output."""
+
+    def config_json(self) -> dict[str, Any]:
+        """The configuration as JSON values (arrays as lists)."""
+        from gaitdata.commands._common import to_jsonable
+
+        out: dict[str, Any] = to_jsonable(self.get_params())
+        return out
+
+    def save(self, path: str | Path, *, plots: bool = False) -> Path:
+        """Write the fitted learner as a policy artifact directory at ``path`` (atomically).
+
+        With ``plots=True`` the learner's plots (:meth:`plots`) are written beside ``policy.json``.
+        """
+        from gaitdata._version import __version__
+        from learners.artifact import FORMAT, FORMAT_VERSION, write_artifact
+
+        self._check_fitted("save")
+        fields, arrays = self._fitted_state()
+        doc: dict[str, Any] = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "learner": type(self).__name__,
+            "toolkit_version": __version__,
+            "config": self.config_json(),
+        }
+        doc.update(fields)
+        return write_artifact(path, doc, arrays, self.plots() if plots else None)
+
+
+def load(path: str | Path) -> Learner:
+    """Load an artifact written by :meth:`Learner.save`; :class:`PolicyFormatError` otherwise."""
+    from learners.artifact import POLICY_FILE, read_artifact
+
+    doc, arrays = read_artifact(path)
+    name = doc.get("learner")
+    cls = REGISTRY.get(str(name))
+    if cls is None:
+        raise PolicyFormatError(
+            f"{Path(path) / POLICY_FILE}: unknown learner {name!r}; this gaitdata knows "
+            f"{', '.join(sorted(REGISTRY))}"
+        )
+    config = doc.get("config")
+    if not isinstance(config, dict):
+        raise PolicyFormatError(
+            f"{Path(path) / POLICY_FILE}: no \"config\" object; damaged artifact"
+        )
+    try:
+        return cls._restore(config, doc, arrays)
+    except (KeyError, TypeError, ValueError, ConfigError) as err:
+        raise PolicyFormatError(
+            f"{Path(path) / POLICY_FILE}: cannot restore {name} ({type(err).__name__}: {err}); "
+            "damaged artifact"
+        ) from err
+
+
+def check_keys(who: str, given: Sequence[str], allowed: Sequence[str]) -> None:
+    """:class:`ConfigError` listing every key of ``given`` not in ``allowed``."""
+    unknown = [k for k in given if k not in allowed]
+    if unknown:
+        raise ConfigError(
+            [f"{who}: unknown config key {k!r}; expected one of {', '.join(allowed)}"
+             for k in unknown]
+        )

@@ -1,0 +1,264 @@
+"""One policy per FSM phase, saved and used as one: the knee's 12-parameter update rule.
+
+The paper fits Algorithm 1 separately for each of the four phases (Fig. 2 (a)–(d)); each phase's
+policy maps that phase's state ``[peak_error_rad, duration_error]`` to that phase's impedance
+increments ``[ΔK, ΔB, Δθe]``. :class:`PhasedPolicy` fits a clone of a base learner per phase and
+exposes the concatenation: ``predict(x)`` with ``x`` (P·dx,) or (B, P·dx), phase-major (for the
+knee: ``[STF.peak_error_rad, STF.duration_error, STE.peak_error_rad, …]``, (8,)), returns (P·du,)
+or (B, P·du), phase-major (for the knee: :data:`gaitdata.knee.ACTION_NAMES` order, (12,)), in
+physical SI units within each phase's bounds.
+
+Per-phase action bounds, first match wins: ``action_bounds[phase]``; the base learner's own
+``action_bounds``; Table I (:func:`gaitdata.knee.action_bounds`) when the tuples' action names are
+the knee's :data:`gaitdata.knee.IMPEDANCE_PARAMS` and the phase is a knee phase; otherwise none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.errors import DatasetFormatError
+from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
+from gaitdata.knee import action_bounds as knee_bounds
+from learners.base import REGISTRY, Invalid, Learner, Param, as_tuples, data_hash, register, unit_of
+from learners.qpi import bounds_param
+
+__all__ = ["PhasedPolicy"]
+
+Array = NDArray[np.float64]
+
+
+def _base_param() -> Param:
+    text = (
+        "an unfitted learner (e.g. QuadraticPolicyIteration()) or "
+        "{'learner': name, 'config': {...}}"
+    )
+
+    def check(v: Any) -> Learner:
+        if isinstance(v, Mapping) and isinstance(v.get("learner"), str):
+            cls = REGISTRY.get(v["learner"])
+            if cls is None or cls is PhasedPolicy:
+                raise Invalid(text)
+            return cls(**dict(v.get("config") or {}))
+        if isinstance(v, Learner) and not isinstance(v, PhasedPolicy):
+            return v.clone()
+        raise Invalid(text)
+
+    return Param(check)
+
+
+def _phase_bounds_param() -> Param:
+    inner = bounds_param()
+    text = "None or a mapping phase -> (m, 2) array of (low, high) pairs"
+
+    def check(v: Any) -> dict[str, Array] | None:
+        if v is None:
+            return None
+        if not isinstance(v, Mapping):
+            raise Invalid(text)
+        out = {}
+        for k, b in v.items():
+            try:
+                checked = inner.check(b)
+            except Invalid as err:
+                raise Invalid(f"{text} (phase {k!r}: {err})") from None
+            if checked is None:
+                raise Invalid(text)
+            out[str(k)] = checked
+        return out
+
+    return Param(check)
+
+
+def _phases_param() -> Param:
+    text = "None or a list of distinct phase names"
+
+    def check(v: Any) -> list[str] | None:
+        if v is None:
+            return None
+        if isinstance(v, str) or not all(isinstance(p, str) and p for p in v):
+            raise Invalid(text)
+        out = list(v)
+        if len(set(out)) != len(out) or not out:
+            raise Invalid(text)
+        return out
+
+    return Param(check)
+
+
+@register
+class PhasedPolicy(Learner):
+    """A base learner fitted per FSM phase, predicting the phase-major concatenated update.
+
+    Parameters: ``base`` the unfitted template learner (cloned per phase); ``action_bounds``
+    optional mapping phase -> (du, 2) physical bounds; ``phases`` the order of the concatenation
+    (default: the knee's :data:`PHASES` order when every phase is a knee phase, else order of
+    first appearance).
+
+    Fitted: ``policies_`` dict phase -> fitted learner; ``phases_``; ``state_names_`` /
+    ``action_names_`` phase-major (``"STF.peak_error_rad"``…); ``data_hash_``.
+    """
+
+    params: ClassVar[dict[str, Param]] = {
+        "base": _base_param(),
+        "action_bounds": _phase_bounds_param(),
+        "phases": _phases_param(),
+    }
+    _fitted_attrs: ClassVar[tuple[str, ...]] = ("policies_", "phases_")
+
+    base: Learner
+    action_bounds: dict[str, Array] | None
+    phases: list[str] | None
+
+    def __init__(self, *, base: Any = None, action_bounds: Any = None, phases: Any = None) -> None:
+        if base is None:
+            from learners.qpi import QuadraticPolicyIteration
+
+            base = QuadraticPolicyIteration()
+        self._set_params(base=base, action_bounds=action_bounds, phases=phases)
+
+    def config_json(self) -> dict[str, Any]:
+        from gaitdata.commands._common import to_jsonable
+
+        return {
+            "base": {"learner": type(self.base).__name__, "config": self.base.config_json()},
+            "action_bounds": to_jsonable(self.action_bounds),
+            "phases": self.phases,
+        }
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, data: Any) -> PhasedPolicy:
+        """Fit one clone of ``base`` per phase of a :class:`TupleSet` with a phase column."""
+        ts = as_tuples(data, type(self).__name__)
+        present = ts.phases
+        if self.phases is not None:
+            order = list(self.phases)
+            missing = [p for p in order if p not in present]
+            if missing:
+                raise DatasetFormatError(
+                    f"PhasedPolicy: no tuples for phase(s) {', '.join(missing)}; the tuples have "
+                    f"{', '.join(repr(p) for p in present)}"
+                )
+        elif all(p in PHASES for p in present):
+            order = [p for p in PHASES if p in present]
+        else:
+            order = present
+        knee_actions = list(ts.action_names) == list(IMPEDANCE_PARAMS)
+        own = getattr(self.base, "action_bounds", None)
+        policies: dict[str, Learner] = {}
+        for phase in order:
+            overrides: dict[str, Any] = {}
+            if "action_bounds" in self.base.params:
+                if self.action_bounds is not None and phase in self.action_bounds:
+                    overrides["action_bounds"] = self.action_bounds[phase]
+                elif own is None and knee_actions and phase in PHASES:
+                    overrides["action_bounds"] = knee_bounds(phase)
+            policies[phase] = self.base.clone(**overrides).fit(ts.select(phase))
+        self.policies_ = policies
+        self.phases_ = order
+        self.state_names_ = [f"{p}.{n}" for p in order for n in ts.state_names]
+        self.action_names_ = [f"{p}.{n}" for p in order for n in ts.action_names]
+        self._dims = (len(ts.state_names), len(ts.action_names))
+        self.data_hash_ = data_hash(ts)
+        return self
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, x: Any) -> Array:
+        """Per-phase actions, concatenated: x (P·dx,) or (B, P·dx) -> (P·du,) or (B, P·du), SI."""
+        self._check_fitted("predict")
+        a = np.asarray(x, dtype=np.float64)
+        dx = self._dims[0]
+        width = dx * len(self.phases_)
+        if a.ndim not in (1, 2) or a.shape[-1] != width:
+            from gaitdata.errors import ConfigError
+
+            raise ConfigError(
+                f"PhasedPolicy: predict expects x of shape ({width},) or (B, {width}) — "
+                f"phase-major {', '.join(self.phases_)} × {dx} states — got {a.shape}"
+            )
+        xx = np.atleast_2d(a)
+        out = np.hstack([
+            np.atleast_2d(self.policies_[p].predict(xx[:, k * dx:(k + 1) * dx]))
+            for k, p in enumerate(self.phases_)
+        ])
+        return out[0] if a.ndim == 1 else out
+
+    # ------------------------------------------------------------------ reports
+    def summary(self) -> dict[str, Any]:
+        self._check_fitted("summarise")
+        return {
+            "learner": type(self).__name__,
+            "base": type(self.base).__name__,
+            "phases": {p: self.policies_[p].summary() for p in self.phases_},
+        }
+
+    def report_lines(self) -> list[str]:
+        from learners.qpi import QuadraticPolicyIteration, _history_lines
+
+        pols = self.policies_
+        if all(isinstance(p, QuadraticPolicyIteration) for p in pols.values()):
+            qpis = {k: v for k, v in pols.items() if isinstance(v, QuadraticPolicyIteration)}
+            return _history_lines(qpis)
+        return [line for p in self.phases_ for line in (f"{p}:", *pols[p].report_lines())]
+
+    def plots(self) -> dict[str, Callable[[Path], None]]:
+        from learners.plots import convergence_plot
+
+        hist = {p: np.asarray(getattr(self.policies_[p], "history_", [])) for p in self.phases_}
+        if not any(h.size for h in hist.values()):
+            return {}
+        return {"convergence.png": lambda path: convergence_plot(hist, path)}
+
+    # ------------------------------------------------------------------ persistence
+    def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        sub: dict[str, Any] = {}
+        arrays: dict[str, NDArray[Any]] = {}
+        for p in self.phases_:
+            pol = self.policies_[p]
+            fields, arr = pol._fitted_state()
+            sub[p] = {"learner": type(pol).__name__, "config": pol.config_json(), **fields}
+            arrays.update({f"{p}/{k}": v for k, v in arr.items()})
+        evaluation = {sub[p].get("evaluation") for p in self.phases_}
+        fields = {
+            "features": {"state": self.state_names_, "action": self.action_names_},
+            "units": {
+                "state": [unit_of(n) for n in self.state_names_],
+                "action": [unit_of(n) for n in self.action_names_],
+            },
+            "normaliser": {p: sub[p].get("normaliser") for p in self.phases_},
+            "data_hash": self.data_hash_,
+            "evaluation": (
+                evaluation.pop() if len(evaluation) == 1 else sorted(map(str, evaluation))
+            ),
+            "phases": self.phases_,
+            "dims": list(self._dims),
+            "policies": sub,
+        }
+        return fields, arrays
+
+    @classmethod
+    def _restore(
+        cls, config: dict[str, Any], doc: Mapping[str, Any], arrays: Mapping[str, NDArray[Any]]
+    ) -> PhasedPolicy:
+        obj = cls(**config)
+        phases = [str(p) for p in doc["phases"]]
+        policies: dict[str, Learner] = {}
+        for p in phases:
+            sd = doc["policies"][p]
+            sub_cls = REGISTRY[str(sd["learner"])]
+            pre = f"{p}/"
+            sub_arrays = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
+            policies[p] = sub_cls._restore(dict(sd["config"]), sd, sub_arrays)
+        obj.policies_ = policies
+        obj.phases_ = phases
+        obj.state_names_ = list(doc["features"]["state"])
+        obj.action_names_ = list(doc["features"]["action"])
+        dims = [int(d) for d in doc["dims"]]
+        obj._dims = (dims[0], dims[1])
+        obj.data_hash_ = str(doc["data_hash"])
+        return obj

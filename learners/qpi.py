@@ -1,0 +1,496 @@
+"""Offline approximate policy iteration with a quadratic Q-function (the paper's Algorithm 1).
+
+papers/offline-policy-iteration-knee-prosthesis.txt, Sec. III-B:
+
+- cost ``U(x, u) = xᵀ Rx x + uᵀ Ru u`` (eq. 7);
+- ``Q̂(x, u) = μᵀ S μ``, ``μ = [x; u]``, ``S ⪰ 0`` (eq. 13);
+- **policy evaluation** (eq. 14–15) from *all* tuples, off-policy:
+  ``μ_nᵀ S μ_n − γ μ'_nᵀ S μ'_n ≈ U_n`` with ``μ'_n = [x'_n; π⁽ⁱ⁾(x'_n)]``; S ⪰ 0;
+- **policy improvement** (eq. 16–17): ``π⁽ⁱ⁺¹⁾(x) = argmin_u Q̂⁽ⁱ⁾(x, u)`` within the box
+  ``u₋ ≤ u ≤ u₊`` (Table I for the knee);
+- initial policy: zero (the paper: "a zero output policy is sufficient"); convergence monitored by
+  ``‖S⁽ⁱ⁺¹⁾ − S⁽ⁱ⁾‖_F`` (Fig. 2).
+
+Two evaluations (``evaluation=``), both solved as ``min ‖A svec(S) − b‖² s.t. S ⪰ 0``:
+
+- ``"residual"`` — the paper's eq. (15), least squares on the Bellman residual of every tuple:
+  ``A = Φ − γΦ'``, ``b = U`` (rows of Φ are φ(μ_n), :mod:`learners._quad`). Exact on noise-free
+  data, but biased by transition noise (double sampling; see DESIGN.md, Learner notes).
+- ``"lstd"`` (default) — LSTD-Q, the least-squares fixed point with the tuples' own features as
+  instruments: ``Φᵀ(Φ − γΦ') svec(S) = Φᵀ U``, i.e. ``A = Φᵀ(Φ − γΦ')/n``, ``b = ΦᵀU/n``. Consistent
+  under noise. When its solution is not PSD, the PSD-constrained minimiser of the same equation's
+  residual is taken.
+
+Two solvers (``solver=``) for the same programs: ``"exact"`` (numpy: least squares, and when that is
+not PSD a FISTA projection solve, :func:`learners._quad.psd_lstsq`; the improvement by enumerating
+all 3^m active sets, :class:`learners.qp.BoxQP`) and ``"cvxpy"`` (the paper's way: an SDP and a QP,
+built once as DPP problems, :mod:`learners._cvx`). ``predict`` always uses the exact QP, which has
+the same minimiser.
+
+Normalisation and the weights. The paper normalises every sample to [−1, 1] *before* Algorithm 1 and
+uses ``Rx = diag(10, 1)``, ``Ru = I``; so here ``Rx`` and ``Ru`` weigh the **normalised** state and
+action: ``x̃ = x / x_scale``, ``ũ = u / u_scale`` (per-dimension scales: the TupleSet's normaliser
+when it has one, otherwise ``max |value|`` over the tuples, x and x' together). ``S_`` lives in
+normalised coordinates, and ``q_value`` returns normalised cost units. In physical units the weights
+are ``diag(1/x_scale) Rx diag(1/x_scale)`` (likewise Ru). With ``normalize=False`` the scales are 1
+and Rx/Ru weigh physical units. Action bounds are given in physical units and divided by
+``u_scale`` (a box stays a box); ``predict`` maps physical x to physical u and clips to the physical
+bounds (a no-op up to round-off, the QP already respects them).
+
+Improvement needs ``S_uu ≻ 0``. S is PSD by construction, so ``S_uu ⪰ 0``; when it is singular (or
+numerically near) a ridge ``δ I`` is added to ``S_uu`` for the improvement only, with
+``δ = max(0, 1e-9·max(1, λ_max) − λ_min)`` (recorded as ``ridge_``): among the minimisers of a flat
+direction this selects the smallest action.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.tuples import TupleSet
+from learners._quad import psd_lstsq, quad_features
+from learners.base import (
+    Invalid,
+    Learner,
+    Param,
+    as_tuples,
+    boolean,
+    check_keys,
+    data_hash,
+    integer,
+    interval,
+    one_of,
+    register,
+    unit_of,
+)
+from learners.qp import BoxQP
+
+__all__ = ["QuadraticPolicyIteration", "bounds_param", "weight_param"]
+
+Array = NDArray[np.float64]
+_Evaluate = Callable[[Array, Array], tuple[Array, bool]]
+_Improve = Callable[[Array, Array, Array], Array]
+
+
+def weight_param(*, optional: bool, doc: str = "") -> Param:
+    """A weight matrix: positive vector (diagonal) or symmetric positive-definite matrix."""
+    text = "a positive vector (the diagonal) or a symmetric positive-definite matrix"
+
+    def check(v: Any) -> Array | None:
+        if v is None and optional:
+            return None
+        try:
+            a = np.array(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise Invalid(text) from None
+        if a.ndim == 1 and a.size and np.all(np.isfinite(a)) and np.all(a > 0):
+            return a
+        if (
+            a.ndim == 2 and a.shape[0] == a.shape[1] and a.size and np.all(np.isfinite(a))
+            and np.allclose(a, a.T, rtol=1e-12, atol=0.0) and np.linalg.eigvalsh(a)[0] > 0
+        ):
+            return 0.5 * (a + a.T)
+        raise Invalid(text + (" (or None for the identity)" if optional else ""))
+
+    return Param(check, doc)
+
+
+def bounds_param(doc: str = "") -> Param:
+    """``None`` or an (m, 2) array of (low, high) per action; ``None`` entries mean unbounded."""
+    text = "None or an array of shape (m, 2) of (low, high) pairs with low <= high"
+
+    def check(v: Any) -> Array | None:
+        if v is None:
+            return None
+        try:
+            rows = [list(r) for r in v]
+            a = np.array(
+                [[-np.inf if r[0] is None else r[0], np.inf if r[1] is None else r[1]] for r in rows
+                 if len(r) == 2],
+                dtype=np.float64,
+            )
+        except (TypeError, ValueError, IndexError):
+            raise Invalid(text) from None
+        if a.ndim != 2 or a.shape[0] != len(rows) or a.shape[0] == 0 or a.shape[1] != 2:
+            raise Invalid(text)
+        low_inf = np.isinf(a[:, 0]) & (a[:, 0] > 0)
+        if np.any(np.isnan(a)) or np.any(a[:, 0] > a[:, 1]) or np.any(low_inf):
+            raise Invalid(text)
+        return a
+
+    return Param(check, doc)
+
+
+def _max_abs_scale(*arrays: Array) -> Array:
+    s = np.max(np.abs(np.vstack(arrays)), axis=0)
+    return np.where(s > 0, s, 1.0)
+
+
+def _as_weight(w: Array | None, dim: int, name: str, what: str) -> Array:
+    if w is None:
+        return np.eye(dim)
+    m = np.diag(w) if w.ndim == 1 else w
+    if m.shape != (dim, dim):
+        raise ConfigError(
+            f"QuadraticPolicyIteration: {name} is {m.shape[0]}×{m.shape[1]} but the tuples have "
+            f"{dim} {what}; pass {name} with {dim} diagonal entries or a {dim}×{dim} matrix"
+        )
+    return m
+
+
+@register
+class QuadraticPolicyIteration(Learner):
+    """Offline approximate policy iteration with ``Q̂ = μᵀSμ`` (Algorithm 1); see the module doc.
+
+    Parameters (keyword-only): ``gamma`` discount in (0, 1) (paper 0.8); ``Rx`` (dx,) diagonal or
+    (dx, dx) state weight on the normalised state (paper diag(10, 1)); ``Ru`` action weight (None:
+    identity, as the paper); ``action_bounds`` (du, 2) physical (low, high) per action or None;
+    ``max_iter`` iterations of Algorithm 1 (paper 100); ``tol`` stop when
+    ``‖S⁽ⁱ⁺¹⁾−S⁽ⁱ⁾‖_F ≤ tol·max(1, ‖S⁽ⁱ⁺¹⁾‖_F)`` (0: always run ``max_iter``); ``solver`` "exact" |
+    "cvxpy"; ``evaluation`` "lstd" | "residual"; ``normalize`` scale samples to [−1, 1].
+
+    Fitted attributes: ``S_`` (p, p) with p = dx + du, normalised coordinates; ``n_iter_``;
+    ``history_`` (n_iter_ − 1,) ‖ΔS‖_F per iteration; ``converged_``; ``x_scale_`` (dx,),
+    ``u_scale_`` (du,); ``K_`` (du, dx) unconstrained gain (ũ = −K_ x̃); ``ridge_``; ``psd_active_``
+    (iterations where S ⪰ 0 was active); ``state_names_``, ``action_names_``, ``data_hash_``,
+    ``n_tuples_``.
+    """
+
+    params: ClassVar[dict[str, Param]] = {
+        "gamma": interval(0.0, 1.0, doc="discount factor"),
+        "Rx": weight_param(optional=False, doc="state weight (normalised units)"),
+        "Ru": weight_param(optional=True, doc="action weight (normalised units); None: identity"),
+        "action_bounds": bounds_param(doc="physical (low, high) per action"),
+        "max_iter": integer(1, doc="iterations of Algorithm 1"),
+        "tol": interval(0.0, np.inf, lo_closed=True, doc="relative ‖ΔS‖_F stopping tolerance"),
+        "solver": one_of("exact", "cvxpy"),
+        "evaluation": one_of("lstd", "residual"),
+        "normalize": boolean(),
+    }
+    cli_name: ClassVar[str | None] = "pi"
+    _fitted_attrs: ClassVar[tuple[str, ...]] = ("S_", "x_scale_", "u_scale_", "n_iter_")
+
+    gamma: float
+    Rx: Array
+    Ru: Array | None
+    action_bounds: Array | None
+    max_iter: int
+    tol: float
+    solver: str
+    evaluation: str
+    normalize: bool
+
+    def __init__(
+        self,
+        *,
+        gamma: float = 0.8,
+        Rx: Any = (10.0, 1.0),
+        Ru: Any = None,
+        action_bounds: Any = None,
+        max_iter: int = 100,
+        tol: float = 1e-10,
+        solver: str = "exact",
+        evaluation: str = "lstd",
+        normalize: bool = True,
+    ) -> None:
+        self._set_params(
+            gamma=gamma, Rx=Rx, Ru=Ru, action_bounds=action_bounds, max_iter=max_iter, tol=tol,
+            solver=solver, evaluation=evaluation, normalize=normalize,
+        )
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, data: Any) -> QuadraticPolicyIteration:
+        """Run Algorithm 1 on a :class:`TupleSet` (one phase) or ``(x, u, x_next)`` arrays."""
+        ts = as_tuples(data, type(self).__name__)
+        if len(ts.phases) > 1:
+            raise DatasetFormatError(
+                f"QuadraticPolicyIteration: the tuples have {len(ts.phases)} phases "
+                f"({', '.join(ts.phases)}); fit one policy per phase with learners.PhasedPolicy"
+            )
+        dx, du = ts.x.shape[1], ts.u.shape[1]
+        rx = _as_weight(self.Rx, dx, "Rx", "states")
+        ru = _as_weight(self.Ru, du, "Ru", "actions")
+        bounds = self._bounds(du)
+        xt, ut, xnt, xs, us = self._normalised(ts)
+        lo, hi = bounds[:, 0] / us, bounds[:, 1] / us
+        n = len(ts)
+        # eq. (7) on the normalised samples
+        cost = np.einsum("ni,ij,nj->n", xt, rx, xt) + np.einsum("ni,ij,nj->n", ut, ru, ut)
+        phi = quad_features(np.hstack([xt, ut]))
+        p = dx + du
+
+        evaluate, improve = self._solvers(n, p, lo, hi)
+        u_next = np.broadcast_to(np.clip(0.0, lo, hi), (n, du)).copy()  # π⁽¹⁾ = 0
+        history: list[float] = []
+        s_prev: Array | None = None
+        psd_active = 0
+        converged = False
+        s = np.zeros((p, p))
+        ridge = 0.0
+        it = 0
+        for it in range(1, self.max_iter + 1):  # noqa: B007 - the count is kept
+            phi_next = quad_features(np.hstack([xnt, u_next]))
+            if self.evaluation == "residual":  # eq. (15)
+                a, b = (phi - self.gamma * phi_next) / np.sqrt(n), cost / np.sqrt(n)
+            else:  # LSTD-Q
+                a, b = phi.T @ (phi - self.gamma * phi_next) / n, phi.T @ cost / n
+            s, active = evaluate(a, b)
+            psd_active += int(active)
+            h, g, ridge = _improvement_terms(s, dx)
+            u_next = improve(h, g, xnt)  # eq. (16)–(17) at the next states
+            if s_prev is not None:
+                d = float(np.linalg.norm(s - s_prev))
+                history.append(d)
+                if self.tol > 0 and d <= self.tol * max(1.0, float(np.linalg.norm(s))):
+                    converged = True
+                    break
+            s_prev = s
+
+        self.S_ = s
+        self.n_iter_ = it
+        self.history_ = np.asarray(history, dtype=np.float64)
+        self.converged_ = converged
+        self.psd_active_ = psd_active
+        self.ridge_ = ridge
+        self.x_scale_, self.u_scale_ = xs, us
+        self.bounds_ = bounds
+        self.state_names_, self.action_names_ = list(ts.state_names), list(ts.action_names)
+        self.data_hash_ = data_hash(ts)
+        self.n_tuples_ = n
+        self._build_policy()
+        return self
+
+    def _bounds(self, du: int) -> Array:
+        if self.action_bounds is None:
+            return np.column_stack([np.full(du, -np.inf), np.full(du, np.inf)])
+        if self.action_bounds.shape[0] != du:
+            raise ConfigError(
+                f"QuadraticPolicyIteration: action_bounds has {self.action_bounds.shape[0]} rows "
+                f"but the tuples have {du} actions; give one (low, high) pair per action"
+            )
+        return self.action_bounds.copy()
+
+    def _normalised(self, ts: TupleSet) -> tuple[Array, Array, Array, Array, Array]:
+        """(x̃, ũ, x̃', x_scale, u_scale) following the rules in the module doc."""
+        x, u, xn = ts.denormalize()
+        if not self.normalize:
+            return x, u, xn, np.ones(x.shape[1]), np.ones(u.shape[1])
+        if ts.x_scale is not None:
+            xs, xt, xnt = np.asarray(ts.x_scale, dtype=np.float64), ts.x, ts.x_next
+        else:
+            xs = _max_abs_scale(x, xn)
+            xt, xnt = x / xs, xn / xs
+        if ts.u_scale is not None:
+            us, ut = np.asarray(ts.u_scale, dtype=np.float64), ts.u
+        else:
+            us = _max_abs_scale(u)
+            ut = u / us
+        return xt, ut, xnt, xs, us
+
+    def _solvers(
+        self, n: int, p: int, lo: Array, hi: Array
+    ) -> tuple[_Evaluate, _Improve]:
+        if self.solver == "exact":
+            last: list[Array] = []
+
+            def evaluate(a: Array, b: Array) -> tuple[Array, bool]:
+                r = psd_lstsq(a, b, p, start=last[0] if last else None)
+                last[:] = [r.S]
+                return r.S, r.constrained
+
+            def improve(h: Array, g: Array, x: Array) -> Array:
+                return BoxQP(h, g, lo, hi).solve(x)
+
+            return evaluate, improve
+
+        from learners._cvx import CvxEvaluation, CvxImprovement
+
+        q = p * (p + 1) // 2
+        ev = CvxEvaluation(n if self.evaluation == "residual" else q, p)
+        im = CvxImprovement(n, lo, hi)
+
+        def evaluate_cvx(a: Array, b: Array) -> tuple[Array, bool]:
+            s = ev.solve(a, b)
+            lam = np.linalg.eigvalsh(s)
+            return s, bool(lam[0] <= 1e-7 * max(1.0, float(lam[-1])))
+
+        return evaluate_cvx, im.solve
+
+    def _build_policy(self) -> None:
+        dx = self.x_scale_.shape[0]
+        h, g, _ = _improvement_terms(self.S_, dx)
+        self.K_ = np.linalg.solve(h, g)
+        b = self.bounds_
+        self._qp = BoxQP(h, g, b[:, 0] / self.u_scale_, b[:, 1] / self.u_scale_)
+
+    # ------------------------------------------------------------------ prediction
+    def _states(self, x: Any, what: str) -> tuple[Array, bool]:
+        self._check_fitted(what)
+        a = np.asarray(x, dtype=np.float64)
+        dx = self.x_scale_.shape[0]
+        if a.ndim not in (1, 2) or a.shape[-1] != dx:
+            raise ConfigError(
+                f"{type(self).__name__}: {what} expects x of shape ({dx},) or (n, {dx}), "
+                f"got {a.shape}"
+            )
+        if not np.all(np.isfinite(a)):
+            raise ConfigError(f"{type(self).__name__}: {what} got non-finite states")
+        return np.atleast_2d(a), a.ndim == 1
+
+    def predict(self, x: Any) -> Array:
+        """Bounded action(s) in physical units: x (dx,) or (n, dx) -> (du,) or (n, du)."""
+        xx, single = self._states(x, "predict")
+        u = self._qp.solve(xx / self.x_scale_) * self.u_scale_
+        u = np.clip(u, self.bounds_[:, 0], self.bounds_[:, 1])
+        return u[0] if single else u
+
+    def q_value(self, x: Any, u: Any) -> Array:
+        """Q̂(x, u) = μ̃ᵀ S_ μ̃ (eq. 13) for physical x (n, dx), u (n, du); normalised cost units."""
+        xx, single = self._states(x, "q_value")
+        uu = np.atleast_2d(np.asarray(u, dtype=np.float64))
+        if uu.shape != (xx.shape[0], self.u_scale_.shape[0]):
+            raise ConfigError(
+                f"{type(self).__name__}: q_value expects u of shape (n, {self.u_scale_.shape[0]}) "
+                f"matching x, got {uu.shape}"
+            )
+        mu = np.hstack([xx / self.x_scale_, uu / self.u_scale_])
+        q: Array = np.einsum("ni,ij,nj->n", mu, self.S_, mu)
+        return q[0] if single else q
+
+    # ------------------------------------------------------------------ reports
+    def summary(self) -> dict[str, Any]:
+        self._check_fitted("summarise")
+        return {
+            "learner": type(self).__name__,
+            "evaluation": self.evaluation,
+            "solver": self.solver,
+            "n_tuples": self.n_tuples_,
+            "n_iter": self.n_iter_,
+            "converged": self.converged_,
+            "history": self.history_.tolist(),
+            "psd_constraint_active": self.psd_active_,
+        }
+
+    def report_lines(self) -> list[str]:
+        return _history_lines({"": self})
+
+    def plots(self) -> dict[str, Callable[[Path], None]]:
+        from learners.plots import convergence_plot
+
+        hist = {"policy": self.history_}
+        return {"convergence.png": lambda path: convergence_plot(hist, path)}
+
+    # ------------------------------------------------------------------ persistence
+    def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        fields = {
+            "features": {"state": self.state_names_, "action": self.action_names_},
+            "units": {
+                "state": [unit_of(n) for n in self.state_names_],
+                "action": [unit_of(n) for n in self.action_names_],
+            },
+            "normaliser": {
+                "kind": "scale",
+                "rule": "x_normalised = x / x_scale, u_normalised = u / u_scale",
+                "x_scale": self.x_scale_.tolist(),
+                "u_scale": self.u_scale_.tolist(),
+            },
+            "data_hash": self.data_hash_,
+            "evaluation": self.evaluation,
+            "solver": self.solver,
+            "n_tuples": self.n_tuples_,
+            "n_iter": self.n_iter_,
+            "converged": self.converged_,
+            "psd_constraint_active": self.psd_active_,
+            "ridge": self.ridge_,
+        }
+        arrays: dict[str, NDArray[Any]] = {
+            "S": self.S_,
+            "x_scale": self.x_scale_,
+            "u_scale": self.u_scale_,
+            "bounds": self.bounds_,
+            "history": self.history_,
+        }
+        return fields, arrays
+
+    @classmethod
+    def _restore(
+        cls, config: dict[str, Any], doc: Mapping[str, Any], arrays: Mapping[str, NDArray[Any]]
+    ) -> QuadraticPolicyIteration:
+        obj = cls(**config)
+        obj.S_ = np.asarray(arrays["S"], dtype=np.float64)
+        obj.x_scale_ = np.asarray(arrays["x_scale"], dtype=np.float64)
+        obj.u_scale_ = np.asarray(arrays["u_scale"], dtype=np.float64)
+        obj.bounds_ = np.asarray(arrays["bounds"], dtype=np.float64)
+        obj.history_ = np.asarray(arrays["history"], dtype=np.float64)
+        p = obj.x_scale_.shape[0] + obj.u_scale_.shape[0]
+        if obj.S_.shape != (p, p) or obj.bounds_.shape != (obj.u_scale_.shape[0], 2):
+            raise ValueError(f"S {obj.S_.shape} / bounds {obj.bounds_.shape} do not fit the scales")
+        obj.n_iter_ = int(doc["n_iter"])
+        obj.converged_ = bool(doc["converged"])
+        obj.psd_active_ = int(doc.get("psd_constraint_active", 0))
+        obj.ridge_ = float(doc.get("ridge", 0.0))
+        obj.state_names_ = list(doc["features"]["state"])
+        obj.action_names_ = list(doc["features"]["action"])
+        obj.data_hash_ = str(doc["data_hash"])
+        obj.n_tuples_ = int(doc["n_tuples"])
+        obj._build_policy()
+        return obj
+
+    # ------------------------------------------------------------------ command line
+    @classmethod
+    def from_cli_config(cls, config: Mapping[str, Any], data: Any) -> Learner:
+        """The learner ``gait fit pi`` builds: a :class:`PhasedPolicy` when the tuples carry phases.
+
+        ``config`` keys are this class's parameters; ``action_bounds`` may also be a table of
+        per-phase (m, 2) arrays (default per phase: Table I when the action names are the knee's).
+        """
+        check_keys("gait fit pi: config", list(config), list(cls.params))
+        ts = as_tuples(data, "gait fit pi")
+        labelled = [p for p in ts.phases if p]
+        bounds = config.get("action_bounds")
+        if not labelled:
+            if isinstance(bounds, Mapping):
+                raise ConfigError(
+                    "gait fit pi: config action_bounds is a per-phase table but the tuples have no "
+                    "phase labels; give one (m, 2) array"
+                )
+            return cls(**dict(config))
+        from learners.phased import PhasedPolicy
+
+        rest = {k: v for k, v in config.items() if k != "action_bounds"}
+        if bounds is None or isinstance(bounds, Mapping):
+            return PhasedPolicy(base=cls(**rest), action_bounds=bounds)
+        return PhasedPolicy(base=cls(**rest, action_bounds=bounds))
+
+
+def _improvement_terms(s: Array, dx: int) -> tuple[Array, Array, float]:
+    """(H, G, δ): ``H = S_uu + δI`` positive definite and ``G = S_ux`` for ``min uᵀHu + 2uᵀGx``."""
+    suu = 0.5 * (s[dx:, dx:] + s[dx:, dx:].T)
+    lam = np.linalg.eigvalsh(suu)
+    floor = 1e-9 * max(1.0, float(lam[-1]))
+    delta = max(0.0, floor - float(lam[0]))
+    return suu + delta * np.eye(suu.shape[0]), s[dx:, :dx], delta
+
+
+def _history_lines(policies: Mapping[str, QuadraticPolicyIteration]) -> list[str]:
+    """Per policy: a summary line and the ‖ΔS‖_F history (first 10, every 10th, the last)."""
+    lines = []
+    for name, pol in policies.items():
+        tag = f"{name}: " if name else ""
+        state = "converged" if pol.converged_ else "stopped at max_iter"
+        lines.append(
+            f"{tag}{pol.n_tuples_} tuples, {pol.n_iter_} iterations ({state}), evaluation="
+            f"{pol.evaluation}, solver={pol.solver}, PSD constraint active in {pol.psd_active_}"
+        )
+        h = pol.history_
+        show = [i for i in range(h.size) if i < 10 or (i + 1) % 10 == 0 or i == h.size - 1]
+        cells = [f"{i + 2}:{h[i]:.3e}" for i in show]
+        for k in range(0, len(cells), 6):
+            lines.append(("  ‖ΔS‖F " if k == 0 else "         ") + "  ".join(cells[k:k + 6]))
+    return lines

@@ -1,0 +1,290 @@
+"""``gait demo``: the whole loop on an embedded default, for a new user's first five minutes.
+
+Stages (each prints a progress line with its wall time), everything under ``out_dir``::
+
+    1 simulate  two exploratory sessions of the knee-prosthesis simulator -> a ROS 2 MCAP bag
+                (replay.sims.record_sessions; the behaviour policy of the paper's data collection)
+    2 ingest    the bag -> a LeRobot v3.0 dataset with the knee-fsm-sim recipe (mapping.toml)
+    3 segment   gait cycles (heel strikes from the load cell, FSM phases from the logged state)
+    4 tuples    per-phase (x, u, x') tuples, 7-cycle windows under one impedance (paper Sec. III-C)
+    5 fit       quadratic policy iteration per phase (learners.PhasedPolicy over
+                QuadraticPolicyIteration; gamma 0.8, Rx = diag(10, 1), Ru = I; Table I bounds)
+    6 validate  closed loop in the simulator from three initial impedance sets drawn from a seed
+                stream the training sessions never used (the paper's three sessions, Fig. 3)
+    7 report    report.json + report.md + errors.png / impedance.png / knee.png
+
+Folder layout: ``recording/`` (the bag), ``dataset/``, ``tuples.parquet``, ``policy/``,
+``report/``. A marker file ``.gait-demo`` identifies a demo folder: rerunning the demo into it
+replaces those entries, and the demo refuses to overwrite them in a folder without the marker.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitdata.errors import ConfigError
+
+__all__ = ["DEMO_TUPLES", "DemoResult", "recipe_path", "run_demo"]
+
+MARKER = ".gait-demo"
+_ENTRIES = ("recording", "dataset", "tuples.parquet", "policy", "report")
+
+DEMO_TUPLES: dict[str, Any] = {
+    "knee": "observation.state.knee_angle",
+    "contact": "observation.state.load_z",
+    "fsm": "observation.fsm_phase",
+    "threshold": 0.01,
+    "action": "action",
+    "average": 7,
+    "normalize": True,
+}
+"""Tuple extraction for the recipe's features (datasets/knee-fsm-sim/mapping.toml).
+
+``threshold`` 0.01 (1 % of the load range): the simulated load cell is clean, and a low contact
+threshold puts the detected heel strike within a frame of the controller's own (where the impedance
+changes); at the 10 % default it lags by 3–4 frames at 200 Hz, beyond the ±2-frame boundary
+tolerance of the cycle table, so every update would count as a change inside a cycle and no window
+would qualify for a tuple."""
+
+
+@dataclass
+class DemoResult:
+    """What :func:`run_demo` produced: exit ``status`` (0 passed, 1 a gate failed), the
+    :class:`~replay.validate.ValidationReport`, the files written and each stage's wall time."""
+
+    status: int
+    report: Any
+    paths: dict[str, Path] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def recipe_path() -> Path:
+    """The knee-fsm-sim mapping: the repository's ``datasets/knee-fsm-sim/mapping.toml`` when
+    running from a clone, else the copy shipped inside the package (``gaitdata/data``)."""
+    repo = Path(__file__).resolve().parents[1] / "datasets" / "knee-fsm-sim" / "mapping.toml"
+    if repo.is_file():
+        return repo
+    from importlib import resources
+
+    shipped = resources.files("gaitdata").joinpath("data/knee-fsm-sim.toml")
+    if not shipped.is_file():
+        raise ConfigError(
+            "gait demo: the knee-fsm-sim recipe is missing (datasets/knee-fsm-sim/mapping.toml and "
+            "gaitdata/data/knee-fsm-sim.toml); reinstall gaitdata"
+        )
+    return Path(str(shipped))
+
+
+def _prepare(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"gait demo: --out {out} is a file; give a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    present = [e for e in _ENTRIES if (out / e).exists()]
+    if present and not (out / MARKER).exists():
+        raise ConfigError(
+            f"gait demo: {out} already holds {', '.join(present)} and is not a demo folder (no "
+            f"{MARKER} marker); choose another --out"
+        )
+    for e in present:
+        p = out / e
+        if p.is_dir():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+    (out / MARKER).write_text("written by `gait demo`; its entries are replaced on the next run\n")
+
+
+def run_demo(
+    out_dir: str | Path = "demo-output",
+    *,
+    seed: int = 0,
+    sessions: int = 2,
+    session_updates: int = 30,
+    cycles_per_update: int = 7,
+    episodes: int = 3,
+    updates: int = 10,
+    hold_updates: int = 10,
+    log: Callable[[str], None] = print,
+) -> DemoResult:
+    """Run the seven stages (module docstring) into ``out_dir``; returns a :class:`DemoResult`.
+
+    ``sessions`` × ``session_updates`` exploratory updates of ``cycles_per_update`` cycles are
+    recorded with ``seed``; validation runs ``episodes`` episodes with seed ``seed + 1`` (its own
+    SeedSequence streams) for ``updates`` + ``hold_updates`` updates.
+    """
+    out = Path(out_dir)
+    _prepare(out)
+    timings: dict[str, float] = {}
+    paths: dict[str, Path] = {}
+    total = 7
+
+    def stage(i: int, name: str, t0: float, what: str) -> None:
+        timings[name] = time.perf_counter() - t0
+        log(f"[{i}/{total}] {name:<9} {what} ({timings[name]:.1f} s)")
+
+    # 1 simulate
+    t0 = time.perf_counter()
+    from replay.sims import record_sessions
+
+    bag = out / "recording"
+    written = record_sessions(
+        bag,
+        sessions=sessions,
+        fmt="mcap",
+        seed=seed,
+        updates=session_updates,
+        cycles_per_update=cycles_per_update,
+    )
+    bag = Path(getattr(written, "path", bag))
+    paths["recording"] = bag
+    stage(
+        1,
+        "simulate",
+        t0,
+        f"{sessions} sessions x {session_updates} updates x "
+        f"{cycles_per_update} cycles -> ROS 2 MCAP {bag}",
+    )
+
+    # 2 ingest
+    t0 = time.perf_counter()
+    from gaitdata.ingest import ingest
+
+    recipe = recipe_path()
+    sources = _bag_sources(bag)
+    ds = ingest(sources, mapping=recipe, out=out / "dataset", progress=False)
+    paths["dataset"] = out / "dataset"
+    stage(
+        2,
+        "ingest",
+        t0,
+        f"{ds.num_episodes} episodes, {ds.num_frames} frames at {ds.fps} Hz with {recipe}",
+    )
+
+    # 3 segment
+    t0 = time.perf_counter()
+    from gaitdata.gait import segment
+
+    cyc = segment(
+        ds,
+        contact=DEMO_TUPLES["contact"],
+        threshold=DEMO_TUPLES["threshold"],
+        knee=DEMO_TUPLES["knee"],
+        fsm=DEMO_TUPLES["fsm"],
+        action=DEMO_TUPLES["action"],
+    )
+    stage(3, "segment", t0, f"{len(cyc)} gait cycles")
+
+    # 4 tuples
+    t0 = time.perf_counter()
+    from gaitdata.tuples import extract
+
+    tup = extract(ds, dict(DEMO_TUPLES))
+    paths["tuples"] = tup.save(out / "tuples.parquet")
+    per_phase = ", ".join(f"{p} {int((tup.phase == p).sum())}" for p in tup.phases)
+    stage(4, "tuples", t0, f"{len(tup)} tuples ({per_phase}) -> {paths['tuples']}")
+
+    # 5 fit
+    t0 = time.perf_counter()
+    from learners.phased import PhasedPolicy
+    from learners.qpi import QuadraticPolicyIteration
+
+    pol = PhasedPolicy(base=QuadraticPolicyIteration(gamma=0.8)).fit(tup)
+    paths["policy"] = Path(pol.save(out / "policy", plots=True))
+    iters = {p: getattr(q, "n_iter_", None) for p, q in getattr(pol, "policies_", {}).items()}
+    stage(
+        5,
+        "fit",
+        t0,
+        "quadratic policy iteration per phase (iterations: "
+        + ", ".join(f"{p} {n}" for p, n in iters.items())
+        + f") -> {paths['policy']}",
+    )
+
+    # 6 validate
+    t0 = time.perf_counter()
+    from replay.gates import GateConfig
+    from replay.report import write_report
+    from replay.validate import validate
+
+    rep = validate(
+        paths["policy"],
+        "knee-fsm",
+        episodes=episodes,
+        updates=updates,
+        seed=seed + 1,
+        gates=GateConfig(hold_updates=hold_updates),
+    )
+    unseen = _min_distance_to_logged(rep.trajectories.impedance[:, 0], ds)
+    rep.config["demo"] = {
+        "training_seed": seed,
+        "validation_seed": seed + 1,
+        "sessions": sessions,
+        "session_updates": session_updates,
+        "cycles_per_update": cycles_per_update,
+        "initial_sets_min_distance_to_training": unseen,
+        "note": "initial impedance sets come from SeedSequence(seed + 1), a stream the training "
+        "sessions never used; distance = min over logged impedances of the max |difference| "
+        "relative to the safe range width",
+    }
+    stage(
+        6,
+        "validate",
+        t0,
+        f"{episodes} episodes x {updates + hold_updates} updates "
+        f"-> {'PASSED' if rep.passed else 'FAILED'}",
+    )
+
+    # 7 report
+    t0 = time.perf_counter()
+    files = write_report(rep, out / "report")
+    paths.update({f"report.{k}": v for k, v in files.items()})
+    stage(7, "report", t0, f"{out / 'report'}")
+
+    log("")
+    for line in rep.summary_lines():
+        log(line)
+    log("")
+    log(f"report:    {files['markdown']}")
+    log(f"json:      {files['json']}")
+    for k in ("errors", "impedance", "knee"):
+        log(f"plot:      {files[k]}")
+    log(f"total {sum(timings.values()):.1f} s")
+    return DemoResult(status=0 if rep.passed else 1, report=rep, paths=paths, timings_s=timings)
+
+
+def _bag_sources(bag: Path) -> list[Path]:
+    """The files/folders to ingest: one bag folder or file, or every bag inside a folder."""
+    if bag.is_file() or (bag / "metadata.yaml").is_file():
+        return [bag]
+    if bag.is_dir():
+        found = sorted(
+            p
+            for p in bag.iterdir()
+            if p.suffix in (".mcap", ".db3", ".bag") or (p / "metadata.yaml").is_file()
+        )
+        if found:
+            return found
+    raise ConfigError(f"gait demo: the simulator wrote no bag at {bag}")
+
+
+def _min_distance_to_logged(initial: Any, ds: Any) -> float | None:
+    """Smallest distance from an initial set to any impedance logged in the training data."""
+    try:
+        logged = np.unique(np.asarray(ds.to_numpy("action"), dtype=np.float64), axis=0)
+    except Exception:  # the demo's provenance note must never fail the demo
+        return None
+    from replay.sims import SAFE_RANGE
+
+    width = np.asarray(SAFE_RANGE, dtype=np.float64)
+    width = width[:, 1] - width[:, 0]
+    d = np.abs(np.asarray(initial)[:, None, :] - logged[None, :, :]) / width
+    v = float(d.max(axis=2).min()) if d.size else math.nan
+    return v

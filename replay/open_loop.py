@@ -1,0 +1,464 @@
+"""Open-loop replay: a policy's action on every logged state against the action that was logged.
+
+Two ways a policy acts, two modes:
+
+- ``"cycle"`` — the per-phase knee policy (papers/offline-policy-iteration-knee-prosthesis.txt):
+  the dataset is segmented into gait cycles and turned into per-update tuples with
+  :func:`gaitdata.tuples.extract` (physical units); each window's state is the phase-major (8,)
+  vector of per-phase [peak_error_rad, duration_error], the logged action the (12,) impedance change
+  applied after it (``ACTION_NAMES`` order). A window is used when all four phases have a tuple.
+- ``"frame"`` — a per-frame policy (behaviour cloning, GMR): state = a feature of every frame
+  (``observation.state``), logged action = the ``action`` feature of the same frame.
+
+``"auto"`` picks ``"cycle"`` when the dataset's action feature is the 12 knee impedance parameters.
+
+Metrics per action dimension (and per phase: for ``"cycle"`` the dimensions of that phase, for
+``"frame"`` the frames in each logged FSM phase when an ``observation.fsm_phase`` feature exists),
+with error = predicted − logged: MAE, RMSE, max |error|, bias (mean error), n. Replaying the logged
+action gives zero error in every metric (tested as a property).
+
+Gates of the open-loop report: ``finite`` (every predicted action finite) and, when the action
+dimensions are the knee impedance parameters, ``action_bounds`` (every prediction inside Table I).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata._version import __version__
+from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
+from replay.gates import GateResult, Violation, table_i_box
+from replay.validate import resolve_policy
+
+__all__ = [
+    "OpenLoopReport",
+    "action_metrics",
+    "dataset_sha256",
+    "knee_cycle_arrays",
+    "open_loop",
+    "open_loop_arrays",
+]
+
+DEFAULT_KNEE_TUPLES: dict[str, Any] = {
+    "knee": "observation.state.knee_angle",
+    "contact": "observation.state.load_z",
+    "threshold": 0.01,
+    "fsm": "observation.fsm_phase",
+    "action": "action",
+    "average": 7,
+    "normalize": False,
+}
+"""Tuple extraction for the knee recipe (datasets/knee-fsm-sim/mapping.toml), physical units
+(the contact threshold as in :data:`replay.demo.DEMO_TUPLES`)."""
+
+
+@dataclass
+class OpenLoopReport:
+    """What :func:`open_loop` measured.
+
+    ``predicted``/``logged`` (N, m): the policy's actions and the logged ones; ``metrics``: per
+    action name {mae, rmse, max_abs_error, bias, n}; ``per_phase``: phase -> name -> metrics;
+    ``gates``: ``finite`` and (knee actions) ``action_bounds``; ``dataset``: path and sha256.
+    """
+
+    mode: str
+    action_names: list[str]
+    predicted: NDArray[np.float64]
+    logged: NDArray[np.float64]
+    metrics: dict[str, dict[str, float]]
+    per_phase: dict[str, dict[str, dict[str, float]]]
+    gates: list[GateResult]
+    dataset: dict[str, Any] = field(default_factory=dict)
+    policy: dict[str, Any] = field(default_factory=dict)
+    config: dict[str, Any] = field(default_factory=dict)
+    toolkit_version: str = __version__
+    elapsed_s: float = 0.0
+    kind: str = "open_loop"
+
+    @property
+    def passed(self) -> bool:
+        return all(g.passed for g in self.gates)
+
+    @property
+    def failed_gates(self) -> list[GateResult]:
+        return [g for g in self.gates if not g.passed]
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.logged.shape[0])
+
+    def to_dict(self, max_violations: int | None = 200) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "passed": self.passed,
+            "gates": [g.to_dict(max_violations) for g in self.gates],
+            "failed_gates": [g.name for g in self.failed_gates],
+            "mode": self.mode,
+            "n_samples": self.n_samples,
+            "action_names": self.action_names,
+            "metrics": self.metrics,
+            "per_phase": self.per_phase,
+            "policy": self.policy,
+            "dataset": self.dataset,
+            "seeds": None,
+            "config": self.config,
+            "toolkit_version": self.toolkit_version,
+            "elapsed_s": self.elapsed_s,
+        }
+
+    def to_json(self, indent: int | None = 2, max_violations: int | None = 200) -> str:
+        from gaitdata.commands._common import to_jsonable
+
+        return json.dumps(to_jsonable(self.to_dict(max_violations)), indent=indent, allow_nan=False)
+
+    def summary_lines(self) -> list[str]:
+        lines = [
+            f"open-loop replay ({self.mode} mode) on {self.dataset.get('path', 'arrays')}: "
+            f"{self.n_samples} samples x {len(self.action_names)} actions -> "
+            + (
+                "PASSED"
+                if self.passed
+                else "FAILED: " + ", ".join(g.name for g in self.failed_gates)
+            )
+        ]
+        for g in self.gates:
+            lines.append(
+                f"  {'ok  ' if g.passed else 'FAIL'} {g.name:<22} {len(g.violations):>5} "
+                f"violations  {g.description}"
+            )
+        width = max((len(n) for n in self.action_names), default=6)
+        lines.append(
+            f"  {'action':<{width}}  {'MAE':>11} {'RMSE':>11} {'max|err|':>11} {'bias':>11}"
+        )
+        for name in self.action_names:
+            m = self.metrics[name]
+            lines.append(
+                f"  {name:<{width}}  {m['mae']:>11.4g} {m['rmse']:>11.4g} "
+                f"{m['max_abs_error']:>11.4g} {m['bias']:>+11.4g}"
+            )
+        return lines
+
+
+def action_metrics(pred: NDArray[np.float64], logged: NDArray[np.float64]) -> dict[str, float]:
+    """MAE, RMSE, max |error|, bias and n of ``pred − logged`` (both (N,)), over finite rows."""
+    err = pred - logged
+    err = err[np.isfinite(err)]
+    if err.size == 0:
+        nan = float("nan")
+        return {"mae": nan, "rmse": nan, "max_abs_error": nan, "bias": nan, "n": 0}
+    return {
+        "mae": float(np.mean(np.abs(err))),
+        "rmse": float(np.sqrt(np.mean(err**2))),
+        "max_abs_error": float(np.max(np.abs(err))),
+        "bias": float(np.mean(err)),
+        "n": int(err.size),
+    }
+
+
+def _predict_all(policy: Any, x: NDArray[np.float64], m: int) -> NDArray[np.float64]:
+    try:
+        u = np.asarray(policy.predict(x), dtype=np.float64)
+    except (ValueError, TypeError) as err:
+        raise ConfigError(
+            f"policy: predict failed on the {x.shape} logged states ({err}); does the policy take "
+            "this dataset's state?"
+        ) from err
+    if u.ndim == 1 and m == 1:
+        u = u[:, None]
+    if u.shape != (x.shape[0], m):
+        raise ConfigError(
+            f"policy: predict returned shape {u.shape} for {x.shape[0]} states, expected "
+            f"({x.shape[0]}, {m}) to compare with the logged action"
+        )
+    return u
+
+
+def open_loop_arrays(
+    policy: Any,
+    x: NDArray[np.float64],
+    u_logged: NDArray[np.float64],
+    action_names: Sequence[str],
+    *,
+    phase: NDArray[Any] | None = None,
+    phase_dims: Mapping[str, Sequence[int]] | None = None,
+    mode: str = "frame",
+) -> OpenLoopReport:
+    """Compare ``policy.predict(x)`` (N, m) with ``u_logged`` (N, m), dimension by dimension.
+
+    ``phase`` (N,) labels rows (per-phase metrics over rows); ``phase_dims`` maps a phase to the
+    action dimensions it owns (per-phase metrics over those dimensions, the per-phase knee policy).
+    """
+    t0 = time.perf_counter()
+    x = np.asarray(x, dtype=np.float64)
+    u = np.asarray(u_logged, dtype=np.float64)
+    if u.ndim == 1:
+        u = u[:, None]
+    if x.shape[0] != u.shape[0] or u.shape[1] != len(action_names):
+        raise ConfigError(
+            f"open_loop: {x.shape[0]} states, logged actions of shape {u.shape} and "
+            f"{len(action_names)} action names do not match"
+        )
+    pred = _predict_all(policy, x, u.shape[1])
+    names = list(action_names)
+    metrics = {n: action_metrics(pred[:, j], u[:, j]) for j, n in enumerate(names)}
+    per_phase: dict[str, dict[str, dict[str, float]]] = {}
+    if phase_dims is not None:
+        for p, dims in phase_dims.items():
+            per_phase[p] = {names[j]: metrics[names[j]] for j in dims}
+    elif phase is not None:
+        labels = np.asarray(phase)
+        for p in dict.fromkeys(labels.tolist()):
+            rows = labels == p
+            per_phase[str(p)] = {
+                n: action_metrics(pred[rows, j], u[rows, j]) for j, n in enumerate(names)
+            }
+    gates = [_gate_finite(pred, names)]
+    if names == list(ACTION_NAMES):
+        gates.append(_gate_bounds(pred))
+    return OpenLoopReport(
+        mode=mode,
+        action_names=names,
+        predicted=pred,
+        logged=u,
+        metrics=metrics,
+        per_phase=per_phase,
+        gates=gates,
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def _gate_finite(pred: NDArray[np.float64], names: list[str]) -> GateResult:
+    viol = [
+        Violation(
+            "finite",
+            -1,
+            int(i),
+            names[j],
+            float(pred[i, j]),
+            0.0,
+            f"sample {i}: the policy returned {pred[i, j]} for {names[j]}",
+        )
+        for i, j in np.argwhere(~np.isfinite(pred))
+    ]
+    return GateResult(
+        "finite", not viol, "every predicted action finite", viol, {"non_finite": len(viol)}
+    )
+
+
+def _gate_bounds(pred: NDArray[np.float64]) -> GateResult:
+    box = table_i_box()
+    lo, hi = box[:, 0], box[:, 1]
+    tol = 1e-9 * np.abs(box).max(axis=1)
+    viol = []
+    for i, j in np.argwhere((pred < lo - tol) | (pred > hi + tol)):
+        v = float(pred[i, j])
+        lim = float(lo[j] if v < lo[j] else hi[j])
+        viol.append(
+            Violation(
+                "action_bounds",
+                -1,
+                int(i),
+                ACTION_NAMES[j],
+                v,
+                lim,
+                f"sample {i}: {ACTION_NAMES[j]} increment {v:.6g} outside the Table I "
+                f"bound {lim:.6g}",
+            )
+        )
+    return GateResult(
+        "action_bounds",
+        not viol,
+        "every predicted increment inside the per-update bounds (Table I)",
+        viol,
+        {"n_outside": len(viol)},
+    )
+
+
+def dataset_sha256(root: str | Path) -> str:
+    """SHA-256 over a dataset folder: ``meta/`` and ``data/`` files' relative paths and bytes."""
+    p = Path(root)
+    h = hashlib.sha256()
+    for f in sorted(q for q in p.rglob("*") if q.is_file()):
+        rel = f.relative_to(p).as_posix()
+        if rel.split("/")[0] not in ("meta", "data"):
+            continue
+        h.update(rel.encode() + b"\0")
+        h.update(hashlib.sha256(f.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def knee_cycle_arrays(tuples: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[Any]]:
+    """Per-window (8,) states and (12,) logged actions from a per-phase knee :class:`TupleSet`.
+
+    Rows of the same window (episode, cycle_start, cycle_end) across the four phases are joined;
+    windows missing a phase are dropped. Returns ``(x8 (n, 8), u12 (n, 12), keys (n, 3))`` in
+    physical units (the tuple set is denormalised first).
+    """
+    x, u, _ = tuples.denormalize()
+    if x.shape[1] != 2 or u.shape[1] != 3:
+        raise DatasetFormatError(
+            f"tuples: per-phase knee tuples need 2 states and 3 actions per phase, got "
+            f"{x.shape[1]} and {u.shape[1]}; is this the knee impedance problem?"
+        )
+    rows: dict[tuple[int, int, int], dict[str, int]] = {}
+    for i, (p, e, a, b) in enumerate(
+        zip(
+            tuples.phase.tolist(),
+            tuples.episode.tolist(),
+            tuples.cycle_start.tolist(),
+            tuples.cycle_end.tolist(),
+            strict=True,
+        )
+    ):
+        rows.setdefault((int(e), int(a), int(b)), {})[str(p)] = i
+    keys = [k for k, v in rows.items() if all(p in v for p in PHASES)]
+    x8 = np.empty((len(keys), 8))
+    u12 = np.empty((len(keys), 12))
+    for r, k in enumerate(keys):
+        for pi, p in enumerate(PHASES):
+            i = rows[k][p]
+            x8[r, 2 * pi : 2 * pi + 2] = x[i]
+            u12[r, 3 * pi : 3 * pi + 3] = u[i]
+    return x8, u12, np.asarray(keys, dtype=np.int64).reshape(-1, 3)
+
+
+def _tuples_config(cfg: Any) -> Any:
+    from gaitdata import tuples as tuples_mod
+
+    config_cls = getattr(tuples_mod, "TuplesConfig", None)
+    if cfg is None:
+        cfg = dict(DEFAULT_KNEE_TUPLES)
+    if isinstance(cfg, str | Path):
+        if config_cls is None:
+            raise ConfigError("gaitdata.tuples.TuplesConfig is not available to read " + str(cfg))
+        loader: Callable[[Any], Any] = getattr(config_cls, "load", None) or config_cls.from_toml
+        return loader(Path(cfg))
+    if isinstance(cfg, dict) and config_cls is not None:
+        return config_cls(**cfg)
+    return cfg
+
+
+def _open_dataset(dataset: Any) -> tuple[Any, dict[str, Any]]:
+    from gaitdata.lerobot import Dataset
+
+    if isinstance(dataset, str | Path):
+        root = Path(dataset)
+        ds = Dataset.open(root)
+    else:
+        ds = dataset
+        root = Path(getattr(ds, "root", ""))
+    info = {
+        "path": str(root),
+        "sha256": dataset_sha256(root) if root.is_dir() else None,
+        "episodes": int(ds.num_episodes),
+        "frames": int(ds.num_frames),
+        "fps": ds.fps,
+    }
+    return ds, info
+
+
+def _is_knee_action(ds: Any, action: str) -> bool:
+    ft = ds.features.get(action)
+    return ft is not None and list(ft.get("names") or []) == list(ACTION_NAMES)
+
+
+def open_loop(
+    policy: Any,
+    dataset: Any,
+    *,
+    mode: str = "auto",
+    tuples_config: Any = None,
+    state: str = "observation.state",
+    action: str = "action",
+    episodes: Sequence[int] | None = None,
+) -> OpenLoopReport:
+    """Replay ``policy`` on every logged state of ``dataset`` (a path or an open Dataset).
+
+    ``mode``: ``"cycle"`` (per-phase knee policy on per-update tuples), ``"frame"`` (per-frame
+    policy on ``state`` vs ``action``) or ``"auto"``. ``tuples_config``: for ``"cycle"``, a
+    ``gaitdata.tuples.TuplesConfig``, a dict of its keys or a TOML path (default: the knee recipe's
+    features, physical units). ``episodes``: restrict frame mode to these episodes.
+    """
+    t0 = time.perf_counter()
+    if mode not in ("auto", "cycle", "frame"):
+        raise ConfigError(f"open_loop: mode must be auto, cycle or frame, got {mode!r}")
+    pol, pol_info = resolve_policy(policy)
+    ds, ds_info = _open_dataset(dataset)
+    if action not in ds.features:
+        raise ConfigError(
+            f"open_loop: dataset {ds_info['path']} has no feature {action!r}; features are "
+            + ", ".join(sorted(ds.features))
+        )
+    if mode == "auto":
+        mode = "cycle" if _is_knee_action(ds, action) else "frame"
+    config: dict[str, Any] = {"mode": mode, "state": state, "action": action}
+    if mode == "cycle":
+        from gaitdata.tuples import extract
+
+        cfg = _tuples_config(tuples_config)
+        tup = extract(ds, cfg)
+        x8, u12, _keys = knee_cycle_arrays(tup)
+        if x8.shape[0] == 0:
+            raise DatasetFormatError(
+                f"{ds_info['path']}: no complete per-update windows (all four phases) to replay; "
+                "check the tuples config (knee, contact, fsm, action features)"
+            )
+        rep = open_loop_arrays(
+            pol,
+            x8,
+            u12,
+            list(ACTION_NAMES),
+            mode="cycle",
+            phase_dims={p: [3 * i, 3 * i + 1, 3 * i + 2] for i, p in enumerate(PHASES)},
+        )
+        config["tuples"] = _cfg_dict(cfg)
+        config["windows"] = int(x8.shape[0])
+        config["window_keys"] = "episode, cycle_start, cycle_end"
+    else:
+        if state not in ds.features:
+            raise ConfigError(
+                f"open_loop: dataset {ds_info['path']} has no feature {state!r}; features are "
+                + ", ".join(sorted(ds.features))
+            )
+        eps = None if episodes is None else list(episodes)
+        x = np.asarray(ds.to_numpy(state, episodes=eps), dtype=np.float64)
+        if x.ndim == 1:
+            x = x[:, None]
+        u = np.asarray(ds.to_numpy(action, episodes=eps), dtype=np.float64)
+        if u.ndim == 1:
+            u = u[:, None]
+        names = list(
+            ds.features[action].get("names") or [f"{action}[{j}]" for j in range(u.shape[1])]
+        )
+        phase = None
+        if "observation.fsm_phase" in ds.features:
+            codes = np.asarray(ds.to_numpy("observation.fsm_phase", episodes=eps)).reshape(-1)
+            inv = {v: k for k, v in PHASE_STATE.items()}
+            phase = np.asarray([inv.get(int(c), str(int(c))) for c in codes])
+        rep = open_loop_arrays(pol, x, u, names, phase=phase, mode="frame")
+    rep.dataset = ds_info
+    rep.policy = pol_info
+    rep.config = config
+    rep.elapsed_s = time.perf_counter() - t0
+    return rep
+
+
+def _cfg_dict(cfg: Any) -> Any:
+    from dataclasses import asdict, is_dataclass
+
+    if is_dataclass(cfg) and not isinstance(cfg, type):
+        return asdict(cfg)
+    if isinstance(cfg, dict):
+        return dict(cfg)
+    to_dict = getattr(cfg, "to_dict", None)
+    return to_dict() if callable(to_dict) else str(cfg)

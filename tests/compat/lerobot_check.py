@@ -1,0 +1,114 @@
+"""Child script run with the lerobot-env python: load datasets with the real lerobot, dump JSON.
+
+Usage: python lerobot_check.py REQUEST.json OUTPUT.json
+REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...]}, ...]
+OUTPUT:  [{"root", "len", "num_episodes", "fps", "features", "columns": {feature: [value per
+          frame]}, "task": [str per frame], "episodes": {"from", "to", "length", "tasks"},
+          "stats": {feature: {stat: list}}, "subset": {...}} | {"root", "error"}, ...]
+Standard library + lerobot only (it runs outside the gaitdata venv).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import traceback
+
+
+def _value(v):  # torch tensor / numpy / python -> JSON value
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    return v
+
+
+def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset(repo_id, root=root)
+    features = [k for k, ft in ds.features.items() if ft["dtype"] not in ("video", "image")]
+    columns: dict[str, list] = {k: [] for k in features}
+    tasks: list[str] = []
+    first = ds[0] if len(ds) else {}
+    dtypes = {k: str(getattr(first.get(k), "dtype", type(first.get(k)).__name__)) for k in features}
+    for i in range(len(ds)):
+        item = ds[i]
+        for k in features:
+            columns[k].append(_value(item[k]))
+        tasks.append(item["task"])
+    eps = ds.meta.episodes
+    import lerobot
+    import torch
+
+    import datasets
+
+    out = {
+        "root": root,
+        "versions": {"lerobot": getattr(lerobot, "__version__", None),
+                     "datasets": datasets.__version__, "torch": torch.__version__},
+        "len": len(ds),
+        "num_episodes": ds.num_episodes,
+        "total_frames": ds.meta.total_frames,
+        "fps": ds.fps,
+        "features": features,
+        "torch_dtypes": dtypes,
+        "columns": columns,
+        "task": tasks,
+        "episodes": {
+            "from": [int(x) for x in eps["dataset_from_index"]],
+            "to": [int(x) for x in eps["dataset_to_index"]],
+            "length": [int(x) for x in eps["length"]],
+            "tasks": [list(x) for x in eps["tasks"]],
+        },
+        "stats": {k: {s: _value(v) for s, v in st.items()}
+                  for k, st in (ds.meta.stats or {}).items()},
+    }
+    if subset:
+        sub = LeRobotDataset(repo_id, root=root, episodes=subset)
+        out["subset"] = {
+            "episodes": subset,
+            "len": len(sub),
+            "index": [int(sub[i]["index"]) for i in range(len(sub))],
+            "episode_index": [int(sub[i]["episode_index"]) for i in range(len(sub))],
+        }
+    return out
+
+
+def write_reference(root: str, spec: dict) -> dict:
+    """Write a dataset with lerobot's own API (so gaitdata can be checked reading it)."""
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {k: {"dtype": v["dtype"], "shape": tuple(v["shape"]), "names": v.get("names")}
+                for k, v in spec["features"].items()}
+    ds = LeRobotDataset.create("gaitdata/reference", fps=spec["fps"], features=features,
+                               root=root, use_videos=False)
+    for ep in spec["episodes"]:
+        for i in range(len(ep["task"])):
+            frame = {k: np.asarray(ep["data"][k][i], dtype=features[k]["dtype"])
+                     for k in features}
+            ds.add_frame({**frame, "task": ep["task"][i]})
+        ds.save_episode()
+    ds.finalize()
+    return {"root": root, "written": True}
+
+
+def main() -> int:
+    with open(sys.argv[1]) as f:
+        request = json.load(f)
+    results = []
+    for req in request:
+        try:
+            if "write" in req:
+                results.append(write_reference(req["root"], req["write"]))
+                continue
+            results.append(dump(req["root"], req["repo_id"], req.get("subset")))
+        except Exception as err:  # report, keep checking the others
+            results.append({"root": req["root"], "error": f"{type(err).__name__}: {err}",
+                            "traceback": traceback.format_exc()})
+    with open(sys.argv[2], "w") as f:
+        json.dump(results, f)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

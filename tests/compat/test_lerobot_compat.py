@@ -1,0 +1,237 @@
+"""The real lerobot 0.4.4 loads what gaitdata writes (and gaitdata reads what lerobot writes).
+
+Runs in the normal test run, never skipped: the lerobot environment is built once into
+<repo>/.cache/lerobot-env (tests/compat/make_lerobot_env.sh; minutes on the first run).
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from lerobot_compat import compare, run_lerobot
+
+from gaitdata.lerobot import Dataset, DatasetWriter, Feature, write_example_dataset
+
+ALL_DTYPES = {
+    "observation.state": Feature("float32", (3,), names=["knee_angle_rad", "knee_vel_rad_s",
+                                                         "load_z_n"],
+                                 extra={"unit": ["rad", "rad/s", "N"]}),
+    "observation.phase_frac": Feature("float32", (1,), names=["phase_frac"]),
+    "action": Feature("float64", (1,), names=["torque_nm"], extra={"unit": ["N*m"]}),
+    "action.impedance": Feature("float64", (3,), names=["k", "b", "theta_e"]),
+    "fsm_state": Feature("int64", (1,)),
+    "counters": Feature("int64", (2,), names=["stride", "sample"]),
+    "in_stance": Feature("bool", (1,)),
+    "contact": Feature("bool", (2,), names=["heel", "toe"]),
+}
+
+
+def _episode(rng: np.random.Generator, n: int) -> dict[str, Any]:
+    return {
+        "observation.state": rng.normal(size=(n, 3)).astype(np.float32),
+        "observation.phase_frac": np.linspace(0, 1, n, dtype=np.float32),
+        "action": rng.normal(size=n) * 30.0,
+        "action.impedance": rng.normal(size=(n, 3)),
+        "fsm_state": rng.integers(0, 4, size=n),
+        "counters": np.stack([np.arange(n) // 50, np.arange(n)], axis=1),
+        "in_stance": rng.random(n) < 0.6,
+        "contact": rng.random((n, 2)) < 0.5,
+    }
+
+
+C3D = "gaitalytics_treadmill_events.c3d"
+C3D_ANGLES = ("LKneeAngles", "RKneeAngles", "LHipAngles", "RHipAngles", "LAnkleAngles",
+              "RAnkleAngles")
+
+
+def write_c3d_strides(path: Path, root: Path) -> dict[str, Any]:
+    """A real Vicon trial as a dataset: one episode per left stride (foot strike to foot strike).
+
+    observation.state = sagittal hip/knee/ankle angles of both legs, converted deg -> rad.
+    """
+    import hashlib
+
+    import ezc3d
+
+    c = ezc3d.c3d(str(path))
+    params = c["parameters"]
+    labels = list(params["POINT"]["LABELS"]["value"])
+    rate = float(c["header"]["points"]["frame_rate"])
+    first = int(c["header"]["points"]["first_frame"])
+    pts = c["data"]["points"]
+    state = np.stack([pts[0, labels.index(lab), :] for lab in C3D_ANGLES], axis=1)
+    state_rad = np.deg2rad(state)
+    ev = params["EVENT"]
+    times = np.asarray(ev["TIMES"]["value"], dtype=np.float64)[1]
+    strikes = sorted(
+        round(float(t) * rate) - first
+        for t, lab, ctx in zip(times, ev["LABELS"]["value"], ev["CONTEXTS"]["value"], strict=True)
+        if lab == "Foot Strike" and ctx == "Left"
+    )
+    strikes = [s for s in strikes if 0 <= s <= len(state_rad)]
+    sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    features = {"observation.state": Feature(
+        "float32", (6,),
+        names=[lab.replace("Angles", "_flexion_rad").lower() for lab in C3D_ANGLES],
+        extra={"unit": ["rad"] * 6})}
+    with DatasetWriter(root, fps=int(rate), features=features, robot_type="human_gait_lab",
+                       gaitdata_meta={"sources": [{"path": C3D, "sha256": sha}]}) as w:
+        for a, b in itertools.pairwise(strikes):
+            w.add_episode({"observation.state": state_rad[a:b]}, task="treadmill walking",
+                          metadata={"source": C3D, "frames": [a, b]})
+    return {"strikes": strikes, "state_rad": state_rad}
+
+
+@pytest.fixture(scope="module")
+def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Path
+                    ) -> dict[str, Any]:
+    base = tmp_path_factory.mktemp("compat")
+    rng = np.random.default_rng(42)
+    roots: dict[str, Path] = {}
+
+    roots["all_dtypes"] = base / "all_dtypes"
+    tasks = ["level walking", "stairs ascent", "level walking", "ramp descent", "stairs ascent"]
+    with DatasetWriter(roots["all_dtypes"], fps=200, features=ALL_DTYPES,
+                       data_file_size_mb=0.01) as w:
+        for n, task in zip((300, 120, 1, 250, 90), tasks, strict=True):
+            w.add_episode(_episode(rng, n), task=task)
+
+    roots["appended"] = base / "appended"
+    with DatasetWriter(roots["appended"], fps=100, features=ALL_DTYPES) as w:
+        w.add_episode(_episode(rng, 80), task="walk")
+        w.add_episode(_episode(rng, 60), task="run")
+    with DatasetWriter(roots["appended"], fps=100, features=ALL_DTYPES, mode="append") as w:
+        w.add_episode(_episode(rng, 70), task="stairs")
+        w.add_episode(_episode(rng, 50), task="walk")
+
+    roots["example"] = base / "example"
+    write_example_dataset(roots["example"])
+
+    roots["c3d_real"] = base / "c3d_real"
+    c3d = write_c3d_strides(gait_data_dir / C3D, roots["c3d_real"])
+
+    ref_root = base / "lerobot_written"
+    ref_spec: dict[str, Any] = {
+        "fps": 50,
+        "features": {"observation.state": {"dtype": "float32", "shape": [2], "names": ["a", "b"]},
+                     "counters": {"dtype": "int64", "shape": [2], "names": None}},
+        "episodes": [
+            {"task": ["walk"] * 6, "data": {"observation.state": [[i, -i] for i in range(6)],
+                                            "counters": [[i, 2 * i] for i in range(6)]}},
+            {"task": ["stairs"] * 4, "data": {"observation.state": [[0.5, i] for i in range(4)],
+                                              "counters": [[7, i] for i in range(4)]}},
+        ],
+    }
+    reqs: list[dict[str, Any]] = [
+        {"root": str(p), "repo_id": f"gaitdata/{k}",
+         "subset": [Dataset.open(p).num_episodes - 1, 0]}
+        for k, p in roots.items()
+    ]
+    reqs.append({"root": str(ref_root), "write": ref_spec})
+    results = dict(zip([*roots, "lerobot_written"], run_lerobot(reqs), strict=True))
+    # gaitdata appends to the dataset lerobot wrote; lerobot must load the result
+    roots["lerobot_appended"] = base / "lerobot_appended"
+    if results["lerobot_written"].get("written"):
+        shutil.copytree(ref_root, roots["lerobot_appended"])
+        with DatasetWriter(roots["lerobot_appended"], fps=50, features=None, mode="append") as w:
+            w.add_episode({"observation.state": np.full((3, 2), 0.25, np.float32),
+                           "counters": np.array([[1, 2], [3, 4], [5, 6]])}, task="ramp")
+        results.update(zip(["lerobot_appended"], run_lerobot([{
+            "root": str(roots["lerobot_appended"]), "repo_id": "gaitdata/lerobot_appended",
+            "subset": [2]}]), strict=True))
+    return {"roots": roots, "results": results, "ref_spec": ref_spec, "c3d": c3d}
+
+
+def test_multiple_data_files_were_forced(lerobot_results: dict[str, Any]) -> None:
+    root = lerobot_results["roots"]["all_dtypes"]
+    files = sorted((root / "data").glob("*/*.parquet"))
+    assert len(files) >= 2
+    ds = Dataset.open(root)
+    assert ds.episodes["data/file_index"].nunique() >= 2 and len(ds.tasks) == 3
+
+
+@pytest.mark.parametrize("name", ["all_dtypes", "appended", "example", "c3d_real",
+                                  "lerobot_appended"])
+def test_real_lerobot_loads_ours_with_zero_mismatches(lerobot_results: dict[str, Any],
+                                                      name: str) -> None:
+    root = lerobot_results["roots"][name]
+    seen = lerobot_results["results"][name]
+    assert "error" not in seen, seen.get("traceback")
+    mismatches = compare(root, seen)
+    assert mismatches == []
+    assert seen["versions"]["lerobot"] == "0.4.4", seen["versions"]
+    ds = Dataset.open(root)
+    assert seen["len"] == ds.num_frames > 0
+    assert len(seen["task"]) == ds.num_frames
+    assert set(seen["columns"]) == set(ds.features)
+    assert seen["subset"]["len"] == sum(
+        ds.episode_bounds(e)[1] - ds.episode_bounds(e)[0] for e in seen["subset"]["episodes"])
+
+
+def test_compare_detects_mismatches(lerobot_results: dict[str, Any]) -> None:
+    """The comparison is not vacuous: a changed value, task, bound or stat is reported."""
+    root = lerobot_results["roots"]["all_dtypes"]
+    seen = copy.deepcopy(lerobot_results["results"]["all_dtypes"])
+    seen["columns"]["observation.state"][17][1] += 1e-3
+    seen["columns"]["contact"][3][0] = not seen["columns"]["contact"][3][0]
+    seen["task"][5] = "something else"
+    seen["episodes"]["to"][0] += 1
+    seen["stats"]["action"]["q50"][0] += 1.0
+    seen["len"] += 1
+    text = "\n".join(compare(root, seen))
+    for needle in ("feature 'observation.state': 1 frames differ (first at 17",
+                   "feature 'contact': 1 frames differ (first at 3", "item['task'] differs",
+                   "episode boundaries differ", "stats action.q50", "len(dataset)"):
+        assert needle in text, text
+
+
+def test_gaitdata_reads_a_lerobot_written_dataset(lerobot_results: dict[str, Any]) -> None:
+    seen = lerobot_results["results"]["lerobot_written"]
+    assert seen.get("written"), seen.get("traceback")
+    ds = Dataset.open(seen["root"])
+    spec = lerobot_results["ref_spec"]
+    assert ds.num_episodes == 2 and ds.num_frames == 10 and ds.tasks == ["walk", "stairs"]
+    want = np.concatenate([np.asarray(e["data"]["observation.state"], np.float32)
+                           for e in spec["episodes"]])
+    np.testing.assert_array_equal(ds.to_numpy("observation.state"), want)
+    np.testing.assert_array_equal(ds.to_numpy("observation.state.b", episodes=1),
+                                  np.arange(4, dtype=np.float32))
+    assert ds.to_numpy("counters", episodes=[1])[:, 0].tolist() == [7] * 4
+    assert ds.stats["counters"]["max"].tolist() == [7, 10]
+
+
+def test_real_c3d_trial_round_trip(lerobot_results: dict[str, Any]) -> None:
+    """Known answer on a real recording: 11 left foot strikes -> 10 strides, C3D values kept."""
+    c3d = lerobot_results["c3d"]
+    ds = Dataset.open(lerobot_results["roots"]["c3d_real"])
+    strikes = c3d["strikes"]
+    assert len(strikes) == 11 and ds.num_episodes == 10 and ds.fps == 100
+    assert [ds.episode_bounds(e)[1] - ds.episode_bounds(e)[0] for e in range(10)] == list(
+        np.diff(strikes))
+    np.testing.assert_array_equal(
+        ds.to_numpy("observation.state"),
+        c3d["state_rad"][strikes[0]:strikes[-1]].astype(np.float32))
+    knee = ds.to_numpy("observation.state.lknee_flexion_rad")
+    assert 0.9 < knee.max() < 1.3  # ~55-70 deg peak swing flexion
+    assert ds.episode_metadata(3)["frames"] == [strikes[3], strikes[4]]
+    assert len(ds.meta["sources"][0]["sha256"]) == 64
+    seen = lerobot_results["results"]["c3d_real"]
+    assert seen["episodes"]["length"] == list(np.diff(strikes))
+
+
+def test_append_to_a_lerobot_written_dataset(lerobot_results: dict[str, Any]) -> None:
+    ds = Dataset.open(lerobot_results["roots"]["lerobot_appended"])
+    assert ds.num_episodes == 3 and ds.tasks == ["walk", "stairs", "ramp"]
+    assert ds.episodes["data/file_index"].tolist() == [0, 0, 1]
+    assert ds.to_numpy("counters", episodes=2).tolist() == [[1, 2], [3, 4], [5, 6]]
+    assert lerobot_results["results"]["lerobot_appended"]["task"][-1] == "ramp"

@@ -1,0 +1,127 @@
+"""`gait demo` end to end at small sizes, and open-loop replay on the dataset the demo ingested.
+
+One demo run (module fixture) feeds every test: simulate -> MCAP bag -> ingest -> segment ->
+tuples -> fit -> validate -> report.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from gaitdata.errors import ConfigError
+from gaitdata.knee import ACTION_NAMES
+from gaitdata.tuples import TupleSet
+from replay.demo import DemoResult, recipe_path, run_demo
+from replay.open_loop import knee_cycle_arrays, open_loop
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[DemoResult, Path, list[str]]:
+    out = tmp_path_factory.mktemp("demo") / "out"
+    lines: list[str] = []
+    res = run_demo(
+        out,
+        seed=0,
+        sessions=2,
+        session_updates=8,
+        episodes=2,
+        updates=3,
+        hold_updates=1,
+        log=lines.append,
+    )
+    return res, out, lines
+
+
+def test_demo_runs_every_stage_and_writes_the_report(
+    demo: tuple[DemoResult, Path, list[str]],
+) -> None:
+    res, out, lines = demo
+    stages = ["simulate", "ingest", "segment", "tuples", "fit", "validate", "report"]
+    assert list(res.timings_s) == stages
+    for i, name in enumerate(stages, 1):
+        assert any(line.startswith(f"[{i}/7] {name}") and line.endswith(" s)") for line in lines)
+    assert res.status == (0 if res.report.passed else 1)
+    for k in ("json", "markdown", "errors", "impedance", "knee"):
+        p = res.paths[f"report.{k}"]
+        assert p.is_file() and p.parent == out / "report"
+        assert any(str(p) in line for line in lines)  # the summary prints every path
+    d = json.loads(res.paths["report.json"].read_text())
+    assert isinstance(d["passed"], bool) and len(d["gates"]) == 7
+    assert d["policy"]["sha256"] and d["config"]["demo"]["validation_seed"] == 1
+    assert d["config"]["episodes"] == 2 and d["config"]["total_updates"] == 4
+    dist = d["config"]["demo"]["initial_sets_min_distance_to_training"]
+    assert dist is None or dist > 0  # the validation starts were never logged in training
+    assert (out / "dataset" / "meta" / "info.json").is_file()
+    assert (out / "policy" / "policy.json").is_file()
+    assert TupleSet.load(out / "tuples.parquet").phases == ["STF", "STE", "SWF", "SWE"]
+    bags = [p for p in res.paths["recording"].rglob("*.mcap")] or [res.paths["recording"]]
+    assert bags[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
+
+
+def test_demo_refuses_a_foreign_folder_and_reruns_its_own(tmp_path: Path) -> None:
+    (tmp_path / "dataset").mkdir()
+    with pytest.raises(ConfigError, match="not a demo folder"):
+        run_demo(tmp_path, log=lambda s: None)
+    assert (tmp_path / "dataset").is_dir()  # untouched
+
+
+def test_recipe_is_found_and_packaged_copy_matches() -> None:
+    p = recipe_path()
+    assert p.is_file() and "observation.state" in p.read_text()
+    from importlib import resources
+
+    shipped = resources.files("gaitdata").joinpath("data/knee-fsm-sim.toml")
+    repo = Path(__file__).resolve().parents[2] / "datasets" / "knee-fsm-sim" / "mapping.toml"
+    assert shipped.read_text() == repo.read_text(), "refresh gaitdata/data/knee-fsm-sim.toml"
+
+
+class _LoggedReplay:
+    def __init__(self, x8: NDArray[np.float64], u12: NDArray[np.float64]) -> None:
+        self.table = {r.tobytes(): a for r, a in zip(x8, u12, strict=True)}
+
+    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.stack([self.table[r.tobytes()] for r in np.ascontiguousarray(x)])
+
+
+def test_open_loop_on_the_demo_dataset(demo: tuple[DemoResult, Path, list[str]]) -> None:
+    _, out, _ = demo
+    rep = open_loop(out / "policy", out / "dataset")
+    assert rep.mode == "cycle" and rep.action_names == list(ACTION_NAMES)
+    assert rep.n_samples > 0 and [g.name for g in rep.gates] == ["finite", "action_bounds"]
+    assert rep.passed  # the fitted policy's actions are finite and inside Table I
+    assert all(np.isfinite(m["mae"]) for m in rep.metrics.values())
+    # replaying the logged action on the same windows gives exactly zero error
+    from gaitdata.lerobot import Dataset
+    from gaitdata.tuples import extract
+    from replay.open_loop import DEFAULT_KNEE_TUPLES
+
+    x8, u12, _ = knee_cycle_arrays(extract(Dataset.open(out / "dataset"), DEFAULT_KNEE_TUPLES))
+    zero = open_loop(_LoggedReplay(x8, u12), out / "dataset")
+    assert zero.n_samples == rep.n_samples == len(x8)
+    assert all(m["max_abs_error"] == 0.0 for m in zero.metrics.values())
+
+
+def test_gait_replay_dataset_cli(
+    run_gait: Any, demo: tuple[DemoResult, Path, list[str]], tmp_path: Path
+) -> None:
+    _, out, _ = demo
+    status, stdout, _ = run_gait(
+        "replay", out / "policy", "--dataset", out / "dataset", "--report", tmp_path / "ol"
+    )
+    assert status == 0 and "open-loop replay (cycle mode)" in stdout
+    d = json.loads((tmp_path / "ol" / "report.json").read_text())
+    assert d["dataset"]["sha256"] and d["kind"] == "open_loop"
+
+
+def test_gait_demo_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
+    status, _, err = run_gait("demo", "--out", tmp_path / "d", "--episodes", "0")
+    assert status == 2 and "--episodes" in err and not (tmp_path / "d").exists()
+    (tmp_path / "f").write_text("x")
+    status, _, err = run_gait("demo", "--out", tmp_path / "f")
+    assert status == 2 and "is a file" in err

@@ -1,0 +1,181 @@
+"""Open-loop replay: metric known answers, the zero-error property, per-phase grouping."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+from numpy.typing import NDArray
+
+from gaitdata.errors import ConfigError
+from gaitdata.knee import ACTION_NAMES, IMPEDANCE_PARAMS, PHASES, STATE_NAMES
+from gaitdata.lerobot import DatasetWriter, Feature
+from gaitdata.tuples import TupleSet
+from replay.open_loop import action_metrics, knee_cycle_arrays, open_loop, open_loop_arrays
+from replay.report import write_report
+
+
+class Lookup:
+    """A policy that returns the logged action of a logged state (exact replay)."""
+
+    def __init__(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> None:
+        self.table = {row.tobytes(): a for row, a in zip(np.ascontiguousarray(x), u, strict=True)}
+
+    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.stack([self.table[r.tobytes()] for r in np.ascontiguousarray(x)])
+
+
+class Offset:
+    def __init__(self, base: Any, delta: NDArray[np.float64]) -> None:
+        self.base, self.delta = base, delta
+
+    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = self.base.predict(x) + self.delta
+        return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(1, 30).flatmap(
+        lambda n: st.tuples(
+            arrays(np.float64, (n, 3), elements=st.floats(-1e3, 1e3), unique=False),
+            arrays(np.float64, (n, 2), elements=st.floats(-10, 10)),
+        )
+    )
+)
+def test_replaying_the_logged_action_gives_zero_error(xu: tuple[Any, Any]) -> None:
+    x, u = xu
+    # duplicate states with different actions cannot be replayed by any policy: keep the first
+    _, first = np.unique(x, axis=0, return_index=True)
+    x, u = x[np.sort(first)], u[np.sort(first)]
+    rep = open_loop_arrays(Lookup(x, u), x, u, ["a", "b"])
+    for m in rep.metrics.values():
+        assert m["mae"] == 0.0 and m["rmse"] == 0.0 and m["max_abs_error"] == 0.0
+        assert m["bias"] == 0.0 and m["n"] == len(x)
+    assert rep.passed
+
+
+def test_metrics_known_answer() -> None:
+    m = action_metrics(np.array([1.0, 2.0, 3.0, 4.0]), np.array([1.0, 1.0, 5.0, 4.0]))
+    # errors 0, +1, −2, 0
+    assert m == {"mae": 0.75, "rmse": pytest.approx(np.sqrt(5 / 4)), "max_abs_error": 2.0,
+                 "bias": -0.25, "n": 4}
+
+
+def test_constant_offset_is_the_bias_per_dimension_and_per_phase() -> None:
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 4))
+    u = rng.normal(size=(50, 2))
+    phase = np.array(["STF", "SWF"] * 25)
+    rep = open_loop_arrays(Offset(Lookup(x, u), np.array([0.5, -2.0])), x, u, ["k", "b"],
+                           phase=phase)
+    assert rep.metrics["k"]["bias"] == pytest.approx(0.5)
+    assert rep.metrics["b"]["mae"] == pytest.approx(2.0)
+    assert set(rep.per_phase) == {"STF", "SWF"}
+    assert rep.per_phase["SWF"]["b"]["bias"] == pytest.approx(-2.0)
+    assert rep.per_phase["SWF"]["b"]["n"] == 25
+
+
+def _knee_tuples(n_windows: int, seed: int = 0, missing: bool = False) -> TupleSet:
+    rng = np.random.default_rng(seed)
+    rows = []
+    for w in range(n_windows):
+        for p in PHASES:
+            if missing and w == 0 and p == "SWE":
+                continue
+            rows.append((p, w // 3, 7 * w, 7 * w + 7))
+    n = len(rows)
+    return TupleSet(
+        x=rng.normal(scale=0.03, size=(n, 2)), u=rng.normal(scale=0.01, size=(n, 3)),
+        x_next=rng.normal(scale=0.03, size=(n, 2)), state_names=list(STATE_NAMES),
+        action_names=list(IMPEDANCE_PARAMS), phase=np.array([r[0] for r in rows]),
+        episode=np.array([r[1] for r in rows]), cycle_start=np.array([r[2] for r in rows]),
+        cycle_end=np.array([r[3] for r in rows]),
+    )
+
+
+def test_knee_cycle_arrays_joins_phases_phase_major() -> None:
+    ts = _knee_tuples(4, missing=True)
+    x8, u12, keys = knee_cycle_arrays(ts)
+    assert x8.shape == (3, 8) and u12.shape == (3, 12)  # window 0 lacks SWE: dropped
+    assert keys[0].tolist() == [0, 7, 14]
+    r = np.flatnonzero((ts.phase == "SWF") & (ts.cycle_start == 7))[0]
+    np.testing.assert_array_equal(x8[0, 4:6], ts.x[r])
+    np.testing.assert_array_equal(u12[0, 6:9], ts.u[r])
+
+
+def test_knee_cycle_arrays_denormalises() -> None:
+    ts = _knee_tuples(2)
+    x_phys, u_phys, _ = ts.denormalize()
+    ts.x_scale, ts.u_scale = np.array([0.1, 0.05]), np.array([2.0, 0.5, 0.02])
+    ts.x, ts.u = x_phys / ts.x_scale, u_phys / ts.u_scale
+    x8, u12, _ = knee_cycle_arrays(ts)
+    np.testing.assert_allclose(x8[0, :2], x_phys[0])
+    np.testing.assert_allclose(u12[0, :3], u_phys[0])
+
+
+def test_per_phase_knee_policy_zero_error_and_bounds_gate() -> None:
+    x8, u12, _ = knee_cycle_arrays(_knee_tuples(5))
+    u12 = u12 * 1e-3  # well inside Table I
+    dims = {p: [3 * i, 3 * i + 1, 3 * i + 2] for i, p in enumerate(PHASES)}
+    rep = open_loop_arrays(Lookup(x8, u12), x8, u12, list(ACTION_NAMES), phase_dims=dims,
+                           mode="cycle")
+    assert rep.passed and [g.name for g in rep.gates] == ["finite", "action_bounds"]
+    assert all(m["max_abs_error"] == 0.0 for m in rep.metrics.values())
+    assert list(rep.per_phase["STE"]) == list(ACTION_NAMES[3:6])
+    big = np.zeros(12)
+    big[ACTION_NAMES.index("SWF.stiffness_nm_per_rad")] = 5.0  # far beyond 0.01 N·m/deg
+    bad = open_loop_arrays(Offset(Lookup(x8, u12), big), x8, u12, list(ACTION_NAMES),
+                           phase_dims=dims, mode="cycle")
+    assert [g.name for g in bad.failed_gates] == ["action_bounds"]
+    assert {v.what for v in bad.gates[1].violations} == {"SWF.stiffness_nm_per_rad"}
+
+
+def test_shape_mismatch_is_a_config_error() -> None:
+    class Wrong:
+        def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.zeros((len(x), 5))
+
+    with pytest.raises(ConfigError, match=r"expected \(4, 2\)"):
+        open_loop_arrays(Wrong(), np.zeros((4, 3)), np.zeros((4, 2)), ["a", "b"])
+
+
+def _frame_dataset(root: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    rng = np.random.default_rng(1)
+    xs, us = [], []
+    feats = {
+        "observation.state": Feature(dtype="float64", shape=(3,),
+                                     names=["knee_angle", "knee_velocity", "load_z"]),
+        "observation.fsm_phase": Feature(dtype="int64", shape=(1,), names=["fsm_state"]),
+        "action": Feature(dtype="float64", shape=(1,), names=["knee_torque_nm"]),
+    }
+    with DatasetWriter(root, fps=100, features=feats) as w:
+        for _ in range(2):
+            x = rng.normal(size=(40, 3))
+            u = rng.normal(size=(40, 1))
+            w.add_episode({"observation.state": x, "observation.fsm_phase":
+                           (np.arange(40) // 10 % 4)[:, None], "action": u}, task="walking")
+            xs.append(x)
+            us.append(u)
+    return np.concatenate(xs), np.concatenate(us)
+
+
+def test_frame_mode_on_a_dataset_with_report(tmp_path: Path) -> None:
+    x, u = _frame_dataset(tmp_path / "ds")
+    rep = open_loop(Offset(Lookup(x, u), np.array([0.1])), tmp_path / "ds")
+    assert rep.mode == "frame" and rep.n_samples == 80
+    assert rep.metrics["knee_torque_nm"]["bias"] == pytest.approx(0.1)
+    assert set(rep.per_phase) == set(PHASES)
+    assert rep.dataset["sha256"] and len(rep.dataset["sha256"]) == 64
+    paths = write_report(rep, tmp_path / "rep")
+    d = json.loads(paths["json"].read_text())
+    assert d["passed"] is True and d["kind"] == "open_loop"
+    assert d["dataset"]["sha256"] == rep.dataset["sha256"] and "gates" in d
+    assert paths["actions"].read_bytes()[:4] == b"\x89PNG"
+    assert "knee_torque_nm" in paths["markdown"].read_text()
