@@ -51,8 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
             "gaitdata: recorded gait logs of prostheses, orthoses and exoskeletons -> LeRobot v3.0 "
             "datasets -> gait cycles and tuples -> offline policies -> validation by replay."
         ),
-        epilog="Run `gait COMMAND --help` for a command's options. Exit status: 0 ok, 1 a safety gate "
-        "failed, 2 bad input.",
+        epilog="Run `gait COMMAND --help` for a command's options. Exit status: 0 ok, "
+        "1 a safety gate failed, 2 bad input.",
     )
     parser.add_argument("--version", action="version", version=f"gaitdata {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -27,10 +27,7 @@ class GaitDataError(Exception):
     exit_code: int = 2
 
     def __init__(self, message: str | Iterable[str]) -> None:
-        if isinstance(message, str):
-            problems = [message]
-        else:
-            problems = [str(m) for m in message]
+        problems = [message] if isinstance(message, str) else [str(m) for m in message]
         if not problems:
             problems = ["unknown error"]
         self.problems: list[str] = problems

@@ -18,17 +18,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "NORMATIVE_TOE_OFF_FRAC",
-    "control_points",
-    "normative_knee_curve",
-    "target_points",
     "ACTION_NAMES",
     "IMPEDANCE_PARAMS",
+    "NORMATIVE_TOE_OFF_FRAC",
     "PHASES",
     "PHASE_STATE",
     "STATE_NAMES",
     "TABLE_I_BOUNDS",
     "action_bounds",
+    "control_points",
+    "normative_knee_curve",
+    "target_points",
 ]
 
 PHASES: tuple[str, ...] = ("STF", "STE", "SWF", "SWE")
@@ -37,7 +37,11 @@ PHASES: tuple[str, ...] = ("STF", "STE", "SWF", "SWE")
 PHASE_STATE: dict[str, int] = {p: i for i, p in enumerate(PHASES)}
 """Integer FSM state logged by devices and our simulator: STF=0, STE=1, SWF=2, SWE=3."""
 
-IMPEDANCE_PARAMS: tuple[str, ...] = ("stiffness_nm_per_rad", "damping_nms_per_rad", "equilibrium_rad")
+IMPEDANCE_PARAMS: tuple[str, ...] = (
+    "stiffness_nm_per_rad",
+    "damping_nms_per_rad",
+    "equilibrium_rad",
+)
 """Per-phase impedance parameters, in the order of the action vector u = [ΔK, ΔB, Δθe]."""
 
 STATE_NAMES: tuple[str, ...] = ("peak_error_rad", "duration_error")
@@ -48,7 +52,8 @@ ACTION_NAMES: tuple[str, ...] = tuple(f"{p}.{q}" for p in PHASES for q in IMPEDA
 
 _DEG = math.pi / 180.0
 
-# Table I, "Bounds on the actions", as (low, high) per phase for [K (N·m/deg), B (N·m·s/deg), θe (deg)],
+# Table I, "Bounds on the actions", as (low, high) per phase for
+# [K (N·m/deg), B (N·m·s/deg), θe (deg)],
 # converted to SI: a per-degree quantity is multiplied by 180/π, an angle by π/180.
 _TABLE_I_DEG: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float]]] = {
     "STF": ((-0.1, 0.1), (-0.001, 0.001), (-1.0, 1.0)),
@@ -76,12 +81,15 @@ def action_bounds(phase: str) -> NDArray[np.float64]:
     try:
         return TABLE_I_BOUNDS[phase].copy()
     except KeyError:
-        raise KeyError(f"unknown FSM phase {phase!r}: expected one of {', '.join(PHASES)}") from None
+        raise KeyError(
+            f"unknown FSM phase {phase!r}: expected one of {', '.join(PHASES)}"
+        ) from None
 
 
 # ---------------------------------------------------------------------------------------------
 # Normative target points (paper Fig. 1c: "target points were set to resemble the corresponding
 # points in normative knee kinematics measured in able-bodied individuals").
+
 
 def normative_knee_curve(
     cadence: str = "natural",
@@ -99,7 +107,13 @@ def normative_knee_curve(
     lines = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
     for rec in csv.DictReader(lines):
         if rec["cadence"] == cadence:
-            rows.append((float(rec["percent_stride"]), float(rec["knee_deg_mean"]), float(rec["knee_deg_sd"])))
+            rows.append(
+                (
+                    float(rec["percent_stride"]),
+                    float(rec["knee_deg_mean"]),
+                    float(rec["knee_deg_sd"]),
+                )
+            )
     if not rows:
         raise KeyError(f"unknown cadence {cadence!r}: expected slow, natural or fast")
     arr = np.asarray(rows, dtype=np.float64)
@@ -169,7 +183,8 @@ def target_points(cadence: str = "natural", n: int = 1001) -> NDArray[np.float64
     """Normative target points, shape (4, 2): per phase (knee angle in rad, time fraction).
 
     Computed by :func:`control_points` on Winter's curve resampled to ``n`` points with a periodic
-    cubic spline; for natural cadence about (21.7°, 14 %), (7.7°, 40 %), (64.9°, 72 %), (0.5°, 98 %).
+    cubic spline; for natural cadence about (21.7°, 14 %), (7.7°, 40 %), (64.9°, 72 %),
+    (0.5°, 98 %).
     """
     from scipy.interpolate import CubicSpline
 

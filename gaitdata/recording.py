@@ -8,7 +8,7 @@ header stamp) until the mapping chooses one.
 Reader contract (implemented by each module of ``gaitdata.sources``)::
 
     class Reader(Protocol):
-        format: str                                   # e.g. "ros1", "ros2", "mcap", "mat", "csv", "c3d"
+        format: str                           # "ros1", "ros2", "mcap", "mat", "csv", "c3d", …
         def __init__(self, path: Path, *, msg_dir: Path | None = None) -> None: ...
         def inspect(self) -> Inspection: ...          # what a user needs to write a mapping
         def read(self, fields: Sequence[FieldRef] | None = None, *,
@@ -48,9 +48,9 @@ __all__ = [
 class FieldRef:
     """Where one scalar signal lives in a recording.
 
-    ``topic``: ROS topic, MATLAB struct path, ``""`` for a table, ``"points"`` / ``"analogs"`` for C3D.
-    ``field``: dotted path with ``[i]`` indexes (``wrench.force.z``, ``position[0]``), a struct field,
-    a column label, or a C3D label with component (``RKneeAngles[0]``).
+    ``topic``: ROS topic, MATLAB struct path, ``""`` for a table, ``"points"`` / ``"analogs"``
+    for C3D. ``field``: dotted path with ``[i]`` indexes (``wrench.force.z``, ``position[0]``),
+    a struct field, a column label, or a C3D label with component (``RKneeAngles[0]``).
     ``key``: for JointState-style messages, select the array element whose entry in the parallel
     ``name`` list equals ``key``.
     """
@@ -111,7 +111,7 @@ class Series:
     unit: str | None = None
 
     def times(self, clock: str) -> NDArray[np.int64]:
-        """The timestamps of the chosen clock: ``"header"`` falls back to log time without headers."""
+        """The timestamps of the chosen clock (``"header"`` falls back to log time)."""
         if clock == "header" and self.t_header_ns is not None:
             return self.t_header_ns
         return self.t_log_ns

@@ -323,7 +323,7 @@ class TuplesConfig:
             if v == "auto":
                 kw["sign"] = "auto"
             elif v not in (1, -1) or isinstance(v, bool):
-                problems.append(f"{where}: sign must be 1, -1 or \"auto\", got {v!r}")
+                problems.append(f'{where}: sign must be 1, -1 or "auto", got {v!r}')
             else:
                 kw["sign"] = float(v)
         if kw.get("normalize_scope", "phase") not in ("phase", "global"):
@@ -379,7 +379,13 @@ def _windows(cyc: Any, action_cols: list[str], average: int) -> list[tuple[int, 
         if start is not None and (
             cycles[i] != cycles[i - 1] + 1 or np.any(acts[i] != acts[start]) or i - start >= average
         ):
-            out.append((start, i - 1, int(cycles[start]), i - start >= average))
+            # "split" only when the length alone ended it (same action, next cycle adjacent)
+            only_length = bool(
+                i - start >= average
+                and cycles[i] == cycles[i - 1] + 1
+                and not np.any(acts[i] != acts[start])
+            )
+            out.append((start, i - 1, int(cycles[start]), only_length))
             start = None
         if start is None:
             start = i

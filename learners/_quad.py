@@ -68,12 +68,14 @@ def project_psd(s: NDArray[np.float64]) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class PsdLstsqResult:
-    """Solution of :func:`psd_lstsq`: ``S`` (p, p), whether S ⪰ 0 was active, iterations, rank."""
+    """Solution of :func:`psd_lstsq`: ``S`` (p, p), whether S ⪰ 0 was active, iterations, rank,
+    and ``converged`` (False when the projected-gradient solve stopped at ``max_iter``)."""
 
     S: NDArray[np.float64]
     constrained: bool
     iterations: int
     rank: int
+    converged: bool = True
 
 
 def psd_lstsq(
@@ -114,6 +116,7 @@ def psd_lstsq(
     y = x.copy()
     t = 1.0
     it = 0
+    converged = max_iter == 0
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is reported
         x_new = svec(project_psd(smat(y - (h @ y - g) / lip, p)))
         step = x_new - x
@@ -123,5 +126,8 @@ def psd_lstsq(
         y = x_new + ((t - 1.0) / t_new) * step
         x, t = x_new, t_new
         if float(np.linalg.norm(step)) <= tol * max(1.0, float(np.linalg.norm(x))):
+            converged = True
             break
-    return PsdLstsqResult(project_psd(smat(x, p)), True, it, rank)
+    else:
+        converged = False
+    return PsdLstsqResult(project_psd(smat(x, p)), True, it, rank, converged)

@@ -189,6 +189,9 @@ def data_hash(ts: TupleSet) -> str:
         h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
     for s in (ts.x_scale, ts.u_scale):
         h.update(b"-" if s is None else np.ascontiguousarray(s, dtype="<f8").tobytes())
+    for table in (getattr(ts, "phase_x_scale", None), getattr(ts, "phase_u_scale", None)):
+        for k, v in sorted((table or {}).items()):
+            h.update(k.encode() + np.ascontiguousarray(v, dtype="<f8").tobytes())
     h.update("\x1f".join(ts.state_names).encode() + b"\x1e" + "\x1f".join(ts.action_names).encode())
     h.update("\x1f".join(ts.phase.tolist()).encode())
     return "sha256:" + h.hexdigest()

@@ -18,6 +18,7 @@ def convergence_plot(histories: Mapping[str, NDArray[np.float64]], path: Path) -
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     names = list(histories)
     cols = 2 if len(names) > 1 else 1
@@ -31,6 +32,7 @@ def convergence_plot(histories: Mapping[str, NDArray[np.float64]], path: Path) -
         if positive.any():
             ax.semilogy(it[positive], h[positive], marker="o", markersize=3)
         ax.set_title(f"({chr(ord('a') + k)}) {name}" if len(names) > 1 else name)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_xlabel("iteration i")
         ax.set_ylabel(r"$\|S^{(i)} - S^{(i-1)}\|_F$")
         ax.grid(True, which="both", alpha=0.3)

@@ -74,7 +74,7 @@ from learners.qp import BoxQP
 __all__ = ["QuadraticPolicyIteration", "bounds_param", "weight_param"]
 
 Array = NDArray[np.float64]
-_Evaluate = Callable[[Array, Array], tuple[Array, bool]]
+_Evaluate = Callable[[Array, Array], tuple[Array, int]]
 _Improve = Callable[[Array, Array, Array], Array]
 
 
@@ -158,7 +158,8 @@ class QuadraticPolicyIteration(Learner):
     Fitted attributes: ``S_`` (p, p) with p = dx + du, normalised coordinates; ``n_iter_``;
     ``history_`` (n_iter_ − 1,) ‖ΔS‖_F per iteration; ``converged_``; ``x_scale_`` (dx,),
     ``u_scale_`` (du,); ``K_`` (du, dx) unconstrained gain (ũ = −K_ x̃); ``ridge_``; ``psd_active_``
-    (iterations where S ⪰ 0 was active); ``state_names_``, ``action_names_``, ``data_hash_``,
+    (iterations where S ⪰ 0 was active); ``psd_capped_`` (of those, solves stopped at their step
+    limit: S then approximate); ``state_names_``, ``action_names_``, ``data_hash_``,
     ``n_tuples_``.
     """
 
@@ -229,7 +230,7 @@ class QuadraticPolicyIteration(Learner):
         u_next = np.broadcast_to(np.clip(0.0, lo, hi), (n, du)).copy()  # π⁽¹⁾ = 0
         history: list[float] = []
         s_prev: Array | None = None
-        psd_active = 0
+        psd_active = psd_capped = 0
         converged = False
         s = np.zeros((p, p))
         ridge = 0.0
@@ -240,8 +241,9 @@ class QuadraticPolicyIteration(Learner):
                 a, b = (phi - self.gamma * phi_next) / np.sqrt(n), cost / np.sqrt(n)
             else:  # LSTD-Q
                 a, b = phi.T @ (phi - self.gamma * phi_next) / n, phi.T @ cost / n
-            s, active = evaluate(a, b)
-            psd_active += int(active)
+            s, status = evaluate(a, b)  # 0: S ⪰ 0 inactive, 1: active, 2: active, solve capped
+            psd_active += int(status >= 1)
+            psd_capped += int(status == 2)
             h, g, ridge = _improvement_terms(s, dx)
             u_next = improve(h, g, xnt)  # eq. (16)–(17) at the next states
             if s_prev is not None:
@@ -257,6 +259,7 @@ class QuadraticPolicyIteration(Learner):
         self.history_ = np.asarray(history, dtype=np.float64)
         self.converged_ = converged
         self.psd_active_ = psd_active
+        self.psd_capped_ = psd_capped
         self.ridge_ = ridge
         self.x_scale_, self.u_scale_ = xs, us
         self.bounds_ = bounds
@@ -299,10 +302,10 @@ class QuadraticPolicyIteration(Learner):
         if self.solver == "exact":
             last: list[Array] = []
 
-            def evaluate(a: Array, b: Array) -> tuple[Array, bool]:
+            def evaluate(a: Array, b: Array) -> tuple[Array, int]:
                 r = psd_lstsq(a, b, p, start=last[0] if last else None)
                 last[:] = [r.S]
-                return r.S, r.constrained
+                return r.S, (2 if not r.converged else 1) if r.constrained else 0
 
             def improve(h: Array, g: Array, x: Array) -> Array:
                 return BoxQP(h, g, lo, hi).solve(x)
@@ -315,10 +318,10 @@ class QuadraticPolicyIteration(Learner):
         ev = CvxEvaluation(n if self.evaluation == "residual" else q, p)
         im = CvxImprovement(n, lo, hi)
 
-        def evaluate_cvx(a: Array, b: Array) -> tuple[Array, bool]:
+        def evaluate_cvx(a: Array, b: Array) -> tuple[Array, int]:
             s = ev.solve(a, b)
             lam = np.linalg.eigvalsh(s)
-            return s, bool(lam[0] <= 1e-7 * max(1.0, float(lam[-1])))
+            return s, int(lam[0] <= 1e-7 * max(1.0, float(lam[-1])))
 
         return evaluate_cvx, im.solve
 
@@ -375,6 +378,7 @@ class QuadraticPolicyIteration(Learner):
             "converged": self.converged_,
             "history": self.history_.tolist(),
             "psd_constraint_active": self.psd_active_,
+            "psd_solve_capped": self.psd_capped_,
         }
 
     def report_lines(self) -> list[str]:
@@ -407,6 +411,7 @@ class QuadraticPolicyIteration(Learner):
             "n_iter": self.n_iter_,
             "converged": self.converged_,
             "psd_constraint_active": self.psd_active_,
+            "psd_solve_capped": self.psd_capped_,
             "ridge": self.ridge_,
         }
         arrays: dict[str, NDArray[Any]] = {
@@ -434,6 +439,7 @@ class QuadraticPolicyIteration(Learner):
         obj.n_iter_ = int(doc["n_iter"])
         obj.converged_ = bool(doc["converged"])
         obj.psd_active_ = int(doc.get("psd_constraint_active", 0))
+        obj.psd_capped_ = int(doc.get("psd_solve_capped", 0))
         obj.ridge_ = float(doc.get("ridge", 0.0))
         obj.state_names_ = list(doc["features"]["state"])
         obj.action_names_ = list(doc["features"]["action"])
@@ -488,6 +494,12 @@ def _history_lines(policies: Mapping[str, QuadraticPolicyIteration]) -> list[str
             f"{tag}{pol.n_tuples_} tuples, {pol.n_iter_} iterations ({state}), evaluation="
             f"{pol.evaluation}, solver={pol.solver}, PSD constraint active in {pol.psd_active_}"
         )
+        if pol.psd_capped_:
+            lines.append(
+                f"  warning: in {pol.psd_capped_} iteration(s) the PSD-constrained evaluation "
+                "stopped at its step limit (ill-conditioned tuples); try solver='cvxpy' or "
+                "evaluation='lstd'"
+            )
         h = pol.history_
         show = [i for i in range(h.size) if i < 10 or (i + 1) % 10 == 0 or i == h.size - 1]
         cells = [f"{i + 2}:{h[i]:.3e}" for i in show]

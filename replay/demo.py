@@ -107,7 +107,7 @@ def run_demo(
     *,
     seed: int = 0,
     sessions: int = 2,
-    session_updates: int = 30,
+    session_updates: int = 70,
     cycles_per_update: int = 7,
     episodes: int = 3,
     updates: int = 10,
@@ -223,6 +223,14 @@ def run_demo(
         gates=GateConfig(hold_updates=hold_updates),
     )
     unseen = _min_distance_to_logged(rep.trajectories.impedance[:, 0], ds)
+    from replay.open_loop import dataset_sha256
+
+    rep.dataset = {
+        "role": "training data of the policy",
+        "path": str(paths["dataset"]),
+        "sha256": dataset_sha256(paths["dataset"]),
+        "tuples": str(paths["tuples"]),
+    }
     rep.config["demo"] = {
         "training_seed": seed,
         "validation_seed": seed + 1,

@@ -275,6 +275,20 @@ def _slack(limit: NDArray[np.float64]) -> NDArray[np.float64]:
     return _REL_TOL * np.maximum(np.abs(limit), 1e-12)
 
 
+_DISPLAY = (
+    ("N·m/rad", "N·m/°", math.pi / 180),
+    ("N·m·s/rad", "N·m·s/°", math.pi / 180),
+    ("rad", "°", 180 / math.pi),
+)
+
+
+def show_parameter(j: int, value: float) -> str:
+    """Impedance parameter j (ACTION_NAMES order) in SI and in the paper's per-degree units."""
+    si, disp, factor = _DISPLAY[j % 3]
+    sep = "" if disp == "°" else " "
+    return f"{value:.6g} {si} ({value * factor:.4g}{sep}{disp})"
+
+
 def _box_violations(
     gate: str,
     values: NDArray[np.float64],
@@ -301,9 +315,9 @@ def _box_violations(
                 value=v,
                 limit=lim,
                 message=(
-                    f"episode {e}, update {int(k) + update_offset}: {what} {name} = {v:.6g} "
-                    f"{'below' if is_low else 'above'} the {'low' if is_low else 'high'} limit "
-                    f"{lim:.6g}"
+                    f"episode {e}, update {int(k) + update_offset}: {what} {name} = "
+                    f"{show_parameter(j, v)} {'below' if is_low else 'above'} the "
+                    f"{'low' if is_low else 'high'} limit {show_parameter(j, lim)}"
                 ),
             )
         )
@@ -351,8 +365,9 @@ def gate_rate_limit(traj: Trajectories, cfg: GateConfig) -> GateResult:
                 value=v,
                 limit=float(lim[j]),
                 message=(
-                    f"episode {e}, update {int(k) + 1}: {ACTION_NAMES[j]} changed by {v:.6g} "
-                    f"in one update, above the rate limit {float(lim[j]):.6g}"
+                    f"episode {e}, update {int(k) + 1}: {ACTION_NAMES[j]} changed by "
+                    f"{show_parameter(int(j), v)} in one update, above the rate limit "
+                    f"{show_parameter(int(j), float(lim[j]))}"
                 ),
             )
         )

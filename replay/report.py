@@ -255,7 +255,8 @@ def _md_provenance(report: Any) -> list[str]:
     lines.append(f"- policy sha256: `{report.policy.get('sha256')}`")
     ds = getattr(report, "dataset", None)
     if ds:
-        lines.append(f"- dataset sha256: `{ds.get('sha256')}`")
+        role = ds.get("role", "replayed data")
+        lines.append(f"- dataset `{ds.get('path')}` ({role}): sha256 `{ds.get('sha256')}`")
     lines.append(f"- wall time: {report.elapsed_s:.2f} s")
     lines.append("- full configuration and every violation: `report.json`")
     return lines

@@ -221,6 +221,8 @@ class ValidationReport:
     toolkit_version: str = __version__
     elapsed_s: float = 0.0
     kind: str = "closed_loop"
+    dataset: dict[str, Any] | None = None
+    """Provenance of the data the policy was trained on (path, sha256), e.g. set by the demo."""
 
     @property
     def failed_gates(self) -> list[GateResult]:
@@ -247,7 +249,7 @@ class ValidationReport:
             "gates": [g.to_dict(max_violations) for g in self.gates],
             "failed_gates": [g.name for g in self.failed_gates],
             "policy": self.policy,
-            "dataset": None,
+            "dataset": self.dataset,
             "seeds": self.seeds,
             "config": self.config,
             "toolkit_version": self.toolkit_version,

@@ -18,7 +18,7 @@ def shared_data_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
-    """The real recordings written by other people (read-only). Missing data is a failure, not a skip."""
+    """The real recordings written by other people (read-only); missing data fails, never skips."""
     d = shared_data_dir()
     assert d.is_dir(), f"real test data not found at {d}; set GAITDATA_SHARED_DATA"
     return d

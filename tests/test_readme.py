@@ -1,4 +1,4 @@
-"""README code blocks run as tests (minari style): every ```python block, in order, in one namespace.
+"""README code blocks run as tests (minari style): every ```python block, in order, one namespace.
 
 Blocks run in a temporary working directory; the repository root is available as ``REPO`` so a block
 can name the committed recipes (``REPO / "datasets" / ...``).

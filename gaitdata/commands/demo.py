@@ -41,9 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--session-updates",
         type=int,
-        default=30,
+        default=70,
         metavar="K",
-        help="exploratory impedance updates per recorded session (default 30)",
+        help="exploratory impedance updates per recorded session (default 70: 140 tuples per phase, the paper's N = 140)",
     )
 
 

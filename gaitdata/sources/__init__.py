@@ -36,14 +36,15 @@ _BY_SUFFIX: dict[str, str] = {
 
 
 def reader_module(path: Path) -> str:
-    """Name of the ``gaitdata.sources`` module that reads ``path`` (a file or a ROS 2 bag folder)."""
+    """Name of the ``gaitdata.sources`` module that reads ``path`` (a file or a ROS 2 folder)."""
     if path.is_dir():
         return "ros"
     name = _BY_SUFFIX.get(path.suffix.lower())
     if name is None:
         known = ", ".join(sorted(_BY_SUFFIX))
         raise SourceError(
-            f"{path}: unknown recording format {path.suffix!r}; expected a ROS 2 bag folder or one of {known}"
+            f"{path}: unknown recording format {path.suffix!r}; "
+            f"expected a ROS 2 bag folder or one of {known}"
         )
     return name
 

@@ -228,17 +228,14 @@ class RosReader:
             self._backend = None
 
     # ------------------------------------------------------------------ collecting raw bytes
-    def _collect(
-        self, backend: Backend, topics: set[str], *, limit: int | None = None
-    ) -> dict[str, _Collected]:
+    def _collect(self, backend: Backend, topics: set[str], *, limit: int) -> dict[str, _Collected]:
+        """All log times of ``topics`` and their first ``limit`` raw messages (for inspect)."""
         out = {t: _Collected([], []) for t in topics}
-        for topic, t, raw in backend.iterate(topics):
-            c = out[topic]
-            if limit is not None and len(c.raws) >= limit:
-                c.t_log_ns.append(t)  # keep counting times for spans
-                continue
-            c.t_log_ns.append(t)
-            c.raws.append(raw)
+        for topic, c in self._batches(backend, topics):
+            o = out[topic]
+            o.t_log_ns.extend(c.t_log_ns)
+            if len(o.raws) < limit:
+                o.raws.extend(c.raws[: limit - len(o.raws)])
         return out
 
     def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, _Collected]]:

@@ -1,4 +1,4 @@
-"""Shared data factories for the learner tests (exposed as fixtures: importlib mode has no helpers)."""
+"""Shared data factories for the learner tests (fixtures: importlib mode has no helper imports)."""
 
 from __future__ import annotations
 
@@ -68,7 +68,9 @@ def make_knee_tuples(seed: int, n_per_phase: int = 40, noise: float = 1e-3) -> T
     xs, us, xns, ph = [], [], [], []
     for k, phase in enumerate(PHASES):
         b = action_bounds(phase)
-        x = np.column_stack([rng.uniform(-0.1, 0.1, n_per_phase), rng.uniform(-0.04, 0.04, n_per_phase)])
+        x = np.column_stack(
+            [rng.uniform(-0.1, 0.1, n_per_phase), rng.uniform(-0.04, 0.04, n_per_phase)]
+        )
         u = rng.uniform(b[:, 0], b[:, 1], (n_per_phase, 3))
         a = np.array([[0.7 + 0.05 * k, 0.02], [0.01, 0.6]])
         # peak error responds to θe (≈1 rad/rad) and stiffness, duration to damping

@@ -20,8 +20,6 @@ import learners
 from gaitdata.errors import ConfigError, GaitDataError, NotFittedError, PolicyFormatError
 from gaitdata.knee import ACTION_NAMES, PHASES, action_bounds
 
-KNEE = Path(__file__).parent  # only for type context
-
 
 def _knee(seed: int = 0) -> Any:
     from gaitdata.knee import IMPEDANCE_PARAMS, STATE_NAMES
@@ -61,16 +59,16 @@ class Case:
     bad_configs: list[tuple[dict[str, Any], str]] = field(default_factory=list)
 
 
-_QPI_BAD = [
+_QPI_BAD: list[tuple[dict[str, Any], str]] = [
     ({"gamma": 1.5}, "QuadraticPolicyIteration: gamma must be in (0, 1), got 1.5"),
     ({"gamma": 0.0}, "QuadraticPolicyIteration: gamma must be in (0, 1), got 0.0"),
     ({"max_iter": 0}, "QuadraticPolicyIteration: max_iter must be an integer in [1, inf), got 0"),
     ({"tol": -1.0}, "QuadraticPolicyIteration: tol must be in [0, inf), got -1.0"),
-    ({"solver": "mosek"}, "QuadraticPolicyIteration: solver must be one of 'exact', 'cvxpy', got 'mosek'"),
-    ({"evaluation": "td"}, "QuadraticPolicyIteration: evaluation must be one of 'lstd', 'residual'"),
+    ({"solver": "mosek"}, "QuadraticPolicyIteration: solver must be one of 'exact', 'cvxpy', got 'mosek'"),  # noqa: E501
+    ({"evaluation": "td"}, "QuadraticPolicyIteration: evaluation must be one of 'lstd', 'residual'"),  # noqa: E501
     ({"Rx": [1.0, -1.0]}, "QuadraticPolicyIteration: Rx must be a positive vector (the diagonal)"),
-    ({"Rx": [[1.0, 2.0], [2.0, 1.0]]}, "symmetric positive-definite matrix, got [[1.0, 2.0], [2.0, 1.0]]"),
-    ({"action_bounds": [[1.0, -1.0]]}, "QuadraticPolicyIteration: action_bounds must be None or an array"),
+    ({"Rx": [[1.0, 2.0], [2.0, 1.0]]}, "symmetric positive-definite matrix, got [[1.0, 2.0], [2.0, 1.0]]"),  # noqa: E501
+    ({"action_bounds": [[1.0, -1.0]]}, "QuadraticPolicyIteration: action_bounds must be None or an array"),  # noqa: E501
     ({"normalize": "yes"}, "QuadraticPolicyIteration: normalize must be True or False, got 'yes'"),
 ]
 
@@ -89,8 +87,8 @@ CASES: dict[str, Case] = {
         out_dim=12,
         bad_configs=[
             ({"base": "pi"}, "PhasedPolicy: base must be an unfitted learner"),
-            ({"phases": "STF"}, "PhasedPolicy: phases must be None or a list of distinct phase names"),
-            ({"action_bounds": {"STF": [[0.0]]}}, "PhasedPolicy: action_bounds must be None or a mapping"),
+            ({"phases": "STF"}, "PhasedPolicy: phases must be None or a list of distinct phase names"),  # noqa: E501
+            ({"action_bounds": {"STF": [[0.0]]}}, "PhasedPolicy: action_bounds must be None or a mapping"),  # noqa: E501
         ],
     ),
 }
@@ -185,7 +183,7 @@ def test_all_config_problems_reported_at_once() -> None:
 def test_config_is_keyword_only(case: Case) -> None:
     cls = type(case.make())
     with pytest.raises(TypeError):
-        cls(0.5)  # type: ignore[misc]
+        cls(0.5)  # type: ignore[call-arg]
 
 
 def _artifact(case: Case, tmp_path: Path) -> Path:
@@ -197,7 +195,7 @@ def test_other_format_version_is_refused(case: Case, tmp_path: Path) -> None:
     doc = json.loads((out / "policy.json").read_text())
     doc["format_version"] = 99
     (out / "policy.json").write_text(json.dumps(doc))
-    with pytest.raises(PolicyFormatError, match="policy format version 99, this gaitdata reads version 1"):
+    with pytest.raises(PolicyFormatError, match="policy format version 99, this gaitdata reads version 1"):  # noqa: E501
         learners.load(out)
 
 

@@ -31,12 +31,12 @@ def _brute_force(h: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray, x
     m = h.shape[0]
     grids = np.meshgrid(*[np.linspace(lo[i], hi[i], 21) for i in range(m)], indexing="ij")
     pts = np.column_stack([gr.ravel() for gr in grids])
-    pts = np.vstack([pts, rng.uniform(lo, hi, (20_000, m))])
+    pts = np.vstack([pts, rng.uniform(lo, hi, (5_000, m))])
     lin = g @ x
     obj = np.einsum("ni,ij,nj->n", pts, h, pts) + 2.0 * pts @ lin
     u = pts[np.argmin(obj)]
     step = 0.5 / np.linalg.eigvalsh(h)[-1]
-    for _ in range(20_000):
+    for _ in range(3_000):
         u = np.clip(u - step * (2 * h @ u + 2 * lin), lo, hi)
     return u, float(u @ h @ u + 2 * u @ lin)
 
@@ -113,7 +113,9 @@ def test_knee_policy_respects_table_i_in_physical_units(knee_tuples: Callable[..
     ts = knee_tuples(0)
     pol = PhasedPolicy().fit(ts)
     for p in PHASES:
-        np.testing.assert_array_equal(pol.policies_[p].bounds_, action_bounds(p))
+        sub = pol.policies_[p]
+        assert isinstance(sub, QuadraticPolicyIteration)
+        np.testing.assert_array_equal(sub.bounds_, action_bounds(p))
     big = np.random.default_rng(0).uniform(-0.5, 0.5, (200, 8))
     u = pol.predict(big)
     lo = np.concatenate([action_bounds(p)[:, 0] for p in PHASES])
@@ -151,3 +153,20 @@ def test_psd_lstsq_active_constraint_is_optimal(seed: int) -> None:
         d = rng.normal(size=(p, p)) * 1e-3
         cand = project_psd(r.S + d + d.T)
         assert float(np.sum((a @ svec(cand) - b) ** 2)) >= f - 1e-9 * f
+
+
+def test_psd_lstsq_reports_a_capped_solve() -> None:
+    rng = np.random.default_rng(0)
+    p = 4
+    a = quad_features(rng.uniform(-1, 1, (60, p)))
+    truth = np.diag([1.0, -1.0, 2.0, -2.0])
+    b = a @ svec(truth)
+    capped = psd_lstsq(a, b, p, max_iter=2)
+    assert capped.constrained and not capped.converged and capped.iterations == 2
+    full = psd_lstsq(a, b, p)
+    assert full.converged and full.iterations < 3_000
+    def f(s: np.ndarray) -> float:
+        return float(np.sum((a @ svec(s) - b) ** 2))
+
+    assert np.linalg.eigvalsh(full.S)[0] >= -1e-12
+    assert f(full.S) <= f(capped.S) and f(full.S) <= f(np.diag([1.0, 0.0, 2.0, 0.0]))

@@ -106,8 +106,8 @@ def test_with_transition_noise_lstd_stays_close(
             errs[ev].append(rel(m.S_, lp.riccati_kernel()))
     med = {k: float(np.median(v)) for k, v in errs.items()}
     print(f"noise {noise}: median relative error {med}, worst lstd {max(errs['lstd']):.3g}")
-    assert med["lstd"] < 30 * noise
-    assert max(errs["lstd"]) < 100 * noise
+    assert med["lstd"] < noise  # measured: 3.8e-3 at σ=0.01, 4.1e-2 at σ=0.1
+    assert max(errs["lstd"]) < 3 * noise
 
 
 def test_max_iter_and_tol_zero_run_all_iterations(linear_problem: Callable[..., Any]) -> None:

@@ -29,10 +29,10 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[DemoResult, Path, li
         out,
         seed=0,
         sessions=2,
-        session_updates=8,
+        session_updates=12,
         episodes=2,
-        updates=3,
-        hold_updates=1,
+        updates=5,
+        hold_updates=2,
         log=lines.append,
     )
     return res, out, lines
@@ -47,6 +47,8 @@ def test_demo_runs_every_stage_and_writes_the_report(
     for i, name in enumerate(stages, 1):
         assert any(line.startswith(f"[{i}/7] {name}") and line.endswith(" s)") for line in lines)
     assert res.status == (0 if res.report.passed else 1)
+    # the paper's result at small size: the fitted policy passes every gate from unseen starts
+    assert res.report.passed, "\n".join(res.report.summary_lines())
     for k in ("json", "markdown", "errors", "impedance", "knee"):
         p = res.paths[f"report.{k}"]
         assert p.is_file() and p.parent == out / "report"
@@ -54,12 +56,15 @@ def test_demo_runs_every_stage_and_writes_the_report(
     d = json.loads(res.paths["report.json"].read_text())
     assert isinstance(d["passed"], bool) and len(d["gates"]) == 7
     assert d["policy"]["sha256"] and d["config"]["demo"]["validation_seed"] == 1
-    assert d["config"]["episodes"] == 2 and d["config"]["total_updates"] == 4
+    assert len(d["dataset"]["sha256"]) == 64 and d["dataset"]["path"] == str(out / "dataset")
+    assert d["config"]["episodes"] == 2 and d["config"]["total_updates"] == 7
     dist = d["config"]["demo"]["initial_sets_min_distance_to_training"]
     assert dist is None or dist > 0  # the validation starts were never logged in training
     assert (out / "dataset" / "meta" / "info.json").is_file()
     assert (out / "policy" / "policy.json").is_file()
-    assert TupleSet.load(out / "tuples.parquet").phases == ["STF", "STE", "SWF", "SWE"]
+    tup = TupleSet.load(out / "tuples.parquet")
+    assert tup.phases == ["STF", "STE", "SWF", "SWE"]
+    assert np.count_nonzero(np.abs(tup.u).sum(axis=1)) > len(tup) // 2  # exploration was logged
     bags = [p for p in res.paths["recording"].rglob("*.mcap")] or [res.paths["recording"]]
     assert bags[0].read_bytes()[:8] == b"\x89MCAP0\r\n"
 

@@ -98,8 +98,9 @@ def test_rate_limit_is_configurable() -> None:
     u[2] = 0.5 * DEG
     _apply(t, 0, 1, u)
     assert "rate_limit" not in failed(t)
-    tight = GateConfig(converge_within=3, hold_updates=3,
-                       rate_limit=tuple(np.full(12, 0.25 * DEG).tolist()))
+    tight = GateConfig(
+        converge_within=3, hold_updates=3, rate_limit=tuple(np.full(12, 0.25 * DEG).tolist())
+    )
     (v,) = failed(t, tight)["rate_limit"]
     assert v.update == 1 and v.what == ACTION_NAMES[2]
 
@@ -140,8 +141,9 @@ def test_torque_limit_peak_and_clipping() -> None:
     # an explicit limit overrides the simulator's
     t2 = clean()
     t2.peak_torque_nm[0, 0, 0] = 60.0
-    assert "torque_limit" in failed(t2, GateConfig(converge_within=3, hold_updates=3,
-                                                   torque_limit_nm=50.0))
+    assert "torque_limit" in failed(
+        t2, GateConfig(converge_within=3, hold_updates=3, torque_limit_nm=50.0)
+    )
 
 
 def test_finite_gate_reports_each_source() -> None:
@@ -189,8 +191,12 @@ def test_convergence_updates_matches_definition(errors: NDArray[np.float64]) -> 
 
 def test_gate_config_rejects_bad_values_all_at_once() -> None:
     with pytest.raises(ConfigError) as exc:
-        GateConfig(tolerance_peak_deg=-1, converge_within=0, knee_rom_deg=(10.0, 5.0),
-                   rate_limit=(1.0, 2.0))
+        GateConfig(
+            tolerance_peak_deg=-1,
+            converge_within=0,
+            knee_rom_deg=(10.0, 5.0),
+            rate_limit=(1.0, 2.0),
+        )
     assert len(exc.value.problems) == 4
     assert any("tolerance_peak_deg" in p for p in exc.value.problems)
 

@@ -64,8 +64,13 @@ def test_replaying_the_logged_action_gives_zero_error(xu: tuple[Any, Any]) -> No
 def test_metrics_known_answer() -> None:
     m = action_metrics(np.array([1.0, 2.0, 3.0, 4.0]), np.array([1.0, 1.0, 5.0, 4.0]))
     # errors 0, +1, −2, 0
-    assert m == {"mae": 0.75, "rmse": pytest.approx(np.sqrt(5 / 4)), "max_abs_error": 2.0,
-                 "bias": -0.25, "n": 4}
+    assert m == {
+        "mae": 0.75,
+        "rmse": pytest.approx(np.sqrt(5 / 4)),
+        "max_abs_error": 2.0,
+        "bias": -0.25,
+        "n": 4,
+    }
 
 
 def test_constant_offset_is_the_bias_per_dimension_and_per_phase() -> None:
@@ -73,8 +78,9 @@ def test_constant_offset_is_the_bias_per_dimension_and_per_phase() -> None:
     x = rng.normal(size=(50, 4))
     u = rng.normal(size=(50, 2))
     phase = np.array(["STF", "SWF"] * 25)
-    rep = open_loop_arrays(Offset(Lookup(x, u), np.array([0.5, -2.0])), x, u, ["k", "b"],
-                           phase=phase)
+    rep = open_loop_arrays(
+        Offset(Lookup(x, u), np.array([0.5, -2.0])), x, u, ["k", "b"], phase=phase
+    )
     assert rep.metrics["k"]["bias"] == pytest.approx(0.5)
     assert rep.metrics["b"]["mae"] == pytest.approx(2.0)
     assert set(rep.per_phase) == {"STF", "SWF"}
@@ -92,10 +98,14 @@ def _knee_tuples(n_windows: int, seed: int = 0, missing: bool = False) -> TupleS
             rows.append((p, w // 3, 7 * w, 7 * w + 7))
     n = len(rows)
     return TupleSet(
-        x=rng.normal(scale=0.03, size=(n, 2)), u=rng.normal(scale=0.01, size=(n, 3)),
-        x_next=rng.normal(scale=0.03, size=(n, 2)), state_names=list(STATE_NAMES),
-        action_names=list(IMPEDANCE_PARAMS), phase=np.array([r[0] for r in rows]),
-        episode=np.array([r[1] for r in rows]), cycle_start=np.array([r[2] for r in rows]),
+        x=rng.normal(scale=0.03, size=(n, 2)),
+        u=rng.normal(scale=0.01, size=(n, 3)),
+        x_next=rng.normal(scale=0.03, size=(n, 2)),
+        state_names=list(STATE_NAMES),
+        action_names=list(IMPEDANCE_PARAMS),
+        phase=np.array([r[0] for r in rows]),
+        episode=np.array([r[1] for r in rows]),
+        cycle_start=np.array([r[2] for r in rows]),
         cycle_end=np.array([r[3] for r in rows]),
     )
 
@@ -124,15 +134,17 @@ def test_per_phase_knee_policy_zero_error_and_bounds_gate() -> None:
     x8, u12, _ = knee_cycle_arrays(_knee_tuples(5))
     u12 = u12 * 1e-3  # well inside Table I
     dims = {p: [3 * i, 3 * i + 1, 3 * i + 2] for i, p in enumerate(PHASES)}
-    rep = open_loop_arrays(Lookup(x8, u12), x8, u12, list(ACTION_NAMES), phase_dims=dims,
-                           mode="cycle")
+    rep = open_loop_arrays(
+        Lookup(x8, u12), x8, u12, list(ACTION_NAMES), phase_dims=dims, mode="cycle"
+    )
     assert rep.passed and [g.name for g in rep.gates] == ["finite", "action_bounds"]
     assert all(m["max_abs_error"] == 0.0 for m in rep.metrics.values())
     assert list(rep.per_phase["STE"]) == list(ACTION_NAMES[3:6])
     big = np.zeros(12)
     big[ACTION_NAMES.index("SWF.stiffness_nm_per_rad")] = 5.0  # far beyond 0.01 N·m/deg
-    bad = open_loop_arrays(Offset(Lookup(x8, u12), big), x8, u12, list(ACTION_NAMES),
-                           phase_dims=dims, mode="cycle")
+    bad = open_loop_arrays(
+        Offset(Lookup(x8, u12), big), x8, u12, list(ACTION_NAMES), phase_dims=dims, mode="cycle"
+    )
     assert [g.name for g in bad.failed_gates] == ["action_bounds"]
     assert {v.what for v in bad.gates[1].violations} == {"SWF.stiffness_nm_per_rad"}
 
@@ -150,8 +162,9 @@ def _frame_dataset(root: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]
     rng = np.random.default_rng(1)
     xs, us = [], []
     feats = {
-        "observation.state": Feature(dtype="float64", shape=(3,),
-                                     names=["knee_angle", "knee_velocity", "load_z"]),
+        "observation.state": Feature(
+            dtype="float64", shape=(3,), names=["knee_angle", "knee_velocity", "load_z"]
+        ),
         "observation.fsm_phase": Feature(dtype="int64", shape=(1,), names=["fsm_state"]),
         "action": Feature(dtype="float64", shape=(1,), names=["knee_torque_nm"]),
     }
@@ -159,8 +172,14 @@ def _frame_dataset(root: Path) -> tuple[NDArray[np.float64], NDArray[np.float64]
         for _ in range(2):
             x = rng.normal(size=(40, 3))
             u = rng.normal(size=(40, 1))
-            w.add_episode({"observation.state": x, "observation.fsm_phase":
-                           (np.arange(40) // 10 % 4)[:, None], "action": u}, task="walking")
+            w.add_episode(
+                {
+                    "observation.state": x,
+                    "observation.fsm_phase": (np.arange(40) // 10 % 4)[:, None],
+                    "action": u,
+                },
+                task="walking",
+            )
             xs.append(x)
             us.append(u)
     return np.concatenate(xs), np.concatenate(us)

@@ -1,0 +1,257 @@
+"""MCAP files through the ``mcap`` package: non-ROS-2 encodings, salvage, and chunk-level reads."""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from gaitdata.sources._ros_base import U32, Backend, TopicMeta, fail, library_errors
+
+__all__ = ["is_ros2_mcap", "mcap_backend", "mcap_errors", "mcap_files_batches"]
+
+
+def mcap_errors() -> tuple[type[BaseException], ...]:
+    from mcap.exceptions import McapError
+
+    return (
+        McapError,
+        OSError,
+        ValueError,
+        EOFError,
+        KeyError,
+        IndexError,
+        AssertionError,
+        OverflowError,
+        MemoryError,  # a damaged length field asking for exabytes
+        RuntimeError,
+        struct.error,
+        *library_errors(),
+    )
+
+
+def is_ros2_mcap(p: Path) -> bool:
+    """True when rosbags can read the MCAP (profile ros2, all channels cdr, intact summary)."""
+    from mcap.reader import make_reader
+
+    try:
+        with p.open("rb") as fh:
+            reader = make_reader(fh)
+            header = reader.get_header()
+            summary = reader.get_summary()
+    except mcap_errors():
+        return False  # damaged: the mcap-package path reports it (or salvages it)
+    if summary is None:
+        return header.profile == "ros2"
+    encodings = {c.message_encoding for c in summary.channels.values()}
+    return header.profile == "ros2" and encodings <= {"cdr"}
+
+
+def _mcap_wire(message_encoding: str, schema_encoding: str) -> str:
+    if message_encoding == "cdr":
+        return "cdr"
+    if message_encoding == "ros1":
+        return "ros1"
+    if message_encoding == "json":
+        return "json"
+    return f"unsupported:{message_encoding or schema_encoding}"
+
+
+def mcap_backend(path: Path, *, salvage: bool) -> Backend:
+    """Plain MCAP through the ``mcap`` package; ``salvage`` streams records up to the damage."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    bad = mcap_errors()
+    if path.stat().st_size == 0:
+        raise fail(path, "empty file (0 bytes); expected an MCAP recording")
+    warnings: list[str] = []
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    counts: dict[int, int] = {}
+    salvaged: list[tuple[int, int, bytes]] | None = None
+    try:
+        with path.open("rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            if summary is None:
+                raise McapError("the file has no summary section (truncated?)")
+            schemas = dict(summary.schemas)
+            channels = dict(summary.channels)
+            if summary.statistics is not None:
+                counts = dict(summary.statistics.channel_message_counts)
+    except bad as err:
+        if not salvage:
+            raise fail(
+                path,
+                "cannot read MCAP (truncated or damaged); re-run with --salvage to ingest every "
+                "complete chunk",
+                err,
+            ) from err
+        salvaged = []
+        nchunks = 0
+        try:
+            with path.open("rb") as fh:
+                for rec in StreamReader(fh, skip_magic=False).records:
+                    recs = breakup_chunk(rec) if isinstance(rec, Chunk) else [rec]
+                    if isinstance(rec, Chunk):
+                        nchunks += 1
+                    for r in recs:
+                        if isinstance(r, Schema):
+                            schemas[r.id] = r
+                        elif isinstance(r, Channel):
+                            channels[r.id] = r
+                        elif isinstance(r, Message):
+                            salvaged.append((r.channel_id, r.log_time, bytes(r.data)))
+                            counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
+        except bad as err2:
+            if not salvaged:
+                raise fail(
+                    path, "cannot read MCAP and nothing could be salvaged (no complete chunk)", err2
+                ) from err2
+            warnings.append(
+                f"{path}: salvaged {len(salvaged)} messages from {nchunks} complete chunks; "
+                f"the rest of the file is lost ({err2 or type(err2).__name__})"
+            )
+    topics: dict[str, TopicMeta] = {}
+    chan_topic: dict[int, str] = {}
+
+    def wire_of(ch: Any) -> str:
+        sc = schemas.get(ch.schema_id)
+        return _mcap_wire(ch.message_encoding, sc.encoding if sc is not None else "")
+
+    for cid, ch in channels.items():
+        sc = schemas.get(ch.schema_id)
+        sname = sc.name if sc is not None else ""
+        if sname.count("/") == 1 and wire_of(ch) in ("cdr", "ros1"):
+            sname = sname.replace("/", "/msg/")  # ROS 1 style "pkg/Type"
+        senc = sc.encoding if sc is not None else ""
+        wire = _mcap_wire(ch.message_encoding, senc)
+        meta = topics.setdefault(ch.topic, TopicMeta(ch.topic, sname, 0, wire))
+        meta.count += counts.get(cid, 0)
+        chan_topic[cid] = ch.topic
+        if sc is not None:
+            kind = {
+                "ros2msg": "msg",
+                "ros2idl": "idl",
+                "ros1msg": "msg",
+                "jsonschema": "jsonschema",
+            }.get(senc, "none")
+            d = (kind, sc.data.decode(errors="replace"))
+            if d not in meta.definitions:
+                meta.definitions.append(d)
+
+    def iterate(names: set[str]) -> Iterator[tuple[str, int, bytes]]:
+        if salvaged is not None:
+            for cid, t, raw in salvaged:
+                topic = chan_topic.get(cid)
+                if topic in names:
+                    yield topic, t, raw
+            return
+        try:
+            with path.open("rb") as fh:
+                for _sc, ch, msg in make_reader(fh).iter_messages(
+                    topics=sorted(names), log_time_order=False
+                ):
+                    yield ch.topic, msg.log_time, msg.data
+        except bad as err:
+            raise fail(path, "cannot read MCAP messages (truncated or damaged?)", err) from err
+
+    backend = Backend(path, "mcap", topics, iterate, lambda: None, warnings)
+    if salvaged is None:
+        backend.batches = mcap_files_batches([path])
+    return backend
+
+
+_MCAP_RECORD = struct.Struct("<BQ")  # opcode, content length
+_MCAP_MESSAGE = struct.Struct("<HIQ")  # channel id, sequence, log time (publish time follows)
+_MCAP_CHUNK = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
+
+
+def mcap_files_batches(
+    files: list[Path],
+) -> Callable[[set[str], int], Iterator[tuple[str, list[int], list[bytes]]]]:
+    def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+        for f in files:
+            try:
+                yield from _mcap_chunk_batches(f, names, size)
+            except mcap_errors() as err:
+                raise fail(f, "cannot read MCAP messages (truncated or damaged?)", err) from err
+
+    return batches
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    if compression == "zstd":
+        import zstandard
+
+        out: bytes = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        return out
+    if compression == "lz4":
+        import lz4.frame
+
+        out = lz4.frame.decompress(data)
+        return out
+    raise ValueError(f"unsupported chunk compression {compression!r}")
+
+
+def _mcap_chunk_batches(
+    path: Path, names: set[str], size: int
+) -> Iterator[tuple[str, list[int], list[bytes]]]:
+    """Raw messages of an indexed MCAP file straight from its chunks (MCAP spec: Chunk record =
+    start, end, uncompressed size, crc, compression string, records; Message record = channel id
+    u16, sequence u32, log time u64, publish time u64, data). One ``struct`` unpack per record
+    instead of the readers' per-message objects. Counts are checked against the summary."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+        if summary is None or summary.statistics is None:
+            raise ValueError("MCAP file has no summary statistics")
+        want = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in names}
+        expected = {cid: summary.statistics.channel_message_counts.get(cid, 0) for cid in want}
+        if sum(expected.values()) and not summary.chunk_indexes:
+            raise ValueError("MCAP messages are not chunked; cannot read them by chunk")
+        seen = dict.fromkeys(want, 0)
+        pending: dict[str, tuple[list[int], list[bytes]]] = {t: ([], []) for t in want.values()}
+        for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            if not set(ci.message_index_offsets) & set(want):
+                continue
+            fh.seek(ci.chunk_start_offset)
+            rec = fh.read(ci.chunk_length)
+            op, length = _MCAP_RECORD.unpack_from(rec, 0)
+            if op != 0x06 or 9 + length > len(rec):
+                raise ValueError(f"no complete chunk record at offset {ci.chunk_start_offset}")
+            _s, _e, usize, _crc = _MCAP_CHUNK.unpack_from(rec, 9)
+            clen = U32.unpack_from(rec, 37)[0]
+            compression = rec[41 : 41 + clen].decode()
+            rpos = 41 + clen
+            rlen = struct.unpack_from("<Q", rec, rpos)[0]
+            buf = _decompress(compression, rec[rpos + 8 : rpos + 8 + rlen], usize)
+            pos, end = 0, len(buf)
+            while pos + 9 <= end:
+                op, length = _MCAP_RECORD.unpack_from(buf, pos)
+                if op == 0x05:
+                    cid, _seq, t = _MCAP_MESSAGE.unpack_from(buf, pos + 9)
+                    topic = want.get(cid)
+                    if topic is not None:
+                        t_list, r_list = pending[topic]
+                        t_list.append(t)
+                        r_list.append(buf[pos + 31 : pos + 9 + length])
+                        seen[cid] += 1
+                        if len(r_list) >= size:
+                            yield topic, t_list, r_list
+                            pending[topic] = ([], [])
+                pos += 9 + length
+            if pos != end:
+                raise ValueError(f"chunk at offset {ci.chunk_start_offset} ends inside a record")
+    if seen != expected:
+        raise ValueError(f"chunks hold {seen} messages per channel, the summary claims {expected}")
+    for topic, (t_list, r_list) in pending.items():
+        if r_list:
+            yield topic, t_list, r_list
