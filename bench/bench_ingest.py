@@ -104,7 +104,7 @@ def _phase(kind: str, fmt: str, paths: list[Path], out: Path) -> dict[str, float
                         reader.deserialize(raw, c.msgtype)
                         count += 1
     else:
-        from gaitdata.ingest import ingest
+        from gaitdata.pipeline import ingest
 
         ds = ingest([str(p) for p in paths], mapping=MAPPING, out=out, progress=False)
         count = -1 if ds.num_frames <= 0 else 0

@@ -21,6 +21,7 @@ from gaitdata.errors import (
 
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
+    from gaitdata.pipeline import ingest, read_recording
 
 __all__ = [
     "ConfigError",
@@ -39,8 +40,8 @@ __all__ = [
 
 _LAZY = {
     "Dataset": ("gaitdata.lerobot", "Dataset"),
-    "ingest": ("gaitdata.ingest", "ingest"),
-    "read_recording": ("gaitdata.ingest", "read_recording"),
+    "ingest": ("gaitdata.pipeline", "ingest"),
+    "read_recording": ("gaitdata.pipeline", "read_recording"),
     "gait": ("gaitdata.gait", None),
     "tuples": ("gaitdata.tuples", None),
 }

@@ -155,7 +155,7 @@ def run_demo(
 
     # 2 ingest
     t0 = time.perf_counter()
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     recipe = recipe_path()
     sources = _bag_sources(bag)

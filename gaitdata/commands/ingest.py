@@ -70,7 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import print_json
     from gaitdata.errors import ConfigError
-    from gaitdata.ingest import ingest_with_summary
+    from gaitdata.pipeline import ingest_with_summary
 
     if args.workers < 1:
         raise ConfigError(f"--workers: {args.workers} is not a positive number of processes")

@@ -225,7 +225,7 @@ def test_c3d_force_plates_match_foot_strikes_raw(gait_data_dir: Path) -> None:
 def test_c3d_recipe_dataset_segments_like_the_trial(
     gait_data_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     recipe = Path(__file__).resolve().parents[2] / "datasets" / "gaitalytics-treadmill-c3d"
     ds = ingest([gait_data_dir / "gaitalytics_treadmill_events.c3d"],
@@ -274,7 +274,7 @@ def test_gaitmap_gyro_strides_match_annotated_borders(gait_data_dir: Path) -> No
 
 
 def test_gaitmap_recipe_dataset_gyro_events(gait_data_dir: Path, tmp_path: Path) -> None:
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     recipe = Path(__file__).resolve().parents[2] / "datasets" / "gaitmap-imu"
     ds = ingest([gait_data_dir / "gaitmap_imu_sample.csv"], mapping=recipe / "mapping.toml",

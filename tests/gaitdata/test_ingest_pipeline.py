@@ -1,4 +1,4 @@
-"""gaitdata.ingest and the `gait ingest` / `gait inspect` commands.
+"""gaitdata.pipeline (``gaitdata.ingest``) and the `gait ingest` / `gait inspect` commands.
 
 Most cases run the pipeline on a fake reader (a test double of the Reader protocol reading small
 ``.npz`` files), so that atomicity, validation order and append safety are tested independently of
@@ -19,7 +19,7 @@ import pytest
 
 import gaitdata
 from gaitdata.errors import ConfigError, MappingError, SourceError
-from gaitdata.ingest import ingest, ingest_with_summary, process_file
+from gaitdata.pipeline import ingest, ingest_with_summary, process_file
 from gaitdata.lerobot import Dataset
 from gaitdata.mapping import Mapping
 from gaitdata.recording import (
@@ -144,7 +144,7 @@ class FakeReader:
 
 @pytest.fixture
 def fake(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Route ``.npz`` sources to the fake reader inside gaitdata.ingest and the inspect command."""
+    """Route ``.npz`` sources to the fake reader inside gaitdata.pipeline and the inspect command."""
     READS.clear()
     from gaitdata.sources import reader_module as real_module
 
@@ -157,8 +157,8 @@ def fake(monkeypatch: pytest.MonkeyPatch) -> None:
             raise SourceError(f"{p}: no such file or folder")
         return FakeReader(p)
 
-    monkeypatch.setattr("gaitdata.ingest.reader_module", reader_module)
-    monkeypatch.setattr("gaitdata.ingest.open_reader", open_reader)
+    monkeypatch.setattr("gaitdata.pipeline.reader_module", reader_module)
+    monkeypatch.setattr("gaitdata.pipeline.open_reader", open_reader)
     monkeypatch.setattr("gaitdata.sources.open_reader", open_reader)
 
 
@@ -284,7 +284,7 @@ def test_ingest_two_files_values_units_provenance(tmp_path: Path, fake: None) ->
 
 def test_ingest_returns_dataset_with_summary_and_public_api(tmp_path: Path, fake: None) -> None:
     a = make_fake(tmp_path / "a.npz")
-    ds = gaitdata.ingest(  # type: ignore[operator]  # the callable module, as users call it
+    ds = gaitdata.ingest(  # the public function, as users call it
         [a], mapping=Mapping.load(mapping_file(tmp_path)), out=tmp_path / "o", progress=False
     )
     assert isinstance(ds, Dataset)
@@ -759,7 +759,7 @@ def test_worker_errors_keep_one_line_per_problem_and_write_nothing(tmp_path: Pat
 
 
 def test_summary_lines_are_capped_but_json_keeps_everything() -> None:
-    from gaitdata.ingest import IngestSummary
+    from gaitdata.pipeline import IngestSummary
 
     s = IngestSummary(out="o", appended=False)
     s.dropped = [

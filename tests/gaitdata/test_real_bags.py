@@ -343,7 +343,7 @@ def test_every_real_bag_has_a_test(bags_dir: Path) -> None:
     ],
 )
 def test_recipes_ingest(bags_dir: Path, tmp_path: Path, recipe: str, bag: str, frames: int) -> None:
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     ds = ingest(
         [bags_dir / bag],
@@ -362,7 +362,7 @@ def test_recipes_ingest(bags_dir: Path, tmp_path: Path, recipe: str, bag: str, f
 
 
 def test_damaged_bag_ingest_writes_nothing(bags_dir: Path, tmp_path: Path) -> None:
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     out = tmp_path / "ds"
     with pytest.raises(SourceError, match="Bag index looks damaged") as err:

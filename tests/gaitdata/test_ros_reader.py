@@ -437,7 +437,7 @@ def test_mapping_is_checked_before_any_message_is_read(
 def test_ros1_and_ros2_ingest_to_identical_datasets(
     bags: dict[tuple[str, str | None], Path], tmp_path: Path
 ) -> None:
-    from gaitdata.ingest import ingest
+    from gaitdata.pipeline import ingest
 
     mapping = {
         "fps": 100,

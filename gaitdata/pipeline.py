@@ -21,7 +21,6 @@ import contextlib
 import hashlib
 import sys
 import time
-import types
 from collections import deque
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -584,16 +583,3 @@ def ingest(
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]
     return ds
-
-
-class _CallableModule(types.ModuleType):
-    """``gaitdata.ingest`` names both this module and its main function (the public API is
-    ``gaitdata.ingest(sources, mapping=..., out=...)``). Importing the submodule rebinds the package
-    attribute to the module, so the module itself is made callable: calling it calls :func:`ingest`.
-    """
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Dataset:
-        return ingest(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
