@@ -43,7 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=70,
         metavar="K",
-        help="exploratory impedance updates per recorded session (default 70: 140 tuples per phase, the paper's N = 140)",
+        help="exploratory impedance updates per recorded session (default 70: with 2 sessions "
+        "that gives 140 tuples per phase, the paper's N = 140)",
     )
 
 

@@ -19,9 +19,9 @@ import pytest
 
 import gaitdata
 from gaitdata.errors import ConfigError, MappingError, SourceError
-from gaitdata.pipeline import ingest, ingest_with_summary, process_file
 from gaitdata.lerobot import Dataset
 from gaitdata.mapping import Mapping
+from gaitdata.pipeline import ingest, ingest_with_summary, process_file
 from gaitdata.recording import (
     EventSpec,
     FieldRef,
@@ -144,7 +144,7 @@ class FakeReader:
 
 @pytest.fixture
 def fake(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Route ``.npz`` sources to the fake reader inside gaitdata.pipeline and the inspect command."""
+    """Route ``.npz`` sources to the fake reader in gaitdata.pipeline and the inspect command."""
     READS.clear()
     from gaitdata.sources import reader_module as real_module
 
