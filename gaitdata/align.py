@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError
-from gaitdata.mapping import EVENT_FEATURE_PREFIX, DimSpec, Mapping
+from gaitdata.mapping import EVENT_FEATURE_PREFIX, DimSpec, Mapping, key_path
 from gaitdata.recording import FieldRef, Recording, Series
 
 __all__ = [
@@ -252,9 +252,9 @@ def _cast(values: NDArray[Any], dim: DimSpec, where: str) -> NDArray[Any]:
     v = np.asarray(values, dtype=np.float64)
     bad = ~np.isfinite(v) | (v != np.round(v))
     if bad.any():
-        example = v[np.argmax(bad)]
+        example = float(v[np.argmax(bad)])
         raise MappingError(
-            f"{where}: dtype int64 but the samples are not whole numbers (e.g. {example!r}); "
+            f"{where}: dtype int64 but the samples are not whole numbers (e.g. {example:.10g}); "
             f'map it with dtype = "float32" or "float64"'
         )
     return v.astype(np.int64)
@@ -451,8 +451,15 @@ def _align_epoch(
         )
         late = max(first, key=lambda r: first[r])
         early = min(last, key=lambda r: last[r])
+        n_early = len(next(p for p in prepared if p.ref == early).epochs[epoch][0])
+        few = f" ({early} has only {n_early} sample(s))" if n_early < 3 else ""
         result.dropped.append(
-            Span(lo, hi, f"no common time span: {early} ends before {late} starts{hint}")
+            Span(
+                lo,
+                hi,
+                f"no common time span: {early} ends {(first[late] - last[early]) / 1e9:.6g} s "
+                f"before {late} starts{few}{hint}",
+            )
         )
         return
     if start > lo:
@@ -502,7 +509,7 @@ def _align_epoch(
                 if key not in cache:
                     t, v = by_ref[dim.ref]
                     cache[key] = resample(t, v, grid, dim.interp)
-                where = f"{name}: {dim.ref} (features.{fname}.{dim.name})"
+                where = f"{name}: {dim.ref} ({key_path('features', fname, dim.name)})"
                 cols.append(_cast(cache[key], dim, where))
             data[fname] = np.stack(cols, axis=1).astype(feat.dtype, copy=False)
         result.episodes.append(

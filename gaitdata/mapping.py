@@ -57,10 +57,12 @@ __all__ = [
     "EVENT_FEATURE_PREFIX",
     "EVENT_KINDS",
     "INTERPS",
+    "TIME_SCALE",
     "TIME_UNITS",
     "DimSpec",
     "FeatureSpec",
     "Mapping",
+    "key_path",
 ]
 
 DTYPES: tuple[str, ...] = ("float32", "float64", "int64", "bool")
@@ -83,6 +85,10 @@ _TOP_KEYS = ("fps", "task", "robot_type", "clock", "episode_gap_s", "features", 
 _DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
 _TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
 _EVENT_KEYS = ("topic", "field", "kind")
+_TIME_NAME_UNIT = re.compile(r"(?:^|_)(s|ms|us|ns)$", re.IGNORECASE)
+"""A unit suffix of a time array's name: ``t_ms`` -> ms."""
+TIME_SCALE = {"s": 1, "ms": 1_000, "us": 1_000_000, "ns": 1_000_000_000}
+"""How many of each time unit make one second."""
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")
 
@@ -90,6 +96,21 @@ _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")
 def _key_path(*parts: str) -> str:
     """A TOML key path, quoting the parts that are not bare keys: ``features."a.b".x``."""
     return ".".join(p if _BARE_KEY.match(p) else '"' + p.replace('"', '\\"') + '"' for p in parts)
+
+
+def key_path(*parts: str) -> str:
+    """The TOML key path of a mapping entry, as error messages show it:
+    ``key_path("features", "observation.state", "knee")`` is ``features."observation.state".knee``.
+    """
+    return _key_path(*parts)
+
+
+def _did_you_mean(key: str, allowed: tuple[str, ...]) -> str:
+    """ ``' (did you mean "events"?)'`` for a near miss of an allowed key, else ``""``."""
+    import difflib
+
+    near = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+    return f' (did you mean "{near[0]}"?)' if near else ""
 
 
 def _one_of(value: object, allowed: tuple[str, ...]) -> str:
@@ -208,7 +229,8 @@ class Mapping:
             raise MappingError(f"{where}: expected a table of mapping keys, got {_type_name(d)}")
         for k in d:
             if k not in _TOP_KEYS:
-                bad((k,), f"unknown key; expected one of {', '.join(_TOP_KEYS)}")
+                bad((k,), f"unknown key{_did_you_mean(k, _TOP_KEYS)}; expected one of "
+                f"{', '.join(_TOP_KEYS)}")
 
         fps = _check_fps(d, bad)
         task = _opt_str(d, ("task",), bad, nonempty=True)
@@ -387,6 +409,17 @@ def _check_feature(fname: str, table: object, bad: _Bad) -> FeatureSpec | None:
             bad((*path, "dtype"), _one_of(v, DTYPES))
             ok = False
 
+    nested = [
+        k for k, v in table.items()
+        if isinstance(v, dict) and v and all(isinstance(x, dict) for x in v.values())
+        and not set(v) & {"topic", "field"}
+    ]
+    for k in nested:  # [features.observation.state] parses as feature "observation", dim "state"
+        dotted = f"{fname}.{k}"
+        bad((*path, k), f'holds a table of dimensions, not one dimension: a feature name with '
+            f'a dot must be quoted, write [features."{dotted}"]')
+    if nested:
+        return None
     raw_dims = [(k, v) for k, v in table.items() if k != "dtype"]
     if not raw_dims:
         bad(path, "has no dimensions; add e.g. knee_angle = { topic = ..., field = ... }")
@@ -451,7 +484,8 @@ def _check_dim(
         return None
     for k in entry:
         if k not in _DIM_KEYS:
-            bad((*p, k), f"unknown key; expected one of {', '.join(_DIM_KEYS)}")
+            bad((*p, k), f"unknown key{_did_you_mean(k, _DIM_KEYS)}; expected one of "
+                f"{', '.join(_DIM_KEYS)}")
             ok = False
     topic = entry.get("topic")
     if topic is None:
@@ -523,7 +557,8 @@ def _check_time(d: dict[str, Any], bad: _Bad) -> TimeSpec | None:
     ok = True
     for k in t:
         if k not in _TIME_KEYS:
-            bad(("time", k), f"unknown key; expected one of {', '.join(_TIME_KEYS)}")
+            bad(("time", k), f"unknown key{_did_you_mean(k, _TIME_KEYS)}; expected one of "
+                f"{', '.join(_TIME_KEYS)}")
             ok = False
     topic, fld, unit = t.get("topic", ""), t.get("field", ""), t.get("unit", "s")
     rate = t.get("rate_hz")
@@ -546,6 +581,12 @@ def _check_time(d: dict[str, Any], bad: _Bad) -> TimeSpec | None:
         isinstance(k, str) and isinstance(v, str) and v for k, v in per_topic.items()
     ):
         bad(("time", "per_topic"), 'expected a table of struct path = "<time array>" strings')
+        ok = False
+    named = _TIME_NAME_UNIT.search(fld) if isinstance(fld, str) else None
+    if ok and "unit" not in t and named is not None and named.group(1).lower() != "s":
+        u = named.group(1).lower()
+        bad(("time", "unit"), f'missing, and the time field "{fld}" is named in {u}: add unit = '
+            f'"{u}" (the default "s" would stretch the recording {TIME_SCALE[u]}×)')
         ok = False
     if ok and not fld and rate is None and not per_topic:
         bad(("time",), 'needs field = "<time array or column>" (with unit) or rate_hz = <Hz>')
@@ -581,7 +622,8 @@ def _check_events(d: dict[str, Any], bad: _Bad) -> list[EventSpec]:
             continue
         for k in entry:
             if k not in _EVENT_KEYS:
-                bad((*p, k), f"unknown key; expected one of {', '.join(_EVENT_KEYS)}")
+                bad((*p, k), f"unknown key{_did_you_mean(k, _EVENT_KEYS)}; expected one of "
+                    f"{', '.join(_EVENT_KEYS)}")
                 ok = False
         topic, fld, kind = entry.get("topic"), entry.get("field"), entry.get("kind", "time")
         if not isinstance(topic, str):

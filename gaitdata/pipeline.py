@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import re
 import sys
 import time
 from collections import deque
@@ -30,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
-from gaitdata.mapping import EVENT_FEATURE_PREFIX, Mapping
+from gaitdata.mapping import EVENT_FEATURE_PREFIX, Mapping, key_path
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 
@@ -207,8 +208,10 @@ def process_file(
             rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
         finally:
             reader.close()
-    except GaitDataError:
-        raise
+    except GaitDataError as err:
+        annotated = type(err)(_annotate(err.problems, mapping))
+        annotated.exit_code = err.exit_code
+        raise annotated from err
     except Exception as err:  # a reader failing on a file it accepted: still one line for the user
         raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
     mapped = set(mapping.field_refs())
@@ -218,16 +221,62 @@ def process_file(
         rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
         if ref not in mapped:
             del rec.series[ref]
+    unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     result = align(rec, mapping)
     return FileResult(
         path=str(p),
         format=rec.format,
         episodes=result.episodes,
         dropped=result.dropped,
-        warnings=[*rec.warnings, *result.warnings],
+        warnings=[*rec.warnings, *result.warnings, *unit_hints],
         events_outside=result.events_outside,
         metadata=_jsonable(rec.metadata),
     )
+
+
+def _unit_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """One warning per mapped dimension without ``unit`` whose field states one in the file."""
+    out = []
+    for feat in mapping.features.values():
+        for dim in feat.dims:
+            s = rec.series.get(dim.ref)
+            if dim.unit is None and s is not None and s.unit:
+                out.append(
+                    f"{path}: {key_path('features', feat.name, dim.name)}: the file gives unit "
+                    f"{s.unit!r} for {dim.ref}, the mapping none; add unit = \"{s.unit}\" "
+                    "to record it in the dataset"
+                )
+    return out
+
+
+_SPARSE_FACTOR = 20
+"""A linearly interpolated field sampled this many times below fps is suspicious (time unit)."""
+
+
+def _rate_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """MATLAB / table files (time units declared in ``[time]`` or guessed from names): a warning
+    per interpolated (``linear``) dimension whose median sample rate is more than
+    :data:`_SPARSE_FACTOR` times below ``fps``, usually a time base read in the wrong unit
+    (milliseconds read as seconds stretch a 500 Hz log to 0.5 Hz)."""
+    import numpy as np
+
+    if reader_module(path) not in ("matlab", "table"):  # clocks the file states itself
+        return []
+    out = []
+    for feat in mapping.features.values():
+        for dim in feat.dims:
+            s = rec.series.get(dim.ref)
+            if dim.interp != "linear" or s is None or len(s.t_log_ns) < 3:
+                continue
+            step_ns = float(np.median(np.diff(s.times(mapping.clock))))
+            if step_ns <= 0 or 1e9 / step_ns * _SPARSE_FACTOR >= mapping.fps:
+                continue
+            out.append(
+                f"{path}: {key_path('features', feat.name, dim.name)}: {dim.ref} is sampled at "
+                f"{1e9 / step_ns:.4g} Hz, {mapping.fps / (1e9 / step_ns):.0f}× below fps "
+                f"{mapping.fps}: check the [time] unit (ms read as s stretches time 1000×)"
+            )
+    return out
 
 
 def _requests(
@@ -262,6 +311,55 @@ def _regroup(err: GaitDataError) -> GaitDataError:
     return new
 
 
+def _mapping_key_paths(
+    mapping: Mapping, *, events: bool
+) -> list[tuple[re.Pattern[str], str]]:
+    """Per mapped ``topic:field`` (of the features and ``[time]``, or of the ``[events]``), a
+    pattern finding it in a reader's problem line and the mapping key paths that name it
+    (``features."observation.state".knee``, ``events.hs``)."""
+    where: dict[str, list[str]] = {}
+
+    def add(topic: str, fld: str, path: str, key: str | None = None) -> None:
+        needle = f"{topic}:{fld}" if topic else fld  # tables have one stream: the bare column
+        where.setdefault(needle, []).append(path)
+        if key is not None:  # ROS readers say "topic:field (key 'knee')"
+            where.setdefault(f"{needle} (key {key!r})", []).append(path)
+
+    if events:
+        for ev in mapping.events:
+            add(ev.topic, ev.field, key_path("events", ev.name))
+            where.setdefault(f"[events] {ev.name}", []).append(key_path("events", ev.name))
+    else:
+        for feat in mapping.features.values():
+            for dim in feat.dims:
+                add(dim.ref.topic, dim.ref.field, key_path("features", feat.name, dim.name),
+                    dim.ref.key)
+        if mapping.time is not None:
+            where.setdefault("[time]", []).append("time")
+    # longest first, so "t:position[1]" wins over "t:position"; the needle must stand alone
+    return [
+        (re.compile(r"(?:^|[\s(])" + re.escape(needle) + r"(?=$|[\s:;,()])"), ", ".join(paths))
+        for needle, paths in sorted(where.items(), key=lambda kv: -len(kv[0]))
+    ]
+
+
+def _annotate(problems: list[str], mapping: Mapping) -> list[str]:
+    """Each reader problem about a mapped field, suffixed with the mapping file and key path
+    (a problem of an ``[events]`` entry is matched against the events only)."""
+    feature_keys = _mapping_key_paths(mapping, events=False)
+    event_keys = _mapping_key_paths(mapping, events=True)
+    src = mapping.source if mapping.source is not None else "mapping"
+    out = []
+    for line in problems:
+        keys = event_keys if "[events] " in line else [*feature_keys, *event_keys]
+        for pattern, paths in keys:
+            if pattern.search(line):
+                line = f"{line} [{src}: {paths}]"
+                break
+        out.append(line)
+    return out
+
+
 def _validate_sources(
     sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None
 ) -> list[SourceInfo]:
@@ -292,10 +390,10 @@ def _validate_sources(
                 validate(fields, time=mapping.time, events=events)
             fmt = getattr(reader, "format", fmt)
         except MappingError as err:
-            mapping_problems.extend(err.problems)
+            mapping_problems.extend(_annotate(err.problems, mapping))
             continue
         except GaitDataError as err:
-            source_problems.extend(err.problems)
+            source_problems.extend(_annotate(err.problems, mapping))
             continue
         finally:
             reader.close()
@@ -460,10 +558,20 @@ def ingest_with_summary(
     out_p = Path(out)
     features = _features(m)
     exists = out_p.exists()
+    if exists and not out_p.is_dir():
+        raise ConfigError(
+            f"{out_p}: is a file, not a dataset folder; choose a new output folder for --out"
+        )
     if exists and not append:
         raise ConfigError(
             f"{out_p}: already exists; pass --append (append=True) to add episodes to it, "
             "or choose a new output folder"
+        )
+    if exists and not (out_p / "meta" / "info.json").is_file():
+        what = "an empty folder" if not any(out_p.iterdir()) else "a folder"
+        raise ConfigError(
+            f"{out_p}: {what} without a dataset (no meta/info.json); --append adds to a dataset "
+            "written by gait ingest: for a new dataset give --out a path that does not exist yet"
         )
     if exists:
         _check_append_target(out_p, m, features)
@@ -515,6 +623,10 @@ def ingest_with_summary(
                         *why_empty,
                     ]
                 )
+    except OSError as err:  # disk full, permissions: the writer has already cleaned up
+        raise ConfigError(
+            f"{out_p}: cannot write the dataset ({err.strerror or err}); nothing was written"
+        ) from err
     finally:
         bar.close()
     ds = Dataset.open(out_p)

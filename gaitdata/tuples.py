@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +34,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
+from gaitdata._atomic import atomic_write
 from gaitdata.errors import ConfigError, DatasetFormatError
 
 __all__ = ["TupleSet", "TuplesConfig", "extract", "tuples_from_cycles"]
@@ -178,16 +177,7 @@ class TupleSet:
                 k: np.asarray(v).tolist() for k, v in self.phase_u_scale.items()
             }
         table = pa.table(cols).replace_schema_metadata({_META_KEY: json.dumps(meta).encode()})
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        os.close(fd)
-        try:
-            pq.write_table(table, tmp)
-            os.replace(tmp, p)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return p
+        return atomic_write(p, lambda tmp: pq.write_table(table, tmp))
 
     @classmethod
     def load(cls, path: str | Path) -> TupleSet:

@@ -54,6 +54,7 @@ __all__ = [
     "gate_safe_range",
     "gate_torque_limit",
     "table_i_box",
+    "verdict_lines",
 ]
 
 GATE_NAMES: tuple[str, ...] = (
@@ -661,3 +662,15 @@ def evaluate_gates(traj: Trajectories, cfg: GateConfig | None = None) -> list[Ga
     cfg = cfg or GateConfig()
     with np.errstate(invalid="ignore"):
         return [_GATES[name](traj, cfg) for name in GATE_NAMES]
+
+
+def verdict_lines(headline: str, gates: list[GateResult]) -> list[str]:
+    """``headline -> PASSED`` (or ``FAILED: names``) and one status line per gate, for summaries."""
+    failed = [g.name for g in gates if not g.passed]
+    lines = [f"{headline} -> " + ("FAILED: " + ", ".join(failed) if failed else "PASSED")]
+    for g in gates:
+        lines.append(
+            f"  {'ok  ' if g.passed else 'FAIL'} {g.name:<22} "
+            f"{len(g.violations):>5} violations  {g.description}"
+        )
+    return lines

@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
-from replay.gates import GateResult, Violation, table_i_box
+from replay.gates import GateResult, Violation, table_i_box, verdict_lines
 from replay.validate import resolve_policy
 
 __all__ = [
@@ -122,20 +122,11 @@ class OpenLoopReport:
         return json.dumps(to_jsonable(self.to_dict(max_violations)), indent=indent, allow_nan=False)
 
     def summary_lines(self) -> list[str]:
-        lines = [
+        lines = verdict_lines(
             f"open-loop replay ({self.mode} mode) on {self.dataset.get('path', 'arrays')}: "
-            f"{self.n_samples} samples x {len(self.action_names)} actions -> "
-            + (
-                "PASSED"
-                if self.passed
-                else "FAILED: " + ", ".join(g.name for g in self.failed_gates)
-            )
-        ]
-        for g in self.gates:
-            lines.append(
-                f"  {'ok  ' if g.passed else 'FAIL'} {g.name:<22} {len(g.violations):>5} "
-                f"violations  {g.description}"
-            )
+            f"{self.n_samples} samples x {len(self.action_names)} actions",
+            self.gates,
+        )
         width = max((len(n) for n in self.action_names), default=6)
         lines.append(
             f"  {'action':<{width}}  {'MAE':>11} {'RMSE':>11} {'max|err|':>11} {'bias':>11}"

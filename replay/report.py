@@ -20,14 +20,13 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gaitdata._atomic import atomic_write
 from gaitdata.knee import ACTION_NAMES, PHASES, normative_knee_curve, target_points
 from replay.gates import table_i_box
 
@@ -43,15 +42,7 @@ _RAD_PER_DEG = math.pi / 180.0
 
 
 def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, write)
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -43,6 +43,7 @@ from replay.gates import (
     Trajectories,
     convergence_updates,
     evaluate_gates,
+    verdict_lines,
 )
 
 __all__ = [
@@ -290,21 +291,12 @@ class ValidationReport:
     def summary_lines(self) -> list[str]:
         """A few human lines: verdict, per-gate status, per-episode convergence."""
         t = self.trajectories
-        lines = [
+        lines = verdict_lines(
             f"closed-loop validation on {self.config['sim']['name']}: "
             f"{t.n_episodes} episodes x {t.n_updates} updates "
-            f"({self.config['sim']['cycles_per_update']} cycles each) -> "
-            + (
-                "PASSED"
-                if self.passed
-                else "FAILED: " + ", ".join(g.name for g in self.failed_gates)
-            )
-        ]
-        for g in self.gates:
-            lines.append(
-                f"  {'ok  ' if g.passed else 'FAIL'} {g.name:<22} "
-                f"{len(g.violations):>5} violations  {g.description}"
-            )
+            f"({self.config['sim']['cycles_per_update']} cycles each)",
+            self.gates,
+        )
         conv = self.gate("convergence").metrics["updates_to_converge"]
         for e in range(t.n_episodes):
             x0, xf = t.errors[e, 0], t.errors[e, -1]

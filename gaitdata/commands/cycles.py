@@ -100,9 +100,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int) -> int:
     """Mean ± SD of ``feature`` over the normalised cycles, written atomically; returns #cycles."""
-    import os
-    import tempfile
-    from pathlib import Path
 
     import matplotlib
 
@@ -129,17 +126,44 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
     ax.set_ylabel(feature)
     ax.legend()
     fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".png", dir=out.parent)
-    os.close(fd)
+    from gaitdata._atomic import atomic_write
+
     try:
-        fig.savefig(tmp, dpi=100)
-        os.replace(tmp, out)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
     finally:
         plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
     return int(arr.shape[0])
+
+
+def _check_signal_options(ds: Any, args: argparse.Namespace) -> None:
+    """One scalar signal per option: a vector feature must be narrowed to one dimension, and
+    the threshold must be a finite non-negative number. All problems at once."""
+    import math
+
+    from gaitdata.errors import ConfigError
+
+    problems = []
+    for opt in ("contact", "gyro", "knee", "fsm", "feature"):
+        name = getattr(args, opt)
+        feat = ds.features.get(name) if name is not None else None
+        if feat is None:
+            continue  # a dimension "feature.dim" or unknown: the segmenter names the problem
+        shape = list(feat.get("shape") or [1])
+        if math.prod(shape) > 1:
+            dims = feat.get("names") or [str(j) for j in range(math.prod(shape))]
+            listed = ", ".join(f"{name}.{d}" for d in dims)
+            problems.append(
+                f"--{opt} {name}: a feature of {math.prod(shape)} dimensions; name one "
+                f"dimension: {listed}"
+            )
+    t = args.threshold
+    if t is not None and (not math.isfinite(t) or t < 0):
+        problems.append(
+            f"--threshold {t}: expected a fraction 0-1 of body weight / signal range, or an "
+            "absolute level >= 1 in the signal's units"
+        )
+    if problems:
+        raise ConfigError([f"{ds.root}: {p}" for p in problems])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -152,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitdata.lerobot import Dataset
 
     ds = Dataset.open(args.dataset)
+    _check_signal_options(ds, args)
     sign: float | str = args.sign if args.sign == "auto" else float(args.sign)
     cyc = segment(
         ds,
@@ -208,6 +233,14 @@ def run(args: argparse.Namespace) -> int:
         f"{ds.root}: {len(cyc)} gait cycles in {ds.num_episodes} episodes "
         f"(events: {source}, {ds.fps} fps)"
     )
+    if len(cyc) == 0:
+        from gaitdata.commands._common import warn
+
+        warn(
+            "cycles",
+            f"{ds.root}: no complete gait cycle found (events: {source or 'none'}); check the "
+            "signal with `gait info`, or try --threshold / --sign, --events or another --contact",
+        )
     for e in episodes:
         print(f"episode {e['episode']}: {e['n_cycles']} cycles")
         if e["cycles"]:

@@ -57,6 +57,14 @@ def summary(path: str) -> dict[str, Any]:
     for ts in ds.episodes["tasks"]:
         for t in ts:
             task_counts[t] = task_counts.get(t, 0) + 1
+    events: dict[str, dict[str, int]] = {}  # name -> {"count": n, "episodes": episodes with it}
+    for ep in range(ds.num_episodes):
+        logged = ds.episode_metadata(ep).get("events")
+        for ev_name, times in (logged.items() if isinstance(logged, dict) else ()):
+            e = events.setdefault(str(ev_name), {"count": 0, "episodes": 0})
+            n = len(times) if isinstance(times, list) else 0
+            e["count"] += n
+            e["episodes"] += n > 0
     meta = ds.meta
     provenance = {
         "toolkit_version": meta.get("toolkit_version"),
@@ -64,6 +72,7 @@ def summary(path: str) -> dict[str, Any]:
         "updated_utc": meta.get("updated_utc"),
         "sources": meta.get("sources", []),
         "mapping": meta.get("mapping"),
+        "mapping_file": meta.get("mapping_file"),
         "writes": len(meta.get("writes", [])),
     } if meta else None
     return {
@@ -81,6 +90,7 @@ def summary(path: str) -> dict[str, Any]:
         "tasks": [{"task_index": i, "task": t, "episodes": task_counts.get(t, 0)}
                   for i, t in enumerate(ds.tasks)],
         "features": features,
+        "events": events,
         "provenance": provenance,
     }
 
@@ -135,6 +145,10 @@ def render(s: dict[str, Any]) -> str:
         lines.append("  " + "  ".join(cells).rstrip())
         if n == 0:
             lines.append("  " + "  ".join("-" * w for w in widths))
+    if s.get("events"):
+        lines += ["", "events (exact times in the episode metadata)"]
+        for name, e in s["events"].items():
+            lines.append(f"  {name}: {e['count']} in {e['episodes']} of {s['episodes']} episodes")
     prov = s["provenance"]
     lines += ["", "provenance (meta/gaitdata.json)"]
     if prov is None:
@@ -156,7 +170,8 @@ def render(s: dict[str, Any]) -> str:
             lines.append(f"    … {len(sources) - 10} more")
         mapping = prov["mapping"]
         if isinstance(mapping, dict):
-            lines.append(f"  mapping    {mapping.get('path', mapping.get('name', '(embedded)'))}")
+            where = prov.get("mapping_file") or mapping.get("path", mapping.get("name"))
+            lines.append(f"  mapping    {where + ' (embedded)' if where else '(embedded)'}")
         elif mapping:
             lines.append(f"  mapping    {mapping}")
     return "\n".join(lines)

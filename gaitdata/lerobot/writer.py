@@ -198,9 +198,16 @@ class DatasetWriter:
                 )
         elif not self.root.is_dir():
             raise ConfigError(f"{self.root}: no dataset to append to; use mode='create'")
-        parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = parent / f".{self.root.name}.gaitdata-tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-        self._tmp.mkdir()
+        tmp = parent / f".{self.root.name}.gaitdata-tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+            tmp.mkdir()
+        except OSError as err:  # a file in the way, a read-only or virtual file system
+            raise ConfigError(
+                f"{self.root}: cannot create the dataset folder here ({err.strerror or err}: "
+                f"{err.filename}); choose a writable output path"
+            ) from err
+        self._tmp = tmp
         try:
             if self.mode == "append":
                 self._load_existing()

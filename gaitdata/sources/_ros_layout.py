@@ -70,6 +70,12 @@ def parse_path(path: str) -> list[tuple[str, list[int]]]:
     for part in path.split("."):
         m = _TOKEN.match(part)
         if m is None:
+            if "[i]" in part:  # copied from `gait inspect`, where [i] stands for an index
+                raise ValueError(
+                    f"{path!r}: [i] stands for an array index in `gait inspect` output; write "
+                    f"a number ({path.replace('[i]', '[0]', 1)}), or for a JointState-style "
+                    'array, field = "<array>" with key = "<name>"'
+                )
             raise ValueError(
                 f"malformed field path {path!r} (expected dotted names with [i] indexes)"
             )

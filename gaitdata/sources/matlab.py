@@ -148,12 +148,17 @@ class MatReader:
     def _structs_listing(self, topic: str) -> str:
         return closest(topic, [s or '""' for s in self.tree.structs])
 
-    def _find(self, topic: str, name: str, problems: Problems, what: str) -> MatArray | None:
+    def _find(
+        self, topic: str, name: str, problems: Problems, what: str, field: str | None = None
+    ) -> MatArray | None:
+        """The array ``name`` of struct ``topic`` (``field``: the mapped field, index included,
+        for the hint when a struct path was written into it)."""
         tree = self.tree
+        hint = self._split_hint(topic, field if field is not None else name)
         if topic not in tree.structs:
             problems.add(
                 f"{self.path}: {what}: no struct {topic!r} "
-                f"(structs: {self._structs_listing(topic)})"
+                f"(structs: {self._structs_listing(topic)}){hint}"
             )
             return None
         leaf = tree.leaf(topic, name)
@@ -161,9 +166,20 @@ class MatReader:
             names = [a.name for a in tree.structs[topic]]
             problems.add(
                 f"{self.path}: {what}: struct {topic or '(top level)'} has no array {name!r} "
-                f"(arrays: {closest(name, names) if names else 'none'})"
+                f"(arrays: {closest(name, names) if names else 'none'}){hint}"
             )
         return leaf
+
+    def _split_hint(self, topic: str, name: str) -> str:
+        """For a struct path written into ``field`` (``field = "data.enc.knee"``): what to write."""
+        full = f"{topic}.{name}" if topic else name
+        if "." not in name or "." not in full:
+            return ""
+        struct, array = full.rsplit(".", 1)
+        base = parse_index(array)[0]
+        if struct in self.tree.structs and self.tree.leaf(struct, base) is not None:
+            return f"; write topic = {_q(struct)}, field = {_q(array)}"
+        return ""
 
     def _find_time(self, topic: str, field: str, problems: Problems, what: str) -> MatArray | None:
         """A time array: a vector, or one column ``name[j]`` of an N×k matrix (logger tables)."""
@@ -281,8 +297,14 @@ class MatReader:
                 problems.add(
                     f"{self.path}: {what}: 'key' is for JointState messages, not MAT files"
                 )
+            if fld.endswith("[i]"):  # copied from `gait inspect` output: [i] is a placeholder
+                problems.add(
+                    f"{self.path}: {what}: [i] stands for a column index; write "
+                    f"{fld[:-3]}[0], {fld[:-3]}[1], ... (one dimension each)"
+                )
+                continue
             name, idx = parse_index(fld)
-            a = self._find(topic, name, problems, what)
+            a = self._find(topic, name, problems, what, fld)
             if a is None:
                 continue
             tdesc, ta, unit = self._time_source(topic, time, problems)
@@ -303,9 +325,15 @@ class MatReader:
                     )
                     continue
             else:
+                series = [
+                    b.name for b in self.tree.structs.get(topic, [])
+                    if _Layout(b, None).kind in ("vector", "matrix")
+                ]
+                listed = ", ".join(series) if series else "none"
                 problems.add(
                     f"{self.path}: {what}: {a.where} is {lay.kind} ({a.mclass} {_dims(a.shape)}), "
-                    "not a time series"
+                    f"not a time series; map a numeric array of {topic or '(top level)'} "
+                    f"(series: {listed}); text and scalars reach the episode metadata"
                 )
                 continue
             if n_time is not None and lay.n != n_time:

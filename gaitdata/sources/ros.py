@@ -24,6 +24,7 @@ Timestamps: ``t_log_ns`` (int64 ns) is the bag's log/receive time; ``t_header_ns
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,10 @@ def open(path: Path, *, msg_dir: Path | None = None) -> RosReader:  # the source
     return RosReader(Path(path), msg_dir=msg_dir)
 
 
+_FLAT_ARRAY = re.compile(r"^([^\[\]]+)\[(\d+)\]$")
+"""A leaf of a flat numeric array: ``data[2]`` -> (``data``, ``2``)."""
+
+
 @dataclass
 class _Collected:
     t_log_ns: list[int]
@@ -114,8 +119,15 @@ class _Accumulator:
             parts = self.pieces.pop(ref, [])
             if not parts:
                 if n:
+                    hint = (
+                        "; an index past the end of the array? `gait inspect` shows the array "
+                        "lengths"
+                        if "[" in ref.field
+                        else ""
+                    )
                     problems.append(
                         f"{path}: {ref}: no message of topic {ref.topic} has it ({n} messages)"
+                        f"{hint}"
                     )
                 continue
             t_log = np.concatenate([p.t_log_ns for p in parts])
@@ -338,6 +350,17 @@ class RosReader:
         if not c.raws:
             return
         layout = self._layout(backend, name, c.raws[0])
+        lengths: dict[str, int] = {}
+        for leaf in layout.leaves:  # arrays of numbers: how many elements [i] can address
+            m = _FLAT_ARRAY.match(leaf)
+            if m is not None:
+                lengths[m.group(1)] = max(lengths.get(m.group(1), 0), int(m.group(2)) + 1)
+        if lengths:
+            info.notes.append(
+                "array lengths in the first message: "
+                + ", ".join(f"{a}[0..{n - 1}]" if n > 1 else f"{a}[0]"
+                            for a, n in lengths.items())
+            )
         for spath, (_s, _e, values) in layout.strings.items():
             if not spath.endswith("name") or spath.rsplit(".", 1)[-1] != "name":
                 continue
@@ -389,9 +412,13 @@ class RosReader:
         salvage: bool = False,
     ) -> Recording:
         """Decode ``fields`` (every numeric field when None) into :class:`Series` (module doc)."""
-        del time  # ROS recordings carry their own clocks
         backend = self._get_backend(salvage)
         warnings = list(backend.warnings)
+        if time is not None:  # ROS recordings carry their own clocks
+            warnings.append(
+                f"{self.path}: [time] ignored: ROS messages carry their own clocks; choose one "
+                'with clock = "header" | "log"'
+            )
         if events:
             raise MappingError(
                 [
@@ -435,8 +462,11 @@ class RosReader:
         for ref in refs:
             meta = backend.topics.get(ref.topic)
             if meta is None:
+                near = [t for t in backend.topics if t.strip("/") == ref.topic.strip("/")]
+                hint = f"; did you mean topic = {json.dumps(near[0])}?" if near else ""
                 problems.append(
-                    f"{self.path}: unknown topic {ref.topic!r} (for {ref}); the file has: {topics}"
+                    f"{self.path}: unknown topic {ref.topic!r} (for {ref}); the file has: "
+                    f"{topics}{hint}"
                 )
                 continue
             err = self._schema_error(backend, ref.topic)

@@ -1,15 +1,19 @@
 """CSV / TSV / TXT / Parquet tables -> :class:`~gaitdata.recording.Recording`.
 
 A table is one stream, addressed with ``topic = ""``; ``field`` is the column label.
-Delimiters: ``,`` for ``.csv``, tab for ``.tsv``; for ``.txt`` the first of tab, ``;`` and ``,``
-that occurs equally often in the first lines, else runs of blanks (aligned text exports).
+Delimiters: ``,`` for ``.csv`` (``;`` when the header line has semicolons and no comma; numbers
+with a decimal comma, ``0,5``, are then read as such), tab for ``.tsv``; for ``.txt`` the first
+of tab, ``;`` and ``,`` that occurs equally often in the first lines, else runs of blanks (aligned
+text exports).
 
 Header rule (text files). The first row is a header unless every cell in it is a number (then the
 columns are named ``col0``, ``col1``, ...). Every following row in which *no* cell parses as a
 number is a further header row (at most 4 header rows in all); the first row with a number starts
-the data. A header row whose first cell is ``unit`` or ``units`` holds the column units and is not
-part of the labels. The other header rows are joined per column with ``"."`` after blank cells of
-the upper rows are filled from the left (merged-cell exports), so the gaitmap IMU file's
+the data. A header row whose first cell is ``unit`` or ``units``, or whose every cell is a unit
+(``s``, ``ms``, ``[deg]``, ``N``, ``-`` ...; a second "units" header row of device exports), holds
+the column units (``-`` = none) and is not part of the labels. The other header rows are joined
+per column with ``"."`` after blank cells of the upper rows are filled from the left (merged-cell
+exports), so the gaitmap IMU file's
 ``sensor``/``axis`` rows give ``left_sensor.acc_x``; its first column (the pandas index,
 header cells ``sensor``/``axis``) becomes ``sensor.axis``. Repeated labels get ``#2``, ``#3``.
 Units also come from a label suffix ``name (unit)`` or ``name [unit]``. Parquet files written
@@ -64,6 +68,8 @@ from gaitdata.sources._lab_common import (
 __all__ = ["TableReader", "open"]
 
 _MAX_HEADER_ROWS = 4
+_DECIMAL_COMMA = re.compile(r"^[-+]?\d+,\d+(?:[eE][-+]?\d+)?$")
+"""A number written with a decimal comma: ``0,01``, ``-12,5e-3``."""
 _UNIT_SUFFIX_RE = re.compile(r"^\s*(?P<name>.*?)\s*[\(\[](?P<unit>[^\)\]]+)[\)\]]\s*$")
 
 
@@ -83,14 +89,50 @@ class _Header:
     note: str
 
 
+_KNOWN_UNITS = frozenset({
+    "s", "ms", "us", "µs", "ns", "min", "hz", "khz",
+    "deg", "°", "rad", "rad/s", "deg/s", "°/s", "rad/s^2", "rad/s2", "deg/s^2", "deg/s2", "rpm",
+    "n", "kn", "nm", "n.m", "n·m", "n*m", "nm/kg", "n/kg", "n/bw", "%bw", "w", "w/kg",
+    "v", "mv", "uv", "µv", "ma", "m", "mm", "cm", "m/s", "mm/s", "m/s^2", "m/s2", "mm/s^2",
+    "g", "kg", "pa", "kpa", "bar", "%", "-", "1", "count", "counts", "bool", "ticks", "bit",
+    "sec", "secs", "seconds", "msec", "degree", "degrees", "radians", "n-m", "%gc", "a.u.", "au",
+})
+_TIME_UNIT_ALIASES = {"sec": "s", "secs": "s", "seconds": "s", "msec": "ms", "µs": "us"}
+"""Spellings of time units in unit rows, normalised to the ``[time] unit`` names."""
+"""Unit strings (compared lower-case) that mark a header row as a units row."""
+
+
+def _strip_brackets(cell: str) -> str:
+    """``"[ms]"`` / ``"(ms)"`` -> ``"ms"``; other cells unchanged."""
+    c = cell.strip()
+    if len(c) > 2 and c[0] + c[-1] in ("[]", "()"):
+        return c[1:-1].strip()
+    return c
+
+
+def _is_unit_row(cells: list[str]) -> bool:
+    """True when every non-empty cell of a header row is a unit (``s``, ``[deg]``, ``N`` ...)
+    and at least one of them is more than a placeholder (``-``, ``1``)."""
+    units = [_strip_brackets(c).lower() for c in cells if c.strip()]
+    return (
+        bool(units)
+        and all(u in _KNOWN_UNITS for u in units)
+        and any(u not in ("-", "1") for u in units)
+    )
+
+
 def _flatten_header(header_rows: list[list[str]], width: int) -> tuple[list[str], dict[str, str]]:
     """Join header rows per column (see module docstring). Returns labels and units by label."""
     unit_row: list[str] | None = None
+    unit_from = 1  # first column a unit row applies to (0 when the row has no "units" label)
     name_rows: list[list[str]] = []
     for i, row in enumerate(header_rows):
         cells = [c.strip() for c in row] + [""] * (width - len(row))
         if i > 0 and cells[0].lower() in ("unit", "units"):
             unit_row = cells
+        elif i > 0 and unit_row is None and _is_unit_row(cells):
+            unit_row, unit_from = [_strip_brackets(c) for c in cells], 0
+            unit_row = [_TIME_UNIT_ALIASES.get(u.lower(), u) for u in unit_row]
         else:
             name_rows.append(cells)
     for r in name_rows[:-1]:  # forward-fill merged cells of the upper rows
@@ -108,7 +150,7 @@ def _flatten_header(header_rows: list[list[str]], width: int) -> tuple[list[str]
         if n > 1:
             label = f"{label}#{n}"
         labels.append(label)
-        if unit_row is not None and j > 0 and unit_row[j]:
+        if unit_row is not None and j >= unit_from and unit_row[j] not in ("", "-"):
             units[label] = unit_row[j]
         else:
             m = _UNIT_SUFFIX_RE.match(parts[-1]) if parts else None
@@ -132,7 +174,10 @@ class TableReader:
     def _sep(self, sample: str) -> str:
         suffix = self.path.suffix.lower()
         if suffix == ".csv":
-            return ","
+            # ";"-separated "CSV" (spreadsheet exports in decimal-comma locales): the header
+            # line has semicolons and no comma
+            head = next((ln for ln in sample.splitlines() if ln.strip()), "")
+            return ";" if ";" in head and "," not in head else ","
         if suffix == ".tsv":
             return "\t"
         # .txt: the first of tab, ";" and "," that occurs equally often (> 0) in the first lines;
@@ -175,6 +220,16 @@ class TableReader:
         rows = [r for r in rows if any(c.strip() for c in r)]
         if not rows:
             raise SourceError(f"{self.path}: no rows found")
+        decimal = "."
+        if sep == ";" and any(
+            _DECIMAL_COMMA.match(c.strip()) for r in rows[1:] for c in r
+        ):  # decimal commas ("0,01"): a number only with "," read as "."
+            decimal = ","
+            self._notes.append('decimal commas: numbers like "0,5" read as 0.5')
+            rows = [
+                [c.strip().replace(",", ".") if _DECIMAL_COMMA.match(c.strip()) else c for c in r]
+                for r in rows
+            ]
         width = max(len(r) for r in rows)
         if all(_is_number(c) for c in rows[0] if c.strip()):
             h = 0
@@ -186,7 +241,17 @@ class TableReader:
             while h < min(len(rows), _MAX_HEADER_ROWS) and not any(_is_number(c) for c in rows[h]):
                 h += 1
             labels, units = _flatten_header(rows[:h], width)
-            note = f"{h} header rows joined per column with '.'" if h > 1 else "one header row"
+            unit_rows = sum(
+                1 for r in rows[1:h]
+                if (r and r[0].strip().lower() in ("unit", "units")) or _is_unit_row(r)
+            )
+            named = h - min(unit_rows, 1)
+            note = (
+                f"{named} header rows joined per column with '.'" if named > 1
+                else "one header row"
+            )
+            if unit_rows:
+                note += " + a units row"
         try:
             frame = pd.read_csv(
                 self.path,
@@ -196,6 +261,7 @@ class TableReader:
                 names=labels,
                 skip_blank_lines=True,
                 encoding="utf-8-sig",
+                decimal=decimal,
             )
         except (ValueError, pd.errors.ParserError) as err:
             first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
@@ -295,6 +361,14 @@ class TableReader:
             )
         elif time.field and time.field not in numeric:
             problems.add(f"{self.path}: [time] field {time.field!r} holds text, not numbers")
+        elif time.field and time.rate_hz is None:
+            stated = self._header.units.get(time.field) if self._header is not None else None
+            if stated in ("s", "ms", "us", "ns") and stated != time.unit:
+                problems.add(
+                    f"{self.path}: [time] field {time.field!r}: the file's header gives the unit "
+                    f"{stated!r}, the mapping {time.unit!r} (the default when unit is omitted); "
+                    f'set [time] unit = "{stated}"'
+                )
         if not time.field and time.rate_hz is None:
             problems.add(f'{self.path}: [time] needs field = "<column>" or rate_hz = <Hz>')
         problems.raise_mapping()
