@@ -6,6 +6,13 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# CI runs on a shared 2-core machine: property tests are judged on their answers, not on speed.
+settings.register_profile(
+    "gaitdata", deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True
+)
+settings.load_profile("gaitdata")
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -98,6 +98,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _unit_of(ds: Any, name: str) -> str | None:
+    """The unit the dataset records for ``name`` (a feature or ``feature.dim``), if any."""
+    for feat, spec in ds.features.items():
+        units = spec.get("unit")
+        names = spec.get("names") or []
+        if units is None:
+            continue
+        units = units if isinstance(units, list) else [units] * max(len(names), 1)
+        if name == feat and len(set(units)) == 1:
+            return str(units[0])
+        if name.startswith(feat + ".") and name[len(feat) + 1 :] in names:
+            return str(units[names.index(name[len(feat) + 1 :])])
+    return None
+
+
 def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int) -> int:
     """Mean ± SD of ``feature`` over the normalised cycles, written atomically; returns #cycles."""
 
@@ -123,7 +138,8 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
         tt, tv = load_target_cycle(target or "winter")
         ax.plot(100.0 * tt, tv, "k--", label="target" if target else "Winter (normative)")
     ax.set_xlabel("gait cycle (%)")
-    ax.set_ylabel(feature)
+    unit = _unit_of(ds, feature)
+    ax.set_ylabel(f"{feature} ({unit})" if unit else feature)
     ax.legend()
     fig.tight_layout()
     from gaitdata._atomic import atomic_write
