@@ -10,7 +10,9 @@ Stages (each prints a progress line with its wall time), everything under ``out_
     5 fit       quadratic policy iteration per phase (learners.PhasedPolicy over
                 QuadraticPolicyIteration; gamma 0.8, Rx = diag(10, 1), Ru = I; Table I bounds)
     6 validate  closed loop in the simulator from three initial impedance sets drawn from a seed
-                stream the training sessions never used (the paper's three sessions, Fig. 3)
+                stream the training sessions never used (the paper's three sessions, Fig. 3), on
+                the simulated person the sessions were recorded on — the paper's protocol: one
+                subject's offline data, tested on the same subject
     7 report    report.json + report.md + errors.png / impedance.png / knee.png
 
 Folder layout: ``recording/`` (the bag), ``dataset/``, ``tuples.parquet``, ``policy/``,
@@ -64,6 +66,10 @@ class DemoResult:
     report: Any
     paths: dict[str, Path] = field(default_factory=dict)
     timings_s: dict[str, float] = field(default_factory=dict)
+
+
+TRAINING_SUBJECT = 0
+"""The simulated person who walks the recorded sessions and the validation episodes."""
 
 
 def recipe_path() -> Path:
@@ -142,6 +148,7 @@ def run_demo(
         seed=seed,
         updates=session_updates,
         cycles_per_update=cycles_per_update,
+        subject=TRAINING_SUBJECT,
     )
     bag = Path(getattr(written, "path", bag))
     paths["recording"] = bag
@@ -221,6 +228,7 @@ def run_demo(
         updates=updates,
         seed=seed + 1,
         gates=GateConfig(hold_updates=hold_updates),
+        subjects=[TRAINING_SUBJECT] * episodes,
     )
     unseen = _min_distance_to_logged(rep.trajectories.impedance[:, 0], ds)
     from replay.open_loop import dataset_sha256
@@ -234,6 +242,7 @@ def run_demo(
     rep.config["demo"] = {
         "training_seed": seed,
         "validation_seed": seed + 1,
+        "subject": TRAINING_SUBJECT,
         "sessions": sessions,
         "session_updates": session_updates,
         "cycles_per_update": cycles_per_update,

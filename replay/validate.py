@@ -84,13 +84,14 @@ class SimBatch(Protocol):
 class SimSpec:
     """A simulator as validation needs it: a batch factory and its limits.
 
-    ``make(n_subjects, seed)`` builds a :class:`SimBatch`; ``nominal`` (12,) and ``safe_range``
+    ``make(n_subjects, seed, subjects)`` builds a :class:`SimBatch` (``subjects``: the simulated
+    people's ids, or ``None`` for ``0 … n_subjects − 1``); ``nominal`` (12,) and ``safe_range``
     (12, 2) in SI; ``cycles_per_update`` cycles per impedance update; ``torque_limit_nm`` the device
     limit; ``config`` a JSON-ready description recorded in the report.
     """
 
     name: str
-    make: Callable[[int, int], SimBatch]
+    make: Callable[[int, int, list[int] | None], SimBatch]
     nominal: NDArray[np.float64]
     safe_range: NDArray[np.float64]
     cycles_per_update: int
@@ -106,8 +107,8 @@ def knee_fsm_spec(config: Any = None) -> SimSpec:
 
     cfg = SimConfig() if config is None else config
 
-    def make(n: int, seed: int) -> SimBatch:
-        sim: SimBatch = KneeFSMBatch(n_subjects=n, seed=seed, config=cfg)
+    def make(n: int, seed: int, subjects: list[int] | None = None) -> SimBatch:
+        sim: SimBatch = KneeFSMBatch(n_subjects=n, seed=seed, config=cfg, subjects=subjects)
         return sim
 
     cfg_dict = asdict(cfg) if is_dataclass(cfg) and not isinstance(cfg, type) else {}
@@ -364,6 +365,7 @@ def validate(
     gates: GateConfig | None = None,
     initial_spread: float = 0.5,
     sim_config: Any = None,
+    subjects: list[int] | None = None,
 ) -> ValidationReport:
     """Run ``policy`` in closed loop on ``episodes`` simulated subjects and apply the safety gates.
 
@@ -373,6 +375,9 @@ def validate(
     ``updates + gates.hold_updates`` updates (``gates.converge_within`` is overridden by
     ``updates``). ``initial`` (E, 12): explicit initial impedance sets (then ``episodes`` = E).
     ``initial_spread`` in (0, 1]: how far into the safe range initial sets are drawn.
+    ``subjects``: which simulated people walk the episodes (ids, one per episode; a subject id is
+    the same person for every seed): ``None`` gives subjects ``0 … episodes − 1``; the training
+    subject repeated reproduces the paper's protocol (trained and tested on one person).
     Returns a :class:`ValidationReport`; raises :class:`ConfigError` for bad arguments.
     """
     t0 = time.perf_counter()
@@ -417,7 +422,14 @@ def validate(
     n_up = gcfg.total_updates
     cpu = spec.cycles_per_update
 
-    batch = spec.make(n_ep, sim_seed)
+    if subjects is not None and (
+        len(subjects) != n_ep or any(not isinstance(s, int) or s < 0 for s in subjects)
+    ):
+        raise ConfigError(
+            f"validate: subjects must list {n_ep} non-negative subject ids (one per episode), "
+            f"got {subjects!r}"
+        )
+    batch = spec.make(n_ep, sim_seed, None if subjects is None else [int(s) for s in subjects])
     imp = np.empty((n_ep, n_up + 1, 12))
     acts = np.zeros((n_ep, n_up, 12))
     errs = np.empty((n_ep, n_up + 1, 8))
@@ -468,6 +480,7 @@ def validate(
         "total_updates": n_up,
         "initial": init_source,
         "initial_spread": float(initial_spread) if init_source == "sampled" else None,
+        "subjects": list(range(n_ep)) if subjects is None else [int(v) for v in subjects],
         "gates": gcfg.to_dict(),
         "sim": {
             "name": spec.name,

@@ -69,6 +69,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
     p.add_argument(
+        "--subject",
+        type=int,
+        default=None,
+        metavar="ID",
+        help="closed loop: the simulated person for every episode (e.g. the one the training "
+        "sessions were recorded on, as in the paper); default: episode i walks subject i",
+    )
+    p.add_argument(
         "--tolerance-peak-deg",
         type=float,
         default=2.0,
@@ -132,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.episodes < 1:
         problems.append(f"--episodes must be at least 1, got {args.episodes}")
+    if args.subject is not None and args.subject < 0:
+        problems.append(f"--subject must be a non-negative subject id, got {args.subject}")
     if args.updates < 1:
         problems.append(f"--updates must be at least 1, got {args.updates}")
     if args.hold_updates < 0:
@@ -171,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
             updates=args.updates,
             seed=args.seed,
             gates=gates,
+            subjects=None if args.subject is None else [args.subject] * args.episodes,
         )
     paths = write_report(report, args.report) if args.report is not None else {}
     out = sys.stderr if args.json else sys.stdout
