@@ -84,14 +84,15 @@ class SimBatch(Protocol):
 class SimSpec:
     """A simulator as validation needs it: a batch factory and its limits.
 
-    ``make(n_subjects, seed, subjects)`` builds a :class:`SimBatch` (``subjects``: the simulated
-    people's ids, or ``None`` for ``0 … n_subjects − 1``); ``nominal`` (12,) and ``safe_range``
+    ``make(n_subjects, seed[, subjects])`` builds a :class:`SimBatch` (``subjects``: the simulated
+    people's ids, passed only when the caller chose them; otherwise ``0 … n_subjects − 1``);
+    ``nominal`` (12,) and ``safe_range``
     (12, 2) in SI; ``cycles_per_update`` cycles per impedance update; ``torque_limit_nm`` the device
     limit; ``config`` a JSON-ready description recorded in the report.
     """
 
     name: str
-    make: Callable[[int, int, list[int] | None], SimBatch]
+    make: Callable[..., SimBatch]
     nominal: NDArray[np.float64]
     safe_range: NDArray[np.float64]
     cycles_per_update: int
@@ -429,7 +430,10 @@ def validate(
             f"validate: subjects must list {n_ep} non-negative subject ids (one per episode), "
             f"got {subjects!r}"
         )
-    batch = spec.make(n_ep, sim_seed, None if subjects is None else [int(s) for s in subjects])
+    if subjects is None:  # a two-argument make (n, seed) stays valid for custom simulators
+        batch = spec.make(n_ep, sim_seed)
+    else:
+        batch = spec.make(n_ep, sim_seed, [int(s) for s in subjects])
     imp = np.empty((n_ep, n_up + 1, 12))
     acts = np.zeros((n_ep, n_up, 12))
     errs = np.empty((n_ep, n_up + 1, 8))
