@@ -19,6 +19,36 @@ per-dimension stats (min / mean / max) and the provenance recorded in meta/gaitd
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("path", help="dataset folder (holds meta/info.json)")
     p.add_argument("--json", action="store_true", help="print one machine-readable JSON object")
+    p.add_argument(
+        "--no-cycles",
+        action="store_true",
+        help="skip the gait-cycle count (automatic event detection, as plain `gait cycles`)",
+    )
+
+
+def cycles_summary(ds: Any) -> dict[str, Any]:
+    """Gait cycles found by ``gaitdata.gait.segment`` with automatic event detection.
+
+    ``{"count", "episodes", "duration_s": {"mean", "std"}, "stance_fraction_mean"}``, or
+    ``{"count": 0, "note": why}`` when none can be found (this never fails ``gait info``).
+    """
+    from gaitdata.errors import GaitDataError
+    from gaitdata.gait import segment
+
+    try:
+        cyc = segment(ds)
+    except (GaitDataError, KeyError, ValueError) as err:
+        why = err.problems[0] if isinstance(err, GaitDataError) else str(err)
+        return {"count": 0, "note": f"{why} (see `gait cycles --help` to name the signals)"}
+    if len(cyc) == 0:
+        return {"count": 0, "note": "no complete gait cycle found; try `gait cycles --contact F`"}
+    dur = cyc["duration_s"].to_numpy(dtype=float)
+    return {
+        "count": len(cyc),
+        "episodes": int(cyc["episode"].nunique()),
+        "duration_s": {"mean": float(dur.mean()), "std": float(dur.std())},
+        "stance_fraction_mean": float(cyc["stance_fraction"].to_numpy(dtype=float).mean()),
+    }
 
 
 def summary(path: str) -> dict[str, Any]:
@@ -149,6 +179,18 @@ def render(s: dict[str, Any]) -> str:
         lines += ["", "events (exact times in the episode metadata)"]
         for name, e in s["events"].items():
             lines.append(f"  {name}: {e['count']} in {e['episodes']} of {s['episodes']} episodes")
+    cyc = s.get("cycles")
+    if cyc is not None:
+        if cyc["count"]:
+            lines += [
+                "",
+                f"gait cycles  {cyc['count']} in {cyc['episodes']} episodes (automatic events; "
+                f"`gait cycles` for the table)  duration {cyc['duration_s']['mean']:.3f} ± "
+                f"{cyc['duration_s']['std']:.3f} s  "
+                f"stance {100 * cyc['stance_fraction_mean']:.1f} %",
+            ]
+        else:
+            lines += ["", f"gait cycles  none found: {cyc['note']}"]
     prov = s["provenance"]
     lines += ["", "provenance (meta/gaitdata.json)"]
     if prov is None:
@@ -181,6 +223,10 @@ def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import print_json
 
     s = summary(args.path)
+    if not args.no_cycles:
+        from gaitdata.lerobot import Dataset
+
+        s["cycles"] = cycles_summary(Dataset.open(args.path))
     if args.json:
         print_json(s)
     else:
