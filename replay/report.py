@@ -45,6 +45,16 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     atomic_write(path, write)
 
 
+def _subjects_text(cfg: dict[str, Any]) -> str:
+    """Who walked the episodes: one simulated subject repeated, or several."""
+    ids = cfg.get("subjects")
+    if not ids:
+        return "simulated subjects"
+    if len(set(ids)) == 1:
+        return f"all walked by simulated subject {ids[0]}"
+    return "simulated subjects " + ", ".join(str(i) for i in ids)
+
+
 def _write_text(path: Path, text: str) -> None:
     path.write_text(text, encoding="utf-8")
 
@@ -123,9 +133,9 @@ def _md_closed(report: Any, plots: dict[str, str]) -> str:
         "",
         f"Policy `{report.policy.get('path') or report.policy.get('learner')}` "
         f"({report.policy.get('learner')}), sha256 `{report.policy.get('sha256')}`.",
-        f"Simulator `{cfg['sim']['name']}`: {t.n_episodes} episodes (simulated subjects, each from "
-        f"its own initial impedance set, {cfg['initial']}), {t.n_updates} impedance updates of "
-        f"{cfg['sim']['cycles_per_update']} gait cycles each. Success band: peak error within "
+        f"Simulator `{cfg['sim']['name']}`: {t.n_episodes} episodes ({_subjects_text(cfg)}, each "
+        f"from its own initial impedance set, {cfg['initial']}), {t.n_updates} impedance updates "
+        f"of {cfg['sim']['cycles_per_update']} gait cycles each. Success band: peak error within "
         f"±{g['tolerance_peak_deg']:g}°, duration error within ±{g['tolerance_duration_pct']:g} % "
         f"of the cycle, entered by update {g['converge_within']} and kept to update "
         f"{g['total_updates']}.",
@@ -236,7 +246,8 @@ def _md_provenance(report: Any) -> list[str]:
     demo = (getattr(report, "config", None) or {}).get("demo")
     if demo:
         lines.append(
-            f"- `gait demo`: trained on {demo['sessions']} simulated sessions (seed "
+            f"- `gait demo`: trained on {demo['sessions']} simulated sessions of subject "
+            f"{demo.get('subject', '?')} (seed "
             f"{demo['training_seed']}), validated from initial sets of seed "
             f"{demo['validation_seed']}; closest initial set to any logged training impedance: "
             f"{_fmt_frac(demo.get('initial_sets_min_distance_to_training'))} of the safe range"
