@@ -14,7 +14,9 @@ from pathlib import Path
 __all__ = ["atomic_write"]
 
 
-def atomic_write(path: str | Path, write: Callable[[Path], None], *, suffix: str = ".tmp") -> Path:
+def atomic_write(
+    path: str | Path, write: Callable[[Path], object], *, suffix: str = ".tmp"
+) -> Path:
     """Call ``write(tmp)`` to fill a temporary sibling of ``path``, then rename it onto ``path``.
 
     ``suffix`` is the temporary file's ending (e.g. ``".png"`` for writers that infer the format

@@ -178,15 +178,10 @@ def flag_edges(t_ns: IntArray, values: NDArray[Any]) -> IntArray:
     an edge is a true sample after a false one, and a flag already true at the first sample counts
     as an edge there (the same rule as the lab-format readers).
     """
+    from gaitdata.sources._lab_common import rising_edges_ns
+
     t, v, _, _ = sort_dedupe(np.asarray(t_ns, dtype=np.int64), np.asarray(values))
-    if v.dtype == np.bool_:
-        on = v
-    elif v.dtype.kind == "f":
-        on = np.nan_to_num(v, nan=0.0) != 0
-    else:
-        on = v != 0
-    prev = np.concatenate([[False], on[:-1]])
-    edges: IntArray = t[on & ~prev]
+    edges: IntArray = rising_edges_ns(v, t)
     return edges
 
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import EVENT_FEATURE_PREFIX, Mapping, key_path
@@ -168,23 +169,6 @@ def _sha256(path: Path) -> tuple[str, int]:
     return h.hexdigest(), size
 
 
-def _jsonable(obj: Any) -> Any:
-    """Recording metadata as plain JSON values (numpy scalars/arrays -> Python, NaN -> None)."""
-    import math
-
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if obj is None or isinstance(obj, bool | int | float | str):
-        return obj
-    return str(obj)
-
-
 def read_recording(
     path: PathLike, *, msg_dir: PathLike | None = None, fields: Sequence[FieldRef] | None = None
 ) -> Recording:
@@ -230,7 +214,7 @@ def process_file(
         dropped=result.dropped,
         warnings=[*rec.warnings, *result.warnings, *unit_hints],
         events_outside=result.events_outside,
-        metadata=_jsonable(rec.metadata),
+        metadata=to_jsonable(rec.metadata),
     )
 
 

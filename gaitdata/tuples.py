@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from gaitdata._atomic import atomic_write
 from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.lerobot import dataset_sha256
 
 __all__ = ["TupleSet", "TuplesConfig", "extract", "tuples_from_cycles"]
 
@@ -492,22 +493,6 @@ def _normalize_in_place(ts: TupleSet, scope: str) -> None:
         ts.u[m] /= usc
 
 
-def dataset_hash(root: str | Path) -> str:
-    """sha256 over the dataset's meta/ and data/ files (relative path + bytes, sorted), hex."""
-    import hashlib
-
-    h = hashlib.sha256()
-    base = Path(root)
-    for f in sorted(
-        p for p in base.rglob("*") if p.is_file() and p.parts[len(base.parts)] in ("meta", "data")
-    ):
-        h.update(str(f.relative_to(base)).encode())
-        with f.open("rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    return h.hexdigest()
-
-
 def extract(ds: Any, config: TuplesConfig | dict[str, Any] | str | Path | None = None) -> TupleSet:
     """Tuples (x, u, x') of every phase from a :class:`gaitdata.lerobot.Dataset`.
 
@@ -550,7 +535,7 @@ def extract(ds: Any, config: TuplesConfig | dict[str, Any] | str | Path | None =
     )
     prov = {
         "dataset": str(Path(ds.root).resolve()),
-        "dataset_sha256": dataset_hash(ds.root),
+        "dataset_sha256": dataset_sha256(ds.root),
         "config": cfg.as_dict(),
         "event_source": cyc.attrs.get("event_source", ""),
         "cycles": len(cyc),

@@ -21,7 +21,6 @@ replaced only after the new one is complete.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitdata._hashing import file_sha256
 from gaitdata.errors import ConfigError, PolicyFormatError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "POLICY_FILE", "read_artifact", "write_artifact"]
@@ -40,10 +40,6 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "POLICY_FILE", "read_artifact", "write_ar
 FORMAT = "gaitdata.policy"
 FORMAT_VERSION = 1
 POLICY_FILE = "policy.json"
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _write_weights(tmp: Path, arrays: Mapping[str, NDArray[Any]]) -> str:
@@ -88,7 +84,7 @@ def write_artifact(
         doc = dict(document)
         doc["weights"] = {
             "file": weights,
-            "sha256": _sha256(tmp / weights),
+            "sha256": file_sha256(tmp / weights),
             "arrays": {k: list(np.shape(v)) for k, v in arrays.items()},
         }
         text = json.dumps(doc, indent=2, allow_nan=False)
@@ -143,7 +139,7 @@ def read_artifact(path: str | Path) -> tuple[dict[str, Any], dict[str, NDArray[A
         raise PolicyFormatError(
             f"{d}: weights file {w['file']!r} named in {POLICY_FILE} is missing"
         )
-    if _sha256(wf) != w.get("sha256"):
+    if file_sha256(wf) != w.get("sha256"):
         raise PolicyFormatError(
             f"{wf}: sha256 does not match {POLICY_FILE}; the weights were modified or damaged"
         )

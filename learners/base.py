@@ -318,7 +318,7 @@ class Learner(abc.ABC):
 
     def config_json(self) -> dict[str, Any]:
         """The configuration as JSON values (arrays as lists)."""
-        from gaitdata.commands._common import to_jsonable
+        from gaitdata._json import to_jsonable
 
         out: dict[str, Any] = to_jsonable(self.get_params())
         return out

@@ -123,7 +123,7 @@ class PhasedPolicy(Learner):
         self._set_params(base=base, action_bounds=action_bounds, phases=phases)
 
     def config_json(self) -> dict[str, Any]:
-        from gaitdata.commands._common import to_jsonable
+        from gaitdata._json import to_jsonable
 
         return {
             "base": {"learner": type(self.base).__name__, "config": self.base.config_json()},

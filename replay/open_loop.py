@@ -23,7 +23,6 @@ dimensions are the knee impedance parameters, ``action_bounds`` (every predictio
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -37,6 +36,7 @@ from numpy.typing import NDArray
 from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
+from gaitdata.lerobot import dataset_sha256
 from replay.gates import GateResult, Violation, table_i_box, verdict_lines
 from replay.validate import resolve_policy
 
@@ -117,7 +117,7 @@ class OpenLoopReport:
         }
 
     def to_json(self, indent: int | None = 2, max_violations: int | None = 200) -> str:
-        from gaitdata.commands._common import to_jsonable
+        from gaitdata._json import to_jsonable
 
         return json.dumps(to_jsonable(self.to_dict(max_violations)), indent=indent, allow_nan=False)
 
@@ -273,19 +273,6 @@ def _gate_bounds(pred: NDArray[np.float64]) -> GateResult:
         viol,
         {"n_outside": len(viol)},
     )
-
-
-def dataset_sha256(root: str | Path) -> str:
-    """SHA-256 over a dataset folder: ``meta/`` and ``data/`` files' relative paths and bytes."""
-    p = Path(root)
-    h = hashlib.sha256()
-    for f in sorted(q for q in p.rglob("*") if q.is_file()):
-        rel = f.relative_to(p).as_posix()
-        if rel.split("/")[0] not in ("meta", "data"):
-            continue
-        h.update(rel.encode() + b"\0")
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    return h.hexdigest()
 
 
 def knee_cycle_arrays(tuples: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[Any]]:

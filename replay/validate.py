@@ -22,7 +22,6 @@ initial impedance sets; both are recorded in the report.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable
@@ -33,6 +32,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitdata._hashing import file_sha256, tree_sha256
 from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, PolicyFormatError
 from gaitdata.knee import ACTION_NAMES, PHASES, target_points
@@ -135,21 +135,14 @@ def artifact_sha256(path: str | Path) -> str:
     changing, adding or removing any file does.
     """
     p = Path(path)
-    h = hashlib.sha256()
     if p.is_file():
-        h.update(p.read_bytes())
-        return h.hexdigest()
+        return file_sha256(p)
     if not p.is_dir():
         raise PolicyFormatError(
             f"{p}: no policy artifact here (expected a directory with policy.json)"
         )
-    for f in sorted(q for q in p.rglob("*") if q.is_file()):
-        rel = f.relative_to(p).as_posix()
-        if rel.startswith(".") or "/." in rel:
-            continue  # editor/OS droppings do not define the policy
-        h.update(rel.encode() + b"\0")
-        h.update(hashlib.sha256(f.read_bytes()).digest())
-    return h.hexdigest()
+    # editor/OS droppings (dot files) do not define the policy
+    return tree_sha256(p, lambda rel: not (rel.startswith(".") or "/." in rel))
 
 
 def resolve_policy(policy: Any) -> tuple[Any, dict[str, Any]]:
@@ -286,7 +279,7 @@ class ValidationReport:
 
     def to_json(self, indent: int | None = 2, max_violations: int | None = 200) -> str:
         """Strict JSON (NaN/inf written as ``null``)."""
-        from gaitdata.commands._common import to_jsonable
+        from gaitdata._json import to_jsonable
 
         return json.dumps(to_jsonable(self.to_dict(max_violations)), indent=indent, allow_nan=False)
 

@@ -3,24 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from typing import Any
 
+from gaitdata._json import to_jsonable
 
-def to_jsonable(obj: Any) -> Any:
-    """``obj`` with numpy scalars/arrays turned into Python values and NaN/inf into ``None``."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [to_jsonable(v) for v in obj]
-    if hasattr(obj, "tolist"):  # numpy array or scalar
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if obj is None or isinstance(obj, bool | int | float | str):
-        return obj
-    return str(obj)
+__all__ = ["print_json", "to_jsonable", "warn"]
 
 
 def print_json(obj: Any) -> None:

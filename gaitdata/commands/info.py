@@ -51,12 +51,12 @@ def cycles_summary(ds: Any) -> dict[str, Any]:
     }
 
 
-def summary(path: str) -> dict[str, Any]:
-    """The ``--json`` object: everything ``gait info`` reports about the dataset at ``path``."""
+def summary(path: Any) -> dict[str, Any]:
+    """The ``--json`` object: everything ``gait info`` reports about a dataset (path or opened)."""
     from gaitdata.lerobot import DEFAULT_FEATURES, Dataset
     from gaitdata.lerobot._format import feature_dim_names
 
-    ds = Dataset.open(path)
+    ds = path if isinstance(path, Dataset) else Dataset.open(path)
     lengths = ds.episodes["length"].to_numpy()
     features = []
     for name, ft in ds.features.items():
@@ -221,12 +221,12 @@ def render(s: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import print_json
+    from gaitdata.lerobot import Dataset
 
-    s = summary(args.path)
+    ds = Dataset.open(args.path)
+    s = summary(ds)
     if not args.no_cycles:
-        from gaitdata.lerobot import Dataset
-
-        s["cycles"] = cycles_summary(Dataset.open(args.path))
+        s["cycles"] = cycles_summary(ds)
     if args.json:
         print_json(s)
     else:

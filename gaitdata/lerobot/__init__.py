@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from gaitdata.lerobot._format import CODEBASE_VERSION, DEFAULT_FEATURES, STATS_KEYS, Feature
 from gaitdata.lerobot.example import write_example_dataset
-from gaitdata.lerobot.reader import Dataset
+from gaitdata.lerobot.reader import Dataset, dataset_sha256
 from gaitdata.lerobot.writer import DatasetWriter, write_dataset
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "Dataset",
     "DatasetWriter",
     "Feature",
+    "dataset_sha256",
     "write_dataset",
     "write_example_dataset",
 ]

@@ -744,3 +744,10 @@ class _Validator:
             if f.start <= row < f.start + f.num_rows:
                 return f.rel
         return "data"
+
+
+def dataset_sha256(root: str | os.PathLike[str]) -> str:
+    """SHA-256 identifying a dataset's content: its ``meta/`` and ``data/`` files (tree hash)."""
+    from gaitdata._hashing import tree_sha256
+
+    return tree_sha256(Path(root), lambda rel: rel.split("/")[0] in ("meta", "data"))

@@ -41,6 +41,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
 
+from gaitdata._atomic import atomic_write
 from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.lerobot._format import (
@@ -85,12 +86,8 @@ def _utc_now() -> str:
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(obj, f, indent=4, ensure_ascii=False, allow_nan=False, default=json_default)
-        f.write("\n")
-    os.replace(tmp, path)
+    text = json.dumps(obj, indent=4, ensure_ascii=False, allow_nan=False, default=json_default)
+    atomic_write(path, lambda tmp: tmp.write_text(text + "\n", encoding="utf-8"))
 
 
 def _jsonable(obj: Any, what: str) -> Any:
