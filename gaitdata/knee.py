@@ -26,6 +26,7 @@ __all__ = [
     "STATE_NAMES",
     "TABLE_I_BOUNDS",
     "action_bounds",
+    "all_action_bounds",
     "control_points",
     "normative_knee_curve",
     "target_points",
@@ -74,6 +75,12 @@ TABLE_I_BOUNDS: dict[str, NDArray[np.float64]] = {
     for phase, (k, b, t) in _TABLE_I_DEG.items()
 }
 """Per-update action bounds, shape (3, 2) per phase: rows [ΔK, ΔB, Δθe], columns (low, high), SI."""
+
+
+def all_action_bounds() -> NDArray[np.float64]:
+    """Table I bounds of all 12 parameters, shape (12, 2) (low, high), SI, in
+    :data:`ACTION_NAMES` order (a new array)."""
+    return np.concatenate([TABLE_I_BOUNDS[p] for p in PHASES], axis=0)
 
 
 def action_bounds(phase: str) -> NDArray[np.float64]:

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
-from gaitdata.mapping import EVENT_FEATURE_PREFIX, Mapping, key_path
+from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 
@@ -419,7 +419,7 @@ def _check_append_target(out: Path, mapping: Mapping, features: dict[str, Featur
     problems: list[str] = []
     if ds.fps != mapping.fps:
         problems.append(f"{out}: the dataset runs at {ds.fps} fps, the mapping at {mapping.fps}")
-    have = {k: v for k, v in ds.features.items() if not _is_default(k)}
+    have = {k: v for k, v in ds.features.items() if k not in DEFAULT_COLUMNS}
     for name, feat in features.items():
         old = have.get(name)
         if old is None:
@@ -440,10 +440,6 @@ def _check_append_target(out: Path, mapping: Mapping, features: dict[str, Featur
             problems.append(f"{out}: the dataset has feature {name!r}, which the mapping lacks")
     if problems:
         raise MappingError([*problems, f"{out}: append with the mapping the dataset was made with"])
-
-
-def _is_default(name: str) -> bool:
-    return name in ("timestamp", "frame_index", "episode_index", "index", "task_index")
 
 
 def _results(

@@ -493,11 +493,17 @@ def _normalize_in_place(ts: TupleSet, scope: str) -> None:
         ts.u[m] /= usc
 
 
-def extract(ds: Any, config: TuplesConfig | dict[str, Any] | str | Path | None = None) -> TupleSet:
+def extract(
+    ds: Any,
+    config: TuplesConfig | dict[str, Any] | str | Path | None = None,
+    *,
+    cycles: Any = None,
+) -> TupleSet:
     """Tuples (x, u, x') of every phase from a :class:`gaitdata.lerobot.Dataset`.
 
     ``config``: a :class:`TuplesConfig`, a dict of its keys, a TOML path, or ``None`` (defaults).
-    Segments the dataset (:func:`gaitdata.gait.segment`), then :func:`tuples_from_cycles`.
+    Segments the dataset (:func:`gaitdata.gait.segment`), then :func:`tuples_from_cycles`;
+    ``cycles``: the cycle table when the caller already segmented ``ds`` with this config.
     Provenance: dataset path and hash, the config, the event source, the toolkit version.
     """
     from gaitdata._version import __version__
@@ -522,7 +528,7 @@ def extract(ds: Any, config: TuplesConfig | dict[str, Any] | str | Path | None =
             f"{ds.root}: no action feature {cfg.action!r}; features: {list(ds.features)}; set "
             "`action` in the tuples config to the 12 impedance parameters"
         )
-    cyc = segment(
+    cyc = cycles if cycles is not None else segment(
         ds,
         contact=cfg.contact,
         threshold=cfg.threshold,

@@ -193,7 +193,7 @@ def run_demo(
     t0 = time.perf_counter()
     from gaitdata.tuples import extract
 
-    tup = extract(ds, dict(DEMO_TUPLES))
+    tup = extract(ds, dict(DEMO_TUPLES), cycles=cyc)  # the table of stage 3, same options
     paths["tuples"] = tup.save(out / "tuples.parquet")
     per_phase = ", ".join(f"{p} {int((tup.phase == p).sum())}" for p in tup.phases)
     stage(4, "tuples", t0, f"{len(tup)} tuples ({per_phase}) -> {paths['tuples']}")
@@ -231,12 +231,10 @@ def run_demo(
         subjects=[TRAINING_SUBJECT] * episodes,
     )
     unseen = _min_distance_to_logged(rep.trajectories.impedance[:, 0], ds)
-    from replay.open_loop import dataset_sha256
-
     rep.dataset = {
         "role": "training data of the policy",
         "path": str(paths["dataset"]),
-        "sha256": dataset_sha256(paths["dataset"]),
+        "sha256": tup.provenance["dataset_sha256"],  # hashed once, by extract
         "tuples": str(paths["tuples"]),
     }
     rep.config["demo"] = {

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, PHASES, STATE_NAMES, TABLE_I_BOUNDS
+from gaitdata.knee import ACTION_NAMES, PHASES, STATE_NAMES, all_action_bounds
 
 __all__ = [
     "GATE_NAMES",
@@ -78,7 +78,7 @@ _REL_TOL = 1e-9
 
 def table_i_box() -> NDArray[np.float64]:
     """Table I per-update action bounds of the 12 parameters, shape (12, 2) (low, high), SI."""
-    return np.concatenate([TABLE_I_BOUNDS[p] for p in PHASES], axis=0)
+    return all_action_bounds()
 
 
 @dataclass(frozen=True)

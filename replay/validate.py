@@ -165,7 +165,7 @@ def resolve_policy(policy: Any) -> tuple[Any, dict[str, Any]]:
         loaded: dict[str, Any] = {
             "path": str(path),
             "sha256": artifact_sha256(path),
-            "learner": _learner_name(obj, path),
+            "learner": type(obj).__name__,  # learners.load built the class policy.json names
         }
         return obj, loaded
     if not callable(getattr(policy, "predict", None)):
@@ -177,21 +177,9 @@ def resolve_policy(policy: Any) -> tuple[Any, dict[str, Any]]:
     info: dict[str, Any] = {
         "path": str(src) if src else None,
         "sha256": artifact_sha256(src) if src and Path(src).exists() else None,
-        "learner": _learner_name(policy, None),
+        "learner": type(policy).__name__,
     }
     return policy, info
-
-
-def _learner_name(obj: Any, path: Path | None) -> str:
-    if path is not None and (path / "policy.json").is_file():
-        try:
-            meta = json.loads((path / "policy.json").read_text())
-            name = meta.get("learner")
-            if isinstance(name, str):
-                return name
-        except (OSError, ValueError):
-            pass
-    return type(obj).__name__
 
 
 @dataclass

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from gaitdata.knee import NORMATIVE_TOE_OFF_FRAC, PHASES, control_points, target_points
 
@@ -102,8 +102,3 @@ def cycle_table(
             row["action_changed"] = bool(seg.shape[0] > 1 and np.any(seg[1:] != seg[:-1]))
         rows.append(row)
     return pd.DataFrame(rows)
-
-
-def frames_to_seconds(frames: NDArray[np.float64], fps: float) -> NDArray[np.float64]:
-    """Frame indices (possibly fractional) to s from the episode start."""
-    return np.asarray(frames, dtype=np.float64) / float(fps)

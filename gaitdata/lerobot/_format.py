@@ -8,7 +8,6 @@ column (shape ``(1,)`` is a plain scalar column, ``(k,)`` a fixed-size list of l
 from __future__ import annotations
 
 import json
-import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -240,7 +239,3 @@ def check_feature_name(name: str) -> str | None:
     if name in DEFAULT_FEATURES:
         return f"feature name {name!r} is a default column written by the writer; rename it"
     return None
-
-
-def is_finite_number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)

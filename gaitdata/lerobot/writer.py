@@ -85,7 +85,9 @@ def _utc_now() -> str:
     return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
-def _write_json_atomic(path: Path, obj: Any) -> None:
+def _write_json(path: Path, obj: Any) -> None:
+    """Write ``obj`` as JSON by rename (a new inode: a hard-linked file in a staged append is
+    replaced, never written through)."""
     text = json.dumps(obj, indent=4, ensure_ascii=False, allow_nan=False, default=json_default)
     atomic_write(path, lambda tmp: tmp.write_text(text + "\n", encoding="utf-8"))
 
@@ -555,7 +557,7 @@ class DatasetWriter:
             name: {s: v.tolist() for s, v in aggregate_stats(per_ep).items()}
             for name, per_ep in self._stats.items()
         }
-        _write_json_atomic(tmp / STATS_PATH, stats)
+        _write_json(tmp / STATS_PATH, stats)
         size_mb: float | int = self.data_file_size_mb
         if float(size_mb).is_integer():
             size_mb = int(size_mb)
@@ -575,8 +577,8 @@ class DatasetWriter:
             "video_path": None,
             "features": self._info_features(),
         }
-        _write_json_atomic(tmp / INFO_PATH, info)
-        _write_json_atomic(tmp / GAITDATA_PATH, self._gaitdata_json())
+        _write_json(tmp / INFO_PATH, info)
+        _write_json(tmp / GAITDATA_PATH, self._gaitdata_json())
         self._swap()
 
     def _swap(self) -> None:

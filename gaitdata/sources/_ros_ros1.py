@@ -60,8 +60,11 @@ def ros1_batches(
         chunk = reader.chunks[int(chunk_a[lo])]
         reader.bio.seek(chunk.datapos)
         raw = chunk.decompressor(read_bytes(reader.bio, chunk.datasize))
-        for k in range(lo, hi):
-            off = int(offs[k])
+        # Python ints once per chunk: numpy scalar indexing per message is the hot path's cost
+        c_offs, c_times = offs[lo:hi].tolist(), times[lo:hi].tolist()
+        c_topics = [cid_topic[c] for c in cids[lo:hi].tolist()]
+        for k in range(hi - lo):
+            off = c_offs[k]
             hlen = u32.unpack_from(raw, off)[0]
             hstart = off + 4
             if raw.find(_OP_MSGDATA, hstart, hstart + hlen) < 0:
@@ -72,9 +75,9 @@ def ros1_batches(
             dlen = u32.unpack_from(raw, dpos)[0]
             if dpos + 4 + dlen > len(raw):
                 raise ReaderError("message record runs past the end of its chunk")
-            topic = cid_topic[int(cids[k])]
+            topic = c_topics[k]
             t_list, r_list = pending[topic]
-            t_list.append(int(times[k]))
+            t_list.append(c_times[k])
             r_list.append(raw[dpos + 4 : dpos + 4 + dlen])
             if len(r_list) >= size:
                 yield topic, t_list, r_list

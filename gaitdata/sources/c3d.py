@@ -44,7 +44,13 @@ from gaitdata.recording import (
     StreamInfo,
     TimeSpec,
 )
-from gaitdata.sources._lab_common import Problems, closest, parse_index, rising_edges_ns
+from gaitdata.sources._lab_common import (
+    Problems,
+    closest,
+    parse_index,
+    rising_edges_ns,
+    samples_to_ns,
+)
 
 __all__ = ["C3DReader", "open"]
 
@@ -313,11 +319,7 @@ class C3DReader:
 
     def _times(self, topic: str) -> NDArray[np.int64]:
         n = int(self.c3d["data"][topic].shape[-1])
-        rate = self._rate(topic)
-        step = 1e9 / rate
-        if float(step).is_integer():
-            return np.arange(n, dtype=np.int64) * np.int64(int(step))
-        return np.round(np.arange(n, dtype=np.float64) * step).astype(np.int64)
+        return samples_to_ns(np.arange(n, dtype=np.int64), self._rate(topic))
 
     # ------------------------------------------------------------------ protocol
     def read(

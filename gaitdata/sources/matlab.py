@@ -527,13 +527,10 @@ class MatReader:
             t_ns = time_to_ns(np.asarray(a.loader()).reshape(-1), unit, a.where)
         except (SourceError, MappingError):
             return []
-        if t_ns.size < 2:
+        rate = estimate_rate_hz(t_ns)  # median positive step; None with < 2 distinct stamps
+        if rate is None:
             return []
-        d = np.diff(t_ns)
-        d = d[d > 0]
-        if d.size == 0:
-            return []
-        step_s = float(np.median(d)) / 1e9
+        step_s = 1.0 / rate
         out = []
         for p in self.tree.structs.get(topic, []):
             if not p.numeric or _Layout(p, None).kind != "scalar":

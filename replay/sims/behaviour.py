@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import PHASES, action_bounds
+from gaitdata.knee import all_action_bounds
 from replay.sims.knee_fsm import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSMBatch, SimConfig
 
 __all__ = ["BehaviourPolicy", "collect_tuples", "step_bounds"]
@@ -22,7 +22,7 @@ __all__ = ["BehaviourPolicy", "collect_tuples", "step_bounds"]
 
 def step_bounds() -> NDArray[np.float64]:
     """Table I per-update bounds as (12, 2) SI, phase-major (:data:`gaitdata.knee.ACTION_NAMES`)."""
-    return np.concatenate([action_bounds(p) for p in PHASES], axis=0)
+    return all_action_bounds()
 
 
 class BehaviourPolicy:
