@@ -11,14 +11,18 @@ imported by the code that needs them.
 from __future__ import annotations
 
 from learners.base import REGISTRY, Learner, cli_learner, load
+from learners.gmr import GMR
+from learners.mixture import Mixture
 from learners.phased import PhasedPolicy
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 
 __all__ = [
+    "GMR",
     "REGISTRY",
     "BoxQP",
     "Learner",
+    "Mixture",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
     "cli_learner",

@@ -72,7 +72,26 @@ _QPI_BAD: list[tuple[dict[str, Any], str]] = [
     ({"normalize": "yes"}, "QuadraticPolicyIteration: normalize must be True or False, got 'yes'"),
 ]
 
+def _frames(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(0.0, 2.0 * np.pi, 300)
+    x = np.column_stack([np.sin(t), np.cos(t)]) + 0.02 * rng.normal(size=(300, 2))
+    return x, np.column_stack([np.sin(2.0 * t), np.cos(t) ** 2]) + 0.02 * rng.normal(size=(300, 2))
+
+
 CASES: dict[str, Case] = {
+    "GMR": Case(
+        make=lambda: learners.GMR(n_components=4, seed=0),
+        data=_frames,
+        states=lambda: np.random.default_rng(7).uniform(-1, 1, (9, 2)),
+        out_dim=2,
+        bad_configs=[
+            ({"n_components": 0}, "GMR: n_components must be an integer in [1, inf), got 0"),
+            ({"reg_covar": -1.0}, "GMR: reg_covar must be in [0, inf), got -1.0"),
+            ({"init_params": "x"}, "GMR: init_params must be one of 'kmeans', 'k-means++'"),
+            ({"seed": -1}, "GMR: seed must be an integer in [0, 4294967295], got -1"),
+        ],
+    ),
     "QuadraticPolicyIteration": Case(
         make=lambda: learners.QuadraticPolicyIteration(action_bounds=[[-0.3, 0.3]] * 3),
         data=_arrays,
