@@ -53,15 +53,16 @@ class Conditional:
 
     def mean(self) -> Array:
         """Conditional expectation ξ̂_O: (m, d_out), or (d_out,) for one query."""
-        mu: Array = np.einsum("mk,mko->mo", self.priors, self.means)
+        mu: Array = np.sum(self.priors[:, :, None] * self.means, axis=1)
         return mu[0] if self.single else mu
 
     def covariance(self) -> Array:
         """Conditional covariance Σ̂_O of the mixture: (m, d_out, d_out), or (d_out, d_out)."""
-        mu = np.einsum("mk,mko->mo", self.priors, self.means)
-        dev = self.means - mu[:, None, :]
-        cov: Array = np.einsum("mk,kab->mab", self.priors, self.covariances)
-        cov = cov + np.einsum("mk,mka,mkb->mab", self.priors, dev, dev)
+        mu = np.sum(self.priors[:, :, None] * self.means, axis=1)
+        dev = self.means - mu[:, None, :]  # (m, k, d_out)
+        k, d = self.covariances.shape[0], self.covariances.shape[1]
+        cov: Array = (self.priors @ self.covariances.reshape(k, d * d)).reshape(-1, d, d)
+        cov = cov + np.swapaxes(dev * self.priors[:, :, None], 1, 2) @ dev
         return cov[0] if self.single else cov
 
 
@@ -177,13 +178,14 @@ class Mixture:
                 f"Mixture.condition: x must have shape ({s.i_in.size},) or (m, {s.i_in.size}), "
                 f"got {xa.shape}"
             )
-        diff = xx[:, None, :] - s.mean_in[None, :, :]  # (m, k, d_in)
-        z = np.einsum("kij,mkj->mki", s.l_inv, diff)
-        log_h = s.log_norm[None, :] - 0.5 * np.einsum("mki,mki->mk", z, z)
+        diff = xx[None, :, :] - s.mean_in[:, None, :]  # (k, m, d_in)
+        z = diff @ np.swapaxes(s.l_inv, 1, 2)  # rows L_k⁻¹ (x − μ_I,k)
+        log_h = (s.log_norm[:, None] - 0.5 * np.sum(z * z, axis=2)).T  # (m, k)
         log_h -= np.max(log_h, axis=1, keepdims=True)  # log-sum-exp normalisation
         h = np.exp(log_h)
         h /= np.sum(h, axis=1, keepdims=True)
-        means = s.mean_out[None, :, :] + np.einsum("koi,mki->mko", s.coeffs, diff)
+        means = s.mean_out[:, None, :] + diff @ np.swapaxes(s.coeffs, 1, 2)  # (k, m, d_out)
         return Conditional(
-            priors=h, means=means, covariances=s.cond_cov, output_indices=s.i_out, single=single
+            priors=h, means=np.swapaxes(means, 0, 1), covariances=s.cond_cov,
+            output_indices=s.i_out, single=single,
         )
