@@ -70,8 +70,9 @@ def main() -> None:
     )
     print("\nfit (best of runs)              seconds   EM iterations   ratio (anchor / ours)")
     print(f"  learners.GMR                  {t_ours:8.3f}   {ours.n_iter_:13d}")
-    print(f"  sklearn GaussianMixture       {t_skl:8.3f}   {skl.n_iter_:13d}   {t_skl / t_ours:8.2f}×")
-    print(f"  gmr GMM.from_samples          {t_gmr:8.3f}   {100:13d}   {t_gmr / t_ours:8.2f}×")
+    for name, t, it in (("sklearn GaussianMixture", t_skl, skl.n_iter_),
+                        ("gmr GMM.from_samples", t_gmr, 100)):
+        print(f"  {name:<28}{t:8.3f}   {it:13d}   {t / t_ours:8.2f}×")
 
     rng = np.random.default_rng(1)
     xq = x[rng.choice(len(x), args.queries, replace=False)]
@@ -92,11 +93,11 @@ def main() -> None:
     t_cov_o, (mean_co, cov_o) = best(gmr_cov, 1)
     print(f"\npredict, {args.queries} queries          ours s     gmr s    ratio (gmr / ours)"
           "   max |diff|")
-    print(f"  conditional mean              {t_mean:8.4f}  {t_mean_o:8.4f}   {t_mean_o / t_mean:10.1f}×"
-          f"   {np.max(np.abs(mean - mean_o)):.2e}")
-    d_cov = max(np.max(np.abs(mean_c - mean_co)), np.max(np.abs(cov - cov_o)))
-    print(f"  mean + covariance             {t_cov:8.4f}  {t_cov_o:8.4f}   {t_cov_o / t_cov:10.1f}×"
-          f"   {d_cov:.2e}")
+    d_mean = float(np.max(np.abs(mean - mean_o)))
+    d_cov = float(max(np.max(np.abs(mean_c - mean_co)), np.max(np.abs(cov - cov_o))))
+    for name, t, t_o, d in (("conditional mean", t_mean, t_mean_o, d_mean),
+                            ("mean + covariance", t_cov, t_cov_o, d_cov)):
+        print(f"  {name:<28}{t:8.4f}  {t_o:8.4f}   {t_o / t:10.1f}×   {d:.2e}")
     print("\ntargets: predict with covariance >= 100× gmr: "
           f"{'met' if t_cov_o / t_cov >= 100 else 'NOT met'}; fit no slower than sklearn: "
           f"{'met' if t_ours <= t_skl else 'NOT met'}")
