@@ -373,18 +373,32 @@ def _write(out: Path, fmt: str, merged: dict[str, dict[str, NDArray[Any]]]) -> N
         rows = layouts[topic].pack(len(t_ns), vals)
         payload[topic] = (rows, t_ns)
     _verify_first(store, ros1, payload)
+    write_payload(out, fmt, store, payload, TOPICS)
 
+
+def write_payload(
+    out: Path,
+    fmt: str,
+    store: Any,
+    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
+    types: dict[str, str],
+) -> None:
+    """Write serialised messages (topic -> (rows (n, size) uint8, t_ns)) as a bag, atomically.
+
+    ``fmt`` and the output path rules as :func:`record_sessions`; ``types`` topic -> msg type.
+    """
+    ros1 = fmt == "bag"
     parent = out.parent if str(out.parent) else Path(".")
     parent.mkdir(parents=True, exist_ok=True)
     tmp_dir = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
         if ros1:
             target = tmp_dir / "out.bag"
-            _write_ros1(target, store, payload)
+            _write_ros1(target, store, payload, types)
             os.replace(target, out)
         else:
             bag_dir = tmp_dir / (out.stem if out.suffix in (".mcap", ".db3") else out.name)
-            _write_ros2(bag_dir, store, payload, fmt)
+            _write_ros2(bag_dir, store, payload, fmt, types)
             if out.suffix in (".mcap", ".db3"):
                 storage = next(bag_dir.glob(f"*.{fmt}"))
                 os.replace(storage, out)
@@ -423,35 +437,38 @@ def _write_ros2(
     store: Any,
     payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
     fmt: str,
+    types: dict[str, str] = TOPICS,
 ) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
     with Writer(bag_dir, version=9, storage_plugin=plugin) as writer:
-        conns = [writer.add_connection(k, TOPICS[k], typestore=store) for k in payload]
+        conns = [writer.add_connection(k, types[k], typestore=store) for k in payload]
         _emit(writer.write, conns, payload)
 
 
 def _write_ros1(
-    path: Path, store: Any, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]]
+    path: Path, store: Any, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
+    types: dict[str, str] = TOPICS,
 ) -> None:
     from rosbags.rosbag1 import Writer
 
     with Writer(path) as writer:
-        conns = [writer.add_connection(k, TOPICS[k], typestore=store) for k in payload]
+        conns = [writer.add_connection(k, types[k], typestore=store) for k in payload]
         _emit(writer.write, conns, payload)
 
 
 def _verify_first(
-    store: Any, ros1: bool, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]]
+    store: Any, ros1: bool, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
+    types: dict[str, str] = TOPICS,
 ) -> None:
     """Each topic's first columnar message decodes to its stamp and re-serialises identically."""
     de = store.deserialize_ros1 if ros1 else store.deserialize_cdr
     ser = store.serialize_ros1 if ros1 else store.serialize_cdr
     for topic, (rows, t_ns) in payload.items():
         raw = rows[0].tobytes()
-        msg = de(raw, TOPICS[topic])
-        if bytes(ser(msg, TOPICS[topic])) != raw:
+        msg = de(raw, types[topic])
+        if bytes(ser(msg, types[topic])) != raw:
             raise SourceError(
                 f"record: {topic}: columnar bytes differ from the rosbags serialiser's"
             )
