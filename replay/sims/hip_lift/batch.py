@@ -242,6 +242,30 @@ class HipLiftBatch:
         return _simulate(self, mode, policy, n_cyc, rng)
 
 
+class RopePatient:
+    """The rope and the patient's hip lift for E episodes (module doc, items 4 and 6)."""
+
+    def __init__(self, c: HipLiftConfig, n: int) -> None:
+        self.c = c
+        self.y = np.zeros(n)
+        self.dy = np.zeros(n)
+
+    def rope(self, x_lift: Array, v_lift: Array) -> Array:
+        """Rope tension (E,) N for the robot's lift-axis displacement and velocity."""
+        c = self.c
+        stretch = x_lift - self.y
+        t = c.rope_stiffness_n_per_m * stretch + c.rope_damping_ns_per_m * (v_lift - self.dy)
+        out: Array = np.maximum(0.0, t) * (stretch > 0.0)
+        return out
+
+    def step(self, rope: Array, dt: float) -> None:
+        """Advance ``m ÿ + b ẏ + k y = T`` by one step (semi-implicit Euler)."""
+        c = self.c
+        acc = (rope - c.lift_damping_ns_per_m * self.dy - c.lift_stiffness_n_per_m * self.y)
+        self.dy = self.dy + dt * acc / c.lift_mass_kg
+        self.y = self.y + dt * self.dy
+
+
 def _kinematics(
     b: HipLiftBatch, n_cyc: int, rng: np.random.Generator
 ) -> tuple[Array, dict[str, Array], Array]:
@@ -342,8 +366,7 @@ def _simulate(
     b_d = np.array([c.hold_damping, c.damping_d])
     k_d = np.array([c.hold_stiffness, k_lift])
     arm = FusedLoop(rp, rp.scaled(c.nominal_fraction), th, m_d, b_d, k_d, float(home[0]), dt)
-    y = np.zeros(e)
-    dy = np.zeros(e)
+    pat = RopePatient(c, e)
     n_rec = (n_steps + rec_every - 1) // rec_every
     rec = {k: np.zeros((e, n_rec)) for k in ("robot_x_m", "robot_y_m", "joint1_rad", "joint2_rad",
                                              "joint1_rad_s", "joint2_rad_s", "rope_force_n",
@@ -351,8 +374,7 @@ def _simulate(
     k_hand, b_hand = prof.hand_stiffness_n_per_m, prof.hand_damping_ns_per_m
     demo = mode == "demonstration"
     zeros = np.zeros(e)
-    k_rope, c_rope = c.rope_stiffness_n_per_m, c.rope_damping_ns_per_m
-    k_pat, b_pat, m_pat = c.lift_stiffness_n_per_m, c.lift_damping_ns_per_m, c.lift_mass_kg
+    k_pat = c.lift_stiffness_n_per_m
     home_y = float(home[1])
     for k in range(n_steps):
         ex, ey, _, v_lift = arm.ee()
@@ -362,18 +384,17 @@ def _simulate(
                     + k_pat * r[:, k] + c.damping_d * dr[:, k])
         else:
             hand = zeros
-        stretch = x_lift - y
-        rope = np.maximum(0.0, k_rope * stretch + c_rope * (v_lift - dy)) * (stretch > 0.0)
+        rope = pat.rope(x_lift, v_lift)
         if k % rec_every == 0:
             i = k // rec_every
             for name, val in (("robot_x_m", ex), ("robot_y_m", ey),
                               ("joint1_rad", arm.t1), ("joint2_rad", arm.t2),
                               ("joint1_rad_s", arm.w1), ("joint2_rad_s", arm.w2),
-                              ("rope_force_n", rope), ("hand_force_n", hand), ("hip_lift_m", y)):
+                              ("rope_force_n", rope), ("hand_force_n", hand), ("hip_lift_m", pat.y)):
                 rec[name][:, i] = val
         arm.step(hand - rope, target[:, k], v_target[:, k])
-        dy = dy + dt * (rope - b_pat * dy - k_pat * y) / m_pat
-        y = y + dt * dy
+        pat.step(rope, dt)
+    y = pat.y
     th = np.stack([arm.t1, arm.t2], axis=1)
     dth = np.stack([arm.w1, arm.w2], axis=1)
     finite = np.ones(e, dtype=bool)
