@@ -57,19 +57,19 @@ class DemonstrationXi:
     provenance: dict[str, object] = field(default_factory=dict)
 
     @property
-    def X(self) -> Array:  # noqa: N802 - the math name
+    def X(self) -> Array:
         """Inputs (n, 2): Δx_p (m), ẋ_p,u (m/s)."""
         return self.xi[:, :2]
 
     @property
-    def Y(self) -> Array:  # noqa: N802 - the math name
+    def Y(self) -> Array:
         """Output (n, 1): x_r (m)."""
         return self.xi[:, 2:]
 
     @property
     def n_cycles(self) -> int:
         """Number of normalised cycles."""
-        return self.xi.shape[0] // max(self.samples_per_cycle, 1)
+        return int(self.xi.shape[0]) // max(self.samples_per_cycle, 1)
 
 
 def toe_off_times(x_forward: Array, fps: float, min_cycle_s: float = 0.6) -> Array:
@@ -97,7 +97,7 @@ def toe_off_times(x_forward: Array, fps: float, min_cycle_s: float = 0.6) -> Arr
     a, b, c = xx[idx - 1], xx[idx], xx[idx + 1]
     den = a - 2.0 * b + c
     off = np.where(np.abs(den) > 1e-15, 0.5 * (a - c) / np.where(den == 0, 1.0, den), 0.0)
-    return (idx + np.clip(off, -0.5, 0.5)) / float(fps)
+    return np.asarray((idx + np.clip(off, -0.5, 0.5)) / float(fps), dtype=np.float64)
 
 
 def demonstration_xi(

@@ -176,8 +176,11 @@ class GMR(Learner):
         import warnings
 
         from sklearn.exceptions import ConvergenceWarning
+        from threadpoolctl import threadpool_limits
 
-        with warnings.catch_warnings(record=True) as caught:
+        # EM on (n, D ≤ ~10) data is memory bound: BLAS threads only contend (5× slower measured
+        # on 2 shared cores for 225k × 3), so EM runs on one thread.
+        with warnings.catch_warnings(record=True) as caught, threadpool_limits(1):
             warnings.simplefilter("always", ConvergenceWarning)
             gm.fit((xi - center) / scale)
         self.converged_ = bool(gm.converged_)

@@ -268,7 +268,7 @@ class RopePatient:
 
 def _kinematics(
     b: HipLiftBatch, n_cyc: int, rng: np.random.Generator
-) -> tuple[Array, dict[str, Array], Array]:
+) -> tuple[Array, dict[str, Array], NDArray[np.bool_]]:
     """Gait of every episode at every control step (independent of the lift, which only adds to
     the hip height): (heel strikes (E, C + 2), per-step arrays (E, n), camera-frame mask (n,))."""
     c, sub, tab, e = b.config, b.subjects, b.tables, b.n
@@ -276,7 +276,7 @@ def _kinematics(
     durs = sub.cycle_s[:, None] * (1.0 + c.cycle_sd * c.noise * rng.standard_normal((e, n_cyc + 1)))
     hs = np.concatenate([np.zeros((e, 1)), np.cumsum(durs, axis=1)], axis=1)  # (E, C + 2)
     t_end = float(hs[:, n_cyc].max())
-    n_steps = int(math.ceil(t_end / dt)) + 1
+    n_steps = math.ceil(t_end / dt) + 1
     t = np.arange(n_steps) * dt
     idx = np.stack([np.minimum(np.searchsorted(hs[i], t, side="right") - 1, n_cyc)
                     for i in range(e)])  # (E, n): cycle index per step
@@ -390,7 +390,8 @@ def _simulate(
             for name, val in (("robot_x_m", ex), ("robot_y_m", ey),
                               ("joint1_rad", arm.t1), ("joint2_rad", arm.t2),
                               ("joint1_rad_s", arm.w1), ("joint2_rad_s", arm.w2),
-                              ("rope_force_n", rope), ("hand_force_n", hand), ("hip_lift_m", pat.y)):
+                              ("rope_force_n", rope), ("hand_force_n", hand),
+                              ("hip_lift_m", pat.y)):
                 rec[name][:, i] = val
         arm.step(hand - rope, target[:, k], v_target[:, k])
         pat.step(rope, dt)

@@ -71,7 +71,7 @@ class RobotParams:
         m12 = m22 + self.m2 * self.l1 * lc2 * c2
         m11 = (i1 + self.m1 * lc1**2 + self.m2 * self.l1**2 + 2.0 * self.m2 * self.l1 * lc2 * c2
                + m22 + self.rotor1)
-        return m11, m12, m22 + self.rotor2
+        return m11, m12, np.full_like(c2, m22 + self.rotor2)
 
     def coriolis(self, th: Array, dth: Array) -> Array:
         """C_r(θ, θ̇) θ̇, (E, 2)."""
@@ -83,7 +83,7 @@ class RobotParams:
         """f_r(θ̇), (E, 2): viscous + Coulomb (tanh with a 0.01 rad/s knee)."""
         v = np.array([self.viscous1, self.viscous2])
         c = np.array([self.coulomb1, self.coulomb2])
-        out: Array = v * dth + c * np.tanh(dth / 0.01)
+        out: Array = np.asarray(v * dth + c * np.tanh(dth / 0.01), dtype=np.float64)
         return out
 
 
@@ -117,7 +117,8 @@ def _mv(m11: Array, m12: Array, m22: Array, v: Array) -> Array:
 
 def _jt(j: Array, f: Array) -> Array:
     """J_rᵀ f, (E, 2)."""
-    return np.einsum("eij,ei->ej", j, f)
+    out: Array = np.einsum("eij,ei->ej", j, f)
+    return out
 
 
 def _jinv(j: Array, v: Array) -> Array:

@@ -98,7 +98,7 @@ def toe_and_support(
     stance_fraction: Array,
     drop_rad: Array | None,
 ) -> tuple[Array, Array, Array, Array]:
-    """One leg at ``phase`` (E,) in [0, 1): (toe_x, toe_y, support_y, in_stance) relative to the hip.
+    """One leg at ``phase`` in [0, 1): (toe_x, toe_y, support_y, in_stance) relative to the hip.
 
     ``drop_rad``: the foot-drop plantarflexion applied in swing (None: a normal foot).
     """
