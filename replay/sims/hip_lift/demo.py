@@ -1,0 +1,163 @@
+"""``gait demo hip-lift``: the therapist-taught hip-lift robot, the whole loop in one command.
+
+Stages (each prints a progress line with its wall time), everything under ``out_dir``::
+
+    1 demonstrate  the simulated therapist lifts the harnessed patient (foot drop on the left)
+                   in 5 sessions of 10 gait cycles, the robot under TDE impedance control with
+                   K_d = 0 -> a ROS 2 MCAP bag (markers, robot pose and joints, force sensor)
+    2 ingest       the bag -> a LeRobot v3.0 dataset with datasets/hip-lift-sim/mapping.toml
+    3 xi           gait cycles (toe off to toe off) -> 5,000 samples each (cubic spline) ->
+                   ξ = [Δx_p, ẋ_p,u, x_r] (gaitdata.lfd)
+    4 fit          GMR with 9 components (learners.GMR) -> policy/ (`gait fit gmr` does the same)
+    5 imitate      the robot alone follows the GMR for the tracked patient state, 5 sessions of
+                   the same patient (fresh seeds); the same patient unassisted for comparison;
+                   gates: no scuffing, rope force, robot speed, finite
+    6 report       report.json (summary), report.md (Table I, gates, KS), fig4.png, fig5.png
+
+Also in the report (not in the summary): the imitation with the paper's own imitation settings
+(K_d = 311.29 N/m, ẋ_d = 0), which this simulator finds too soft (see the README).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gaitdata.errors import ConfigError
+
+__all__ = ["HipLiftDemoResult", "recipe_path", "run_hip_lift_demo"]
+
+MARKER = ".gait-demo"
+_ENTRIES = ("recording", "dataset", "policy", "report")
+
+
+@dataclass
+class HipLiftDemoResult:
+    """Exit ``status`` (0 every gate passed, 1 not), the report, files and stage timings."""
+
+    status: int
+    report: Any
+    summary: dict[str, Any]
+    paths: dict[str, Path] = field(default_factory=dict)
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+def recipe_path() -> Path:
+    """``datasets/hip-lift-sim/mapping.toml`` of this checkout."""
+    repo = Path(__file__).resolve().parents[3] / "datasets" / "hip-lift-sim" / "mapping.toml"
+    if not repo.is_file():
+        raise ConfigError(
+            "gait demo hip-lift: the recipe datasets/hip-lift-sim/mapping.toml is missing; run "
+            "from a gaitdata checkout"
+        )
+    return repo
+
+
+def _prepare(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"gait demo hip-lift: --out {out} is a file; give a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    present = [e for e in _ENTRIES if (out / e).exists()]
+    if present and not (out / MARKER).exists():
+        raise ConfigError(
+            f"gait demo hip-lift: {out} already holds {', '.join(present)} and is not a demo "
+            f"folder (no {MARKER} marker); choose another --out"
+        )
+    for e in present:
+        p = out / e
+        shutil.rmtree(p) if p.is_dir() else p.unlink()
+    (out / MARKER).write_text("written by `gait demo`; its entries are replaced on the next run\n")
+
+
+def run_hip_lift_demo(
+    out_dir: str | Path = "demo-hip-lift",
+    *,
+    seed: int = 0,
+    sessions: int = 5,
+    cycles: int = 10,
+    samples_per_cycle: int = 5000,
+    n_components: int = 9,
+    config: Any = None,
+    paper_settings: bool = True,
+    log: Callable[[str], None] = print,
+) -> HipLiftDemoResult:
+    """Run the six stages (module docstring) into ``out_dir``."""
+    from replay.sims.hip_lift.batch import HipLiftConfig
+
+    cfg = config if config is not None else HipLiftConfig(cycles=cycles)
+    out = Path(out_dir)
+    _prepare(out)
+    timings: dict[str, float] = {}
+    paths: dict[str, Path] = {}
+
+    def stage(i: int, name: str, t0: float, what: str) -> None:
+        timings[name] = time.perf_counter() - t0
+        log(f"[{i}/6] {name:<11} {what} ({timings[name]:.1f} s)")
+
+    t0 = time.perf_counter()
+    from replay.sims.hip_lift.record import record_sessions
+
+    rec = record_sessions(out / "recording" / "demonstrations.mcap", sessions=sessions,
+                          mode="demonstration", seed=seed, cycles=cycles, config=cfg)
+    paths["recording"] = rec.path
+    stage(1, "demonstrate", t0, f"{sessions} sessions x {cycles} cycles, therapist "
+          f"{cfg.therapist_skill} -> {rec.path}")
+
+    t0 = time.perf_counter()
+    from gaitdata.pipeline import ingest
+
+    ds = ingest([rec.path], mapping=recipe_path(), out=out / "dataset", progress=False)
+    paths["dataset"] = out / "dataset"
+    stage(2, "ingest", t0, f"{ds.num_episodes} episodes, {ds.num_frames} frames at {ds.fps} Hz")
+
+    t0 = time.perf_counter()
+    from gaitdata.lfd import demonstration_xi
+
+    xi = demonstration_xi(ds, samples_per_cycle=samples_per_cycle)
+    stage(3, "xi", t0, f"{xi.n_cycles} cycles x {samples_per_cycle} samples -> xi "
+          f"{xi.xi.shape[0]} x {xi.xi.shape[1]}")
+
+    t0 = time.perf_counter()
+    from learners.gmr import GMR
+
+    gmr = GMR(n_components=n_components, seed=seed).fit(xi)
+    paths["policy"] = Path(gmr.save(out / "policy"))
+    stage(4, "fit", t0, f"GMR {n_components} components, EM {gmr.n_iter_} iterations -> "
+          f"{paths['policy']}")
+
+    t0 = time.perf_counter()
+    from replay.sims.hip_lift.validate import validate_hip_lift, write_report
+
+    rep = validate_hip_lift(paths["policy"], episodes=sessions, seed=seed + 1, config=cfg,
+                            demonstration=rec.run)
+    if paper_settings:
+        from replay.sims.hip_lift.batch import HipLiftBatch
+        from replay.sims.hip_lift.validate import policy_function
+
+        paper = dataclasses.replace(cfg, stiffness_imitation=311.29, velocity_feedforward=False)
+        b = HipLiftBatch(sessions, seed=seed + 1, config=paper, subjects=[0] * sessions)
+        rep.extra_runs["imitation, paper's K_d = 311.29 N/m, ẋ_d = 0"] = b.run(
+            "imitation", policy_function(gmr))
+    rep.config["demo"] = {"training_seed": seed, "validation_seed": seed + 1,
+                          "sessions": sessions, "cycles": cycles,
+                          "samples_per_cycle": samples_per_cycle, "dataset": str(paths["dataset"])}
+    stage(5, "imitate", t0, f"{sessions} sessions -> {'PASSED' if rep.passed else 'FAILED'}")
+
+    t0 = time.perf_counter()
+    files = write_report(rep, out / "report", n=min(samples_per_cycle, 5000))
+    paths.update({f"report.{k}": v for k, v in files.items()})
+    stage(6, "report", t0, str(out / "report"))
+    log("")
+    for line in rep.summary_lines():
+        log(line)
+    log("")
+    for k, v in files.items():
+        log(f"{k + ':':<10}{v}")
+    log(f"total {sum(timings.values()):.1f} s")
+    return HipLiftDemoResult(status=0 if rep.passed else 1, report=rep, summary=rep.summary(),
+                             paths=paths, timings_s=timings)
