@@ -72,13 +72,13 @@ def ks_per_index(a: Array, b: Array, alpha: float = 0.05) -> tuple[Array, Array,
     b = np.asarray(b, dtype=np.float64)
     na, nb = a.shape[0], b.shape[0]
     z = np.concatenate([a, b], axis=0)
-    step = np.concatenate([np.full(na, 1.0 / na), np.full(nb, -1.0 / nb)])
+    step = np.concatenate([np.full(na, nb, dtype=np.int64), np.full(nb, -na, dtype=np.int64)])
     order = np.argsort(z, axis=0, kind="stable")
     zs = np.take_along_axis(z, order, axis=0)
     cum = np.cumsum(step[order], axis=0)
     last_of_tie = np.ones_like(zs, dtype=bool)
     last_of_tie[:-1] = zs[1:] != zs[:-1]
-    d = np.max(np.where(last_of_tie, np.abs(cum), 0.0), axis=0)
+    d = np.max(np.where(last_of_tie, np.abs(cum), 0), axis=0) / float(na * nb)  # exact
     en = np.sqrt(na * nb / (na + nb))
     p = np.clip(kolmogorov((en + 0.12 + 0.11 / en) * d), 0.0, 1.0)
     return (p < alpha).astype(np.float64), p, d

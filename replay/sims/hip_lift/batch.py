@@ -75,6 +75,8 @@ class HipLiftConfig:
     cycles: int = 10
     cycle_s: tuple[float, float] = (1.02, 1.16)
     cycle_sd: float = 0.015
+    kinematic_sd: float = 0.04
+    drop_sd_deg: float = 1.5
     stance_fraction: tuple[float, float] = (0.60, 0.63)
     height_m: tuple[float, float] = (1.65, 1.90)
     foot_drop_deg: tuple[float, float] = (15.0, 21.0)
@@ -112,7 +114,8 @@ class HipLiftConfig:
                 problems.append(f"hip-lift: {name}={v!r}: expected a positive number")
         nonneg = ("lift_stiffness_n_per_m", "lift_damping_ns_per_m", "rope_damping_ns_per_m",
                   "damping_d", "stiffness_demonstration", "stiffness_imitation", "noise",
-                  "subject_spread", "marker_noise_m", "cycle_sd", "therapist_lift_m")
+                  "subject_spread", "marker_noise_m", "cycle_sd", "therapist_lift_m",
+                  "kinematic_sd", "drop_sd_deg")
         for name in nonneg:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
@@ -286,14 +289,22 @@ def _kinematics(
     s_a = np.clip((t[None, :] - t0) / period, 0.0, 1.0 - 1e-12)
     s_s = np.mod(s_a + 0.5, 1.0)
     hh, sf = sub.height_m[:, None], sub.stance_fraction[:, None]
-    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, sub.drop_rad[:, None])
-    tx_s, ty_s, sup_s, st_s = toe_and_support(tab, s_s, hh, sf, None)
+    # gait-to-gait variability: per leg and cycle, joint excursion factors and the cord's drop
+    f = 1.0 + c.kinematic_sd * c.noise * rng.standard_normal((2, 3, e, n_cyc + 2))
+    drop = sub.drop_rad[:, None] + np.deg2rad(c.drop_sd_deg) * c.noise * rng.standard_normal(
+        (e, n_cyc + 2))
+    idx_s = idx + (s_a >= 0.5)  # the sound leg's own cycle (it starts half a cycle later)
+    sc_a = (f[0, 0][rows, idx], f[0, 1][rows, idx], f[0, 2][rows, idx])
+    sc_s = (f[1, 0][rows, idx_s], f[1, 1][rows, idx_s], f[1, 2][rows, idx_s])
+    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop[rows, idx], sc_a)
+    tx_s, ty_s, sup_s, st_s = toe_and_support(tab, s_s, hh, sf, None, sc_s)
     y_hip = hip_height(sup_a, st_a, sup_s, st_s)
     cam_every = max(1, round(c.control_hz / c.camera_hz))
     cam = np.arange(n_steps) % cam_every == 0
     kin = {
         "t": t, "cycle": idx.astype(np.float64), "t0": t0, "period": period, "phase": s_a,
         "toe_a_x": tx_a, "toe_a_y0": y_hip + ty_a, "toe_s_x": tx_s, "toe_s_y0": y_hip + ty_s,
+        "swing_a": 1.0 - st_a, "swing_s": 1.0 - st_s,
     }
     return hs, kin, cam
 
@@ -405,8 +416,8 @@ def _simulate(
     trace["t_s"] = np.broadcast_to(kin["t"][sel], (e, sel.size)).copy()
     trace["toe_affected_x_m"] = kin["toe_a_x"][:, sel]
     trace["toe_sound_x_m"] = kin["toe_s_x"][:, sel]
-    trace["toe_affected_y_m"] = kin["toe_a_y0"][:, sel] + rec["hip_lift_m"]
-    trace["toe_sound_y_m"] = kin["toe_s_y0"][:, sel] + rec["hip_lift_m"]
+    trace["toe_affected_y_m"] = kin["toe_a_y0"][:, sel] + kin["swing_a"][:, sel] * rec["hip_lift_m"]
+    trace["toe_sound_y_m"] = kin["toe_s_y0"][:, sel] + kin["swing_s"][:, sel] * rec["hip_lift_m"]
     trace["robot_target_m"] = target[:, sel]
     trace["force_sensor_n"] = rec["hand_force_n"] - rec["rope_force_n"]
     trace["phase_affected"] = kin["phase"][:, sel]

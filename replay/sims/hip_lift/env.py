@@ -118,7 +118,8 @@ class HipLiftEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             k = self._k
             ph = self._kin["phase"][0, k]
             sw = (ph - self._sf) / (1.0 - self._sf)
-            clear = float(self._kin["toe_a_y0"][0, k] + self._pat.y[0])
+            clear = float(self._kin["toe_a_y0"][0, k]
+                          + self._kin["swing_a"][0, k] * self._pat.y[0])
             if MID_SWING[0] <= sw < MID_SWING[1]:
                 scuff = max(scuff, -clear)
             rope_max = max(rope_max, float(rope[0]))

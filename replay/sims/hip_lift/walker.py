@@ -5,20 +5,24 @@ thigh, a shank and a rigid foot driven by Winter's normative hip, knee and ankle
 (``gaitdata/data/winter_joint_angles.csv``, natural cadence) at its own gait phase; the sound leg
 runs half a cycle after the affected one. Anthropometry (Winter's Table 4.1, fractions of the
 height H): thigh 0.245 H, shank 0.246 H, foot 0.152 H with the ankle 0.039 H above the sole,
-the heel 0.038 H behind and the toe tip 0.114 H ahead of it (the ball at 0.75 of that), a shoe
-toe spring of 15 mm.
+the heel 0.038 H behind and the toe tip 0.114 H ahead of it (the ball at 0.75 of that), the toe
+tip 25 mm above the sole line (shoe toe spring and the marker; calibrates the sound foot's
+mid-swing minimum toe clearance to ~12 mm, real walkers ~15 mm).
 
 Hip height: the pelvis rides on the stance leg(s): ``y_hip = max over stance legs of
-−min(heel, ball)`` relative to the hip (no pelvic tilt or list), plus the lift ``y_lift`` the
-rope gives it (the patient model in :mod:`replay.sims.hip_lift.batch`). Toe clearance of a foot
-is the height of its toe tip above the belt, ``y_hip + y_lift + toe_y``; negative values are
-geometric penetration, i.e. the toe scuffs.
+−min(heel, ball, toe)`` relative to the hip (no pelvic tilt or list). The rope's lift ``y_lift``
+(the patient model in :mod:`replay.sims.hip_lift.batch`) raises the pelvis by extending the
+stance leg, so it raises the SWING foot only; a foot in stance stays on the belt. Toe clearance of
+a foot is the height of its toe tip above the belt, ``y_hip + toe_y (+ y_lift in swing)``;
+negative values are geometric penetration, i.e. the toe scuffs.
 
 Foot drop (the paper's elastic cord between heel and calf): in the affected leg's swing the ankle
 cannot dorsiflex above ``−drop`` (plantarflexion ``drop`` per subject, 15–21° by default), so the
-toe hangs low in mid-swing (``min(α_normal, −drop)``). With the normative angles the sound foot's
-mid-swing minimum toe clearance is ~4 mm (real walkers: ~15 mm; rigid segments and no pelvic
-motion make it smaller) and the dropped foot's is −34 to −50 mm.
+toe hangs low in mid-swing (``min(α_normal, −drop)``). Measured (20 episodes × 10 cycles of
+subject 0): the sound foot's mid-swing minimum ~12 mm (8 mm lowest), the dropped foot's ~−32 mm
+(−40 mm lowest): it scuffs in every swing unassisted. Gait-to-gait variability: per leg and cycle
+the hip, knee and ankle excursions are scaled by ``1 + kinematic_sd·N(0, 1)`` and the cord's drop
+varies by ``drop_sd_deg``.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ GRID = 2000
 
 THIGH, SHANK = 0.245, 0.246
 TOE, HEEL, ANKLE_HEIGHT, BALL = 0.114, 0.038, 0.039, 0.75
-TOE_SPRING_M = 0.015
+TOE_SPRING_M = 0.025
+FLATTEN = 0.10
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,7 @@ def _foot(hip: Array, knee: Array, ankle: Array, h: Array) -> tuple[Array, Array
     toe_y = ay + h * TOE * sb - (ha - TOE_SPRING_M) * cb
     ball_y = ay + h * TOE * BALL * sb - ha * cb
     heel_y = ay - h * HEEL * sb - ha * cb
-    return toe_x, toe_y, np.minimum(ball_y, heel_y), ay
+    return toe_x, toe_y, np.minimum(np.minimum(ball_y, heel_y), toe_y), ay
 
 
 @dataclass(frozen=True)
@@ -97,16 +102,28 @@ def toe_and_support(
     h: Array,
     stance_fraction: Array,
     drop_rad: Array | None,
+    scale: tuple[Array, Array, Array] | None = None,
 ) -> tuple[Array, Array, Array, Array]:
     """One leg at ``phase`` in [0, 1): (toe_x, toe_y, support_y, in_stance) relative to the hip.
 
     ``drop_rad``: the foot-drop plantarflexion applied in swing (None: a normal foot).
+    ``scale``: per-sample factors of the hip, knee and ankle excursions about their cycle means
+    (gait-to-gait variability; None: 1).
     """
     i = np.minimum((phase * GRID).astype(np.int64), GRID - 1)
     hip, knee, ankle = tables.hip_rad[i], tables.knee_rad[i], tables.ankle_rad[i]
+    if scale is not None:
+        means = (tables.hip_rad.mean(), tables.knee_rad.mean(), tables.ankle_rad.mean())
+        hip = means[0] + scale[0] * (hip - means[0])
+        knee = means[1] + scale[1] * (knee - means[1])
+        ankle = means[2] + scale[2] * (ankle - means[2])
     stance = phase < stance_fraction
     if drop_rad is not None:
-        ankle = np.where(stance, ankle, np.minimum(ankle, -drop_rad))
+        dropped = np.minimum(ankle, -drop_rad)
+        # in swing the cord holds the toe down; the foot lands toe first and is pressed flat
+        # over the first 10 % of the cycle (linear blend back to the normal ankle)
+        w = np.where(stance, np.clip(1.0 - phase / FLATTEN, 0.0, 1.0), 1.0)
+        ankle = ankle + w * (dropped - ankle)
     tx, ty, sup, _ = _foot(hip, knee, ankle, h)
     return tx, ty, sup, stance.astype(np.float64)
 

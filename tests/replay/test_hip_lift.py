@@ -1,0 +1,201 @@
+"""The hip-lift simulator: robot control law, walker, therapist, Env, bags, LfD pipeline, report."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import gmr
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from gaitdata.errors import ConfigError, PolicyFormatError
+from replay.sims.hip_lift import HipLiftBatch, HipLiftConfig
+from replay.sims.hip_lift.analysis import ks_per_index, summary
+from replay.sims.hip_lift.robot import (
+    FusedLoop,
+    RobotParams,
+    TDEImpedance,
+    forward,
+    jacobian,
+    step_plant,
+)
+
+REPO = Path(__file__).resolve().parents[2]
+RECIPE = REPO / "datasets" / "hip-lift-sim" / "mapping.toml"
+HOME = np.array([[-0.6, 1.9]])
+
+
+def _impedance_run(k_d: float, force: float, steps: int, fused: bool) -> tuple[float, float]:
+    """Constant lift-axis force on the robot at rest: (displacement, velocity) at the end."""
+    p = RobotParams()
+    nom = p.scaled(0.7)
+    dt = 2e-3
+    md, bd, kd = np.array([4.94, 4.94]), np.array([300.0, 80.52]), np.array([3000.0, k_d])
+    x0 = forward(p, HOME)
+    if fused:
+        arm = FusedLoop(p, nom, HOME, md, bd, kd, float(x0[0, 0]), dt)
+        for _ in range(steps):
+            arm.step(np.array([force]), x0[:, 1])
+        _, y, _, vy = arm.ee()
+        return float(y[0] - x0[0, 1]), float(vy[0])
+    th, dth = HOME.copy(), np.zeros((1, 2))
+    ctl = TDEImpedance(nom, 1)
+    f = np.array([[0.0, force]])
+    for _ in range(steps):
+        tau = ctl.torque(th, dth, f, x0, md, bd, kd, dt)
+        th, dth = step_plant(p, th, dth, tau, f, dt)
+    j, _ = jacobian(p, th, dth)
+    return float(forward(p, th)[0, 1] - x0[0, 1]), float((j[0] @ dth[0])[1])
+
+
+def test_tde_impedance_realises_the_desired_impedance() -> None:
+    # eq. 5 at rest: K_d (x - x_d) = f_p  -> displacement f / K_d, despite the unknown dynamics
+    for fused in (False, True):
+        x, _ = _impedance_run(311.29, 10.0, 1500, fused)
+        assert x == pytest.approx(10.0 / 311.29, rel=2e-3)
+        # K_d = 0 (demonstration): steady velocity f / B_d
+        _, v = _impedance_run(0.0, 8.0, 500, fused)
+        assert v == pytest.approx(8.0 / 80.52, rel=5e-3)
+    # the fused inner loop is the same law as the readable one
+    assert _impedance_run(311.29, 10.0, 200, True) == pytest.approx(
+        _impedance_run(311.29, 10.0, 200, False), rel=1e-9, abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def runs() -> dict[str, object]:
+    b = HipLiftBatch(3, seed=0, config=HipLiftConfig(cycles=3))
+    return {m: b.run(m) for m in ("unassisted", "demonstration")}
+
+
+def test_foot_drop_scuffs_unassisted_and_the_sound_foot_clears(runs: dict[str, object]) -> None:
+    un = runs["unassisted"]
+    assert np.all(un.min_clearance_m["affected"] <= 0.0)  # type: ignore[attr-defined]
+    assert np.all(un.min_clearance_m["sound"] > 0.005)  # type: ignore[attr-defined]
+    assert np.all(un.peak_rope_force_n == 0.0)  # type: ignore[attr-defined]
+    assert un.finite.all()  # type: ignore[attr-defined]
+
+
+def test_experienced_therapist_clears_and_inexperienced_lifts_late(
+    runs: dict[str, object],
+) -> None:
+    demo = runs["demonstration"]
+    assert np.all(demo.min_clearance_m["affected"] > 0.0)  # type: ignore[attr-defined]
+    late = HipLiftBatch(3, seed=0, config=HipLiftConfig(cycles=3,
+                                                        therapist_skill="inexperienced"))
+    r = late.run("demonstration")
+
+    def peak_phase(run: object) -> float:
+        tr = run.trace  # type: ignore[attr-defined]
+        ph = tr["phase_affected"]
+        lift = tr["robot_target_m"] - tr["robot_target_m"].min()
+        # phase of the maximum target in each cycle of each episode
+        out = []
+        for e in range(ph.shape[0]):
+            starts = np.flatnonzero(np.diff(ph[e]) < -0.5) + 1
+            for a, b in zip(starts[:-1], starts[1:], strict=True):
+                out.append(ph[e, a + int(np.argmax(lift[e, a:b]))])
+        return float(np.mean(out))
+
+    assert peak_phase(r) > peak_phase(demo) + 0.08
+    assert np.mean(r.min_clearance_m["affected"]) < np.mean(  # type: ignore[attr-defined]
+        demo.min_clearance_m["affected"])  # type: ignore[attr-defined]
+
+
+def test_env_passes_check_env_without_filters() -> None:
+    from replay.sims.hip_lift.env import HipLiftEnv
+
+    env = HipLiftEnv(config=HipLiftConfig(cycles=1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    total, done, n = 0.0, False, 0
+    while not done:
+        obs, r, term, trunc, info = env.step(np.array([0.0], dtype=np.float32))
+        total += r
+        n += 1
+        done = term or trunc
+    assert trunc and not term and n > 50
+    assert total < -1.0  # no lift: the dropped foot scuffs and is penalised
+
+
+def test_config_problems_are_all_reported() -> None:
+    with pytest.raises(ConfigError) as info:
+        HipLiftConfig(control_hz=-1.0, therapist_skill="guru", cycles=0)
+    text = "\n".join(info.value.problems)
+    assert "control_hz" in text and "therapist_skill 'guru'" in text and "cycles=0" in text
+
+
+@settings(max_examples=30)
+@given(seed=st.integers(0, 10_000), na=st.integers(2, 30), nb=st.integers(2, 30))
+def test_ks_statistic_equals_scipy(seed: int, na: int, nb: int) -> None:
+    rng = np.random.default_rng(seed)
+    a = np.round(rng.normal(size=(na, 6)), 1)  # ties on purpose
+    b = np.round(rng.normal(0.5, size=(nb, 6)), 1)
+    h, p, d = ks_per_index(a, b)
+    ref = stats.ks_2samp(a, b, axis=0)
+    np.testing.assert_allclose(d, ref.statistic, rtol=0, atol=1e-12)
+    assert np.all((p >= 0) & (p <= 1)) and set(np.unique(h)) <= {0.0, 1.0}
+    h_same, p_same, d_same = ks_per_index(a, a)
+    assert np.all(d_same == 0.0) and np.all(h_same == 0.0)
+
+
+def test_lfd_pipeline_from_bag_to_validated_policy(tmp_path: Path) -> None:
+    import gaitdata
+    import learners
+    from gaitdata.lfd import demonstration_xi
+    from replay.sims.hip_lift.record import record_sessions
+    from replay.sims.hip_lift.validate import validate_hip_lift, write_report
+
+    cfg = HipLiftConfig(cycles=4)
+    rec = record_sessions(tmp_path / "demo.mcap", sessions=3, cycles=4, config=cfg, seed=2)
+    assert set(rec.messages) == {"/markers/toe_left", "/markers/toe_right", "/robot/ee_pose",
+                                 "/robot/joint_states", "/force_sensor"}
+    ds = gaitdata.ingest([rec.path], mapping=RECIPE, out=tmp_path / "ds", progress=False)
+    assert ds.num_episodes == 3 and ds.fps == 100
+    xi = demonstration_xi(ds, samples_per_cycle=400)
+    assert xi.xi.shape[1] == 3 and xi.xi.shape[0] == 400 * xi.n_cycles
+    assert xi.n_cycles >= 3 * 2 and np.all(np.isfinite(xi.xi))
+    pol = learners.GMR(n_components=6, seed=0).fit(xi)
+    assert pol.x_names_ == ["delta_toe_x_m", "sound_toe_velocity_m_s"]
+    # the demo's model equals the oracle (conditional mean and covariance) to 1e-8
+    q = xi.X[::97]
+    mean, cov = pol.predict(q, return_cov=True)
+    oracle = gmr.GMM(6, priors=pol.priors_, means=pol.means_, covariances=pol.covariances_)
+    np.testing.assert_allclose(mean, oracle.predict(np.array([0, 1]), q), rtol=1e-8, atol=1e-12)
+    cov_o = np.array([oracle.condition([0, 1], x).to_mvn().covariance for x in q])
+    np.testing.assert_allclose(cov, cov_o, rtol=1e-8, atol=1e-14)
+
+    art = pol.save(tmp_path / "policy")
+    rep = validate_hip_lift(art, episodes=3, seed=5, config=cfg, demonstration=rec.run)
+    s = summary(rep.runs)
+    assert set(s) == {"swings", "scuff_fraction", "max_clearance_mm"}
+    assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation"}
+    assert all(set(v) == {"affected", "sound"} for v in s["max_clearance_mm"].values())
+    assert s["swings"] == 12
+    assert s["scuff_fraction"]["unassisted"] > 0.5
+    assert s["scuff_fraction"]["imitation"] < s["scuff_fraction"]["unassisted"]
+    assert [g.name for g in rep.gates] == ["no_scuffing", "rope_force", "robot_speed", "finite"]
+    files = write_report(rep, tmp_path / "report", n=300)
+    doc = json.loads(files["json"].read_text())
+    assert doc["summary"] == json.loads(json.dumps(s))
+    assert doc["passed"] == rep.passed
+    md = files["markdown"].read_text()
+    assert "Table I" in md and "Kolmogorov" in md
+    assert files["fig4"].stat().st_size > 10_000 and files["fig5"].stat().st_size > 10_000
+
+
+def test_a_policy_with_other_inputs_is_refused() -> None:
+    import learners
+    from replay.sims.hip_lift.validate import policy_function
+
+    rng = np.random.default_rng(0)
+    g = learners.GMR(n_components=2).fit(rng.normal(size=(50, 3)), rng.normal(size=(50, 1)))
+    with pytest.raises(PolicyFormatError, match="takes 3 inputs"):
+        policy_function(g)
