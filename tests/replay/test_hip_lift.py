@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import warnings
 from pathlib import Path
@@ -98,7 +99,7 @@ def test_experienced_therapist_clears_and_inexperienced_lifts_late(
         out = []
         for e in range(ph.shape[0]):
             starts = np.flatnonzero(np.diff(ph[e]) < -0.5) + 1
-            for a, b in zip(starts[:-1], starts[1:], strict=True):
+            for a, b in itertools.pairwise(starts):
                 out.append(ph[e, a + int(np.argmax(lift[e, a:b]))])
         return float(np.mean(out))
 
@@ -114,10 +115,10 @@ def test_env_passes_check_env_without_filters() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env, skip_render_check=True)
-    obs, _ = env.reset(seed=3)
+    env.reset(seed=3)
     total, done, n = 0.0, False, 0
     while not done:
-        obs, r, term, trunc, info = env.step(np.array([0.0], dtype=np.float32))
+        _, r, term, trunc, _ = env.step(np.array([0.0], dtype=np.float32))
         total += r
         n += 1
         done = term or trunc
@@ -142,7 +143,7 @@ def test_ks_statistic_equals_scipy(seed: int, na: int, nb: int) -> None:
     ref = stats.ks_2samp(a, b, axis=0)
     np.testing.assert_allclose(d, ref.statistic, rtol=0, atol=1e-12)
     assert np.all((p >= 0) & (p <= 1)) and set(np.unique(h)) <= {0.0, 1.0}
-    h_same, p_same, d_same = ks_per_index(a, a)
+    h_same, _, d_same = ks_per_index(a, a)
     assert np.all(d_same == 0.0) and np.all(h_same == 0.0)
 
 

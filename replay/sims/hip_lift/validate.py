@@ -159,8 +159,7 @@ def validate_hip_lift(
         runs["demonstration"] = (demonstration if demonstration is not None
                                  else batch.run("demonstration", cycles=cycles))
     runs["imitation"] = batch.run("imitation", act, cycles=cycles)
-    cfg_json = {k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v)
-                for k, v in dataclasses.asdict(cfg).items()}
+    cfg_json: dict[str, Any] = dataclasses.asdict(cfg)
     cfg_json.update({"episodes": episodes, "seed": seed, "subject": subject})
     return HipLiftReport(
         runs={k: runs[k] for k in SCENARIOS if k in runs},
