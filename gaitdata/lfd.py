@@ -76,8 +76,8 @@ def toe_off_times(x_forward: Array, fps: float, min_cycle_s: float = 0.6) -> Arr
     """Times (s from the first frame) of the minima of a foot's forward position.
 
     A minimum is a frame lower than every other frame within ±``min_cycle_s``/2; parabolic
-    interpolation through the neighbours refines it below one frame. Non-finite frames are never
-    minima.
+    interpolation through the neighbours refines it below one frame. Non-finite frames, and
+    frames next to one (the edge of a gap), are never minima.
     """
     x = np.asarray(x_forward, dtype=np.float64).reshape(-1)
     half = max(1, round(0.5 * min_cycle_s * fps))
@@ -91,6 +91,7 @@ def toe_off_times(x_forward: Array, fps: float, min_cycle_s: float = 0.6) -> Arr
     win_min = sliding_window_view(pad, 2 * half + 1).min(axis=1)
     idx = np.flatnonzero((xx == win_min) & np.isfinite(xx))
     idx = idx[(idx > 0) & (idx < n - 1)]
+    idx = idx[np.isfinite(xx[idx - 1]) & np.isfinite(xx[idx + 1])]  # not at the edge of a gap
     if idx.size:  # drop plateaus' duplicates
         keep = np.concatenate([[True], np.diff(idx) > half])
         idx = idx[keep]
