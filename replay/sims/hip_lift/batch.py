@@ -71,7 +71,7 @@ class HipLiftConfig:
 
     control_hz: float = 500.0
     camera_hz: float = 100.0
-    record_hz: float = 200.0
+    record_hz: float = 100.0
     cycles: int = 10
     cycle_s: tuple[float, float] = (1.02, 1.16)
     cycle_sd: float = 0.015
@@ -122,8 +122,15 @@ class HipLiftConfig:
                 problems.append(f"hip-lift: {name}={v!r}: expected a number >= 0")
         if not (isinstance(self.cycles, int) and self.cycles >= 1):
             problems.append(f"hip-lift: cycles={self.cycles!r}: expected an integer >= 1")
-        if self.camera_hz > self.control_hz or self.record_hz > self.control_hz:
-            problems.append("hip-lift: camera_hz and record_hz must not exceed control_hz")
+        rates_ok = all(isinstance(getattr(self, n), int | float) and getattr(self, n) > 0
+                       for n in ("control_hz", "camera_hz", "record_hz"))
+        if rates_ok:
+            r_rec, r_cam = self.control_hz / self.record_hz, self.control_hz / self.camera_hz
+            if not (abs(r_rec - round(r_rec)) < 1e-9 and abs(r_cam - round(r_cam)) < 1e-9
+                    and round(r_rec) >= 1 and round(r_cam) % round(r_rec) == 0):
+                problems.append(
+                    "hip-lift: control_hz must be a whole multiple of record_hz, and record_hz "
+                    "of camera_hz (e.g. 500, 100, 100)")
         if not 0.0 < self.nominal_fraction < 2.0:
             problems.append(
                 f"hip-lift: nominal_fraction={self.nominal_fraction}: expected in (0, 2) "
@@ -272,8 +279,13 @@ class RopePatient:
 def _kinematics(
     b: HipLiftBatch, n_cyc: int, rng: np.random.Generator
 ) -> tuple[Array, dict[str, Array], NDArray[np.bool_]]:
-    """Gait of every episode at every control step (independent of the lift, which only adds to
-    the hip height): (heel strikes (E, C + 2), per-step arrays (E, n), camera-frame mask (n,))."""
+    """Gait of every episode (independent of the lift, which only adds to the swing foot's height).
+
+    Returns (heel strikes (E, C + 2), arrays, camera mask): ``t``, ``cycle``, ``t0`` at every
+    control step (n,) / (E, n); the geometry (``phase``, toe positions, ``swing_*``) at the record
+    steps (every ``control_hz / record_hz``-th, (E, n_rec)); the camera mask (n_rec,) marks the
+    record samples that are tracker frames.
+    """
     c, sub, tab, e = b.config, b.subjects, b.tables, b.n
     dt = 1.0 / c.control_hz
     durs = sub.cycle_s[:, None] * (1.0 + c.cycle_sd * c.noise * rng.standard_normal((e, n_cyc + 1)))
@@ -287,20 +299,23 @@ def _kinematics(
     t0 = hs[rows, idx]
     period = hs[rows, idx + 1] - t0
     s_a = np.clip((t[None, :] - t0) / period, 0.0, 1.0 - 1e-12)
-    s_s = np.mod(s_a + 0.5, 1.0)
+    rec_every = round(c.control_hz / c.record_hz)
+    g = slice(0, None, rec_every)  # geometry on the record grid only
+    idx_g, s_a, rows_g = idx[:, g], s_a[:, g], rows
     hh, sf = sub.height_m[:, None], sub.stance_fraction[:, None]
     # gait-to-gait variability: per leg and cycle, joint excursion factors and the cord's drop
     f = 1.0 + c.kinematic_sd * c.noise * rng.standard_normal((2, 3, e, n_cyc + 2))
     drop = sub.drop_rad[:, None] + np.deg2rad(c.drop_sd_deg) * c.noise * rng.standard_normal(
         (e, n_cyc + 2))
-    idx_s = idx + (s_a >= 0.5)  # the sound leg's own cycle (it starts half a cycle later)
-    sc_a = (f[0, 0][rows, idx], f[0, 1][rows, idx], f[0, 2][rows, idx])
-    sc_s = (f[1, 0][rows, idx_s], f[1, 1][rows, idx_s], f[1, 2][rows, idx_s])
-    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop[rows, idx], sc_a)
+    s_s = np.mod(s_a + 0.5, 1.0)
+    idx_s = idx_g + (s_a >= 0.5)  # the sound leg's own cycle (it starts half a cycle later)
+    sc_a = (f[0, 0][rows_g, idx_g], f[0, 1][rows_g, idx_g], f[0, 2][rows_g, idx_g])
+    sc_s = (f[1, 0][rows_g, idx_s], f[1, 1][rows_g, idx_s], f[1, 2][rows_g, idx_s])
+    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop[rows_g, idx_g], sc_a)
     tx_s, ty_s, sup_s, st_s = toe_and_support(tab, s_s, hh, sf, None, sc_s)
     y_hip = hip_height(sup_a, st_a, sup_s, st_s)
-    cam_every = max(1, round(c.control_hz / c.camera_hz))
-    cam = np.arange(n_steps) % cam_every == 0
+    cam_every = round(c.control_hz / c.camera_hz) // rec_every
+    cam = np.arange(s_a.shape[1]) % cam_every == 0
     kin = {
         "t": t, "cycle": idx.astype(np.float64), "t0": t0, "period": period, "phase": s_a,
         "toe_a_x": tx_a, "toe_a_y0": y_hip + ty_a, "toe_s_x": tx_s, "toe_s_y0": y_hip + ty_s,
@@ -335,9 +350,10 @@ def _simulate(
     dt = 1.0 / c.control_hz
     hs, kin, cam = _kinematics(b, n_cyc, rng)
     n_steps = kin["t"].size
-    rec_every = max(1, round(c.control_hz / c.record_hz))
+    rec_every = round(c.control_hz / c.record_hz)
+    cam_every = round(c.control_hz / c.camera_hz)
     xa_cam, xs_cam, state = patient_states(kin, cam, c.camera_hz, c.marker_noise_m, rng)
-    cam_idx = np.cumsum(cam) - 1  # the latest camera frame at each step
+    cam_idx = np.arange(n_steps) // cam_every  # the latest camera frame at each control step
     rp = c.robot
     th = np.tile(np.asarray(HOME_JOINTS_RAD), (e, 1))
     dth = np.zeros((e, 2))
@@ -414,14 +430,14 @@ def _simulate(
     sel = np.arange(0, n_steps, rec_every)
     trace = dict(rec)
     trace["t_s"] = np.broadcast_to(kin["t"][sel], (e, sel.size)).copy()
-    trace["toe_affected_x_m"] = kin["toe_a_x"][:, sel]
-    trace["toe_sound_x_m"] = kin["toe_s_x"][:, sel]
-    trace["toe_affected_y_m"] = kin["toe_a_y0"][:, sel] + kin["swing_a"][:, sel] * rec["hip_lift_m"]
-    trace["toe_sound_y_m"] = kin["toe_s_y0"][:, sel] + kin["swing_s"][:, sel] * rec["hip_lift_m"]
+    trace["toe_affected_x_m"] = kin["toe_a_x"]
+    trace["toe_sound_x_m"] = kin["toe_s_x"]
+    trace["toe_affected_y_m"] = kin["toe_a_y0"] + kin["swing_a"] * rec["hip_lift_m"]
+    trace["toe_sound_y_m"] = kin["toe_s_y0"] + kin["swing_s"] * rec["hip_lift_m"]
     trace["robot_target_m"] = target[:, sel]
     trace["force_sensor_n"] = rec["hand_force_n"] - rec["rope_force_n"]
-    trace["phase_affected"] = kin["phase"][:, sel]
-    trace["camera_t_s"] = np.broadcast_to(kin["t"][cam], (e, int(cam.sum()))).copy()
+    trace["phase_affected"] = kin["phase"]
+    trace["camera_t_s"] = np.broadcast_to(kin["t"][sel][cam], (e, int(cam.sum()))).copy()
     trace["camera_toe_affected_x_m"] = xa_cam
     trace["camera_toe_sound_x_m"] = xs_cam
     trace["camera_state_dx_m"] = state[:, :, 0]

@@ -77,7 +77,8 @@ class HipLiftEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         hs, kin, cam = _kinematics(batch, c.cycles, sim_rng)
         self._hs, self._kin = hs, kin
         _, _, self._state = patient_states(kin, cam, c.camera_hz, c.marker_noise_m, sim_rng)
-        self._per = max(1, round(c.control_hz / c.camera_hz))
+        self._per = round(c.control_hz / c.camera_hz)
+        self._rec = round(c.control_hz / c.record_hz)
         self._n_steps = kin["t"].size
         th = np.asarray([HOME_JOINTS_RAD], dtype=np.float64)
         self._home = forward(c.robot, th)[0]
@@ -116,12 +117,13 @@ class HipLiftEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._arm.step(-rope, target, v_d)
             self._pat.step(rope, dt)
             k = self._k
-            ph = self._kin["phase"][0, k]
-            sw = (ph - self._sf) / (1.0 - self._sf)
-            clear = float(self._kin["toe_a_y0"][0, k]
-                          + self._kin["swing_a"][0, k] * self._pat.y[0])
-            if MID_SWING[0] <= sw < MID_SWING[1]:
-                scuff = max(scuff, -clear)
+            if k % self._rec == 0:  # the walker's geometry lives on the record grid
+                j = k // self._rec
+                sw = (self._kin["phase"][0, j] - self._sf) / (1.0 - self._sf)
+                clear = float(self._kin["toe_a_y0"][0, j]
+                              + self._kin["swing_a"][0, j] * self._pat.y[0])
+                if MID_SWING[0] <= sw < MID_SWING[1]:
+                    scuff = max(scuff, -clear)
             rope_max = max(rope_max, float(rope[0]))
             speed_max = max(speed_max, abs(float(vy[0])))
             ok = ok and bool(np.isfinite(ey).all() and np.isfinite(self._pat.y).all())
