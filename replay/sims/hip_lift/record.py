@@ -13,8 +13,9 @@ robot's plane; y is the lift axis that the pulley turns into the harness's verti
 - ``/markers/toe_left``, ``/markers/toe_right`` geometry_msgs/PointStamped at the tracker rate
   (``camera_hz``, 100 Hz): point.x forward (m), point.z toe height above the belt (m), with the
   tracker noise;
-- ``/robot/ee_pose`` geometry_msgs/PoseStamped at ``record_hz`` (100 Hz; the robot is controlled at 500 Hz): position.x the held
-  axis, position.y the lift axis x_r (m), orientation identity;
+- ``/robot/ee_pose`` geometry_msgs/PoseStamped at ``record_hz`` (100 Hz; the robot is
+  controlled at 500 Hz): position.x the held axis, position.y the lift axis x_r (m), orientation
+  identity;
 - ``/robot/joint_states`` sensor_msgs/JointState at ``record_hz``: ["joint_1", "joint_2"],
   position (rad), velocity (rad/s);
 - ``/force_sensor`` geometry_msgs/WrenchStamped at ``record_hz``: wrench.force.y the lift-axis
