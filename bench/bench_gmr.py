@@ -3,7 +3,8 @@
 Data: 12,000 × 3 samples shaped like the hip-lift demonstrations (ξ = [Δx_p, ẋ_p,u, x_r]: a
 noisy gait-cycle loop of the patient state and a swing-phase lift of the robot), 9 components.
 
-- fit: ``GMR.fit`` vs scikit-learn ``GaussianMixture.fit`` (same options) vs
+- fit: ``GMR.fit`` vs scikit-learn ``GaussianMixture.fit`` (same options, raw data, default
+  threads; and the exact EM ours runs: standardised data, one BLAS thread) vs
   ``gmr.GMM.from_samples`` (its default 100 EM iterations);
 - predict: 5,000 queries, conditional mean (``gmr.GMM.predict``) and conditional mean +
   covariance (``gmr``: ``condition(...).to_mvn()`` per query, the package's only way) on the SAME
@@ -65,12 +66,22 @@ def main() -> None:
         lambda: GaussianMixture(n_components=k, covariance_type="full", random_state=0).fit(xi),
         args.repeat,
     )
+    from threadpoolctl import threadpool_limits
+
+    z = (xi - xi.mean(axis=0)) / xi.std(axis=0)
+
+    def skl_same() -> Any:
+        with threadpool_limits(1):
+            return GaussianMixture(n_components=k, covariance_type="full", random_state=0).fit(z)
+
+    t_skl1, skl1 = best(skl_same, args.repeat)
     t_gmr, _ = best(
         lambda: gmr.GMM(n_components=k, random_state=0).from_samples(xi), 1
     )
     print("\nfit (best of runs)              seconds   EM iterations   ratio (anchor / ours)")
     print(f"  learners.GMR                  {t_ours:8.3f}   {ours.n_iter_:13d}")
     for name, t, it in (("sklearn GaussianMixture", t_skl, skl.n_iter_),
+                        ("  same EM as ours (1 thread)", t_skl1, skl1.n_iter_),
                         ("gmr GMM.from_samples", t_gmr, 100)):
         print(f"  {name:<28}{t:8.3f}   {it:13d}   {t / t_ours:8.2f}×")
 
