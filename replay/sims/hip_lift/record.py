@@ -70,6 +70,19 @@ class HipLiftRecordSummary:
     duration_s: float
     run: HipLiftRun = field(repr=False)
 
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (``gait simulate --json``)."""
+        return {"path": str(self.path), "format": self.fmt, "mode": self.mode,
+                "sessions": self.sessions, "cycles": self.cycles, "subject": self.subject,
+                "seed": self.seed, "messages": self.messages,
+                "session_start_ns": self.session_start_ns, "duration_s": self.duration_s}
+
+    def lines(self) -> list[str]:
+        """What ``gait simulate`` prints."""
+        return [f"wrote {self.path} ({self.fmt}): {self.sessions} {self.mode} session(s) of "
+                f"patient {self.subject}, {self.cycles} cycles each, {self.duration_s:.1f} s"
+                ] + [f"  {t}: {n} messages" for t, n in self.messages.items()]
+
 
 def _layouts(store: Any, ros1: bool) -> dict[str, Any]:
     t = store.types
