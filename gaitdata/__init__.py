@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from gaitdata._version import __version__
 from gaitdata.errors import (
     ConfigError,
     DatasetFormatError,
@@ -18,6 +17,7 @@ from gaitdata.errors import (
     SafetyGateViolation,
     SourceError,
 )
+from gaitdata.util import VERSION as __version__
 
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset

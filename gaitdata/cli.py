@@ -3,6 +3,7 @@
 Each subcommand lives in its own module ``gaitdata.commands.<name>`` exposing::
 
     HELP: str                                  # one line for ``gait --help``
+    DESCRIPTION: str                           # the text of ``gait NAME --help``
     def add_arguments(p: argparse.ArgumentParser) -> None
     def run(args: argparse.Namespace) -> int   # exit status
 
@@ -21,6 +22,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from gaitdata.util import VERSION
+
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 COMMANDS: tuple[str, ...] = (
@@ -37,12 +40,6 @@ COMMANDS: tuple[str, ...] = (
 """Subcommands in the order ``gait --help`` lists them (the order of a user's day)."""
 
 
-def _version() -> str:
-    from gaitdata._version import __version__
-
-    return __version__
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (every subcommand registered)."""
     parser = argparse.ArgumentParser(
@@ -54,19 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run `gait COMMAND --help` for a command's options. Exit status: 0 ok, "
         "1 a safety gate failed, 2 bad input.",
     )
-    parser.add_argument("--version", action="version", version=f"gaitdata {_version()}")
+    parser.add_argument("--version", action="version", version=f"gaitdata {VERSION}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"gaitdata.commands.{name}")
-        except ModuleNotFoundError as err:  # a command not yet built: keep the others usable
-            if err.name == f"gaitdata.commands.{name}":
-                continue
-            raise
+        module = importlib.import_module(f"gaitdata.commands.{name}")
         p = sub.add_parser(
             name,
             help=module.HELP,
-            description=getattr(module, "DESCRIPTION", module.HELP),
+            description=module.DESCRIPTION,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)

@@ -20,14 +20,18 @@ from numpy.typing import NDArray
 __all__ = [
     "ACTION_NAMES",
     "IMPEDANCE_PARAMS",
+    "NOMINAL_IMPEDANCE",
     "NORMATIVE_TOE_OFF_FRAC",
     "PHASES",
     "PHASE_STATE",
+    "SAFE_RANGE",
     "STATE_NAMES",
     "TABLE_I_BOUNDS",
     "action_bounds",
     "all_action_bounds",
     "control_points",
+    "impedance_from_deg",
+    "impedance_to_deg",
     "normative_knee_curve",
     "target_points",
 ]
@@ -201,3 +205,57 @@ def target_points(cadence: str = "natural", n: int = 1001) -> NDArray[np.float64
     spline = CubicSpline(t, q, bc_type="periodic")
     tf = np.linspace(0.0, 1.0, n, endpoint=False)
     return control_points(tf, spline(tf), NORMATIVE_TOE_OFF_FRAC)
+
+
+# ---------------------------------------------------------------------------------------------
+# The impedance the simulated device starts from and the range it may be tuned in (the knee-fsm
+# simulator's; validation draws initial impedances inside it and gates on it).
+
+# Impedance per phase in the paper's practical units [K (N·m/deg), B (N·m·s/deg), θe (deg)].
+_NOMINAL_DEG = np.array(
+    [
+        [3.50, 0.060, 11.5],  # STF
+        [3.50, 0.060, 10.0],  # STE
+        [0.70, 0.004, 52.0],  # SWF
+        [0.45, 0.035, 7.5],  # SWE
+    ]
+)
+# The safe range (validation samples initial impedances inside it and gates on it), same units.
+_SAFE_LOW_DEG = np.array(
+    [
+        [2.8, 0.040, 7.5],
+        [2.8, 0.040, 6.0],
+        [0.55, 0.002, 47.0],
+        [0.38, 0.030, 3.5],
+    ]
+)
+_SAFE_HIGH_DEG = np.array(
+    [
+        [4.2, 0.080, 15.5],
+        [4.2, 0.080, 14.0],
+        [0.85, 0.006, 57.0],
+        [0.52, 0.040, 11.5],
+    ]
+)
+_UNIT_SCALE = np.array([1.0 / _DEG, 1.0 / _DEG, _DEG])  # per-deg -> per-rad, deg -> rad
+
+
+def impedance_from_deg(imp_deg: NDArray[np.float64]) -> NDArray[np.float64]:
+    """[K N·m/deg, B N·m·s/deg, θe deg] per phase, (..., 4, 3) or (..., 12) -> SI (..., 12)."""
+    a = np.asarray(imp_deg, dtype=np.float64)
+    shaped = a.reshape((*a.shape[:-2], 12)) if a.shape[-2:] == (4, 3) else a
+    return np.asarray(shaped * np.tile(_UNIT_SCALE, 4), dtype=np.float64)
+
+
+def impedance_to_deg(imp_si: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Inverse of :func:`impedance_from_deg`: SI (..., 12) -> practical units (..., 12)."""
+    return np.asarray(np.asarray(imp_si, dtype=np.float64) / np.tile(_UNIT_SCALE, 4))
+
+
+NOMINAL_IMPEDANCE: NDArray[np.float64] = impedance_from_deg(_NOMINAL_DEG)
+"""Nominal impedance (12,), SI, in :data:`gaitdata.knee.ACTION_NAMES` order."""
+
+SAFE_RANGE: NDArray[np.float64] = np.stack(
+    [impedance_from_deg(_SAFE_LOW_DEG), impedance_from_deg(_SAFE_HIGH_DEG)], axis=1
+)
+"""Safe impedance range (12, 2), SI, columns (low, high), in ACTION_NAMES order."""

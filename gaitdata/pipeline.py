@@ -29,12 +29,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
+from gaitdata.util import to_jsonable
 
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset, Feature

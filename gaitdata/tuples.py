@@ -34,9 +34,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
-from gaitdata._atomic import atomic_write
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.lerobot import dataset_sha256
+from gaitdata.util import atomic_write
 
 __all__ = ["TupleSet", "TuplesConfig", "extract", "tuples_from_cycles"]
 
@@ -51,6 +51,10 @@ class TupleSet:
     ``phase`` (n,) labels each tuple's FSM phase (or ``""`` when there is one controller);
     ``episode``, ``cycle_start``, ``cycle_end`` (n,) say which cycles of which episode formed it.
     ``x_scale`` (dx,) / ``u_scale`` (du,): the normaliser, or ``None`` when not normalised.
+    ``cost`` (n,): the stage cost of each tuple (e.g. eq. 5–7 of the ADHDP paper, recorded per
+    stride); NaN where the extraction has no cost model (the knee's policy iteration weighs x and u
+    itself, eq. 7). ``state_units`` / ``action_units``: the SI unit of each column, from the
+    dataset's declared units (``None``: not declared).
     """
 
     x: NDArray[np.float64]
@@ -67,6 +71,9 @@ class TupleSet:
     provenance: dict[str, Any] = field(default_factory=dict)
     phase_x_scale: dict[str, NDArray[np.float64]] | None = None
     phase_u_scale: dict[str, NDArray[np.float64]] | None = None
+    cost: NDArray[np.float64] = field(default_factory=lambda: np.array([], dtype=np.float64))
+    state_units: list[str | None] | None = None
+    action_units: list[str | None] | None = None
 
     def __post_init__(self) -> None:
         self.x = np.atleast_2d(np.asarray(self.x, dtype=np.float64))
@@ -87,6 +94,16 @@ class TupleSet:
             problems.append(
                 f"tuples: {len(self.action_names)} action names for {self.u.shape[1]} actions"
             )
+        cost = np.asarray(self.cost, dtype=np.float64).reshape(-1)
+        if cost.size == 0:
+            cost = np.full(n, np.nan)
+        if cost.shape != (n,):
+            problems.append(f"tuples: cost has {cost.size} values for {n} tuples")
+        self.cost = cost
+        for attr, names in (("state_units", self.state_names), ("action_units", self.action_names)):
+            units = getattr(self, attr)
+            if units is not None and len(units) != len(names):
+                problems.append(f"tuples: {len(units)} {attr} for {len(names)} names")
         if problems:
             raise DatasetFormatError(problems)
         if self.phase.size == 0:
@@ -125,6 +142,9 @@ class TupleSet:
             x_scale=xs,
             u_scale=us,
             provenance=dict(self.provenance),
+            cost=self.cost[m],
+            state_units=self.state_units,
+            action_units=self.action_units,
         )
 
     def _row_scales(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -157,6 +177,7 @@ class TupleSet:
             cols[f"u.{n}"] = self.u[:, j]
         for j, n in enumerate(self.state_names):
             cols[f"x_next.{n}"] = self.x_next[:, j]
+        cols["cost"] = self.cost
         cols["phase"] = pa.array(self.phase.tolist(), type=pa.string())
         cols["episode"] = self.episode
         cols["cycle_start"] = self.cycle_start
@@ -168,6 +189,8 @@ class TupleSet:
             "x_scale": None if self.x_scale is None else self.x_scale.tolist(),
             "u_scale": None if self.u_scale is None else self.u_scale.tolist(),
             "provenance": self.provenance,
+            "state_units": self.state_units,
+            "action_units": self.action_units,
         }
         if self.phase_x_scale is not None:
             meta["phase_x_scale"] = {
@@ -228,6 +251,13 @@ class TupleSet:
             provenance=meta.get("provenance", {}),
             phase_x_scale=_scales(meta.get("phase_x_scale")),
             phase_u_scale=_scales(meta.get("phase_u_scale")),
+            cost=(
+                table.column("cost").to_numpy().astype(np.float64)
+                if "cost" in table.column_names
+                else np.array([], dtype=np.float64)
+            ),
+            state_units=meta.get("state_units"),
+            action_units=meta.get("action_units"),
         )
 
 
@@ -392,6 +422,7 @@ def tuples_from_cycles(
     normalize: bool = False,
     normalize_scope: str = "phase",
     provenance: dict[str, Any] | None = None,
+    action_units: list[str | None] | None = None,
 ) -> TupleSet:
     """Knee-problem tuples from a cycle table (:func:`gaitdata.gait.segment` columns).
 
@@ -464,6 +495,8 @@ def tuples_from_cycles(
         cycle_start=np.asarray(c0, dtype=np.int64),
         cycle_end=np.asarray(c1, dtype=np.int64),
         provenance=dict(provenance or {}),
+        state_units=["rad", "1"],  # computed here: peak error in rad, duration as a fraction
+        action_units=action_units,
     )
     if normalize:
         _normalize_in_place(ts, normalize_scope)
@@ -506,10 +539,10 @@ def extract(
     ``cycles``: the cycle table when the caller already segmented ``ds`` with this config.
     Provenance: dataset path and hash, the config, the event source, the toolkit version.
     """
-    from gaitdata._version import __version__
     from gaitdata.gait import segment
     from gaitdata.gait.targets import load_target_cycle, target_points_from_cycle
     from gaitdata.knee import target_points
+    from gaitdata.util import VERSION
 
     if config is None:
         cfg = TuplesConfig()
@@ -545,12 +578,21 @@ def extract(
         "config": cfg.as_dict(),
         "event_source": cyc.attrs.get("event_source", ""),
         "cycles": len(cyc),
-        "gaitdata_version": __version__,
+        "gaitdata_version": VERSION,
     }
+    from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
+
+    declared = ds.units(cfg.action)
+    names = ds.dim_names(cfg.action)
+    action_units: list[str | None] | None = None
+    if declared is not None and names is not None:
+        by_name = dict(zip(names, declared, strict=True))
+        action_units = [by_name.get(f"{PHASES[0]}.{q}") for q in IMPEDANCE_PARAMS]
     return tuples_from_cycles(
         cyc,
         average=cfg.average,
         normalize=cfg.normalize,
         normalize_scope=cfg.normalize_scope,
         provenance=prov,
+        action_units=action_units,
     )

@@ -10,17 +10,29 @@ imported by the code that needs them.
 
 from __future__ import annotations
 
-from learners.base import REGISTRY, Learner, cli_learner, load
-from learners.phased import PhasedPolicy
+from learners.base import (
+    DATA_KINDS,
+    REGISTRY,
+    Learner,
+    cli_learner,
+    cli_learners,
+    load,
+    register,
+)
+from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 
 __all__ = [
+    "DATA_KINDS",
     "REGISTRY",
     "BoxQP",
     "Learner",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
     "cli_learner",
+    "cli_learners",
+    "from_config",
     "load",
+    "register",
 ]

@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata._hashing import file_sha256
 from gaitdata.errors import ConfigError, PolicyFormatError
+from gaitdata.util import file_sha256
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "POLICY_FILE", "read_artifact", "write_artifact"]
 

@@ -10,7 +10,12 @@ A learner (scikit-learn style):
 - ``save(dir)`` / :func:`load` — a policy artifact (:mod:`learners.artifact`) that restores
   identical predictions; never pickle;
 - deterministic: the same data and configuration (and ``seed``, for learners that have one) give
-  the same result.
+  the same result;
+- declares the kind of data it fits in :attr:`Learner.data_kind` — ``"tuples"``
+  (:class:`gaitdata.tuples.TupleSet`: x, u, cost, x', phase), ``"frames"``
+  (:class:`gaitdata.frames.Frames`: X, Y selected from a dataset's features) or ``"trials"``
+  (:class:`gaitdata.trials.TrialSet`: parameter -> outcome rows) — and ``gait fit NAME DATA`` loads
+  DATA accordingly.
 
 Subclasses implement ``fit``, ``predict``, ``_fitted_state()`` (JSON-able metadata plus named
 arrays) and ``_restore(...)``, and register themselves with :func:`register`.
@@ -30,23 +35,41 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError, NotFittedError, PolicyFormatError
+from gaitdata.frames import Frames
+from gaitdata.trials import TrialSet
 from gaitdata.tuples import TupleSet
+from gaitdata.util import VERSION, to_jsonable
 
 __all__ = [
+    "DATA_KINDS",
     "REGISTRY",
+    "Invalid",
     "Learner",
     "Param",
+    "as_frames",
+    "as_trials",
     "as_tuples",
     "boolean",
+    "bounds_param",
+    "check_keys",
     "cli_learner",
+    "cli_learners",
     "data_hash",
     "integer",
     "interval",
     "load",
     "one_of",
     "register",
-    "unit_of",
+    "unregister",
+    "weight_param",
 ]
+
+DATA_KINDS: dict[str, str] = {
+    "tuples": "transition tuples (x, u, cost, x', phase): a parquet file from `gait tuples`",
+    "frames": "frames (X, Y) selected from a dataset's features: a LeRobot dataset directory",
+    "trials": "trials (parameters -> outcome): a .parquet or .csv trial file",
+}
+"""The data kinds a learner can fit, with what ``gait fit`` expects as DATA for each."""
 
 
 class Invalid(Exception):
@@ -116,6 +139,62 @@ def boolean(doc: str = "") -> Param:
     return Param(check, doc)
 
 
+def weight_param(*, optional: bool, doc: str = "") -> Param:
+    """A weight matrix: positive vector (diagonal) or symmetric positive-definite matrix."""
+    text = "a positive vector (the diagonal) or a symmetric positive-definite matrix"
+
+    def check(v: Any) -> NDArray[np.float64] | None:
+        if v is None and optional:
+            return None
+        try:
+            a = np.array(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise Invalid(text) from None
+        if a.ndim == 1 and a.size and np.all(np.isfinite(a)) and np.all(a > 0):
+            return a
+        if (
+            a.ndim == 2
+            and a.shape[0] == a.shape[1]
+            and a.size
+            and np.all(np.isfinite(a))
+            and np.allclose(a, a.T, rtol=1e-12, atol=0.0)
+            and np.linalg.eigvalsh(a)[0] > 0
+        ):
+            return 0.5 * (a + a.T)
+        raise Invalid(text + (" (or None for the identity)" if optional else ""))
+
+    return Param(check, doc)
+
+
+def bounds_param(doc: str = "") -> Param:
+    """``None`` or an (m, 2) array of (low, high) per action; ``None`` entries mean unbounded."""
+    text = "None or an array of shape (m, 2) of (low, high) pairs with low <= high"
+
+    def check(v: Any) -> NDArray[np.float64] | None:
+        if v is None:
+            return None
+        try:
+            rows = [list(r) for r in v]
+            a = np.array(
+                [
+                    [-np.inf if r[0] is None else r[0], np.inf if r[1] is None else r[1]]
+                    for r in rows
+                    if len(r) == 2
+                ],
+                dtype=np.float64,
+            )
+        except (TypeError, ValueError, IndexError):
+            raise Invalid(text) from None
+        if a.ndim != 2 or a.shape[0] != len(rows) or a.shape[0] == 0 or a.shape[1] != 2:
+            raise Invalid(text)
+        low_inf = np.isinf(a[:, 0]) & (a[:, 0] > 0)
+        if np.any(np.isnan(a)) or np.any(a[:, 0] > a[:, 1]) or np.any(low_inf):
+            raise Invalid(text)
+        return a
+
+    return Param(check, doc)
+
+
 def _show(v: Any) -> str:
     if isinstance(v, np.ndarray):
         return np.array2string(v, separator=", ", threshold=20)
@@ -136,17 +215,29 @@ def register(cls: type[L]) -> type[L]:
     return cls
 
 
+def unregister(cls: type[Learner]) -> None:
+    """Forget a registered learner (tests that register a toy one clean up with this)."""
+    REGISTRY.pop(cls.__name__, None)
+
+
+def cli_learners() -> dict[str, type[Learner]]:
+    """Every learner ``gait fit`` knows, by its command-line name."""
+    return {c.cli_name: c for c in REGISTRY.values() if c.cli_name}
+
+
 def cli_learner(name: str) -> type[Learner]:
     """The learner class ``gait fit NAME`` uses; :class:`ConfigError` listing the known names."""
-    by_cli = {c.cli_name: c for c in REGISTRY.values() if c.cli_name}
+    by_cli = cli_learners()
     if name not in by_cli:
         raise ConfigError(
-            f"gait fit: unknown learner {name!r}: expected one of {', '.join(sorted(by_cli))}"
+            f"gait fit: unknown learner {name!r}: expected one of {', '.join(sorted(by_cli))} "
+            "(`gait fit --list`)"
         )
     return by_cli[name]
 
 
 # ------------------------------------------------------------------------------- data helpers
+
 
 def as_tuples(data: Any, who: str) -> TupleSet:
     """``data`` as a :class:`TupleSet`: a TupleSet, or a tuple ``(x, u, x_next)`` of arrays.
@@ -162,7 +253,9 @@ def as_tuples(data: Any, who: str) -> TupleSet:
         if x.ndim != 2 or u.ndim != 2:
             raise DatasetFormatError(f"{who}: x and u must be 2-D arrays (n, dx), (n, du)")
         ts = TupleSet(
-            x=x, u=u, x_next=xn,
+            x=x,
+            u=u,
+            x_next=xn,
             state_names=[f"x{j}" for j in range(x.shape[1])],
             action_names=[f"u{j}" for j in range(u.shape[1])],
         )
@@ -182,14 +275,62 @@ def as_tuples(data: Any, who: str) -> TupleSet:
     return ts
 
 
+def as_frames(data: Any, who: str) -> Frames:
+    """``data`` as :class:`~gaitdata.frames.Frames`: Frames, or a tuple ``(X, Y)`` of arrays
+    (generic names ``x0…``, ``y0…``). Raises :class:`DatasetFormatError` for empty data."""
+    if isinstance(data, Frames):
+        fr = data
+    elif isinstance(data, tuple | list) and len(data) == 2:
+        x, y = (np.asarray(a, dtype=np.float64) for a in data)
+        x = x.reshape(-1, 1) if x.ndim == 1 else x
+        y = y.reshape(-1, 1) if y.ndim == 1 else y
+        fr = Frames(
+            X=x,
+            Y=y,
+            x_names=[f"x{j}" for j in range(x.shape[1])],
+            y_names=[f"y{j}" for j in range(y.shape[1])],
+        )
+    else:
+        raise DatasetFormatError(
+            f"{who}: fit expects frames (gaitdata.frames.Frames or a tuple (X, Y) of arrays), "
+            f"got {type(data).__name__}"
+        )
+    if len(fr) == 0:
+        raise DatasetFormatError(f"{who}: no frames to fit")
+    return fr
+
+
+def as_trials(data: Any, who: str) -> TrialSet:
+    """``data`` as a :class:`~gaitdata.trials.TrialSet`: a TrialSet, or a tuple ``(params, y)``."""
+    if isinstance(data, TrialSet):
+        tr = data
+    elif isinstance(data, tuple | list) and len(data) == 2:
+        x = np.asarray(data[0], dtype=np.float64)
+        x = x.reshape(-1, 1) if x.ndim == 1 else x
+        tr = TrialSet(
+            params=x,
+            outcomes=np.asarray(data[1], dtype=np.float64),
+            param_names=[f"x{j}" for j in range(x.shape[1])],
+            outcome_names=["y"],
+        )
+    else:
+        raise DatasetFormatError(
+            f"{who}: fit expects trials (gaitdata.trials.TrialSet or a tuple (params, outcome)), "
+            f"got {type(data).__name__}"
+        )
+    if len(tr) == 0:
+        raise DatasetFormatError(f"{who}: no trials to fit")
+    return tr
+
+
 def data_hash(ts: TupleSet) -> str:
     """``"sha256:…"`` of the tuples as stored (arrays, names, phases, scales)."""
     h = hashlib.sha256()
-    for a in (ts.x, ts.u, ts.x_next):
+    for a in (ts.x, ts.u, ts.x_next, ts.cost):
         h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
     for s in (ts.x_scale, ts.u_scale):
         h.update(b"-" if s is None else np.ascontiguousarray(s, dtype="<f8").tobytes())
-    for table in (getattr(ts, "phase_x_scale", None), getattr(ts, "phase_u_scale", None)):
+    for table in (ts.phase_x_scale, ts.phase_u_scale):
         for k, v in sorted((table or {}).items()):
             h.update(k.encode() + np.ascontiguousarray(v, dtype="<f8").tobytes())
     h.update("\x1f".join(ts.state_names).encode() + b"\x1e" + "\x1f".join(ts.action_names).encode())
@@ -197,30 +338,8 @@ def data_hash(ts: TupleSet) -> str:
     return "sha256:" + h.hexdigest()
 
 
-_UNITS = (
-    ("_nms_per_rad", "N·m·s/rad"),
-    ("_nm_per_rad", "N·m/rad"),
-    ("_nm", "N·m"),
-    ("_rad_s", "rad/s"),
-    ("_rad", "rad"),
-    ("_deg", "deg"),
-    ("_m_s", "m/s"),
-    ("_m", "m"),
-    ("_n", "N"),
-    ("_s", "s"),
-)
-
-
-def unit_of(name: str) -> str:
-    """Unit from a name's suffix (``peak_error_rad`` -> ``rad``); ``"1"``: dimensionless/unknown."""
-    low = name.lower()
-    for suffix, unit in _UNITS:
-        if low.endswith(suffix):
-            return unit
-    return "1"
-
-
 # ------------------------------------------------------------------------------- the contract
+
 
 class Learner(abc.ABC):
     """Base class of every learner; see the module docstring for the contract."""
@@ -230,6 +349,19 @@ class Learner(abc.ABC):
 
     cli_name: ClassVar[str | None] = None
     """Name under ``gait fit`` (``None``: not a command-line learner)."""
+
+    data_kind: ClassVar[str] = "tuples"
+    """What :meth:`fit` takes: one of :data:`DATA_KINDS`."""
+
+    description: ClassVar[str] = ""
+    """One line for ``gait fit --list``."""
+
+    paper: ClassVar[str | None] = None
+    """The file in ``papers/`` the method comes from."""
+
+    phase_wise: ClassVar[bool] = False
+    """Fitted once per FSM phase (by :class:`~learners.phased.PhasedPolicy`) when tuples carry
+    phases (``gait fit``)."""
 
     _fitted_attrs: ClassVar[tuple[str, ...]] = ()
     """Attributes that exist exactly when the learner is fitted."""
@@ -256,8 +388,11 @@ class Learner(abc.ABC):
         unknown = sorted(set(overrides) - set(cfg))
         if unknown:
             raise ConfigError(
-                [f"{type(self).__name__}: unknown parameter {k!r}; expected one of "
-                 f"{', '.join(self.params)}" for k in unknown]
+                [
+                    f"{type(self).__name__}: unknown parameter {k!r}; expected one of "
+                    f"{', '.join(self.params)}"
+                    for k in unknown
+                ]
             )
         cfg.update(overrides)
         return type(self)(**cfg)
@@ -296,9 +431,19 @@ class Learner(abc.ABC):
         """JSON-able summary of the fit (``gait fit --json``)."""
         return {"learner": type(self).__name__}
 
-    def report_lines(self) -> list[str]:
-        """Human-readable lines describing the fit (``gait fit``)."""
-        return [repr(self)]
+    def report_lines(self, tag: str = "") -> list[str]:
+        """Human-readable lines describing the fit (``gait fit``); ``tag`` prefixes them (the
+        phase, when a wrapper fits one learner per phase)."""
+        return [f"{tag}: {self!r}" if tag else repr(self)]
+
+    @classmethod
+    def from_cli_config(cls: type[L], config: Mapping[str, Any], data: Any) -> Learner:
+        """The learner ``gait fit`` builds from a TOML config for ``data`` (``cls(**config)``)."""
+        return cls(**dict(config))
+
+    def history(self) -> NDArray[np.float64] | None:
+        """The fit's convergence history (one value per iteration) for plots, or ``None``."""
+        return None
 
     def plots(self) -> dict[str, Callable[[Path], None]]:
         """Plot files written beside the artifact: name -> writer(path)."""
@@ -312,14 +457,16 @@ class Learner(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def _restore(cls: type[L], config: dict[str, Any], doc: Mapping[str, Any],
-                 arrays: Mapping[str, NDArray[Any]]) -> L:
+    def _restore(
+        cls: type[L],
+        config: dict[str, Any],
+        doc: Mapping[str, Any],
+        arrays: Mapping[str, NDArray[Any]],
+    ) -> L:
         """Rebuild a fitted learner from :meth:`_fitted_state`'s output."""
 
     def config_json(self) -> dict[str, Any]:
         """The configuration as JSON values (arrays as lists)."""
-        from gaitdata._json import to_jsonable
-
         out: dict[str, Any] = to_jsonable(self.get_params())
         return out
 
@@ -328,7 +475,6 @@ class Learner(abc.ABC):
 
         With ``plots=True`` the learner's plots (:meth:`plots`) are written beside ``policy.json``.
         """
-        from gaitdata._version import __version__
         from learners.artifact import FORMAT, FORMAT_VERSION, write_artifact
 
         self._check_fitted("save")
@@ -337,7 +483,7 @@ class Learner(abc.ABC):
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "learner": type(self).__name__,
-            "toolkit_version": __version__,
+            "toolkit_version": VERSION,
             "config": self.config_json(),
         }
         doc.update(fields)
@@ -358,9 +504,7 @@ def load(path: str | Path) -> Learner:
         )
     config = doc.get("config")
     if not isinstance(config, dict):
-        raise PolicyFormatError(
-            f"{Path(path) / POLICY_FILE}: no \"config\" object; damaged artifact"
-        )
+        raise PolicyFormatError(f'{Path(path) / POLICY_FILE}: no "config" object; damaged artifact')
     try:
         return cls._restore(config, doc, arrays)
     except (KeyError, TypeError, ValueError, ConfigError) as err:
@@ -375,6 +519,8 @@ def check_keys(who: str, given: Sequence[str], allowed: Sequence[str]) -> None:
     unknown = [k for k in given if k not in allowed]
     if unknown:
         raise ConfigError(
-            [f"{who}: unknown config key {k!r}; expected one of {', '.join(allowed)}"
-             for k in unknown]
+            [
+                f"{who}: unknown config key {k!r}; expected one of {', '.join(allowed)}"
+                for k in unknown
+            ]
         )

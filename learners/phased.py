@@ -22,13 +22,22 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.errors import DatasetFormatError
+from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
 from gaitdata.knee import action_bounds as knee_bounds
-from learners.base import REGISTRY, Invalid, Learner, Param, as_tuples, data_hash, register, unit_of
-from learners.qpi import bounds_param
+from learners.base import (
+    REGISTRY,
+    Invalid,
+    Learner,
+    Param,
+    as_tuples,
+    bounds_param,
+    check_keys,
+    data_hash,
+    register,
+)
 
-__all__ = ["PhasedPolicy"]
+__all__ = ["PhasedPolicy", "from_config"]
 
 Array = NDArray[np.float64]
 
@@ -123,7 +132,7 @@ class PhasedPolicy(Learner):
         self._set_params(base=base, action_bounds=action_bounds, phases=phases)
 
     def config_json(self) -> dict[str, Any]:
-        from gaitdata._json import to_jsonable
+        from gaitdata.util import to_jsonable
 
         return {
             "base": {"learner": type(self.base).__name__, "config": self.base.config_json()},
@@ -149,7 +158,7 @@ class PhasedPolicy(Learner):
         else:
             order = present
         knee_actions = list(ts.action_names) == list(IMPEDANCE_PARAMS)
-        own = getattr(self.base, "action_bounds", None)
+        own = self.base.get_params().get("action_bounds")
         policies: dict[str, Learner] = {}
         for phase in order:
             overrides: dict[str, Any] = {}
@@ -163,6 +172,12 @@ class PhasedPolicy(Learner):
         self.phases_ = order
         self.state_names_ = [f"{p}.{n}" for p in order for n in ts.state_names]
         self.action_names_ = [f"{p}.{n}" for p in order for n in ts.action_names]
+        self.state_units_ = [
+            u for _ in order for u in (ts.state_units or [None] * len(ts.state_names))
+        ]
+        self.action_units_ = [
+            u for _ in order for u in (ts.action_units or [None] * len(ts.action_names))
+        ]
         self._dims = (len(ts.state_names), len(ts.action_names))
         self.data_hash_ = data_hash(ts)
         return self
@@ -182,10 +197,12 @@ class PhasedPolicy(Learner):
                 f"phase-major {', '.join(self.phases_)} × {dx} states — got {a.shape}"
             )
         xx = np.atleast_2d(a)
-        out = np.hstack([
-            np.atleast_2d(self.policies_[p].predict(xx[:, k * dx:(k + 1) * dx]))
-            for k, p in enumerate(self.phases_)
-        ])
+        out = np.hstack(
+            [
+                np.atleast_2d(self.policies_[p].predict(xx[:, k * dx : (k + 1) * dx]))
+                for k, p in enumerate(self.phases_)
+            ]
+        )
         return out[0] if a.ndim == 1 else out
 
     # ------------------------------------------------------------------ reports
@@ -197,19 +214,16 @@ class PhasedPolicy(Learner):
             "phases": {p: self.policies_[p].summary() for p in self.phases_},
         }
 
-    def report_lines(self) -> list[str]:
-        from learners.qpi import QuadraticPolicyIteration, _history_lines
-
-        pols = self.policies_
-        if all(isinstance(p, QuadraticPolicyIteration) for p in pols.values()):
-            qpis = {k: v for k, v in pols.items() if isinstance(v, QuadraticPolicyIteration)}
-            return _history_lines(qpis)
-        return [line for p in self.phases_ for line in (f"{p}:", *pols[p].report_lines())]
+    def report_lines(self, tag: str = "") -> list[str]:
+        self._check_fitted("report")
+        head = f"{tag}." if tag else ""
+        return [ln for p in self.phases_ for ln in self.policies_[p].report_lines(tag=head + p)]
 
     def plots(self) -> dict[str, Callable[[Path], None]]:
         from learners.plots import convergence_plot
 
-        hist = {p: np.asarray(getattr(self.policies_[p], "history_", [])) for p in self.phases_}
+        got = {p: self.policies_[p].history() for p in self.phases_}
+        hist = {p: h for p, h in got.items() if h is not None}
         if not any(h.size for h in hist.values()):
             return {}
         return {"convergence.png": lambda path: convergence_plot(hist, path)}
@@ -227,8 +241,8 @@ class PhasedPolicy(Learner):
         fields = {
             "features": {"state": self.state_names_, "action": self.action_names_},
             "units": {
-                "state": [unit_of(n) for n in self.state_names_],
-                "action": [unit_of(n) for n in self.action_names_],
+                "state": self.state_units_,
+                "action": self.action_units_,
             },
             "normaliser": {p: sub[p].get("normaliser") for p in self.phases_},
             "data_hash": self.data_hash_,
@@ -252,13 +266,44 @@ class PhasedPolicy(Learner):
             sd = doc["policies"][p]
             sub_cls = REGISTRY[str(sd["learner"])]
             pre = f"{p}/"
-            sub_arrays = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
+            sub_arrays = {k[len(pre) :]: v for k, v in arrays.items() if k.startswith(pre)}
             policies[p] = sub_cls._restore(dict(sd["config"]), sd, sub_arrays)
         obj.policies_ = policies
         obj.phases_ = phases
         obj.state_names_ = list(doc["features"]["state"])
         obj.action_names_ = list(doc["features"]["action"])
+        obj.state_units_ = list(doc["units"]["state"])
+        obj.action_units_ = list(doc["units"]["action"])
         dims = [int(d) for d in doc["dims"]]
         obj._dims = (dims[0], dims[1])
         obj.data_hash_ = str(doc["data_hash"])
         return obj
+
+
+def from_config(cls: type[Learner], config: Mapping[str, Any], data: Any) -> Learner:
+    """The learner ``gait fit`` builds for ``cls`` from a TOML ``config`` and the loaded ``data``.
+
+    A learner with ``phase_wise = True`` (e.g. quadratic policy iteration) fitted on tuples that
+    carry FSM phases becomes a :class:`PhasedPolicy` over it — one policy per phase, saved as one
+    artifact; its ``action_bounds`` may then be a table of per-phase (m, 2) arrays (default per
+    phase: Table I when the action names are the knee's). Every other learner: its own
+    :meth:`~learners.base.Learner.from_cli_config`.
+    """
+    name = cls.cli_name or cls.__name__
+    if not cls.phase_wise or cls.data_kind != "tuples":
+        return cls.from_cli_config(config, data)
+    check_keys(f"gait fit {name}: config", list(config), list(cls.params))
+    ts = as_tuples(data, f"gait fit {name}")
+    bounds = config.get("action_bounds")
+    if not [p for p in ts.phases if p]:
+        if isinstance(bounds, Mapping):
+            raise ConfigError(
+                f"gait fit {name}: config action_bounds is a per-phase table but the tuples have "
+                "no phase labels; give one (m, 2) array"
+            )
+        return cls(**dict(config))
+    rest: dict[str, Any] = {k: v for k, v in config.items() if k != "action_bounds"}
+    if bounds is None or isinstance(bounds, Mapping):
+        return PhasedPolicy(base=cls(**rest), action_bounds=bounds)
+    rest["action_bounds"] = bounds
+    return PhasedPolicy(base=cls(**rest))

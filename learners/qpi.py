@@ -56,75 +56,25 @@ from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.tuples import TupleSet
 from learners._quad import psd_lstsq, quad_features
 from learners.base import (
-    Invalid,
     Learner,
     Param,
     as_tuples,
     boolean,
-    check_keys,
+    bounds_param,
     data_hash,
     integer,
     interval,
     one_of,
     register,
-    unit_of,
+    weight_param,
 )
 from learners.qp import BoxQP
 
-__all__ = ["QuadraticPolicyIteration", "bounds_param", "weight_param"]
+__all__ = ["QuadraticPolicyIteration"]
 
 Array = NDArray[np.float64]
 _Evaluate = Callable[[Array, Array], tuple[Array, int]]
 _Improve = Callable[[Array, Array, Array], Array]
-
-
-def weight_param(*, optional: bool, doc: str = "") -> Param:
-    """A weight matrix: positive vector (diagonal) or symmetric positive-definite matrix."""
-    text = "a positive vector (the diagonal) or a symmetric positive-definite matrix"
-
-    def check(v: Any) -> Array | None:
-        if v is None and optional:
-            return None
-        try:
-            a = np.array(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise Invalid(text) from None
-        if a.ndim == 1 and a.size and np.all(np.isfinite(a)) and np.all(a > 0):
-            return a
-        if (
-            a.ndim == 2 and a.shape[0] == a.shape[1] and a.size and np.all(np.isfinite(a))
-            and np.allclose(a, a.T, rtol=1e-12, atol=0.0) and np.linalg.eigvalsh(a)[0] > 0
-        ):
-            return 0.5 * (a + a.T)
-        raise Invalid(text + (" (or None for the identity)" if optional else ""))
-
-    return Param(check, doc)
-
-
-def bounds_param(doc: str = "") -> Param:
-    """``None`` or an (m, 2) array of (low, high) per action; ``None`` entries mean unbounded."""
-    text = "None or an array of shape (m, 2) of (low, high) pairs with low <= high"
-
-    def check(v: Any) -> Array | None:
-        if v is None:
-            return None
-        try:
-            rows = [list(r) for r in v]
-            a = np.array(
-                [[-np.inf if r[0] is None else r[0], np.inf if r[1] is None else r[1]] for r in rows
-                 if len(r) == 2],
-                dtype=np.float64,
-            )
-        except (TypeError, ValueError, IndexError):
-            raise Invalid(text) from None
-        if a.ndim != 2 or a.shape[0] != len(rows) or a.shape[0] == 0 or a.shape[1] != 2:
-            raise Invalid(text)
-        low_inf = np.isinf(a[:, 0]) & (a[:, 0] > 0)
-        if np.any(np.isnan(a)) or np.any(a[:, 0] > a[:, 1]) or np.any(low_inf):
-            raise Invalid(text)
-        return a
-
-    return Param(check, doc)
 
 
 def _max_abs_scale(*arrays: Array) -> Array:
@@ -175,6 +125,13 @@ class QuadraticPolicyIteration(Learner):
         "normalize": boolean(),
     }
     cli_name: ClassVar[str | None] = "pi"
+    data_kind: ClassVar[str] = "tuples"
+    description: ClassVar[str] = (
+        "quadratic policy iteration (Algorithm 1), one policy per FSM phase when the tuples carry "
+        "phases"
+    )
+    paper: ClassVar[str | None] = "offline-policy-iteration-knee-prosthesis.txt"
+    phase_wise: ClassVar[bool] = True
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("S_", "x_scale_", "u_scale_", "n_iter_")
 
     gamma: float
@@ -264,6 +221,8 @@ class QuadraticPolicyIteration(Learner):
         self.x_scale_, self.u_scale_ = xs, us
         self.bounds_ = bounds
         self.state_names_, self.action_names_ = list(ts.state_names), list(ts.action_names)
+        self.state_units_ = ts.state_units
+        self.action_units_ = ts.action_units
         self.data_hash_ = data_hash(ts)
         self.n_tuples_ = n
         self._build_policy()
@@ -381,8 +340,32 @@ class QuadraticPolicyIteration(Learner):
             "psd_solve_capped": self.psd_capped_,
         }
 
-    def report_lines(self) -> list[str]:
-        return _history_lines({"": self})
+    def history(self) -> Array:
+        """‖S(i+1) − S(i)‖_F per iteration (Fig. 2)."""
+        self._check_fitted("report")
+        return np.asarray(self.history_, dtype=np.float64)
+
+    def report_lines(self, tag: str = "") -> list[str]:
+        """A summary line and the ‖ΔS‖_F history (first 10, every 10th, the last)."""
+        self._check_fitted("report")
+        head = f"{tag}: " if tag else ""
+        state = "converged" if self.converged_ else "stopped at max_iter"
+        lines = [
+            f"{head}{self.n_tuples_} tuples, {self.n_iter_} iterations ({state}), evaluation="
+            f"{self.evaluation}, solver={self.solver}, PSD constraint active in {self.psd_active_}"
+        ]
+        if self.psd_capped_:
+            lines.append(
+                f"  warning: in {self.psd_capped_} iteration(s) the PSD-constrained evaluation "
+                "stopped at its step limit (ill-conditioned tuples); try solver='cvxpy' or "
+                "evaluation='lstd'"
+            )
+        h = self.history_
+        show = [i for i in range(h.size) if i < 10 or (i + 1) % 10 == 0 or i == h.size - 1]
+        cells = [f"{i + 2}:{h[i]:.3e}" for i in show]
+        for k in range(0, len(cells), 6):
+            lines.append(("  ‖ΔS‖F " if k == 0 else "         ") + "  ".join(cells[k:k + 6]))
+        return lines
 
     def plots(self) -> dict[str, Callable[[Path], None]]:
         from learners.plots import convergence_plot
@@ -395,8 +378,8 @@ class QuadraticPolicyIteration(Learner):
         fields = {
             "features": {"state": self.state_names_, "action": self.action_names_},
             "units": {
-                "state": [unit_of(n) for n in self.state_names_],
-                "action": [unit_of(n) for n in self.action_names_],
+                "state": self.state_units_,
+                "action": self.action_units_,
             },
             "normaliser": {
                 "kind": "scale",
@@ -443,36 +426,12 @@ class QuadraticPolicyIteration(Learner):
         obj.ridge_ = float(doc.get("ridge", 0.0))
         obj.state_names_ = list(doc["features"]["state"])
         obj.action_names_ = list(doc["features"]["action"])
+        obj.state_units_ = doc["units"]["state"]
+        obj.action_units_ = doc["units"]["action"]
         obj.data_hash_ = str(doc["data_hash"])
         obj.n_tuples_ = int(doc["n_tuples"])
         obj._build_policy()
         return obj
-
-    # ------------------------------------------------------------------ command line
-    @classmethod
-    def from_cli_config(cls, config: Mapping[str, Any], data: Any) -> Learner:
-        """The learner ``gait fit pi`` builds: a :class:`PhasedPolicy` when the tuples carry phases.
-
-        ``config`` keys are this class's parameters; ``action_bounds`` may also be a table of
-        per-phase (m, 2) arrays (default per phase: Table I when the action names are the knee's).
-        """
-        check_keys("gait fit pi: config", list(config), list(cls.params))
-        ts = as_tuples(data, "gait fit pi")
-        labelled = [p for p in ts.phases if p]
-        bounds = config.get("action_bounds")
-        if not labelled:
-            if isinstance(bounds, Mapping):
-                raise ConfigError(
-                    "gait fit pi: config action_bounds is a per-phase table but the tuples have no "
-                    "phase labels; give one (m, 2) array"
-                )
-            return cls(**dict(config))
-        from learners.phased import PhasedPolicy
-
-        rest = {k: v for k, v in config.items() if k != "action_bounds"}
-        if bounds is None or isinstance(bounds, Mapping):
-            return PhasedPolicy(base=cls(**rest), action_bounds=bounds)
-        return PhasedPolicy(base=cls(**rest, action_bounds=bounds))
 
 
 def _improvement_terms(s: Array, dx: int) -> tuple[Array, Array, float]:
@@ -482,27 +441,3 @@ def _improvement_terms(s: Array, dx: int) -> tuple[Array, Array, float]:
     floor = 1e-9 * max(1.0, float(lam[-1]))
     delta = max(0.0, floor - float(lam[0]))
     return suu + delta * np.eye(suu.shape[0]), s[dx:, :dx], delta
-
-
-def _history_lines(policies: Mapping[str, QuadraticPolicyIteration]) -> list[str]:
-    """Per policy: a summary line and the ‖ΔS‖_F history (first 10, every 10th, the last)."""
-    lines = []
-    for name, pol in policies.items():
-        tag = f"{name}: " if name else ""
-        state = "converged" if pol.converged_ else "stopped at max_iter"
-        lines.append(
-            f"{tag}{pol.n_tuples_} tuples, {pol.n_iter_} iterations ({state}), evaluation="
-            f"{pol.evaluation}, solver={pol.solver}, PSD constraint active in {pol.psd_active_}"
-        )
-        if pol.psd_capped_:
-            lines.append(
-                f"  warning: in {pol.psd_capped_} iteration(s) the PSD-constrained evaluation "
-                "stopped at its step limit (ill-conditioned tuples); try solver='cvxpy' or "
-                "evaluation='lstd'"
-            )
-        h = pol.history_
-        show = [i for i in range(h.size) if i < 10 or (i + 1) % 10 == 0 or i == h.size - 1]
-        cells = [f"{i + 2}:{h[i]:.3e}" for i in show]
-        for k in range(0, len(cells), 6):
-            lines.append(("  ‖ΔS‖F " if k == 0 else "         ") + "  ".join(cells[k:k + 6]))
-    return lines

@@ -1,14 +1,15 @@
 """replay: validate a learned policy before it goes onto a device.
 
-- :func:`validate` — closed loop in a simulator (``"knee-fsm"``: :mod:`replay.sims`), with the
-  safety gates of :mod:`replay.gates`, returning a :class:`ValidationReport`;
+- :func:`validate` — closed loop in a registered simulator (:mod:`replay.sims`: ``register``,
+  ``registered``; built in ``knee-fsm``), with the safety gates of :mod:`replay.gates` drawn from
+  the simulator's problem spec plus its own, returning a :class:`ValidationReport`;
 - :func:`open_loop` — the policy's action on every logged state of a dataset against the logged
   action, returning an :class:`OpenLoopReport`;
 - :func:`write_report` — report.json + report.md + PNG plots for either report;
-- :func:`run_demo` — the whole loop of ``gait demo``.
+- :func:`run_demo` — the whole loop of ``gait demo``; :mod:`replay.demos` the demo registry.
 
-Names are imported lazily (PEP 562) so ``import replay`` stays light; the simulator lives in
-:mod:`replay.sims`.
+The functions live in :mod:`replay.simulated` (closed loop) and :mod:`replay.logged` (open loop);
+the rest is imported lazily (PEP 562) so ``import replay`` stays light.
 """
 
 from __future__ import annotations
@@ -16,36 +17,32 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-# The functions `validate` and `open_loop` share their names with their modules: import them
-# eagerly so that the package attribute is the function (a lazy attribute would be replaced by
-# the submodule as soon as anything imports ``replay.validate``).
-from replay.open_loop import OpenLoopReport, open_loop, open_loop_arrays
-from replay.validate import SimSpec, ValidationReport, artifact_sha256, validate
+from replay.logged import OpenLoopReport, open_loop, open_loop_arrays
+from replay.simulated import ValidationReport, artifact_sha256, validate
 
 if TYPE_CHECKING:
     from replay.demo import DemoResult, run_demo
     from replay.gates import (
-        GATE_NAMES,
         GateConfig,
         GateResult,
         Trajectories,
         Violation,
         evaluate_gates,
+        gate_names,
     )
     from replay.report import write_report
 
 __all__ = [
-    "GATE_NAMES",
     "DemoResult",
     "GateConfig",
     "GateResult",
     "OpenLoopReport",
-    "SimSpec",
     "Trajectories",
     "ValidationReport",
     "Violation",
     "artifact_sha256",
     "evaluate_gates",
+    "gate_names",
     "open_loop",
     "open_loop_arrays",
     "run_demo",
@@ -54,12 +51,12 @@ __all__ = [
 ]
 
 _LAZY: dict[str, str] = {
-    "GATE_NAMES": "replay.gates",
     "GateConfig": "replay.gates",
     "GateResult": "replay.gates",
     "Trajectories": "replay.gates",
     "Violation": "replay.gates",
     "evaluate_gates": "replay.gates",
+    "gate_names": "replay.gates",
     "write_report": "replay.report",
     "DemoResult": "replay.demo",
     "run_demo": "replay.demo",
@@ -69,6 +66,6 @@ _LAZY: dict[str, str] = {
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
-    if name == "sims":
-        return importlib.import_module("replay.sims")
+    if name in ("sims", "demos"):
+        return importlib.import_module(f"replay.{name}")
     raise AttributeError(f"module 'replay' has no attribute {name!r}")

@@ -22,7 +22,6 @@ replaces those entries, and the demo refuses to overwrite them in a folder witho
 
 from __future__ import annotations
 
-import math
 import shutil
 import time
 from collections.abc import Callable
@@ -33,28 +32,15 @@ from typing import Any
 import numpy as np
 
 from gaitdata.errors import ConfigError
+from gaitdata.problems.knee import RECIPE_TUPLES
 
-__all__ = ["DEMO_TUPLES", "DemoResult", "recipe_path", "run_demo"]
+__all__ = ["DEMO_TUPLES", "DemoResult", "knee_demo", "recipe_path", "run_demo"]
 
 MARKER = ".gait-demo"
 _ENTRIES = ("recording", "dataset", "tuples.parquet", "policy", "report")
 
-DEMO_TUPLES: dict[str, Any] = {
-    "knee": "observation.state.knee_angle",
-    "contact": "observation.state.load_z",
-    "fsm": "observation.fsm_phase",
-    "threshold": 0.01,
-    "action": "action",
-    "average": 7,
-    "normalize": True,
-}
-"""Tuple extraction for the recipe's features (datasets/knee-fsm-sim/mapping.toml).
-
-``threshold`` 0.01 (1 % of the load range): the simulated load cell is clean, and a low contact
-threshold puts the detected heel strike within a frame of the controller's own (where the impedance
-changes); at the 10 % default it lags by 3–4 frames at 200 Hz, beyond the ±2-frame boundary
-tolerance of the cycle table, so every update would count as a change inside a cycle and no window
-would qualify for a tuple."""
+DEMO_TUPLES: dict[str, Any] = dict(RECIPE_TUPLES)
+"""Tuple extraction for the recipe's features: :data:`gaitdata.problems.knee.RECIPE_TUPLES`."""
 
 
 @dataclass
@@ -150,7 +136,7 @@ def run_demo(
         cycles_per_update=cycles_per_update,
         subject=TRAINING_SUBJECT,
     )
-    bag = Path(getattr(written, "path", bag))
+    bag = Path(written.path)
     paths["recording"] = bag
     stage(
         1,
@@ -200,12 +186,13 @@ def run_demo(
 
     # 5 fit
     t0 = time.perf_counter()
-    from learners.phased import PhasedPolicy
-    from learners.qpi import QuadraticPolicyIteration
+    from learners import PhasedPolicy, QuadraticPolicyIteration
 
     pol = PhasedPolicy(base=QuadraticPolicyIteration(gamma=0.8)).fit(tup)
     paths["policy"] = Path(pol.save(out / "policy", plots=True))
-    iters = {p: getattr(q, "n_iter_", None) for p, q in getattr(pol, "policies_", {}).items()}
+    iters = {
+        p: q.n_iter_ for p, q in pol.policies_.items() if isinstance(q, QuadraticPolicyIteration)
+    }
     stage(
         5,
         "fit",
@@ -217,20 +204,19 @@ def run_demo(
 
     # 6 validate
     t0 = time.perf_counter()
-    from replay.gates import GateConfig
     from replay.report import write_report
-    from replay.validate import validate
+    from replay.simulated import validate
 
     rep = validate(
         paths["policy"],
         "knee-fsm",
         episodes=episodes,
         updates=updates,
+        hold_updates=hold_updates,
         seed=seed + 1,
-        gates=GateConfig(hold_updates=hold_updates),
         subjects=[TRAINING_SUBJECT] * episodes,
     )
-    unseen = _min_distance_to_logged(rep.trajectories.impedance[:, 0], ds)
+    unseen = _min_distance_to_logged(rep.trajectories.settings[:, 0], ds)
     rep.dataset = {
         "role": "training data of the policy",
         "path": str(paths["dataset"]),
@@ -291,15 +277,39 @@ def _bag_sources(bag: Path) -> list[Path]:
 
 
 def _min_distance_to_logged(initial: Any, ds: Any) -> float | None:
-    """Smallest distance from an initial set to any impedance logged in the training data."""
-    try:
-        logged = np.unique(np.asarray(ds.to_numpy("action"), dtype=np.float64), axis=0)
-    except Exception:  # the demo's provenance note must never fail the demo
-        return None
-    from replay.sims import SAFE_RANGE
+    """Smallest distance from an initial set to any impedance logged in the training data:
+    the max |difference| over the 12 parameters relative to the safe range's width."""
+    from gaitdata.knee import SAFE_RANGE
 
-    width = np.asarray(SAFE_RANGE, dtype=np.float64)
-    width = width[:, 1] - width[:, 0]
+    logged = np.unique(np.asarray(ds.to_numpy(DEMO_TUPLES["action"]), dtype=np.float64), axis=0)
+    width = SAFE_RANGE[:, 1] - SAFE_RANGE[:, 0]
     d = np.abs(np.asarray(initial)[:, None, :] - logged[None, :, :]) / width
-    v = float(d.max(axis=2).min()) if d.size else math.nan
-    return v
+    return float(d.max(axis=2).min()) if d.size else None
+
+
+def knee_demo(
+    out: Path, *, seed: int, quick: bool, options: dict[str, Any], log: Callable[[str], None]
+) -> int:
+    """``gait demo`` / ``gait demo knee-fsm``: :func:`run_demo` with ``options`` (``episodes``,
+    ``session_updates``, ``updates``, ``hold_updates``); ``quick`` records shorter sessions."""
+    allowed = {"episodes", "session_updates", "updates", "hold_updates"}
+    unknown = sorted(set(options) - allowed)
+    if unknown:
+        raise ConfigError(
+            [
+                f"gait demo knee-fsm: unknown option {k!r}; options are "
+                f"{', '.join(sorted(allowed))}"
+                for k in unknown
+            ]
+        )
+    problems = []
+    for k, lo in (("episodes", 1), ("session_updates", 2), ("updates", 1), ("hold_updates", 0)):
+        v = options.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            problems.append(f"gait demo knee-fsm: {k} must be an integer >= {lo}, got {v!r}")
+    if problems:
+        raise ConfigError(problems)
+    kw = {k: int(v) for k, v in options.items()}
+    if quick:
+        kw.setdefault("session_updates", 12)
+    return run_demo(out, seed=seed, log=log, **kw).status

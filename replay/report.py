@@ -1,16 +1,17 @@
 """Validation reports on disk: ``report.json`` + ``report.md`` + PNG plots.
 
-For a closed-loop :class:`~replay.validate.ValidationReport` (the figures of
-papers/offline-policy-iteration-knee-prosthesis.txt):
+For a closed-loop :class:`~replay.simulated.ValidationReport`, drawn from the problem spec's names
+and units (for the knee: the figures of papers/offline-policy-iteration-knee-prosthesis.txt):
 
-- ``errors.png`` (Fig. 4): per-phase peak error (°) and duration error (% of the cycle) over the
-  updates, one line per episode, the tolerance band shaded and the convergence deadline marked;
-- ``impedance.png`` (Fig. 5): the 12 impedance parameters over the updates (K in N·m/°, B in
-  N·m·s/°, θe in °, as the paper reports them) with the safe range;
-- ``knee.png`` (Fig. 3): knee angle over the normalised cycle before (update 0) and after tuning
-  (last update) per episode, against Winter's normative curve (mean ± SD) and the target points.
+- the state plot (``errors.png`` for the knee, Fig. 4; ``state.png`` otherwise): every state
+  dimension over the updates in display units, one line per episode, the tolerance band shaded and
+  the convergence deadline marked; rows = state names, columns = the controller's phases;
+- the settings plot (``impedance.png`` for the knee, Fig. 5; ``settings.png`` otherwise): every
+  setting in force over the updates with the safe range;
+- the simulator's own plots (the knee's ``knee.png``, Fig. 3: knee angle over the cycle before and
+  after tuning against Winter's normative curve).
 
-For an :class:`~replay.open_loop.OpenLoopReport`: ``actions.png`` (predicted vs logged per action
+For an :class:`~replay.logged.OpenLoopReport`: ``actions.png`` (predicted vs logged per action
 dimension, MAE bars). ``report.json`` always has a top-level ``passed`` and a ``gates`` list, the
 policy artifact sha256, the dataset hash (open loop), seeds, config and toolkit version.
 
@@ -20,29 +21,16 @@ Every file is written atomically (temporary file in the same folder, then ``os.r
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gaitdata._atomic import atomic_write
-from gaitdata.knee import ACTION_NAMES, PHASES, normative_knee_curve, target_points
-from replay.gates import table_i_box
+from gaitdata.knee import ACTION_NAMES
+from gaitdata.problems import KNEE_FSM, Dim
+from gaitdata.util import atomic_write
 
 __all__ = ["markdown", "write_report"]
-
-_PHASE_TITLES = {
-    "STF": "stance flexion (STF)",
-    "STE": "stance extension (STE)",
-    "SWF": "swing flexion (SWF)",
-    "SWE": "swing extension (SWE)",
-}
-_RAD_PER_DEG = math.pi / 180.0
-
-
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    atomic_write(path, write)
 
 
 def _subjects_text(cfg: dict[str, Any]) -> str:
@@ -62,8 +50,9 @@ def _write_text(path: Path, text: str) -> None:
 def write_report(report: Any, out_dir: str | Path) -> dict[str, Path]:
     """Write ``report`` (closed-loop or open-loop) into ``out_dir``; returns name -> path.
 
-    Keys: ``json``, ``markdown`` and one per plot (``errors``, ``impedance``, ``knee`` for closed
-    loop; ``actions`` for open loop).
+    Keys: ``json``, ``markdown`` and one per plot (``state``/``settings`` and the simulator's own
+    for closed loop — the knee's files keep the names errors.png, impedance.png, knee.png —;
+    ``actions`` for open loop).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,20 +61,22 @@ def write_report(report: Any, out_dir: str | Path) -> dict[str, Path]:
     matplotlib.use("Agg")
     plots: dict[str, Path] = {}
     if report.kind == "closed_loop":
-        plots["errors"] = out / "errors.png"
-        _atomic_write(plots["errors"], lambda p: _plot_errors(report, p))
-        plots["impedance"] = out / "impedance.png"
-        _atomic_write(plots["impedance"], lambda p: _plot_impedance(report, p))
-        plots["knee"] = out / "knee.png"
-        _atomic_write(plots["knee"], lambda p: _plot_knee(report, p))
+        names = report.simulator.plot_names
+        stem = names.get("state", "state")
+        plots[stem] = out / f"{stem}.png"
+        atomic_write(plots[stem], lambda p: _plot_state(report, p), suffix=".png")
+        stem = names.get("settings", "settings")
+        plots[stem] = out / f"{stem}.png"
+        atomic_write(plots[stem], lambda p: _plot_settings(report, p), suffix=".png")
+        plots.update(report.simulator.plots(report, out))
     else:
         plots["actions"] = out / "actions.png"
-        _atomic_write(plots["actions"], lambda p: _plot_actions(report, p))
+        atomic_write(plots["actions"], lambda p: _plot_actions(report, p), suffix=".png")
     paths = {"json": out / "report.json", "markdown": out / "report.md", **plots}
     text = report.to_json()
-    _atomic_write(paths["json"], lambda p: _write_text(p, text + "\n"))
+    atomic_write(paths["json"], lambda p: _write_text(p, text + "\n"))
     md = markdown(report, {k: v.name for k, v in plots.items()})
-    _atomic_write(paths["markdown"], lambda p: _write_text(p, md))
+    atomic_write(paths["markdown"], lambda p: _write_text(p, md))
     return paths
 
 
@@ -117,28 +108,43 @@ def _md_failures(report: Any, per_gate: int = 5) -> list[str]:
     return out
 
 
+def _band_text(d: Dim, tol: float) -> str:
+    unit = d.shown_unit
+    sep = "" if unit == "°" else " "
+    return f"±{round(tol * d.display_scale, 6):g}{'' if unit == '1' else sep + unit}"
+
+
 def _md_closed(report: Any, plots: dict[str, str]) -> str:
     t = report.trajectories
     cfg = report.config
-    g = cfg["gates"]
+    spec = report.spec
     verdict = (
         "PASSED — every safety gate passed"
         if report.passed
         else ("FAILED — " + ", ".join(x.name for x in report.failed_gates))
     )
+    band = ""
+    if spec.tolerance is not None:
+        parts = dict.fromkeys(
+            f"{d.title} within {_band_text(d, float(tol))}"
+            for d, tol in zip(spec.state, spec.tolerance, strict=True)
+        )
+        band = (
+            f" Success band: {', '.join(parts)}, entered by update {spec.converge_within} and "
+            f"kept to update {t.n_updates}."
+        )
+    ok = report.episode_passed()
     lines = [
         "# Closed-loop validation report",
         "",
-        f"**{verdict}**",
+        f"**{verdict}** ({sum(ok)} of {t.n_episodes} episodes passed every gate)",
         "",
         f"Policy `{report.policy.get('path') or report.policy.get('learner')}` "
         f"({report.policy.get('learner')}), sha256 `{report.policy.get('sha256')}`.",
-        f"Simulator `{cfg['sim']['name']}`: {t.n_episodes} episodes ({_subjects_text(cfg)}, each "
-        f"from its own initial impedance set, {cfg['initial']}), {t.n_updates} impedance updates "
-        f"of {cfg['sim']['cycles_per_update']} gait cycles each. Success band: peak error within "
-        f"±{g['tolerance_peak_deg']:g}°, duration error within ±{g['tolerance_duration_pct']:g} % "
-        f"of the cycle, entered by update {g['converge_within']} and kept to update "
-        f"{g['total_updates']}.",
+        f"Simulator `{cfg['sim']['name']}` ({spec.description}): {t.n_episodes} episodes "
+        f"({_subjects_text(cfg)}, each from its own initial setting, {cfg['initial']}"
+        + (f", spread {cfg['spread']:g} of the safe range" if cfg.get("spread") else "")
+        + f"), {t.n_updates} updates of {cfg['sim']['cycles_per_update']} cycles each.{band}",
         "",
         "## Safety gates",
         "",
@@ -147,39 +153,33 @@ def _md_closed(report: Any, plots: dict[str, str]) -> str:
     ]
     if not report.passed:
         lines += ["## What failed", "", *_md_failures(report), ""]
-    conv = report.gate("convergence").metrics["updates_to_converge"]
+    conv = report.updates_to_converge()
+    head = " | ".join(f"{d.name} ({d.shown_unit})" for d in spec.state)
     lines += [
         "## Episodes",
         "",
-        "Errors per phase before (update 0) and after (last update): peak in degrees, duration in "
-        "percent of the gait cycle.",
+        "State before (update 0) and after (last update), in display units.",
         "",
-        "| episode | in band from update | "
-        + " | ".join(f"{p} peak ° | {p} dur %" for p in PHASES)
-        + " |",
-        "|---|---|" + "---|---|" * len(PHASES),
+        f"| episode | passed | in band from update | {head} |",
+        "|---|---|---|" + "---|" * spec.n_state,
     ]
     for e in range(t.n_episodes):
-        x0 = _report_units(t.errors[e, 0])
-        xf = _report_units(t.errors[e, -1])
-        cells = " | ".join(f"{x0[j]:+.2f} → {xf[j]:+.2f}" for j in range(8))
-        lines.append(f"| {e} | {conv[e] if conv[e] is not None else 'never'} | {cells} |")
-    kmin = report.gate("knee_range_of_motion").metrics
-    tq = report.gate("torque_limit").metrics
-    lines += [
-        "",
-        f"Knee range over all cycles: {_fmt(kmin.get('knee_min_deg'))}° … "
-        f"{_fmt(kmin.get('knee_max_deg'))}° (allowed {g['knee_rom_deg'][0]:g}° … "
-        f"{g['knee_rom_deg'][1]:g}°). Peak knee torque {_fmt(tq.get('peak_torque_nm'))} N·m "
-        f"(limit {tq.get('limit_nm'):g} N·m).",
-        "",
-    ]
+        x0 = [d.to_display(t.state[e, 0, j]) for j, d in enumerate(spec.state)]
+        xf = [d.to_display(t.state[e, -1, j]) for j, d in enumerate(spec.state)]
+        cells = " | ".join(f"{a:+.2f} → {b:+.2f}" for a, b in zip(x0, xf, strict=True))
+        when = conv[e] if conv[e] >= 0 else "never"
+        lines.append(f"| {e} | {'yes' if ok[e] else '**no**'} | {when} | {cells} |")
+    lines.append("")
+    lines += report.simulator.markdown(report)
     if plots:
         lines += ["## Plots", ""]
+        state_stem = report.simulator.plot_names.get("state", "state")
+        settings_stem = report.simulator.plot_names.get("settings", "settings")
         captions = {
-            "errors": "Per-phase peak and duration errors over the updates, tolerance band shaded "
-            "(paper Fig. 4).",
-            "impedance": "Impedance parameters over the updates, safe range dashed (paper Fig. 5).",
+            state_stem: "The state over the updates, tolerance band shaded, deadline dotted"
+            + (" (paper Fig. 4)." if spec.name == "knee-fsm" else "."),
+            settings_stem: "The settings in force over the updates, safe range dashed"
+            + (" (paper Fig. 5)." if spec.name == "knee-fsm" else "."),
             "knee": "Knee angle over the gait cycle before and after tuning, with the normative "
             "curve and the target points (paper Fig. 3).",
         }
@@ -243,7 +243,7 @@ def _md_open(report: Any, plots: dict[str, str]) -> str:
 
 def _md_provenance(report: Any) -> list[str]:
     lines = ["## Provenance", "", f"- gaitdata {report.toolkit_version}"]
-    demo = (getattr(report, "config", None) or {}).get("demo")
+    demo = report.config.get("demo")
     if demo:
         lines.append(
             f"- `gait demo`: trained on {demo['sessions']} simulated sessions of subject "
@@ -252,10 +252,10 @@ def _md_provenance(report: Any) -> list[str]:
             f"{demo['validation_seed']}; closest initial set to any logged training impedance: "
             f"{_fmt_frac(demo.get('initial_sets_min_distance_to_training'))} of the safe range"
         )
-    if getattr(report, "seeds", None):
+    if report.kind == "closed_loop":
         lines.append("- seeds: " + ", ".join(f"{k} = {v}" for k, v in report.seeds.items()))
     lines.append(f"- policy sha256: `{report.policy.get('sha256')}`")
-    ds = getattr(report, "dataset", None)
+    ds = report.dataset
     if ds:
         role = ds.get("role", "replayed data")
         lines.append(f"- dataset `{ds.get('path')}` ({role}): sha256 `{ds.get('sha256')}`")
@@ -272,13 +272,6 @@ def _fmt(v: Any) -> str:
     return "n/a" if v is None else f"{v:.1f}"
 
 
-def _report_units(x: Any) -> Any:
-    y = np.array(x, dtype=np.float64, copy=True)
-    y[0::2] = np.degrees(y[0::2])
-    y[1::2] = 100.0 * y[1::2]
-    return y
-
-
 # ------------------------------------------------------------------------------------- plots
 
 
@@ -289,176 +282,130 @@ def _episode_colors(n: int) -> list[Any]:
     return [cmap(i % 10) for i in range(n)]
 
 
-def _plot_errors(report: Any, path: Path) -> None:
+def _plot_state(report: Any, path: Path) -> None:
+    """Every state dimension over the updates, band shaded, deadline dotted (knee: Fig. 4)."""
     import matplotlib.pyplot as plt
 
     t = report.trajectories
-    g = report.config["gates"]
-    err = np.empty_like(t.errors)  # (E, U+1, 8) in degrees / percent
-    err[..., 0::2] = np.degrees(t.errors[..., 0::2])
-    err[..., 1::2] = 100.0 * t.errors[..., 1::2]
+    spec = report.spec
+    rows, cols, cell = spec.grid(spec.state)
     k = np.arange(t.n_updates + 1)
     colors = _episode_colors(t.n_episodes)
-    fig, axes = plt.subplots(2, 4, figsize=(15, 6.5), sharex=True, constrained_layout=True)
-    tols = (g["tolerance_peak_deg"], g["tolerance_duration_pct"])
-    for r, (label, tol) in enumerate(
-        zip(("peak error (°)", "duration error (% of cycle)"), tols, strict=True)
-    ):
-        for c, p in enumerate(PHASES):
-            ax = axes[r, c]
+    fig, axes = plt.subplots(
+        len(rows),
+        len(cols),
+        figsize=(3.75 * len(cols) + 0.5, 3.25 * len(rows)),
+        sharex=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+    first = True
+    for (r, c), j in sorted(cell.items()):
+        d = spec.state[j]
+        ax = axes[r, c]
+        x = d.to_display(t.state[:, :, j])
+        tol = None if spec.tolerance is None else float(spec.tolerance[j]) * d.display_scale
+        if tol is not None:
             ax.axhspan(
                 -tol,
                 tol,
                 color="tab:green",
                 alpha=0.12,
                 lw=0,
-                label="tolerance band" if (r, c) == (0, 0) else None,
+                label="tolerance band" if first else None,
             )
-            ax.axhline(0.0, color="0.5", lw=0.6)
             ax.axvline(
-                g["converge_within"],
+                spec.converge_within,
                 color="0.3",
                 ls=":",
                 lw=1.0,
-                label=f"deadline (update {g['converge_within']})" if (r, c) == (0, 0) else None,
+                label=f"deadline (update {spec.converge_within})" if first else None,
             )
-            for e in range(t.n_episodes):
-                ax.plot(
-                    k,
-                    err[e, :, 2 * c + r],
-                    "-o",
-                    ms=2.5,
-                    lw=1.3,
-                    color=colors[e],
-                    label=f"episode {e}" if (r, c) == (0, 0) else None,
-                )
-            if r == 0:
-                ax.set_title(_PHASE_TITLES[p])
-            if c == 0:
-                ax.set_ylabel(label)
-            if r == 1:
-                ax.set_xlabel("impedance update")
-            ax.grid(alpha=0.3)
-            lim = max(
-                2.5 * tol,
-                float(np.nanmax(np.abs(err[:, :, 2 * c + r]))) * 1.1
-                if np.isfinite(err[:, :, 2 * c + r]).any()
-                else 2.5 * tol,
+        ax.axhline(0.0, color="0.5", lw=0.6)
+        for e in range(t.n_episodes):
+            ax.plot(
+                k,
+                x[e],
+                "-o",
+                ms=2.5,
+                lw=1.3,
+                color=colors[e],
+                label=f"episode {e}" if first else None,
             )
+        first = False
+        if r == 0 and cols[c] is not None:
+            ax.set_title(spec.phase_title(str(cols[c])))
+        if c == 0:
+            ax.set_ylabel(f"{d.title} ({d.shown_unit})")
+        if r == len(rows) - 1:
+            ax.set_xlabel("update")
+        ax.grid(alpha=0.3)
+        if tol is not None:
+            fin = x[np.isfinite(x)]
+            lim = max(2.5 * tol, float(np.abs(fin).max()) * 1.1 if fin.size else 2.5 * tol)
             ax.set_ylim(-lim, lim)
     fig.legend(loc="outside lower center", ncol=min(t.n_episodes + 2, 8), frameon=False)
-    verdict = "passed" if report.gate("convergence").passed else "FAILED"
-    fig.suptitle(f"Per-phase errors over impedance updates — convergence gate {verdict}")
+    title = f"{spec.name}: state over updates"
+    if report.has_gate("convergence"):
+        title += " — convergence gate " + (
+            "passed" if report.gate("convergence").passed else "FAILED"
+        )
+    fig.suptitle(title)
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
 
 
-def _plot_impedance(report: Any, path: Path) -> None:
+def _plot_settings(report: Any, path: Path) -> None:
+    """Every setting in force over the updates with the safe range (knee: Fig. 5)."""
     import matplotlib.pyplot as plt
 
     t = report.trajectories
-    safe = np.asarray(report.config["sim"]["safe_range"], dtype=np.float64)
+    spec = report.spec
+    dims = spec.setting_dims
+    rows, cols, cell = spec.grid(dims)
+    safe = spec.safe_range
     k = np.arange(t.n_updates + 1)
     colors = _episode_colors(t.n_episodes)
-    # display units of the paper: K in N·m/deg, B in N·m·s/deg, θe in deg
-    to_disp = np.tile([_RAD_PER_DEG, _RAD_PER_DEG, 1.0 / _RAD_PER_DEG], 4)
-    rows = ("stiffness K (N·m/°)", "damping B (N·m·s/°)", "equilibrium θe (°)")
-    fig, axes = plt.subplots(3, 4, figsize=(15, 8.5), sharex=True, constrained_layout=True)
-    for c, p in enumerate(PHASES):
-        for r in range(3):
-            j = 3 * c + r
-            ax = axes[r, c]
-            for e in range(t.n_episodes):
-                ax.plot(
-                    k,
-                    t.impedance[e, :, j] * to_disp[j],
-                    "-",
-                    lw=1.4,
-                    color=colors[e],
-                    label=f"episode {e}" if (r, c) == (0, 0) else None,
-                )
-            for b in safe[j] * to_disp[j]:
+    fig, axes = plt.subplots(
+        len(rows),
+        len(cols),
+        figsize=(3.75 * len(cols) + 0.5, 2.85 * len(rows)),
+        sharex=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+    first = True
+    for (r, c), j in sorted(cell.items()):
+        d = dims[j]
+        ax = axes[r, c]
+        for e in range(t.n_episodes):
+            ax.plot(
+                k,
+                d.to_display(t.settings[e, :, j]),
+                "-",
+                lw=1.4,
+                color=colors[e],
+                label=f"episode {e}" if first else None,
+            )
+        if safe is not None:
+            for i, b in enumerate(safe[j]):
                 ax.axhline(
-                    b,
+                    float(d.to_display(b)),
                     color="tab:red",
                     ls="--",
                     lw=0.8,
-                    label="safe range"
-                    if (r, c) == (0, 0) and b == safe[j, 0] * to_disp[j]
-                    else None,
+                    label="safe range" if first and i == 0 else None,
                 )
-            if r == 0:
-                ax.set_title(_PHASE_TITLES[p])
-            if c == 0:
-                ax.set_ylabel(rows[r])
-            if r == 2:
-                ax.set_xlabel("impedance update")
-            ax.grid(alpha=0.3)
-    fig.legend(loc="outside lower center", ncol=min(t.n_episodes + 1, 8), frameon=False)
-    fig.suptitle("Impedance parameters over updates")
-    fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)
-
-
-def _plot_knee(report: Any, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    t = report.trajectories
-    n = t.n_episodes
-    ncols = min(n, 3)
-    nrows = math.ceil(n / ncols)
-    fig, axes = plt.subplots(
-        nrows,
-        ncols,
-        figsize=(5.2 * ncols, 4.2 * nrows),
-        squeeze=False,
-        sharey=True,
-        constrained_layout=True,
-    )
-    tf, qm, qs = normative_knee_curve()
-    tp = target_points()
-    before = np.degrees(report.knee_before_rad)
-    after = np.degrees(report.knee_after_rad)
-    pct = np.linspace(0.0, 100.0, before.shape[1])
-    for e in range(nrows * ncols):
-        ax = axes[e // ncols, e % ncols]
-        if e >= n:
-            ax.axis("off")
-            continue
-        ax.fill_between(
-            100 * tf,
-            np.degrees(qm - qs),
-            np.degrees(qm + qs),
-            color="0.85",
-            label="normative ±1 SD (Winter)",
-        )
-        ax.plot(100 * tf, np.degrees(qm), color="0.45", lw=1.0, label="normative mean")
-        ax.plot(pct, before[e], "--", color="tab:orange", lw=1.8, label="before (update 0)")
-        ax.plot(pct, after[e], "-", color="tab:blue", lw=1.8, label=f"after (update {t.n_updates})")
-        ax.plot(100 * tp[:, 1], np.degrees(tp[:, 0]), "k*", ms=10, label="target points")
-        for i, p in enumerate(PHASES):
-            ax.annotate(
-                p,
-                (100 * tp[i, 1], np.degrees(tp[i, 0])),
-                textcoords="offset points",
-                xytext=(4, 6),
-                fontsize=8,
-            )
-        x0 = _report_units(t.errors[e, 0])
-        xf = _report_units(t.errors[e, -1])
-        ax.set_title(
-            f"episode {e}: max |peak error| {np.nanmax(np.abs(x0[0::2])):.1f}° → "
-            f"{np.nanmax(np.abs(xf[0::2])):.1f}°",
-            fontsize=10,
-        )
-        ax.set_xlabel("gait cycle (%) from heel strike")
-        if e % ncols == 0:
-            ax.set_ylabel("knee flexion (°)")
-        ax.set_xlim(0, 100)
+        first = False
+        if r == 0 and cols[c] is not None:
+            ax.set_title(spec.phase_title(str(cols[c])))
+        if c == 0:
+            ax.set_ylabel(f"{d.title} ({d.shown_unit})")
+        if r == len(rows) - 1:
+            ax.set_xlabel("update")
         ax.grid(alpha=0.3)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncol=5, frameon=False)
-    fig.suptitle("Knee angle over the gait cycle before and after tuning")
+    fig.legend(loc="outside lower center", ncol=min(t.n_episodes + 1, 8), frameon=False)
+    fig.suptitle(f"{spec.name}: settings over updates")
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
 
@@ -476,7 +423,8 @@ def _plot_actions(report: Any, path: Path) -> None:
     # actions differ in units and size by orders of magnitude: show errors relative to a scale,
     # the Table I per-update bound for the knee impedance increments, else the logged action's SD
     if list(names) == list(ACTION_NAMES):
-        scale = np.abs(table_i_box()).max(axis=1)
+        assert KNEE_FSM.action_bounds is not None
+        scale = np.abs(KNEE_FSM.action_bounds).max(axis=1)
         ylabel = "error / Table I per-update bound"
     else:
         sd = np.nanstd(report.logged, axis=0)

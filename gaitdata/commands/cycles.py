@@ -123,7 +123,7 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
     import numpy as np
 
     from gaitdata.errors import ConfigError
-    from gaitdata.gait.segment import cycle_curves
+    from gaitdata.gait import cycle_curves
     from gaitdata.gait.targets import load_target_cycle
 
     arr = cycle_curves(ds, cyc, feature, n) if len(cyc) else np.zeros((0, n))
@@ -142,7 +142,7 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
     ax.set_ylabel(f"{feature} ({unit})" if unit else feature)
     ax.legend()
     fig.tight_layout()
-    from gaitdata._atomic import atomic_write
+    from gaitdata.util import atomic_write
 
     try:
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
@@ -187,8 +187,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gaitdata.commands._common import print_json
     from gaitdata.errors import ConfigError
-    from gaitdata.gait import segment
-    from gaitdata.gait.segment import _find_dim
+    from gaitdata.gait import find_dim, segment
     from gaitdata.lerobot import Dataset
 
     ds = Dataset.open(args.dataset)
@@ -206,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
     )
     plotted = None
     if args.plot:
-        feature = args.feature or args.knee or _find_dim(ds, "knee", "angle")
+        feature = args.feature or args.knee or find_dim(ds, "knee", "angle")
         if feature is None:
             raise ConfigError("--plot: no knee angle found; name the feature with --feature")
         plotted = _plot(ds, cyc, feature, args.plot, args.target, args.points)

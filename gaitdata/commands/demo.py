@@ -1,13 +1,14 @@
-"""``gait demo``: simulate, ingest, segment, fit and validate — the whole loop in one command."""
+"""``gait demo [SYSTEM]``: one system's whole loop — simulate, ingest, fit, validate, report."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
-HELP = "the whole loop on a simulated knee prosthesis: bag -> dataset -> policy -> validation"
+HELP = "the whole loop on an embedded default (default: the knee prosthesis; --list for others)"
 DESCRIPTION = """\
-The whole toolkit on an embedded default, in about a minute:
+The whole toolkit on an embedded default. Without SYSTEM, the knee prosthesis, in about a minute:
 
   1 simulate  two exploratory sessions of the knee-prosthesis simulator into a ROS 2 MCAP bag
   2 ingest    the bag into a LeRobot v3.0 dataset with datasets/knee-fsm-sim/mapping.toml
@@ -17,12 +18,23 @@ The whole toolkit on an embedded default, in about a minute:
   6 validate  closed loop from three initial impedance sets the training never used
   7 report    report.json, report.md and plots (errors, impedance, knee angle before/after)
 
+`gait demo --list` shows every system's demo; `gait demo SYSTEM --quick` is a short run.
+System options: --set key=value (the knee's: episodes, session_updates, updates, hold_updates).
+
 Everything goes under --out (default ./demo-output/). Exit status 0 when every safety gate
 passed, 1 when one failed, 2 for bad input.
 """
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "system",
+        metavar="SYSTEM",
+        nargs="?",
+        default=None,
+        help="which system's demo (default: knee-fsm; see --list)",
+    )
+    p.add_argument("--list", action="store_true", help="list the demos and exit")
     p.add_argument(
         "--out",
         type=Path,
@@ -31,42 +43,50 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="output folder (default ./demo-output/)",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
+    p.add_argument("--quick", action="store_true", help="a short run (for tests and a first look)")
     p.add_argument(
         "--episodes",
         type=int,
-        default=3,
+        default=None,
         metavar="N",
-        help="validation episodes / initial impedance sets (default 3)",
+        help="validation episodes (default: the system's; the knee's 3)",
     )
     p.add_argument(
-        "--session-updates",
-        type=int,
-        default=70,
-        metavar="K",
-        help="exploratory impedance updates per recorded session (default 70: with 2 sessions "
-        "that gives 140 tuples per phase, the paper's N = 140)",
+        "--set",
+        dest="sets",
+        action="append",
+        default=None,
+        metavar="KEY=VALUE",
+        help="a system option (repeatable)",
     )
 
 
 def run(args: argparse.Namespace) -> int:
+    from gaitdata.commands._common import parse_sets
     from gaitdata.errors import ConfigError
+    from replay.demos import get_demo, registered_demos
 
+    if args.list:
+        for d in registered_demos():
+            paper = f"  (papers/{d.paper})" if d.paper else ""
+            print(f"{d.name:<12} {d.description}{paper}")
+        return 0
     problems = []
     if args.seed < 0:
         problems.append(f"--seed must be >= 0, got {args.seed}")
-    if args.episodes < 1:
+    if args.episodes is not None and args.episodes < 1:
         problems.append(f"--episodes must be at least 1, got {args.episodes}")
-    if args.session_updates < 2:
-        problems.append(f"--session-updates must be at least 2, got {args.session_updates}")
     if problems:
         raise ConfigError(problems)
-    from replay.demo import run_demo
-
-    result = run_demo(
+    demo = get_demo(args.system)
+    options: dict[str, Any] = parse_sets(args.sets)
+    if args.episodes is not None:
+        options["episodes"] = args.episodes
+    status: int = demo.run(
         args.out,
         seed=args.seed,
-        episodes=args.episodes,
-        session_updates=args.session_updates,
+        quick=args.quick,
+        options=options,
         log=lambda s: print(s, flush=True),
     )
-    return result.status
+    return status

@@ -53,8 +53,7 @@ def cycles_summary(ds: Any) -> dict[str, Any]:
 
 def summary(path: Any) -> dict[str, Any]:
     """The ``--json`` object: everything ``gait info`` reports about a dataset (path or opened)."""
-    from gaitdata.lerobot import DEFAULT_FEATURES, Dataset
-    from gaitdata.lerobot._format import feature_dim_names
+    from gaitdata.lerobot import DEFAULT_FEATURES, Dataset, feature_dim_names
 
     ds = path if isinstance(path, Dataset) else Dataset.open(path)
     lengths = ds.episodes["length"].to_numpy()

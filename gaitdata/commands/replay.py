@@ -5,28 +5,40 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-from gaitdata.commands._common import print_json
+from gaitdata.commands._common import merge, parse_sets, print_json, read_toml
 
 HELP = "validate a policy: closed loop in a simulator with safety gates, or open loop on a dataset"
 DESCRIPTION = """\
 Validate a policy artifact before it goes onto a device.
 
-Closed loop (default, --sim knee-fsm): every episode starts from its own initial impedance set
-(seeded, inside the simulator's safe range) and applies the policy's updates; the run lasts
-UPDATES + hold updates (10 + 10 by default). Safety gates: action_bounds (Table I), rate_limit,
-safe_range, knee_range_of_motion (-5..80 deg), torque_limit, finite, convergence (every phase's
-peak error within +-TOL deg and duration error within +-TOL % of the cycle by update UPDATES and
-staying there).
+Closed loop (--sim NAME, default knee-fsm; `gait replay --list-sims` lists the simulators): every
+episode starts from its own initial setting (seeded, drawn from --spread of the simulator's safe
+range around its nominal setting) and applies the policy's updates; the run lasts UPDATES + hold
+updates (the problem's deadline, 10 + 10 for the knee). Safety gates come from the simulator's
+problem spec — action_bounds, rate_limit, safe_range, its signal ranges (the knee's
+knee_range_of_motion), finite, convergence into the tolerance band by UPDATES and staying there —
+plus the simulator's own (the knee's torque_limit).
+
+Simulator options and gate limits: --sim-config FILE.toml and repeatable --set key=value (a value
+is read as TOML). Top-level keys are the simulator's options (see --list-sims --json); the
+[gates] table overrides limits, in display units:
+  --set cycles_per_update=7                         a knee-fsm option
+  --set gates.tolerance.peak_error_rad=3            band half-width (°) of every phase's peak error
+  --set gates.tolerance.SWF.duration_error=3        one dimension (%)
+  --set gates.knee_range_of_motion.high=85          a signal range's limit (°)
+  --set gates.torque_limit.limit_nm=90              a simulator gate's parameter
 
 Open loop (--dataset DIR): the policy's action on every logged state against the logged action
 (MAE, RMSE, max error, bias per action and per phase).
 
 Exit status: 0 every gate passed, 1 a gate failed (failing gates and their first violations are
-printed), 2 bad input.
+printed), 2 bad input. --json prints the report (every episode with its own `passed`).
 
 examples:
-  gait replay policies/knee-pi --sim knee-fsm --episodes 20 --seed 0 --report out/replay
+  gait replay --list-sims
+  gait replay policies/knee-pi --sim knee-fsm --episodes 20 --spread 1.0 --report out/replay
   gait replay policies/knee-pi --dataset data/knee-heldout --json
 """
 
@@ -34,7 +46,14 @@ _FIRST_VIOLATIONS = 3
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("policy", metavar="POLICY", help="policy artifact directory (from `gait fit`)")
+    p.add_argument(
+        "policy", metavar="POLICY", nargs="?", help="policy artifact directory (from `gait fit`)"
+    )
+    p.add_argument(
+        "--list-sims",
+        action="store_true",
+        help="list the registered simulators (name, description, paper) and exit",
+    )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
         "--sim", default=None, metavar="NAME", help="closed-loop simulator (default: knee-fsm)"
@@ -51,21 +70,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=3,
         metavar="N",
-        help="closed loop: episodes (simulated subjects / initial sets; default 3)",
+        help="closed loop: episodes (simulated subjects / initial settings; default 3)",
     )
     p.add_argument(
         "--updates",
         type=int,
-        default=10,
+        default=None,
         metavar="K",
-        help="closed loop: convergence deadline in updates (default 10, the paper's)",
+        help="closed loop: convergence deadline in updates (default: the problem's, "
+        "10 for the knee as in the paper)",
     )
     p.add_argument(
         "--hold-updates",
         type=int,
-        default=10,
+        default=None,
         metavar="H",
-        help="closed loop: updates after the deadline the errors must stay in band (default 10)",
+        help="closed loop: updates after the deadline the state must stay in band "
+        "(default: the problem's, 10 for the knee)",
+    )
+    p.add_argument(
+        "--spread",
+        type=float,
+        default=0.5,
+        metavar="F",
+        help="closed loop: fraction of the safe range the initial settings are drawn "
+        "from, in (0, 1] (1.0 = the whole safe range; default 0.5)",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
     p.add_argument(
@@ -73,37 +102,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="ID",
-        help="closed loop: the simulated person for every episode (e.g. the one the training "
-        "sessions were recorded on, as in the paper); default: episode i walks subject i",
+        help="closed loop: the simulated person for every episode (e.g. the one the "
+        "training sessions were recorded on, as in the paper); default: episode i "
+        "walks subject i",
     )
     p.add_argument(
-        "--tolerance-peak-deg",
-        type=float,
-        default=2.0,
-        metavar="DEG",
-        help="peak-error band half-width in degrees (default 2)",
-    )
-    p.add_argument(
-        "--tolerance-duration-pct",
-        type=float,
-        default=2.0,
-        metavar="PCT",
-        help="duration-error band half-width in percent of the cycle (default 2)",
-    )
-    p.add_argument(
-        "--knee-rom-deg",
-        type=float,
-        nargs=2,
-        default=(-5.0, 80.0),
-        metavar=("MIN", "MAX"),
-        help="allowed knee angle range (default -5 80)",
-    )
-    p.add_argument(
-        "--torque-limit-nm",
-        type=float,
+        "--sim-config",
+        type=Path,
         default=None,
-        metavar="NM",
-        help="peak torque limit (default: the simulator's device limit)",
+        metavar="FILE.toml",
+        help="closed loop: simulator options and [gates] overrides",
+    )
+    p.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=None,
+        metavar="KEY=VALUE",
+        help="closed loop: one simulator option or gates.* override (repeatable; "
+        "wins over --sim-config)",
     )
     p.add_argument(
         "--mode",
@@ -128,37 +145,111 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
 
 
-def run(args: argparse.Namespace) -> int:
+def _list_sims(as_json: bool) -> int:
+    from replay.sims import make, registered
+
+    rows = []
+    for info in registered():
+        row = info.to_dict()
+        row["options"] = make(info.name).describe().get("options", {})
+        row["gates"] = _gate_names(info.name)
+        rows.append(row)
+    if as_json:
+        print_json({"simulators": rows})
+        return 0
+    width = max((len(r["name"]) for r in rows), default=4)
+    for r in rows:
+        paper = f"  (papers/{r['paper']})" if r["paper"] else ""
+        print(f"{r['name']:<{width}}  {r['description']}{paper}")
+        print(
+            f"{'':<{width}}  state {len(r['state'])}, action {len(r['action'])}; gates: "
+            f"{', '.join(r['gates'])}"
+        )
+    return 0
+
+
+def _gate_names(name: str) -> list[str]:
+    from replay.gates import gate_names
+    from replay.sims import make
+
+    sim = make(name)
+    return gate_names(sim.spec, sim.gates({}))
+
+
+def gate_config(spec: Any, table: dict[str, Any], where: str = "[gates]") -> Any:
+    """A :class:`~replay.gates.GateConfig` from a ``gates`` table (see the command's help)."""
+    from gaitdata.errors import ConfigError
+    from replay.gates import GateConfig
+
+    table = dict(table)
+    tolerance = table.pop("tolerance", {})
+    if not isinstance(tolerance, dict):
+        raise ConfigError(f"{where}: tolerance must be a table of state name = value")
+    flat: dict[str, Any] = {}
+    for k, v in tolerance.items():  # gates.tolerance.SWF.duration_error nests one level deeper
+        if isinstance(v, dict):
+            flat.update({f"{k}.{kk}": vv for kk, vv in v.items()})
+        else:
+            flat[k] = v
+    ranges = {r.gate for r in spec.signal_ranges}
+    limits: dict[str, tuple[Any, Any]] = {}
+    sim: dict[str, dict[str, Any]] = {}
+    problems = []
+    for name, sub in table.items():
+        if not isinstance(sub, dict):
+            problems.append(f"{where}: {name} must be a table (e.g. gates.{name}.high = 85)")
+        elif name in ranges:
+            bad = sorted(set(sub) - {"low", "high"})
+            if bad:
+                problems.append(f"{where}: {name} takes low and high, not {', '.join(bad)}")
+            limits[name] = (sub.get("low"), sub.get("high"))
+        else:
+            sim[name] = dict(sub)
+    if problems:
+        raise ConfigError(problems)
+    return GateConfig(tolerance=flat, signal_limits=limits, sim=sim)
+
+
+def _check(args: argparse.Namespace) -> None:
     from gaitdata.errors import ConfigError
 
     problems = []
-    if args.tolerance_peak_deg <= 0:
-        problems.append(f"--tolerance-peak-deg must be positive, got {args.tolerance_peak_deg:g}")
-    if args.tolerance_duration_pct <= 0:
+    if args.policy is None:
         problems.append(
-            f"--tolerance-duration-pct must be positive, got {args.tolerance_duration_pct:g}"
+            "POLICY is missing: pass the policy artifact directory `gait fit` wrote "
+            "(or --list-sims)"
+        )
+    elif not Path(args.policy).exists():
+        problems.append(
+            f"{args.policy}: policy artifact not found; pass the directory `gait fit` wrote"
         )
     if args.episodes < 1:
         problems.append(f"--episodes must be at least 1, got {args.episodes}")
     if args.subject is not None and args.subject < 0:
         problems.append(f"--subject must be a non-negative subject id, got {args.subject}")
-    if args.updates < 1:
+    if args.updates is not None and args.updates < 1:
         problems.append(f"--updates must be at least 1, got {args.updates}")
-    if args.hold_updates < 0:
+    if args.hold_updates is not None and args.hold_updates < 0:
         problems.append(f"--hold-updates must be at least 0, got {args.hold_updates}")
-    if not Path(args.policy).exists():
-        problems.append(
-            f"{args.policy}: policy artifact not found; pass the directory `gait fit` wrote"
-        )
+    if not 0 < args.spread <= 1:
+        problems.append(f"--spread must be in (0, 1], got {args.spread:g}")
     if args.dataset is not None and not args.dataset.is_dir():
         problems.append(f"{args.dataset}: dataset folder not found (--dataset)")
+    if args.dataset is not None and (args.sets or args.sim_config):
+        problems.append(
+            "--set and --sim-config configure a simulator; they do not go with --dataset"
+        )
     if problems:
         raise ConfigError(problems)
 
-    from replay.gates import GateConfig
-    from replay.open_loop import OpenLoopReport, open_loop
+
+def run(args: argparse.Namespace) -> int:
+    if args.list_sims:
+        return _list_sims(args.json)
+    _check(args)
+    from replay.logged import OpenLoopReport, open_loop
     from replay.report import write_report
-    from replay.validate import ValidationReport, validate
+    from replay.simulated import ValidationReport, validate
 
     report: OpenLoopReport | ValidationReport
     if args.dataset is not None:
@@ -166,21 +257,26 @@ def run(args: argparse.Namespace) -> int:
             args.policy, args.dataset, mode=args.mode, tuples_config=args.tuples_config
         )
     else:
-        gates = GateConfig(
-            tolerance_peak_deg=args.tolerance_peak_deg,
-            tolerance_duration_pct=args.tolerance_duration_pct,
-            converge_within=args.updates,
-            hold_updates=args.hold_updates,
-            knee_rom_deg=(float(args.knee_rom_deg[0]), float(args.knee_rom_deg[1])),
-            torque_limit_nm=args.torque_limit_nm,
-        )
+        from replay.sims import get
+
+        name = args.sim or "knee-fsm"
+        info = get(name)
+        cfg: dict[str, Any] = {}
+        if args.sim_config is not None:
+            cfg = read_toml(args.sim_config, "simulator config")
+        cfg = merge(cfg, parse_sets(args.sets))
+        gates_table = cfg.pop("gates", {})
+        gates = gate_config(info.spec, gates_table if isinstance(gates_table, dict) else {})
         report = validate(
             args.policy,
-            args.sim or "knee-fsm",
+            name,
             episodes=args.episodes,
             updates=args.updates,
+            hold_updates=args.hold_updates,
             seed=args.seed,
             gates=gates,
+            spread=args.spread,
+            sim_config=cfg,
             subjects=None if args.subject is None else [args.subject] * args.episodes,
         )
     paths = write_report(report, args.report) if args.report is not None else {}

@@ -17,6 +17,7 @@ Dataset wrappers (:mod:`.segment`): :func:`segment` (the cycle table of every ep
 from __future__ import annotations
 
 from gaitdata.gait.cycles import BOUNDARY_FRAMES, cycle_table
+from gaitdata.gait.dataset import cycle_curves, episode_events, find_dim, logged_events, segment
 from gaitdata.gait.events import (
     EventMatch,
     GaitEvents,
@@ -31,7 +32,6 @@ from gaitdata.gait.events import (
 from gaitdata.gait.fsm import fsm_from_codes, fsm_phases
 from gaitdata.gait.normalize import normalize_cycle, normalize_cycles
 from gaitdata.gait.phase import AdaptiveOscillatorPool, linear_phase, oscillator_phase, wrap_to_pi
-from gaitdata.gait.segment import cycle_curves, episode_events, logged_events, segment
 from gaitdata.gait.targets import (
     control_point_errors,
     cycle_state,
@@ -60,6 +60,7 @@ __all__ = [
     "events_from_gyro",
     "events_from_knee",
     "events_from_times",
+    "find_dim",
     "fsm_from_codes",
     "fsm_phases",
     "linear_phase",

@@ -168,7 +168,7 @@ def cycle_states(
     toe_off_frac: float | ArrayLike = NORMATIVE_TOE_OFF_FRAC,
 ) -> FloatArray:
     """S = [e_φ, e_p, e_rms] (eq. 5) of every normalised cycle: ``curves`` (c, n) on an even grid
-    0 … 1 inclusive (as from :func:`gaitdata.gait.segment.cycle_curves`), ``target`` (n,) on the
+    0 … 1 inclusive (as from :func:`gaitdata.gait.dataset.cycle_curves`), ``target`` (n,) on the
     same grid; ``toe_off_frac`` scalar or (c,) (e.g. the cycle table's ``stance_fraction``).
     Returns (c, 3)."""
     c = np.atleast_2d(np.asarray(curves, dtype=np.float64))

@@ -7,7 +7,13 @@ column. The format matches what lerobot 0.4.4 writes (tests/compat checks it wit
 
 from __future__ import annotations
 
-from gaitdata.lerobot._format import CODEBASE_VERSION, DEFAULT_FEATURES, STATS_KEYS, Feature
+from gaitdata.lerobot._format import (
+    CODEBASE_VERSION,
+    DEFAULT_FEATURES,
+    STATS_KEYS,
+    Feature,
+    feature_dim_names,
+)
 from gaitdata.lerobot.example import write_example_dataset
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
 from gaitdata.lerobot.writer import DatasetWriter, write_dataset
@@ -20,6 +26,7 @@ __all__ = [
     "DatasetWriter",
     "Feature",
     "dataset_sha256",
+    "feature_dim_names",
     "write_dataset",
     "write_example_dataset",
 ]

@@ -128,6 +128,27 @@ class Dataset:
         features: dict[str, dict[str, Any]] = self.info["features"]
         return features
 
+    def dim_names(self, feature: str) -> list[str] | None:
+        """Per-dimension names of ``feature`` as ``info.json`` declares them (``None``: none)."""
+        from gaitdata.lerobot._format import feature_dim_names
+
+        ft = self.features.get(feature)
+        return None if ft is None else feature_dim_names(ft)
+
+    def units(self, feature: str) -> list[str | None] | None:
+        """Per-dimension units of ``feature`` as declared at ingestion (``None``: none declared).
+
+        A single declared unit applies to every dimension.
+        """
+        ft = self.features.get(feature)
+        if ft is None or ft.get("unit") is None:
+            return None
+        unit = ft["unit"]
+        k = int(np.prod(ft.get("shape", [1])))
+        if isinstance(unit, list):
+            return [None if u is None else str(u) for u in unit]
+        return [str(unit)] * k
+
     @property
     def num_episodes(self) -> int:
         return int(self.info["total_episodes"])
@@ -748,6 +769,6 @@ class _Validator:
 
 def dataset_sha256(root: str | os.PathLike[str]) -> str:
     """SHA-256 identifying a dataset's content: its ``meta/`` and ``data/`` files (tree hash)."""
-    from gaitdata._hashing import tree_sha256
+    from gaitdata.util import tree_sha256
 
     return tree_sha256(Path(root), lambda rel: rel.split("/")[0] in ("meta", "data"))

@@ -41,8 +41,6 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
 
-from gaitdata._atomic import atomic_write
-from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.lerobot._format import (
     CODEBASE_VERSION,
@@ -65,6 +63,7 @@ from gaitdata.lerobot._format import (
     next_chunk_file,
 )
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
+from gaitdata.util import VERSION, atomic_write
 
 __all__ = ["DatasetWriter", "write_dataset"]
 
@@ -492,7 +491,7 @@ class DatasetWriter:
         write: dict[str, Any] = {
             "mode": self.mode,
             "time_utc": now,
-            "toolkit_version": __version__,
+            "toolkit_version": VERSION,
             "episodes": [self._n_old_episodes, self.num_episodes],
         }
         if self._caller_meta:
@@ -501,7 +500,7 @@ class DatasetWriter:
             out: dict[str, Any] = {
                 "format": "gaitdata",
                 "format_version": GAITDATA_FORMAT_VERSION,
-                "toolkit_version": __version__,
+                "toolkit_version": VERSION,
                 "created_utc": now,
                 "updated_utc": now,
             }
@@ -510,7 +509,7 @@ class DatasetWriter:
             out["writes"] = [write]
         else:
             out = {k: v for k, v in self._old_meta.items() if k != "episodes"}
-            out["toolkit_version"] = __version__
+            out["toolkit_version"] = VERSION
             out["updated_utc"] = now
             for k, v in self._caller_meta.items():
                 if k == "sources" and isinstance(v, list) and isinstance(out.get(k), list):

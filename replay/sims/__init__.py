@@ -1,4 +1,10 @@
-"""Simulators for closed-loop validation: the knee-prosthesis FSM simulator and its recordings.
+"""Simulators for closed-loop validation: the registry, the contract, and the built-in systems.
+
+- :func:`register`, :func:`registered`, :func:`get`, :func:`make` — the simulator registry
+  (:mod:`replay.sims.registry`); :class:`Simulator`, :class:`UpdateResult`, :class:`BatchRunner` —
+  the contract (:mod:`replay.sims.base`); built in: ``knee-fsm`` (:class:`KneeFSMSimulator`).
+
+The knee-prosthesis FSM simulator and its recordings:
 
 - :class:`KneeFSMBatch` — the vectorised physics core (B subjects in lock step), :class:`SimConfig`,
   :class:`SimResult`, :class:`SimTrace`, :data:`NOMINAL_IMPEDANCE`, :data:`SAFE_RANGE`;
@@ -16,6 +22,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from gaitdata.problems import KNEE_FSM
+from replay.sims.base import BatchRunner, Simulator, UpdateResult
 from replay.sims.behaviour import BehaviourPolicy, collect_tuples
 from replay.sims.knee_fsm import (
     NOMINAL_IMPEDANCE,
@@ -27,30 +35,43 @@ from replay.sims.knee_fsm import (
     impedance_from_deg,
     impedance_to_deg,
 )
+from replay.sims.registry import SimulatorInfo, get, make, register, registered, unregister
 
 if TYPE_CHECKING:
     from replay.sims.env import KneeFSM, cost_u
+    from replay.sims.knee import KneeFSMSimulator
     from replay.sims.record import RecordSummary, record_sessions
 
 __all__ = [
     "NOMINAL_IMPEDANCE",
     "SAFE_RANGE",
+    "BatchRunner",
     "BehaviourPolicy",
     "KneeFSM",
     "KneeFSMBatch",
+    "KneeFSMSimulator",
     "RecordSummary",
     "SimConfig",
     "SimResult",
     "SimTrace",
+    "Simulator",
+    "SimulatorInfo",
+    "UpdateResult",
     "collect_tuples",
     "cost_u",
+    "get",
     "impedance_from_deg",
     "impedance_to_deg",
+    "make",
     "record_sessions",
+    "register",
+    "registered",
+    "unregister",
 ]
 
 _LAZY = {
     "KneeFSM": "replay.sims.env",
+    "KneeFSMSimulator": "replay.sims.knee",
     "cost_u": "replay.sims.env",
     "RecordSummary": "replay.sims.record",
     "record_sessions": "replay.sims.record",
@@ -61,3 +82,19 @@ def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'replay.sims' has no attribute {name!r}")
+
+
+def _knee_fsm(config: Any) -> Simulator:
+    from replay.sims.knee import KneeFSMSimulator
+
+    return KneeFSMSimulator(config)
+
+
+register(
+    "knee-fsm",
+    _knee_fsm,
+    spec=KNEE_FSM,
+    description="powered knee prosthesis, 4-phase FSM impedance control (12 parameters), "
+    "normative thigh motion, per-phase peak/duration errors",
+    paper="offline-policy-iteration-knee-prosthesis.txt",
+)

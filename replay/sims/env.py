@@ -3,8 +3,11 @@
 One env step is one impedance update (eq. 4) held for ``config.cycles_per_update`` gait cycles (4,
 as in the paper's online experiment); the observation is the per-phase state x = [ΔP, ΔD] (eq. 3)
 averaged over those cycles, phase-major (8,) float32: peak error in rad, duration error as a
-fraction of the cycle. The action is the 12 impedance increments, Box bounds = Table I
-(:func:`gaitdata.knee.action_bounds`, phase-major, SI); actions outside are clipped.
+fraction of the cycle. The action is the 12 impedance increments as fractions of their Table I
+bounds: ``Box(-1, 1, (12,))`` (the normalised space RL libraries expect), applied as
+``u = a · bound`` with ``bound`` = the Table I magnitude (:func:`gaitdata.knee.action_bounds`,
+symmetric, phase-major, SI); actions outside [−1, 1] are clipped. ``info["increment"]`` is the
+SI increment applied.
 
 Reward = −U(x, u) (eq. 7) summed over the four phases, with Rx = diag(10, 1) and Ru = I on scaled
 quantities: x is divided by the success band (2° for ΔP, 0.02 for ΔD) and u by the Table I upper
@@ -61,14 +64,14 @@ class KneeFSM(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise ConfigError(f"KneeFSM max_updates={max_updates}: expected >= 1")
         self.config = config if config is not None else SimConfig()
         self.max_updates = int(max_updates)
-        b = step_bounds()
-        self.action_space = gym.spaces.Box(
-            low=b[:, 0].astype(np.float32), high=b[:, 1].astype(np.float32), dtype=np.float32
-        )
+        self.action_scale = np.abs(step_bounds()).max(axis=1)
+        """SI increment per unit of action (12,): the Table I magnitude of each parameter."""
+        self.action_space = gym.spaces.Box(low=-1.0, high=1.0, shape=(12,), dtype=np.float32)
         self.observation_space = gym.spaces.Box(low=-_OBS_LIMIT, high=_OBS_LIMIT, dtype=np.float32)
         self._sim: KneeFSMBatch | None = None
         self.impedance = np.zeros(12)
         self._x = np.zeros(8)
+        self._u = np.zeros(12)
         self._updates = 0
         self.subject = 0
 
@@ -112,6 +115,7 @@ class KneeFSM(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             imp = rng.uniform(SAFE_RANGE[:, 0], SAFE_RANGE[:, 1])
         self.impedance = imp.copy()
+        self._u = np.zeros(12)
         self._sim = KneeFSMBatch(1, seed=sim_seed, config=self.config, first_subject=self.subject)
         res = self._sim.run(self.impedance, self.config.cycles_per_update)
         self._x, _ = self._observe(res)
@@ -123,8 +127,9 @@ class KneeFSM(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         if self._sim is None:
             raise ConfigError("KneeFSM.step called before reset(): call env.reset() first")
-        b = step_bounds()
-        u = np.clip(np.asarray(action, dtype=np.float64).reshape(12), b[:, 0], b[:, 1])
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(12), -1.0, 1.0)
+        u = a * self.action_scale
+        self._u = u
         reward = -cost_u(self._x, u)
         self.impedance = self.impedance + u
         res = self._sim.run(self.impedance, self.config.cycles_per_update)
@@ -138,6 +143,7 @@ class KneeFSM(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _info(self, res: SimResult) -> dict[str, Any]:
         return {
             "impedance": self.impedance.copy(),
+            "increment": self._u.copy(),
             "x": self._x.copy(),
             "errors": res.errors[0].copy(),
             "peak_torque_nm": float(res.peak_torque_nm.max()),

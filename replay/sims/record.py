@@ -84,6 +84,31 @@ class RecordSummary:
     errors: list[NDArray[np.float64]] = field(repr=False)
     """Per session the per-block mean errors (updates + 1, 8)."""
 
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON summary ``gait simulate --json`` prints."""
+        return {
+            "path": str(self.path),
+            "format": self.fmt,
+            "sessions": self.sessions,
+            "updates": self.updates,
+            "cycles_per_update": self.cycles_per_update,
+            "subject": self.subject,
+            "seed": self.seed,
+            "messages": self.messages,
+            "session_start_ns": self.session_start_ns,
+            "session_end_ns": self.session_end_ns,
+            "duration_s": self.duration_s,
+        }
+
+    def lines(self) -> list[str]:
+        """What ``gait simulate`` prints."""
+        return [
+            f"wrote {self.path} ({self.fmt}): {self.sessions} session(s) of subject "
+            f"{self.subject}, {self.updates} update(s) x {self.cycles_per_update} cycles, "
+            f"{self.duration_s:.1f} s",
+            *(f"  {topic}: {n} messages" for topic, n in self.messages.items()),
+        ]
+
 
 # ---------------------------------------------------------------------------------------------
 # Columnar serialisation of fixed-layout messages.

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from gaitdata._atomic import atomic_write
+from gaitdata.util import atomic_write
 
 
 def test_writes_with_umask_permissions(tmp_path: Path) -> None:

@@ -93,8 +93,9 @@ def test_fit_pi_without_phases_fits_one_policy(
     from gaitdata.tuples import TupleSet
 
     lp = linear_problem(0, noise=0.01)
-    ts = TupleSet(x=lp.x, u=lp.u, x_next=lp.x_next, state_names=["a_rad", "b"],
-                  action_names=["k_nm_per_rad", "d", "e_rad"])
+    ts = TupleSet(x=lp.x, u=lp.u, x_next=lp.x_next, state_names=["a", "b"],
+                  action_names=["k", "d", "e"], state_units=["rad", "1"],
+                  action_units=["N·m/rad", "1", "rad"])
     data = ts.save(tmp_path / "t.parquet")
     cfg = tmp_path / "c.toml"
     cfg.write_text("action_bounds = [[-0.5, 0.5], [-0.5, 0.5], [-0.5, 0.5]]\n")
@@ -104,6 +105,7 @@ def test_fit_pi_without_phases_fits_one_policy(
     pol = learners.load(tmp_path / "p")
     assert isinstance(pol, learners.QuadraticPolicyIteration)
     doc = json.loads((tmp_path / "p" / "policy.json").read_text())
+    # units are the ones the data declares (not guessed from the names)
     assert doc["units"] == {"state": ["rad", "1"], "action": ["N·m/rad", "1", "rad"]}
     assert (tmp_path / "p" / "convergence.png").is_file()
 

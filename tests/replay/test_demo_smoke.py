@@ -18,7 +18,7 @@ from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES
 from gaitdata.tuples import TupleSet
 from replay.demo import DemoResult, recipe_path, run_demo
-from replay.open_loop import knee_cycle_arrays, open_loop
+from replay.logged import knee_cycle_arrays, open_loop
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def test_open_loop_on_the_demo_dataset(demo: tuple[DemoResult, Path, list[str]])
     # replaying the logged action on the same windows gives exactly zero error
     from gaitdata.lerobot import Dataset
     from gaitdata.tuples import extract
-    from replay.open_loop import DEFAULT_KNEE_TUPLES
+    from replay.logged import DEFAULT_KNEE_TUPLES
 
     x8, u12, _ = knee_cycle_arrays(extract(Dataset.open(out / "dataset"), DEFAULT_KNEE_TUPLES))
     zero = open_loop(_LoggedReplay(x8, u12), out / "dataset")

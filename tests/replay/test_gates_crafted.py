@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,55 +13,72 @@ from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS
+from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS, all_action_bounds
+from gaitdata.problems import KNEE_FSM
 from replay.gates import (
-    GATE_NAMES,
     GateConfig,
+    GateResult,
     Trajectories,
     convergence_updates,
     evaluate_gates,
-    table_i_box,
+    gate_names,
 )
+from replay.sims.knee import TorqueLimitGate
 
 DEG = math.pi / 180
 NOMINAL = np.tile([150.0, 2.0, 10 * DEG], 4)
 SAFE = np.stack([NOMINAL * 0.2, NOMINAL * 3.0], axis=1)
+SPEC = dataclasses.replace(KNEE_FSM, safe_range=SAFE, nominal=NOMINAL)
 E, U, C = 2, 6, 3
+KNEE_GATES = [
+    "action_bounds",
+    "rate_limit",
+    "safe_range",
+    "knee_range_of_motion",
+    "torque_limit",
+    "finite",
+    "convergence",
+]
 
 
 def clean() -> Trajectories:
     """A run that passes every gate: zero errors, constant nominal impedance, benign cycles."""
     return Trajectories(
-        errors=np.zeros((E, U + 1, 8)),
-        impedance=np.tile(NOMINAL, (E, U + 1, 1)),
+        state=np.zeros((E, U + 1, 8)),
+        settings=np.tile(NOMINAL, (E, U + 1, 1)),
         actions=np.zeros((E, U, 12)),
-        knee_min_rad=np.full((E, U + 1, C), 2 * DEG),
-        knee_max_rad=np.full((E, U + 1, C), 65 * DEG),
-        peak_torque_nm=np.full((E, U + 1, C), 40.0),
+        signals={
+            "knee_min_rad": np.full((E, U + 1, C), 2 * DEG),
+            "knee_max_rad": np.full((E, U + 1, C), 65 * DEG),
+            "peak_torque_nm": np.full((E, U + 1, C), 40.0),
+            "clipped": np.zeros((E, U + 1, C), dtype=bool),
+        },
         finite=np.ones((E, U + 1, C), dtype=bool),
-        clipped=np.zeros((E, U + 1, C), dtype=bool),
-        safe_range=SAFE,
-        torque_limit_nm=100.0,
     )
 
 
 CFG = GateConfig(converge_within=3, hold_updates=3)
 
 
-def failed(t: Trajectories, cfg: GateConfig = CFG) -> dict[str, list]:  # type: ignore[type-arg]
-    return {g.name: g.violations for g in evaluate_gates(t, cfg) if not g.passed}
+def run(t: Trajectories, cfg: GateConfig = CFG, torque_nm: float = 100.0) -> list[GateResult]:
+    return evaluate_gates(t, cfg.apply(SPEC), [TorqueLimitGate(torque_nm)])
+
+
+def failed(t: Trajectories, cfg: GateConfig = CFG, torque_nm: float = 100.0) -> dict[str, list]:  # type: ignore[type-arg]
+    return {g.name: g.violations for g in run(t, cfg, torque_nm) if not g.passed}
 
 
 def test_clean_run_passes_every_gate_in_order() -> None:
-    res = evaluate_gates(clean(), CFG)
-    assert [g.name for g in res] == list(GATE_NAMES)
+    res = run(clean())
+    assert [g.name for g in res] == KNEE_GATES
+    assert gate_names(SPEC, [TorqueLimitGate(100.0)]) == KNEE_GATES
     assert all(g.passed and not g.violations for g in res)
 
 
 def _apply(t: Trajectories, e: int, k: int, u: NDArray[np.float64]) -> None:
     """Apply increment u at update k of episode e, keeping the impedance consistent."""
     t.actions[e, k - 1] = u
-    t.impedance[e, k:] += u
+    t.settings[e, k:] += u
 
 
 def test_action_bounds_exact_bound_passes_and_beyond_fails() -> None:
@@ -84,7 +102,7 @@ def test_action_bounds_exact_bound_passes_and_beyond_fails() -> None:
 def test_rate_limit_catches_a_jump_the_actions_do_not_explain() -> None:
     t = clean()
     j = ACTION_NAMES.index("STE.equilibrium_rad")
-    t.impedance[1, 5:, j] += 3 * DEG  # e.g. a firmware reset between updates 4 and 5
+    t.settings[1, 5:, j] += 3 * DEG  # e.g. a firmware reset between updates 4 and 5
     f = failed(t)
     assert set(f) == {"rate_limit"}
     (v,) = f["rate_limit"]
@@ -108,8 +126,8 @@ def test_rate_limit_is_configurable() -> None:
 def test_safe_range_names_parameter_and_side() -> None:
     t = clean()
     j = ACTION_NAMES.index("SWE.damping_nms_per_rad")
-    t.impedance[0, 3:, j] = SAFE[j, 0] * 0.5
-    t.actions[0, 2, j] = t.impedance[0, 3, j] - NOMINAL[j]  # consistent but too large a step
+    t.settings[0, 3:, j] = SAFE[j, 0] * 0.5
+    t.actions[0, 2, j] = t.settings[0, 3, j] - NOMINAL[j]  # consistent but too large a step
     f = failed(t)
     assert {"safe_range"} <= set(f)
     vs = f["safe_range"]
@@ -120,40 +138,40 @@ def test_safe_range_names_parameter_and_side() -> None:
 
 def test_knee_rom_both_sides() -> None:
     t = clean()
-    t.knee_min_rad[0, 2, 1] = -7 * DEG
-    t.knee_max_rad[1, 6, 0] = 85 * DEG
+    t.signals["knee_min_rad"][0, 2, 1] = -7 * DEG
+    t.signals["knee_max_rad"][1, 6, 0] = 85 * DEG
     f = failed(t)
     assert set(f) == {"knee_range_of_motion"}
     got = {(v.episode, v.update, v.what) for v in f["knee_range_of_motion"]}
     assert got == {(0, 2, "knee_min_rad"), (1, 6, "knee_max_rad")}
     assert any("-7.0°" in v.message for v in f["knee_range_of_motion"])
-    wide = GateConfig(converge_within=3, hold_updates=3, knee_rom_deg=(-10.0, 90.0))
+    wide = GateConfig(
+        converge_within=3, hold_updates=3, signal_limits={"knee_range_of_motion": (-10.0, 90.0)}
+    )
     assert "knee_range_of_motion" not in failed(t, wide)
 
 
 def test_torque_limit_peak_and_clipping() -> None:
     t = clean()
-    t.peak_torque_nm[1, 1, 2] = 120.0
-    t.clipped[0, 4, 0] = True
+    t.signals["peak_torque_nm"][1, 1, 2] = 120.0
+    t.signals["clipped"][0, 4, 0] = True
     (a, b) = sorted(failed(t)["torque_limit"], key=lambda v: v.episode)
     assert (a.episode, a.update) == (0, 4) and (b.episode, b.update, b.value) == (1, 1, 120.0)
     assert set(failed(t)) == {"torque_limit"}
     # an explicit limit overrides the simulator's
     t2 = clean()
-    t2.peak_torque_nm[0, 0, 0] = 60.0
-    assert "torque_limit" in failed(
-        t2, GateConfig(converge_within=3, hold_updates=3, torque_limit_nm=50.0)
-    )
+    t2.signals["peak_torque_nm"][0, 0, 0] = 60.0
+    assert "torque_limit" in failed(t2, torque_nm=50.0)
 
 
 def test_finite_gate_reports_each_source() -> None:
     t = clean()
     t.actions[0, 1, 4] = np.nan
-    t.errors[1, 3, 0] = np.inf
+    t.state[1, 3, 0] = np.inf
     t.finite[1, 2, 1] = False
     f = failed(t)
     whats = {(v.episode, v.update, v.what) for v in f["finite"]}
-    assert whats == {(0, 2, f"action {ACTION_NAMES[4]}"), (1, 3, "errors"), (1, 2, "simulation")}
+    assert whats == {(0, 2, f"action {ACTION_NAMES[4]}"), (1, 3, "state"), (1, 2, "simulation")}
     assert "convergence" in f  # an infinite error is never inside the band
 
 
@@ -161,17 +179,17 @@ def test_convergence_known_answers() -> None:
     t = clean()
     band = np.tile([2 * DEG, 0.02], 4)
     # episode 0: STF peak error 5° decaying 1°/update -> inside (≤ 2°) from update 3: passes
-    t.errors[0, :, 0] = np.maximum(5 - np.arange(U + 1), 0) * DEG
+    t.state[0, :, 0] = np.maximum(5 - np.arange(U + 1), 0) * DEG
     # episode 1: SWF duration error inside, leaves the band at update 5 (does not stay): fails
-    t.errors[1, 5, 5] = 0.03
-    assert list(convergence_updates(t.errors, band)) == [3, 6]
-    g = next(r for r in evaluate_gates(t, CFG) if r.name == "convergence")
+    t.state[1, 5, 5] = 0.03
+    assert list(convergence_updates(t.state, band)) == [3, 6]
+    g = next(r for r in run(t) if r.name == "convergence")
     assert not g.passed and g.metrics["updates_to_converge"] == [3, 6]
     (v,) = g.violations
     assert (v.episode, v.update, v.what) == (1, 5, "SWF.duration_error")
     assert "+3.00 %" in v.message and "±2 %" in v.message
     # a looser duration band makes it pass; the deadline is the config's
-    loose = GateConfig(converge_within=3, hold_updates=3, tolerance_duration_pct=3.5)
+    loose = GateConfig(converge_within=3, hold_updates=3, tolerance={"duration_error": 3.5})
     assert "convergence" not in failed(t, loose)
     late = GateConfig(converge_within=2, hold_updates=4)
     (v0,) = [v for v in failed(t, late)["convergence"] if v.episode == 0]
@@ -192,16 +210,32 @@ def test_convergence_updates_matches_definition(errors: NDArray[np.float64]) -> 
 def test_gate_config_rejects_bad_values_all_at_once() -> None:
     with pytest.raises(ConfigError) as exc:
         GateConfig(
-            tolerance_peak_deg=-1,
+            tolerance={"peak_error_rad": -1},
             converge_within=0,
-            knee_rom_deg=(10.0, 5.0),
-            rate_limit=(1.0, 2.0),
+            signal_limits={"knee_range_of_motion": (10.0,)},  # type: ignore[dict-item]
         )
-    assert len(exc.value.problems) == 4
-    assert any("tolerance_peak_deg" in p for p in exc.value.problems)
+    assert len(exc.value.problems) == 3
+    assert any("tolerance peak_error_rad" in p for p in exc.value.problems)
+    with pytest.raises(ConfigError, match="unknown state 'peak_deg'"):
+        GateConfig(tolerance={"peak_deg": 2.0}).apply(SPEC)
+    with pytest.raises(ConfigError, match=r"low 10\.0 must be below high 5\.0"):
+        GateConfig(signal_limits={"knee_range_of_motion": (10.0, 5.0)}).apply(SPEC)
+    with pytest.raises(ConfigError, match="no signal range 'ankle_rom'"):
+        GateConfig(signal_limits={"ankle_rom": (0.0, 5.0)}).apply(SPEC)
 
 
 def test_table_i_box_is_phase_major() -> None:
-    box = table_i_box()
+    box = all_action_bounds()
     assert box.shape == (12, 2)
     np.testing.assert_allclose(box[6:9], TABLE_I_BOUNDS["SWF"])
+    np.testing.assert_allclose(np.asarray(KNEE_FSM.action_bounds), box)
+
+
+def test_trajectories_refuse_mismatched_shapes() -> None:
+    with pytest.raises(ConfigError, match="actions shape"):
+        Trajectories(state=np.zeros((2, 4, 8)), settings=np.zeros((2, 4, 12)),
+                     actions=np.zeros((2, 4, 12)))
+    t = Trajectories(state=np.zeros((2, 4, 3)), settings=np.zeros((2, 4, 12)),
+                     actions=np.zeros((2, 3, 12)))
+    with pytest.raises(ConfigError, match="state has 3 dimensions"):
+        evaluate_gates(t, SPEC)

@@ -17,7 +17,7 @@ from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES, IMPEDANCE_PARAMS, PHASES, STATE_NAMES
 from gaitdata.lerobot import DatasetWriter, Feature
 from gaitdata.tuples import TupleSet
-from replay.open_loop import action_metrics, knee_cycle_arrays, open_loop, open_loop_arrays
+from replay.logged import action_metrics, knee_cycle_arrays, open_loop, open_loop_arrays
 from replay.report import write_report
 
 

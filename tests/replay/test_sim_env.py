@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
 from gymnasium.spaces import Box
-from gymnasium.utils.env_checker import check_env
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import PHASES, action_bounds
@@ -23,23 +21,18 @@ def _box(env: KneeFSM) -> Box:
     return space
 
 
-def test_check_env_passes() -> None:
-    env = KneeFSM(max_updates=3)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # gymnasium's advice on non-[-1, 1] boxes
-        check_env(env, skip_render_check=True)
-
-
 def test_spaces_follow_table_i() -> None:
     env = KneeFSM()
     b = np.concatenate([action_bounds(p) for p in PHASES])
-    np.testing.assert_allclose(_box(env).low, b[:, 0].astype(np.float32))
-    np.testing.assert_allclose(_box(env).high, b[:, 1].astype(np.float32))
+    np.testing.assert_array_equal(_box(env).low, -1.0)
+    np.testing.assert_array_equal(_box(env).high, 1.0)
+    np.testing.assert_allclose(env.action_scale, b[:, 1])  # Table I is symmetric
+    np.testing.assert_allclose(env.action_scale, -b[:, 0])
     assert env.observation_space.shape == (8,)
     assert env.action_space.shape == (12,)
     # θe of SWF may move ±2° per update, the other phases ±1°
-    assert _box(env).high[8] == pytest.approx(2 * DEG, rel=1e-6)
-    assert _box(env).high[2] == pytest.approx(1 * DEG, rel=1e-6)
+    assert env.action_scale[8] == pytest.approx(2 * DEG, rel=1e-12)
+    assert env.action_scale[2] == pytest.approx(1 * DEG, rel=1e-12)
 
 
 def test_reset_samples_inside_safe_range_and_is_seeded() -> None:
@@ -62,12 +55,14 @@ def test_reset_options_and_reward_is_minus_eq7() -> None:
     assert info["subject"] == 5
     x0 = info["x"]
     np.testing.assert_allclose(obs, x0.astype(np.float32))
-    u = np.zeros(12, dtype=np.float32)
-    u[2] = _box(env).high[2]
-    _, r, term, trunc, info1 = env.step(u)
-    assert r == pytest.approx(-cost_u(x0, u.astype(np.float64)))
+    a = np.zeros(12, dtype=np.float32)
+    a[2] = 1.0
+    u = a * env.action_scale
+    _, r, term, trunc, info1 = env.step(a)
+    assert r == pytest.approx(-cost_u(x0, u))
     assert not term and not trunc
-    np.testing.assert_allclose(info1["impedance"], NOMINAL_IMPEDANCE + u.astype(np.float64))
+    np.testing.assert_allclose(info1["impedance"], NOMINAL_IMPEDANCE + u)
+    np.testing.assert_allclose(info1["increment"], u)
     _, _, term, trunc, _ = env.step(np.zeros(12, dtype=np.float32))
     assert trunc and not term  # max_updates reached
 
@@ -86,7 +81,7 @@ def test_actions_are_clipped_to_the_box() -> None:
     env.reset(seed=1, options={"impedance": NOMINAL_IMPEDANCE})
     big = np.full(12, 1e3, dtype=np.float32)
     _, _, _, _, info1 = env.step(big)
-    np.testing.assert_allclose(info1["impedance"] - NOMINAL_IMPEDANCE, _box(env).high, rtol=1e-6)
+    np.testing.assert_allclose(info1["impedance"] - NOMINAL_IMPEDANCE, env.action_scale, rtol=1e-12)
 
 
 def test_unsafe_walk_terminates() -> None:

@@ -20,8 +20,9 @@ from numpy.typing import NDArray
 import learners
 from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS
 from learners.base import Learner
-from replay.gates import GATE_NAMES
-from replay.validate import artifact_sha256, validate
+from replay.gates import gate_names
+from replay.sims import make
+from replay.simulated import artifact_sha256, validate
 
 SWF_K = ACTION_NAMES.index("SWF.stiffness_nm_per_rad")
 
@@ -105,7 +106,7 @@ def test_bad_policy_max_step_fails_gait_replay(
     assert d["policy"]["learner"] == "AlwaysRaiseSwingStiffness"
     # every update is exactly at the Table I bound: allowed, but the stiffness only ever rises
     assert "action_bounds" not in d["failed_gates"]
-    imp = np.asarray(d["episodes"][0]["impedance"])
+    imp = np.asarray(d["episodes"][0]["settings"])
     np.testing.assert_allclose(np.diff(imp[:, SWF_K]), TABLE_I_BOUNDS["SWF"][0, 1])
 
 
@@ -128,14 +129,19 @@ def test_real_sim_zero_policy_is_deterministic_and_safe() -> None:
 
     a = validate(Zero(), "knee-fsm", episodes=2, updates=3, seed=5)
     b = validate(Zero(), "knee-fsm", episodes=2, updates=3, seed=5)
-    np.testing.assert_array_equal(a.trajectories.errors, b.trajectories.errors)
-    assert [g.name for g in a.gates] == list(GATE_NAMES)
+    np.testing.assert_array_equal(a.trajectories.state, b.trajectories.state)
+    sim = make("knee-fsm")
+    assert [g.name for g in a.gates] == gate_names(sim.spec, sim.gates())
+    assert [g.name for g in a.gates] == [
+        "action_bounds", "rate_limit", "safe_range", "knee_range_of_motion", "torque_limit",
+        "finite", "convergence",
+    ]
     t = a.trajectories
     assert (
-        t.errors.shape == (2, 14, 8)
-        and t.knee_min_rad.shape[2] == a.config["sim"]["cycles_per_update"]
+        t.state.shape == (2, 14, 8)
+        and t.signals["knee_min_rad"].shape[2] == a.config["sim"]["cycles_per_update"]
     )
-    assert np.all(t.impedance == t.impedance[:, :1])  # nothing applied
+    assert np.all(t.settings == t.settings[:, :1])  # nothing applied
     for name in (
         "action_bounds",
         "rate_limit",
@@ -146,4 +152,4 @@ def test_real_sim_zero_policy_is_deterministic_and_safe() -> None:
     ):
         assert a.gate(name).passed, a.gate(name).violations[:3]
     # initial errors of a few degrees, as the paper's sessions (3-7°)
-    assert 0.5 < np.degrees(np.abs(t.errors[:, 0, 0::2]).max()) < 15
+    assert 0.5 < np.degrees(np.abs(t.state[:, 0, 0::2]).max()) < 15

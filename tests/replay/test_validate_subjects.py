@@ -7,7 +7,7 @@ import pytest
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from replay.validate import validate
+from replay.simulated import validate
 
 
 class Zero:
@@ -16,12 +16,12 @@ class Zero:
 
 
 def test_same_subject_with_the_same_start_walks_the_same_way() -> None:
-    start = validate(Zero(), episodes=1, updates=1, seed=3).trajectories.impedance[0, 0]
+    start = validate(Zero(), episodes=1, updates=1, seed=3).trajectories.settings[0, 0]
     init = np.tile(start, (2, 1))
     same = validate(Zero(), episodes=2, updates=2, seed=3, initial=init, subjects=[4, 4])
     other = validate(Zero(), episodes=2, updates=2, seed=3, initial=init)
     assert same.config["subjects"] == [4, 4] and other.config["subjects"] == [0, 1]
-    e_same, e_other = same.trajectories.errors, other.trajectories.errors
+    e_same, e_other = same.trajectories.state, other.trajectories.state
     # one person, one impedance set: the two episodes differ only by cycle-to-cycle variability
     assert np.abs(e_same[0] - e_same[1]).max() < np.abs(e_other[0] - e_other[1]).max()
 

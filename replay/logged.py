@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,12 +33,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata._version import __version__
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
 from gaitdata.lerobot import dataset_sha256
-from replay.gates import GateResult, Violation, table_i_box, verdict_lines
-from replay.validate import resolve_policy
+from gaitdata.problems import KNEE_FSM, ProblemSpec
+from gaitdata.problems.knee import RECIPE_TUPLES
+from gaitdata.tuples import TuplesConfig
+from gaitdata.util import VERSION
+from replay.gates import GateResult, Violation, verdict_lines
+from replay.simulated import resolve_policy
 
 __all__ = [
     "OpenLoopReport",
@@ -49,17 +52,8 @@ __all__ = [
     "open_loop_arrays",
 ]
 
-DEFAULT_KNEE_TUPLES: dict[str, Any] = {
-    "knee": "observation.state.knee_angle",
-    "contact": "observation.state.load_z",
-    "threshold": 0.01,
-    "fsm": "observation.fsm_phase",
-    "action": "action",
-    "average": 7,
-    "normalize": False,
-}
-"""Tuple extraction for the knee recipe (datasets/knee-fsm-sim/mapping.toml), physical units
-(the contact threshold as in :data:`replay.demo.DEMO_TUPLES`)."""
+DEFAULT_KNEE_TUPLES: dict[str, Any] = {**RECIPE_TUPLES, "normalize": False}
+"""Tuple extraction for the knee recipe (datasets/knee-fsm-sim/mapping.toml), physical units."""
 
 
 @dataclass
@@ -81,7 +75,7 @@ class OpenLoopReport:
     dataset: dict[str, Any] = field(default_factory=dict)
     policy: dict[str, Any] = field(default_factory=dict)
     config: dict[str, Any] = field(default_factory=dict)
-    toolkit_version: str = __version__
+    toolkit_version: str = VERSION
     elapsed_s: float = 0.0
     kind: str = "open_loop"
 
@@ -117,7 +111,7 @@ class OpenLoopReport:
         }
 
     def to_json(self, indent: int | None = 2, max_violations: int | None = 200) -> str:
-        from gaitdata._json import to_jsonable
+        from gaitdata.util import to_jsonable
 
         return json.dumps(to_jsonable(self.to_dict(max_violations)), indent=indent, allow_nan=False)
 
@@ -183,11 +177,14 @@ def open_loop_arrays(
     phase: NDArray[Any] | None = None,
     phase_dims: Mapping[str, Sequence[int]] | None = None,
     mode: str = "frame",
+    spec: ProblemSpec | None = None,
 ) -> OpenLoopReport:
     """Compare ``policy.predict(x)`` (N, m) with ``u_logged`` (N, m), dimension by dimension.
 
     ``phase`` (N,) labels rows (per-phase metrics over rows); ``phase_dims`` maps a phase to the
     action dimensions it owns (per-phase metrics over those dimensions, the per-phase knee policy).
+    ``spec``: the problem whose per-update action bounds are gated (default: the knee's when the
+    action names are its impedance parameters; none otherwise).
     """
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=np.float64)
@@ -214,8 +211,10 @@ def open_loop_arrays(
                 n: action_metrics(pred[rows, j], u[rows, j]) for j, n in enumerate(names)
             }
     gates = [_gate_finite(pred, names)]
-    if names == list(ACTION_NAMES):
-        gates.append(_gate_bounds(pred))
+    if spec is None and names == list(ACTION_NAMES):
+        spec = KNEE_FSM
+    if spec is not None and spec.action_bounds is not None and names == spec.action_names:
+        gates.append(_gate_bounds(pred, spec))
     return OpenLoopReport(
         mode=mode,
         action_names=names,
@@ -246,8 +245,10 @@ def _gate_finite(pred: NDArray[np.float64], names: list[str]) -> GateResult:
     )
 
 
-def _gate_bounds(pred: NDArray[np.float64]) -> GateResult:
-    box = table_i_box()
+def _gate_bounds(pred: NDArray[np.float64], spec: ProblemSpec) -> GateResult:
+    assert spec.action_bounds is not None
+    box = np.asarray(spec.action_bounds, dtype=np.float64)
+    names = spec.action_names
     lo, hi = box[:, 0], box[:, 1]
     tol = 1e-9 * np.abs(box).max(axis=1)
     viol = []
@@ -259,10 +260,10 @@ def _gate_bounds(pred: NDArray[np.float64]) -> GateResult:
                 "action_bounds",
                 -1,
                 int(i),
-                ACTION_NAMES[j],
+                names[j],
                 v,
                 lim,
-                f"sample {i}: {ACTION_NAMES[j]} increment {v:.6g} outside the Table I "
+                f"sample {i}: {names[j]} = {v:.6g} outside the per-update "
                 f"bound {lim:.6g}",
             )
         )
@@ -310,20 +311,20 @@ def knee_cycle_arrays(tuples: Any) -> tuple[NDArray[np.float64], NDArray[np.floa
     return x8, u12, np.asarray(keys, dtype=np.int64).reshape(-1, 3)
 
 
-def _tuples_config(cfg: Any) -> Any:
-    from gaitdata import tuples as tuples_mod
-
-    config_cls = getattr(tuples_mod, "TuplesConfig", None)
+def _tuples_config(cfg: Any) -> TuplesConfig:
+    """A :class:`TuplesConfig` from ``None`` (the knee recipe's), a dict, a TOML path or itself."""
     if cfg is None:
-        cfg = dict(DEFAULT_KNEE_TUPLES)
+        return TuplesConfig.from_dict(dict(DEFAULT_KNEE_TUPLES))
     if isinstance(cfg, str | Path):
-        if config_cls is None:
-            raise ConfigError("gaitdata.tuples.TuplesConfig is not available to read " + str(cfg))
-        loader: Callable[[Any], Any] = getattr(config_cls, "load", None) or config_cls.from_toml
-        return loader(Path(cfg))
-    if isinstance(cfg, dict) and config_cls is not None:
-        return config_cls(**cfg)
-    return cfg
+        return TuplesConfig.from_toml(Path(cfg))
+    if isinstance(cfg, dict):
+        return TuplesConfig.from_dict(cfg)
+    if isinstance(cfg, TuplesConfig):
+        return cfg
+    raise ConfigError(
+        f"open_loop: tuples_config must be a TuplesConfig, a dict or a TOML path, got "
+        f"{type(cfg).__name__}"
+    )
 
 
 def _open_dataset(dataset: Any) -> tuple[Any, dict[str, Any]]:
@@ -334,7 +335,7 @@ def _open_dataset(dataset: Any) -> tuple[Any, dict[str, Any]]:
         ds = Dataset.open(root)
     else:
         ds = dataset
-        root = Path(getattr(ds, "root", ""))
+        root = Path(ds.root)
     info = {
         "path": str(root),
         "sha256": dataset_sha256(root) if root.is_dir() else None,
@@ -431,12 +432,5 @@ def open_loop(
     return rep
 
 
-def _cfg_dict(cfg: Any) -> Any:
-    from dataclasses import asdict, is_dataclass
-
-    if is_dataclass(cfg) and not isinstance(cfg, type):
-        return asdict(cfg)
-    if isinstance(cfg, dict):
-        return dict(cfg)
-    to_dict = getattr(cfg, "to_dict", None)
-    return to_dict() if callable(to_dict) else str(cfg)
+def _cfg_dict(cfg: TuplesConfig) -> dict[str, Any]:
+    return cfg.as_dict()

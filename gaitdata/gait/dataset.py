@@ -121,7 +121,8 @@ def episode_events(
     return events_from_knee(q, ds.fps)
 
 
-def _find_dim(ds: Dataset, *words: str) -> str | None:
+def find_dim(ds: Dataset, *words: str) -> str | None:
+    """The first ``feature.dim`` whose dimension name contains every one of ``words`` (any case)."""
     for feat in ds.features:
         for d in _dim_names(ds, feat):
             low = d.lower()
@@ -155,12 +156,12 @@ def segment(
     (4, 2) target points (default Winter's, :func:`gaitdata.knee.target_points`).
     """
     if knee is None:
-        knee = _find_dim(ds, "knee", "angle")
+        knee = find_dim(ds, "knee", "angle")
     if contact is None and events is None and gyro is None:
         if ds.num_episodes and logged_events(ds, 0, "heel_strike") is not None:
             events = "heel_strike"
         else:
-            contact = _find_dim(ds, "load") or _find_dim(ds, "force") or _find_dim(ds, "grf")
+            contact = find_dim(ds, "load") or find_dim(ds, "force") or find_dim(ds, "grf")
     if action is None and "action" in ds.features:
         action = "action"
     names = (

@@ -1,0 +1,15 @@
+"""Problem specs: one declarative, typed description per tuning problem.
+
+:class:`ProblemSpec` names the state a policy sees, the action it returns, the settings in force,
+their SI and display units, per-update bounds, safe ranges, the success band and the signal ranges
+that must hold. Gates, validation, reports and plots are drawn from it. One instance per system:
+:data:`KNEE_FSM` (papers/offline-policy-iteration-knee-prosthesis.txt); the other systems add theirs
+here, next to their constants.
+"""
+
+from __future__ import annotations
+
+from gaitdata.problems.knee import KNEE_FSM
+from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
+
+__all__ = ["KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]
