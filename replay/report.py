@@ -282,6 +282,20 @@ def _episode_colors(n: int) -> list[Any]:
     return [cmap(i % 10) for i in range(n)]
 
 
+def _grid_figure(n_rows: int, n_cols: int, row_height: float) -> tuple[Any, Any]:
+    """A figure of n_rows × n_cols panels sharing the update axis (rows: dims, columns: phases)."""
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(
+        n_rows,
+        n_cols,
+        figsize=(3.75 * n_cols + 0.5, row_height * n_rows),
+        sharex=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+
+
 def _plot_state(report: Any, path: Path) -> None:
     """Every state dimension over the updates, band shaded, deadline dotted (knee: Fig. 4)."""
     import matplotlib.pyplot as plt
@@ -291,14 +305,7 @@ def _plot_state(report: Any, path: Path) -> None:
     rows, cols, cell = spec.grid(spec.state)
     k = np.arange(t.n_updates + 1)
     colors = _episode_colors(t.n_episodes)
-    fig, axes = plt.subplots(
-        len(rows),
-        len(cols),
-        figsize=(3.75 * len(cols) + 0.5, 3.25 * len(rows)),
-        sharex=True,
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig, axes = _grid_figure(len(rows), len(cols), 3.25)
     first = True
     for (r, c), j in sorted(cell.items()):
         d = spec.state[j]
@@ -366,14 +373,7 @@ def _plot_settings(report: Any, path: Path) -> None:
     safe = spec.safe_range
     k = np.arange(t.n_updates + 1)
     colors = _episode_colors(t.n_episodes)
-    fig, axes = plt.subplots(
-        len(rows),
-        len(cols),
-        figsize=(3.75 * len(cols) + 0.5, 2.85 * len(rows)),
-        sharex=True,
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig, axes = _grid_figure(len(rows), len(cols), 2.85)
     first = True
     for (r, c), j in sorted(cell.items()):
         d = dims[j]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -57,17 +56,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _read_config(path: Path | None) -> dict[str, Any]:
-    from gaitdata.errors import ConfigError
+    from gaitdata.commands._common import read_toml
 
-    if path is None:
-        return {}
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the config file ({err.strerror})") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML ({err})") from err
+    return {} if path is None else read_toml(path, "config")
 
 
 def kind_of(path: Path) -> str | None:
