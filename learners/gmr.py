@@ -63,7 +63,7 @@ def _frames_parts(data: Any) -> tuple[Any, Any, list[str] | None, list[str] | No
     if hasattr(data, "X") and hasattr(data, "Y"):
         def get(name: str) -> list[str] | None:
             v = getattr(data, name, None)
-            return None if v is None else [str(e) for e in v]
+            return None if v is None else ["1" if e is None else str(e) for e in v]
 
         return data.X, data.Y, get("x_names"), get("y_names"), get("x_units"), get("y_units")
     if isinstance(data, tuple | list) and len(data) == 2:
@@ -105,6 +105,11 @@ class GMR(Learner):
     }
     cli_name: ClassVar[str | None] = "gmr"
     data_kind: ClassVar[str] = "frames"
+    description: ClassVar[str] = (
+        "Gaussian mixture regression (GMM fitted by EM, conditional mean and covariance); with "
+        "an [lfd] table: the time-normalised demonstration cycles ξ = [Δx_p, ẋ_p,u, x_r]"
+    )
+    paper: ClassVar[str | None] = "therapist-taught-gmm-gmr-foot-drop.txt"
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("priors_", "means_", "covariances_", "mixture_")
 
     n_components: int
@@ -264,11 +269,11 @@ class GMR(Learner):
             "priors": self.priors_.tolist(),
         }
 
-    def report_lines(self) -> list[str]:
+    def report_lines(self, tag: str = "") -> list[str]:
         self._check_fitted("summarise")
         state = "converged" if self.converged_ else "stopped at max_iter"
         lines = [
-            f"GMR: {self.n_components} components on {self.n_samples_} samples, "
+            f"{tag + ': ' if tag else ''}GMR: {self.n_components} components on {self.n_samples_} samples, "
             f"[{', '.join(self.x_names_)}] -> [{', '.join(self.y_names_)}]",
             f"  EM {state} after {self.n_iter_} iterations, lower bound {self.lower_bound_:.4f}",
             "  priors " + " ".join(f"{p:.3f}" for p in self.priors_),
@@ -321,7 +326,43 @@ class GMR(Learner):
 
     @classmethod
     def from_cli_config(cls, config: Mapping[str, Any], data: Any) -> Learner:
-        """``gait fit gmr``: the config's learner parameters (feature keys are read elsewhere)."""
-        keys = [k for k in config if k not in ("x", "y", "episodes", "normalize_cycles")]
-        check_keys("gait fit gmr: config", keys, list(cls.params))
-        return cls(**{k: config[k] for k in keys})
+        """``gait fit gmr``: the config's learner parameters (its data tables are read before)."""
+        check_keys("gait fit gmr: config", list(config), list(cls.params))
+        return cls(**dict(config))
+
+    @classmethod
+    def load_cli_data(cls, path: Any, config: dict[str, Any]) -> Any:
+        """``gait fit gmr DATASET`` with an ``[lfd]`` table (popped from ``config``): the
+        demonstrations' time-normalised cycles as :class:`gaitdata.frames.Frames` (X = [Δx_p,
+        ẋ_p,u], Y = [x_r]; ``frame_index`` = the sample within its cycle). Keys: ``affected_x``,
+        ``sound_x``, ``robot`` (features), ``samples_per_cycle`` (5000), ``episodes``,
+        ``min_cycle_s`` (:func:`gaitdata.lfd.demonstration_xi`). Without ``[lfd]``: ``None``
+        (the generic ``[frames]`` loader runs)."""
+        lfd = config.pop("lfd", None)
+        if lfd is None:
+            return None
+        if not isinstance(lfd, Mapping):
+            raise ConfigError("gait fit gmr: [lfd] must be a table of keys")
+        allowed = ["affected_x", "sound_x", "robot", "samples_per_cycle", "episodes",
+                   "min_cycle_s"]
+        check_keys("gait fit gmr: [lfd]", list(lfd), allowed)
+        from pathlib import Path
+
+        from gaitdata.frames import Frames
+        from gaitdata.lerobot import Dataset
+        from gaitdata.lfd import demonstration_xi
+
+        p = Path(path)
+        if not (p / "meta" / "info.json").is_file():
+            raise ConfigError(
+                f"{p}: not a dataset directory; `gait fit gmr` with [lfd] fits the demonstrations "
+                "of a LeRobot dataset (from `gait ingest`)"
+            )
+        xi = demonstration_xi(Dataset.open(p), **dict(lfd))
+        n = xi.samples_per_cycle
+        return Frames(
+            X=xi.X, Y=xi.Y, x_names=xi.x_names, y_names=xi.y_names,
+            x_units=list(xi.x_units), y_units=list(xi.y_units), episode=xi.episode,
+            frame_index=np.tile(np.arange(n, dtype=np.int64), xi.n_cycles),
+            provenance=dict(xi.provenance),
+        )

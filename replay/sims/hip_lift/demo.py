@@ -30,7 +30,7 @@ from typing import Any
 
 from gaitdata.errors import ConfigError
 
-__all__ = ["HipLiftDemoResult", "recipe_path", "run_hip_lift_demo"]
+__all__ = ["HipLiftDemoResult", "hip_lift_demo", "recipe_path", "run_hip_lift_demo"]
 
 MARKER = ".gait-demo"
 _ENTRIES = ("recording", "dataset", "policy", "report")
@@ -82,14 +82,20 @@ def run_hip_lift_demo(
     cycles: int = 10,
     samples_per_cycle: int = 5000,
     n_components: int = 9,
-    config: Any = None,
+    sim_options: dict[str, Any] | None = None,
     paper_settings: bool = True,
     log: Callable[[str], None] = print,
 ) -> HipLiftDemoResult:
-    """Run the six stages (module docstring) into ``out_dir``."""
-    from replay.sims.hip_lift.batch import HipLiftConfig
+    """Run the six stages (module docstring) into ``out_dir``.
 
-    cfg = config if config is not None else HipLiftConfig(cycles=cycles)
+    ``sim_options``: options of the ``hip-lift`` simulator (e.g. ``therapist_skill``); the
+    validation runs ``sessions`` episodes of ``cycles`` gait cycles on patient 0 with seed
+    ``seed + 1``; the report's demonstration scenario is the recorded demonstrations.
+    """
+    from replay.sims import make
+
+    sim = make("hip-lift", dict(sim_options or {}))
+    cfg = dataclasses.replace(sim.hl_config, cycles=cycles)  # type: ignore[attr-defined]
     out = Path(out_dir)
     _prepare(out)
     timings: dict[str, float] = {}
@@ -116,40 +122,48 @@ def run_hip_lift_demo(
     stage(2, "ingest", t0, f"{ds.num_episodes} episodes, {ds.num_frames} frames at {ds.fps} Hz")
 
     t0 = time.perf_counter()
-    from gaitdata.lfd import demonstration_xi
-
-    xi = demonstration_xi(ds, samples_per_cycle=samples_per_cycle)
-    stage(3, "xi", t0, f"{xi.n_cycles} cycles x {samples_per_cycle} samples -> xi "
-          f"{xi.xi.shape[0]} x {xi.xi.shape[1]}")
-
-    t0 = time.perf_counter()
     from learners.gmr import GMR
 
-    gmr = GMR(n_components=n_components, seed=seed).fit(xi)
+    frames = GMR.load_cli_data(paths["dataset"], {"lfd": {"samples_per_cycle": samples_per_cycle}})
+    n_cyc = int(frames.X.shape[0]) // samples_per_cycle
+    stage(3, "xi", t0, f"{n_cyc} cycles x {samples_per_cycle} samples -> xi "
+          f"{frames.X.shape[0]} x 3")
+
+    t0 = time.perf_counter()
+    gmr = GMR(n_components=n_components, seed=seed).fit(frames)
     paths["policy"] = Path(gmr.save(out / "policy"))
     stage(4, "fit", t0, f"GMR {n_components} components, EM {gmr.n_iter_} iterations -> "
           f"{paths['policy']}")
 
     t0 = time.perf_counter()
-    from replay.sims.hip_lift.validate import validate_hip_lift, write_report
+    from replay.simulated import validate
 
-    rep = validate_hip_lift(paths["policy"], episodes=sessions, seed=seed + 1, config=cfg,
-                            demonstration=rec.run)
+    k_upd = min(sim.spec.converge_within, cycles - 1)  # one update = one cycle: K + H + 1 cycles
+    rep = validate(paths["policy"], sim, episodes=sessions, seed=seed + 1, updates=k_upd,
+                   hold_updates=cycles - 1 - k_upd, subjects=[0] * sessions)
+    extras = rep.trajectories.extras
+    extras["runs"]["demonstration"] = rec.run  # the recorded demonstrations (Table I's column)
     if paper_settings:
         from replay.sims.hip_lift.batch import HipLiftBatch
         from replay.sims.hip_lift.validate import policy_function
 
         paper = dataclasses.replace(cfg, stiffness_imitation=311.29, velocity_feedforward=False)
         b = HipLiftBatch(sessions, seed=seed + 1, config=paper, subjects=[0] * sessions)
-        rep.extra_runs["imitation, paper's K_d = 311.29 N/m, ẋ_d = 0"] = b.run(
-            "imitation", policy_function(gmr))
-    rep.config["demo"] = {"training_seed": seed, "validation_seed": seed + 1,
-                          "sessions": sessions, "cycles": cycles,
-                          "samples_per_cycle": samples_per_cycle, "dataset": str(paths["dataset"])}
+        extras["extra_runs"] = {"imitation, paper's K_d = 311.29 N/m, ẋ_d = 0": b.run(
+            "imitation", policy_function(gmr))}
+    rep.dataset = {"role": "training data of the policy (the recorded demonstrations)",
+                   "path": str(paths["dataset"])}
+    rep.config["demo"] = {
+        "training_seed": seed, "validation_seed": seed + 1, "sessions": sessions,
+        "cycles": cycles, "samples_per_cycle": samples_per_cycle,
+        "demonstration_scenario": "the recorded demonstration sessions (the training data)",
+    }
     stage(5, "imitate", t0, f"{sessions} sessions -> {'PASSED' if rep.passed else 'FAILED'}")
 
     t0 = time.perf_counter()
-    files = write_report(rep, out / "report", n=min(samples_per_cycle, 5000))
+    from replay.report import write_report
+
+    files = write_report(rep, out / "report")
     paths.update({f"report.{k}": v for k, v in files.items()})
     stage(6, "report", t0, str(out / "report"))
     log("")
@@ -159,5 +173,38 @@ def run_hip_lift_demo(
     for k, v in files.items():
         log(f"{k + ':':<10}{v}")
     log(f"total {sum(timings.values()):.1f} s")
-    return HipLiftDemoResult(status=0 if rep.passed else 1, report=rep, summary=rep.summary(),
+    summary = rep.summary() or {}
+    return HipLiftDemoResult(status=0 if rep.passed else 1, report=rep, summary=summary,
                              paths=paths, timings_s=timings)
+
+
+_DEMO_OPTIONS = {"sessions": 2, "cycles": 3, "samples_per_cycle": 10, "n_components": 1}
+
+
+def hip_lift_demo(
+    out: Path, *, seed: int, quick: bool, options: dict[str, Any], log: Callable[[str], None]
+) -> int:
+    """``gait demo hip-lift``: :func:`run_hip_lift_demo`; ``options`` (``--set``): ``sessions``,
+    ``cycles``, ``samples_per_cycle``, ``n_components`` and any option of the ``hip-lift``
+    simulator (e.g. ``therapist_skill=inexperienced``); ``quick``: 3 sessions × 5 cycles,
+    1,000 samples per cycle."""
+    from replay.sims.hip_lift.simulator import HipLiftSimulator
+
+    own = {k: v for k, v in options.items() if k in _DEMO_OPTIONS}
+    rest = {k: v for k, v in options.items() if k not in _DEMO_OPTIONS}
+    unknown = sorted(set(rest) - set(HipLiftSimulator.options))
+    problems = [f"gait demo hip-lift: unknown option {k!r}; options are "
+                f"{', '.join(sorted(_DEMO_OPTIONS))} and the hip-lift simulator's "
+                "(`gait replay --list-sims --json`)" for k in unknown]
+    for k, lo in _DEMO_OPTIONS.items():
+        v = own.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
+            problems.append(f"gait demo hip-lift: {k} must be an integer >= {lo}, got {v!r}")
+    if problems:
+        raise ConfigError(problems)
+    kw: dict[str, Any] = {k: int(v) for k, v in own.items()}
+    if quick:
+        kw.setdefault("sessions", 3)
+        kw.setdefault("cycles", 5)
+        kw.setdefault("samples_per_cycle", 1000)
+    return run_hip_lift_demo(out, seed=seed, sim_options=rest, log=log, **kw).status

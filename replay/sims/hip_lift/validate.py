@@ -170,8 +170,7 @@ def validate_hip_lift(
 
 def write_report(rep: HipLiftReport, out_dir: str | Path, *, n: int = 5000) -> dict[str, Path]:
     """``report.json``, ``report.md``, ``fig4.png``, ``fig5.png`` under ``out_dir`` (atomic)."""
-    from gaitdata._atomic import atomic_write
-    from gaitdata._json import to_jsonable
+    from gaitdata.util import atomic_write, to_jsonable
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
