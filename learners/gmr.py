@@ -273,7 +273,8 @@ class GMR(Learner):
         self._check_fitted("summarise")
         state = "converged" if self.converged_ else "stopped at max_iter"
         lines = [
-            f"{tag + ': ' if tag else ''}GMR: {self.n_components} components on {self.n_samples_} samples, "
+            f"{tag + ': ' if tag else ''}GMR: {self.n_components} components on "
+            f"{self.n_samples_} samples, "
             f"[{', '.join(self.x_names_)}] -> [{', '.join(self.y_names_)}]",
             f"  EM {state} after {self.n_iter_} iterations, lower bound {self.lower_bound_:.4f}",
             "  priors " + " ".join(f"{p:.3f}" for p in self.priors_),

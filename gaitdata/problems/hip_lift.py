@@ -1,4 +1,4 @@
-"""The hip-lift problem (papers/therapist-taught-gmm-gmr-foot-drop.txt): patient state -> robot lift.
+"""The hip-lift problem (papers/therapist-taught-gmm-gmr-foot-drop.txt): patient state -> lift.
 
 The policy sees the patient's state of the paper's ξ — ``[Δx_p, ẋ_p,u]``: the forward position of
 the sound toe minus the affected toe's (m) and the sound toe's forward velocity (m/s), tracked at

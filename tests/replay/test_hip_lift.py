@@ -17,7 +17,7 @@ from scipy import stats
 
 from gaitdata.errors import ConfigError, PolicyFormatError
 from replay.sims.hip_lift import HipLiftBatch, HipLiftConfig
-from replay.sims.hip_lift.analysis import ks_per_index, summary
+from replay.sims.hip_lift.analysis import ks_per_index
 from replay.sims.hip_lift.robot import (
     FusedLoop,
     RobotParams,
@@ -147,54 +147,71 @@ def test_ks_statistic_equals_scipy(seed: int, na: int, nb: int) -> None:
     assert np.all(d_same == 0.0) and np.all(h_same == 0.0)
 
 
-def test_lfd_pipeline_from_bag_to_validated_policy(tmp_path: Path) -> None:
-    import gaitdata
+def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     import learners
-    from gaitdata.lfd import demonstration_xi
-    from replay.sims.hip_lift.record import record_sessions
-    from replay.sims.hip_lift.validate import validate_hip_lift, write_report
 
-    cfg = HipLiftConfig(cycles=4)
-    rec = record_sessions(tmp_path / "demo.mcap", sessions=3, cycles=4, config=cfg, seed=2)
-    assert set(rec.messages) == {"/markers/toe_left", "/markers/toe_right", "/robot/ee_pose",
-                                 "/robot/joint_states", "/force_sensor"}
-    ds = gaitdata.ingest([rec.path], mapping=RECIPE, out=tmp_path / "ds", progress=False)
-    assert ds.num_episodes == 3 and ds.fps == 100
-    xi = demonstration_xi(ds, samples_per_cycle=400)
-    assert xi.xi.shape[1] == 3 and xi.xi.shape[0] == 400 * xi.n_cycles
-    assert xi.n_cycles >= 3 * 2 and np.all(np.isfinite(xi.xi))
-    pol = learners.GMR(n_components=6, seed=0).fit(xi)
-    assert pol.x_names_ == ["delta_toe_x_m", "sound_toe_velocity_m_s"]
+    bag, ds, pol, rep = (tmp_path / n for n in ("demo.mcap", "ds", "pol", "rep"))
+    status, out, err = run_gait("simulate", "hip-lift", "--sessions", 3, "--updates", 4,
+                                "--seed", 2, "--out", bag)
+    assert status == 0, err
+    assert "3 demonstration session(s)" in out and "/markers/toe_left" in out
+    status, _, err = run_gait("ingest", bag, "--mapping", RECIPE, "--out", ds)
+    assert status == 0, err
+    cfg = tmp_path / "gmr.toml"
+    cfg.write_text("n_components = 6\nseed = 0\n[lfd]\nsamples_per_cycle = 400\n")
+    status, out, err = run_gait("fit", "gmr", ds, "--config", cfg, "--out", pol)
+    assert status == 0, err
+    assert "GMR: 6 components" in out and "[delta_toe_x_m, sound_toe_velocity_m_s]" in out
+    g = learners.load(pol)
+    assert isinstance(g, learners.GMR) and g.n_samples_ % 400 == 0 and g.n_samples_ >= 2400
     # the demo's model equals the oracle (conditional mean and covariance) to 1e-8
-    q = xi.X[::97]
-    mean, cov = pol.predict(q, return_cov=True)
-    oracle = gmr.GMM(6, priors=pol.priors_, means=pol.means_, covariances=pol.covariances_)
+    q = np.random.default_rng(0).uniform([-0.4, -1.5], [0.4, 4.0], (40, 2))
+    mean, cov = g.predict(q, return_cov=True)
+    oracle = gmr.GMM(6, priors=g.priors_, means=g.means_, covariances=g.covariances_)
     np.testing.assert_allclose(mean, oracle.predict(np.array([0, 1]), q), rtol=1e-8, atol=1e-12)
     cov_o = np.array([oracle.condition([0, 1], x).to_mvn().covariance for x in q])
     np.testing.assert_allclose(cov, cov_o, rtol=1e-8, atol=1e-14)
 
-    art = pol.save(tmp_path / "policy")
-    rep = validate_hip_lift(art, episodes=3, seed=5, config=cfg, demonstration=rec.run)
-    s = summary(rep.runs)
+    status, out, err = run_gait("replay", pol, "--sim", "hip-lift", "--episodes", 3,
+                                "--updates", 2, "--hold-updates", 1, "--seed", 5,
+                                "--report", rep, "--json")
+    doc = json.loads(out)
+    assert status == (0 if doc["passed"] else 1), err
+    s = doc["summary"]
     assert set(s) == {"swings", "scuff_fraction", "max_clearance_mm"}
     assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation"}
     assert all(set(v) == {"affected", "sound"} for v in s["max_clearance_mm"].values())
-    assert s["swings"] == 12
+    assert s["swings"] == 3 * 4
     assert s["scuff_fraction"]["unassisted"] > 0.5
     assert s["scuff_fraction"]["imitation"] < s["scuff_fraction"]["unassisted"]
-    assert [g.name for g in rep.gates] == ["no_scuffing", "rope_force", "robot_speed", "finite"]
-    files = write_report(rep, tmp_path / "report", n=300)
-    doc = json.loads(files["json"].read_text())
-    assert doc["summary"] == json.loads(json.dumps(s))
-    assert doc["passed"] == rep.passed
-    md = files["markdown"].read_text()
+    gates = {g["name"] for g in doc["gates"]}
+    assert {"no_scuffing", "rope_force", "robot_speed", "finite"} <= gates
+    assert all("passed" in e for e in doc["episodes"])
+    md = (rep / "report.md").read_text()
     assert "Table I" in md and "Kolmogorov" in md
-    assert files["fig4"].stat().st_size > 10_000 and files["fig5"].stat().st_size > 10_000
+    assert (rep / "fig4.png").stat().st_size > 10_000 and (rep / "fig5.png").stat().st_size > 10_000
+
+
+def test_demo_writes_the_summary_of_the_issue(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "d"
+    status, text, err = run_gait(
+        "demo", "hip-lift", "--out", out, "--set", "sessions=2", "--set", "cycles=4",
+        "--set", "samples_per_cycle=200", "--set", "n_components=4")
+    doc = json.loads((out / "report" / "report.json").read_text())
+    assert status == (0 if doc["passed"] else 1), err
+    s = doc["summary"]
+    assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm"] and s["swings"] == 8
+    assert list(s["scuff_fraction"]) == ["unassisted", "demonstration", "imitation"]
+    assert all(isinstance(v["affected"], float) for v in s["max_clearance_mm"].values())
+    assert "paper's K_d = 311.29" in (out / "report" / "report.md").read_text()
+    assert "[6/6] report" in text
+    status, _, err = run_gait("demo", "hip-lift", "--out", out, "--set", "nosuch=1")
+    assert status == 2 and "unknown option 'nosuch'" in err
 
 
 def test_a_policy_with_other_inputs_is_refused() -> None:
     import learners
-    from replay.sims.hip_lift.validate import policy_function
+    from replay.sims.hip_lift.policy import policy_function
 
     rng = np.random.default_rng(0)
     g = learners.GMR(n_components=2).fit(rng.normal(size=(50, 3)), rng.normal(size=(50, 1)))

@@ -7,7 +7,9 @@ robot imitating them from a learned policy.
 - :class:`HipLiftBatch` / :class:`HipLiftConfig` / :class:`HipLiftRun` — the vectorised core
   (:mod:`.batch`; geometry in :mod:`.walker`, robot and controller in :mod:`.robot`, therapist in
   :mod:`.therapist`);
-- :func:`record_sessions` — sessions as a real ROS bag (:mod:`.record`, needs rosbags).
+- :func:`record_sessions` — sessions as a real ROS bag (:mod:`.record`, needs rosbags);
+- :class:`~.simulator.HipLiftSimulator` — the registered `hip-lift` simulator (the contract),
+  :mod:`.analysis` — Table I, Fig. 4, Fig. 5 and the summary, :mod:`.demo` — `gait demo hip-lift`.
 """
 
 from __future__ import annotations

@@ -145,7 +145,7 @@ def run_hip_lift_demo(
     extras["runs"]["demonstration"] = rec.run  # the recorded demonstrations (Table I's column)
     if paper_settings:
         from replay.sims.hip_lift.batch import HipLiftBatch
-        from replay.sims.hip_lift.validate import policy_function
+        from replay.sims.hip_lift.policy import policy_function
 
         paper = dataclasses.replace(cfg, stiffness_imitation=311.29, velocity_feedforward=False)
         b = HipLiftBatch(sessions, seed=seed + 1, config=paper, subjects=[0] * sessions)

@@ -164,7 +164,7 @@ class HipLiftSimulator(Simulator):
         subjects: Sequence[int] | None = None,
         spec: ProblemSpec | None = None,
     ) -> Trajectories:
-        from replay.sims.hip_lift.validate import policy_function
+        from replay.sims.hip_lift.policy import policy_function
 
         n_ep = int(np.asarray(initial).shape[0])
         ids = [0] * n_ep if subjects is None else [int(s) for s in subjects]
@@ -223,7 +223,8 @@ class HipLiftSimulator(Simulator):
         ks = ks_results(runs) if len(runs) > 1 else {}
         if ks:
             lines += ["", "## Fig. 5 — Kolmogorov–Smirnov per normalised index", "",
-                      "| imitation, affected foot vs | share of the cycle with h = 1 |", "|---|---|"]
+                      "| imitation, affected foot vs | share of the cycle with h = 1 |",
+                      "|---|---|"]
             lines += [f"| {k} | {100 * v['dissimilar_fraction']:.1f} % |" for k, v in ks.items()]
         lines += ["", "![Fig. 4](fig4.png)", "", "![Fig. 5](fig5.png)", ""]
         return lines
@@ -243,6 +244,9 @@ class HipLiftSimulator(Simulator):
         from replay.sims.hip_lift.record import record_sessions
 
         opts = dict(options)
-        opts.pop("updates", None)
-        opts.pop("cycles_per_update", None)
-        return record_sessions(out, config=self.hl_config, **opts)
+        cycles = int(opts.pop("updates", 10))  # one update = one gait cycle
+        if "cycles_per_update" in opts:
+            raise ConfigError("gait simulate hip-lift: --cycles-per-update does not apply "
+                              "(one update is one gait cycle); give --updates N cycles")
+        cfg = dataclasses.replace(self.hl_config, cycles=cycles)
+        return record_sessions(out, config=cfg, cycles=cycles, **opts)
