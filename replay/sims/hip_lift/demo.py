@@ -79,6 +79,7 @@ def run_hip_lift_demo(
     *,
     seed: int = 0,
     sessions: int = 5,
+    episodes: int | None = None,
     cycles: int = 10,
     samples_per_cycle: int = 5000,
     n_components: int = 9,
@@ -89,11 +90,13 @@ def run_hip_lift_demo(
     """Run the six stages (module docstring) into ``out_dir``.
 
     ``sim_options``: options of the ``hip-lift`` simulator (e.g. ``therapist_skill``); the
-    validation runs ``sessions`` episodes of ``cycles`` gait cycles on patient 0 with seed
+    therapist demonstrates ``sessions`` sessions; the validation runs ``episodes`` (default
+    ``sessions``) imitation sessions of ``cycles`` gait cycles on patient 0 with seed
     ``seed + 1``; the report's demonstration scenario is the recorded demonstrations.
     """
     from replay.sims import make
 
+    n_val = sessions if episodes is None else episodes
     sim = make("hip-lift", dict(sim_options or {}))
     cfg = dataclasses.replace(sim.hl_config, cycles=cycles)  # type: ignore[attr-defined]
     out = Path(out_dir)
@@ -139,8 +142,8 @@ def run_hip_lift_demo(
     from replay.simulated import validate
 
     k_upd = min(sim.spec.converge_within, cycles - 1)  # one update = one cycle: K + H + 1 cycles
-    rep = validate(paths["policy"], sim, episodes=sessions, seed=seed + 1, updates=k_upd,
-                   hold_updates=cycles - 1 - k_upd, subjects=[0] * sessions)
+    rep = validate(paths["policy"], sim, episodes=n_val, seed=seed + 1, updates=k_upd,
+                   hold_updates=cycles - 1 - k_upd, subjects=[0] * n_val)
     extras = rep.trajectories.extras
     extras["runs"]["demonstration"] = rec.run  # the recorded demonstrations (Table I's column)
     if paper_settings:
@@ -148,17 +151,18 @@ def run_hip_lift_demo(
         from replay.sims.hip_lift.policy import policy_function
 
         paper = dataclasses.replace(cfg, stiffness_imitation=311.29, velocity_feedforward=False)
-        b = HipLiftBatch(sessions, seed=seed + 1, config=paper, subjects=[0] * sessions)
+        b = HipLiftBatch(n_val, seed=seed + 1, config=paper, subjects=[0] * n_val)
         extras["extra_runs"] = {"imitation, paper's K_d = 311.29 N/m, ẋ_d = 0": b.run(
             "imitation", policy_function(gmr))}
     rep.dataset = {"role": "training data of the policy (the recorded demonstrations)",
                    "path": str(paths["dataset"])}
     rep.config["demo"] = {
         "training_seed": seed, "validation_seed": seed + 1, "sessions": sessions,
+        "episodes": n_val,
         "cycles": cycles, "samples_per_cycle": samples_per_cycle,
         "demonstration_scenario": "the recorded demonstration sessions (the training data)",
     }
-    stage(5, "imitate", t0, f"{sessions} sessions -> {'PASSED' if rep.passed else 'FAILED'}")
+    stage(5, "imitate", t0, f"{n_val} sessions -> {'PASSED' if rep.passed else 'FAILED'}")
 
     t0 = time.perf_counter()
     from replay.report import write_report
@@ -178,16 +182,18 @@ def run_hip_lift_demo(
                              paths=paths, timings_s=timings)
 
 
-_DEMO_OPTIONS = {"sessions": 2, "cycles": 3, "samples_per_cycle": 10, "n_components": 1}
+_DEMO_OPTIONS = {"sessions": 2, "episodes": 1, "cycles": 3, "samples_per_cycle": 10,
+                 "n_components": 1}
 
 
 def hip_lift_demo(
     out: Path, *, seed: int, quick: bool, options: dict[str, Any], log: Callable[[str], None]
 ) -> int:
-    """``gait demo hip-lift``: :func:`run_hip_lift_demo`; ``options`` (``--set``): ``sessions``,
-    ``cycles``, ``samples_per_cycle``, ``n_components`` and any option of the ``hip-lift``
-    simulator (e.g. ``therapist_skill=inexperienced``); ``quick``: 3 sessions × 5 cycles,
-    1,000 samples per cycle."""
+    """``gait demo hip-lift``: :func:`run_hip_lift_demo`; ``options`` (``--set``, and
+    ``--episodes``): ``sessions``, ``episodes``, ``cycles``, ``samples_per_cycle``,
+    ``n_components`` and any option of the ``hip-lift`` simulator (e.g.
+    ``therapist_skill=inexperienced``); ``quick``: 3 sessions × 5 cycles, 1,000 samples per
+    cycle."""
     from replay.sims.hip_lift.simulator import HipLiftSimulator
 
     own = {k: v for k, v in options.items() if k in _DEMO_OPTIONS}
