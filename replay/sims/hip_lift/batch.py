@@ -229,10 +229,9 @@ class HipLiftBatch:
 
         cyc = pick(c.cycle_s, 1)
         h = pick(c.height_m, 0)
-        stride = 1.45 * h / 1.75  # m per cycle at a comfortable speed
         return Subjects(
             height_m=h, cycle_s=cyc, stance_fraction=pick(c.stance_fraction, 2),
-            drop_rad=np.deg2rad(pick(c.foot_drop_deg, 3)), belt_m_s=stride / cyc,
+            drop_rad=np.deg2rad(pick(c.foot_drop_deg, 3)),
         )
 
     # ------------------------------------------------------------------------------------

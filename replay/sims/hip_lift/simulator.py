@@ -8,6 +8,10 @@ cycle-mean patient state, ``settings`` the cycle-mean lift target, ``actions`` t
 policy output; signals per cycle: ``min_toe_clearance_affected_m`` / ``_sound_m`` (mid swing),
 ``max_toe_clearance_*``, ``peak_rope_force_n``, ``peak_robot_speed_m_s``.
 
+The robot's controller clamps the commanded x_r to its lift axis' travel ``[home, home +
+lift_limit_m]``; ``actions`` record the policy's raw outputs (cycle means), so out-of-range
+commands are visible in the report.
+
 Gates: the spec's rope force and robot speed ranges, ``finite``, and :class:`NoScuffingGate`
 (minimum mid-swing toe clearance of both feet above 0 in every swing). Report: ``summary`` (the
 issue's shape), Table I, KS shares in report.md, ``fig4.png`` and ``fig5.png``.

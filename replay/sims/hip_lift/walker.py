@@ -93,7 +93,6 @@ class Subjects:
     cycle_s: Array
     stance_fraction: Array
     drop_rad: Array
-    belt_m_s: Array
 
 
 def toe_and_support(
