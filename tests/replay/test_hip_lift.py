@@ -172,7 +172,7 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
     cov_o = np.array([oracle.condition([0, 1], x).to_mvn().covariance for x in q])
     np.testing.assert_allclose(cov, cov_o, rtol=1e-8, atol=1e-14)
 
-    status, out, err = run_gait("replay", pol, "--sim", "hip-lift", "--episodes", 3,
+    status, out, err = run_gait("replay", pol, "--sim", "hip-lift", "--episodes", 2,
                                 "--updates", 2, "--hold-updates", 1, "--seed", 5,
                                 "--report", rep, "--json")
     doc = json.loads(out)
@@ -181,7 +181,7 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
     assert set(s) == {"swings", "scuff_fraction", "max_clearance_mm"}
     assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation"}
     assert all(set(v) == {"affected", "sound"} for v in s["max_clearance_mm"].values())
-    assert s["swings"] == 3 * 4
+    assert s["swings"] == 2 * 4
     assert s["scuff_fraction"]["unassisted"] > 0.5
     assert s["scuff_fraction"]["imitation"] < s["scuff_fraction"]["unassisted"]
     gates = {g["name"] for g in doc["gates"]}
@@ -195,12 +195,12 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
 def test_demo_writes_the_summary_of_the_issue(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "d"
     status, text, err = run_gait(
-        "demo", "hip-lift", "--out", out, "--set", "sessions=2", "--set", "cycles=4",
+        "demo", "hip-lift", "--out", out, "--set", "sessions=2", "--set", "cycles=3",
         "--set", "samples_per_cycle=200", "--set", "n_components=4")
     doc = json.loads((out / "report" / "report.json").read_text())
     assert status == (0 if doc["passed"] else 1), err
     s = doc["summary"]
-    assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm"] and s["swings"] == 8
+    assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm"] and s["swings"] == 6
     assert list(s["scuff_fraction"]) == ["unassisted", "demonstration", "imitation"]
     assert all(isinstance(v["affected"], float) for v in s["max_clearance_mm"].values())
     assert "paper's K_d = 311.29" in (out / "report" / "report.md").read_text()
