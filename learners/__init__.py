@@ -10,17 +10,21 @@ imported by the code that needs them.
 
 from __future__ import annotations
 
+from learners.adhdp import ADHDP
 from learners.base import REGISTRY, Learner, cli_learner, load
 from learners.phased import PhasedPolicy
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
+from learners.tiers import TierLaw
 
 __all__ = [
+    "ADHDP",
     "REGISTRY",
     "BoxQP",
     "Learner",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
+    "TierLaw",
     "cli_learner",
     "load",
 ]

@@ -1,0 +1,503 @@
+"""ADHDP actor–critic assist-as-needed controller (papers/rl-aan-gait-training-adhdp.txt, Sec. III-C).
+
+Per stride k the state is S(k) = [e_φ, e_p, e_rms] (eq. 5) and the stage cost r(k) (eq. 6). The
+*critic* approximates the discounted cost-to-go (eq. 7) as an action-dependent value
+Ṽ = Q(S, d̃); the *actor* maps S to d̃ = sigmoid(·) ∈ (0, 1), scaled to the force-field width
+d = ρ·d̃ (eq. 13) that the impedance law (eq. 1) uses. One stride gives the tuple
+(x = S(k−1), u = d_k the width in force during stride k, cost = r(k), x' = S(k)) and
+:meth:`ADHDP.partial_fit` then
+
+1. updates the control goal Ū_c with the three-tier law (eq. 10–11, :class:`learners.tiers.TierLaw`);
+2. trains the critic ``critic_iters`` times on E_c = ½δ² (eq. 8) with the TD error
+   δ(k) = r(k) + γ Ṽ(k) − Ṽ(k−1) (eq. 9), Ṽ(k−1) = Q(x, u), Ṽ(k) = Q(x', π(x')): semi-gradient
+   descent (the target r + γṼ(k) is held fixed within a stride, the usual TD(0) rule);
+3. trains the actor ``actor_iters`` times on E_a = ½(Ṽ(k) − Ū_c(k))² (eq. 12) at x', the gradient
+   flowing through the critic into the actor's weights (ADHDP: no model of the subject).
+
+The paper does not give the network sizes or learning rates (it refers to its ref. [24]); the
+defaults here are the classic ADHDP ones of Si & Wang (one hidden tanh layer of 6 units per
+network) with learning rates chosen on the ``ankle-aan`` simulator, and all of them are
+parameters. γ = 0.2 (the paper), ρ = 20° expressed in rad (d is an angle, SI inside).
+
+Networks are numpy (explicit backpropagation): each is ~30 weights fed one stride at a time, where
+a framework's per-call overhead would dominate; numpy keeps the learner dependency-free,
+bit-for-bit deterministic for a seed, and its weights are plain arrays for the artifact.
+
+Scaling: the critic sees x / ``x_scale`` and d̃, and predicts value / ``value_scale``.
+:meth:`ADHDP.fit` learns offline from a :class:`~gaitdata.tuples.TupleSet` with a cost column
+(tuples in episode order, the tier law restarted per episode, ``epochs`` passes). A saved artifact
+holds the weights, the tier law's state and the stride counter, so learning resumes exactly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.tuples import TupleSet
+from learners.base import Invalid, Learner, Param, integer, interval, register, unit_of
+from learners.tiers import TierLaw
+
+__all__ = ["ADHDP", "CostTuples", "as_cost_tuples"]
+
+Array = NDArray[np.float64]
+
+
+def _positive_vector_or_none(doc: str = "") -> Param:
+    def check(v: Any) -> Any:
+        if v is None:
+            return None
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise Invalid("None or a vector of positive scales") from err
+        if a.ndim != 1 or a.size == 0 or not np.all(np.isfinite(a)) or np.any(a <= 0):
+            raise Invalid("None or a vector of positive scales")
+        return [float(s) for s in a]
+
+    return Param(check, doc)
+
+
+def _tiers_param(doc: str = "") -> Param:
+    keys = ("beta_up", "beta_down", "m_up", "eta_up", "zeta", "m_down", "eta_down", "uc0")
+
+    def check(v: Any) -> Any:
+        if v is None:
+            return None
+        if not isinstance(v, Mapping) or any(k not in keys for k in v):
+            raise Invalid(f"None or a mapping with keys from {', '.join(keys)}")
+        try:
+            TierLaw(**dict(v))
+        except ConfigError as err:
+            raise Invalid("valid tier-law settings (" + "; ".join(err.problems) + ")") from err
+        return {k: (list(x) if isinstance(x, list | tuple) else x) for k, x in v.items()}
+
+    return Param(check, doc)
+
+
+# ------------------------------------------------------------------------------- data adapter
+
+
+class CostTuples:
+    """Stride tuples with their cost: ``x`` (n, dx), ``u`` (n, 1), ``cost`` (n,), ``x_next``
+    (n, dx), ``episode`` (n,), names; the physical (de-normalised) values."""
+
+    def __init__(self, ts: TupleSet, cost: Array) -> None:
+        x, u, xn = ts.denormalize() if (ts.x_scale is not None or ts.u_scale is not None
+                                        or ts.phase_x_scale or ts.phase_u_scale) else (
+            ts.x, ts.u, ts.x_next)
+        self.x = np.asarray(x, dtype=np.float64)
+        self.u = np.asarray(u, dtype=np.float64)
+        self.x_next = np.asarray(xn, dtype=np.float64)
+        self.cost = np.asarray(cost, dtype=np.float64).reshape(-1)
+        self.episode = np.asarray(ts.episode, dtype=np.int64)
+        self.state_names = list(ts.state_names)
+        self.action_names = list(ts.action_names)
+        self.tuples = ts
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+
+def as_cost_tuples(data: Any, who: str, cost: Any = None) -> CostTuples:
+    """Stride tuples with a cost from any of: a TupleSet with a ``cost`` column; ``(TupleSet,
+    cost)``; a TupleSet plus ``cost=``; arrays ``(x, u, cost, x_next)``.
+
+    :class:`DatasetFormatError` when there is no cost, shapes disagree or values are not finite.
+    """
+    if isinstance(data, tuple | list) and len(data) == 2 and isinstance(data[0], TupleSet):
+        data, cost = data
+    if isinstance(data, TupleSet):
+        ts = data
+        if cost is None:
+            cost = getattr(ts, "cost", None)
+        if cost is None or np.asarray(cost).size == 0:
+            raise DatasetFormatError(
+                f"{who}: the tuples have no cost column; ADHDP learns from (x, u, cost, x') — "
+                "write tuples with a cost (eq. 6) or pass cost= (n,)"
+            )
+    elif isinstance(data, tuple | list) and len(data) == 4:
+        x, u, c, xn = (np.asarray(a, dtype=np.float64) for a in data)
+        x, u, xn = (a.reshape(-1, 1) if a.ndim == 1 else a for a in (x, u, xn))
+        ts = TupleSet(x=x, u=u, x_next=xn,
+                      state_names=[f"x{j}" for j in range(x.shape[1])],
+                      action_names=[f"u{j}" for j in range(u.shape[1])])
+        cost = c
+    else:
+        raise DatasetFormatError(
+            f"{who}: fit expects a TupleSet with a cost column, (TupleSet, cost) or arrays "
+            f"(x, u, cost, x_next), got {type(data).__name__}"
+        )
+    out = CostTuples(ts, np.asarray(cost, dtype=np.float64))
+    problems = []
+    if len(out) == 0:
+        problems.append(f"{who}: no tuples to fit")
+    if out.cost.shape != (len(out),):
+        problems.append(f"{who}: cost has {out.cost.size} values for {len(out)} tuples")
+    if out.u.shape[1:] != (1,):
+        problems.append(f"{who}: expected one action (the width d), got {out.u.shape[1]}")
+    for name, a in (("x", out.x), ("u", out.u), ("cost", out.cost), ("x_next", out.x_next)):
+        if a.size and not np.all(np.isfinite(a)):
+            problems.append(f"{who}: non-finite values in {name}; drop those strides first")
+    if problems:
+        raise DatasetFormatError(problems)
+    return out
+
+
+# ------------------------------------------------------------------------------- the networks
+
+
+def _sigmoid(z: Array | float) -> Any:
+    return 1.0 / (1.0 + np.exp(-np.clip(z, -60.0, 60.0)))
+
+
+@register
+class ADHDP(Learner):
+    """Action-dependent heuristic dynamic programming with the three-tier control goal.
+
+    Keyword-only parameters: ``gamma`` (0.2), ``rho`` width scale of eq. 13 (20° = 0.349 rad),
+    ``hidden_critic`` / ``hidden_actor`` hidden units, ``lr_critic`` / ``lr_actor`` learning
+    rates, ``critic_iters`` / ``actor_iters`` updates per stride, ``x_scale`` (dx,) state scales
+    (``None``: max |x| of the first fit data, ones online), ``value_scale`` (cost units per
+    critic output unit), ``init_scale`` initial weight spread, ``d0`` the initial width (rad) the
+    untrained actor outputs, ``tiers`` overrides of :class:`~learners.tiers.TierLaw`, ``epochs``
+    offline passes, ``seed``.
+
+    Fitted state: ``critic_`` / ``actor_`` weight dicts, ``x_scale_``, ``tiers_`` (a TierLaw),
+    ``n_updates_`` strides learned, ``state_names_``, ``action_names_``, ``history_`` (per stride
+    uc, d, value, td_error, tier, capped; in memory only).
+    """
+
+    params: ClassVar[dict[str, Param]] = {
+        "gamma": interval(0.0, 1.0, hi_closed=False, doc="discount γ of eq. 7"),
+        "rho": interval(0.0, math.inf, doc="d = ρ·sigmoid (eq. 13), rad"),
+        "hidden_critic": integer(1, 256),
+        "hidden_actor": integer(1, 256),
+        "lr_critic": interval(0.0, math.inf),
+        "lr_actor": interval(0.0, math.inf),
+        "critic_iters": integer(1, 10_000),
+        "actor_iters": integer(0, 10_000),
+        "x_scale": _positive_vector_or_none(),
+        "value_scale": interval(0.0, math.inf),
+        "init_scale": interval(0.0, math.inf),
+        "d0": interval(0.0, math.inf),
+        "tiers": _tiers_param(),
+        "explore": interval(0.0, math.inf, lo_closed=True),
+        "epochs": integer(1, 100_000),
+        "seed": integer(0),
+    }
+    cli_name: ClassVar[str | None] = "adhdp"
+    data_kind: ClassVar[str] = "tuples"
+    _fitted_attrs: ClassVar[tuple[str, ...]] = ("critic_", "actor_", "x_scale_", "tiers_")
+
+    gamma: float
+    rho: float
+    hidden_critic: int
+    hidden_actor: int
+    lr_critic: float
+    lr_actor: float
+    critic_iters: int
+    actor_iters: int
+    x_scale: list[float] | None
+    value_scale: float
+    init_scale: float
+    d0: float
+    tiers: dict[str, Any] | None
+    explore: float
+    epochs: int
+    seed: int
+
+    def __init__(
+        self,
+        *,
+        gamma: float = 0.2,
+        rho: float = math.radians(20.0),
+        hidden_critic: int = 6,
+        hidden_actor: int = 6,
+        lr_critic: float = 0.1,
+        lr_actor: float = 0.1,
+        critic_iters: int = 5,
+        actor_iters: int = 5,
+        x_scale: Any = None,
+        value_scale: float = 10.0,
+        init_scale: float = 0.3,
+        d0: float = math.radians(5.0),
+        tiers: Mapping[str, Any] | None = None,
+        explore: float = 0.5,
+        epochs: int = 1,
+        seed: int = 0,
+    ) -> None:
+        self._set_params(
+            gamma=gamma, rho=rho, hidden_critic=hidden_critic, hidden_actor=hidden_actor,
+            lr_critic=lr_critic, lr_actor=lr_actor, critic_iters=critic_iters,
+            actor_iters=actor_iters, x_scale=x_scale, value_scale=value_scale,
+            init_scale=init_scale, d0=d0, tiers=None if tiers is None else dict(tiers),
+            explore=explore, epochs=epochs, seed=seed,
+        )
+        if not self.d0 < self.rho:
+            raise ConfigError(f"ADHDP: d0 must be below rho ({self.rho:g}), got {self.d0:g}")
+
+    # --------------------------------------------------------------------------- set-up
+    def new_tier_law(self) -> TierLaw:
+        """A fresh :class:`TierLaw` with this learner's ``tiers`` settings."""
+        return TierLaw(**(self.tiers or {}))
+
+    def initialize(
+        self, state_names: list[str], action_name: str = "d_rad", x_scale: Any = None
+    ) -> ADHDP:
+        """Seeded initial networks for online learning from scratch (``partial_fit`` calls this
+        on first use); ``x_scale`` overrides the configured scales. Returns ``self``."""
+        dx = len(state_names)
+        scale = x_scale if x_scale is not None else self.x_scale
+        xs = np.ones(dx) if scale is None else np.asarray(scale, dtype=np.float64).reshape(-1)
+        if xs.shape != (dx,):
+            raise ConfigError(f"ADHDP: x_scale has {xs.size} entries for {dx} state dimensions")
+        rng = np.random.default_rng(self.seed)
+        s = self.init_scale
+        hc, ha = self.hidden_critic, self.hidden_actor
+        self.critic_ = {
+            "W1": rng.uniform(-s, s, (hc, dx + 1)), "b1": rng.uniform(-s, s, hc),
+            "w2": rng.uniform(-s, s, hc), "b2": np.zeros(1),
+        }
+        p0 = self.d0 / self.rho
+        self.actor_ = {
+            "W1": rng.uniform(-s, s, (ha, dx)), "b1": rng.uniform(-s, s, ha),
+            "w2": rng.uniform(-s, s, ha) * 0.1, "b2": np.array([math.log(p0 / (1.0 - p0))]),
+        }
+        self.x_scale_ = xs
+        self.rng_ = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(1)[0])
+        self.tiers_ = self.new_tier_law()
+        self.n_updates_ = 0
+        self.state_names_ = list(state_names)
+        self.action_names_ = [action_name]
+        self.data_hash_ = "sha256:" + hashlib.sha256(b"adhdp").hexdigest()
+        self.history_: dict[str, list[float]] = {
+            k: [] for k in ("uc", "d", "value", "td_error", "tier", "capped")
+        }
+        return self
+
+    # --------------------------------------------------------------------------- networks
+    def _actor(self, xs: Array) -> tuple[Array, Array]:
+        """d̃ (B,) and hidden activations (B, ha) for scaled states xs (B, dx)."""
+        a = self.actor_
+        h = np.tanh(xs @ a["W1"].T + a["b1"])
+        return _sigmoid(h @ a["w2"] + a["b2"][0]), h
+
+    def _critic(self, xs: Array, ut: Array) -> tuple[Array, Array, Array]:
+        """Q (B,) in value units, hidden activations (B, hc) and inputs (B, dx+1)."""
+        c = self.critic_
+        z = np.column_stack([xs, ut])
+        h = np.tanh(z @ c["W1"].T + c["b1"])
+        return h @ c["w2"] + c["b2"][0], h, z
+
+    def _scaled(self, x: Any, who: str) -> Array:
+        a = np.asarray(x, dtype=np.float64)
+        dx = self.x_scale_.size
+        if a.shape[-1:] != (dx,) or a.ndim > 2:
+            raise ConfigError(f"ADHDP: {who} expects x of shape ({dx},) or (B, {dx}), got {a.shape}")
+        return np.atleast_2d(a) / self.x_scale_
+
+    def predict(self, x: Any) -> Array:
+        """d (rad) for state(s) x: (dx,) -> (1,), (B, dx) -> (B, 1)."""
+        self._check_fitted("predict")
+        a = np.asarray(x, dtype=np.float64)
+        dt, _ = self._actor(self._scaled(a, "predict"))
+        out = (self.rho * dt).reshape(-1, 1)
+        return out[0] if a.ndim == 1 else out
+
+    def explore_action(self, x: Any) -> float:
+        """The width d (rad) to apply online at state x (dx,): the actor's output with Gaussian
+        noise of std ``explore`` on its pre-sigmoid output (seeded; ``explore=0``: ``predict``).
+
+        Exploration keeps the critic's action input varied so that it learns ∂Ṽ/∂d, which the
+        actor's gradient (eq. 12) needs; the paper leaves exploration implicit (its subjects'
+        stride-to-stride variability), the simulator's is smaller."""
+        self._check_fitted("act")
+        xs = self._scaled(np.asarray(x, dtype=np.float64).reshape(-1), "explore_action")
+        p, _ = self._actor(xs)
+        if self.explore == 0.0:
+            return float(self.rho * p[0])
+        logit = math.log(p[0] / (1.0 - p[0])) + self.explore * float(self.rng_.normal())
+        return float(self.rho * _sigmoid(logit))
+
+    def value(self, x: Any, u: Any) -> Array:
+        """Critic Ṽ = Q(x, d) in cost units; x (B, dx), d (B,) rad -> (B,)."""
+        self._check_fitted("evaluate")
+        xs = self._scaled(x, "value")
+        ut = np.asarray(u, dtype=np.float64).reshape(-1) / self.rho
+        q, _, _ = self._critic(xs, ut)
+        return np.asarray(q * self.value_scale, dtype=np.float64)
+
+    @property
+    def uc_(self) -> float:
+        """The current control goal Ū_c (cost units)."""
+        self._check_fitted("read the control goal")
+        return float(self.tiers_.uc)
+
+    # --------------------------------------------------------------------------- learning
+    def partial_fit(self, x: Any, u: Any, cost: float, x_next: Any) -> ADHDP:
+        """Learn from one stride (x = S(k−1), u = d_k rad, cost = r(k), x' = S(k)); see the module
+        docstring for the three steps. Returns ``self``."""
+        xv = np.asarray(x, dtype=np.float64).reshape(-1)
+        xn = np.asarray(x_next, dtype=np.float64).reshape(-1)
+        uv = float(np.asarray(u, dtype=np.float64).reshape(-1)[0])
+        c = float(cost)
+        if not (np.all(np.isfinite(xv)) and np.all(np.isfinite(xn)) and math.isfinite(uv)
+                and math.isfinite(c)):
+            raise DatasetFormatError("ADHDP: partial_fit got non-finite x, u, cost or x_next")
+        if not self.is_fitted:
+            self.initialize([f"x{j}" for j in range(xv.size)])
+        if xv.size != self.x_scale_.size or xn.size != self.x_scale_.size:
+            raise ConfigError(
+                f"ADHDP: partial_fit expects states of {self.x_scale_.size} values, got "
+                f"{xv.size} and {xn.size}"
+            )
+        self._stride(xv, uv, c, xn)
+        return self
+
+    def _stride(self, xv: Array, uv: float, c: float, xn: Array) -> None:
+        step = self.tiers_.step(c)
+        uc = step.uc / self.value_scale
+        xs = (xv / self.x_scale_)[None, :]
+        xns = (xn / self.x_scale_)[None, :]
+        ut = np.array([min(max(uv / self.rho, 0.0), 1.0)])
+        r = c / self.value_scale
+        g = self.gamma
+        cw = self.critic_
+        # critic: semi-gradient descent on E_c = ½ δ² (eq. 8–9)
+        un, _ = self._actor(xns)
+        vn, _, _ = self._critic(xns, un)
+        target = r + g * vn[0]
+        delta0 = math.nan
+        for it in range(self.critic_iters):
+            q, h, z = self._critic(xs, ut)
+            delta = target - q[0]
+            if it == 0:
+                delta0 = delta
+            gh = delta * cw["w2"] * (1.0 - h[0] ** 2)  # −∂E_c/∂(pre-activation)
+            cw["w2"] += self.lr_critic * delta * h[0]
+            cw["b2"] += self.lr_critic * delta
+            cw["W1"] += self.lr_critic * np.outer(gh, z[0])
+            cw["b1"] += self.lr_critic * gh
+        # actor: E_a = ½ (Ṽ(k) − Ū_c(k))² (eq. 12) at x' through the critic
+        aw = self.actor_
+        for _ in range(self.actor_iters):
+            p, ha = self._actor(xns)
+            q, hc, _ = self._critic(xns, p)
+            ea = q[0] - uc
+            dq_du = float(np.sum(cw["w2"] * (1.0 - hc[0] ** 2) * cw["W1"][:, -1]))
+            go = ea * dq_du * p[0] * (1.0 - p[0])  # ∂E_a/∂(actor output pre-sigmoid)
+            gh = go * aw["w2"] * (1.0 - ha[0] ** 2)
+            aw["w2"] -= self.lr_actor * go * ha[0]
+            aw["b2"] -= self.lr_actor * go
+            aw["W1"] -= self.lr_actor * np.outer(gh, xns[0])
+            aw["b1"] -= self.lr_actor * gh
+        self.n_updates_ += 1
+        h = hashlib.sha256(self.data_hash_.encode())
+        h.update(np.array([*xv, uv, c, *xn], dtype="<f8").tobytes())
+        self.data_hash_ = "sha256:" + h.hexdigest()
+        d_next, _ = self._actor(xns)
+        v_next, _, _ = self._critic(xns, d_next)
+        hist = self.history_
+        hist["uc"].append(step.uc)
+        hist["d"].append(float(self.rho * d_next[0]))
+        hist["value"].append(float(v_next[0] * self.value_scale))
+        hist["td_error"].append(float(delta0 * self.value_scale))
+        hist["tier"].append(float(step.tier))
+        hist["capped"].append(float(step.capped))
+
+    def reset_goal(self) -> None:
+        """Restart the control goal (tier law) for a new subject/session; weights are kept."""
+        self._check_fitted("reset the control goal")
+        self.tiers_ = self.new_tier_law()
+
+    def fit(self, data: Any, cost: Any = None) -> ADHDP:
+        """Offline learning from stride tuples with costs (see :func:`as_cost_tuples`): fresh
+        seeded networks, ``epochs`` passes over the tuples in order, the tier law restarted at each
+        episode. Returns ``self``."""
+        ct = as_cost_tuples(data, "ADHDP", cost)
+        if ct.u.shape[1] != 1:
+            raise DatasetFormatError("ADHDP: expected one action column (the width d)")
+        scale = self.x_scale
+        if scale is None:
+            m = np.max(np.abs(np.vstack([ct.x, ct.x_next])), axis=0)
+            scale = np.where(m > 0, m, 1.0)
+        self.initialize(ct.state_names, ct.action_names[0], scale)
+        for _ in range(self.epochs):
+            last = None
+            for i in range(len(ct)):
+                if ct.episode[i] != last:
+                    self.tiers_ = self.new_tier_law()
+                    last = ct.episode[i]
+                self._stride(ct.x[i], float(ct.u[i, 0]), float(ct.cost[i]), ct.x_next[i])
+        return self
+
+    # --------------------------------------------------------------------------- reports
+    def summary(self) -> dict[str, Any]:
+        self._check_fitted("summarise")
+        hist = self.history_
+        return {
+            "learner": type(self).__name__,
+            "strides_learned": int(self.n_updates_),
+            "uc": float(self.tiers_.uc),
+            "tier": int(self.tiers_.tier),
+            "tier_cap_hits": int(self.tiers_.cap_hits),
+            "d_rad": float(hist["d"][-1]) if hist["d"] else None,
+            "td_error_rms": (float(np.sqrt(np.mean(np.square(hist["td_error"]))))
+                             if hist["td_error"] else None),
+        }
+
+    def report_lines(self) -> list[str]:
+        s = self.summary()
+        lines = [repr(self), f"learned from {s['strides_learned']} strides; control goal "
+                 f"Ū_c = {s['uc']:.1f} (tier {s['tier']}, {s['tier_cap_hits']} cap hits)"]
+        if s["d_rad"] is not None:
+            lines.append(f"last width d = {math.degrees(s['d_rad']):.2f} deg; TD error rms "
+                         f"{s['td_error_rms']:.3g} (cost units)")
+        return lines
+
+    # --------------------------------------------------------------------------- persistence
+    def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
+        fields = {
+            "features": {"state": self.state_names_, "action": self.action_names_},
+            "units": {"state": [unit_of(n) for n in self.state_names_],
+                      "action": [unit_of(n) for n in self.action_names_]},
+            "normaliser": {"x_scale": self.x_scale_.tolist(), "rho": self.rho,
+                           "value_scale": self.value_scale},
+            "data_hash": self.data_hash_,
+            "evaluation": "td0-semi-gradient",
+            "n_updates": int(self.n_updates_),
+            "tier_state": self.tiers_.state(),
+            "tier_config": self.tiers_.config(),
+            "rng_state": self.rng_.bit_generator.state,
+        }
+        arrays: dict[str, NDArray[Any]] = {"x_scale": self.x_scale_}
+        for net, w in (("critic", self.critic_), ("actor", self.actor_)):
+            for k, v in w.items():
+                arrays[f"{net}.{k}"] = v
+        return fields, arrays
+
+    @classmethod
+    def _restore(
+        cls, config: dict[str, Any], doc: Mapping[str, Any], arrays: Mapping[str, NDArray[Any]]
+    ) -> ADHDP:
+        obj = cls(**config)
+        names = list(doc["features"]["state"])
+        obj.initialize(names, str(doc["features"]["action"][0]), np.asarray(arrays["x_scale"]))
+        for net, w in (("critic", obj.critic_), ("actor", obj.actor_)):
+            for k in list(w):
+                a = np.asarray(arrays[f"{net}.{k}"], dtype=np.float64)
+                if a.shape != w[k].shape:
+                    raise ValueError(f"{net}.{k} has shape {a.shape}, expected {w[k].shape}")
+                w[k] = a.copy()
+        obj.tiers_.set_state(dict(doc["tier_state"]))
+        obj.n_updates_ = int(doc["n_updates"])
+        obj.rng_.bit_generator.state = dict(doc["rng_state"])
+        obj.data_hash_ = str(doc["data_hash"])
+        return obj
