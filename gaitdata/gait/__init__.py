@@ -30,7 +30,13 @@ from gaitdata.gait.events import (
 )
 from gaitdata.gait.fsm import fsm_from_codes, fsm_phases
 from gaitdata.gait.normalize import normalize_cycle, normalize_cycles
-from gaitdata.gait.phase import AdaptiveOscillatorPool, linear_phase, oscillator_phase, wrap_to_pi
+from gaitdata.gait.phase import (
+    AdaptiveOscillatorBank,
+    AdaptiveOscillatorPool,
+    linear_phase,
+    oscillator_phase,
+    wrap_to_pi,
+)
 from gaitdata.gait.segment import cycle_curves, episode_events, logged_events, segment
 from gaitdata.gait.targets import (
     control_point_errors,
@@ -44,6 +50,7 @@ from gaitdata.gait.targets import (
 
 __all__ = [
     "BOUNDARY_FRAMES",
+    "AdaptiveOscillatorBank",
     "AdaptiveOscillatorPool",
     "EventMatch",
     "GaitEvents",

@@ -26,7 +26,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
 
-__all__ = ["AdaptiveOscillatorPool", "linear_phase", "oscillator_phase", "wrap_to_pi"]
+__all__ = [
+    "AdaptiveOscillatorBank",
+    "AdaptiveOscillatorPool",
+    "linear_phase",
+    "oscillator_phase",
+    "wrap_to_pi",
+]
 
 TWO_PI = 2.0 * math.pi
 
@@ -119,6 +125,84 @@ class AdaptiveOscillatorPool:
     def freq_hz(self) -> float:
         """Current stride-frequency estimate ω/2π in Hz."""
         return self.omega / TWO_PI
+
+
+class AdaptiveOscillatorBank:
+    """E independent :class:`AdaptiveOscillatorPool` estimators advanced in lock step (numpy).
+
+    The same equations, gains and order of operations as the pool (one per walker of a batched
+    simulator); :meth:`update` takes ``samples`` (E,), ``dt`` s and ``heel_strike`` (E,) bool and
+    returns φ_a (E,) in [0, 2π). State arrays: ``phi`` (E, m), ``omega`` (E,), ``alpha`` (E, m),
+    ``theta0`` (E,), ``phi_e`` (E,). ``freq_hz`` may be a scalar or (E,).
+    """
+
+    def __init__(
+        self,
+        n: int,
+        *,
+        m: int = 6,
+        freq_hz: float | ArrayLike = 1.0,
+        nu_phi: float | None = None,
+        nu_omega: float = 20.0,
+        eta: float = 2.0,
+        tau_align_s: float = 0.5,
+    ) -> None:
+        f = np.broadcast_to(np.asarray(freq_hz, dtype=np.float64), (int(n),)).copy()
+        if n < 1:
+            raise ConfigError(f"n: expected at least one estimator, got {n!r}")
+        if np.any(~(f > 0)):
+            raise ConfigError("freq_hz: expected positive stride frequencies in Hz")
+        # validates the gains exactly as the scalar pool does
+        ref = AdaptiveOscillatorPool(m=m, freq_hz=float(f[0]), nu_phi=nu_phi, nu_omega=nu_omega,
+                                     eta=eta, tau_align_s=tau_align_s)
+        self.n, self.m = int(n), ref.m
+        self.nu_omega, self.nu_phi, self.eta, self.tau_align_s = (
+            ref.nu_omega, ref.nu_phi, ref.eta, ref.tau_align_s)
+        self.omega = TWO_PI * f
+        self.phi = np.zeros((self.n, self.m))
+        self.alpha = np.full((self.n, self.m), 1e-3)
+        self.theta0 = np.zeros(self.n)
+        self.phi_e = np.zeros(self.n)
+        self._target_e = np.zeros(self.n)
+        self._has_target = np.zeros(self.n, dtype=bool)
+        self._started = False
+        self._harm = np.arange(1, self.m + 1, dtype=np.float64)
+
+    def estimate(self) -> NDArray[np.float64]:
+        """θ̄ of eq. (2) per estimator, (E,)."""
+        return np.asarray(self.theta0 + np.sum(self.alpha * np.sin(self.phi), axis=1))
+
+    def update(
+        self, samples: ArrayLike, dt: float, heel_strike: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """Advance every estimator by one sample; returns φ_a (E,) in [0, 2π) (eq. 3)."""
+        x = np.asarray(samples, dtype=np.float64)
+        if not self._started:
+            self.theta0 = x.copy()
+            self._started = True
+        f = x - self.estimate()
+        norm = np.sum(np.abs(self.alpha), axis=1)
+        norm = np.where(norm == 0.0, 1e-12, norm)
+        c1 = np.cos(self.phi[:, 0])
+        p = self.phi
+        self.alpha = self.alpha + dt * self.eta * f[:, None] * np.sin(p)
+        self.phi = (p + dt * (self._harm[None, :] * self.omega[:, None]
+                              + self.nu_phi * f[:, None] * np.cos(p) / norm[:, None])) % TWO_PI
+        self.omega = np.maximum(1e-3, self.omega + dt * self.nu_omega * f * c1 / norm)
+        self.theta0 = self.theta0 + dt * self.eta * f
+        if heel_strike is not None:
+            hs = np.asarray(heel_strike, dtype=bool)
+            self._target_e = np.where(hs, self.phi[:, 0], self._target_e)
+            self._has_target |= hs
+        gain = 1.0 - math.exp(-dt / self.tau_align_s)
+        moved = (self.phi_e + gain * wrap_to_pi(self._target_e - self.phi_e)) % TWO_PI
+        self.phi_e = np.where(self._has_target, moved, self.phi_e)
+        return np.asarray((self.phi[:, 0] - self.phi_e) % TWO_PI)
+
+    @property
+    def freq_hz(self) -> NDArray[np.float64]:
+        """Current stride-frequency estimates ω/2π in Hz, (E,)."""
+        return np.asarray(self.omega / TWO_PI)
 
 
 def oscillator_phase(

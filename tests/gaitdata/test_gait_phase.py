@@ -74,3 +74,22 @@ def test_bad_oscillator_parameters() -> None:
     assert len(ei.value.problems) == 3
     with pytest.raises(ConfigError, match="heel_strike"):
         oscillator_phase(np.zeros(5), 0.01, np.zeros(4, dtype=bool))
+
+
+def test_oscillator_bank_equals_independent_pools() -> None:
+    from gaitdata.gait import AdaptiveOscillatorBank
+
+    walks = [knee_walk(np.full(800, f), noise=np.deg2rad(0.5), seed=i)
+             for i, f in enumerate((0.9, 1.0, 1.2))]
+    freqs = np.array([0.8, 1.0, 1.1])
+    bank = AdaptiveOscillatorBank(3, freq_hz=freqs, tau_align_s=0.3)
+    pools = [AdaptiveOscillatorPool(freq_hz=float(f), tau_align_s=0.3) for f in freqs]
+    for k in range(800):
+        x = np.array([w[0][k] for w in walks])
+        hs = np.array([w[1][k] for w in walks])
+        got = bank.update(x, 1.0 / FPS, hs)
+        want = [p.update(float(x[i]), 1.0 / FPS, bool(hs[i])) for i, p in enumerate(pools)]
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bank.freq_hz, [p.freq_hz for p in pools], rtol=1e-12)
+    with pytest.raises(ConfigError, match="freq_hz"):
+        AdaptiveOscillatorBank(2, freq_hz=[1.0, -1.0])

@@ -1,0 +1,332 @@
+"""The gait-training protocol of papers/rl-aan-gait-training-adhdp.txt (Sec. IV) on ``ankle-aan``.
+
+Every simulated subject walks: a ramp-up (``ramp_s``, transparent) before each trial; baseline B
+(transparent); the target of eq. 4 from B's last ``analysis_s`` (the subject's natural pattern,
+binned by the estimated phase); training T1…Tn with the AAN controller on (the policy sets d each
+stride and, with ``online``, learns stride by stride: ``partial_fit`` then ``explore_action``);
+post P (transparent). B and P are analysed over their last ``analysis_s``: per stride
+S = [e_φ, e_p, e_rms] against the subject's target, per subject the mean of |e_φ|, |e_p| and e_rms,
+and per metric a Wilcoxon rank-sum test of the subjects' B means against their P means (the
+paper's test, ``scipy.stats.ranksums``).
+
+A *control group* — the same subjects with ``motor_learning`` off (no slow, retained learning) —
+runs the same protocol in the same batch; its B→P change is the check that an effect comes from
+the subject model and not from the metric code.
+
+The lag of d behind Ū_c: per learning subject and training trial, the lag (strides, 0 … 40) that
+maximises the normalised cross-correlation of d(k) with Ū_c(k − lag) (both mean-removed); the
+summary gives the median over subjects and trials.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gaitdata.ankle import STATE_NAMES, STATE_SCALE
+from gaitdata.errors import ConfigError
+from replay.sims.ankle_aan import (
+    AnkleAANBatch,
+    AnkleSimConfig,
+    Walk,
+    natural_pattern,
+    stride_states,
+)
+
+__all__ = ["ProtocolResult", "TrialStats", "cross_correlation_lag", "run_protocol"]
+
+Array = NDArray[np.float64]
+_DEG = 180.0 / math.pi
+MAX_LAG = 40
+
+
+def cross_correlation_lag(lead: Array, follow: Array, max_lag: int = MAX_LAG) -> int | None:
+    """The lag L in [0, max_lag] maximising corr(follow[k], lead[k − L]) (mean-removed, normalised
+    per overlap); ``None`` when a series is constant or too short."""
+    a = np.asarray(lead, dtype=np.float64)
+    b = np.asarray(follow, dtype=np.float64)
+    best, best_lag = -np.inf, None
+    for lag in range(0, min(max_lag, a.size - 10) + 1):
+        x = a[: a.size - lag]
+        y = b[lag:]
+        x = x - x.mean()
+        y = y - y.mean()
+        den = math.sqrt(float(x @ x) * float(y @ y))
+        if den == 0.0:
+            continue
+        c = float(x @ y) / den
+        if c > best:
+            best, best_lag = c, lag
+    return best_lag
+
+
+class _Controller:
+    """The per-walker AAN controller of the T trials: one policy per walker."""
+
+    def __init__(self, policies: list[Any], online: bool) -> None:
+        self.policies = policies
+        self.online = online
+        n = len(policies)
+        self.prev: list[Array | None] = [None] * n
+        self.d_used = [math.nan] * n
+        self.uc: list[list[float]] = [[] for _ in range(n)]
+        self.tier: list[list[int]] = [[] for _ in range(n)]
+        self.capped: list[list[bool]] = [[] for _ in range(n)]
+        self.laws = [p.new_tier_law() if hasattr(p, "new_tier_law") and not online else None
+                     for p in policies]
+
+    def new_trial(self) -> None:
+        self.prev = [None] * len(self.policies)
+
+    def _act(self, i: int, s: Array) -> float:
+        pol = self.policies[i]
+        if self.online and hasattr(pol, "explore_action"):
+            return float(pol.explore_action(s))
+        return float(np.asarray(pol.predict(s), dtype=np.float64).reshape(-1)[0])
+
+    def start(self, i: int) -> float:
+        s = self.prev[i] if self.prev[i] is not None else np.zeros(len(STATE_NAMES))
+        self.d_used[i] = self._act(i, s)
+        return self.d_used[i]
+
+    def stride(self, i: int, state: Array, cost: float) -> float:
+        pol = self.policies[i]
+        prev = self.prev[i]
+        if self.online and hasattr(pol, "partial_fit"):
+            if prev is not None:
+                pol.partial_fit(prev, self.d_used[i], cost, state)
+                h = pol.history_
+                self.uc[i].append(float(h["uc"][-1]))
+                self.tier[i].append(int(h["tier"][-1]))
+                self.capped[i].append(bool(h["capped"][-1]))
+            else:
+                self.uc[i].append(math.nan)
+                self.tier[i].append(0)
+                self.capped[i].append(False)
+        else:
+            law = self.laws[i]
+            if law is not None:
+                st = law.step(cost)
+                self.uc[i].append(st.uc)
+                self.tier[i].append(st.tier)
+                self.capped[i].append(st.capped)
+            else:
+                self.uc[i].append(math.nan)
+                self.tier[i].append(0)
+                self.capped[i].append(False)
+        self.prev[i] = state
+        self.d_used[i] = self._act(i, state)
+        return self.d_used[i]
+
+
+@dataclass
+class TrialStats:
+    """Safety and estimator numbers of one walk: per walker max |τ| (N·m), ankle min / max (rad),
+    rms phase error (fraction of the cycle), all-finite flag."""
+
+    name: str
+    max_torque_nm: Array
+    ankle_min_rad: Array
+    ankle_max_rad: Array
+    phase_rms: Array
+    finite: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, name: str, w: Walk, skip_s: float = 0.0) -> TrialStats:
+        a = int(round(skip_s / w.dt_s))
+        th = w.theta_rad[:, a:]
+        pe = w.phase_error()[:, a:]
+        return cls(
+            name=name,
+            max_torque_nm=np.nanmax(np.abs(w.torque_nm), axis=1),
+            ankle_min_rad=np.nanmin(th, axis=1),
+            ankle_max_rad=np.nanmax(th, axis=1),
+            phase_rms=np.sqrt(np.nanmean(pe**2, axis=1)),
+            finite=np.all(np.isfinite(w.theta_rad) & np.isfinite(w.phase_rad), axis=1),
+        )
+
+
+@dataclass
+class ProtocolResult:
+    """Everything the report needs. Walkers 0…N−1 learn, N…2N−1 are the control group (same
+    subjects, no motor learning). ``strides[trial][walker]`` per-stride rows
+    (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped) — d/uc NaN in B and P."""
+
+    n_subjects: int
+    subject_ids: list[int]
+    trials: list[str]
+    config: AnkleSimConfig
+    strides: dict[str, list[Array]]
+    stats: list[TrialStats]
+    targets: Array
+    natural: Array
+    walks: dict[str, Walk] = field(default_factory=dict)
+
+    # -- group metrics
+    def means(self, trial: str, group: str = "learning") -> Array:
+        """Per subject mean (|e_φ|, |e_p|, e_rms) SI over the analysed strides, (N, 3)."""
+        rows = self._group(trial, group)
+        return np.array([np.abs(r[:, :3]).mean(axis=0) if r.size else np.full(3, np.nan)
+                         for r in rows])
+
+    def _group(self, trial: str, group: str) -> list[Array]:
+        n = self.n_subjects
+        rows = self.strides[trial]
+        return rows[:n] if group == "learning" else rows[n:]
+
+    def p_values(self, group: str = "learning") -> dict[str, float]:
+        """Wilcoxon rank-sum p per metric, B means against P means of the group's subjects."""
+        from scipy.stats import ranksums
+
+        b, p = self.means("B", group), self.means("P", group)
+        out = {}
+        for j, name in enumerate(("e_phi", "e_p", "e_rms")):
+            out[name] = float(ranksums(b[:, j], p[:, j]).pvalue)
+        return out
+
+    def lags(self) -> list[int]:
+        """Per learning subject and training trial: the lag of d behind Ū_c (strides)."""
+        out = []
+        for t in self.trials:
+            if not t.startswith("T"):
+                continue
+            for r in self._group(t, "learning"):
+                ok = np.isfinite(r[:, 5]) & np.isfinite(r[:, 4])
+                lag = cross_correlation_lag(r[ok, 5], r[ok, 4])
+                if lag is not None:
+                    out.append(lag)
+        return out
+
+    def tier_cap_hits(self) -> int:
+        """Strides of the learning group where a tier ceiling held Ū_c (over all T trials)."""
+        return int(sum(int(np.nansum(r[:, 7])) for t in self.trials if t.startswith("T")
+                       for r in self._group(t, "learning")))
+
+    def summary(self) -> dict[str, Any]:
+        """The issue's report summary (ep in degrees: mean over subjects of the mean |e_p|)."""
+        lags = self.lags()
+        has_control = len(self.strides["B"]) > self.n_subjects
+
+        def control(trial: str) -> float | None:
+            if not has_control:
+                return None
+            return float(np.mean(self.means(trial, "control")[:, 1]) * _DEG)
+
+        return {
+            "subjects": self.n_subjects,
+            "lag_strides": float(np.median(lags)) if lags else None,
+            "tier_cap_hits": self.tier_cap_hits(),
+            "ep_B_mean": float(np.mean(self.means("B")[:, 1]) * _DEG),
+            "ep_P_mean": float(np.mean(self.means("P")[:, 1]) * _DEG),
+            "p_ep": self.p_values()["e_p"],
+            "control_ep_B_mean": control("B"),
+            "control_ep_P_mean": control("P"),
+        }
+
+
+def _rows(states: Array, extra: Array | None = None) -> Array:
+    from gaitdata.ankle import stride_cost
+
+    n = states.shape[0]
+    out = np.full((n, 8), np.nan)
+    out[:, :3] = states
+    out[:, 3] = stride_cost(states) if n else []
+    if extra is not None:
+        out[:, 4:] = extra
+    return out
+
+
+def run_protocol(
+    policy: Any,
+    *,
+    n_subjects: int = 8,
+    seed: int = 0,
+    config: AnkleSimConfig | None = None,
+    subjects: Sequence[int] | None = None,
+    control: bool = True,
+    keep_walks: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> ProtocolResult:
+    """Run B, T1…Tn, P for ``n_subjects`` learning subjects (+ the control group).
+
+    ``policy``: a learner whose ``predict(S) -> d`` (rad) sets the width; an ADHDP additionally
+    learns online (``config.online``). Each walker gets its own deep copy; an unfitted ADHDP is
+    initialised (seeded) with the ankle state names and :data:`gaitdata.ankle.STATE_SCALE`.
+    ``keep_walks`` keeps the sample arrays (recording bags). Returns a :class:`ProtocolResult`.
+    """
+    cfg = config if config is not None else AnkleSimConfig()
+    if n_subjects < 1:
+        raise ConfigError(f"ankle-aan: n_subjects must be >= 1, got {n_subjects}")
+    ids = list(range(n_subjects)) if subjects is None else [int(s) for s in subjects]
+    if len(ids) != n_subjects:
+        raise ConfigError(f"ankle-aan: {len(ids)} subject ids for {n_subjects} subjects")
+    groups = [True] * n_subjects + ([False] * n_subjects if control else [])
+    walker_ids = ids + (ids if control else [])
+    n = len(walker_ids)
+    if not getattr(policy, "is_fitted", True) and hasattr(policy, "initialize"):
+        policy = copy.deepcopy(policy).initialize(list(STATE_NAMES), "d_rad", list(STATE_SCALE))
+    policies = [copy.deepcopy(policy) for _ in range(n)]
+    for p in policies:
+        if cfg.online and hasattr(p, "reset_goal"):
+            p.reset_goal()
+    batch = AnkleAANBatch(n, seed=seed, config=cfg, subjects=walker_ids, motor_learning=groups)
+    ctl = _Controller(policies, cfg.online)
+    trials = ["B"] + [f"T{j + 1}" for j in range(cfg.n_train)] + ["P"]
+    strides: dict[str, list[Array]] = {}
+    stats: list[TrialStats] = []
+    walks: dict[str, Walk] = {}
+    say = progress or (lambda _msg: None)
+    first_b = int(round((cfg.baseline_s - cfg.analysis_s) / cfg.dt_s))
+    first_p = int(round((cfg.post_s - cfg.analysis_s) / cfg.dt_s))
+    targets = np.empty((n, 101))
+    natural = np.empty((n, 101))
+    for trial in trials:
+        say(f"ramp-up before {trial}")
+        ramp = batch.walk(cfg.ramp_s)
+        stats.append(TrialStats.of(f"ramp-{trial}", ramp, skip_s=cfg.ramp_s / 2
+                                   if trial == "B" else 0.0))
+        if keep_walks:
+            walks[f"ramp-{trial}"] = ramp
+        say(f"trial {trial}")
+        if trial in ("B", "P"):
+            w = batch.walk(cfg.baseline_s if trial == "B" else cfg.post_s)
+            first = first_b if trial == "B" else first_p
+            if trial == "B":
+                natural = np.stack([natural_pattern(w.phase_rad[i], w.theta_rad[i], first)
+                                    for i in range(n)])
+                targets = batch.set_target(natural)
+            strides[trial] = [
+                _rows(stride_states(w.phase_rad[i], w.theta_rad[i], w.heel_strikes[i],
+                                    targets[i], cfg.toe_off_frac, first)[0])
+                for i in range(n)
+            ]
+        else:
+            before = [len(u) for u in ctl.uc]
+            ctl.new_trial()
+            w = batch.walk(cfg.train_s, assist=True, controller=ctl)
+            log = w.strides
+            walker = np.asarray(log.walker, dtype=np.int64)
+            st = np.asarray(log.state, dtype=np.float64).reshape(-1, 3)
+            dd = np.asarray(log.d_rad, dtype=np.float64)
+            rows = []
+            for i in range(n):
+                m = walker == i
+                uc = np.asarray(ctl.uc[i][before[i]:], dtype=np.float64)
+                tier = np.asarray(ctl.tier[i][before[i]:], dtype=np.float64)
+                cap = np.asarray(ctl.capped[i][before[i]:], dtype=np.float64)
+                extra = np.column_stack([dd[m], uc, tier, cap])
+                rows.append(_rows(st[m], extra))
+            strides[trial] = rows
+        stats.append(TrialStats.of(trial, w))
+        if keep_walks:
+            walks[trial] = w
+    return ProtocolResult(
+        n_subjects=n_subjects, subject_ids=ids, trials=trials, config=cfg, strides=strides,
+        stats=stats, targets=targets, natural=natural, walks=walks,
+    )
