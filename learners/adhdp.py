@@ -229,7 +229,7 @@ class ADHDP(Learner):
         init_scale: float = 0.3,
         d0: float = math.radians(5.0),
         tiers: Mapping[str, Any] | None = None,
-        explore: float = 0.5,
+        explore: float = 0.3,
         epochs: int = 1,
         seed: int = 0,
     ) -> None:

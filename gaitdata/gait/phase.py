@@ -180,14 +180,15 @@ class AdaptiveOscillatorBank:
         if not self._started:
             self.theta0 = x.copy()
             self._started = True
-        f = x - self.estimate()
-        norm = np.sum(np.abs(self.alpha), axis=1)
-        norm = np.where(norm == 0.0, 1e-12, norm)
-        c1 = np.cos(self.phi[:, 0])
         p = self.phi
-        self.alpha = self.alpha + dt * self.eta * f[:, None] * np.sin(p)
+        sin_p, cos_p = np.sin(p), np.cos(p)
+        f = x - (self.theta0 + (self.alpha * sin_p).sum(axis=1))
+        norm = np.abs(self.alpha).sum(axis=1)
+        norm[norm == 0.0] = 1e-12
+        c1 = cos_p[:, 0]
+        self.alpha = self.alpha + (dt * self.eta) * f[:, None] * sin_p
         self.phi = (p + dt * (self._harm[None, :] * self.omega[:, None]
-                              + self.nu_phi * f[:, None] * np.cos(p) / norm[:, None])) % TWO_PI
+                              + self.nu_phi * f[:, None] * cos_p / norm[:, None])) % TWO_PI
         self.omega = np.maximum(1e-3, self.omega + dt * self.nu_omega * f * c1 / norm)
         self.theta0 = self.theta0 + dt * self.eta * f
         if heel_strike is not None:

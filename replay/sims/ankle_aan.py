@@ -99,8 +99,8 @@ class AnkleSimConfig:
     fsr_noise: float = 0.03
     limb_tau_s: float = 0.03
     stiffness_nm_per_rad: float = 12.0
-    impairment_deg: tuple[float, float] = (4.0, 7.0)
-    capacity_deg: tuple[float, float] = (3.0, 5.0)
+    impairment_deg: tuple[float, float] = (6.0, 10.0)
+    capacity_deg: tuple[float, float] = (4.0, 7.0)
     fast_retention: float = 0.9
     fast_rate: float = 0.03
     slow_retention: float = 0.999
@@ -558,9 +558,9 @@ class AnkleAANBatch:
 def _heel_load(psi: Array, stance_frac: float) -> Array:
     """Heel insole load (fraction of body weight): rises over the first 2 % of the cycle, falls
     around heel off (half the stance), zero in swing."""
-    rise = np.clip(psi / 0.02, 0.0, 1.0)
+    rise = np.minimum(psi / 0.02, 1.0)
     off = 0.55 * stance_frac
-    fall = np.clip((off + 0.05 - psi) / 0.1, 0.0, 1.0)
+    fall = np.maximum(np.minimum((off + 0.05 - psi) / 0.1, 1.0), 0.0)
     return np.asarray(rise * fall)
 
 

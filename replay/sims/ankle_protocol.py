@@ -46,11 +46,17 @@ _DEG = 180.0 / math.pi
 MAX_LAG = 40
 
 
-def cross_correlation_lag(lead: Array, follow: Array, max_lag: int = MAX_LAG) -> int | None:
+def cross_correlation_lag(
+    lead: Array, follow: Array, max_lag: int = MAX_LAG, *, difference: bool = True
+) -> int | None:
     """The lag L in [0, max_lag] maximising corr(follow[k], lead[k − L]) (mean-removed, normalised
-    per overlap); ``None`` when a series is constant or too short."""
+    per overlap); with ``difference`` on the stride-to-stride changes of both series (the response
+    of ``follow`` to changes of ``lead``, insensitive to slow common drifts). ``None`` when a series
+    is constant or too short."""
     a = np.asarray(lead, dtype=np.float64)
     b = np.asarray(follow, dtype=np.float64)
+    if difference:
+        a, b = np.diff(a), np.diff(b)
     best, best_lag = -np.inf, None
     for lag in range(0, min(max_lag, a.size - 10) + 1):
         x = a[: a.size - lag]
@@ -78,6 +84,7 @@ class _Controller:
         self.uc: list[list[float]] = [[] for _ in range(n)]
         self.tier: list[list[int]] = [[] for _ in range(n)]
         self.capped: list[list[bool]] = [[] for _ in range(n)]
+        self.d_actor: list[list[float]] = [[] for _ in range(n)]
         self.laws = [p.new_tier_law() if hasattr(p, "new_tier_law") and not online else None
                      for p in policies]
 
@@ -122,6 +129,7 @@ class _Controller:
                 self.capped[i].append(False)
         self.prev[i] = state
         self.d_used[i] = self._act(i, state)
+        self.d_actor[i].append(float(np.asarray(pol.predict(state)).reshape(-1)[0]))
         return self.d_used[i]
 
 
@@ -156,7 +164,9 @@ class TrialStats:
 class ProtocolResult:
     """Everything the report needs. Walkers 0…N−1 learn, N…2N−1 are the control group (same
     subjects, no motor learning). ``strides[trial][walker]`` per-stride rows
-    (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped) — d/uc NaN in B and P."""
+    (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped, d_actor_rad) — d/uc NaN in B and
+    P; d_rad is the width applied during the stride (with exploration), uc and d_actor_rad the
+    control goal and the actor's own output after the stride's update."""
 
     n_subjects: int
     subject_ids: list[int]
@@ -191,14 +201,15 @@ class ProtocolResult:
         return out
 
     def lags(self) -> list[int]:
-        """Per learning subject and training trial: the lag of d behind Ū_c (strides)."""
+        """Per learning subject and training trial: the lag (strides) of the actor's d behind Ū_c,
+        from the cross-correlation of their stride-to-stride changes."""
         out = []
         for t in self.trials:
             if not t.startswith("T"):
                 continue
             for r in self._group(t, "learning"):
-                ok = np.isfinite(r[:, 5]) & np.isfinite(r[:, 4])
-                lag = cross_correlation_lag(r[ok, 5], r[ok, 4])
+                ok = np.isfinite(r[:, 5]) & np.isfinite(r[:, 8])
+                lag = cross_correlation_lag(r[ok, 5], r[ok, 8])
                 if lag is not None:
                     out.append(lag)
         return out
@@ -234,7 +245,7 @@ def _rows(states: Array, extra: Array | None = None) -> Array:
     from gaitdata.ankle import stride_cost
 
     n = states.shape[0]
-    out = np.full((n, 8), np.nan)
+    out = np.full((n, 9), np.nan)
     out[:, :3] = states
     out[:, 3] = stride_cost(states) if n else []
     if extra is not None:
@@ -320,7 +331,8 @@ def run_protocol(
                 uc = np.asarray(ctl.uc[i][before[i]:], dtype=np.float64)
                 tier = np.asarray(ctl.tier[i][before[i]:], dtype=np.float64)
                 cap = np.asarray(ctl.capped[i][before[i]:], dtype=np.float64)
-                extra = np.column_stack([dd[m], uc, tier, cap])
+                da = np.asarray(ctl.d_actor[i][before[i]:], dtype=np.float64)
+                extra = np.column_stack([dd[m], uc, tier, cap, da])
                 rows.append(_rows(st[m], extra))
             strides[trial] = rows
         stats.append(TrialStats.of(trial, w))
