@@ -397,6 +397,7 @@ class AnkleAANBatch:
                 for occ, sid in self._occurrences()]
         self._noise = _Noise(rngs, 5)
         self.true_strides = 0
+        self._at_heel_strike = False
 
     def _occurrences(self) -> list[tuple[int, int]]:
         seen: dict[int, int] = {}
@@ -429,12 +430,19 @@ class AnkleAANBatch:
         *,
         assist: bool = False,
         controller: StrideController | None = None,
+        max_strides: int | None = None,
     ) -> Walk:
         """Walk ``duration_s`` seconds, transparent or with the orthosis assisting (then a
-        target must be set and ``controller`` gives d per stride). Returns the samples."""
+        target must be set and ``controller`` gives d per stride). Returns the samples.
+
+        ``max_strides`` (one walker only, assist mode): stop at the heel strike that completes
+        that many logged strides; the next assisting walk then starts on that stride boundary
+        (the gymnasium Env steps one stride at a time this way)."""
         cfg = self.config
         if assist and (self.target is None or controller is None):
             raise ConfigError("ankle-aan: assist mode needs set_target(...) and a controller")
+        if max_strides is not None and (self.n != 1 or not assist):
+            raise ConfigError("ankle-aan: max_strides needs one walker in assist mode")
         n_steps = int(round(duration_s / cfg.dt_s))
         e = self.n
         dt = cfg.dt_s
@@ -450,6 +458,11 @@ class AnkleAANBatch:
             assert controller is not None
             for i in range(e):
                 d[i] = controller.start(i)
+            if self._at_heel_strike:
+                started[:] = True
+                last_hs[:] = 0
+        self._at_heel_strike = False
+        stop = False
         deadband = cfg.deadband_deg * _DEG
         motor_sd = cfg.motor_noise_deg * _DEG
         sensor_sd = cfg.sensor_noise_deg * _DEG
@@ -522,6 +535,13 @@ class AnkleAANBatch:
                         d[i] = controller.stride(int(i), s, c)
                     started[i] = True
                     last_hs[i] = k
+                if max_strides is not None and len(log.walker) >= max_strides:
+                    stop = True
+            if stop:
+                n_steps = k + 1
+                self._at_heel_strike = True
+                rec = {key: v[:, : k + 1] for key, v in rec.items()}
+                break
         self.t_samples += n_steps
         return Walk(
             dt_s=dt, assist=assist, theta_rad=rec["theta"], phase_rad=rec["phase"],
