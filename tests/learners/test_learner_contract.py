@@ -50,6 +50,17 @@ def _arrays(seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return x, u, x @ np.array([[0.5, 0.1], [0.0, 0.4]]).T + u @ rng.normal(size=(3, 2)) * 0.5
 
 
+def _strides(seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Stride tuples (x = S, u = d rad, cost, x' = S') of a toy subject whose error grows with d."""
+    rng = np.random.default_rng(seed)
+    n = 40
+    x = rng.normal(0.0, 0.03, (n, 3))
+    u = rng.uniform(0.01, 0.33, (n, 1))
+    xn = np.column_stack([rng.normal(0, 0.02, n), -0.02 - 0.1 * u[:, 0], 0.02 + 0.05 * u[:, 0]])
+    cost = 1e4 * xn[:, 0] ** 2 + 3282 * 1.5 * (xn[:, 1] ** 2 + xn[:, 2] ** 2)
+    return x, u, cost, xn
+
+
 @dataclass
 class Case:
     make: Callable[[], learners.Learner]
@@ -73,6 +84,21 @@ _QPI_BAD: list[tuple[dict[str, Any], str]] = [
 ]
 
 CASES: dict[str, Case] = {
+    "ADHDP": Case(
+        make=lambda: learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=2, seed=3),
+        data=_strides,
+        states=lambda: np.random.default_rng(7).normal(0.0, 0.03, (6, 3)),
+        out_dim=1,
+        bad_configs=[
+            ({"gamma": 1.0}, "ADHDP: gamma must be in (0, 1), got 1.0"),
+            ({"hidden_critic": 0}, "ADHDP: hidden_critic must be an integer in [1, 256], got 0"),
+            ({"x_scale": [1.0, -1.0, 1.0]}, "ADHDP: x_scale must be None or a vector of positive scales"),  # noqa: E501
+            ({"tiers": {"beta_up": -1.0}}, "ADHDP: tiers must be valid tier-law settings"),
+            ({"tiers": {"zeta1": 3}}, "ADHDP: tiers must be None or a mapping with keys from"),
+            ({"explore": -0.1}, "ADHDP: explore must be in [0, inf), got -0.1"),
+            ({"d0": 1.0}, "ADHDP: d0 must be below rho"),
+        ],
+    ),
     "QuadraticPolicyIteration": Case(
         make=lambda: learners.QuadraticPolicyIteration(action_bounds=[[-0.3, 0.3]] * 3),
         data=_arrays,

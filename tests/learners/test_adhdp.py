@@ -1,0 +1,156 @@
+"""ADHDP (eq. 8–9, 12–13): TD error and gradients against hand/numeric answers, exact resumption
+from a saved artifact, offline fit from tuples with a cost, and online tracking of the goal."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import learners
+from gaitdata.errors import DatasetFormatError
+from gaitdata.tuples import TupleSet
+
+XS = [0.05, 0.05, 0.05]
+
+
+def _plant(d: float, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """A toy subject: the peak error grows with the width d (rad); cost in deg² units."""
+    ep = math.radians(4.0) * (d / math.radians(20.0)) ** 0.7 + math.radians(0.3) * rng.normal()
+    s = np.array([0.01 * rng.normal(), -abs(ep), abs(ep) * 0.6])
+    return s, float(1e4 * s[0] ** 2 + 1.5 * math.degrees(s[1]) ** 2 + 1.5 * math.degrees(s[2]) ** 2)
+
+
+def _online(model: learners.ADHDP, n: int, seed: int = 0) -> learners.ADHDP:
+    rng = np.random.default_rng(seed)
+    if not model.is_fitted:
+        model.initialize(["e_phi", "e_p_rad", "e_rms_rad"], x_scale=XS)
+    x = np.zeros(3)
+    d = model.explore_action(x)
+    for _ in range(n):
+        xn, c = _plant(d, rng)
+        model.partial_fit(x, d, c, xn)
+        x, d = xn, model.explore_action(xn)
+    return model
+
+
+def test_td_error_is_eq9_and_the_output_is_rho_sigmoid() -> None:
+    m = learners.ADHDP(x_scale=XS, critic_iters=1, actor_iters=0).initialize(
+        ["a", "b", "c"], x_scale=XS)
+    x, xn = np.array([0.01, -0.02, 0.03]), np.array([0.0, -0.04, 0.02])
+    u, r = math.radians(6.0), 12.5
+    v_prev = m.value(x[None], [u])[0]
+    v_next = m.value(xn[None], m.predict(xn))[0]
+    m.partial_fit(x, u, r, xn)
+    assert m.history_["td_error"][0] == pytest.approx(r + 0.2 * v_next - v_prev, rel=1e-12)
+    a = m.actor_
+    h = np.tanh((xn / np.array(XS)) @ a["W1"].T + a["b1"])
+    want = math.radians(20.0) / (1.0 + math.exp(-(h @ a["w2"] + a["b2"][0])))
+    assert m.predict(xn)[0] == pytest.approx(want, rel=1e-12)
+    assert np.all((m.predict(np.random.default_rng(0).normal(0, 1, (50, 3))) > 0)
+                  & (m.predict(np.random.default_rng(0).normal(0, 1, (50, 3))) < m.rho))
+
+
+def test_critic_and_actor_steps_follow_the_numeric_gradients() -> None:
+    lr = 1e-7
+    m = learners.ADHDP(x_scale=XS, critic_iters=1, actor_iters=1, lr_critic=lr, lr_actor=lr,
+                       tiers={"uc0": 5.0, "m_up": [50, 60, 70]})
+    m.initialize(["a", "b", "c"], x_scale=XS)
+    x, xn, u, r = np.array([0.01, -0.02, 0.03]), np.array([0.0, -0.04, 0.02]), 0.1, 30.0
+    before_c = {k: v.copy() for k, v in m.critic_.items()}
+    before_a = {k: v.copy() for k, v in m.actor_.items()}
+    target = r / 10 + 0.2 * m.value(xn[None], m.predict(xn))[0] / 10
+
+    def e_c() -> float:  # ½δ² with the TD target held fixed (value units)
+        return 0.5 * (target - m.value(x[None], [u])[0] / 10) ** 2
+
+    num = np.zeros_like(before_c["W1"])
+    for idx in np.ndindex(num.shape):
+        for sgn in (1, -1):
+            m.critic_["W1"][idx] += sgn * 1e-6
+            num[idx] += sgn * e_c() / 2e-6
+            m.critic_["W1"][idx] -= sgn * 1e-6
+    m.partial_fit(x, u, r, xn)
+    step_c = (before_c["W1"] - m.critic_["W1"]) / lr
+    np.testing.assert_allclose(step_c, num, rtol=1e-4, atol=1e-9)
+    # actor: E_a = ½(Ṽ(x', π(x')) − Ū_c)², Ū_c = 5 (window not full), critic after its step
+    crit = {k: v.copy() for k, v in m.critic_.items()}
+    m2 = learners.ADHDP(x_scale=XS).initialize(["a", "b", "c"], x_scale=XS)
+    m2.critic_, m2.actor_ = crit, {k: v.copy() for k, v in before_a.items()}
+
+    def e_a() -> float:
+        return 0.5 * (m2.value(xn[None], m2.predict(xn))[0] / 10 - 0.5) ** 2
+
+    num_a = np.zeros_like(before_a["w2"])
+    for i in range(num_a.size):
+        for sgn in (1, -1):
+            m2.actor_["w2"][i] += sgn * 1e-6
+            num_a[i] += sgn * e_a() / 2e-6
+            m2.actor_["w2"][i] -= sgn * 1e-6
+    step_a = (before_a["w2"] - m.actor_["w2"]) / lr
+    np.testing.assert_allclose(step_a, num_a, rtol=1e-3, atol=1e-10)
+
+
+def _run(model: learners.ADHDP, rng: np.random.Generator, x: np.ndarray, d: float,
+         n: int) -> tuple[np.ndarray, float]:
+    for _ in range(n):
+        xn, c = _plant(d, rng)
+        model.partial_fit(x, d, c, xn)
+        x, d = xn, model.explore_action(xn)
+    return x, d
+
+
+def test_saved_artifact_resumes_learning_exactly(tmp_path: Path) -> None:
+    names = ["e_phi", "e_p_rad", "e_rms_rad"]
+    full = learners.ADHDP(seed=4).initialize(names, x_scale=XS)
+    _run(full, np.random.default_rng(0), np.zeros(3), full.explore_action(np.zeros(3)), 60)
+    half = learners.ADHDP(seed=4).initialize(names, x_scale=XS)
+    rng = np.random.default_rng(0)
+    x, d = _run(half, rng, np.zeros(3), half.explore_action(np.zeros(3)), 30)
+    half.save(tmp_path / "pol")
+    back = learners.load(tmp_path / "pol")
+    assert isinstance(back, learners.ADHDP) and back.n_updates_ == 30
+    _run(back, rng, x, d, 30)
+    for name in ("critic_", "actor_"):
+        for key, v in getattr(full, name).items():
+            np.testing.assert_array_equal(getattr(back, name)[key], v)
+    assert back.tiers_.state() == full.tiers_.state() and back.data_hash_ == full.data_hash_
+    xs = np.random.default_rng(1).normal(0, 0.03, (9, 3))
+    np.testing.assert_array_equal(back.predict(xs), full.predict(xs))
+
+
+def test_resumed_explore_stream_matches(tmp_path: Path) -> None:
+    a = _online(learners.ADHDP(seed=9), 20)
+    a.save(tmp_path / "p")
+    b = learners.load(tmp_path / "p")
+    x = np.array([0.0, -0.03, 0.02])
+    assert [a.explore_action(x) for _ in range(5)] == [b.explore_action(x) for _ in range(5)]
+
+
+def test_online_goal_tracking_on_a_toy_subject() -> None:
+    m = _online(learners.ADHDP(seed=0), 400)
+    h = m.history_
+    uc, d, v = (np.asarray(h[k]) for k in ("uc", "d", "value"))
+    # the goal rises through the tiers; the actor widens d until the critic's value meets it
+    assert uc[-100:].min() >= 10.0
+    assert d[-100:].mean() > 2.0 * d[:20].mean()
+    assert abs(v[-100:].mean() - uc[-100:].mean()) < 0.35 * uc[-100:].mean()
+
+
+def test_offline_fit_needs_a_cost_and_accepts_one() -> None:
+    rng = np.random.default_rng(2)
+    x, xn = rng.normal(0, 0.03, (30, 3)), rng.normal(0, 0.03, (30, 3))
+    u = rng.uniform(0.01, 0.3, (30, 1))
+    ts = TupleSet(x=x, u=u, x_next=xn, state_names=["e_phi", "e_p_rad", "e_rms_rad"],
+                  action_names=["d_rad"], episode=np.repeat([0, 1], 15))
+    with pytest.raises(DatasetFormatError, match="no cost column"):
+        learners.ADHDP().fit(ts)
+    cost = rng.uniform(0, 40, 30)
+    a = learners.ADHDP(x_scale=XS).fit(ts, cost=cost)
+    b = learners.ADHDP(x_scale=XS).fit((ts, cost))
+    np.testing.assert_array_equal(a.predict(x), b.predict(x))
+    assert a.n_updates_ == 30 and a.tiers_.n_strides == 15  # tier law restarted per episode
+    with pytest.raises(DatasetFormatError, match="cost has 29 values for 30 tuples"):
+        learners.ADHDP().fit(ts, cost=cost[:-1])
