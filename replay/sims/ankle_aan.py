@@ -36,7 +36,9 @@ lock step at the high-level controller rate (100 Hz, ``dt_s``); per sample:
 
 Subject ids name the same person for every seed (parameters from
 ``SeedSequence(population_seed, spawn_key=(id,))``); ``seed`` drives the variability streams,
-per subject, so a batch equals one-subject runs.
+per subject, so a batch equals one-subject runs (a repeated id gets the next stream unless
+``streams`` names the stream of each walker: the protocol's control group walks on the same
+streams as the learning group, a paired design).
 """
 
 from __future__ import annotations
@@ -322,6 +324,7 @@ class AnkleAANBatch:
         config: AnkleSimConfig | None = None,
         subjects: Sequence[int] | None = None,
         motor_learning: Sequence[bool] | None = None,
+        streams: Sequence[int] | None = None,
     ) -> None:
         ids = list(range(int(n))) if subjects is None else [int(s) for s in subjects]
         if len(ids) != n or n < 1 or min(ids) < 0:
@@ -337,6 +340,9 @@ class AnkleAANBatch:
         if len(learn) != self.n:
             raise ConfigError(f"ankle-aan: motor_learning has {len(learn)} flags for n={n}")
         self.motor_learning = np.asarray(learn, dtype=bool)
+        if streams is not None and len(streams) != self.n:
+            raise ConfigError(f"ankle-aan: streams has {len(streams)} entries for n={n}")
+        self._streams = None if streams is None else [int(v) for v in streams]
         self._sample_subjects()
         self.reset()
 
@@ -400,6 +406,8 @@ class AnkleAANBatch:
         self._at_heel_strike = False
 
     def _occurrences(self) -> list[tuple[int, int]]:
+        if self._streams is not None:
+            return list(zip(self._streams, self.subject_ids, strict=True))
         seen: dict[int, int] = {}
         out = []
         for sid in self.subject_ids:

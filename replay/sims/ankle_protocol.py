@@ -10,7 +10,7 @@ and per metric a Wilcoxon rank-sum test of the subjects' B means against their P
 paper's test, ``scipy.stats.ranksums``).
 
 A *control group* — the same subjects with ``motor_learning`` off (no slow, retained learning) —
-runs the same protocol in the same batch; its B→P change is the check that an effect comes from
+runs the same protocol in the same batch, on the same noise streams (paired); its B→P change is the check that an effect comes from
 the subject model and not from the metric code.
 
 The lag of d behind Ū_c: per learning subject and training trial, the lag (strides, 0 … 40) that
@@ -286,7 +286,8 @@ def run_protocol(
     for p in policies:
         if cfg.online and hasattr(p, "reset_goal"):
             p.reset_goal()
-    batch = AnkleAANBatch(n, seed=seed, config=cfg, subjects=walker_ids, motor_learning=groups)
+    batch = AnkleAANBatch(n, seed=seed, config=cfg, subjects=walker_ids, motor_learning=groups,
+                          streams=[0] * n)
     ctl = _Controller(policies, cfg.online)
     trials = ["B"] + [f"T{j + 1}" for j in range(cfg.n_train)] + ["P"]
     strides: dict[str, list[Array]] = {}

@@ -1,0 +1,113 @@
+"""ankle-aan: the orthosis law (eq. 1), the foot sensor and phase estimator, determinism, the
+gymnasium Env, and the protocol's effect coming from the subject model (control group)."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import learners
+from gaitdata.ankle import COST_DISPLAY_SCALE, impedance_torque, stride_cost
+from gaitdata.errors import ConfigError
+from gaitdata.gait import stage_cost
+from replay.sims.ankle_aan import AnkleAANBatch, AnkleSimConfig
+from replay.sims.ankle_protocol import cross_correlation_lag, run_protocol
+
+DEG = math.pi / 180.0
+
+
+def test_impedance_law_eq1_deadband_sign_and_bound() -> None:
+    d = 5 * DEG
+    assert impedance_torque(1.9 * DEG, d) == 0.0  # inside the 2° deadband
+    want = 5.0 * (1 - math.exp(-((3 * DEG) / d) ** 2))  # |Δθ| = 5°: 3° beyond the deadband
+    assert impedance_torque(5 * DEG, d) == pytest.approx(want)
+    assert impedance_torque(-5 * DEG, d) == pytest.approx(-want)
+    tau = impedance_torque(np.linspace(-1, 1, 201), np.full(201, 0.01))
+    assert np.all(np.abs(tau) <= 5.0)
+    # a wider d makes the field more compliant (Fig. 2b)
+    assert impedance_torque(6 * DEG, 2 * DEG) > impedance_torque(6 * DEG, 10 * DEG)
+
+
+def test_stride_cost_is_eq6_in_percent_and_degrees() -> None:
+    s = np.array([0.02, -3 * DEG, 2 * DEG])
+    assert stride_cost(s) == pytest.approx(2.0**2 + 1.5 * 9 + 1.5 * 4)
+    assert stride_cost(s) == pytest.approx(stage_cost(s * np.asarray(COST_DISPLAY_SCALE)))
+
+
+def test_heel_strikes_phase_lock_and_per_subject_streams() -> None:
+    cfg = AnkleSimConfig()
+    batch = AnkleAANBatch(3, seed=5, subjects=[4, 7, 9])
+    w = batch.walk(40.0)
+    # every true stride is detected once, within two samples of the true heel strike
+    for i in range(3):
+        hs = w.heel_strikes[i]
+        true = np.flatnonzero(np.diff(w.true_phase[i]) < -0.5) + 1
+        assert abs(hs.size - true.size) <= 1
+        lag = hs[:, None] - true[None, :]
+        nearest = lag[np.arange(hs.size), np.argmin(np.abs(lag), axis=1)]
+        assert np.all((nearest >= 0) & (nearest <= 2))
+    # the oscillator estimate is locked after 20 s (measured rms ~2 % of the cycle)
+    pe = w.phase_error()[:, 2000:]
+    assert np.sqrt(np.mean(pe**2)) < cfg.phase_lock_tol
+    # walker 1 of the batch is the same person and noise as a one-subject run of subject 7
+    single = AnkleAANBatch(1, seed=5, subjects=[7]).walk(40.0)
+    np.testing.assert_array_equal(single.theta_rad[0], w.theta_rad[1])
+    again = AnkleAANBatch(3, seed=5, subjects=[4, 7, 9]).walk(40.0)
+    np.testing.assert_array_equal(again.theta_rad, w.theta_rad)
+
+
+def test_config_errors_are_reported_together() -> None:
+    with pytest.raises(ConfigError) as info:
+        AnkleSimConfig.from_mapping({"dt_s": -1.0, "stride_cv": -0.1, "nonsense": 1})
+    assert any("unknown option 'nonsense'" in p for p in info.value.problems)
+    with pytest.raises(ConfigError) as info:
+        AnkleSimConfig(dt_s=-1.0, stride_cv=-0.1)
+    assert len(info.value.problems) == 2
+
+
+def test_cross_correlation_lag_finds_a_known_delay() -> None:
+    rng = np.random.default_rng(0)
+    lead = np.cumsum(rng.normal(size=300))
+    follow = np.r_[np.zeros(4), lead[:-4]] + 0.05 * rng.normal(size=300)
+    assert cross_correlation_lag(lead, follow) == 4
+    assert cross_correlation_lag(np.ones(50), np.ones(50)) is None
+
+
+def test_check_env_one_stride_per_step() -> None:
+    from gymnasium.utils.env_checker import check_env
+
+    from replay.sims.ankle_env import AnkleAAN
+
+    env = AnkleAAN(max_strides=4, baseline_s=6.0, ramp_s=4.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+    obs, info = env.reset(seed=3, options={"subject": 2})
+    assert obs.shape == (3,) and info["subject"] == 2
+    obs2, reward, term, trunc, info = env.step(np.array([0.5], dtype=np.float32))
+    assert reward == pytest.approx(-info["cost"]) and info["d_rad"] == pytest.approx(10 * DEG)
+    assert not term and not trunc
+
+
+QUICK = AnkleSimConfig(baseline_s=30.0, train_s=60.0, post_s=30.0, ramp_s=10.0, analysis_s=20.0)
+
+
+def test_protocol_effect_comes_from_motor_learning_not_from_the_metrics() -> None:
+    res = run_protocol(learners.ADHDP(), n_subjects=2, seed=0, config=QUICK)
+    s = res.summary()
+    assert list(s) == ["subjects", "lag_strides", "tier_cap_hits", "ep_B_mean", "ep_P_mean",
+                       "p_ep", "control_ep_B_mean", "control_ep_P_mean"]
+    b, p = res.means("B")[:, 1], res.means("P")[:, 1]
+    cb, cp = res.means("B", "control")[:, 1], res.means("P", "control")[:, 1]
+    # the same subjects and noise in B: identical baselines for both groups
+    np.testing.assert_allclose(b, cb, atol=0.1 * DEG)
+    assert np.all(p < b - 0.5 * DEG)  # learning subjects retain a smaller peak error
+    assert np.all(np.abs(cp - cb) < 0.5 * DEG)  # no learning, no B -> P change
+    for st in res.stats:
+        assert np.all(st.max_torque_nm <= 5.0) and np.all(st.finite)
+    assert max(st.phase_rms.max() for st in res.stats[1:]) < QUICK.phase_lock_tol
+    t1 = res.strides["T1"][0]
+    assert np.nanmax(t1[:, 5]) <= 30.0 and np.all(t1[:, 4] > 0)
