@@ -1,0 +1,251 @@
+"""Report pieces of the ``ankle-aan`` protocol: the summary, Markdown lines, gates and the figures.
+
+- ``fig3_training_trial.png`` — the paper's Fig. 3 for the representative subject (walker 0) in a
+  training trial: (a) e_φ, e_p, e_rms (5-stride moving average, display units) and Ū_c; (b) d.
+- ``fig4_ep_and_metrics.png`` — Fig. 4: (a) e_p stride by stride over B–T1…Tn–P with the trial
+  means; (b) B vs P per metric, subject means ± 1 standard error, rank-sum p-values, for the
+  learning group and the control group.
+- ``lag_d_uc.png`` — the cross-correlation of the changes of d and Ū_c against the lag, per trial.
+
+Angles in degrees and e_φ in % of the cycle here only (display units); SI everywhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from replay.sims.ankle_protocol import MAX_LAG, ProtocolResult
+
+__all__ = ["GateOutcome", "extras", "gates", "markdown", "plots"]
+
+Array = NDArray[np.float64]
+_DEG = 180.0 / math.pi
+_DISPLAY = np.array([100.0, _DEG, _DEG])
+_METRICS = (("e_phi", "|e_φ|", "%"), ("e_p", "|e_p|", "deg"), ("e_rms", "e_rms", "deg"))
+
+
+class GateOutcome(dict[str, Any]):
+    """``{"name", "passed", "value", "limit", "what"}`` of one protocol gate."""
+
+
+def gates(res: ProtocolResult) -> list[GateOutcome]:
+    """The protocol's safety gates over every walk of every walker (ramps included)."""
+    cfg = res.config
+    lo, hi = cfg.ankle_range_deg
+    tmax = max(float(np.max(s.max_torque_nm)) for s in res.stats)
+    amin = min(float(np.min(s.ankle_min_rad)) for s in res.stats) * _DEG
+    amax = max(float(np.max(s.ankle_max_rad)) for s in res.stats) * _DEG
+    finite = all(bool(np.all(s.finite)) for s in res.stats)
+    # the estimator must be locked in every analysed trial (the first ramp is its warm-up)
+    phase = max(float(np.max(s.phase_rms)) for s in res.stats if s.name != "ramp-B")
+    return [
+        GateOutcome(name="orthosis_torque", passed=tmax <= cfg.tau_max_nm, value=tmax,
+                    limit=cfg.tau_max_nm, what="max |τ| (N·m) <= τ_max"),
+        GateOutcome(name="ankle_range", passed=lo <= amin and amax <= hi, value=[amin, amax],
+                    limit=[lo, hi], what="ankle angle (deg) within the range of motion"),
+        GateOutcome(name="finite", passed=finite, value=finite, limit=True,
+                    what="all samples finite"),
+        GateOutcome(name="phase_locked", passed=phase <= cfg.phase_lock_tol, value=phase,
+                    limit=cfg.phase_lock_tol,
+                    what="rms phase error of the oscillator estimate (fraction of the cycle)"),
+    ]
+
+
+def extras(res: ProtocolResult) -> dict[str, Any]:
+    """JSON-able per-subject numbers: B/P means per metric (display units), p-values, lags."""
+    out: dict[str, Any] = {"trials": res.trials, "subject_ids": res.subject_ids}
+    groups = ["learning"] + (["control"] if len(res.strides["B"]) > res.n_subjects else [])
+    for g in groups:
+        out[g] = {
+            "B_means": (res.means("B", g) * _DISPLAY).tolist(),
+            "P_means": (res.means("P", g) * _DISPLAY).tolist(),
+            "p_values": res.p_values(g),
+        }
+    out["lags_strides"] = res.lags()
+    out["per_trial_mean_ep_deg"] = {
+        t: float(np.mean(res.means(t)[:, 1]) * _DEG) for t in res.trials
+    }
+    out["units"] = {"e_phi": "%", "e_p": "deg", "e_rms": "deg", "cost": "%²/deg² (eq. 6)"}
+    return out
+
+
+def markdown(res: ProtocolResult) -> list[str]:
+    """The report's Markdown section."""
+    s = res.summary()
+    ex = extras(res)
+    lines = [
+        "## ankle-aan: RL assist-as-needed gait training (B, T1–T3, P)",
+        "",
+        f"{s['subjects']} simulated subjects (+ a control group without motor learning); "
+        f"trials {', '.join(res.trials)}; B and P analysed over their last "
+        f"{res.config.analysis_s:g} s.",
+        "",
+        "| group | metric | B mean | P mean | p (rank-sum) |",
+        "|---|---|---|---|---|",
+    ]
+    for g in ("learning", "control"):
+        if g not in ex:
+            continue
+        b, p = np.asarray(ex[g]["B_means"]), np.asarray(ex[g]["P_means"])
+        for j, (key, label, unit) in enumerate(_METRICS):
+            cell = label.replace("|", "\\|")
+            lines.append(f"| {g} | {cell} ({unit}) | {b[:, j].mean():.2f} | "
+                         f"{p[:, j].mean():.2f} | {ex[g]['p_values'][key]:.3g} |")
+    lag = s["lag_strides"]
+    lines += [
+        "",
+        f"- lag of d behind Ū_c (cross-correlation of their changes): median "
+        f"{'n/a' if lag is None else f'{lag:g}'} strides over {len(ex['lags_strides'])} "
+        f"subject-trials (values {ex['lags_strides']})",
+        f"- tier ceilings held Ū_c on {s['tier_cap_hits']} strides",
+        "- mean |e_p| per trial (deg): " + ", ".join(
+            f"{t} {v:.2f}" for t, v in ex["per_trial_mean_ep_deg"].items()),
+        "",
+        "| gate | passed | value | limit |",
+        "|---|---|---|---|",
+    ]
+    for gt in gates(res):
+        lines.append(f"| {gt['name']} | {'yes' if gt['passed'] else 'NO'} | "
+                     f"{_fmt(gt['value'])} | {_fmt(gt['limit'])} |")
+    return lines
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
+
+
+def _moving(a: Array, w: int = 5) -> Array:
+    out = np.full(a.shape, np.nan)
+    for k in range(a.size):
+        out[k] = np.nanmean(a[max(0, k - w + 1): k + 1])
+    return out
+
+
+def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
+    """Write the three figures into ``out_dir``; returns name -> path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, Path] = {}
+    trials_t = [t for t in res.trials if t.startswith("T")]
+    # -- Fig. 3: a training trial of the representative subject
+    t_show = trials_t[min(1, len(trials_t) - 1)]
+    r = res.strides[t_show][0]
+    k = np.arange(r.shape[0])
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.0, 5.6), sharex=True)
+    for j, (_key, label, unit) in enumerate(_METRICS):
+        ax1.plot(k, _moving(np.abs(r[:, j]) * _DISPLAY[j]), label=f"{label} ({unit})")
+    ax1b = ax1.twinx()
+    ax1b.step(k, r[:, 5], where="post", color="k", label="Ū_c")
+    ax1b.set_ylabel("Ū_c (cost units)")
+    ax1.set_ylabel("error (5-stride mean)")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax1b.legend(loc="upper right", fontsize=8)
+    ax1.set_title(f"(a) errors and Ū_c, subject {res.subject_ids[0]}, trial {t_show}")
+    ax2.plot(k, r[:, 4] * _DEG, ".", markersize=3, alpha=0.5, label="d applied")
+    ax2.plot(k, r[:, 8] * _DEG, "-", label="d actor")
+    ax2.set_ylabel("d (deg)")
+    ax2.set_xlabel("stride")
+    ax2.set_title("(b) force-field width d")
+    ax2.legend(fontsize=8)
+    fig.tight_layout()
+    paths["fig3"] = out / "fig3_training_trial.png"
+    fig.savefig(paths["fig3"], dpi=100)
+    plt.close(fig)
+    # -- Fig. 4
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12.0, 4.2),
+                                   gridspec_kw={"width_ratios": [2, 1]})
+    start = 0
+    for t in res.trials:
+        ep = np.abs(res.strides[t][0][:, 1]) * _DEG
+        x = np.arange(start, start + ep.size)
+        ax1.plot(x, ep, ".", markersize=3, color="tab:blue")
+        if ep.size:
+            ax1.hlines(ep.mean(), x[0], x[-1], colors="orange", linewidth=2)
+            ax1.text(x[0], ax1.get_ylim()[1] if start else ep.max(), t, fontsize=8, va="top")
+        start += ep.size + 10
+    ax1.set_xlabel("stride (B, P: analysed window)")
+    ax1.set_ylabel("|e_p| (deg)")
+    ax1.set_title(f"(a) |e_p| stride by stride, subject {res.subject_ids[0]}")
+    groups = ["learning"] + (["control"] if len(res.strides["B"]) > res.n_subjects else [])
+    width = 0.2
+    for gi, g in enumerate(groups):
+        b, p = res.means("B", g) * _DISPLAY, res.means("P", g) * _DISPLAY
+        pv = res.p_values(g)
+        n = b.shape[0]
+        for j, (key, _label, _unit) in enumerate(_METRICS):
+            x0 = j + (gi - 0.5 * (len(groups) - 1)) * 2.2 * width
+            for off, vals, shade in ((-width / 2, b[:, j], 0.9), (width / 2, p[:, j], 0.45)):
+                se = vals.std(ddof=1) / math.sqrt(n) if n > 1 else 0.0
+                color = ("tab:blue" if g == "learning" else "tab:gray")
+                ax2.bar(x0 + off, vals.mean(), width, yerr=se, color=color, alpha=shade)
+            ax2.text(x0, max(b[:, j].mean(), p[:, j].mean()) * 1.1,
+                     f"{'*' if pv[key] < 0.05 else ''}p={pv[key]:.2g}", ha="center", fontsize=7)
+    ax2.set_xticks(range(3), [f"{lab} ({u})" for _k, lab, u in _METRICS])
+    ax2.set_title("(b) B dark, P light; blue: learning, grey: control", fontsize=9)
+    fig.tight_layout()
+    paths["fig4"] = out / "fig4_ep_and_metrics.png"
+    fig.savefig(paths["fig4"], dpi=100)
+    plt.close(fig)
+    # -- lag
+    fig, ax = plt.subplots(figsize=(6.0, 3.6))
+    for t in trials_t:
+        for i, rr in enumerate(res.strides[t][: res.n_subjects]):
+            ok = np.isfinite(rr[:, 5]) & np.isfinite(rr[:, 8])
+            a, b2 = np.diff(rr[ok, 5]), np.diff(rr[ok, 8])
+            cc = []
+            for lag in range(0, MAX_LAG + 1):
+                x, y = a[: a.size - lag] - a[: a.size - lag].mean(), b2[lag:] - b2[lag:].mean()
+                den = math.sqrt(float(x @ x) * float(y @ y))
+                cc.append(float(x @ y) / den if den > 0 else np.nan)
+            ax.plot(range(MAX_LAG + 1), cc, alpha=0.5, label=t if i == 0 else None)
+    ax.set_xlabel("lag of d behind Ū_c (strides)")
+    ax.set_ylabel("cross-correlation of changes")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths["lag"] = out / "lag_d_uc.png"
+    fig.savefig(paths["lag"], dpi=100)
+    plt.close(fig)
+    return paths
+
+
+def write_report(res: ProtocolResult, out_dir: str | Path, *, plots_too: bool = True
+                 ) -> dict[str, Any]:
+    """Write ``report.json`` (``summary`` in the issue's shape, gates, extras, config),
+    ``report.md`` and the figures into ``out_dir`` atomically; returns the JSON document."""
+    import json
+
+    from gaitdata._atomic import atomic_write
+    from gaitdata._json import to_jsonable
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    gs = gates(res)
+    doc: dict[str, Any] = {
+        "simulator": "ankle-aan",
+        "passed": all(g["passed"] for g in gs),
+        "summary": res.summary(),
+        "gates": [dict(g) for g in gs],
+        "extras": extras(res),
+        "config": res.config.as_dict(),
+    }
+    files = plots(res, out) if plots_too else {}
+    doc["plots"] = {k: p.name for k, p in files.items()}
+    text = json.dumps(to_jsonable(doc), indent=2, allow_nan=False)
+    atomic_write(out / "report.json", lambda tmp: tmp.write_text(text + "\n", encoding="utf-8"))
+    md = "\n".join(markdown(res) + [""] + [f"![{k}]({p.name})" for k, p in files.items()])
+    atomic_write(out / "report.md", lambda tmp: tmp.write_text(md + "\n", encoding="utf-8"))
+    return doc
