@@ -1,4 +1,4 @@
-"""ADHDP actor–critic assist-as-needed controller (papers/rl-aan-gait-training-adhdp.txt, Sec. III-C).
+"""ADHDP actor–critic assist-as-needed control (papers/rl-aan-gait-training-adhdp.txt, III-C).
 
 Per stride k the state is S(k) = [e_φ, e_p, e_rms] (eq. 5) and the stage cost r(k) (eq. 6). The
 *critic* approximates the discounted cost-to-go (eq. 7) as an action-dependent value
@@ -7,7 +7,7 @@ d = ρ·d̃ (eq. 13) that the impedance law (eq. 1) uses. One stride gives the t
 (x = S(k−1), u = d_k the width in force during stride k, cost = r(k), x' = S(k)) and
 :meth:`ADHDP.partial_fit` then
 
-1. updates the control goal Ū_c with the three-tier law (eq. 10–11, :class:`learners.tiers.TierLaw`);
+1. updates the control goal Ū_c by the three-tier law (eq. 10–11, :class:`learners.tiers.TierLaw`);
 2. trains the critic ``critic_iters`` times on E_c = ½δ² (eq. 8) with the TD error
    δ(k) = r(k) + γ Ṽ(k) − Ṽ(k−1) (eq. 9), Ṽ(k−1) = Q(x, u), Ṽ(k) = Q(x', π(x')): semi-gradient
    descent (the target r + γṼ(k) is held fixed within a stride, the usual TD(0) rule);
@@ -300,7 +300,8 @@ class ADHDP(Learner):
         a = np.asarray(x, dtype=np.float64)
         dx = self.x_scale_.size
         if a.shape[-1:] != (dx,) or a.ndim > 2:
-            raise ConfigError(f"ADHDP: {who} expects x of shape ({dx},) or (B, {dx}), got {a.shape}")
+            raise ConfigError(
+                f"ADHDP: {who} expects x of shape ({dx},) or (B, {dx}), got {a.shape}")
         return np.atleast_2d(a) / self.x_scale_
 
     def predict(self, x: Any) -> Array:
@@ -399,9 +400,9 @@ class ADHDP(Learner):
             aw["W1"] -= self.lr_actor * np.outer(gh, xns[0])
             aw["b1"] -= self.lr_actor * gh
         self.n_updates_ += 1
-        h = hashlib.sha256(self.data_hash_.encode())
-        h.update(np.array([*xv, uv, c, *xn], dtype="<f8").tobytes())
-        self.data_hash_ = "sha256:" + h.hexdigest()
+        sha = hashlib.sha256(self.data_hash_.encode())
+        sha.update(np.array([*xv, uv, c, *xn], dtype="<f8").tobytes())
+        self.data_hash_ = "sha256:" + sha.hexdigest()
         d_next, _ = self._actor(xns)
         v_next, _, _ = self._critic(xns, d_next)
         hist = self.history_
@@ -424,10 +425,11 @@ class ADHDP(Learner):
         ct = as_cost_tuples(data, "ADHDP", cost)
         if ct.u.shape[1] != 1:
             raise DatasetFormatError("ADHDP: expected one action column (the width d)")
-        scale = self.x_scale
-        if scale is None:
+        if self.x_scale is None:
             m = np.max(np.abs(np.vstack([ct.x, ct.x_next])), axis=0)
-            scale = np.where(m > 0, m, 1.0)
+            scale: Any = np.where(m > 0, m, 1.0)
+        else:
+            scale = self.x_scale
         self.initialize(ct.state_names, ct.action_names[0], scale)
         for _ in range(self.epochs):
             last = None

@@ -1,4 +1,4 @@
-"""The three-tier update law of the control goal Ū_c (papers/rl-aan-gait-training-adhdp.txt, eq. 10–11).
+"""The three-tier law of the control goal Ū_c (papers/rl-aan-gait-training-adhdp.txt, eq. 10–11).
 
 After every stride k with stage cost r(k) (eq. 6), the moving average of the last m costs
 ε̄(k, m) = Σ_{i=k−m+1..k} r(i) / m drives the control goal::

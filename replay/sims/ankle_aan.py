@@ -1,4 +1,4 @@
-"""``ankle-aan``: treadmill walkers with an impaired ankle, a powered orthosis and an AAN controller.
+"""``ankle-aan``: treadmill walkers with an impaired ankle, a powered orthosis, an AAN controller.
 
 papers/rl-aan-gait-training-adhdp.txt. The physics core :class:`AnkleAANBatch` advances E walkers in
 lock step at the high-level controller rate (100 Hz, ``dt_s``); per sample:
@@ -43,6 +43,7 @@ streams as the learning group, a paired design).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
@@ -126,7 +127,8 @@ class AnkleSimConfig:
 
     def __post_init__(self) -> None:
         problems = []
-        positive = ("dt_s", "osc_nu_omega", "osc_eta", "stride_s", "limb_tau_s", "stiffness_nm_per_rad", "tau_max_nm",
+        positive = ("dt_s", "osc_nu_omega", "osc_eta", "stride_s", "limb_tau_s",
+                    "stiffness_nm_per_rad", "tau_max_nm",
                     "sigma", "ramp_s", "baseline_s", "train_s", "post_s", "analysis_s")
         for name in positive:
             v = getattr(self, name)
@@ -255,7 +257,7 @@ def stride_states(
     """
     hs = np.asarray(heel_strikes, dtype=np.int64)
     out, ends = [], []
-    for a, b in zip(hs[:-1], hs[1:], strict=True):
+    for a, b in itertools.pairwise(hs.tolist()):
         if a < first_sample or b - a < 10:
             continue
         t = phase_rad[a:b] / TWO_PI
@@ -267,7 +269,7 @@ def stride_states(
 
 def natural_pattern(phase_rad: Array, theta_rad: Array, first_sample: int = 0) -> Array:
     """The mean ankle angle per phase bin (101 points on :data:`GRID`, periodic): the
-    subject's natural pattern from transparent walking (Sec. III-B), binned by the estimated phase."""
+    subject's natural pattern from transparent walking (Sec. III-B), binned by estimated phase."""
     t = (phase_rad[first_sample:] / TWO_PI) % 1.0
     q = theta_rad[first_sample:]
     bins = np.minimum((t * 100.0).round().astype(np.int64) % 100, 99)
@@ -422,7 +424,7 @@ class AnkleAANBatch:
         cfg = self.config
         nat = np.asarray(natural, dtype=np.float64)
         out = np.empty_like(nat)
-        swing = GRID >= cfg.toe_off_frac
+        swing = cfg.toe_off_frac <= GRID
         for i in range(self.n):
             k = cfg.k_frac * abs(float(nat[i, ~swing].max() - nat[i, swing].max()))
             out[i] = orthosis_target(GRID, nat[i], toe_off_frac=cfg.toe_off_frac,
@@ -451,7 +453,7 @@ class AnkleAANBatch:
             raise ConfigError("ankle-aan: assist mode needs set_target(...) and a controller")
         if max_strides is not None and (self.n != 1 or not assist):
             raise ConfigError("ankle-aan: max_strides needs one walker in assist mode")
-        n_steps = int(round(duration_s / cfg.dt_s))
+        n_steps = round(duration_s / cfg.dt_s)
         e = self.n
         dt = cfg.dt_s
         shp = (e, n_steps)
@@ -527,7 +529,7 @@ class AnkleAANBatch:
             rec["fsr"][:, k] = fsr
             rec["d"][:, k] = d
             if hs.any():
-                for i in np.flatnonzero(hs):
+                for i in np.flatnonzero(hs).tolist():
                     hs_lists[i].append(k)
                     if assist and controller is not None and started[i] and last_hs[i] >= 0:
                         a = int(last_hs[i])

@@ -1,4 +1,4 @@
-"""``AnkleAAN``: one simulated subject of ``ankle-aan`` as a gymnasium ``Env`` (one step = one stride).
+"""``AnkleAAN``: one simulated subject of ``ankle-aan`` as a gymnasium ``Env`` (a step = a stride).
 
 ``reset`` walks a ramp-up and a baseline in transparent mode, builds the subject's eq. 4 target
 from the baseline and returns the state of the first assisted stride; each ``step(action)`` applies
@@ -110,8 +110,7 @@ class AnkleAAN(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         if self._sim is None:
             raise ConfigError("AnkleAAN.step: call reset() first")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), self.action_space.low,
-                    self.action_space.high)
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), 0.0, 1.0)
         d = max(RHO_RAD * float(a[0]), D_MIN_RAD)
         state, cost, safe = self._stride(d)
         self._strides += 1

@@ -10,8 +10,8 @@ and per metric a Wilcoxon rank-sum test of the subjects' B means against their P
 paper's test, ``scipy.stats.ranksums``).
 
 A *control group* — the same subjects with ``motor_learning`` off (no slow, retained learning) —
-runs the same protocol in the same batch, on the same noise streams (paired); its B→P change is the check that an effect comes from
-the subject model and not from the metric code.
+runs the same protocol in the same batch, on the same noise streams (paired); its B→P change
+is the check that an effect comes from the subject model and not from the metric code.
 
 The lag of d behind Ū_c: per learning subject and training trial, the lag (strides, 0 … 40) that
 maximises the normalised cross-correlation of d(k) with Ū_c(k − lag) (both mean-removed); the
@@ -98,7 +98,8 @@ class _Controller:
         return float(np.asarray(pol.predict(s), dtype=np.float64).reshape(-1)[0])
 
     def start(self, i: int) -> float:
-        s = self.prev[i] if self.prev[i] is not None else np.zeros(len(STATE_NAMES))
+        prev = self.prev[i]
+        s = prev if prev is not None else np.zeros(len(STATE_NAMES))
         self.d_used[i] = self._act(i, s)
         return self.d_used[i]
 
@@ -147,7 +148,7 @@ class TrialStats:
 
     @classmethod
     def of(cls, name: str, w: Walk, skip_s: float = 0.0) -> TrialStats:
-        a = int(round(skip_s / w.dt_s))
+        a = round(skip_s / w.dt_s)
         th = w.theta_rad[:, a:]
         pe = w.phase_error()[:, a:]
         return cls(
@@ -218,6 +219,35 @@ class ProtocolResult:
         """Strides of the learning group where a tier ceiling held Ū_c (over all T trials)."""
         return int(sum(int(np.nansum(r[:, 7])) for t in self.trials if t.startswith("T")
                        for r in self._group(t, "learning")))
+
+    def tuples(self, group: str = "learning") -> tuple[Any, Array]:
+        """The training strides as ADHDP tuples ``(TupleSet, cost)``: x = S(k−1), u = d_k (the
+        width in force during stride k), cost = r(k), x' = S(k); one episode per walker and
+        training trial (strides never pair across trials)."""
+        from gaitdata.ankle import ACTION_NAMES
+        from gaitdata.tuples import TupleSet
+
+        xs, us, xns, cs, eps = [], [], [], [], []
+        ep = 0
+        for t in self.trials:
+            if not t.startswith("T"):
+                continue
+            for r in self._group(t, group):
+                if r.shape[0] >= 2:
+                    xs.append(r[:-1, :3])
+                    xns.append(r[1:, :3])
+                    us.append(r[1:, 4:5])
+                    cs.append(r[1:, 3])
+                    eps.append(np.full(r.shape[0] - 1, ep, dtype=np.int64))
+                ep += 1
+        if not xs:
+            raise ConfigError("ankle-aan: no training strides to export")
+        ts = TupleSet(x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
+                      state_names=list(STATE_NAMES), action_names=list(ACTION_NAMES),
+                      episode=np.concatenate(eps),
+                      provenance={"simulator": "ankle-aan", "group": group,
+                                  "subjects": self.subject_ids})
+        return ts, np.concatenate(cs)
 
     def summary(self) -> dict[str, Any]:
         """The issue's report summary (ep in degrees: mean over subjects of the mean |e_p|)."""
@@ -294,8 +324,8 @@ def run_protocol(
     stats: list[TrialStats] = []
     walks: dict[str, Walk] = {}
     say = progress or (lambda _msg: None)
-    first_b = int(round((cfg.baseline_s - cfg.analysis_s) / cfg.dt_s))
-    first_p = int(round((cfg.post_s - cfg.analysis_s) / cfg.dt_s))
+    first_b = round((cfg.baseline_s - cfg.analysis_s) / cfg.dt_s)
+    first_p = round((cfg.post_s - cfg.analysis_s) / cfg.dt_s)
     targets = np.empty((n, 101))
     natural = np.empty((n, 101))
     for trial in trials:

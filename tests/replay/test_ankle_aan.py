@@ -87,7 +87,7 @@ def test_check_env_one_stride_per_step() -> None:
         check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=3, options={"subject": 2})
     assert obs.shape == (3,) and info["subject"] == 2
-    obs2, reward, term, trunc, info = env.step(np.array([0.5], dtype=np.float32))
+    _, reward, term, trunc, info = env.step(np.array([0.5], dtype=np.float32))
     assert reward == pytest.approx(-info["cost"]) and info["d_rad"] == pytest.approx(10 * DEG)
     assert not term and not trunc
 
@@ -111,3 +111,20 @@ def test_protocol_effect_comes_from_motor_learning_not_from_the_metrics() -> Non
     assert max(st.phase_rms.max() for st in res.stats[1:]) < QUICK.phase_lock_tol
     t1 = res.strides["T1"][0]
     assert np.nanmax(t1[:, 5]) <= 30.0 and np.all(t1[:, 4] > 0)
+
+
+def test_training_strides_pretrain_an_adhdp_offline() -> None:
+    cfg = AnkleSimConfig(baseline_s=20.0, train_s=40.0, post_s=20.0, ramp_s=8.0, analysis_s=10.0,
+                         n_train=1)
+    res = run_protocol(learners.ADHDP(), n_subjects=1, seed=1, config=cfg, control=False)
+    ts, cost = res.tuples()
+    r = res.strides["T1"][0]
+    assert len(ts) == r.shape[0] - 1 and ts.state_names == ["e_phi", "e_p_rad", "e_rms_rad"]
+    np.testing.assert_array_equal(ts.x_next[0], r[1, :3])
+    np.testing.assert_array_equal(ts.u[:, 0], r[1:, 4])
+    np.testing.assert_array_equal(cost, r[1:, 3])
+    pre = learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=3).fit(ts, cost=cost)
+    assert pre.n_updates_ == 3 * len(ts)
+    # the pre-trained policy then keeps learning online in the simulator loop
+    res2 = run_protocol(pre, n_subjects=1, seed=2, config=cfg, control=False)
+    assert res2.strides["T1"][0].shape[0] > 20
