@@ -61,8 +61,10 @@ __all__ = [
     "AnkleAANBatch",
     "AnkleSimConfig",
     "StrideController",
+    "StrideBatch",
     "StrideLog",
     "Walk",
+    "WidthRunner",
     "natural_pattern",
     "stride_states",
 ]
@@ -595,3 +597,75 @@ def _heel_load(psi: Array, stance_frac: float) -> Array:
 
 
 ControllerFactory = Callable[[int], StrideController]
+
+
+class _Hold:
+    """A controller holding one width per walker (the batched runner's)."""
+
+    def __init__(self, d: Array) -> None:
+        self.d = d
+
+    def start(self, i: int) -> float:
+        return float(self.d[i])
+
+    def stride(self, i: int, state: Array, cost: float) -> float:
+        return float(self.d[i])
+
+
+@dataclass
+class StrideBatch:
+    """:meth:`WidthRunner.run` output: per walker and stride ``state`` (E, C, 3) SI, ``cost``
+    (E, C), ``finite`` (E, C); ``max_torque_nm`` and ankle ``min_rad`` / ``max_rad`` (E,)."""
+
+    state: Array
+    cost: Array
+    finite: NDArray[np.bool_]
+    max_torque_nm: Array
+    ankle_min_rad: Array
+    ankle_max_rad: Array
+
+
+class WidthRunner:
+    """Batched runner for fast validation: E walkers (a ramp-up and a transparent baseline build
+    each one's eq. 4 target on construction), then :meth:`run` walks ``n_strides`` assisted
+    strides with a width d per walker held fixed — the generic "settings -> per-cycle state" view
+    of the system (the protocol with learning is :func:`replay.sims.ankle_protocol.run_protocol`).
+    """
+
+    def __init__(self, n: int, *, seed: int = 0, config: AnkleSimConfig | None = None,
+                 subjects: Sequence[int] | None = None, baseline_s: float = 40.0) -> None:
+        self.batch = AnkleAANBatch(n, seed=seed, config=config, subjects=subjects)
+        cfg = self.batch.config
+        self.batch.walk(cfg.ramp_s)
+        base = self.batch.walk(baseline_s)
+        first = base.n_samples // 2
+        self.batch.set_target(np.stack([natural_pattern(base.phase_rad[i], base.theta_rad[i],
+                                                        first) for i in range(n)]))
+
+    def run(self, d_rad: Any, n_strides: int = 10) -> StrideBatch:
+        """Walk until every walker logged ``n_strides`` strides at widths ``d_rad`` (E,) or (E, 1)
+        rad; strides beyond the first ``n_strides`` of a walker are dropped (NaN-padded if a walk
+        was lost)."""
+        e = self.batch.n
+        d = np.asarray(d_rad, dtype=np.float64).reshape(e)
+        if not np.all(np.isfinite(d)) or np.any(d <= 0):
+            raise ConfigError("ankle-aan: widths d must be finite and > 0 rad")
+        cfg = self.batch.config
+        w = self.batch.walk((n_strides + 1.5) * cfg.stride_s * 1.15, assist=True,
+                            controller=_Hold(d))
+        log = w.strides
+        walker = np.asarray(log.walker, dtype=np.int64)
+        st = np.asarray(log.state, dtype=np.float64).reshape(-1, 3)
+        cost = np.asarray(log.cost, dtype=np.float64)
+        state = np.full((e, n_strides, 3), np.nan)
+        costs = np.full((e, n_strides), np.nan)
+        for i in range(e):
+            m = np.flatnonzero(walker == i)[:n_strides]
+            state[i, : m.size] = st[m]
+            costs[i, : m.size] = cost[m]
+        return StrideBatch(
+            state=state, cost=costs, finite=np.all(np.isfinite(state), axis=2),
+            max_torque_nm=np.nanmax(np.abs(w.torque_nm), axis=1),
+            ankle_min_rad=np.nanmin(w.theta_rad, axis=1),
+            ankle_max_rad=np.nanmax(w.theta_rad, axis=1),
+        )

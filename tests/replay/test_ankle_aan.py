@@ -128,3 +128,16 @@ def test_training_strides_pretrain_an_adhdp_offline() -> None:
     # the pre-trained policy then keeps learning online in the simulator loop
     res2 = run_protocol(pre, n_subjects=1, seed=2, config=cfg, control=False)
     assert res2.strides["T1"][0].shape[0] > 20
+
+
+def test_width_runner_stiffer_field_assists_more() -> None:
+    from replay.sims.ankle_aan import WidthRunner
+
+    runner = WidthRunner(3, seed=0, subjects=[1, 1, 1], baseline_s=20.0)
+    out = runner.run(np.radians([1.0, 6.0, 19.0]), 15)
+    assert out.state.shape == (3, 15, 3) and out.finite.all()
+    assert np.all(out.max_torque_nm <= 5.0)
+    # a narrow d (stiff field) pulls the swing peak closer to the target: smaller |e_p|
+    ep = np.abs(out.state[:, :, 1]).mean(axis=1)
+    assert ep[0] < ep[2]
+    assert out.max_torque_nm[0] > out.max_torque_nm[2]
