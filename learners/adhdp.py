@@ -117,7 +117,7 @@ def as_cost_tuples(data: Any, who: str, cost: Any = None) -> CostTuples:
         ts = data
         if cost is None:
             cost = getattr(ts, "cost", None)
-        if cost is None or np.asarray(cost).size == 0:
+        if cost is None or np.asarray(cost).size == 0 or np.all(np.isnan(np.asarray(cost))):
             raise DatasetFormatError(
                 f"{who}: the tuples have no cost column; ADHDP learns from (x, u, cost, x') — "
                 "write tuples with a cost (eq. 6) or pass cost= (n,)"

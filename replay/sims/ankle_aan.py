@@ -204,13 +204,16 @@ class StrideController(Protocol):
 @dataclass
 class StrideLog:
     """Per detected stride of a walk in assist mode: walker, end sample, state, cost, the width
-    in force during it (rad)."""
+    in force during it (rad), the stride's ankle minimum / maximum (rad) and max |τ| (N·m)."""
 
     walker: list[int] = field(default_factory=list)
     end: list[int] = field(default_factory=list)
     state: list[Array] = field(default_factory=list)
     cost: list[float] = field(default_factory=list)
     d_rad: list[float] = field(default_factory=list)
+    ankle_min_rad: list[float] = field(default_factory=list)
+    ankle_max_rad: list[float] = field(default_factory=list)
+    torque_max_nm: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -544,6 +547,10 @@ class AnkleAANBatch:
                         log.state.append(s)
                         log.cost.append(c)
                         log.d_rad.append(float(d[i]))
+                        th_s = rec["theta"][i, a : k + 1]
+                        log.ankle_min_rad.append(float(th_s.min()))
+                        log.ankle_max_rad.append(float(th_s.max()))
+                        log.torque_max_nm.append(float(np.abs(rec["tau"][i, a : k + 1]).max()))
                         d[i] = controller.stride(int(i), s, c)
                     started[i] = True
                     last_hs[i] = k

@@ -165,8 +165,8 @@ class TrialStats:
 class ProtocolResult:
     """Everything the report needs. Walkers 0…N−1 learn, N…2N−1 are the control group (same
     subjects, no motor learning). ``strides[trial][walker]`` per-stride rows
-    (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped, d_actor_rad) — d/uc NaN in B and
-    P; d_rad is the width applied during the stride (with exploration), uc and d_actor_rad the
+    (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped, d_actor_rad, ankle_min_rad,
+    ankle_max_rad, torque_max_nm) — columns 4… NaN in B and P; d_rad is the width applied during the stride (with exploration), uc and d_actor_rad the
     control goal and the actor's own output after the stride's update."""
 
     n_subjects: int
@@ -275,7 +275,7 @@ def _rows(states: Array, extra: Array | None = None) -> Array:
     from gaitdata.ankle import stride_cost
 
     n = states.shape[0]
-    out = np.full((n, 9), np.nan)
+    out = np.full((n, 12), np.nan)
     out[:, :3] = states
     out[:, 3] = stride_cost(states) if n else []
     if extra is not None:
@@ -356,6 +356,9 @@ def run_protocol(
             walker = np.asarray(log.walker, dtype=np.int64)
             st = np.asarray(log.state, dtype=np.float64).reshape(-1, 3)
             dd = np.asarray(log.d_rad, dtype=np.float64)
+            amin = np.asarray(log.ankle_min_rad, dtype=np.float64)
+            amax = np.asarray(log.ankle_max_rad, dtype=np.float64)
+            tmax = np.asarray(log.torque_max_nm, dtype=np.float64)
             rows = []
             for i in range(n):
                 m = walker == i
@@ -363,7 +366,7 @@ def run_protocol(
                 tier = np.asarray(ctl.tier[i][before[i]:], dtype=np.float64)
                 cap = np.asarray(ctl.capped[i][before[i]:], dtype=np.float64)
                 da = np.asarray(ctl.d_actor[i][before[i]:], dtype=np.float64)
-                extra = np.column_stack([dd[m], uc, tier, cap, da])
+                extra = np.column_stack([dd[m], uc, tier, cap, da, amin[m], amax[m], tmax[m]])
                 rows.append(_rows(st[m], extra))
             strides[trial] = rows
         stats.append(TrialStats.of(trial, w))
