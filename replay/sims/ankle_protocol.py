@@ -178,6 +178,8 @@ class ProtocolResult:
     targets: Array
     natural: Array
     walks: dict[str, Walk] = field(default_factory=dict)
+    zeta: tuple[float, ...] = (10.0, 20.0, 30.0)
+    """The tier ceilings ζ_n of the policy's control-goal law (for the plots)."""
 
     # -- group metrics
     def means(self, trial: str, group: str = "learning") -> Array:
@@ -372,7 +374,9 @@ def run_protocol(
         stats.append(TrialStats.of(trial, w))
         if keep_walks:
             walks[trial] = w
+    zeta = (tuple(float(z) for z in policy.new_tier_law().zeta)
+            if hasattr(policy, "new_tier_law") else (10.0, 20.0, 30.0))
     return ProtocolResult(
         n_subjects=n_subjects, subject_ids=ids, trials=trials, config=cfg, strides=strides,
-        stats=stats, targets=targets, natural=natural, walks=walks,
+        stats=stats, targets=targets, natural=natural, walks=walks, zeta=zeta,
     )

@@ -150,7 +150,15 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
         ax1.plot(k, _moving(np.abs(r[:, j]) * _DISPLAY[j]), label=f"{label} ({unit})")
     ax1b = ax1.twinx()
     ax1b.step(k, r[:, 5], where="post", color="k", label="Ū_c")
+    zeta = np.asarray(res.zeta)
+    tier = r[:, 6]
+    ceiling = np.where(tier >= 1, zeta[np.clip(tier, 1, zeta.size).astype(int) - 1], np.nan)
+    ax1b.step(k, ceiling, where="post", color="k", linestyle=":", alpha=0.6,
+              label="ceiling ζ_n of the engaged tier")
+    capped = r[:, 7] > 0
+    ax1b.plot(k[capped], r[capped, 5], "v", color="red", markersize=3, label="cap hit")
     ax1b.set_ylabel("Ū_c (cost units)")
+    ax1b.set_ylim(0.0, float(zeta.max()) * 1.08)
     ax1.set_ylabel("error (5-stride mean)")
     ax1.legend(loc="upper left", fontsize=8)
     ax1b.legend(loc="upper right", fontsize=8)
