@@ -166,8 +166,9 @@ class ProtocolResult:
     """Everything the report needs. Walkers 0…N−1 learn, N…2N−1 are the control group (same
     subjects, no motor learning). ``strides[trial][walker]`` per-stride rows
     (e_phi, e_p_rad, e_rms_rad, cost, d_rad, uc, tier, capped, d_actor_rad, ankle_min_rad,
-    ankle_max_rad, torque_max_nm) — columns 4… NaN in B and P; d_rad is the width applied during the stride (with exploration), uc and d_actor_rad the
-    control goal and the actor's own output after the stride's update."""
+    ankle_max_rad, torque_max_nm) — columns 4… NaN in B and P; d_rad is the width applied during
+    the stride (with exploration), uc and d_actor_rad the control goal and the actor's own output
+    after the stride's update."""
 
     n_subjects: int
     subject_ids: list[int]
