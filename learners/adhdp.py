@@ -33,7 +33,8 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -463,6 +464,16 @@ class ADHDP(Learner):
             lines.append(f"last width d = {math.degrees(s['d_rad']):.2f} deg; TD error rms "
                          f"{s['td_error_rms']:.3g} (cost units)")
         return lines
+
+    def plots(self) -> dict[str, Callable[[Path], None]]:
+        """``training.png``: Ū_c, the critic's value, d and the TD error per stride learned."""
+        from learners.plots import adhdp_history_plot
+
+        self._check_fitted("plot")
+        hist = self.history_
+        if not hist["uc"]:
+            return {}
+        return {"training.png": lambda path: adhdp_history_plot(hist, path)}
 
     # --------------------------------------------------------------------------- persistence
     def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
