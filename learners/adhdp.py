@@ -363,54 +363,66 @@ class ADHDP(Learner):
         self._stride(xv, uv, c, xn)
         return self
 
+    def _a1(self, xs: Array) -> tuple[float, Array]:
+        """Actor on one scaled state (dx,): d̃ and the hidden activations (the fast path)."""
+        a = self.actor_
+        h = np.tanh(a["W1"] @ xs + a["b1"])
+        o = float(a["w2"] @ h) + float(a["b2"][0])
+        return 1.0 / (1.0 + math.exp(-min(max(o, -60.0), 60.0))), h
+
+    def _c1(self, xs: Array, ut: float) -> tuple[float, Array, Array]:
+        """Critic on one scaled state and d̃: Q (value units), hidden activations, input."""
+        c = self.critic_
+        z = np.append(xs, ut)
+        h = np.tanh(c["W1"] @ z + c["b1"])
+        return float(c["w2"] @ h) + float(c["b2"][0]), h, z
+
     def _stride(self, xv: Array, uv: float, c: float, xn: Array) -> None:
         step = self.tiers_.step(c)
         uc = step.uc / self.value_scale
-        xs = (xv / self.x_scale_)[None, :]
-        xns = (xn / self.x_scale_)[None, :]
-        ut = np.array([min(max(uv / self.rho, 0.0), 1.0)])
+        xs = xv / self.x_scale_
+        xns = xn / self.x_scale_
+        ut = min(max(uv / self.rho, 0.0), 1.0)
         r = c / self.value_scale
-        g = self.gamma
         cw = self.critic_
+        lr_c, lr_a = self.lr_critic, self.lr_actor
         # critic: semi-gradient descent on E_c = ½ δ² (eq. 8–9)
-        un, _ = self._actor(xns)
-        vn, _, _ = self._critic(xns, un)
-        target = r + g * vn[0]
+        un, _ = self._a1(xns)
+        target = r + self.gamma * self._c1(xns, un)[0]
         delta0 = math.nan
         for it in range(self.critic_iters):
-            q, h, z = self._critic(xs, ut)
-            delta = target - q[0]
+            q, h, z = self._c1(xs, ut)
+            delta = target - q
             if it == 0:
                 delta0 = delta
-            gh = delta * cw["w2"] * (1.0 - h[0] ** 2)  # −∂E_c/∂(pre-activation)
-            cw["w2"] += self.lr_critic * delta * h[0]
-            cw["b2"] += self.lr_critic * delta
-            cw["W1"] += self.lr_critic * np.outer(gh, z[0])
-            cw["b1"] += self.lr_critic * gh
+            gh = delta * cw["w2"] * (1.0 - h**2)  # −∂E_c/∂(pre-activation)
+            cw["w2"] += lr_c * delta * h
+            cw["b2"] += lr_c * delta
+            cw["W1"] += lr_c * np.outer(gh, z)
+            cw["b1"] += lr_c * gh
         # actor: E_a = ½ (Ṽ(k) − Ū_c(k))² (eq. 12) at x' through the critic
         aw = self.actor_
         for _ in range(self.actor_iters):
-            p, ha = self._actor(xns)
-            q, hc, _ = self._critic(xns, p)
-            ea = q[0] - uc
-            dq_du = float(np.sum(cw["w2"] * (1.0 - hc[0] ** 2) * cw["W1"][:, -1]))
-            go = ea * dq_du * p[0] * (1.0 - p[0])  # ∂E_a/∂(actor output pre-sigmoid)
-            gh = go * aw["w2"] * (1.0 - ha[0] ** 2)
-            aw["w2"] -= self.lr_actor * go * ha[0]
-            aw["b2"] -= self.lr_actor * go
-            aw["W1"] -= self.lr_actor * np.outer(gh, xns[0])
-            aw["b1"] -= self.lr_actor * gh
+            p, ha = self._a1(xns)
+            q, hc, _ = self._c1(xns, p)
+            dq_du = float((cw["w2"] * (1.0 - hc**2)) @ cw["W1"][:, -1])
+            go = (q - uc) * dq_du * p * (1.0 - p)  # ∂E_a/∂(actor output pre-sigmoid)
+            gh = go * aw["w2"] * (1.0 - ha**2)
+            aw["w2"] -= lr_a * go * ha
+            aw["b2"] -= lr_a * go
+            aw["W1"] -= lr_a * np.outer(gh, xns)
+            aw["b1"] -= lr_a * gh
         self.n_updates_ += 1
         sha = hashlib.sha256(self.data_hash_.encode())
         sha.update(np.array([*xv, uv, c, *xn], dtype="<f8").tobytes())
         self.data_hash_ = "sha256:" + sha.hexdigest()
-        d_next, _ = self._actor(xns)
-        v_next, _, _ = self._critic(xns, d_next)
+        d_next, _ = self._a1(xns)
+        v_next = self._c1(xns, d_next)[0]
         hist = self.history_
         hist["uc"].append(step.uc)
-        hist["d"].append(float(self.rho * d_next[0]))
-        hist["value"].append(float(v_next[0] * self.value_scale))
-        hist["td_error"].append(float(delta0 * self.value_scale))
+        hist["d"].append(self.rho * d_next)
+        hist["value"].append(v_next * self.value_scale)
+        hist["td_error"].append(delta0 * self.value_scale)
         hist["tier"].append(float(step.tier))
         hist["capped"].append(float(step.capped))
 
