@@ -30,6 +30,7 @@ __all__ = [
     "RHO_RAD",
     "STATE_NAMES",
     "STATE_SCALE",
+    "STATE_UNITS",
     "TAU_MAX_NM",
     "impedance_torque",
     "normative_ankle_curve",
@@ -38,6 +39,8 @@ __all__ = [
 
 STATE_NAMES: tuple[str, ...] = ("e_phi", "e_p_rad", "e_rms_rad")
 """Per-stride state of eq. 5 (e_φ: fraction of the cycle; e_p, e_rms: rad)."""
+STATE_UNITS: tuple[str, ...] = ("1", "rad", "rad")
+"""SI units of :data:`STATE_NAMES`."""
 ACTION_NAMES: tuple[str, ...] = ("d_rad",)
 """The force-field width d of eq. 1 (rad)."""
 TAU_MAX_NM = 5.0

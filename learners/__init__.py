@@ -11,14 +11,23 @@ imported by the code that needs them.
 from __future__ import annotations
 
 from learners.adhdp import ADHDP
-from learners.base import REGISTRY, Learner, cli_learner, load
-from learners.phased import PhasedPolicy
+from learners.base import (
+    DATA_KINDS,
+    REGISTRY,
+    Learner,
+    cli_learner,
+    cli_learners,
+    load,
+    register,
+)
+from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 from learners.tiers import TierLaw
 
 __all__ = [
     "ADHDP",
+    "DATA_KINDS",
     "REGISTRY",
     "BoxQP",
     "Learner",
@@ -26,5 +35,8 @@ __all__ = [
     "QuadraticPolicyIteration",
     "TierLaw",
     "cli_learner",
+    "cli_learners",
+    "from_config",
     "load",
+    "register",
 ]

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.tuples import TupleSet
-from learners.base import Invalid, Learner, Param, integer, interval, register, unit_of
+from learners.base import Invalid, Learner, Param, integer, interval, register
 from learners.tiers import TierLaw
 
 __all__ = ["ADHDP", "CostTuples", "as_cost_tuples"]
@@ -250,10 +250,17 @@ class ADHDP(Learner):
         return TierLaw(**(self.tiers or {}))
 
     def initialize(
-        self, state_names: list[str], action_name: str = "d_rad", x_scale: Any = None
+        self,
+        state_names: list[str],
+        action_name: str = "d_rad",
+        x_scale: Any = None,
+        *,
+        state_units: list[str | None] | None = None,
+        action_unit: str | None = None,
     ) -> ADHDP:
         """Seeded initial networks for online learning from scratch (``partial_fit`` calls this
-        on first use); ``x_scale`` overrides the configured scales. Returns ``self``."""
+        on first use); ``x_scale`` overrides the configured scales; the units (SI) are recorded
+        in the artifact (``None``: not declared). Returns ``self``."""
         dx = len(state_names)
         scale = x_scale if x_scale is not None else self.x_scale
         xs = np.ones(dx) if scale is None else np.asarray(scale, dtype=np.float64).reshape(-1)
@@ -277,6 +284,12 @@ class ADHDP(Learner):
         self.n_updates_ = 0
         self.state_names_ = list(state_names)
         self.action_names_ = [action_name]
+        if state_units is not None and len(state_units) != dx:
+            raise ConfigError(f"ADHDP: {len(state_units)} state units for {dx} state dimensions")
+        self.state_units_: list[str | None] | None = (
+            None if state_units is None else list(state_units))
+        self.action_units_: list[str | None] | None = (
+            None if action_unit is None else [action_unit])
         self.data_hash_ = "sha256:" + hashlib.sha256(b"adhdp").hexdigest()
         self.history_: dict[str, list[float]] = {
             k: [] for k in ("uc", "d", "value", "td_error", "tier", "capped")
@@ -443,7 +456,9 @@ class ADHDP(Learner):
             scale: Any = np.where(m > 0, m, 1.0)
         else:
             scale = self.x_scale
-        self.initialize(ct.state_names, ct.action_names[0], scale)
+        self.initialize(ct.state_names, ct.action_names[0], scale,
+                        state_units=ct.tuples.state_units,
+                        action_unit=(ct.tuples.action_units or [None])[0])
         for _ in range(self.epochs):
             last = None
             for i in range(len(ct)):
@@ -491,8 +506,7 @@ class ADHDP(Learner):
     def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
         fields = {
             "features": {"state": self.state_names_, "action": self.action_names_},
-            "units": {"state": [unit_of(n) for n in self.state_names_],
-                      "action": [unit_of(n) for n in self.action_names_]},
+            "units": {"state": self.state_units_, "action": self.action_units_},
             "normaliser": {"x_scale": self.x_scale_.tolist(), "rho": self.rho,
                            "value_scale": self.value_scale},
             "data_hash": self.data_hash_,
@@ -514,7 +528,10 @@ class ADHDP(Learner):
     ) -> ADHDP:
         obj = cls(**config)
         names = list(doc["features"]["state"])
-        obj.initialize(names, str(doc["features"]["action"][0]), np.asarray(arrays["x_scale"]))
+        units = doc["units"]
+        obj.initialize(names, str(doc["features"]["action"][0]), np.asarray(arrays["x_scale"]),
+                       state_units=units["state"],
+                       action_unit=None if units["action"] is None else units["action"][0])
         for net, w in (("critic", obj.critic_), ("actor", obj.actor_)):
             for k in list(w):
                 a = np.asarray(arrays[f"{net}.{k}"], dtype=np.float64)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.ankle import STATE_NAMES, STATE_SCALE
+from gaitdata.ankle import STATE_NAMES, STATE_SCALE, STATE_UNITS
 from gaitdata.errors import ConfigError
 from replay.sims.ankle_aan import (
     AnkleAANBatch,
@@ -223,10 +223,11 @@ class ProtocolResult:
         return int(sum(int(np.nansum(r[:, 7])) for t in self.trials if t.startswith("T")
                        for r in self._group(t, "learning")))
 
-    def tuples(self, group: str = "learning") -> tuple[Any, Array]:
-        """The training strides as ADHDP tuples ``(TupleSet, cost)``: x = S(k−1), u = d_k (the
-        width in force during stride k), cost = r(k), x' = S(k); one episode per walker and
-        training trial (strides never pair across trials)."""
+    def tuples(self, group: str = "learning") -> Any:
+        """The training strides as a :class:`~gaitdata.tuples.TupleSet` with its cost column:
+        x = S(k−1), u = d_k (the width in force during stride k), cost = r(k) (eq. 6),
+        x' = S(k); one episode per walker and training trial (strides never pair across trials).
+        """
         from gaitdata.ankle import ACTION_NAMES
         from gaitdata.tuples import TupleSet
 
@@ -247,10 +248,11 @@ class ProtocolResult:
             raise ConfigError("ankle-aan: no training strides to export")
         ts = TupleSet(x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
                       state_names=list(STATE_NAMES), action_names=list(ACTION_NAMES),
-                      episode=np.concatenate(eps),
+                      episode=np.concatenate(eps), cost=np.concatenate(cs),
+                      state_units=list(STATE_UNITS), action_units=["rad"],
                       provenance={"simulator": "ankle-aan", "group": group,
                                   "subjects": self.subject_ids})
-        return ts, np.concatenate(cs)
+        return ts
 
     def summary(self) -> dict[str, Any]:
         """The issue's report summary (ep in degrees: mean over subjects of the mean |e_p|)."""
@@ -314,7 +316,9 @@ def run_protocol(
     walker_ids = ids + (ids if control else [])
     n = len(walker_ids)
     if not getattr(policy, "is_fitted", True) and hasattr(policy, "initialize"):
-        policy = copy.deepcopy(policy).initialize(list(STATE_NAMES), "d_rad", list(STATE_SCALE))
+        policy = copy.deepcopy(policy).initialize(
+            list(STATE_NAMES), "d_rad", list(STATE_SCALE), state_units=list(STATE_UNITS),
+            action_unit="rad")
     policies = [copy.deepcopy(policy) for _ in range(n)]
     for p in policies:
         if cfg.online and hasattr(p, "reset_goal"):

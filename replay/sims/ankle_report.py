@@ -236,8 +236,7 @@ def write_report(res: ProtocolResult, out_dir: str | Path, *, plots_too: bool = 
     ``report.md`` and the figures into ``out_dir`` atomically; returns the JSON document."""
     import json
 
-    from gaitdata._atomic import atomic_write
-    from gaitdata._json import to_jsonable
+    from gaitdata.util import atomic_write, to_jsonable
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

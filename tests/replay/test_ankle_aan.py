@@ -117,13 +117,14 @@ def test_training_strides_pretrain_an_adhdp_offline() -> None:
     cfg = AnkleSimConfig(baseline_s=20.0, train_s=40.0, post_s=20.0, ramp_s=8.0, analysis_s=10.0,
                          n_train=1)
     res = run_protocol(learners.ADHDP(), n_subjects=1, seed=1, config=cfg, control=False)
-    ts, cost = res.tuples()
+    ts = res.tuples()
+    cost = ts.cost
     r = res.strides["T1"][0]
     assert len(ts) == r.shape[0] - 1 and ts.state_names == ["e_phi", "e_p_rad", "e_rms_rad"]
     np.testing.assert_array_equal(ts.x_next[0], r[1, :3])
     np.testing.assert_array_equal(ts.u[:, 0], r[1:, 4])
     np.testing.assert_array_equal(cost, r[1:, 3])
-    pre = learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=3).fit(ts, cost=cost)
+    pre = learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=3).fit(ts)
     assert pre.n_updates_ == 3 * len(ts)
     # the pre-trained policy then keeps learning online in the simulator loop
     res2 = run_protocol(pre, n_subjects=1, seed=2, config=cfg, control=False)
