@@ -483,12 +483,13 @@ class ADHDP(Learner):
                              if hist["td_error"] else None),
         }
 
-    def report_lines(self) -> list[str]:
+    def report_lines(self, tag: str = "") -> list[str]:
         s = self.summary()
-        lines = [repr(self), f"learned from {s['strides_learned']} strides; control goal "
-                 f"Ū_c = {s['uc']:.1f} (tier {s['tier']}, {s['tier_cap_hits']} cap hits)"]
+        pre = f"{tag}: " if tag else ""
+        lines = [pre + repr(self), f"{pre}learned from {s['strides_learned']} strides; control "
+                 f"goal Ū_c = {s['uc']:.1f} (tier {s['tier']}, {s['tier_cap_hits']} cap hits)"]
         if s["d_rad"] is not None:
-            lines.append(f"last width d = {math.degrees(s['d_rad']):.2f} deg; TD error rms "
+            lines.append(f"{pre}last width d = {math.degrees(s['d_rad']):.2f} deg; TD error rms "
                          f"{s['td_error_rms']:.3g} (cost units)")
         return lines
 

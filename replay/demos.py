@@ -72,3 +72,18 @@ register_demo(
     "quadratic policy iteration -> closed-loop validation",
     paper="offline-policy-iteration-knee-prosthesis.txt",
 )
+
+
+def _ankle(out: Path, **kw: Any) -> int:
+    from replay.demo_ankle import ankle_demo
+
+    return ankle_demo(out, **kw)
+
+
+register_demo(
+    "ankle-aan",
+    _ankle,
+    description="ankle orthosis: fresh ADHDP -> B, T1-T3, P for 8 simulated subjects + control "
+    "group (online learning) -> report (Fig. 3, Fig. 4) -> offline pre-training from the strides",
+    paper="rl-aan-gait-training-adhdp.txt",
+)

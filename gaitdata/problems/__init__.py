@@ -9,7 +9,8 @@ here, next to their constants.
 
 from __future__ import annotations
 
+from gaitdata.problems.ankle_aan import ANKLE_AAN
 from gaitdata.problems.knee import KNEE_FSM
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
 
-__all__ = ["KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]
+__all__ = ["ANKLE_AAN", "KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]

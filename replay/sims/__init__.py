@@ -2,7 +2,8 @@
 
 - :func:`register`, :func:`registered`, :func:`get`, :func:`make` — the simulator registry
   (:mod:`replay.sims.registry`); :class:`Simulator`, :class:`UpdateResult`, :class:`BatchRunner` —
-  the contract (:mod:`replay.sims.base`); built in: ``knee-fsm`` (:class:`KneeFSMSimulator`).
+  the contract (:mod:`replay.sims.base`); built in: ``knee-fsm`` (:class:`KneeFSMSimulator`) and
+  ``ankle-aan`` (:class:`replay.sims.ankle.AnkleAANSimulator`, papers/rl-aan-gait-training-adhdp).
 
 The knee-prosthesis FSM simulator and its recordings:
 
@@ -22,7 +23,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from gaitdata.problems import KNEE_FSM
+from gaitdata.problems import ANKLE_AAN, KNEE_FSM
 from replay.sims.base import BatchRunner, Simulator, UpdateResult
 from replay.sims.behaviour import BehaviourPolicy, collect_tuples
 from replay.sims.knee_fsm import (
@@ -97,4 +98,20 @@ register(
     description="powered knee prosthesis, 4-phase FSM impedance control (12 parameters), "
     "normative thigh motion, per-phase peak/duration errors",
     paper="offline-policy-iteration-knee-prosthesis.txt",
+)
+
+
+def _ankle_aan(config: Any) -> Simulator:
+    from replay.sims.ankle import AnkleAANSimulator
+
+    return AnkleAANSimulator(config)
+
+
+register(
+    "ankle-aan",
+    _ankle_aan,
+    spec=ANKLE_AAN,
+    description="ankle orthosis in swing, assist-as-needed impedance field (width d per stride), "
+    "impaired-dorsiflexion subjects who slack and learn; B, T1-T3, P protocol",
+    paper="rl-aan-gait-training-adhdp.txt",
 )

@@ -9,6 +9,8 @@ state S = [e_φ, e_p, e_rms] (eq. 5; float32, fraction of the cycle and rad) and
 ``ankle_range_deg``); ``truncated`` after ``max_strides``.
 
 ``reset(seed=…, options={"subject": int})``: the subject (sampled from the seed unless given).
+``ramp_s`` + ``baseline_s`` (8 s + 8 s) of transparent walking per reset keep resets cheap for
+RL; the protocol's B is longer (the phase estimator settles to ~2 % rms within ~20 s).
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ class AnkleAAN(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def __init__(
         self, *, config: AnkleSimConfig | None = None, max_strides: int = 100,
-        baseline_s: float = 20.0, ramp_s: float = 10.0, n_subjects: int = 1000,
+        baseline_s: float = 8.0, ramp_s: float = 8.0, n_subjects: int = 1000,
     ) -> None:
         if max_strides < 1 or not baseline_s > 0 or not ramp_s > 0 or n_subjects < 1:
             raise ConfigError("AnkleAAN: max_strides, baseline_s, ramp_s, n_subjects must be > 0")

@@ -4,7 +4,6 @@ gymnasium Env, and the protocol's effect coming from the subject model (control 
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -76,15 +75,11 @@ def test_cross_correlation_lag_finds_a_known_delay() -> None:
     assert cross_correlation_lag(np.ones(50), np.ones(50)) is None
 
 
-def test_check_env_one_stride_per_step() -> None:
-    from gymnasium.utils.env_checker import check_env
-
+def test_env_steps_one_stride_with_d_from_the_normalised_action() -> None:
+    # check_env runs for every registered simulator in tests/replay/test_sims_registry.py
     from replay.sims.ankle_env import AnkleAAN
 
     env = AnkleAAN(max_strides=4, baseline_s=6.0, ramp_s=4.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=3, options={"subject": 2})
     assert obs.shape == (3,) and info["subject"] == 2
     _, reward, term, trunc, info = env.step(np.array([0.5], dtype=np.float32))
