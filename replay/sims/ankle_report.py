@@ -1,4 +1,4 @@
-"""Report pieces of the ``ankle-aan`` protocol: the summary, Markdown lines, gates and the figures.
+"""Report pieces of the ``ankle-aan`` protocol: Markdown lines, JSON extras and the figures.
 
 - ``fig3_training_trial.png`` — the paper's Fig. 3 for the representative subject (walker 0) in a
   training trial: (a) e_φ, e_p, e_rms (5-stride moving average, display units) and Ū_c; (b) d.
@@ -21,39 +21,17 @@ from numpy.typing import NDArray
 
 from replay.sims.ankle_protocol import MAX_LAG, ProtocolResult
 
-__all__ = ["GateOutcome", "extras", "gates", "markdown", "plots"]
+__all__ = ["extras", "markdown", "plots"]
 
 Array = NDArray[np.float64]
+FIG3 = ("Fig. 3: errors (5-stride mean), Ū_c with the engaged tier's ceiling and the cap hits, "
+        "and d over a training trial of the representative subject")
+FIG4 = ("Fig. 4: (a) |e_p| stride by stride over B, T1…Tn, P; (b) B vs P per metric, subject "
+        "means ± 1 SE, rank-sum p (learning group blue, control grey)")
+LAG = "Cross-correlation of the stride-to-stride changes of d and Ū_c against the lag"
 _DEG = 180.0 / math.pi
 _DISPLAY = np.array([100.0, _DEG, _DEG])
 _METRICS = (("e_phi", "|e_φ|", "%"), ("e_p", "|e_p|", "deg"), ("e_rms", "e_rms", "deg"))
-
-
-class GateOutcome(dict[str, Any]):
-    """``{"name", "passed", "value", "limit", "what"}`` of one protocol gate."""
-
-
-def gates(res: ProtocolResult) -> list[GateOutcome]:
-    """The protocol's safety gates over every walk of every walker (ramps included)."""
-    cfg = res.config
-    lo, hi = cfg.ankle_range_deg
-    tmax = max(float(np.max(s.max_torque_nm)) for s in res.stats)
-    amin = min(float(np.min(s.ankle_min_rad)) for s in res.stats) * _DEG
-    amax = max(float(np.max(s.ankle_max_rad)) for s in res.stats) * _DEG
-    finite = all(bool(np.all(s.finite)) for s in res.stats)
-    # the estimator must be locked in every analysed trial (the first ramp is its warm-up)
-    phase = max(float(np.max(s.phase_rms)) for s in res.stats if s.name != "ramp-B")
-    return [
-        GateOutcome(name="orthosis_torque", passed=tmax <= cfg.tau_max_nm, value=tmax,
-                    limit=cfg.tau_max_nm, what="max |τ| (N·m) <= τ_max"),
-        GateOutcome(name="ankle_range", passed=lo <= amin and amax <= hi, value=[amin, amax],
-                    limit=[lo, hi], what="ankle angle (deg) within the range of motion"),
-        GateOutcome(name="finite", passed=finite, value=finite, limit=True,
-                    what="all samples finite"),
-        GateOutcome(name="phase_locked", passed=phase <= cfg.phase_lock_tol, value=phase,
-                    limit=cfg.phase_lock_tol,
-                    what="rms phase error of the oscillator estimate (fraction of the cycle)"),
-    ]
 
 
 def extras(res: ProtocolResult) -> dict[str, Any]:
@@ -78,12 +56,16 @@ def markdown(res: ProtocolResult) -> list[str]:
     """The report's Markdown section."""
     s = res.summary()
     ex = extras(res)
+    control = " (+ the same subjects without motor learning: the control group)"
     lines = [
-        "## ankle-aan: RL assist-as-needed gait training (B, T1–T3, P)",
+        f"## ankle-aan: RL assist-as-needed gait training ({', '.join(res.trials)})",
         "",
-        f"{s['subjects']} simulated subjects (+ a control group without motor learning); "
-        f"trials {', '.join(res.trials)}; B and P analysed over their last "
-        f"{res.config.analysis_s:g} s.",
+        f"{s['subjects']} simulated subjects"
+        f"{control if 'control' in ex else ''}; "
+        f"B and P analysed over their last {res.config.analysis_s:g} s; the policy sets d from "
+        "its first training stride (the episodes' initial settings are not used). The "
+        "\"updates\" above are the training strides (T1…Tn in a row, cut to the shortest "
+        "walker's count).",
         "",
         "| group | metric | B mean | P mean | p (rank-sum) |",
         "|---|---|---|---|---|",
@@ -105,22 +87,8 @@ def markdown(res: ProtocolResult) -> list[str]:
         f"- tier ceilings held Ū_c on {s['tier_cap_hits']} strides",
         "- mean |e_p| per trial (deg): " + ", ".join(
             f"{t} {v:.2f}" for t, v in ex["per_trial_mean_ep_deg"].items()),
-        "",
-        "| gate | passed | value | limit |",
-        "|---|---|---|---|",
     ]
-    for gt in gates(res):
-        lines.append(f"| {gt['name']} | {'yes' if gt['passed'] else 'NO'} | "
-                     f"{_fmt(gt['value'])} | {_fmt(gt['limit'])} |")
     return lines
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, list):
-        return "[" + ", ".join(_fmt(x) for x in v) + "]"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    return str(v)
 
 
 def _moving(a: Array, w: int = 5) -> Array:
@@ -136,6 +104,8 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from gaitdata.util import atomic_write
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -170,8 +140,9 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
     ax2.set_title("(b) force-field width d")
     ax2.legend(fontsize=8)
     fig.tight_layout()
-    paths["fig3"] = out / "fig3_training_trial.png"
-    fig.savefig(paths["fig3"], dpi=100)
+    fig3 = out / "fig3_training_trial.png"
+    paths[FIG3] = fig3
+    atomic_write(fig3, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
     plt.close(fig)
     # -- Fig. 4
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12.0, 4.2),
@@ -205,8 +176,9 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
     ax2.set_xticks(range(3), [f"{lab} ({u})" for _k, lab, u in _METRICS])
     ax2.set_title("(b) B dark, P light; blue: learning, grey: control", fontsize=9)
     fig.tight_layout()
-    paths["fig4"] = out / "fig4_ep_and_metrics.png"
-    fig.savefig(paths["fig4"], dpi=100)
+    fig4 = out / "fig4_ep_and_metrics.png"
+    paths[FIG4] = fig4
+    atomic_write(fig4, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
     plt.close(fig)
     # -- lag
     fig, ax = plt.subplots(figsize=(6.0, 3.6))
@@ -215,44 +187,18 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
             ok = np.isfinite(rr[:, 5]) & np.isfinite(rr[:, 8])
             a, b2 = np.diff(rr[ok, 5]), np.diff(rr[ok, 8])
             cc = []
-            for lag in range(0, MAX_LAG + 1):
+            for lag in range(0, min(MAX_LAG, a.size - 10) + 1):
                 x, y = a[: a.size - lag] - a[: a.size - lag].mean(), b2[lag:] - b2[lag:].mean()
                 den = math.sqrt(float(x @ x) * float(y @ y))
                 cc.append(float(x @ y) / den if den > 0 else np.nan)
-            ax.plot(range(MAX_LAG + 1), cc, alpha=0.5, label=t if i == 0 else None)
+            ax.plot(range(len(cc)), cc, alpha=0.5, label=t if i == 0 else None)
     ax.set_xlabel("lag of d behind Ū_c (strides)")
     ax.set_ylabel("cross-correlation of changes")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    paths["lag"] = out / "lag_d_uc.png"
-    fig.savefig(paths["lag"], dpi=100)
+    lag_png = out / "lag_d_uc.png"
+    paths[LAG] = lag_png
+    atomic_write(lag_png, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
     plt.close(fig)
     return paths
 
-
-def write_report(res: ProtocolResult, out_dir: str | Path, *, plots_too: bool = True
-                 ) -> dict[str, Any]:
-    """Write ``report.json`` (``summary`` in the issue's shape, gates, extras, config),
-    ``report.md`` and the figures into ``out_dir`` atomically; returns the JSON document."""
-    import json
-
-    from gaitdata.util import atomic_write, to_jsonable
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    gs = gates(res)
-    doc: dict[str, Any] = {
-        "simulator": "ankle-aan",
-        "passed": all(g["passed"] for g in gs),
-        "summary": res.summary(),
-        "gates": [dict(g) for g in gs],
-        "extras": extras(res),
-        "config": res.config.as_dict(),
-    }
-    files = plots(res, out) if plots_too else {}
-    doc["plots"] = {k: p.name for k, p in files.items()}
-    text = json.dumps(to_jsonable(doc), indent=2, allow_nan=False)
-    atomic_write(out / "report.json", lambda tmp: tmp.write_text(text + "\n", encoding="utf-8"))
-    md = "\n".join(markdown(res) + [""] + [f"![{k}]({p.name})" for k, p in files.items()])
-    atomic_write(out / "report.md", lambda tmp: tmp.write_text(md + "\n", encoding="utf-8"))
-    return doc

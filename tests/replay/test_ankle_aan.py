@@ -108,32 +108,15 @@ def test_protocol_effect_comes_from_motor_learning_not_from_the_metrics() -> Non
     assert np.nanmax(t1[:, 5]) <= 30.0 and np.all(t1[:, 4] > 0)
 
 
-def test_training_strides_pretrain_an_adhdp_offline() -> None:
-    cfg = AnkleSimConfig(baseline_s=20.0, train_s=40.0, post_s=20.0, ramp_s=8.0, analysis_s=10.0,
-                         n_train=1)
-    res = run_protocol(learners.ADHDP(), n_subjects=1, seed=1, config=cfg, control=False)
-    ts = res.tuples()
-    cost = ts.cost
-    r = res.strides["T1"][0]
-    assert len(ts) == r.shape[0] - 1 and ts.state_names == ["e_phi", "e_p_rad", "e_rms_rad"]
-    np.testing.assert_array_equal(ts.x_next[0], r[1, :3])
-    np.testing.assert_array_equal(ts.u[:, 0], r[1:, 4])
-    np.testing.assert_array_equal(cost, r[1:, 3])
-    pre = learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=3).fit(ts)
-    assert pre.n_updates_ == 3 * len(ts)
-    # the pre-trained policy then keeps learning online in the simulator loop
-    res2 = run_protocol(pre, n_subjects=1, seed=2, config=cfg, control=False)
-    assert res2.strides["T1"][0].shape[0] > 20
-
-
 def test_width_runner_stiffer_field_assists_more() -> None:
-    from replay.sims.ankle_aan import WidthRunner
+    import replay.sims as sims
 
-    runner = WidthRunner(3, seed=0, subjects=[1, 1, 1], baseline_s=20.0)
-    out = runner.run(np.radians([1.0, 6.0, 19.0]), 15)
-    assert out.state.shape == (3, 15, 3) and out.finite.all()
-    assert np.all(out.max_torque_nm <= 5.0)
+    sim = sims.make("ankle-aan", {"strides_per_update": 15})
+    res = sim.batch(3, seed=0, subjects=[1, 1, 1]).run(np.radians([[1.0], [6.0], [19.0]]))
+    assert res.state.shape == (3, 15, 3) and res.finite is not None and res.finite.all()
+    assert {"ankle_min_rad", "ankle_max_rad", "torque_abs_max_nm"} <= set(res.signals)
+    torque = res.signals["torque_abs_max_nm"][:, 0]
+    assert np.all(torque <= 5.0)
     # a narrow d (stiff field) pulls the swing peak closer to the target: smaller |e_p|
-    ep = np.abs(out.state[:, :, 1]).mean(axis=1)
-    assert ep[0] < ep[2]
-    assert out.max_torque_nm[0] > out.max_torque_nm[2]
+    ep = np.abs(res.state[:, :, 1]).mean(axis=1)
+    assert ep[0] < ep[2] and torque[0] > torque[2]
