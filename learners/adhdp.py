@@ -195,6 +195,11 @@ class ADHDP(Learner):
     }
     cli_name: ClassVar[str | None] = "adhdp"
     data_kind: ClassVar[str] = "tuples"
+    description: ClassVar[str] = (
+        "ADHDP actor-critic setting the force-field width d per stride towards the three-tier "
+        "control goal; offline from strides with a cost, online with partial_fit"
+    )
+    paper: ClassVar[str | None] = "rl-aan-gait-training-adhdp.txt"
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("critic_", "actor_", "x_scale_", "tiers_")
 
     gamma: float
