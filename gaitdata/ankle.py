@@ -24,6 +24,7 @@ from gaitdata.gait.targets import stage_cost
 
 __all__ = [
     "ACTION_NAMES",
+    "ANKLE_RANGE_RAD",
     "COST_DISPLAY_SCALE",
     "COST_WEIGHTS",
     "DEADBAND_RAD",
@@ -43,6 +44,8 @@ STATE_UNITS: tuple[str, ...] = ("1", "rad", "rad")
 """SI units of :data:`STATE_NAMES`."""
 ACTION_NAMES: tuple[str, ...] = ("d_rad",)
 """The force-field width d of eq. 1 (rad)."""
+ANKLE_RANGE_RAD: tuple[float, float] = (math.radians(-30.0), math.radians(25.0))
+"""Ankle range of motion (plantarflexion negative) a simulated walk must stay in."""
 TAU_MAX_NM = 5.0
 """Torque bound τ_max of eq. 1 (the paper: 5 N·m)."""
 DEADBAND_RAD = math.radians(2.0)

@@ -16,15 +16,13 @@ import math
 
 import numpy as np
 
-from gaitdata.ankle import ACTION_NAMES, RHO_RAD, STATE_NAMES, TAU_MAX_NM
+from gaitdata.ankle import ACTION_NAMES, ANKLE_RANGE_RAD, RHO_RAD, STATE_NAMES, TAU_MAX_NM
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange
 
-__all__ = ["ANKLE_AAN", "ANKLE_RANGE_RAD"]
+__all__ = ["ANKLE_AAN"]
 
 _DEG = 180.0 / math.pi
 PAPER = "rl-aan-gait-training-adhdp.txt"
-ANKLE_RANGE_RAD = (math.radians(-30.0), math.radians(25.0))
-"""Ankle range of motion (plantarflexion negative) every simulated stride must stay in."""
 
 ANKLE_AAN = ProblemSpec(
     name="ankle-aan",

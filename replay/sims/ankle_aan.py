@@ -45,14 +45,14 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.ankle import impedance_torque, normative_ankle_curve, stride_cost
+from gaitdata.ankle import ANKLE_RANGE_RAD, impedance_torque, normative_ankle_curve, stride_cost
 from gaitdata.errors import ConfigError
 from gaitdata.gait import AdaptiveOscillatorBank, cycle_state, orthosis_target
 
@@ -115,7 +115,8 @@ class AnkleSimConfig:
     deadband_deg: float = 2.0
     k_frac: float = 0.3
     sigma: float = 0.06
-    ankle_range_deg: tuple[float, float] = (-30.0, 25.0)
+    ankle_range_deg: tuple[float, float] = (math.degrees(ANKLE_RANGE_RAD[0]),
+                                            math.degrees(ANKLE_RANGE_RAD[1]))
     phase_lock_tol: float = 0.05
     osc_nu_omega: float = 5.0
     osc_eta: float = 2.0
@@ -602,8 +603,6 @@ def _heel_load(psi: Array, stance_frac: float) -> Array:
     fall = np.maximum(np.minimum((off + 0.05 - psi) / 0.1, 1.0), 0.0)
     return np.asarray(rise * fall)
 
-
-ControllerFactory = Callable[[int], StrideController]
 
 
 class _Hold:

@@ -120,3 +120,24 @@ def test_width_runner_stiffer_field_assists_more() -> None:
     # a narrow d (stiff field) pulls the swing peak closer to the target: smaller |e_p|
     ep = np.abs(res.state[:, :, 1]).mean(axis=1)
     assert ep[0] < ep[2] and torque[0] > torque[2]
+
+
+def test_protocol_sessions_recorded_as_readable_bags(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import gaitdata
+    from replay.sims.ankle_record import ANKLE_TOPICS, record_protocol
+
+    cfg = AnkleSimConfig(baseline_s=6.0, train_s=6.0, post_s=6.0, ramp_s=2.0, analysis_s=3.0,
+                         n_train=1)
+    res = run_protocol(learners.ADHDP(), n_subjects=1, seed=0, config=cfg, keep_walks=True)
+    out = record_protocol(res, tmp_path / "bags")
+    assert [p.name for p in out.paths] == ["subject-0.mcap", "control-0.mcap"]
+    rec = gaitdata.read_recording(out.paths[0])
+    n = sum(w.n_samples for w in res.walks.values())
+    assert out.messages == 2 * 3 * n
+    for topic in ANKLE_TOPICS:
+        assert any(ref.topic == topic for ref in rec.series)
+    pos = next(s for ref, s in rec.series.items()
+               if ref.topic == "/ankle/joint_states" and ref.field.startswith("position"))
+    assert pos.values.size == n
+    np.testing.assert_allclose(pos.values[: res.walks["ramp-B"].n_samples],
+                               res.walks["ramp-B"].theta_rad[0])
