@@ -133,13 +133,28 @@ class AnkleAANSimulator(Simulator):
         self, policy: Any, *, initial: Array, n_updates: int, seed: int,
         subjects: Sequence[int] | None = None, spec: ProblemSpec | None = None,
     ) -> Trajectories:
+        import sys
+
+        from tqdm import tqdm
+
         from replay.sims.ankle_protocol import run_protocol
 
         n = int(np.asarray(initial).shape[0])
         record = str(self.config["record_dir"] or "")
-        res = run_protocol(policy, n_subjects=n, seed=seed, config=self.sim_config,
-                           subjects=subjects, control=bool(self.config["control"]),
-                           keep_walks=bool(record))
+        cfg = self.sim_config
+        bar = tqdm(total=2 * (cfg.n_train + 2), desc="ankle-aan protocol", unit="walk",
+                   disable=not sys.stderr.isatty(), leave=False)
+
+        def step(msg: str) -> None:
+            bar.set_postfix_str(msg)
+            bar.update(1)
+
+        try:
+            res = run_protocol(policy, n_subjects=n, seed=seed, config=cfg, subjects=subjects,
+                               control=bool(self.config["control"]), keep_walks=bool(record),
+                               progress=step)
+        finally:
+            bar.close()
         recorded = None
         if record:
             from replay.sims.ankle_record import record_protocol
