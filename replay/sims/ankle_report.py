@@ -161,6 +161,7 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
     ax1.set_title(f"(a) |e_p| stride by stride, subject {res.subject_ids[0]}")
     groups = ["learning"] + (["control"] if len(res.strides["B"]) > res.n_subjects else [])
     width = 0.2
+    top = 0.0
     for gi, g in enumerate(groups):
         b, p = res.means("B", g) * _DISPLAY, res.means("P", g) * _DISPLAY
         pv = res.p_values(g)
@@ -171,8 +172,10 @@ def plots(res: ProtocolResult, out_dir: str | Path) -> dict[str, Path]:
                 se = vals.std(ddof=1) / math.sqrt(n) if n > 1 else 0.0
                 color = ("tab:blue" if g == "learning" else "tab:gray")
                 ax2.bar(x0 + off, vals.mean(), width, yerr=se, color=color, alpha=shade)
+            top = max(top, b[:, j].mean(), p[:, j].mean())
             ax2.text(x0, max(b[:, j].mean(), p[:, j].mean()) * 1.1,
                      f"{'*' if pv[key] < 0.05 else ''}p={pv[key]:.2g}", ha="center", fontsize=7)
+    ax2.set_ylim(0.0, 1.3 * top if top > 0 else 1.0)
     ax2.set_xticks(range(3), [f"{lab} ({u})" for _k, lab, u in _METRICS])
     ax2.set_title("(b) B dark, P light; blue: learning, grey: control", fontsize=9)
     fig.tight_layout()
