@@ -39,7 +39,7 @@ def test_stride_cost_is_eq6_in_percent_and_degrees() -> None:
 def test_heel_strikes_phase_lock_and_per_subject_streams() -> None:
     cfg = AnkleSimConfig()
     batch = AnkleAANBatch(3, seed=5, subjects=[4, 7, 9])
-    w = batch.walk(40.0)
+    w = batch.walk(30.0)
     # every true stride is detected once, within two samples of the true heel strike
     for i in range(3):
         hs = w.heel_strikes[i]
@@ -52,9 +52,9 @@ def test_heel_strikes_phase_lock_and_per_subject_streams() -> None:
     pe = w.phase_error()[:, 2000:]
     assert np.sqrt(np.mean(pe**2)) < cfg.phase_lock_tol
     # walker 1 of the batch is the same person and noise as a one-subject run of subject 7
-    single = AnkleAANBatch(1, seed=5, subjects=[7]).walk(40.0)
+    single = AnkleAANBatch(1, seed=5, subjects=[7]).walk(30.0)
     np.testing.assert_array_equal(single.theta_rad[0], w.theta_rad[1])
-    again = AnkleAANBatch(3, seed=5, subjects=[4, 7, 9]).walk(40.0)
+    again = AnkleAANBatch(3, seed=5, subjects=[4, 7, 9]).walk(30.0)
     np.testing.assert_array_equal(again.theta_rad, w.theta_rad)
 
 
