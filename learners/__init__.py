@@ -10,6 +10,7 @@ imported by the code that needs them.
 
 from __future__ import annotations
 
+from learners.adhdp import ADHDP
 from learners.base import (
     DATA_KINDS,
     REGISTRY,
@@ -24,8 +25,10 @@ from learners.mixture import Mixture
 from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
+from learners.tiers import TierLaw
 
 __all__ = [
+    "ADHDP",
     "DATA_KINDS",
     "GMR",
     "REGISTRY",
@@ -34,6 +37,7 @@ __all__ = [
     "Mixture",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
+    "TierLaw",
     "cli_learner",
     "cli_learners",
     "from_config",

@@ -74,6 +74,21 @@ register_demo(
 )
 
 
+def _ankle(out: Path, **kw: Any) -> int:
+    from replay.demo_ankle import ankle_demo
+
+    return ankle_demo(out, **kw)
+
+
+register_demo(
+    "ankle-aan",
+    _ankle,
+    description="ankle orthosis: fresh ADHDP -> B, T1-T3, P for 8 simulated subjects + control "
+    "group (online learning) -> report (Fig. 3, Fig. 4) -> offline pre-training from the strides",
+    paper="rl-aan-gait-training-adhdp.txt",
+)
+
+
 def _hip_lift(out: Path, **kw: Any) -> int:
     from replay.sims.hip_lift.demo import hip_lift_demo
 

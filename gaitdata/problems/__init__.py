@@ -9,8 +9,9 @@ here, next to their constants.
 
 from __future__ import annotations
 
+from gaitdata.problems.ankle_aan import ANKLE_AAN
 from gaitdata.problems.hip_lift import HIP_LIFT
 from gaitdata.problems.knee import KNEE_FSM
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
 
-__all__ = ["HIP_LIFT", "KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]
+__all__ = ["ANKLE_AAN", "HIP_LIFT", "KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]
