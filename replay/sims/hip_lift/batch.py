@@ -1,11 +1,13 @@
 """The hip-lift simulator's vectorised core: E walkers, ropes and robots in lock step.
 
 One run = ``cycles`` gait cycles of the affected leg from its heel strike, for every episode at
-once (numpy over episodes, one Python loop over control steps). Per control step (``control_hz``,
-1 kHz):
+once (numpy over episodes, one Python loop over control steps). The walker does not depend on the
+lift (which only raises the swing foot), so its gait is computed first, vectorised: gait phase of
+each leg (per-cycle durations, joint-excursion and foot-drop variability drawn per cycle),
+swing-foot geometry and toe clearance (:mod:`~replay.sims.hip_lift.walker`) at the record rate
+(``record_hz``, 100 Hz). Then per control step (``control_hz``, 500 Hz):
 
-1. gait phase of each leg (per-cycle durations drawn per subject), swing-foot geometry and toe
-   clearance (:mod:`~replay.sims.hip_lift.walker`) including the current hip lift;
+1. the clearance of the swing foot = its geometric clearance + the current hip lift (recorded);
 2. at the camera rate (``camera_hz``) the motion tracker samples both toe markers (noise
    ``marker_noise_m``); the patient state of the paper ``[Δx_p, ẋ_p,u]`` = [sound − affected toe
    forward position, sound toe forward velocity (backward difference of the camera samples)];
