@@ -11,16 +11,27 @@ imported by the code that needs them.
 from __future__ import annotations
 
 from learners.base import REGISTRY, Learner, cli_learner, load
+from learners.baselines import GreedySearch, RandomSearch
+from learners.bo import BayesianOptimizer
+from learners.gp import GaussianProcess
+from learners.optimize import OPTIMIZERS, AskTellOptimizer, load_optimizer
 from learners.phased import PhasedPolicy
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 
 __all__ = [
+    "OPTIMIZERS",
     "REGISTRY",
+    "AskTellOptimizer",
+    "BayesianOptimizer",
     "BoxQP",
+    "GaussianProcess",
+    "GreedySearch",
     "Learner",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
+    "RandomSearch",
     "cli_learner",
     "load",
+    "load_optimizer",
 ]

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["convergence_plot"]
+__all__ = ["PosteriorPanel", "convergence_plot", "posterior_plot"]
 
 
 def convergence_plot(histories: Mapping[str, NDArray[np.float64]], path: Path) -> None:
@@ -38,6 +39,75 @@ def convergence_plot(histories: Mapping[str, NDArray[np.float64]], path: Path) -
         ax.grid(True, which="both", alpha=0.3)
     for k in range(len(names), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+@dataclass(frozen=True)
+class PosteriorPanel:
+    """One column of a GP-posterior figure (the paper's Fig. 9): posterior over a 1-D grid.
+
+    ``grid``, ``mean``, ``std``, ``acquisition``: (m,); ``x_obs``, ``y_obs``: (n,) the trials;
+    ``next_x``: the next suggestion, ``recommended``: the model's optimum, ``true_opt``: the
+    simulated subject's true optimum (any may be ``None``).
+    """
+
+    title: str
+    grid: NDArray[np.float64]
+    mean: NDArray[np.float64]
+    std: NDArray[np.float64]
+    x_obs: NDArray[np.float64]
+    y_obs: NDArray[np.float64]
+    acquisition: NDArray[np.float64] | None = None
+    acquisition_name: str = "acquisition"
+    next_x: float | None = None
+    recommended: float | None = None
+    true_opt: float | None = None
+
+
+def posterior_plot(
+    panels: Sequence[PosteriorPanel], path: Path, *, x_label: str, y_label: str
+) -> None:
+    """GP posterior mean ± 2σ with the trials (top row) and the acquisition (bottom row), PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    has_acq = any(p.acquisition is not None for p in panels)
+    rows = 2 if has_acq else 1
+    cols = len(panels)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False, sharex="col"
+    )
+    for k, p in enumerate(panels):
+        ax = axes[0][k]
+        ax.fill_between(p.grid, p.mean - 2 * p.std, p.mean + 2 * p.std, alpha=0.25,
+                        label="±2σ")
+        ax.plot(p.grid, p.mean, label="posterior mean")
+        ax.scatter(p.x_obs, p.y_obs, s=14, c="k", zorder=3, label="trials")
+        for x, style, name in ((p.recommended, "g--", "recommended"),
+                               (p.true_opt, "r:", "true optimum"),
+                               (p.next_x, "m-.", "next")):
+            if x is not None:
+                ax.axvline(x, color=style[0], linestyle=style[1:], lw=1.2, label=name)
+        ax.set_title(f"({chr(ord('a') + k)}) {p.title}")
+        ax.set_ylabel(y_label)
+        ax.grid(True, alpha=0.3)
+        if k == 0:
+            ax.legend(fontsize=7, loc="best")
+        if has_acq:
+            a = axes[1][k]
+            if p.acquisition is not None:
+                a.plot(p.grid, p.acquisition, color="tab:orange")
+                if p.next_x is not None:
+                    a.axvline(p.next_x, color="m", linestyle="-.", lw=1.2)
+            a.set_title(f"({chr(ord('a') + cols + k)}) {p.acquisition_name}")
+            a.set_xlabel(x_label)
+            a.grid(True, alpha=0.3)
+        else:
+            ax.set_xlabel(x_label)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
