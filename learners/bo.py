@@ -17,8 +17,9 @@ RBF + noise, refitted after every trial):
 negated inside, so "best" means largest. :meth:`recommend` returns the GP posterior mean's optimum
 inside the bounds (``kind="observed"``: the best observed point).
 
-Acquisition and posterior mean are optimised on a dense set of candidates (a 2001-point grid for
-one parameter, 2048 Sobol points otherwise) and refined with bounded L-BFGS-B from the best three.
+Acquisition and posterior mean are maximised on a dense set of candidates: for one parameter a
+2001-point grid (spacing 0.00045 on the paper's range) with a parabolic refinement of the best
+point; otherwise 2048 Sobol points refined with bounded L-BFGS-B from the best three.
 BLAS is pinned to one thread around the fits (tiny matrices; threads only add contention).
 """
 
@@ -131,7 +132,7 @@ class BayesianOptimizer(AskTellOptimizer):
 
     def acquisition_values(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """The acquisition at points ``x`` (m, d), to be maximised, (m,)."""
-        from scipy.stats import norm
+        from scipy.special import ndtr
 
         gp = self.model()
         mu, sd = gp.predict(x, return_std=True)
@@ -142,8 +143,9 @@ class BayesianOptimizer(AskTellOptimizer):
         imp = self._incumbent(gp) - mu - self.xi
         z = imp / sd
         if self.acquisition == "pi":
-            return np.asarray(norm.cdf(z), dtype=np.float64)
-        return np.asarray(imp * norm.cdf(z) + sd * norm.pdf(z), dtype=np.float64)
+            return np.asarray(ndtr(z), dtype=np.float64)
+        pdf = np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi)
+        return np.asarray(imp * ndtr(z) + sd * pdf, dtype=np.float64)
 
     def posterior_loss(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """GP posterior mean of the loss (the outcome, negated when maximising) at (m, d)."""
@@ -156,11 +158,18 @@ class BayesianOptimizer(AskTellOptimizer):
         return initial_design(self.bounds, 2048, self.seed + 1)
 
     def _argmax(self, f: Any) -> NDArray[np.float64]:
-        """Maximise ``f`` ((m, d) -> (m,)) inside the bounds: candidates, then L-BFGS-B."""
-        from scipy.optimize import minimize
+        """Maximise ``f`` ((m, d) -> (m,)) inside the bounds.
 
+        One parameter: the best of a 2001-point grid, refined by the vertex of the parabola
+        through it and its neighbours (no further evaluations). More: the best of 2048 Sobol
+        points, refined by bounded L-BFGS-B from the best three.
+        """
         cand = self._candidates()
         vals = f(cand)
+        if self.dim == 1:
+            return _parabolic_peak(cand[:, 0], vals)
+        from scipy.optimize import minimize
+
         order = np.argsort(-vals, kind="stable")[:3]
         best_x, best_v = cand[order[0]].copy(), float(vals[order[0]])
         span = self.bounds[:, 1] - self.bounds[:, 0]
@@ -191,3 +200,18 @@ class BayesianOptimizer(AskTellOptimizer):
             return self.recommend(kind="observed")
         with _single_thread():
             return self._argmax(lambda x: -self.posterior_loss(x))
+
+
+def _parabolic_peak(grid: NDArray[np.float64], vals: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The maximiser on an even 1-D ``grid``: the best point, moved to the vertex of the parabola
+    through it and its two neighbours when that is a maximum within half a grid step. (1,)."""
+    j = int(np.argmax(vals))
+    x = float(grid[j])
+    if 0 < j < grid.size - 1:
+        a, b, c = (float(v) for v in vals[j - 1 : j + 2])
+        denom = a - 2.0 * b + c
+        if np.isfinite(denom) and denom < 0:
+            shift = 0.5 * (a - c) / denom
+            if abs(shift) <= 0.5:
+                x += shift * float(grid[1] - grid[0])
+    return np.array([x])

@@ -10,14 +10,16 @@ posterior mean μ(λ) = k_*(K + σ²I)⁻¹J (eq. 14) and variance k(λ_*, λ_*)
 σ_f, l and σ_noise are set by maximising the log marginal likelihood (seeded by ``seed``):
 
 - ``optimizer="multistart"`` (default): 256 quasi-random (Sobol) starts over the log hyper-parameter
-  box are screened with one batched exact evaluation of the log marginal likelihood, then
-  scikit-learn's objective is refined with L-BFGS-B from the best ``n_restarts + 1`` of them;
+  box are screened with one batched exact evaluation of the log marginal likelihood, then the
+  likelihood (numpy, analytic gradient; the same function as scikit-learn's) is maximised with
+  L-BFGS-B from the best ``n_restarts + 1`` of them;
 - ``optimizer="lbfgs"``: scikit-learn's own L-BFGS-B from the initial guess plus ``n_restarts``
   log-uniform random starts.
 
-Both fill the same scikit-learn ``GaussianProcessRegressor``; the screen makes a fit with few
-L-BFGS-B runs find the global optimum of the likelihood without many restarts (each costs
-~15 objective evaluations of ~1 ms).
+Both fill the same scikit-learn ``GaussianProcessRegressor`` (its posterior, eq. 14–15); the
+screen finds the likelihood's global basin without many restarts, and the numpy objective avoids
+scikit-learn's per-call overhead (~1 ms per evaluation against ~30 µs), which is what a Bayesian
+optimiser refitting after every trial pays for.
 
 Inputs are scaled to the unit cube by ``bounds`` (the parameter box; default: the data's range)
 and the outcome is standardised (``normalize_y``), so the hyper-parameter bounds below are in
@@ -187,10 +189,14 @@ class GaussianProcess(Learner):
         lml = _batched_lml(starts, d2, y, self.kernel)
         order = np.argsort(-lml)[: self.n_restarts + 1]
 
+        def neg(theta: NDArray[np.float64]) -> tuple[float, NDArray[np.float64]]:
+            v, g = _lml_and_grad(theta, d2, y, self.kernel)
+            return -v, -g
+
         def optimiser(obj: Any, theta0: Any, bounds: Any) -> tuple[Any, float]:
             best: tuple[Any, float] | None = None
             for k in order:
-                r = minimize(obj, starts[k], jac=True, method="L-BFGS-B", bounds=bounds)
+                r = minimize(neg, starts[k], jac=True, method="L-BFGS-B", bounds=bounds)
                 if best is None or r.fun < best[1]:
                     best = (r.x, float(r.fun))
             assert best is not None
@@ -223,6 +229,7 @@ class GaussianProcess(Learner):
             warnings.simplefilter("ignore")
             gpr.fit(xs, y)
         self._gpr_ = gpr
+        self._cache()
         self.X_train_ = x
         self.y_train_ = y
         self.theta_ = np.asarray(gpr.kernel_.theta, dtype=np.float64)
@@ -233,12 +240,15 @@ class GaussianProcess(Learner):
     @overload
     def predict(self, x: Any) -> NDArray[np.float64]: ...
     @overload
-    def predict(
-        self, x: Any, return_std: bool
-    ) -> Any: ...
+    def predict(self, x: Any, return_std: bool, include_noise: bool = False) -> Any: ...
 
-    def predict(self, x: Any, return_std: bool = False) -> Any:
-        """Posterior mean (n, 1) (a point (d,) gives (1,)); with ``return_std``: ``(mean, std)``."""
+    def predict(self, x: Any, return_std: bool = False, include_noise: bool = False) -> Any:
+        """Posterior mean (n, 1) (a point (d,) gives (1,)); with ``return_std``: ``(mean, std)``.
+
+        ``std`` is that of the noise-free J(λ) (what an acquisition needs); with
+        ``include_noise=True`` that of a new noisy trial, σ² + σ_noise² (eq. 15 with the δ term
+        of eq. 12 at λ = λ').
+        """
         self._check_fitted("predict")
         d = self.X_train_.shape[1]
         a = np.asarray(x, dtype=np.float64)
@@ -251,12 +261,41 @@ class GaussianProcess(Learner):
             raise ConfigError(
                 f"GaussianProcess: predict expects X of shape ({d},) or (n, {d}), got {a.shape}"
             )
-        mean, std = self._gpr_.predict(self._scale(a), return_std=True)
-        mean = np.asarray(mean, dtype=np.float64).reshape(-1, 1)
-        std = np.asarray(std, dtype=np.float64).reshape(-1, 1)
+        mean, std = self._posterior(self._scale(a), include_noise)
         if single:
             mean, std = mean[0], std[0]
         return (mean, std) if return_std else mean
+
+    def _cache(self) -> None:
+        """Precompute K⁻¹ from scikit-learn's Cholesky factor (eq. 14–15 use it)."""
+        import scipy.linalg as sla
+
+        gpr = self._gpr_
+        n = gpr.L_.shape[0]
+        self._kinv = sla.cho_solve((gpr.L_, True), np.eye(n))
+        self._alpha = np.asarray(gpr.alpha_, dtype=np.float64).reshape(-1)
+
+    def _posterior(
+        self, xs: NDArray[np.float64], include_noise: bool
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Mean and std (m, 1) at scaled inputs, eq. 14–15 on scikit-learn's fitted state.
+
+        Row by row with elementwise products and reductions (no matrix-matrix BLAS), so a point's
+        prediction does not depend on the batch it comes in.
+        """
+        gpr = self._gpr_
+        k_star = gpr.kernel_.k1(xs, gpr.X_train_)  # (m, n), the signal part of eq. 12
+        mean_n = np.sum(k_star * self._alpha[None, :], axis=1)
+        proj = np.sum(k_star[:, :, None] * self._kinv[None, :, :], axis=1)
+        var_n = gpr.kernel_.k1.diag(xs) - np.sum(proj * k_star, axis=1)
+        var_n = np.maximum(var_n, 0.0)
+        if include_noise:
+            var_n = var_n + float(np.exp(self.theta_[2]))
+        y_mean = float(np.asarray(gpr._y_train_mean).reshape(-1)[0])
+        y_std = float(np.asarray(gpr._y_train_std).reshape(-1)[0])
+        mean = (mean_n * y_std + y_mean).reshape(-1, 1)
+        std = (np.sqrt(var_n) * y_std).reshape(-1, 1)
+        return mean, std
 
     # -- hyper-parameters in physical units
     def hyperparameters(self) -> dict[str, Any]:
@@ -339,6 +378,7 @@ class GaussianProcess(Learner):
         gpr.kernel = gpr.kernel.clone_with_theta(model.theta_)
         gpr.fit(model._scale(model.X_train_), model.y_train_)
         model._gpr_ = gpr
+        model._cache()
         model.log_marginal_likelihood_ = float(doc["hyperparameters"]["log_marginal_likelihood"])
         return model
 
@@ -375,3 +415,41 @@ def _batched_lml(
     out = np.where(sign > 0, out, -np.inf)
     result: NDArray[np.float64] = np.nan_to_num(out, nan=-np.inf)
     return result
+
+
+def _lml_and_grad(
+    theta: NDArray[np.float64], d2: NDArray[np.float64], y: NDArray[np.float64], kernel: str
+) -> tuple[float, NDArray[np.float64]]:
+    """Log marginal likelihood and its gradient in ``theta = log(σ_f², l, σ_n²)`` (3,).
+
+    ∂/∂θ_j = ½ tr((ααᵀ − K⁻¹) ∂K/∂θ_j), α = K⁻¹y (Rasmussen & Williams eq. 5.9).
+    """
+    c, ls, w = np.exp(theta)
+    r2 = d2 / ls**2
+    if kernel == "rbf":
+        corr = np.exp(-0.5 * r2)
+        dcorr_dlogl = corr * r2
+    else:
+        s = np.sqrt(5.0 * r2)
+        e = np.exp(-s)
+        corr = (1.0 + s + s * s / 3.0) * e
+        dcorr_dlogl = (s * s / 3.0) * (1.0 + s) * e
+    n = d2.shape[0]
+    k = c * corr + (w + _ALPHA) * np.eye(n)
+    try:
+        chol = np.linalg.cholesky(k)
+    except np.linalg.LinAlgError:
+        return -np.inf, np.zeros(3)
+    import scipy.linalg as sla
+
+    alpha = sla.cho_solve((chol, True), y)
+    lml = -0.5 * float(y @ alpha) - float(np.log(np.diag(chol)).sum()) - 0.5 * n * math.log(
+        2 * math.pi
+    )
+    inner = np.outer(alpha, alpha) - sla.cho_solve((chol, True), np.eye(n))
+    grad = 0.5 * np.array([
+        np.sum(inner * (c * corr)),
+        np.sum(inner * (c * dcorr_dlogl)),
+        w * np.trace(inner),
+    ])
+    return lml, grad

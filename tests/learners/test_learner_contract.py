@@ -72,7 +72,25 @@ _QPI_BAD: list[tuple[dict[str, Any], str]] = [
     ({"normalize": "yes"}, "QuadraticPolicyIteration: normalize must be True or False, got 'yes'"),
 ]
 
+def _trials(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.1, 1.0, (25, 1))
+    return x, np.sin(7.0 * x[:, 0]) + 0.05 * rng.normal(size=25)
+
+
 CASES: dict[str, Case] = {
+    "GaussianProcess": Case(
+        make=lambda: learners.GaussianProcess(bounds=[(0.1, 1.0)]),
+        data=_trials,
+        states=lambda: np.random.default_rng(7).uniform(0.1, 1.0, (7, 1)),
+        out_dim=1,
+        bad_configs=[
+            ({"kernel": "linear"}, "GaussianProcess: kernel must be one of 'rbf', 'matern52', got 'linear'"),  # noqa: E501
+            ({"n_restarts": -1}, "GaussianProcess: n_restarts must be an integer in [0, 1000], got -1"),  # noqa: E501
+            ({"bounds": [[1.0, 0.1]]}, "GaussianProcess: bounds must be None or a list of (low, high) pairs with low < high"),  # noqa: E501
+            ({"optimizer": "adam"}, "GaussianProcess: optimizer must be one of 'multistart', 'lbfgs'"),  # noqa: E501
+        ],
+    ),
     "QuadraticPolicyIteration": Case(
         make=lambda: learners.QuadraticPolicyIteration(action_bounds=[[-0.3, 0.3]] * 3),
         data=_arrays,
