@@ -30,6 +30,7 @@ COMMANDS: tuple[str, ...] = (
     "cycles",
     "tuples",
     "fit",
+    "bo",
     "simulate",
     "replay",
     "demo",

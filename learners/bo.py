@@ -34,8 +34,9 @@ from numpy.typing import NDArray
 from learners.base import Param, integer, interval, one_of
 from learners.gp import GaussianProcess
 from learners.optimize import AskTellOptimizer, register_optimizer
+from learners.plots import PosteriorPanel
 
-__all__ = ["BayesianOptimizer", "initial_design"]
+__all__ = ["BayesianOptimizer", "initial_design", "posterior_panel"]
 
 
 def initial_design(bounds: NDArray[np.float64], n: int, seed: int) -> NDArray[np.float64]:
@@ -49,14 +50,20 @@ def initial_design(bounds: NDArray[np.float64], n: int, seed: int) -> NDArray[np
     return out
 
 
+_CONTROLLER: list[Any] = []
+
+
 def _single_thread() -> Any:
+    """A context pinning BLAS to one thread (the library scan is done once per process)."""
     try:
-        from threadpoolctl import threadpool_limits
+        from threadpoolctl import ThreadpoolController
     except ImportError:  # pragma: no cover - a scikit-learn dependency
         import contextlib
 
         return contextlib.nullcontext()
-    return threadpool_limits(1)
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0].limit(limits=1)
 
 
 @register_optimizer("bo")
@@ -215,3 +222,22 @@ def _parabolic_peak(grid: NDArray[np.float64], vals: NDArray[np.float64]) -> NDA
             if abs(shift) <= 0.5:
                 x += shift * float(grid[1] - grid[0])
     return np.array([x])
+
+
+def posterior_panel(
+    opt: BayesianOptimizer, *, title: str, true_opt: float | None = None, n_grid: int = 400
+) -> PosteriorPanel:
+    """The GP posterior of the *outcome* (sign restored when maximising) and the acquisition over
+    a grid of the one parameter, the trials, the next suggestion and the recommendation."""
+    if opt.dim != 1 or opt.n_trials < 2:
+        raise ValueError("posterior_panel needs one parameter and at least two trials")
+    grid = np.linspace(opt.bounds[0, 0], opt.bounds[0, 1], n_grid)
+    mu, sd = opt.model().predict(grid.reshape(-1, 1), return_std=True)
+    sign = -1.0 if opt.maximize else 1.0
+    n_design = max(opt.n_initial, 2)
+    acq = opt.acquisition_values(grid.reshape(-1, 1)) if opt.n_trials >= n_design else None
+    return PosteriorPanel(
+        title=title, grid=grid, mean=sign * mu[:, 0], std=sd[:, 0], x_obs=opt.X[:, 0],
+        y_obs=opt.y, acquisition=acq, acquisition_name=f"acquisition ({opt.acquisition})",
+        next_x=float(opt.ask()[0]), recommended=float(opt.recommend()[0]), true_opt=true_opt,
+    )
