@@ -62,6 +62,7 @@ __all__ = [
     "assistive_force",
     "desired_y",
     "stribeck_friction",
+    "stribeck_magnitude",
 ]
 
 RADIUS_M = 0.1
@@ -79,9 +80,9 @@ _PATH_LEN = 2.0 * math.pi * RADIUS_M
 class ForceFieldConfig:
     """Robot, field, subject-population and metric constants (SI)."""
 
-    dt_s: float = 0.01
+    dt_s: float = 0.02
     max_trial_s: float = 90.0
-    mass_kg: float = 1.5
+    mass_kg: float = 2.0
     robot_damping_ns_per_m: float = 10.0
     f_max_n: float = 8.0
     coulomb_n: float = 2.5
@@ -106,7 +107,7 @@ class ForceFieldConfig:
     skill_range: tuple[float, float] = (0.2, 0.5)
     challenge_range: tuple[float, float] = (0.3, 0.85)
     slack_width_range: tuple[float, float] = (0.15, 0.3)
-    learning_rate_range: tuple[float, float] = (0.015, 0.04)
+    learning_rate_range: tuple[float, float] = (0.008, 0.02)
 
     def __post_init__(self) -> None:
         problems = []
@@ -216,6 +217,14 @@ def assistive_force(
     return out
 
 
+def stribeck_magnitude(v: NDArray[np.float64], cfg: ForceFieldConfig) -> NDArray[np.float64]:
+    """Eq. 5: F(v) = F_C + (F_S − F_C)·exp(−|v/v_s|^δ_s), N (per axis)."""
+    out: NDArray[np.float64] = cfg.coulomb_n + (cfg.stiction_n - cfg.coulomb_n) * np.exp(
+        -np.abs(v / cfg.stribeck_velocity_m_s) ** cfg.stribeck_exponent
+    )
+    return out
+
+
 def stribeck_friction(
     v: NDArray[np.float64], f_ext: NDArray[np.float64], cfg: ForceFieldConfig
 ) -> NDArray[np.float64]:
@@ -224,9 +233,7 @@ def stribeck_friction(
     Moving (|v| > v_eps): −sgn(v)·F(v), F(v) = F_C + (F_S − F_C)exp(−|v/v_s|^δ_s). Stuck: it
     cancels the external force ``f_ext`` if |F_e| < F_S, else −F_S·sgn(F_e).
     """
-    fv = cfg.coulomb_n + (cfg.stiction_n - cfg.coulomb_n) * np.exp(
-        -np.abs(v / cfg.stribeck_velocity_m_s) ** cfg.stribeck_exponent
-    )
+    fv = stribeck_magnitude(v, cfg)
     moving = np.abs(v) > cfg.stuck_velocity_m_s
     stuck = np.where(np.abs(f_ext) < cfg.stiction_n, -f_ext,
                      -cfg.stiction_n * np.sign(f_ext))
@@ -314,57 +321,68 @@ class ForceFieldBatch:
         eg = np.zeros(n)
         te = np.zeros(n)
         buf = np.zeros((win, n, 2))
+        buf_sum = np.zeros((n, 2))
         a_ou = math.exp(-dt / cfg.noise_tau_s)
         b_ou = math.sqrt(1 - a_ou * a_ou)
+        corr_gain = (e * k_h)[:, None]
+        sigma_b = (sigma * b_ou)[:, None]
+        f_max = cfg.f_max_n
+        inv_lam2 = (100.0 / lam_a**2)[:, None] if field_on else None
+        comp = cfg.comp_fraction
         pts: list[NDArray[np.float64]] = []
         frc: list[NDArray[np.float64]] = []
+        chunk = 128
+        noise_ou = noise_sensor = np.zeros((chunk, n, 2))
         for k in range(steps):
+            if noise and k % chunk == 0:  # noise drawn in blocks: fewer calls per step
+                noise_ou = rng.normal(size=(chunk, n, 2))
+                noise_sensor = rng.normal(scale=cfg.sensor_noise_n, size=(chunk, n, 2))
             dd, towards, tangent, prog = _path_frame(p, seg2)
-            seg2 = seg2 | ((prog >= math.pi * RADIUS_M * 0.995) & (p[:, 0] > 0.25)) | (
-                p[:, 0] > 0.35)
+            seg2 |= ((prog >= math.pi * RADIUS_M * 0.995) & (p[:, 0] > 0.25)) | (p[:, 0] > 0.35)
             if noise:
-                ou = a_ou * ou + b_ou * rng.normal(size=(n, 2))
+                ou = a_ou * ou + noise_ou[k % chunk]
             # the subject: keep the displayed pace along the tangent, correct the radial error
             # (engagement-scaled), motor noise
-            v_t = np.sum(v * tangent, axis=1)
-            s_ref = cfg.v_ref_m_s * (k * dt) + 0.005  # the displayed pace, slightly ahead
-            drive = (cfg.pace_gain_n_per_m * np.clip(s_ref - prog, -0.01, 0.02)
+            v_t = np.einsum("ij,ij->i", v, tangent)
+            drive = (cfg.pace_gain_n_per_m * np.clip(cfg.v_ref_m_s * (k * dt) + 0.005 - prog,
+                                                     -0.01, 0.02)
                      + cfg.drive_gain_ns_per_m * (cfg.v_ref_m_s - v_t))
-            correct = e * k_h * np.abs(dd)
-            f_h = (drive[:, None] * tangent + correct[:, None] * towards
-                   + sigma[:, None] * ou)
-            f_a = (assistive_force(dd, lam_a, cfg.f_max_n)[:, None] * towards if field_on
-                   else np.zeros((n, 2)))
-            f_comp = -cfg.comp_fraction * stribeck_friction(v, np.zeros((n, 2)), cfg) * (
-                np.abs(v) > cfg.stuck_velocity_m_s)
-            f_ext = f_h + f_a + f_comp - cfg.robot_damping_ns_per_m * v
-            f_fr = stribeck_friction(v, f_ext, cfg)
-            acc = (f_ext + f_fr) / cfg.mass_kg
-            v_new = v + dt * acc
+            add = np.abs(dd)[:, None]
+            f_h = drive[:, None] * tangent + (corr_gain * add) * towards + sigma_b * ou
+            f_ext = f_h - cfg.robot_damping_ns_per_m * v
+            if inv_lam2 is not None:  # eq. 1, towards the path
+                f_ext += (f_max * (1.0 - np.exp(-(add * add) * inv_lam2))) * towards
+            moving = np.abs(v) > cfg.stuck_velocity_m_s
+            fv = stribeck_magnitude(v, cfg)
+            # compensation (the robot's model, a fraction of eq. 5) and the true friction, eq. 4
+            f_ext += comp * fv * np.sign(v) * moving
+            f_fr = np.where(moving, -np.sign(v) * fv,
+                            -np.clip(f_ext, -cfg.stiction_n, cfg.stiction_n))
+            v_new = v + (dt / cfg.mass_kg) * (f_ext + f_fr)
             # friction cannot reverse the motion within a step: stop at zero instead
-            flip = (np.sign(v_new) != np.sign(v)) & (np.abs(v) > cfg.stuck_velocity_m_s)
-            v_new = np.where(flip, 0.0, v_new)
-            v_new = np.where(done[:, None], 0.0, v_new)
+            v_new[(np.sign(v_new) != np.sign(v)) & moving] = 0.0
+            v_new[done] = 0.0
             p_new = p + dt * v_new
-            # force sensor (noisy) and its moving average f̂_h
-            meas = f_h + (cfg.sensor_noise_n * rng.normal(size=(n, 2)) if noise else 0.0)
+            # force sensor (noisy) and its moving average f̂_h over the last `win` samples
+            meas = f_h + noise_sensor[k % chunk] if noise else f_h
+            buf_sum += meas - buf[k % win]
             buf[k % win] = meas
-            f_hat = buf.sum(axis=0) / min(k + 1, win)
+            f_hat = buf_sum / min(k + 1, win)
             dpos = np.abs(p_new - p)
             live = ~done
-            eg += live * (np.abs(f_hat[:, 0]) * dpos[:, 0] + np.abs(f_hat[:, 1]) * dpos[:, 1])
+            eg += live * np.einsum("ij,ij->i", np.abs(f_hat), dpos)
             xm = 0.5 * (p_new[:, 0] + p[:, 0])
-            ym = 0.5 * (p_new[:, 1] + p[:, 1])
-            te += live * np.abs(ym - desired_y(xm)) * dpos[:, 0]
+            te += live * np.abs(0.5 * (p_new[:, 1] + p[:, 1]) - desired_y(xm)) * dpos[:, 0]
             if trace:
                 pts.append(p_new.copy())
                 frc.append(f_hat.copy())
             p, v = p_new, v_new
             finish = live & seg2 & ((p[:, 0] > GUIDE_POINTS_M[4, 0]) | (prog >= _PATH_LEN))
-            duration = np.where(finish, (k + 1) * dt, duration)
-            done |= finish
-            if done.all():
-                break
+            if finish.any():
+                duration[finish] = (k + 1) * dt
+                done |= finish
+                if done.all():
+                    break
         te /= _PATH_LEN
         beta = cfg.beta_j_per_m
         result = TrialResult(eg_j=eg, te_m=te, j=eg - beta * te, engagement=e,
