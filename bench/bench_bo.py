@@ -12,7 +12,8 @@ runs with regret > 0.1 ("stuck" on a decoy minimum), and wall time per run.
   (its defaults otherwise: Matérn 5/2 + white noise, ξ = 0.01); ``res.x`` (its best observation)
   and ``expected_minimum(res)`` (its model's minimum, not timed).
 
-``--incumbents`` also runs our PI with both incumbent rules and ξ ∈ {0, 0.05} (DESIGN.md's note).
+``--incumbents`` also runs our PI with both incumbent rules and ξ ∈ {0, 0.05} (DESIGN.md's note),
+and with the GP length-scale lower bound at scikit-optimize's 0.01 instead of our 0.05.
 BLAS is pinned to one thread for the whole process (both sides), as on the project's CI.
 
     .venv/bin/python bench/bench_bo.py [--seeds 60] [--noise 0.1] [--incumbents]
@@ -107,6 +108,8 @@ def main() -> None:
                 for xi in (0.0, 0.05):
                     r, _, w = run_ours(objs[s], s, incumbent=inc, xi=xi)
                     add(f"ours PI incumbent={inc}, xi={xi:g}", r, w)
+            r, _, w = run_ours(objs[s], s, min_length_scale=0.01)
+            add("ours PI min_length_scale=0.01 (skopt's)", r, w)
     print(f"{a.seeds} objectives (seeds {a.first_seed}..{a.first_seed + a.seeds - 1}), noise "
           f"sd {a.noise:g}, 6 + 15 trials on [{BOUNDS[0]}, {BOUNDS[1]}]")
     print(f"{'optimiser / recommendation':<44} {'mean':>8} {'median':>8} {'stuck':>7} "

@@ -79,6 +79,8 @@ class BayesianOptimizer(AskTellOptimizer):
         "kappa": interval(0.0, math.inf, lo_closed=True, doc="LCB weight κ"),
         "kernel": one_of("rbf", "matern52"),
         "n_restarts": integer(0, 1000, doc="extra marginal-likelihood L-BFGS-B starts"),
+        "min_length_scale": interval(1e-4, 1.0, lo_closed=True, hi_closed=True,
+                                     doc="GP length-scale lower bound, × box width"),
         "seed": integer(0, 2**32 - 1),
     }
 
@@ -89,6 +91,7 @@ class BayesianOptimizer(AskTellOptimizer):
     kappa: float
     kernel: str
     n_restarts: int
+    min_length_scale: float
     seed: int
 
     def __init__(
@@ -102,13 +105,14 @@ class BayesianOptimizer(AskTellOptimizer):
         kappa: float = 1.96,
         kernel: str = "rbf",
         n_restarts: int = 0,
+        min_length_scale: float = 0.05,
         seed: int = 0,
         maximize: bool = False,
     ) -> None:
         super().__init__(
             bounds=bounds, maximize=maximize, n_initial=n_initial, acquisition=acquisition,
             xi=xi, incumbent=incumbent, kappa=kappa, kernel=kernel, n_restarts=n_restarts,
-            seed=seed,
+            min_length_scale=min_length_scale, seed=seed,
         )
         self._gp_cache: tuple[int, GaussianProcess] | None = None
 
@@ -120,6 +124,7 @@ class BayesianOptimizer(AskTellOptimizer):
             return self._gp_cache[1]
         gp = GaussianProcess(
             kernel=self.kernel, n_restarts=self.n_restarts, bounds=self.bounds,
+            min_length_scale=self.min_length_scale,
             seed=(self.seed * 1_000_003 + n) % 2**32,
         )
         with _single_thread():
@@ -200,7 +205,21 @@ class BayesianOptimizer(AskTellOptimizer):
             out: NDArray[np.float64] = initial_design(self.bounds, n_design, self.seed)[n]
             return out
         with _single_thread():
-            return self._argmax(self.acquisition_values)
+            return self._argmax(self._acquisition_tie_broken)
+
+    def _acquisition_tie_broken(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The acquisition, with exact ties (PI underflowing to 0 far from the incumbent, or
+        saturating at 1) broken towards the larger posterior std — without it a flat
+        acquisition would send the next trial to the first candidate, the lower bound."""
+        a = self.acquisition_values(x)
+        top = float(a.max())
+        ties = a >= top - 1e-12 * max(1.0, abs(top))
+        if int(ties.sum()) <= 1:
+            return a
+        _, sd = self.model().predict(x, return_std=True)
+        out: NDArray[np.float64] = a + 1e-9 * max(1.0, abs(top)) * ties * (
+            sd[:, 0] / max(float(sd.max()), 1e-300))
+        return out
 
     def _recommend_model(self) -> NDArray[np.float64]:
         if self.n_trials < 2:

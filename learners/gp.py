@@ -23,8 +23,10 @@ optimiser refitting after every trial pays for.
 
 Inputs are scaled to the unit cube by ``bounds`` (the parameter box; default: the data's range)
 and the outcome is standardised (``normalize_y``), so the hyper-parameter bounds below are in
-those units: length scale in [0.01, 10] (× box width), σ_f² in [1e-3, 1e3], σ_noise² in
-[1e-8, 10] (× outcome variance).
+those units: length scale in [``min_length_scale``, 10] (× box width; default 0.05 — with ≤ ~20
+noisy trials a shorter scale than the spacing of the trials cannot be identified and the
+likelihood then prefers wiggles through the noise), σ_f² in [1e-3, 1e3], σ_noise² in [1e-8, 10]
+(× outcome variance).
 
 Data kind "trials": ``fit`` takes a :class:`gaitdata.trials.TrialSet` (``params`` (n, d),
 ``outcome`` (n,)) or a tuple ``(X (n, d), y (n,))``. ``predict(X)`` returns the posterior mean,
@@ -45,11 +47,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
-from learners.base import Invalid, Learner, Param, boolean, integer, one_of, register
+from learners.base import Invalid, Learner, Param, boolean, integer, interval, one_of, register
 
 __all__ = ["GaussianProcess", "as_trials"]
 
-_LENGTH_BOUNDS = (1e-2, 1e1)
+_LENGTH_MAX = 1e1
 _SIGNAL_BOUNDS = (1e-3, 1e3)
 _NOISE_BOUNDS = (1e-8, 1e1)
 _ALPHA = 1e-10
@@ -127,6 +129,8 @@ class GaussianProcess(Learner):
         "n_restarts": integer(0, 1000, doc="random restarts of the marginal-likelihood fit"),
         "normalize_y": boolean("standardise the outcome before fitting"),
         "optimizer": one_of("multistart", "lbfgs", doc="marginal-likelihood optimiser"),
+        "min_length_scale": interval(1e-4, 1.0, lo_closed=True, hi_closed=True,
+                                     doc="lower bound of the length scale, × the box width"),
         "bounds": _bounds_param(),
         "seed": integer(0, 2**32 - 1, doc="seed of the restarts"),
     }
@@ -139,27 +143,32 @@ class GaussianProcess(Learner):
         n_restarts: int = 5,
         normalize_y: bool = True,
         optimizer: str = "multistart",
+        min_length_scale: float = 0.05,
         bounds: Any = None,
         seed: int = 0,
     ) -> None:
         self._set_params(
             kernel=kernel, n_restarts=n_restarts, normalize_y=normalize_y, optimizer=optimizer,
-            bounds=bounds, seed=seed,
+            min_length_scale=min_length_scale, bounds=bounds, seed=seed,
         )
         self.kernel: str
         self.n_restarts: int
         self.normalize_y: bool
         self.optimizer: str
+        self.min_length_scale: float
         self.bounds: NDArray[np.float64] | None
         self.seed: int
 
     # -- model
+    def _length_bounds(self) -> tuple[float, float]:
+        return (self.min_length_scale, _LENGTH_MAX)
+
     def _kernel(self) -> Any:
         k = _sklearn().kernels
         base = (
-            k.RBF(length_scale=0.3, length_scale_bounds=_LENGTH_BOUNDS)
+            k.RBF(length_scale=0.3, length_scale_bounds=self._length_bounds())
             if self.kernel == "rbf"
-            else k.Matern(length_scale=0.3, length_scale_bounds=_LENGTH_BOUNDS, nu=2.5)
+            else k.Matern(length_scale=0.3, length_scale_bounds=self._length_bounds(), nu=2.5)
         )
         return k.ConstantKernel(1.0, _SIGNAL_BOUNDS) * base + k.WhiteKernel(0.1, _NOISE_BOUNDS)
 
@@ -183,7 +192,7 @@ class GaussianProcess(Learner):
             sd = float(np.std(y))
             y = (y - np.mean(y)) / (sd if sd > 0 else 1.0)
         d2 = np.sum((xs[:, None, :] - xs[None, :, :]) ** 2, axis=-1)
-        log_box = np.log(np.array([_SIGNAL_BOUNDS, _LENGTH_BOUNDS, _NOISE_BOUNDS]))
+        log_box = np.log(np.array([_SIGNAL_BOUNDS, self._length_bounds(), _NOISE_BOUNDS]))
         u = qmc.Sobol(d=3, scramble=True, seed=self.seed).random_base2(8)
         starts = log_box[:, 0] + u * (log_box[:, 1] - log_box[:, 0])
         lml = _batched_lml(starts, d2, y, self.kernel)
