@@ -208,17 +208,19 @@ class BayesianOptimizer(AskTellOptimizer):
             return self._argmax(self._acquisition_tie_broken)
 
     def _acquisition_tie_broken(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The acquisition, with exact ties (PI underflowing to 0 far from the incumbent, or
-        saturating at 1) broken towards the larger posterior std — without it a flat
-        acquisition would send the next trial to the first candidate, the lower bound."""
+        """The acquisition, with exact ties (PI underflowing to 0 everywhere when the best noisy
+        observation lies far above a flat posterior, or saturating at 1) broken towards the
+        candidate farthest from every trial so far — without it a flat acquisition would send
+        the next trial to the first candidate, the lower bound."""
         a = self.acquisition_values(x)
         top = float(a.max())
         ties = a >= top - 1e-12 * max(1.0, abs(top))
         if int(ties.sum()) <= 1:
             return a
-        _, sd = self.model().predict(x, return_std=True)
-        out: NDArray[np.float64] = a + 1e-9 * max(1.0, abs(top)) * ties * (
-            sd[:, 0] / max(float(sd.max()), 1e-300))
+        span = self.bounds[:, 1] - self.bounds[:, 0]
+        z, obs = x / span, self.X / span
+        gap = np.sqrt(((z[:, None, :] - obs[None, :, :]) ** 2).sum(-1)).min(axis=1)
+        out: NDArray[np.float64] = a + 1e-9 * max(1.0, abs(top)) * ties * gap
         return out
 
     def _recommend_model(self) -> NDArray[np.float64]:
