@@ -34,7 +34,9 @@ _FIRST_VIOLATIONS = 3
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("policy", metavar="POLICY", help="policy artifact directory (from `gait fit`)")
+    p.add_argument("policy", metavar="POLICY", nargs="?", default=None,
+                   help="policy artifact directory (from `gait fit`); not used by "
+                   "--sim force-field, which trains with --optimizer")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
         "--sim", default=None, metavar="NAME", help="closed-loop simulator (default: knee-fsm)"
@@ -126,11 +128,86 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="write report.json, report.md and PNG plots into DIR",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    ff = p.add_argument_group("force-field (--sim force-field)")
+    ff.add_argument("--optimizer", default="bo,greedy", metavar="NAMES",
+                    help="comma-separated optimiser groups: bo, greedy, random (default "
+                    "bo,greedy); each trains its own twin of the simulated population")
+    ff.add_argument("--subjects", type=int, default=20, metavar="N",
+                    help="simulated subjects per group (default 20)")
+    ff.add_argument("--sim-config", type=Path, default=None, metavar="FILE.toml",
+                    help="simulator and protocol settings")
+    ff.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="one simulator or protocol setting (repeatable)")
+
+
+def _settings(args: argparse.Namespace) -> dict[str, object]:
+    import tomllib
+
+    from gaitdata.errors import ConfigError
+
+    values: dict[str, object] = {}
+    if args.sim_config is not None:
+        try:
+            with open(args.sim_config, "rb") as fh:
+                values.update(tomllib.load(fh))
+        except OSError as err:
+            raise ConfigError(f"{args.sim_config}: cannot read ({err.strerror})") from err
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{args.sim_config}: not valid TOML ({err})") from err
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
+        values[key.strip()] = value.strip()
+    return values
+
+
+def _force_field(args: argparse.Namespace) -> int:
+    from gaitdata.errors import ConfigError
+    from replay.sims.force_field_sim import ForceFieldSimulator
+
+    names = [n.strip() for n in args.optimizer.split(",") if n.strip()]
+    unknown = [n for n in names if n not in ("bo", "greedy", "random")]
+    if unknown or not names or len(set(names)) != len(names):
+        raise ConfigError(
+            f"--optimizer {args.optimizer!r}: expected distinct names among bo, greedy, random"
+        )
+    if args.policy is not None:
+        raise ConfigError("--sim force-field trains with --optimizer; it takes no POLICY")
+    sim = ForceFieldSimulator(_settings(args))
+    from tqdm import tqdm
+
+    total = sim.protocol.n_training
+    with tqdm(total=total, desc="training trials", unit="trial", disable=args.json,
+              file=sys.stderr) as bar:
+        groups = sim.train(names, args.subjects, args.seed, progress=lambda k: bar.update(1))
+    doc = sim.report_doc(groups, n_subjects=args.subjects, seed=args.seed)
+    paths = (sim.write_report(groups, args.report, n_subjects=args.subjects, seed=args.seed)
+             if args.report is not None else {})
+    if args.json:
+        if paths:
+            doc["files"] = {k: str(v) for k, v in paths.items()}
+        print_json(doc)
+    else:
+        from replay.sims.force_field_report import markdown
+
+        for line in markdown(doc["summary"]):
+            print(line)
+        for g in doc["gates"]:
+            print(f"gate {g['name']}: {'passed' if g['passed'] else 'FAILED'}")
+        if paths:
+            print("report: " + ", ".join(str(p) for p in paths.values()))
+    for g in doc["gates"]:
+        for prob in g["problems"]:
+            print(f"gait replay:   {g['name']}: {prob}", file=sys.stderr)
+    return 0 if doc["passed"] else 1
 
 
 def run(args: argparse.Namespace) -> int:
     from gaitdata.errors import ConfigError
 
+    if args.sim == "force-field":
+        return _force_field(args)
     problems = []
     if args.tolerance_peak_deg <= 0:
         problems.append(f"--tolerance-peak-deg must be positive, got {args.tolerance_peak_deg:g}")
@@ -146,7 +223,9 @@ def run(args: argparse.Namespace) -> int:
         problems.append(f"--updates must be at least 1, got {args.updates}")
     if args.hold_updates < 0:
         problems.append(f"--hold-updates must be at least 0, got {args.hold_updates}")
-    if not Path(args.policy).exists():
+    if args.policy is None:
+        problems.append("POLICY is required (a policy artifact directory from `gait fit`)")
+    elif not Path(args.policy).exists():
         problems.append(
             f"{args.policy}: policy artifact not found; pass the directory `gait fit` wrote"
         )
