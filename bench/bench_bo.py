@@ -26,15 +26,15 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import time  # noqa: E402
-import warnings  # noqa: E402
-from typing import Any  # noqa: E402
+import argparse
+import time
+import warnings
+from typing import Any
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from learners import BayesianOptimizer  # noqa: E402
-from learners.objectives import BumpObjective, bump_objective  # noqa: E402
+from learners import BayesianOptimizer
+from learners.objectives import BumpObjective, bump_objective
 
 BOUNDS = (0.1, 1.0)
 STUCK = 0.1

@@ -54,7 +54,7 @@ __all__ = [
 STATE_FORMAT = "gaitdata.optimizer"
 STATE_VERSION = 1
 
-O = TypeVar("O", bound="AskTellOptimizer")
+Opt = TypeVar("Opt", bound="AskTellOptimizer")
 OPTIMIZERS: dict[str, type[AskTellOptimizer]] = {}
 """Ask/tell optimisers by short name (``bo``, ``greedy``, ``random``)."""
 
@@ -62,7 +62,7 @@ OPTIMIZERS: dict[str, type[AskTellOptimizer]] = {}
 def register_optimizer(name: str) -> Any:
     """Class decorator: make the optimiser known by ``name`` and loadable from a state file."""
 
-    def deco(cls: type[O]) -> type[O]:
+    def deco(cls: type[Opt]) -> type[Opt]:
         cls.short_name = name
         OPTIMIZERS[name] = cls
         return cls
@@ -208,7 +208,8 @@ class AskTellOptimizer(abc.ABC):
         if not self._y:
             raise ConfigError(f"{type(self).__name__}.recommend: no trials told yet")
         if kind == "observed":
-            return self.X[int(np.argmin(self._loss()))].copy()
+            best: NDArray[np.float64] = self.X[int(np.argmin(self._loss()))].copy()
+            return best
         return self._recommend_model()
 
     def _recommend_model(self) -> NDArray[np.float64]:
@@ -224,7 +225,8 @@ class AskTellOptimizer(abc.ABC):
             "format_version": STATE_VERSION,
             "optimizer": type(self).__name__,
             "config": self.config_json(),
-            "trials": [{"x": xi.tolist(), "y": yi} for xi, yi in zip(self._x, self._y, strict=True)],
+            "trials": [{"x": xi.tolist(), "y": yi}
+                       for xi, yi in zip(self._x, self._y, strict=True)],
             "toolkit_version": __version__,
         }
 
@@ -243,7 +245,7 @@ class AskTellOptimizer(abc.ABC):
         return atomic_write(path, write)
 
     @classmethod
-    def from_config(cls: type[O], config: Mapping[str, Any]) -> O:
+    def from_config(cls: type[Opt], config: Mapping[str, Any]) -> Opt:
         """An optimiser from a JSON config (``state()["config"]``)."""
         return cls(**dict(config))
 

@@ -1,4 +1,4 @@
-"""``gait bo init|suggest|observe|status``: a live Bayesian-optimisation session, one trial at a time."""
+"""``gait bo init|suggest|observe|status``: a live Bayesian-optimisation session, trial by trial."""
 
 from __future__ import annotations
 

@@ -180,7 +180,10 @@ def _force_field(args: argparse.Namespace) -> int:
     total = sim.protocol.n_training
     with tqdm(total=total, desc="training trials", unit="trial", disable=args.json,
               file=sys.stderr) as bar:
-        groups = sim.train(names, args.subjects, args.seed, progress=lambda k: bar.update(1))
+        def step(_k: int) -> None:
+            bar.update(1)
+
+        groups = sim.train(names, args.subjects, args.seed, progress=step)
     doc = sim.report_doc(groups, n_subjects=args.subjects, seed=args.seed)
     paths = (sim.write_report(groups, args.report, n_subjects=args.subjects, seed=args.seed)
              if args.report is not None else {})

@@ -310,8 +310,8 @@ class ForceFieldBatch:
         k_h = cfg.k_h_min_n_per_m + (cfg.k_h_max_n_per_m - cfg.k_h_min_n_per_m) * s.skill
         sigma = cfg.noise_max_n - (cfg.noise_max_n - cfg.noise_min_n) * s.skill
         dt = cfg.dt_s
-        steps = int(round(cfg.max_trial_s / dt))
-        win = max(1, int(round(cfg.smooth_s / dt)))
+        steps = round(cfg.max_trial_s / dt)
+        win = max(1, round(cfg.smooth_s / dt))
         p = np.tile(GUIDE_POINTS_M[0], (n, 1)).astype(np.float64)
         v = np.zeros((n, 2))
         ou = np.zeros((n, 2))

@@ -2,8 +2,9 @@
 
 One step is one training trial of one simulated subject at one stiffness λ: the action is λ
 normalised to Box [0, 1], shape (1,), λ = 0.1 + 0.9·a (clipped; gymnasium's checker asks for a
-[0, 1] or [−1, 1] box; :meth:`ForceFieldEnv.action_of` converts back); the observation is the trial's [EG (J), TE (m), J] as
-float32 (3,) (clipped to EG ∈ [0, 100] J, TE ∈ [0, 1] m, J ∈ [−1000, 100]), the reward is J = EG − β·TE (eq. 10), and the episode is the paper's 21 training
+[0, 1] or [−1, 1] box; :meth:`ForceFieldEnv.action_of` converts back). The observation is the
+trial's [EG (J), TE (m), J] as float32 (3,) (clipped to EG ∈ [0, 100] J, TE ∈ [0, 1] m,
+J ∈ [−1000, 100]), the reward is J = EG − β·TE (eq. 10), and the episode is the paper's 21 training
 trials (``truncated`` after ``n_trials``; never ``terminated``). The subject learns across the
 trials of an episode (:class:`~replay.sims.force_field.ForceFieldBatch`).
 

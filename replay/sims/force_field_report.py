@@ -167,12 +167,12 @@ def plots(groups: Mapping[str, GroupResult], out_dir: Path, *, n_initial: int,
     # Fig. 7: pre/post TE and EG per group
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
     w = 0.38
-    for ax, (label, pre_of, post_of, scale) in zip(axes, (
-            ("TE (mm)", lambda g: g.pre_te_m, lambda g: g.post_te_m, 1e3),
-            ("EG (J)", lambda g: g.pre_eg_j, lambda g: g.post_eg_j, 1.0)), strict=True):
+    for ax, (label, attr, scale) in zip(axes, (("TE (mm)", "te_m", 1e3), ("EG (J)", "eg_j", 1.0)),
+                                        strict=True):
         for k, name in enumerate(names):
             g = groups[name]
-            pre, post = pre_of(g) * scale, post_of(g) * scale
+            pre = np.asarray(getattr(g, f"pre_{attr}")) * scale
+            post = np.asarray(getattr(g, f"post_{attr}")) * scale
             ax.bar(k - w / 2, pre.mean(), w, yerr=pre.std(), color="0.7",
                    label="pre" if k == 0 else None)
             ax.bar(k + w / 2, post.mean(), w, yerr=post.std(), color="tab:blue",
@@ -234,8 +234,8 @@ def plots(groups: Mapping[str, GroupResult], out_dir: Path, *, n_initial: int,
 def _gp_posterior(g: GroupResult, out_dir: Path, example: int, n_initial: int) -> Path:
     """Fig. 9: one BO subject's GP posterior and PI after 6, 13 and 20 trials."""
     from gaitdata._atomic import atomic_write
+    from learners.bo import BayesianOptimizer, posterior_panel
     from learners.optimize import optimizer_from_state
-    from learners.bo import posterior_panel
     from learners.plots import posterior_plot
 
     i = min(example, g.subject_ids.size - 1)
@@ -245,6 +245,7 @@ def _gp_posterior(g: GroupResult, out_dir: Path, example: int, n_initial: int) -
         n = min(n, len(state["trials"]))
         part = dict(state, trials=state["trials"][:n])
         opt = optimizer_from_state(part)
+        assert isinstance(opt, BayesianOptimizer)
         panels.append(posterior_panel(opt, title=f"subject {int(g.subject_ids[i])}, {n} trials",
                                       true_opt=float(g.true_opt[i])))
     path = out_dir / "gp_posterior.png"

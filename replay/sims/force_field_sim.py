@@ -99,7 +99,8 @@ class ForceFieldSimulator:
             if v < 1:
                 problems.append(f"force-field: {k} must be a positive integer, got {v!r}")
         if p.acquisition not in ("pi", "ei", "lcb"):
-            problems.append(f"force-field: acquisition must be pi, ei or lcb, got {p.acquisition!r}")
+            problems.append(
+                f"force-field: acquisition must be pi, ei or lcb, got {p.acquisition!r}")
         if p.incumbent not in ("observed", "posterior_mean"):
             problems.append("force-field: incumbent must be observed or posterior_mean, got "
                             f"{p.incumbent!r}")
@@ -165,7 +166,7 @@ class ForceFieldSimulator:
         files = rep.plots(groups, out_dir, n_initial=self.protocol.n_initial)
         text = json.dumps(to_jsonable(doc), indent=1, allow_nan=False)
         atomic_write(out_dir / "report.json", lambda p: p.write_text(text + "\n"))
-        lines = ["# gait replay --sim force-field", ""] + rep.markdown(doc["summary"])
+        lines = ["# gait replay --sim force-field", "", *rep.markdown(doc["summary"])]
         lines += ["## Gates", ""] + [f"- {g['name']}: {'passed' if g['passed'] else 'FAILED'}"
                                      for g in doc["gates"]] + [""]
         md = "\n".join(lines)

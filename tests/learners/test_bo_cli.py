@@ -43,7 +43,8 @@ def test_maximize_and_config(run_gait, tmp_path: Path) -> None:  # type: ignore[
     cfg = tmp_path / "bo.toml"
     cfg.write_text('optimizer = "greedy"\nstep = 0.1\nx0 = 0.5\n')
     s = tmp_path / "g"
-    assert run_gait("bo", "init", s, "--bounds", "0.1", "1.0", "--maximize", "--config", cfg)[0] == 0
+    code, _, _ = run_gait("bo", "init", s, "--bounds", "0.1", "1.0", "--maximize", "--config", cfg)
+    assert code == 0
     code, out, _ = run_gait("bo", "suggest", s)
     assert out.split()[-1] == "0.5"
     doc = json.loads((s / "state.json").read_text())
@@ -91,7 +92,7 @@ def test_an_interrupted_write_keeps_the_previous_state(run_gait, tmp_path: Path,
         raise KeyboardInterrupt
 
     monkeypatch.setattr(os, "fsync", crash)
-    code, _, err = run_gait("bo", "observe", s, "--x", "0.4", "--y", "2.0")
+    code, _, _ = run_gait("bo", "observe", s, "--x", "0.4", "--y", "2.0")
     assert code == 130
     assert (s / "state.json").read_bytes() == before
     assert sorted(p.name for p in s.iterdir()) == [".lock", "state.json"]
