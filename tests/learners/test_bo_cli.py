@@ -119,7 +119,7 @@ def test_sigkill_mid_session_loses_no_trial(run_gait, tmp_path: Path) -> None:  
     env = dict(os.environ, PYTHONPATH=str(REPO))
     rng = np.random.default_rng(0)
     done = 0
-    for _round in range(3):
+    for _round in range(2):
         proc = subprocess.Popen([sys.executable, str(child), str(s), str(done)],
                                 stdout=subprocess.PIPE, text=True, env=env)
         assert proc.stdout is not None

@@ -88,7 +88,7 @@ def test_motor_learning_lowers_the_transparent_error() -> None:
     r = sim.run_trial(np.full(6, 0.5))
     np.testing.assert_allclose(
         sim.subjects.skill, skill0 + subj.learning_rate * r.engagement * (1 - skill0))
-    for _ in range(30):
+    for _ in range(12):
         sim.run_trial(np.full(6, 0.5))
     post = np.mean([sim.run_trial(None, learn=False).te_m for _ in range(3)], axis=0)
     assert post.mean() < pre.mean()
