@@ -10,16 +10,25 @@ imported by the code that needs them.
 
 from __future__ import annotations
 
-from learners.base import REGISTRY, Learner, cli_learner, load
+from learners.base import (
+    DATA_KINDS,
+    REGISTRY,
+    Learner,
+    cli_learner,
+    cli_learners,
+    load,
+    register,
+)
 from learners.baselines import GreedySearch, RandomSearch
 from learners.bo import BayesianOptimizer
 from learners.gp import GaussianProcess
 from learners.optimize import OPTIMIZERS, AskTellOptimizer, load_optimizer
-from learners.phased import PhasedPolicy
+from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 
 __all__ = [
+    "DATA_KINDS",
     "OPTIMIZERS",
     "REGISTRY",
     "AskTellOptimizer",
@@ -32,6 +41,9 @@ __all__ = [
     "QuadraticPolicyIteration",
     "RandomSearch",
     "cli_learner",
+    "cli_learners",
+    "from_config",
     "load",
     "load_optimizer",
+    "register",
 ]

@@ -47,9 +47,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
-from learners.base import Invalid, Learner, Param, boolean, integer, interval, one_of, register
+from learners.base import (
+    Invalid,
+    Learner,
+    Param,
+    as_trials,
+    boolean,
+    integer,
+    interval,
+    one_of,
+    register,
+)
 
-__all__ = ["GaussianProcess", "as_trials"]
+__all__ = ["GaussianProcess", "trial_arrays"]
 
 _LENGTH_MAX = 1e1
 _SIGNAL_BOUNDS = (1e-3, 1e3)
@@ -84,38 +94,23 @@ def _bounds_param() -> Param:
     return Param(check, "parameter box (d, 2), SI; None: the data's range")
 
 
-def as_trials(data: Any, who: str) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str]]:
-    """``(X (n, d), y (n,), names)`` from a TrialSet (``params``, ``outcome``) or ``(X, y)``.
-
-    Raises :class:`DatasetFormatError` on wrong shapes, too few rows or non-finite values.
-    """
-    names: list[str] | None = None
-    if hasattr(data, "params") and hasattr(data, "outcome"):
-        x_raw, y_raw = data.params, data.outcome
-        names = [str(n) for n in getattr(data, "param_names", []) or []] or None
-    elif isinstance(data, tuple | list) and len(data) == 2:
-        x_raw, y_raw = data
-    else:
-        raise DatasetFormatError(
-            f"{who}: fit expects trials (a TrialSet, or a tuple (X (n, d), y (n,))), "
-            f"got {type(data).__name__}"
-        )
-    x = np.asarray(x_raw, dtype=np.float64)
-    y = np.asarray(y_raw, dtype=np.float64).reshape(-1)
-    if x.ndim == 1:
-        x = x.reshape(-1, 1)
-    if x.ndim != 2 or x.shape[0] != y.shape[0]:
-        raise DatasetFormatError(
-            f"{who}: X must be (n, d) and y (n,) with the same n, got X {x.shape} and y {y.shape}"
-        )
+def trial_arrays(
+    data: Any, who: str
+) -> tuple[NDArray[np.float64], NDArray[np.float64], list[str], list[str]]:
+    """``(X (n, d), y (n,), names, units)`` from trials (:func:`learners.base.as_trials`: a
+    TrialSet or ``(X, y)``). :class:`DatasetFormatError` on too few rows or non-finite values."""
+    tr = as_trials(data, who)
+    x = np.asarray(tr.params, dtype=np.float64)
+    y = np.asarray(tr.outcome, dtype=np.float64).reshape(-1)
     if x.shape[0] < 2:
         raise DatasetFormatError(f"{who}: need at least 2 trials to fit, got {x.shape[0]}")
-    bad = [n for n, a in (("parameters", x), ("outcome", y)) if not np.all(np.isfinite(a))]
+    bad = [n for n, arr in (("parameters", x), ("outcome", y)) if not np.all(np.isfinite(arr))]
     if bad:
         raise DatasetFormatError(
             f"{who}: non-finite values in the {' and '.join(bad)}; drop those trials before fitting"
         )
-    return x, y, names or [f"x{j}" for j in range(x.shape[1])]
+    units = [u or "1" for u in tr.param_units]
+    return x, y, list(tr.param_names), units
 
 
 @register
@@ -124,6 +119,10 @@ class GaussianProcess(Learner):
 
     data_kind: ClassVar[str] = "trials"
     cli_name: ClassVar[str | None] = "gp"
+    description: ClassVar[str] = (
+        "Gaussian-process regression of a trial outcome on its parameters (RBF + noise)"
+    )
+    paper: ClassVar[str | None] = "bayesian-optimization-aan-upper-limb.txt"
     params: ClassVar[dict[str, Param]] = {
         "kernel": one_of("rbf", "matern52", doc="RBF (the paper's eq. 12) or Matérn 5/2, + noise"),
         "n_restarts": integer(0, 1000, doc="random restarts of the marginal-likelihood fit"),
@@ -221,7 +220,7 @@ class GaussianProcess(Learner):
         """Fit to trials; ``self``. Hyper-parameters by marginal likelihood with restarts."""
         import warnings
 
-        x, y, names = as_trials(data, type(self).__name__)
+        x, y, names, units = trial_arrays(data, type(self).__name__)
         if self.bounds is not None and self.bounds.shape[0] != x.shape[1]:
             raise ConfigError(
                 f"GaussianProcess: bounds has {self.bounds.shape[0]} rows but the trials have "
@@ -244,6 +243,7 @@ class GaussianProcess(Learner):
         self.theta_ = np.asarray(gpr.kernel_.theta, dtype=np.float64)
         self.log_marginal_likelihood_ = float(gpr.log_marginal_likelihood_value_)
         self.param_names_ = names
+        self.param_units_ = units
         return self
 
     @overload
@@ -357,12 +357,10 @@ class GaussianProcess(Learner):
 
     # -- persistence
     def _fitted_state(self) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
-        from learners.base import unit_of
-
         names = self.param_names_
         fields = {
             "features": {"state": names, "action": ["outcome"]},
-            "units": {"state": [unit_of(n) for n in names], "action": ["1"]},
+            "units": {"state": self.param_units_, "action": ["1"]},
             "normaliser": {"x_low": self.lo_.tolist(), "x_width": self.width_.tolist(),
                            "normalize_y": self.normalize_y},
             "data_hash": _trials_hash(self.X_train_, self.y_train_),
@@ -383,6 +381,7 @@ class GaussianProcess(Learner):
         model.y_train_ = np.asarray(arrays["y_train"], dtype=np.float64)
         model.theta_ = np.asarray(arrays["theta"], dtype=np.float64)
         model.param_names_ = [str(n) for n in doc["features"]["state"]]
+        model.param_units_ = [str(u) for u in doc["units"]["state"]]
         gpr = model._gpr(None)
         gpr.kernel = gpr.kernel.clone_with_theta(model.theta_)
         gpr.fit(model._scale(model.X_train_), model.y_train_)

@@ -125,7 +125,7 @@ class AskTellOptimizer(abc.ABC):
 
     def config_json(self) -> dict[str, Any]:
         """The configuration as JSON values."""
-        from gaitdata._json import to_jsonable
+        from gaitdata.util import to_jsonable
 
         out: dict[str, Any] = to_jsonable(self.get_params())
         return out
@@ -218,7 +218,7 @@ class AskTellOptimizer(abc.ABC):
     # -- state
     def state(self) -> dict[str, Any]:
         """The JSON state document (module docstring)."""
-        from gaitdata._version import __version__
+        from gaitdata.util import VERSION as __version__
 
         return {
             "format": STATE_FORMAT,
@@ -232,7 +232,7 @@ class AskTellOptimizer(abc.ABC):
 
     def save(self, path: str | Path) -> Path:
         """Write the state JSON atomically (temporary sibling, fsync, rename); returns ``path``."""
-        from gaitdata._atomic import atomic_write
+        from gaitdata.util import atomic_write
 
         text = json.dumps(self.state(), indent=1, allow_nan=False) + "\n"
 

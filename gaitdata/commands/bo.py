@@ -202,7 +202,7 @@ def _status(args: argparse.Namespace) -> int:
     doc = _status_doc(opt, session)
     doc["plot"] = None
     if not args.no_plot and opt.dim == 1 and hasattr(opt, "model") and opt.n_trials >= 2:
-        from gaitdata._atomic import atomic_write
+        from gaitdata.util import atomic_write
         from learners.bo import posterior_panel
         from learners.plots import posterior_plot
 

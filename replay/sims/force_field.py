@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
+from gaitdata.problems.force_field import GUIDE_POINTS_M, LAMBDA_RANGE, RADIUS_M
 
 __all__ = [
     "GUIDE_POINTS_M",
@@ -65,12 +66,6 @@ __all__ = [
     "stribeck_magnitude",
 ]
 
-RADIUS_M = 0.1
-"""Radius r of the two semicircles (sec. 2.2)."""
-GUIDE_POINTS_M = np.array([[0.1, 0.2], [0.2, 0.3], [0.3, 0.2], [0.4, 0.1], [0.5, 0.2]])
-"""P1…P5 of the reference trajectory (sec. 2.4), (5, 2) m."""
-LAMBDA_RANGE = (0.1, 1.0)
-"""The stiffness hyper-parameter's range (eq. 9)."""
 _C1 = np.array([0.2, 0.2])
 _C2 = np.array([0.4, 0.2])
 _PATH_LEN = 2.0 * math.pi * RADIUS_M

@@ -148,7 +148,7 @@ def markdown(doc: Mapping[str, Any]) -> list[str]:
 
 
 def _save(fig: Any, path: Path) -> None:
-    from gaitdata._atomic import atomic_write
+    from gaitdata.util import atomic_write
 
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
 
@@ -233,7 +233,7 @@ def plots(groups: Mapping[str, GroupResult], out_dir: Path, *, n_initial: int,
 
 def _gp_posterior(g: GroupResult, out_dir: Path, example: int, n_initial: int) -> Path:
     """Fig. 9: one BO subject's GP posterior and PI after 6, 13 and 20 trials."""
-    from gaitdata._atomic import atomic_write
+    from gaitdata.util import atomic_write
     from learners.bo import BayesianOptimizer, posterior_panel
     from learners.optimize import optimizer_from_state
     from learners.plots import posterior_plot
