@@ -327,11 +327,11 @@ class GaussianProcess(Learner):
         out["n_trials"] = int(self.X_train_.shape[0])
         return out
 
-    def report_lines(self) -> list[str]:
+    def report_lines(self, tag: str = "") -> list[str]:
         h = self.hyperparameters()
         ls = ", ".join(f"{v:.4g}" for v in h["length_scale"])
         return [
-            repr(self),
+            f"{tag}: {self!r}" if tag else repr(self),
             f"fitted on {self.X_train_.shape[0]} trials of {', '.join(self.param_names_)}",
             f"signal std {h['signal_std']:.4g}, length scale {ls}, noise std "
             f"{h['noise_std']:.4g}, log marginal likelihood {h['log_marginal_likelihood']:.4g}",

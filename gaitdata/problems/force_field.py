@@ -1,4 +1,4 @@
-"""The force-field assist-as-needed problem (papers/bayesian-optimization-aan-upper-limb.txt) as data.
+"""The force-field assist-as-needed problem (papers/bayesian-optimization-aan-upper-limb.txt).
 
 A planar end-effector robot guides the hand along two semicircles of radius r = 0.1 m through the
 guide points P1…P5 (sec. 2.2, 2.4) inside a radial force field of stiffness λ (eq. 1). After each

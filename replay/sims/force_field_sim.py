@@ -56,7 +56,8 @@ class TrialRunner:
         lam = np.asarray(settings, dtype=np.float64).reshape(len(self.sim))
         r = self.sim.run_trial(lam)
         state = np.column_stack([r.eg_j, r.te_m, r.j])
-        return UpdateResult(state=state, finite=np.isfinite(state).all(axis=1)[:, None],
+        ok: NDArray[np.bool_] = np.asarray(np.isfinite(state).all(axis=1))
+        return UpdateResult(state=state, finite=ok[:, None],
                             extras={"engagement": r.engagement[:, None]})
 
 
@@ -76,7 +77,8 @@ def trajectories(groups: Mapping[str, GroupResult]) -> Trajectories:
     state = np.stack([np.vstack([g.eg_j for g in groups.values()]),
                       np.vstack([g.te_m for g in groups.values()]),
                       np.vstack([g.j for g in groups.values()])], axis=-1)
-    finite = np.isfinite(state).all(axis=-1)[:, :, None] & np.isfinite(lam)[:, :, None]
+    ok: NDArray[np.bool_] = np.asarray(np.isfinite(state).all(axis=-1) & np.isfinite(lam))
+    finite = ok[:, :, None]
     return Trajectories(state=state, settings=lam[:, :, None], actions=lam[:, 1:, None],
                         finite=finite)
 
@@ -163,8 +165,7 @@ class ForceFieldSimulator(Simulator):
     def write_report(self, groups: Mapping[str, GroupResult], out_dir: Path, *,
                      n_subjects: int, seed: int) -> dict[str, Path]:
         """report.json (summary, gates), report.md and the figures into ``out_dir``."""
-        from gaitdata.util import atomic_write
-        from gaitdata.util import to_jsonable
+        from gaitdata.util import atomic_write, to_jsonable
         from replay.sims import force_field_report as rep
 
         doc = self.report_doc(groups, n_subjects=n_subjects, seed=seed)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -68,3 +71,19 @@ def test_predict_shapes_and_bad_input() -> None:
         learners.GaussianProcess().fit((np.array([[0.1], [0.2]]), np.array([1.0, np.nan])))
     with pytest.raises(DatasetFormatError, match="need at least 2 trials"):
         learners.GaussianProcess().fit((np.array([[0.1]]), np.array([1.0])))
+
+
+def test_gait_fit_gp_on_a_trial_file(run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from gaitdata.trials import TrialSet
+
+    x, y = _data(6, n=12)
+    path = TrialSet(params=x, outcomes=y, param_names=["stiffness_lambda"], outcome_names=["j"],
+                    param_units=["1"], outcome_units=["J"]).save(tmp_path / "trials.csv")
+    code, out, _ = run_gait("fit", "gp", path, "--out", tmp_path / "gp", "--json")
+    assert code == 0
+    doc = json.loads(out)
+    assert doc["learner"] == "GaussianProcess" and doc["n_trials"] == 12
+    assert "posterior.png" in doc["files"]
+    model = learners.load(tmp_path / "gp")
+    direct = learners.GaussianProcess().fit(TrialSet.load(path))
+    np.testing.assert_array_equal(model.predict(x), direct.predict(x))

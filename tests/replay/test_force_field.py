@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
-import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -22,7 +22,6 @@ from replay.sims.force_field import (
     stribeck_friction,
 )
 from replay.sims.force_field_env import ForceFieldEnv
-from replay.sims.force_field_protocol import ProtocolConfig, run_protocol
 
 FAST = ForceFieldConfig(v_ref_m_s=0.1)  # 6 s trials instead of 31 s: same physics, faster pace
 
@@ -100,11 +99,9 @@ def test_subjects_depend_only_on_seed_and_id() -> None:
     np.testing.assert_array_equal(a.challenge[3:], b.challenge)
 
 
-def test_check_env() -> None:
+def test_env_steps_are_trials() -> None:
+    """(check_env runs on every registered simulator in tests/replay/test_sims_registry.py.)"""
     env = ForceFieldEnv(config=FAST, n_trials=3)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0, options={"subject": 4})
     assert obs.shape == (3,) and info["subject"] == 4
     lam = []
@@ -116,14 +113,33 @@ def test_check_env() -> None:
     assert lam == pytest.approx([0.55] * 3)
 
 
-def test_protocol_bo_vs_greedy_small() -> None:
-    proto = ProtocolConfig(transparent_trials=1, grid_points=5, grid_repeats=1)
-    res = run_protocol(["bo", "greedy"], Subjects.sample(2, 0, FAST), seed=0, config=FAST,
-                       proto=proto)
-    bo, gr = res["bo"], res["greedy"]
-    assert bo.lam.shape == (2, 21) and np.all((bo.lam >= 0.1) & (bo.lam <= 1.0))
-    steps = np.abs(np.diff(gr.lam, axis=1))
-    np.testing.assert_allclose(steps, 0.1, atol=1e-9)  # eq. 21: ±0.1 every trial
-    np.testing.assert_array_equal(bo.skill_pre, gr.skill_pre)  # twins
-    assert np.all(bo.regret >= -1e-12) and bo.expected_j.shape == (2, 5)
-    assert len(bo.states[0]["trials"]) == 21
+def test_replay_cli_reports_bo_against_greedy(run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "rep"
+    code, stdout, _ = run_gait(
+        "replay", "--sim", "force-field", "--optimizer", "bo,greedy", "--subjects", "2",
+        "--set", "v_ref_m_s=0.1", "--set", "grid_points=5", "--set", "grid_repeats=1",
+        "--set", "transparent_trials=1", "--report", out, "--json")
+    assert code == 0
+    doc = json.loads(stdout)
+    assert doc["passed"] and [g["name"] for g in doc["gates"]] == [
+        "action_bounds", "safe_range", "finite"]
+    groups = doc["summary"]["groups"]
+    assert set(groups) == {"bo", "greedy"} and groups["bo"]["n_subjects"] == 2
+    for g in groups.values():  # the pre/post change is this run's own numbers
+        assert g["te_change_pct"] == pytest.approx(
+            100 * (g["te_post_mm"] - g["te_pre_mm"]) / g["te_pre_mm"], rel=1e-9)
+        assert len(g["per_trial"]["j"]) == 21
+    assert doc["summary"]["paper"]["bo"]["te_change_pct"] == -34.59
+    for row in doc["summary"]["subjects"]:
+        lam = np.array(row["lambda"])
+        assert lam.shape == (21,) and np.all((lam >= 0.1) & (lam <= 1.0))
+        assert row["regret"] >= -1e-12
+        if row["group"] == "greedy":  # eq. 21: ±0.1 every trial
+            np.testing.assert_allclose(np.abs(np.diff(lam)), 0.1, atol=1e-9)
+    files = {Path(f).name for f in doc["files"].values()}
+    assert {"report.json", "report.md", "fig7_pre_post.png", "fig8_training.png", "regret.png",
+            "gp_posterior.png"} <= files
+    md = (out / "report.md").read_text()
+    assert f"{groups['bo']['te_change_pct']:+.1f} %" in md
+    code, _, err = run_gait("replay", "--sim", "force-field", "--optimizer", "bo,sgd")
+    assert code == 2 and "expected distinct names among bo, greedy, random" in err
