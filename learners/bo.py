@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitdata.errors import ConfigError
 from learners.base import Param, integer, interval, one_of
 from learners.gp import GaussianProcess
 from learners.optimize import AskTellOptimizer, register_optimizer
@@ -251,7 +252,10 @@ def posterior_panel(
     """The GP posterior of the *outcome* (sign restored when maximising) and the acquisition over
     a grid of the one parameter, the trials, the next suggestion and the recommendation."""
     if opt.dim != 1 or opt.n_trials < 2:
-        raise ValueError("posterior_panel needs one parameter and at least two trials")
+        raise ConfigError(
+            f"posterior plot: needs one parameter and at least two trials, got {opt.dim} "
+            f"parameter(s) and {opt.n_trials} trial(s)"
+        )
     grid = np.linspace(opt.bounds[0, 0], opt.bounds[0, 1], n_grid)
     mu, sd = opt.model().predict(grid.reshape(-1, 1), return_std=True)
     sign = -1.0 if opt.maximize else 1.0

@@ -391,14 +391,16 @@ class ForceFieldBatch:
         return result
 
     def expected_j(self, grid: NDArray[np.float64], n_rep: int = 6,
-                   seed: int = 0) -> NDArray[np.float64]:
-        """Expected J per subject over ``grid`` (G,) λ values, (E, G): ``n_rep`` noisy trials per
-        point with common random numbers, learning frozen (the subjects' current skill)."""
+                   seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Expected J per subject over ``grid`` (G,) λ values and its standard error, both (E, G):
+        the mean of ``n_rep`` independent noisy trials per point, learning frozen (the
+        subjects' current skill)."""
         n, g = len(self), grid.size
         rep = np.repeat(np.arange(n), g * n_rep)
         sub = self.subjects.take(rep)
         twin = ForceFieldBatch(sub, config=self.config)
         lam = np.tile(np.repeat(grid, n_rep), n)
         res = twin.run_trial(lam, learn=False, rng=np.random.default_rng([seed, 0xE1]))
-        out: NDArray[np.float64] = res.j.reshape(n, g, n_rep).mean(axis=2)
-        return out
+        j = res.j.reshape(n, g, n_rep)
+        se = j.std(axis=2, ddof=1) / np.sqrt(n_rep) if n_rep > 1 else np.full((n, g), np.nan)
+        return j.mean(axis=2), se

@@ -8,8 +8,11 @@ population (twins: same subject parameters, same noise seed), so groups differ o
 optimiser. Pre/post changes are of the TR1/TR2 means.
 
 After training, each subject's true optimum λ* is the maximiser of the expected J (noise
-averaged, learning frozen at the subject's post-training state) on a grid, and the regret of the
-optimiser's recommendation λ_rec is Ĵ(λ*) − Ĵ(λ_rec) on that curve (linear interpolation).
+averaged over ``grid_repeats`` trials per point, learning frozen at the subject's post-training
+state) on a grid, and the regret of the optimiser's recommendation λ_rec is Ĵ(λ*) − Ĵ(λ_rec) on
+that curve (linear interpolation). The curve is an estimate: its standard error is reported, and
+the maximum of a noisy curve is biased upwards by about that much, so regrets of that size are
+within the measurement.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ class ProtocolConfig:
     n_optimised: int = 15
     transparent_trials: int = 3
     grid_points: int = 19
-    grid_repeats: int = 8
+    grid_repeats: int = 24
     acquisition: str = "pi"
     xi: float = 0.0
     incumbent: str = "observed"
@@ -67,6 +70,7 @@ class GroupResult:
     recommended: NDArray[np.float64]  # (E,) λ_rec
     grid: NDArray[np.float64]         # (G,)
     expected_j: NDArray[np.float64]   # (E, G) post-training expected J
+    expected_j_se: NDArray[np.float64]  # (E, G) its standard error
     true_opt: NDArray[np.float64]     # (E,) λ*
     regret: NDArray[np.float64]       # (E,)
     states: list[dict[str, Any]]      # optimiser states (JSON), one per subject
@@ -138,7 +142,7 @@ def run_protocol(
     skill_post = sim.subjects.skill.copy()
     recommended = np.array([float(o.recommend()[0]) for o in opts])
     grid = np.linspace(LAMBDA_RANGE[0], LAMBDA_RANGE[1], proto.grid_points)
-    curve = sim.expected_j(grid, n_rep=proto.grid_repeats, seed=seed)
+    curve, curve_se = sim.expected_j(grid, n_rep=proto.grid_repeats, seed=seed)
     at_rec = np.array([np.interp(recommended[i], grid, curve[i]) for i in range(e)])
     pre_eg = np.mean([r.eg_j for r in pre], axis=0)
     pre_te = np.mean([r.te_m for r in pre], axis=0)
@@ -152,7 +156,8 @@ def run_protocol(
             te_m=te[sl], j=jj[sl], engagement=en[sl], pre_eg_j=pre_eg[sl], pre_te_m=pre_te[sl],
             post_eg_j=post_eg[sl], post_te_m=post_te[sl], skill_pre=skill_pre[sl],
             skill_post=skill_post[sl], recommended=recommended[sl], grid=grid,
-            expected_j=curve[sl], true_opt=grid[np.argmax(curve[sl], axis=1)],
+            expected_j=curve[sl], expected_j_se=curve_se[sl],
+            true_opt=grid[np.argmax(curve[sl], axis=1)],
             regret=curve[sl].max(axis=1) - at_rec[sl], states=[o.state() for o in opts[sl]],
         )
     return out

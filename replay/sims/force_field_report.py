@@ -63,6 +63,7 @@ def _group_summary(g: GroupResult, n_initial: int) -> dict[str, Any]:
         "wilcoxon_p_eg": _wilcoxon(g.pre_eg_j, g.post_eg_j),
         "regret_mean": float(g.regret.mean()), "regret_median": float(np.median(g.regret)),
         "lambda_error_mean": float(np.abs(g.recommended - g.true_opt).mean()),
+        "true_curve_se_mean": float(np.nanmean(g.expected_j_se)),
         "j_mean": float(g.j.mean()), "engagement_mean": float(g.engagement.mean()),
         "skill_gain_mean": float((g.skill_post - g.skill_pre).mean()),
         "te_slope_mm_per_trial_7_21": _slope(g.te_m[:, late].mean(0) * mm),
@@ -127,6 +128,13 @@ def markdown(doc: Mapping[str, Any]) -> list[str]:
             f"| {pe} | {_fmt_p(g['wilcoxon_p_te'])} | {_fmt_p(g['wilcoxon_p_eg'])} "
             f"| {g['regret_mean']:.3f} | {g['lambda_error_mean']:.3f} |"
         )
+    se = [g["true_curve_se_mean"] for g in doc["groups"].values()]
+    lines += [
+        "",
+        f"Regret is measured on each subject's expected-J curve ({proto['grid_points']} λ values "
+        f"× {proto['grid_repeats']} noisy trials, standard error ≈ {np.nanmean(se):.3f} J per "
+        "point; regrets of that size are within the measurement).",
+    ]
     lines += [
         "",
         "During training (trials 7–21, the paper's Fig. 8): slopes of the group-mean TE and EG "
