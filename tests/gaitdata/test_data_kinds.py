@@ -110,4 +110,6 @@ def test_gait_fit_refuses_data_of_the_wrong_kind(example, run_gait, tmp_path: Pa
     status, _, err = run_gait("fit", "pi")
     assert status == 2 and "missing DATA, --out" in err
     status, out, _ = run_gait("fit", "--list")
-    assert status == 0 and out.startswith("pi") and "[tuples]" in out
+    assert status == 0 and any(
+        ln.startswith("pi") and "[tuples]" in ln for ln in out.splitlines()
+    )
