@@ -63,7 +63,8 @@ def _group_summary(g: GroupResult, n_initial: int) -> dict[str, Any]:
         "wilcoxon_p_eg": _wilcoxon(g.pre_eg_j, g.post_eg_j),
         "regret_mean": float(g.regret.mean()), "regret_median": float(np.median(g.regret)),
         "lambda_error_mean": float(np.abs(g.recommended - g.true_opt).mean()),
-        "true_curve_se_mean": float(np.nanmean(g.expected_j_se)),
+        "true_curve_se_mean": (float(np.nanmean(g.expected_j_se))
+                               if np.isfinite(g.expected_j_se).any() else None),
         "j_mean": float(g.j.mean()), "engagement_mean": float(g.engagement.mean()),
         "skill_gain_mean": float((g.skill_post - g.skill_pre).mean()),
         "te_slope_mm_per_trial_7_21": _slope(g.te_m[:, late].mean(0) * mm),
@@ -128,12 +129,14 @@ def markdown(doc: Mapping[str, Any]) -> list[str]:
             f"| {pe} | {_fmt_p(g['wilcoxon_p_te'])} | {_fmt_p(g['wilcoxon_p_eg'])} "
             f"| {g['regret_mean']:.3f} | {g['lambda_error_mean']:.3f} |"
         )
-    se = [g["true_curve_se_mean"] for g in doc["groups"].values()]
+    se = [g["true_curve_se_mean"] for g in doc["groups"].values()
+          if g["true_curve_se_mean"] is not None]
+    se_text = (f"standard error ≈ {np.mean(se):.3f} J per point; regrets of that size are "
+               "within the measurement" if se else "one trial per point: no standard error")
     lines += [
         "",
         f"Regret is measured on each subject's expected-J curve ({proto['grid_points']} λ values "
-        f"× {proto['grid_repeats']} noisy trials, standard error ≈ {np.nanmean(se):.3f} J per "
-        "point; regrets of that size are within the measurement).",
+        f"× {proto['grid_repeats']} noisy trials, {se_text}).",
     ]
     lines += [
         "",
