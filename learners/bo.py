@@ -16,8 +16,9 @@ RBF + noise, refitted after every trial):
 ξ (``xi``) is in the outcome's unit (the paper sets 0). Measured (bench/bench_bo.py, 100 unseen
 noisy objectives): with ξ = 0 the "posterior_mean" incumbent gets stuck on a decoy optimum in 25 %
 of runs against 8 % for "observed" (the default, the paper's rule); ξ = 0.05 brings them to 10 %
-and 6 %. With ``maximize=True`` the outcome is negated inside, so "best" means largest. :meth:`recommend` returns the GP posterior mean's optimum
-inside the bounds (``kind="observed"``: the best observed point).
+and 6 %. With ``maximize=True`` the outcome is negated inside, so "best" means largest.
+:meth:`recommend` returns the GP posterior mean's optimum inside the bounds (``kind="observed"``:
+the best observed point).
 
 Acquisition and posterior mean are maximised on a dense set of candidates: for one parameter a
 2001-point grid (spacing 0.00045 on the paper's range) with a parabolic refinement of the best
