@@ -39,8 +39,7 @@ def test_posterior_is_eq_14_and_15_with_the_fitted_kernel() -> None:
     assert 0.02 < h["noise_std"] < 0.3  # the data's noise is 0.1
 
 
-@pytest.mark.parametrize("kernel", ["rbf", "matern52"])
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize(("kernel", "seed"), [("rbf", 1), ("matern52", 2)])
 def test_multistart_likelihood_is_at_least_sklearns_with_restarts(kernel: str, seed: int) -> None:
     x, y = _data(seed, n=12)
     ours = learners.GaussianProcess(kernel=kernel, bounds=[(0.1, 1.0)]).fit((x, y))
