@@ -33,6 +33,7 @@ COMMANDS: tuple[str, ...] = (
     "cycles",
     "tuples",
     "fit",
+    "bo",
     "simulate",
     "replay",
     "demo",

@@ -20,8 +20,12 @@ from learners.base import (
     load,
     register,
 )
+from learners.baselines import GreedySearch, RandomSearch
+from learners.bo import BayesianOptimizer
 from learners.gmr import GMR
+from learners.gp import GaussianProcess
 from learners.mixture import Mixture
+from learners.optimize import OPTIMIZERS, AskTellOptimizer, load_optimizer
 from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
@@ -31,16 +35,23 @@ __all__ = [
     "ADHDP",
     "DATA_KINDS",
     "GMR",
+    "OPTIMIZERS",
     "REGISTRY",
+    "AskTellOptimizer",
+    "BayesianOptimizer",
     "BoxQP",
+    "GaussianProcess",
+    "GreedySearch",
     "Learner",
     "Mixture",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
+    "RandomSearch",
     "TierLaw",
     "cli_learner",
     "cli_learners",
     "from_config",
     "load",
+    "load_optimizer",
     "register",
 ]

@@ -36,8 +36,16 @@ Open loop (--dataset DIR): the policy's action on every logged state against the
 Exit status: 0 every gate passed, 1 a gate failed (failing gates and their first violations are
 printed), 2 bad input. --json prints the report (every episode with its own `passed`).
 
+Ask/tell training (--sim force-field without POLICY): the paper's protocol per simulated subject
+(transparent trials before, 6 + 15 optimised trials, transparent trials after) for every
+--optimizer group (bo, greedy, random) over --subjects simulated subjects; the report has J, EG, TE
+per trial and group, the pre/post change of TE and EG beside the paper's, the recommended λ
+against each subject's true optimum (regret) and the GP posterior plots. Options by --set, e.g.
+--set incumbent=posterior_mean, --set beta_j_per_m=200, --set transparent_trials=5.
+
 examples:
   gait replay --list-sims
+  gait replay --sim force-field --optimizer bo,greedy --subjects 20 --report out/ff
   gait replay policies/knee-pi --sim knee-fsm --episodes 20 --spread 1.0 --report out/replay
   gait replay policies/knee-pi --dataset data/knee-heldout --json
 """
@@ -143,6 +151,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="write report.json, report.md and PNG plots into DIR",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    ff = p.add_argument_group(
+        "ask/tell training (--sim force-field without POLICY: the paper's 21-trial protocol)"
+    )
+    ff.add_argument(
+        "--optimizer",
+        default=None,
+        metavar="NAMES",
+        help="optimiser group(s), comma-separated: bo, greedy, random (default bo,greedy); "
+        "every group trains its own twin of the simulated population",
+    )
+    ff.add_argument(
+        "--subjects", type=int, default=20, metavar="N",
+        help="simulated subjects per group (default 20)",
+    )
 
 
 def _list_sims(as_json: bool) -> int:
@@ -243,9 +265,75 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError(problems)
 
 
+def _ask_tell(args: argparse.Namespace) -> int:
+    """``--sim force-field`` without a policy: the training protocol with ask/tell optimisers."""
+    from gaitdata.errors import ConfigError
+    from replay.sims import make
+
+    names = [n.strip() for n in (args.optimizer or "bo,greedy").split(",") if n.strip()]
+    bad = [n for n in names if n not in ("bo", "greedy", "random")]
+    problems = []
+    if bad or not names or len(set(names)) != len(names):
+        problems.append(
+            f"--optimizer {args.optimizer!r}: expected distinct names among bo, greedy, random"
+        )
+    if args.subjects < 1:
+        problems.append(f"--subjects must be at least 1, got {args.subjects}")
+    if problems:
+        raise ConfigError(problems)
+    cfg: dict[str, Any] = {}
+    if args.sim_config is not None:
+        cfg = read_toml(args.sim_config, "simulator config")
+    cfg = merge(cfg, parse_sets(args.sets))
+    sim: Any = make(args.sim, cfg)
+    from tqdm import tqdm
+
+    with tqdm(total=sim.protocol.n_training, desc="training trials", unit="trial",
+              disable=args.json, file=sys.stderr) as bar:
+
+        def step(_k: int) -> None:
+            bar.update(1)
+
+        groups = sim.train(names, args.subjects, args.seed, progress=step)
+    doc = sim.report_doc(groups, n_subjects=args.subjects, seed=args.seed)
+    paths = (
+        sim.write_report(groups, args.report, n_subjects=args.subjects, seed=args.seed)
+        if args.report is not None
+        else {}
+    )
+    if args.json:
+        if paths:
+            doc["files"] = {k: str(v) for k, v in paths.items()}
+        print_json(doc)
+    else:
+        from replay.sims.force_field_report import markdown
+
+        for line in markdown(doc["summary"]):
+            print(line)
+        for g in doc["gates"]:
+            print(f"gate {g['name']}: {'passed' if g['passed'] else 'FAILED'}")
+        if paths:
+            print("report: " + ", ".join(str(p) for p in paths.values()))
+    for g in doc["gates"]:
+        if not g["passed"]:
+            print(f"gait replay: gate {g['name']} failed ({g['n_violations']} violations)",
+                  file=sys.stderr)
+            for v in g["violations"][:_FIRST_VIOLATIONS]:
+                print(f"gait replay:   {g['name']}: {v['message']}", file=sys.stderr)
+    return 0 if doc["passed"] else 1
+
+
 def run(args: argparse.Namespace) -> int:
     if args.list_sims:
         return _list_sims(args.json)
+    if args.policy is None and args.sim == "force-field":
+        return _ask_tell(args)
+    if args.optimizer is not None:
+        from gaitdata.errors import ConfigError
+
+        raise ConfigError(
+            "--optimizer goes with --sim force-field and no POLICY (the ask/tell protocol)"
+        )
     _check(args)
     from replay.logged import OpenLoopReport, open_loop
     from replay.report import write_report

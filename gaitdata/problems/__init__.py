@@ -3,15 +3,26 @@
 :class:`ProblemSpec` names the state a policy sees, the action it returns, the settings in force,
 their SI and display units, per-update bounds, safe ranges, the success band and the signal ranges
 that must hold. Gates, validation, reports and plots are drawn from it. One instance per system:
-:data:`KNEE_FSM` (papers/offline-policy-iteration-knee-prosthesis.txt); the other systems add theirs
-here, next to their constants.
+:data:`KNEE_FSM` (papers/offline-policy-iteration-knee-prosthesis.txt), :data:`FORCE_FIELD`
+(papers/bayesian-optimization-aan-upper-limb.txt); the other systems add theirs here, next to their
+constants.
 """
 
 from __future__ import annotations
 
 from gaitdata.problems.ankle_aan import ANKLE_AAN
+from gaitdata.problems.force_field import FORCE_FIELD
 from gaitdata.problems.hip_lift import HIP_LIFT
 from gaitdata.problems.knee import KNEE_FSM
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
 
-__all__ = ["ANKLE_AAN", "HIP_LIFT", "KNEE_FSM", "Dim", "ProblemSpec", "SignalRange", "dims"]
+__all__ = [
+    "ANKLE_AAN",
+    "FORCE_FIELD",
+    "HIP_LIFT",
+    "KNEE_FSM",
+    "Dim",
+    "ProblemSpec",
+    "SignalRange",
+    "dims",
+]

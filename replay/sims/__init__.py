@@ -3,7 +3,10 @@
 - :func:`register`, :func:`registered`, :func:`get`, :func:`make` — the simulator registry
   (:mod:`replay.sims.registry`); :class:`Simulator`, :class:`UpdateResult`, :class:`BatchRunner` —
   the contract (:mod:`replay.sims.base`); built in: ``knee-fsm`` (:class:`KneeFSMSimulator`) and
-  ``ankle-aan`` (:class:`replay.sims.ankle.AnkleAANSimulator`, papers/rl-aan-gait-training-adhdp).
+  ``ankle-aan`` (:class:`replay.sims.ankle.AnkleAANSimulator`, papers/rl-aan-gait-training-adhdp),
+  ``hip-lift`` (:mod:`replay.sims.hip_lift`, papers/therapist-taught-gmm-gmr-foot-drop) and
+  ``force-field`` (:class:`~replay.sims.force_field_sim.ForceFieldSimulator`, the upper-limb
+  assist-as-needed trials of papers/bayesian-optimization-aan-upper-limb.txt).
 
 The knee-prosthesis FSM simulator and its recordings:
 
@@ -23,7 +26,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from gaitdata.problems import ANKLE_AAN, HIP_LIFT, KNEE_FSM
+from gaitdata.problems import ANKLE_AAN, FORCE_FIELD, HIP_LIFT, KNEE_FSM
 from replay.sims.base import BatchRunner, Simulator, UpdateResult
 from replay.sims.behaviour import BehaviourPolicy, collect_tuples
 from replay.sims.knee_fsm import (
@@ -130,4 +133,20 @@ register(
     description="treadmill walker with foot drop, rope to a hip harness, 2-DoF robot under TDE "
     "impedance control; one update = one gait cycle, toe clearance per swing",
     paper="therapist-taught-gmm-gmr-foot-drop.txt",
+)
+
+
+def _force_field(config: Any) -> Simulator:
+    from replay.sims.force_field_sim import ForceFieldSimulator
+
+    return ForceFieldSimulator(config)
+
+
+register(
+    "force-field",
+    _force_field,
+    spec=FORCE_FIELD,
+    description="planar upper-limb robot, radial force field of stiffness lambda (eq. 1), "
+    "Stribeck friction, simulated subjects who learn; EG, TE, J per trial (eq. 6-10)",
+    paper="bayesian-optimization-aan-upper-limb.txt",
 )

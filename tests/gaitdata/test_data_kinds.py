@@ -113,3 +113,4 @@ def test_gait_fit_refuses_data_of_the_wrong_kind(example, run_gait, tmp_path: Pa
     lines = out.splitlines()
     assert status == 0 and any(ln.startswith("pi ") and "[tuples]" in ln for ln in lines)
     assert any(ln.startswith("gmr ") and "[frames]" in ln for ln in lines)
+    assert any(ln.startswith("gp ") and "[trials]" in ln for ln in lines)

@@ -91,6 +91,12 @@ def _frames(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return x, np.column_stack([np.sin(2.0 * t), np.cos(t) ** 2]) + 0.02 * rng.normal(size=(300, 2))
 
 
+def _trials(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.1, 1.0, (25, 1))
+    return x, np.sin(7.0 * x[:, 0]) + 0.05 * rng.normal(size=25)
+
+
 CASES: dict[str, Case] = {
     "ADHDP": Case(
         make=lambda: learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=2, seed=3),
@@ -117,6 +123,18 @@ CASES: dict[str, Case] = {
             ({"reg_covar": -1.0}, "GMR: reg_covar must be in [0, inf), got -1.0"),
             ({"init_params": "x"}, "GMR: init_params must be one of 'kmeans', 'k-means++'"),
             ({"seed": -1}, "GMR: seed must be an integer in [0, 4294967295], got -1"),
+        ],
+    ),
+    "GaussianProcess": Case(
+        make=lambda: learners.GaussianProcess(bounds=[(0.1, 1.0)]),
+        data=_trials,
+        states=lambda: np.random.default_rng(7).uniform(0.1, 1.0, (7, 1)),
+        out_dim=1,
+        bad_configs=[
+            ({"kernel": "linear"}, "GaussianProcess: kernel must be one of 'rbf', 'matern52', got 'linear'"),  # noqa: E501
+            ({"n_restarts": -1}, "GaussianProcess: n_restarts must be an integer in [0, 1000], got -1"),  # noqa: E501
+            ({"bounds": [[1.0, 0.1]]}, "GaussianProcess: bounds must be None or a list of (low, high) pairs with low < high"),  # noqa: E501
+            ({"optimizer": "adam"}, "GaussianProcess: optimizer must be one of 'multistart', 'lbfgs'"),  # noqa: E501
         ],
     ),
     "QuadraticPolicyIteration": Case(
