@@ -26,6 +26,10 @@ The mapping file is a contract shared by the tests, the recipes in ``datasets/``
     [events]                        # gait events: per-frame bool features + exact times
     heel_strike = { topic = "ControllerOutputs", field = "HS", kind = "flag" }   # kind: time | flag
 
+    [fsm]                           # a logged controller state: which code is which FSM phase
+    feature = "observation.fsm_state"       # a mapped feature (or feature.dim)
+    codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }   # "none": no phase
+
 A dimension is ``{ topic, field, key?, unit?, scale?, offset?, interp?, dtype? }``. ``interp``
 is ``linear`` (default for float features), ``hold`` (default for int64 / bool features) or
 ``nearest``; ``scale`` and ``offset`` apply after interpolation (``value * scale + offset``) and
@@ -56,11 +60,13 @@ __all__ = [
     "DTYPES",
     "EVENT_FEATURE_PREFIX",
     "EVENT_KINDS",
+    "FSM_PHASES",
     "INTERPS",
     "TIME_SCALE",
     "TIME_UNITS",
     "DimSpec",
     "FeatureSpec",
+    "FsmSpec",
     "Mapping",
     "key_path",
 ]
@@ -81,7 +87,12 @@ DEFAULT_COLUMNS: tuple[str, ...] = (
 EVENT_FEATURE_PREFIX = "events."
 """Each declared event ``name`` becomes the per-frame bool feature ``events.<name>``."""
 
-_TOP_KEYS = ("fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events")
+_TOP_KEYS = (
+    "fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events", "fsm"
+)
+_FSM_KEYS = ("feature", "codes")
+FSM_PHASES: tuple[str, ...] = ("STF", "STE", "SWF", "SWE")
+"""The FSM phase names a ``[fsm] codes`` entry may take (``"none"``: a code outside the cycle)."""
 _DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
 _TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
 _EVENT_KEYS = ("topic", "field", "kind")
@@ -186,6 +197,22 @@ class FeatureSpec:
 
 
 @dataclass(frozen=True)
+class FsmSpec:
+    """The ``[fsm]`` section: the feature holding a logged controller state and its codes.
+
+    ``codes`` maps each logged integer code to ``"STF"``, ``"STE"``, ``"SWF"``, ``"SWE"`` or
+    ``"none"`` (a state outside the four phases: standing, idle, fault).
+    """
+
+    feature: str
+    codes: tuple[tuple[int, str], ...]
+
+    def as_dict(self) -> dict[int, str]:
+        """``{code: phase name}``."""
+        return dict(self.codes)
+
+
+@dataclass(frozen=True)
 class Mapping:
     """A validated mapping. Build it with :meth:`load` or :meth:`from_dict`, never by hand."""
 
@@ -197,6 +224,7 @@ class Mapping:
     episode_gap_s: float | None = None
     time: TimeSpec | None = None
     events: tuple[EventSpec, ...] = ()
+    fsm: FsmSpec | None = None
     source: str | None = field(default=None, compare=False)
 
     # ------------------------------------------------------------------ construction
@@ -243,6 +271,7 @@ class Mapping:
         features = _check_features(d, bad)
         time = _check_time(d, bad)
         events = _check_events(d, bad)
+        fsm = _check_fsm(d, features, bad)
 
         if problems:
             raise MappingError(problems)
@@ -256,6 +285,7 @@ class Mapping:
             episode_gap_s=gap,
             time=time,
             events=tuple(events),
+            fsm=fsm,
             source=source,
         )
 
@@ -311,6 +341,11 @@ class Mapping:
         if self.events:
             out["events"] = {
                 e.name: {"topic": e.topic, "field": e.field, "kind": e.kind} for e in self.events
+            }
+        if self.fsm is not None:
+            out["fsm"] = {
+                "feature": self.fsm.feature,
+                "codes": {str(c): name for c, name in self.fsm.codes},
             }
         return out
 
@@ -639,3 +674,75 @@ def _check_events(d: dict[str, Any], bad: _Bad) -> list[EventSpec]:
             assert isinstance(topic, str) and isinstance(fld, str) and isinstance(kind, str)
             out.append(EventSpec(name=name, topic=topic, field=fld, kind=kind))
     return out
+
+
+def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -> FsmSpec | None:
+    """``[fsm] feature = "...", codes = { 1 = "STF", ... }``: every code an integer, every name
+    a phase or ``"none"``, each of the four phases named at least once."""
+    if "fsm" not in d:
+        return None
+    t = d["fsm"]
+    if not isinstance(t, dict):
+        bad(("fsm",), f'expected a table {{ feature = "...", codes = {{ 1 = "STF", ... }} }}, '
+            f"got {_type_name(t)}")
+        return None
+    ok = True
+    for k in t:
+        if k not in _FSM_KEYS:
+            bad(("fsm", k), f"unknown key{_did_you_mean(k, _FSM_KEYS)}; expected one of "
+                f"{', '.join(_FSM_KEYS)}")
+            ok = False
+    feat = t.get("feature")
+    if not isinstance(feat, str) or not feat:
+        bad(("fsm", "feature"), "missing or not a string; the mapped feature (or feature.dim) "
+            "holding the controller state")
+        ok = False
+    elif features and not _names_feature(feat, features):
+        listed = ", ".join(
+            [n for n, f in features.items() if len(f.dims) == 1]
+            + [f"{n}.{dd.name}" for n, f in features.items() if len(f.dims) > 1 for dd in f.dims]
+        )
+        bad(("fsm", "feature"), f"{_show(feat)} is not a mapped scalar feature or feature.dim "
+            f"(have: {listed})")
+        ok = False
+    codes_in = t.get("codes")
+    codes: list[tuple[int, str]] = []
+    if not isinstance(codes_in, dict) or not codes_in:
+        bad(("fsm", "codes"), 'missing or empty; e.g. codes = { 1 = "STF", 2 = "STE", '
+            '3 = "SWF", 4 = "SWE" }')
+        ok = False
+    else:
+        allowed = (*FSM_PHASES, "none")
+        for k, v in codes_in.items():
+            try:
+                code = int(k.strip())
+            except ValueError:
+                bad(("fsm", "codes", k), "a code must be an integer (the logged state value)")
+                ok = False
+                continue
+            if not isinstance(v, str) or v not in allowed:
+                bad(("fsm", "codes", k), _one_of(v, allowed))
+                ok = False
+                continue
+            codes.append((code, v))
+        named = {v for _, v in codes}
+        missing = [p for p in FSM_PHASES if p not in named]
+        if ok and missing:
+            bad(("fsm", "codes"), f"names no code for {', '.join(missing)}; each of "
+                f"{', '.join(FSM_PHASES)} needs one")
+            ok = False
+    if not ok:
+        return None
+    assert isinstance(feat, str)
+    return FsmSpec(feature=feat, codes=tuple(sorted(codes)))
+
+
+def _names_feature(name: str, features: dict[str, FeatureSpec]) -> bool:
+    """``name`` is a one-dimension feature or ``feature.dim`` of ``features``."""
+    f = features.get(name)
+    if f is not None:
+        return len(f.dims) == 1
+    return any(
+        name.startswith(fn + ".") and name[len(fn) + 1 :] in spec.names
+        for fn, spec in features.items()
+    )

@@ -73,7 +73,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--fsm",
         metavar="FEATURE",
         default=None,
-        help="logged FSM state codes (STF=0, STE=1, SWF=2, SWE=3)",
+        help="logged FSM state feature; its codes are the mapping's [fsm] codes when the "
+        "dataset was ingested with one (default: the [fsm] feature), else STF=0, STE=1, SWF=2, "
+        "SWE=3; a value that is no code is refused",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None, help="write a mean ± SD cycle plot")

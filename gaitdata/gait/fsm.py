@@ -14,6 +14,7 @@ Frames outside complete cycles are -1.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 from gaitdata.errors import ConfigError
 from gaitdata.knee import PHASE_STATE
 
-__all__ = ["UNKNOWN_PHASE", "fsm_from_codes", "fsm_phases"]
+__all__ = ["DEFAULT_CODES", "UNKNOWN_PHASE", "fsm_from_codes", "fsm_phases"]
 
 UNKNOWN_PHASE = -1
 """Code of a frame outside any complete cycle."""
@@ -67,14 +68,41 @@ def fsm_phases(
     return codes
 
 
-def fsm_from_codes(codes: ArrayLike, what: str = "FSM state feature") -> NDArray[np.int64]:
-    """A logged FSM-state feature (n,) as int codes (STF=0, STE=1, SWF=2, SWE=3; others -1)."""
+DEFAULT_CODES: dict[int, str] = {0: "STF", 1: "STE", 2: "SWF", 3: "SWE", UNKNOWN_PHASE: "none"}
+"""The codes assumed without a mapping ``[fsm]`` section: STF=0, STE=1, SWF=2, SWE=3, -1 none."""
+
+
+def fsm_from_codes(
+    codes: ArrayLike,
+    what: str = "FSM state feature",
+    code_map: Mapping[int, str] | None = None,
+) -> NDArray[np.int64]:
+    """A logged FSM-state feature (n,) as phase codes (STF=0, STE=1, SWF=2, SWE=3; -1 none).
+
+    ``code_map``: the controller's own codes, ``{logged code: "STF" | "STE" | "SWF" | "SWE" |
+    "none"}`` (the mapping's ``[fsm] codes``); default :data:`DEFAULT_CODES`. A logged value that
+    is not one of the codes raises :class:`ConfigError` (a controller logging 1–4 read as 0–3
+    would shift every phase by one); non-finite values are "none".
+    """
+    cmap = dict(DEFAULT_CODES if code_map is None else code_map)
     c = np.asarray(codes, dtype=np.float64).ravel()
     out = np.full(c.size, UNKNOWN_PHASE, dtype=np.int64)
-    ok = np.isfinite(c) & (c == np.round(c)) & (c >= 0) & (c <= 3)
-    if c.size and not ok.any():
+    finite = np.isfinite(c)
+    seen = np.unique(c[finite])
+    bad = [v for v in seen.tolist() if v != round(v) or int(v) not in cmap]
+    listed = ", ".join(f"{k}={v}" for k, v in sorted(cmap.items()))
+    if bad:
+        shown = ", ".join(f"{v:g}" for v in bad[:8]) + (" …" if len(bad) > 8 else "")
+        values = ", ".join(f"{v:g}" for v in seen.tolist()[:12])
         raise ConfigError(
-            f"{what}: no value is an FSM code 0–3 (STF=0, STE=1, SWF=2, SWE=3); check the feature"
+            f"{what}: logged value(s) {shown} are not FSM codes ({listed}); the feature holds "
+            f"{values}: declare the controller's codes in the mapping, e.g. [fsm] feature = "
+            f'"<feature>", codes = {{ 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE" }}, and ingest '
+            "again"
         )
-    out[ok] = c[ok].astype(np.int64)
+    if c.size and not any(cmap.get(int(v)) in PHASE_STATE for v in seen.tolist()):
+        raise ConfigError(f"{what}: no logged value is an FSM phase code ({listed})")
+    for code, name in cmap.items():
+        if name in PHASE_STATE:
+            out[finite & (c == code)] = PHASE_STATE[name]
     return out

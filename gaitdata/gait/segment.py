@@ -38,7 +38,14 @@ from gaitdata.knee import ACTION_NAMES
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
 
-__all__ = ["cycle_curves", "episode_events", "finite_range", "logged_events", "segment"]
+__all__ = [
+    "cycle_curves",
+    "episode_events",
+    "finite_range",
+    "fsm_feature",
+    "logged_events",
+    "segment",
+]
 
 G = 9.81
 
@@ -121,6 +128,19 @@ def episode_events(
     return events_from_knee(q, ds.fps)
 
 
+def fsm_feature(ds: Dataset, fsm: str | None) -> tuple[str | None, dict[int, str] | None]:
+    """The FSM-state feature to use and its codes: ``fsm`` (or, when ``None``, the feature of
+    the mapping's ``[fsm]`` section the dataset was ingested with), with the mapping's codes when
+    it names that feature, else ``None`` (the default codes STF=0 … SWE=3)."""
+    spec = ds.meta.get("mapping", {}).get("fsm") if isinstance(ds.meta, dict) else None
+    if not isinstance(spec, dict) or not isinstance(spec.get("feature"), str):
+        return fsm, None
+    if fsm is not None and fsm != spec["feature"]:
+        return fsm, None
+    codes = spec.get("codes", {})
+    return spec["feature"], {int(k): str(v) for k, v in codes.items()}
+
+
 def _find_dim(ds: Dataset, *words: str) -> str | None:
     for feat in ds.features:
         for d in _dim_names(ds, feat):
@@ -156,6 +176,7 @@ def segment(
     """
     if knee is None:
         knee = _find_dim(ds, "knee", "angle")
+    fsm, code_map = fsm_feature(ds, fsm)
     if contact is None and events is None and gyro is None:
         if ds.num_episodes and logged_events(ds, 0, "heel_strike") is not None:
             events = "heel_strike"
@@ -191,7 +212,11 @@ def segment(
         )
         codes = None
         if fsm is not None:
-            codes = fsm_from_codes(np.asarray(ds.to_numpy(fsm, episodes=[ep])).reshape(-1), fsm)
+            codes = fsm_from_codes(
+                np.asarray(ds.to_numpy(fsm, episodes=[ep])).reshape(-1),
+                f"{ds.root}: FSM feature {fsm} (episode {ep})",
+                code_map,
+            )
         elif q is not None and ev.toe_off_s.size:
             codes = fsm_phases(q, ds.fps, ev.heel_strike_s, ev.toe_off_s)
         act = None

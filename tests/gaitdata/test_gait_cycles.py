@@ -117,10 +117,16 @@ def test_action_change_boundary_tolerance() -> None:
 
 
 def test_fsm_codes_validation() -> None:
-    codes = fsm_from_codes([0, 1, 2, 3, 7, np.nan, 1.5])
-    np.testing.assert_array_equal(codes, [0, 1, 2, 3, -1, -1, -1])
+    codes = fsm_from_codes([0, 1, 2, 3, -1, np.nan])
+    np.testing.assert_array_equal(codes, [0, 1, 2, 3, -1, -1])
     with pytest.raises(ConfigError, match="FSM code"):
         fsm_from_codes([9, 10])
+    for stray in (7, 1.5):  # a value that is no code is refused, never read as "no phase"
+        with pytest.raises(ConfigError, match="not FSM codes"):
+            fsm_from_codes([0, 1, 2, 3, stray])
+    shifted = fsm_from_codes([1, 2, 3, 4, 0], code_map={1: "STF", 2: "STE", 3: "SWF", 4: "SWE",
+                                                         0: "none"})
+    np.testing.assert_array_equal(shifted, [0, 1, 2, 3, -1])
 
 
 def test_time_normalisation_known_answer() -> None:

@@ -1,0 +1,114 @@
+"""A controller that logs its FSM state as 1-4 (a ROS 2 MCAP bag written with rosbags): the
+mapping's ``[fsm] codes`` give the right phases to ``gait cycles`` and ``gait tuples``; without
+them the codes are refused instead of shifting every phase by one."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from realfiles import std, write_ros2_mcap, write_toml
+
+from gaitdata.errors import MappingError
+from gaitdata.gait.fsm import fsm_from_codes
+from gaitdata.gait.segment import fsm_feature
+from gaitdata.gait.synthetic import synthetic_knee_session
+from gaitdata.knee import PHASES
+from gaitdata.lerobot import Dataset
+from gaitdata.mapping import Mapping
+
+T0 = 1_700_000_000_000_000_000
+
+
+def _bag(tmp: Path) -> tuple[Path, object]:
+    s = synthetic_knee_session(8, seed=3)
+    t = T0 + np.arange(s.knee_rad.size, dtype=np.int64) * 10_000_000  # 100 Hz
+    f64, i32 = std.types["std_msgs/msg/Float64"], std.types["std_msgs/msg/Int32"]
+    logged = np.where(s.fsm >= 0, s.fsm + 1, 0)  # the controller's own codes: 1-4, 0 idle
+    bag = write_ros2_mcap(
+        tmp / "session",
+        {
+            "/knee": ("std_msgs/msg/Float64", [(int(a), f64(data=float(v)))
+                                              for a, v in zip(t, s.knee_rad, strict=True)]),
+            "/load": ("std_msgs/msg/Float64", [(int(a), f64(data=float(v)))
+                                              for a, v in zip(t, s.load_n, strict=True)]),
+            "/fsm": ("std_msgs/msg/Int32", [(int(a), i32(data=int(v)))
+                                           for a, v in zip(t, logged, strict=True)]),
+        },
+    )
+    return bag, s
+
+
+MAPPING = """
+fps = 100
+[features."observation.state"]
+knee_angle = { topic = "/knee", field = "data", unit = "rad" }
+load_z = { topic = "/load", field = "data", unit = "N" }
+[features."observation.fsm_state"]
+state = { topic = "/fsm", field = "data", dtype = "int64" }
+"""
+CODES = """
+[fsm]
+feature = "observation.fsm_state"
+codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }
+"""
+
+
+def test_fsm_codes_from_the_mapping_give_the_designed_phases(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    bag, s = _bag(tmp_path)
+    m = write_toml(tmp_path / "m.toml", MAPPING + CODES)
+    assert run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")[0] == 0
+    status, out, err = run_gait("cycles", tmp_path / "ds", "--contact",
+                                "observation.state.load_z", "--json")
+    assert status == 0, err
+    doc = json.loads(out)
+    cycles = doc["episodes"][0]["cycles"]
+    assert len(cycles) >= 6
+    # the per-phase extremes found on the logged (mapped) FSM phases are the designed ones
+    first_hs = cycles[0]["heel_strike_s"] * 100  # the episode starts at the first frame
+    k0 = int(np.argmin(np.abs(s.hs_frames - first_hs)))
+    assert abs(s.hs_frames[k0] - first_hs) <= 1.5  # contact detection: within a frame or so
+    for j, c in enumerate(cycles):
+        np.testing.assert_allclose(
+            [c[f"{p}.peak_rad"] for p in PHASES], s.points[k0 + j, :, 0], rtol=1e-6
+        )
+    # the codes really come from the mapping: the logged state, mapped, is the designed phase
+    ds = Dataset.open(tmp_path / "ds")
+    feat, codes = fsm_feature(ds, None)
+    assert feat == "observation.fsm_state" and codes == {0: "none", 1: "STF", 2: "STE",
+                                                         3: "SWF", 4: "SWE"}
+    phases = fsm_from_codes(np.asarray(ds.to_numpy(feat, episodes=[0])).reshape(-1), feat, codes)
+    np.testing.assert_array_equal(phases, s.fsm[: phases.size])
+    # gait tuples reads the same codes (no error, phases named)
+    status, out, err = run_gait("tuples", tmp_path / "ds", "--out", tmp_path / "t.parquet",
+                                "--json")
+    assert status in (0, 2), err
+    assert "not FSM codes" not in err
+
+
+def test_unmatched_fsm_codes_are_refused(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    bag, _ = _bag(tmp_path)
+    m = write_toml(tmp_path / "m.toml", MAPPING)
+    assert run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")[0] == 0
+    status, out, err = run_gait("cycles", tmp_path / "ds", "--fsm", "observation.fsm_state",
+                                "--contact", "observation.state.load_z")
+    assert status == 2 and out == ""
+    assert "logged value(s) 4 are not FSM codes" in err and "[fsm]" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_fsm_section_is_validated() -> None:
+    base = {"fps": 100, "features": {"s": {"q": {"topic": "/a", "field": "data"}}}}
+    with pytest.raises(MappingError) as e:
+        Mapping.from_dict({**base, "fsm": {"feature": "nope", "codes": {"1": "STF", "x": "SW",
+                                                                       "3": "SWF"}}})
+    text = str(e.value)
+    assert "fsm.feature" in text and "fsm.codes.x" in text
+    with pytest.raises(MappingError, match="names no code for STE, SWE"):
+        Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {"1": "STF", "3": "SWF"}}})
+    m = Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {
+        "1": "STF", "2": "STE", "3": "SWF", "4": "SWE"}}})
+    assert m.fsm is not None and m.fsm.as_dict()[4] == "SWE"
+    assert Mapping.from_dict(m.to_dict()) == m
