@@ -33,6 +33,7 @@ from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
+from gaitdata.plausibility import implausible_units
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 
@@ -198,6 +199,9 @@ def process_file(
         raise annotated from err
     except Exception as err:  # a reader failing on a file it accepted: still one line for the user
         raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    bad_units = implausible_units(p, rec, mapping, reader_module(p))
+    if bad_units:  # a unit that cannot be right: refuse rather than write wrong numbers
+        raise MappingError(bad_units)
     mapped = set(mapping.field_refs())
     for ev in own_flags:
         ref = FieldRef(ev.topic, ev.field)

@@ -147,6 +147,8 @@ class StreamInfo:
     end_ns: int | None = None
     units: dict[str, str] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    """Per field: (min, max) of its finite values, so a user can judge the units."""
 
 
 @dataclass

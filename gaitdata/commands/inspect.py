@@ -53,6 +53,7 @@ def inspection_dict(insp: Any) -> dict[str, Any]:
             "duration_s": duration,
             "fields": list(s.fields),
             "units": dict(s.units),
+            "ranges": {k: [float(a), float(b)] for k, (a, b) in s.ranges.items()},
             "notes": list(s.notes),
         })
     return {
@@ -76,10 +77,11 @@ def inspection_lines(insp: Any) -> list[str]:
             dur = f" ({s['duration_s']:.3f} s)" if s["duration_s"] is not None else ""
             span = f"  t {_seconds(s['start_ns'])} .. {_seconds(s['end_ns'])} s{dur}"
         out.append(f"  {s['name'] or '(table)'}  {s['type']}  {s['count']} sample(s)  {rate}{span}")
-        units = s["units"]
+        units, ranges = s["units"], s["ranges"]
         for f in s["fields"]:
             unit = f"  [{units[f]}]" if f in units else ""
-            out.append(f"      {f}{unit}")
+            rng = f"  min {ranges[f][0]:.6g}  max {ranges[f][1]:.6g}" if f in ranges else ""
+            out.append(f"      {f}{unit}{rng}")
         out.extend(f"      note: {n}" for n in s["notes"])
     if d["events"]:
         out.append("events:")
@@ -93,6 +95,34 @@ def inspection_lines(insp: Any) -> list[str]:
     return out
 
 
+def field_ranges(reader: Any, insp: Any) -> None:
+    """Fill each stream's ``ranges`` (min, max per field) where the reader did not: files whose
+    arrays are read whole (MATLAB, tables, C3D) are read once more in full. A file that cannot be
+    read that way keeps its listing without ranges."""
+    import numpy as np
+
+    if any(s.ranges for s in insp.streams) or insp.format in ("ros1", "ros2", "mcap"):
+        return
+    from gaitdata.recording import TimeSpec
+
+    try:
+        rec = reader.read(None)
+    except Exception:  # best effort: a reader that cannot read everything keeps its listing
+        try:  # no time base: the values do not depend on one
+            rec = reader.read(None, time=TimeSpec(rate_hz=1.0))
+        except Exception:
+            return
+    by_name = {s.name: s for s in insp.streams}
+    for ref, series in rec.series.items():
+        stream = by_name.get(ref.topic)
+        v = np.asarray(series.values)
+        if stream is None or v.dtype.kind not in "fiub" or not v.size:
+            continue
+        f = v[np.isfinite(v)] if v.dtype.kind == "f" else v
+        if f.size:
+            stream.ranges[ref.field] = (float(f.min()), float(f.max()))
+
+
 def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import print_json
     from gaitdata.sources import open_reader
@@ -100,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     reader = open_reader(args.file, msg_dir=args.msg_dir)
     try:
         insp = reader.inspect()
+        field_ranges(reader, insp)
     finally:
         reader.close()
     try:

@@ -533,17 +533,23 @@ class MatReader:
         step_s = 1.0 / rate
         out = []
         for p in self.tree.structs.get(topic, []):
-            if not p.numeric or _Layout(p, None).kind != "scalar":
+            kind = _Layout(p, None).kind if p.numeric else "none"
+            if kind not in ("scalar", "vector"):
                 continue
-            v = float(np.asarray(p.loader()).reshape(-1)[0])
+            raw = np.asarray(p.loader(), dtype=np.float64).reshape(-1)
+            raw = raw[np.isfinite(raw) & (raw > 0)]
+            if raw.size == 0:
+                continue
+            v = float(np.median(raw))  # a per-sample dt / rate array: its median, like a scalar
+            each = "" if kind == "scalar" else f" (median of {raw.size} per-sample values)"
             low = p.name.lower()
             if low in _PERIOD_NAMES and v > 0:
                 # a period in the time vector's unit or in seconds
                 candidates = [v * TIME_UNITS_NS.get(unit, 1) / 1e9, v]
-                label = f"sample period {p.where} = {v:g}"
+                label = f"sample period {p.where} = {v:g}{each}"
             elif low in _RATE_NAMES and v > 0:
                 candidates = [1.0 / v]
-                label = f"sample rate {p.where} = {v:g} Hz"
+                label = f"sample rate {p.where} = {v:g} Hz{each}"
             else:
                 continue
             if all(abs(c - step_s) > 0.01 * step_s for c in candidates):
@@ -584,9 +590,12 @@ class MatReader:
             fields: list[str] = []
             notes: list[str] = []
             lengths: list[int] = []
+            ranges: dict[str, tuple[float, float]] = {}
             for a in arrays:
                 lay = _Layout(a, n_time)
                 desc = f"{a.name}: {a.mclass} {_dims(a.shape)}"
+                if lay.kind in ("vector", "matrix"):
+                    ranges.update(_ranges(a, lay))
                 if lay.kind == "vector":
                     fields.append(a.name)
                     lengths.append(lay.n)
@@ -665,6 +674,7 @@ class MatReader:
                     end_ns=end,
                     units={a: u for (st, a), u in units.items() if st == s},
                     notes=notes,
+                    ranges=ranges,
                 )
             )
         clocks: dict[str, str] = {}
@@ -705,6 +715,27 @@ class MatReader:
         if tree is not None and hasattr(tree, "_h5"):
             tree._h5.close()
         self._tree = None
+
+
+def _ranges(a: MatArray, lay: _Layout) -> dict[str, tuple[float, float]]:
+    """(min, max) of the finite values of a vector, or of each channel of a matrix."""
+    try:
+        arr = np.asarray(a.loader(), dtype=np.float64)
+    except (TypeError, ValueError):
+        return {}
+    out: dict[str, tuple[float, float]] = {}
+    if lay.kind == "vector":
+        cols = {a.name: arr.reshape(-1)}
+    else:
+        cols = {
+            f"{a.name}[{j}]": (arr[:, j] if lay.axis == 0 else arr[j, :])
+            for j in range(min(lay.k, _MAX_LISTED_COLUMNS))
+        }
+    for name, v in cols.items():
+        f = v[np.isfinite(v)]
+        if f.size:
+            out[name] = (float(f.min()), float(f.max()))
+    return out
 
 
 def open(path: Path, *, msg_dir: Path | None = None) -> MatReader:

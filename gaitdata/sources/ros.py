@@ -350,6 +350,7 @@ class RosReader:
         if not c.raws:
             return
         layout = self._layout(backend, name, c.raws[0])
+        self._sample_ranges(backend, name, layout, c, info)
         lengths: dict[str, int] = {}
         for leaf in layout.leaves:  # arrays of numbers: how many elements [i] can address
             m = _FLAT_ARRAY.match(leaf)
@@ -401,6 +402,31 @@ class RosReader:
                     f"log time - header.stamp: median {skew * 1e-9:+.6f} s "
                     f"over the first {k} messages"
                 )
+
+    def _sample_ranges(
+        self, backend: Backend, name: str, layout: Layout, c: _Collected, info: StreamInfo
+    ) -> None:
+        """(min, max) of every numeric leaf over the sampled first messages (for the units)."""
+        leaves = [lf for lf in layout.leaves if not lf.startswith("header.stamp")][:MAX_ALL_INDEX]
+        if not leaves:
+            return
+        sample = _Collected(c.t_log_ns[: len(c.raws)], c.raws)
+        try:
+            pieces = self._decode(backend, name, [FieldRef(name, lf) for lf in leaves], sample)
+        except SourceError:
+            return
+        for ref, piece in pieces.items():
+            v = np.asarray(piece.values)
+            f = v[np.isfinite(v)] if v.dtype.kind == "f" else v
+            if f.size and v.dtype.kind in "fiub":
+                lo, hi = float(f.min()), float(f.max())
+                info.ranges[ref.field] = (lo, hi)
+                shown = re.sub(r"\[\d+\]", "[i]", ref.field)  # as `fields` lists arrays
+                if shown != ref.field:
+                    a, b = info.ranges.get(shown, (lo, hi))
+                    info.ranges[shown] = (min(a, lo), max(b, hi))
+        if info.ranges:
+            info.notes.append(f"min/max over the first {len(c.raws)} messages")
 
     # ------------------------------------------------------------------ read
     def read(

@@ -1,0 +1,144 @@
+"""Units that cannot be right: checks of a read recording against what its mapping declares.
+
+Run by the ingest on every source after reading, before anything is aligned or written; each
+check returns one line per problem (the ingest raises them as one :class:`MappingError`, exit 2):
+
+- **angles**: a dimension declared ``unit = "rad"`` (or ``"deg"``) whose name, field or key names
+  a joint angle (``knee``, ``hip``, ``ankle``, ``angle``, ``flexion`` …) must stay within one turn
+  (|value| ≤ 2π rad, 360°) after ``scale`` and ``offset``: a knee angle left in degrees but
+  declared ``rad`` runs to 66 "rad" and is refused, naming the scale that converts it;
+- **time base**: for files whose time base the mapping declares (MATLAB, tables), the sample rate
+  the ``[time] unit`` implies is compared with ``fps``: when it is 10× or more away from ``fps``
+  and another time unit would bring it within 10×, the unit is wrong (a seconds vector declared
+  ``ms`` implies 250 kHz for a 250 Hz log) and the line names the implied rate and the unit that
+  fits.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from gaitdata.mapping import TIME_SCALE, DimSpec, Mapping, key_path
+from gaitdata.recording import Recording
+
+__all__ = ["ANGLE_WORDS", "check_angles", "check_time_rates", "implausible_units"]
+
+ANGLE_WORDS = re.compile(
+    r"knee|hip|ankle|elbow|shoulder|wrist|angle|flex|extension|dorsi|plantar|abduct|adduct"
+    r"|pitch|roll|yaw|theta|phi",
+    re.IGNORECASE,
+)
+"""A dimension whose name, field or key matches this holds a joint / segment angle."""
+
+_TURN = {"rad": 2.0 * math.pi, "deg": 360.0}
+_RATE_FACTOR = 10.0
+"""A time base implying a rate this many times away from fps, when another unit fits, is wrong."""
+
+
+def _is_angle(dim: DimSpec) -> bool:
+    words = " ".join(x for x in (dim.name, dim.ref.field, dim.ref.key or "") if x)
+    return bool(ANGLE_WORDS.search(words))
+
+
+def _robust_extremes(v: np.ndarray) -> tuple[float, float] | None:
+    f = v[np.isfinite(v)]
+    if f.size == 0:
+        return None
+    return float(np.percentile(f, 0.5)), float(np.percentile(f, 99.5))
+
+
+def check_angles(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """One line per angle dimension whose values (after scale/offset) exceed one turn."""
+    out: list[str] = []
+    for feat in mapping.features.values():
+        if not feat.dtype.startswith("float"):
+            continue
+        for dim in feat.dims:
+            unit = (dim.unit or "").strip().lower()
+            if unit not in _TURN or not _is_angle(dim):
+                continue
+            s = rec.series.get(dim.ref)
+            if s is None or s.values.size == 0 or s.values.dtype.kind not in "fiub":
+                continue
+            v = np.asarray(s.values, dtype=np.float64) * dim.scale + dim.offset
+            ext = _robust_extremes(v)
+            if ext is None or max(abs(ext[0]), abs(ext[1])) <= _TURN[unit]:
+                continue
+            lo, hi = ext
+            if unit == "rad":
+                fix = (f"if it is in degrees, add scale = {math.pi / 180.0!r} (π/180) to convert "
+                       "it to rad")
+            else:
+                fix = "check its scale (a raw encoder count or a cumulative angle?)"
+            out.append(
+                f"{path}: {key_path('features', feat.name, dim.name)}: {dim.ref} is declared "
+                f'unit = "{dim.unit}" but runs from {lo:.4g} to {hi:.4g} {unit}, more than a '
+                f"full turn, which no joint angle does; {fix}"
+            )
+    return out
+
+
+def check_time_rates(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """One line per time base whose declared unit puts its sample rate ≥ 10× away from ``fps``
+    when another unit would put it within 10× (module docstring)."""
+    t = mapping.time
+    if t is None or not (t.field or t.per_topic) or t.rate_hz is not None:
+        return []
+    seen: dict[int, str] = {}
+    for feat in mapping.features.values():
+        for dim in feat.dims:
+            s = rec.series.get(dim.ref)
+            if s is None or s.t_log_ns.size < 3:
+                continue
+            d = np.diff(s.t_log_ns)
+            d = d[d > 0]
+            if d.size == 0:
+                continue
+            step = int(np.median(d))
+            seen.setdefault(step, str(dim.ref))
+    out: list[str] = []
+    fps = float(mapping.fps)
+    for step, where in seen.items():
+        rate = 1e9 / step
+        off = abs(math.log10(rate / fps))
+        if off < math.log10(_RATE_FACTOR):
+            continue
+        fits = []
+        for u, per_s in TIME_SCALE.items():
+            if u == t.unit:
+                continue
+            alt = rate * per_s / TIME_SCALE[t.unit]
+            alt_off = abs(math.log10(alt / fps))
+            if alt_off < math.log10(_RATE_FACTOR) and alt_off < off:
+                fits.append((alt_off, u, alt))
+        if not fits:
+            continue
+        _, u, alt = min(fits)
+        out.append(
+            f"{path}: [time] unit = \"{t.unit}\" implies a sample rate of {_hz(rate)} for "
+            f"{where}, {rate / fps if rate > fps else fps / rate:.0f}× "
+            f"{'above' if rate > fps else 'below'} fps = {mapping.fps}; read as \"{u}\" it "
+            f"would be {_hz(alt)}: set [time] unit = \"{u}\" (or fix fps)"
+        )
+    return out
+
+
+def _hz(rate: float) -> str:
+    if rate >= 1e6:
+        return f"{rate / 1e6:.4g} MHz"
+    if rate >= 1e3:
+        return f"{rate / 1e3:.4g} kHz"
+    return f"{rate:.4g} Hz"
+
+
+def implausible_units(path: Path, rec: Recording, mapping: Mapping, fmt: str) -> list[str]:
+    """Every unit problem of one read source (``fmt`` the reader module: ``matlab``, ``table``
+    get the time-base check, every format the angle check)."""
+    problems = check_angles(path, rec, mapping)
+    if fmt in ("matlab", "table"):
+        problems += check_time_rates(path, rec, mapping)
+    return problems
