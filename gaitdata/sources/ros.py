@@ -52,6 +52,14 @@ from gaitdata.sources._ros_layout import (
     parse_path,
     walk,
 )
+from gaitdata.sources._ros_select import (
+    IDENTIFYING,
+    Selector,
+    check_selector,
+    element_prefixes,
+    parse_selector,
+    select,
+)
 from gaitdata.sources._ros_types import (
     build_typestore,
     check_field,
@@ -197,6 +205,8 @@ class RosReader:
             else ("mcap" if self.path.suffix == ".mcap" else "ros2")
         )
         self._types: dict[str, tuple[Any, dict[str, str]]] = {}
+        # (topic, field, identifying string path) -> values seen (positional element indexes)
+        self._idents: dict[tuple[str, str, str], set[str]] = {}
 
     # ------------------------------------------------------------------ opening and types
     def _get_backend(self, salvage: bool) -> Backend:
@@ -468,6 +478,7 @@ class RosReader:
             if (err := self._schema_error(backend, name)) is not None:
                 warnings.append(f"{self.path}: skipped topic {name} (not mapped): {err}")
         by_topic = {t: [r for r in refs if r.topic == t] for t in topics}
+        self._idents = {}
         acc = _Accumulator()
         for topic, c in self._batches(backend, topics):
             acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
@@ -479,7 +490,33 @@ class RosReader:
         series, problems = acc.finish(self.path, refs, warnings)
         if problems:
             raise MappingError(problems)
+        warnings.extend(self._ident_warnings())
         return Recording(path=self.path, format=backend.format, series=series, warnings=warnings)
+
+    def _ident_warnings(self) -> list[str]:
+        """One warning per positional array index whose element changed identity (named by the
+        first of :data:`IDENTIFYING` that changed)."""
+        out = []
+        done: set[tuple[str, str, str]] = set()
+        order = {k: i for i, k in enumerate(IDENTIFYING)}
+        items = sorted(self._idents.items(),
+                       key=lambda kv: (kv[0][0], kv[0][1], order[kv[0][2].rsplit("].", 1)[1]]))
+        for (topic, fld, spath), values in items:
+            prefix, key = spath.rsplit("].", 1)
+            if len(values) < 2 or (topic, fld, prefix) in done:
+                continue
+            done.add((topic, fld, prefix))
+            array = prefix.rsplit("[", 1)[0]
+            first = sorted(values)
+            shown = ", ".join(first[:6]) + (" …" if len(first) > 6 else "")
+            rest = fld[len(prefix) + 2 :]
+            example = f"{array}[{key}={first[0]}]" + (f".{rest}" if rest else "")
+            out.append(
+                f"{self.path}: {topic}:{fld}: {prefix}] is not always the same element: its "
+                f"{key} takes {len(values)} values ({shown}), so the series mixes them; select "
+                f'one by name, e.g. field = "{example}"'
+            )
+        return out
 
     def _validate(self, backend: Backend, refs: list[FieldRef]) -> list[str]:
         problems: list[str] = []
@@ -502,7 +539,15 @@ class RosReader:
             if meta.wire == "json":
                 continue  # checked against the first message below
             ts = self._typestore(backend, meta.wire)[0]
-            _dtype, why = check_field(ts, meta.msgtype, ref.field, ref.key)
+            try:
+                sel = parse_selector(ref.field)
+            except ValueError as err:
+                problems.append(f"{self.path}: {ref}: {err}")
+                continue
+            why = check_selector(ts, meta.msgtype, sel) if sel is not None else None
+            if why is None:
+                plain = sel.at(0) if sel is not None else ref.field
+                _dtype, why = check_field(ts, meta.msgtype, plain, ref.key)
             if why is not None:
                 fields = ", ".join(list_fields(ts, meta.msgtype)) or "(none)"
                 problems.append(
@@ -511,7 +556,9 @@ class RosReader:
             elif ref.key is not None:
                 key_refs.append(ref)
         json_refs = [
-            r for r in refs if r.topic in backend.topics and backend.topics[r.topic].wire == "json"
+            r for r in refs
+            if r.topic in backend.topics and backend.topics[r.topic].wire == "json"
+            and "=" not in r.field  # a selector may match no element of the first message
         ]
         need = {r.topic for r in key_refs + json_refs}
         first = self._first_messages(backend, need)
@@ -642,16 +689,23 @@ class RosReader:
         n = len(raws)
         lengths = np.fromiter(map(len, raws), dtype=np.int64, count=n)
         remaining = np.arange(n)
-        tokens = {r: parse_path(r.field) for r in wanted}
+        sels = {r: sel for r in wanted if (sel := parse_selector(r.field)) is not None}
+        tokens = {r: parse_path(sels[r].at(0) if r in sels else r.field) for r in wanted}
         for _ in range(MAX_LAYOUTS):
             if not remaining.size:
                 break
             layout = self._layout(backend, topic, raws[int(remaining[0])])
             leaf: dict[FieldRef, str | None] = {}
             exact: tuple[int, int] | None = None
+            same: list[tuple[int, int]] = []  # byte ranges the selectors' strings occupy
+            watch: list[tuple[FieldRef, str, tuple[int, int]]] = []
             for r in wanted:
                 canon = ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens[r])
+                if r in sels:
+                    leaf[r] = _selected_leaf(layout, sels[r], same)
+                    continue
                 if r.key is None:
+                    watch += _identifying(layout, r, canon)
                     leaf[r] = canon if canon in layout.leaves else None
                     continue
                 parent = canon[
@@ -675,8 +729,13 @@ class RosReader:
             else:
                 buf = b"".join([raws[int(i)] for i in cand_rows])
             mask = conforming_mask(layout, buf, int(cand_rows.size), cdr=cdr, exact=exact)
+            if same:
+                mask &= _same_bytes(buf, int(cand_rows.size), layout.size, same)
             mask[0] = True  # cand_rows[0] is the message the layout was taken from
             rows = cand_rows[mask]
+            for r, spath, (start, end) in watch:
+                seen = self._idents.setdefault((topic, r.field, spath), set())
+                seen.update(_strings_in(buf, int(cand_rows.size), layout.size, start, end, mask))
             for r in wanted:
                 lf = leaf[r]
                 if lf is None:
@@ -703,7 +762,12 @@ class RosReader:
     ) -> None:
         """Deserialise ``rows`` one message at a time (rosbags or json) and pick the fields."""
         n = len(raws)
-        tokens = {r: parse_path(r.field) for r in wanted}
+        sels = {r: sel for r in wanted if (sel := parse_selector(r.field)) is not None}
+        tokens = {r: parse_path(sels[r].at(0) if r in sels else r.field) for r in wanted}
+        watch = {
+            r: [p + k for p in element_prefixes(r.field) for k in IDENTIFYING]
+            for r in wanted if r not in sels and r.key is None and "[" in r.field
+        }
         picked: dict[FieldRef, list[Any]] = {r: [] for r in wanted}
         got: dict[FieldRef, list[int]] = {r: [] for r in wanted}
         for i in rows:
@@ -716,8 +780,18 @@ class RosReader:
                     f"{meta.msgtype}: {err}"
                 ) from err
             for r in wanted:
+                for spath in watch.get(r, ()):
+                    try:
+                        ident = _get(msg, parse_path(spath))
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    self._idents.setdefault((topic, r.field, spath), set()).add(str(ident))
                 try:
-                    if r.key is None:
+                    if r in sels:
+                        v = select(msg, sels[r])
+                        if v is None:
+                            continue  # no element matches: no sample from this message
+                    elif r.key is None:
                         v = _get(msg, tokens[r])
                     else:
                         arr = _get(msg, tokens[r])
@@ -740,6 +814,63 @@ class RosReader:
             idx = np.asarray(got[r], dtype=np.intp)
             values[r][idx] = arr.astype(values[r].dtype, copy=False)
             ok[r][idx] = True
+
+
+def _selected_leaf(layout: Layout, sel: Selector, same: list[tuple[int, int]]) -> str | None:
+    """The leaf ``sel`` picks in ``layout`` (``None``: no element matches). Adds the byte range of
+    every element's identifying string to ``same``: a message shares the pick only when all of
+    them are equal (same-length names such as wheel_lf / wheel_rf must not pass)."""
+    found: str | None = None
+    i = 0
+    while (k := sel.key_at(i)) in layout.strings:
+        start, end, values = layout.strings[k]
+        same.append((start, end))
+        if found is None and values == [sel.value]:
+            cand = sel.at(i)
+            found = cand if cand in layout.leaves else None
+            if found is None:
+                break
+        i += 1
+    return found
+
+
+def _identifying(
+    layout: Layout, ref: FieldRef, canon: str
+) -> list[tuple[FieldRef, str, tuple[int, int]]]:
+    """The identifying strings (``child_frame_id``, ``name`` …) of each element ``canon`` indexes
+    by position, with their byte ranges in ``layout``."""
+    out = []
+    for prefix in element_prefixes(canon):
+        for k in IDENTIFYING:
+            hit = layout.strings.get(prefix + k)
+            if hit is not None:
+                out.append((ref, prefix + k, (hit[0], hit[1])))
+    return out
+
+
+def _same_bytes(
+    buf: bytes, n: int, stride: int, ranges: list[tuple[int, int]]
+) -> NDArray[np.bool_]:
+    """Which of ``n`` messages (rows of ``stride`` bytes) equal the first in every byte range."""
+    rows = np.frombuffer(buf, dtype=np.uint8, count=n * stride).reshape(n, stride)
+    mask = np.ones(n, dtype=bool)
+    for start, end in ranges:
+        part = rows[:, start:end]
+        mask &= np.all(part == part[0], axis=1)
+    return mask
+
+
+def _strings_in(
+    buf: bytes, n: int, stride: int, start: int, end: int, mask: NDArray[np.bool_]
+) -> set[str]:
+    """The distinct string values in bytes [start, end) (a uint32 length, then the text) of the
+    masked rows."""
+    rows = np.frombuffer(buf, dtype=np.uint8, count=n * stride).reshape(n, stride)[mask]
+    part = np.ascontiguousarray(rows[:, start + 4 : end])
+    if not part.size:
+        return set()
+    distinct = np.unique(part.view(np.dtype((np.void, part.shape[1]))).ravel())
+    return {bytes(v).rstrip(b"\0").decode(errors="replace") for v in distinct}
 
 
 def _indexes(leaf: str) -> list[str]:

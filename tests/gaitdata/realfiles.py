@@ -11,12 +11,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = ["Msgs", "stamp", "std", "std1", "write_ros1", "write_ros2_mcap", "write_toml"]
 
 std = get_typestore(Stores.ROS2_HUMBLE)
 std1 = get_typestore(Stores.ROS1_NOETIC)
+# Noetic's store lacks tf2_msgs; its definition, as ROS 1 ships it
+std1.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms",
+                                 "tf2_msgs/msg/TFMessage"))
 Msgs = dict[str, tuple[str, list[tuple[int, Any]]]]
 
 
