@@ -12,9 +12,13 @@ episode, each cycle's heel-strike and toe-off times in seconds from the episode 
 duration and stance fraction (with --json: every column of the cycle table, i.e. also the
 per-phase control points, peak and duration errors and the action in force).
 
-Events come from logged events (--events, or the dataset's `heel_strike` events when present),
-else from a contact signal (--contact, a load / force feature; threshold with hysteresis), else
-from a gyroscope (--gyro) or the knee angle (kinematic fallbacks). One dimension of a vector
+Events come from logged events (--events, or the dataset's `heel_strike` events when present,
+or `heel_strike_left` / `heel_strike_right`), else from a contact signal (--contact, a load /
+force feature; threshold with hysteresis), else from a gyroscope (--gyro) or the knee angle
+(kinematic fallbacks). Logged events that cover only some strides (cycle durations spread far
+beyond normal, or far fewer events than strides in the contact signal) are replaced by the
+contact signal, with a warning (`event_source` in --json says which was used); when no contact
+signal can replace them, the command refuses (exit 2). One dimension of a vector
 feature is named `feature.dim`, e.g. observation.state.load_z.
 
 --plot draws the mean ± SD of a feature (--feature, default the knee angle) over the normalised
@@ -235,6 +239,11 @@ def run(args: argparse.Namespace) -> int:
             }
         )
     source = cyc.attrs.get("event_source", "")
+    if cyc.attrs.get("event_notes"):
+        from gaitdata.commands._common import warn
+
+        for note in cyc.attrs["event_notes"]:
+            warn("cycles", note)
     if args.json:
         print_json(
             {

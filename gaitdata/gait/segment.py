@@ -12,6 +12,18 @@ Event source, in order of precedence:
 3. ``gyro="<feature.dim>"``: the foot/shank gyroscope fallback
    :func:`gaitdata.gait.events.events_from_gyro` (sagittal rate, ``sign`` ±1; "auto" means +1);
 4. otherwise the knee-angle fallback :func:`gaitdata.gait.events.events_from_knee`.
+
+Without any source given, logged ``heel_strike`` events are used when the dataset has them, else
+the side-specific ``heel_strike_left`` / ``heel_strike_right`` (the C3D recipes' names; the side of
+the knee angle first), else a load / force feature.
+
+Logged events are checked against the gait they claim (:func:`sparse_events_reason`): a
+controller that flags only some strides gives "cycles" of several strides. When the cycle durations
+spread far beyond normal (longest / shortest > :data:`MAX_DURATION_RATIO`, or a median cycle
+longer than :data:`MAX_CYCLE_S`) or a contact signal
+shows many more strides (logged < :data:`MIN_EVENT_FRACTION` of them), the contact signal is used
+instead when the events were not asked for by name (the table's ``attrs["event_notes"]`` say why),
+else a :class:`ConfigError` gives the reason.
 """
 
 from __future__ import annotations
@@ -20,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
 from gaitdata.gait.cycles import cycle_table
@@ -39,15 +51,28 @@ if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
 
 __all__ = [
+    "MAX_CYCLE_S",
+    "MAX_DURATION_RATIO",
+    "MIN_EVENT_FRACTION",
     "cycle_curves",
+    "default_events",
     "episode_events",
     "finite_range",
     "fsm_feature",
     "logged_events",
+    "regular_strides",
     "segment",
+    "sparse_events_reason",
 ]
 
 G = 9.81
+MAX_DURATION_RATIO = 1.6
+"""Longest / shortest logged cycle beyond this: a cycle spans several strides (events missing)."""
+MIN_EVENT_FRACTION = 0.75
+"""Logged heel strikes fewer than this fraction of the strides a contact signal shows: sparse."""
+MAX_CYCLE_S = 2.5
+"""A median logged cycle longer than this (s) is no walking stride: events are missing."""
+SIDES = ("left", "right")
 
 
 def _dim_names(ds: Dataset, name: str) -> list[str]:
@@ -132,13 +157,64 @@ def fsm_feature(ds: Dataset, fsm: str | None) -> tuple[str | None, dict[int, str
     """The FSM-state feature to use and its codes: ``fsm`` (or, when ``None``, the feature of
     the mapping's ``[fsm]`` section the dataset was ingested with), with the mapping's codes when
     it names that feature, else ``None`` (the default codes STF=0 … SWE=3)."""
-    spec = ds.meta.get("mapping", {}).get("fsm") if isinstance(ds.meta, dict) else None
+    meta = getattr(ds, "meta", None)
+    mapping = meta.get("mapping") if isinstance(meta, dict) else None
+    spec = mapping.get("fsm") if isinstance(mapping, dict) else None
     if not isinstance(spec, dict) or not isinstance(spec.get("feature"), str):
         return fsm, None
     if fsm is not None and fsm != spec["feature"]:
         return fsm, None
     codes = spec.get("codes", {})
     return spec["feature"], {int(k): str(v) for k, v in codes.items()}
+
+
+def default_events(ds: Dataset, knee: str | None = None) -> str | None:
+    """The logged heel-strike events plain segmentation uses: ``heel_strike``, else
+    ``heel_strike_<side>`` with the knee angle's side first, else ``None``."""
+    if not ds.num_episodes:
+        return None
+    names = ["heel_strike"]
+    low = (knee or "").lower()
+    sides = sorted(SIDES, key=lambda side: side not in low)
+    names += [f"heel_strike_{side}" for side in sides]
+    for name in names:
+        if logged_events(ds, 0, name) is not None:
+            return name
+    return None
+
+
+def regular_strides(hs_s: ArrayLike) -> bool:
+    """At least two heel strikes (s) and cycle durations within :data:`MAX_DURATION_RATIO`."""
+    d = np.diff(np.sort(np.asarray(hs_s, dtype=np.float64)))
+    return bool(d.size >= 1 and d.min() > 0 and d.max() / d.min() <= MAX_DURATION_RATIO)
+
+
+def sparse_events_reason(
+    hs_s: NDArray[np.float64], contact_hs_s: NDArray[np.float64] | None
+) -> str | None:
+    """Why logged heel strikes (s) cannot be every stride, or ``None`` when they look complete.
+
+    ``contact_hs_s``: the heel strikes a contact signal shows over the same episode (or ``None``).
+    """
+    hs = np.sort(np.asarray(hs_s, dtype=np.float64))
+    d = np.diff(hs)
+    if contact_hs_s is not None and regular_strides(contact_hs_s):
+        n_contact = int(np.asarray(contact_hs_s).size)
+        if n_contact >= 3 and hs.size < MIN_EVENT_FRACTION * n_contact:
+            return (
+                f"{hs.size} logged heel strikes but {n_contact} strides in the contact signal"
+            )
+    if d.size and float(np.median(d)) > MAX_CYCLE_S:
+        return (
+            f"the median cycle lasts {float(np.median(d)):.3g} s, longer than any walking stride "
+            f"(≤ {MAX_CYCLE_S:g} s)"
+        )
+    if d.size >= 2 and d.min() > 0 and d.max() / d.min() > MAX_DURATION_RATIO:
+        return (
+            f"cycle durations spread from {d.min():.3g} to {d.max():.3g} s "
+            f"({d.max() / d.min():.1f}×; a cycle spans several strides)"
+        )
+    return None
 
 
 def _find_dim(ds: Dataset, *words: str) -> str | None:
@@ -177,11 +253,14 @@ def segment(
     if knee is None:
         knee = _find_dim(ds, "knee", "angle")
     fsm, code_map = fsm_feature(ds, fsm)
+    asked_events = events is not None
+    contact_dim = contact or _find_dim(ds, "load") or _find_dim(ds, "force") or _find_dim(ds, "grf")
     if contact is None and events is None and gyro is None:
-        if ds.num_episodes and logged_events(ds, 0, "heel_strike") is not None:
-            events = "heel_strike"
-        else:
-            contact = _find_dim(ds, "load") or _find_dim(ds, "force") or _find_dim(ds, "grf")
+        events = default_events(ds, knee)
+        if events is None:
+            contact = contact_dim
+    used: set[str] = set()
+    notes: list[str] = []
     if action is None and "action" in ds.features:
         action = "action"
     names = (
@@ -203,6 +282,12 @@ def segment(
             sign=sign,
             gyro=gyro,
         )
+        source = "logged" if events else "contact" if contact else "gyro" if gyro else "knee"
+        if events is not None:
+            ev, source = _checked_logged(
+                ds, ep, ev, events, asked_events, contact_dim, threshold, sign, notes
+            )
+        used.add(source)
         lo, hi = ds.episode_bounds(ep)
         n = hi - lo
         q = (
@@ -241,10 +326,50 @@ def segment(
         if any(len(t) for t in tables)
         else pd.DataFrame()
     )
-    out.attrs["event_source"] = (
-        "logged" if events else "contact" if contact else "gyro" if gyro else "knee"
-    )
+    if not used:
+        used.add("logged" if events else "contact" if contact else "gyro" if gyro else "knee")
+    out.attrs["event_source"] = "+".join(sorted(used))
+    out.attrs["event_notes"] = notes
     return out
+
+
+def _checked_logged(
+    ds: Dataset,
+    ep: int,
+    ev: GaitEvents,
+    name: str,
+    asked: bool,
+    contact: str | None,
+    threshold: float | None,
+    sign: float | str,
+    notes: list[str],
+) -> tuple[GaitEvents, str]:
+    """Logged events of episode ``ep``, or the contact signal's when they are sparse (see the
+    module docstring); raises :class:`ConfigError` when no contact signal can replace them or
+    the events were asked for by name."""
+    by_contact: GaitEvents | None = None
+    if contact is not None:
+        try:
+            by_contact = episode_events(ds, ep, contact=contact, threshold=threshold, sign=sign)
+        except ConfigError:
+            by_contact = None
+    why = sparse_events_reason(
+        ev.heel_strike_s, by_contact.heel_strike_s if by_contact is not None else None
+    )
+    if why is None:
+        return ev, "logged"
+    where = f"{ds.root}: episode {ep}: logged {name!r} events look sparse ({why})"
+    if by_contact is not None and not asked and regular_strides(by_contact.heel_strike_s):
+        notes.append(f"{where}; used the contact signal {contact} instead")
+        return by_contact, "contact"
+    hint = (
+        f"use the contact signal with --contact {contact}" if contact is not None
+        else "map a contact signal (load / force) and pass --contact FEATURE"
+    )
+    raise ConfigError(
+        f"{where}: cycles between them would span several strides; {hint}, or the knee "
+        "fallback with --knee FEATURE"
+    )
 
 
 def cycle_curves(
