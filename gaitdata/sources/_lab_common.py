@@ -7,12 +7,15 @@ event extraction from logged flags, and the "report every problem at once" colle
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError, SourceError
+from gaitdata.recording import Recording
 
 __all__ = [
     "TIME_UNITS_NS",
@@ -22,6 +25,7 @@ __all__ = [
     "guess_time_unit",
     "is_time_like",
     "parse_index",
+    "read_noting_salvage",
     "rising_edges_ns",
     "samples_to_ns",
     "time_to_ns",
@@ -157,3 +161,21 @@ def closest(name: str, options: list[str], n: int = 8) -> str:
     shown = near or options[:n]
     more = "" if near or len(options) <= n else f", ... ({len(options)} in all)"
     return ", ".join(shown) + more
+
+
+def read_noting_salvage(
+    path: Path, what: str, salvage: bool, read: Callable[[], Recording]
+) -> Recording:
+    """``read()``; with ``salvage`` (which a ``what`` file cannot use: it has no chunks or rows
+    to recover) the recording's warnings, or the :class:`SourceError` of a damaged file, say so
+    instead of ignoring the option."""
+    if not salvage:
+        return read()
+    note = (f"{path}: --salvage does not apply to {what} files (nothing in them can be "
+            "recovered chunk by chunk); read as usual")
+    try:
+        rec = read()
+    except SourceError as err:
+        raise SourceError([*err.problems, note]) from err
+    rec.warnings.append(note)
+    return rec

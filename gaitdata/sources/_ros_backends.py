@@ -105,10 +105,23 @@ def _open_rosbags(cls: Any, p: Path, shown: Path) -> Any:
     return r
 
 
-def _ros1(path: Path) -> Backend:
+def _ros1(path: Path, *, salvage: bool = False) -> Backend:
     from rosbags.rosbag1 import Reader
 
-    return _rosbags_backend(path, [_open_rosbags(Reader, path, path)], "ros1", "ros1")
+    from gaitdata.sources._ros1_salvage import salvaged_backend, truncation
+
+    try:
+        return _rosbags_backend(path, [_open_rosbags(Reader, path, path)], "ros1", "ros1")
+    except SourceError:
+        why = truncation(path)
+        if salvage:  # every complete chunk, whatever cut the file
+            return salvaged_backend(path, why)
+        if why is None:
+            raise
+        raise fail(
+            path, f"the ROS 1 bag is truncated: {why}; `gait ingest --salvage` keeps every "
+            "complete chunk and reports what was lost"
+        ) from None
 
 
 def _storage_files(folder: Path) -> tuple[list[Path], int, str | None]:
@@ -232,7 +245,7 @@ def open_backend(path: Path, *, salvage: bool = False) -> Backend:
         raise fail(path, "empty file (0 bytes); expected a ROS bag or MCAP recording")
     suffix = path.suffix.lower()
     if suffix == ".bag":
-        return _ros1(path)
+        return _ros1(path, salvage=salvage)
     if suffix == ".db3":
         backend = _bare_files(path, [path], salvage=salvage)
         backend.format = "ros2"

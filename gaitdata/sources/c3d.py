@@ -48,6 +48,7 @@ from gaitdata.sources._lab_common import (
     Problems,
     closest,
     parse_index,
+    read_noting_salvage,
     rising_edges_ns,
     samples_to_ns,
 )
@@ -329,6 +330,18 @@ class C3DReader:
         time: TimeSpec | None = None,
         events: list[EventSpec] | tuple[EventSpec, ...] = (),
         salvage: bool = False,
+    ) -> Recording:
+        """The reader contract's ``read``; ``salvage`` cannot help a C3D file and says so."""
+        return read_noting_salvage(
+            self.path, "C3D", salvage, lambda: self._read(fields, time=time, events=events)
+        )
+
+    def _read(
+        self,
+        fields: list[FieldRef] | None = None,
+        *,
+        time: TimeSpec | None = None,
+        events: list[EventSpec] | tuple[EventSpec, ...] = (),
     ) -> Recording:
         """Read point components / analog channels and the requested events (all when none)."""
         if fields is None:

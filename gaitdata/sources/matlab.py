@@ -68,6 +68,7 @@ from gaitdata.sources._lab_common import (
     guess_time_unit,
     is_time_like,
     parse_index,
+    read_noting_salvage,
     rising_edges_ns,
     samples_to_ns,
     time_to_ns,
@@ -387,6 +388,18 @@ class MatReader:
         time: TimeSpec | None = None,
         events: list[EventSpec] | tuple[EventSpec, ...] = (),
         salvage: bool = False,
+    ) -> Recording:
+        """The reader contract's ``read``; ``salvage`` cannot help a MATLAB file and says so."""
+        return read_noting_salvage(
+            self.path, "MATLAB", salvage, lambda: self._read(fields, time=time, events=events)
+        )
+
+    def _read(
+        self,
+        fields: list[FieldRef] | None = None,
+        *,
+        time: TimeSpec | None = None,
+        events: list[EventSpec] | tuple[EventSpec, ...] = (),
     ) -> Recording:
         """Read ``fields`` (every numeric series with a time base when ``None``).
 

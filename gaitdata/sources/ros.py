@@ -43,6 +43,7 @@ from gaitdata.recording import (
     StreamInfo,
     TimeSpec,
 )
+from gaitdata.sources._ros1_salvage import truncation
 from gaitdata.sources._ros_backends import Backend, open_backend
 from gaitdata.sources._ros_layout import (
     Layout,
@@ -196,13 +197,15 @@ class RosReader:
         try:
             self._backend = open_backend(self.path)
         except SourceError as err:
-            if self.path.suffix.lower() not in (".mcap", ".db3") and not self.path.is_dir():
+            suffix = self.path.suffix.lower()
+            cut_bag = suffix == ".bag" and truncation(self.path) is not None
+            if suffix not in (".mcap", ".db3") and not cut_bag and not self.path.is_dir():
                 raise
             self._open_error = err  # maybe salvageable: raised by inspect() / read(salvage=False)
         self.format = (
             self._backend.format
             if self._backend
-            else ("mcap" if self.path.suffix == ".mcap" else "ros2")
+            else {".mcap": "mcap", ".bag": "ros1"}.get(self.path.suffix.lower(), "ros2")
         )
         self._types: dict[str, tuple[Any, dict[str, str]]] = {}
         # (topic, field, identifying string path) -> values seen (positional element indexes)

@@ -60,6 +60,7 @@ from gaitdata.sources._lab_common import (
     estimate_rate_hz,
     guess_time_unit,
     is_time_like,
+    read_noting_salvage,
     rising_edges_ns,
     samples_to_ns,
     time_to_ns,
@@ -478,6 +479,18 @@ class TableReader:
         time: TimeSpec | None = None,
         events: list[EventSpec] | tuple[EventSpec, ...] = (),
         salvage: bool = False,
+    ) -> Recording:
+        """The reader contract's ``read``; ``salvage`` cannot help a table file and says so."""
+        return read_noting_salvage(
+            self.path, "table", salvage, lambda: self._read(fields, time=time, events=events)
+        )
+
+    def _read(
+        self,
+        fields: list[FieldRef] | None = None,
+        *,
+        time: TimeSpec | None = None,
+        events: list[EventSpec] | tuple[EventSpec, ...] = (),
     ) -> Recording:
         """Read ``fields`` (every numeric column when ``None``) on the ``[time]`` base."""
         self._load()
