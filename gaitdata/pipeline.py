@@ -587,6 +587,7 @@ def ingest_with_summary(
             mode="append" if exists else "create",
             gaitdata_meta=gaitdata_meta,
         ) as writer:
+            summary.warnings.extend(getattr(writer, "stale_removed", []))
             why_empty: list[str] = []  # per file without episodes: why
             for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
                 frames = 0

@@ -64,6 +64,7 @@ from gaitdata.lerobot._format import (
     json_default,
     next_chunk_file,
 )
+from gaitdata.lerobot._staging import remove_stale, staging_name
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
 
 __all__ = ["DatasetWriter", "write_dataset"]
@@ -197,7 +198,8 @@ class DatasetWriter:
                 )
         elif not self.root.is_dir():
             raise ConfigError(f"{self.root}: no dataset to append to; use mode='create'")
-        tmp = parent / f".{self.root.name}.gaitdata-tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        self.stale_removed: list[str] = remove_stale(self.root)  # a killed writer's litter
+        tmp = parent / staging_name(self.root)
         try:
             parent.mkdir(parents=True, exist_ok=True)
             tmp.mkdir()
