@@ -33,7 +33,7 @@ from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
-from gaitdata.plausibility import implausible_units
+from gaitdata.plausibility import implausible_units, interpolated_gaps
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 
@@ -211,6 +211,8 @@ def process_file(
             del rec.series[ref]
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     result = align(rec, mapping)
+    spans = [(e.start_ns, e.end_ns) for e in result.episodes]
+    unit_hints += interpolated_gaps(p, rec, mapping, spans)  # silent interpolation, said
     return FileResult(
         path=str(p),
         format=rec.format,
@@ -495,7 +497,7 @@ def _episode_metadata(
             "source": info.path,
             "source_sha256": info.sha256,
             "format": res.format,
-            "clock": mapping.clock,
+            "clock": mapping.clock if res.format in ("ros1", "ros2", "mcap") else "file",
             "start_ns": ep.start_ns,
             "span_ns": [ep.start_ns, ep.end_ns],
             "clock_epoch": ep.epoch,
@@ -548,7 +550,7 @@ def ingest_with_summary(
         )
     if exists and not append:
         raise ConfigError(
-            f"{out_p}: already exists; pass --append (append=True) to add episodes to it, "
+            f"{out_p}: already exists; pass append=True to add episodes to it, "
             "or choose a new output folder"
         )
     if exists and not (out_p / "meta" / "info.json").is_file():

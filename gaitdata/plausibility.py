@@ -25,7 +25,14 @@ import numpy as np
 from gaitdata.mapping import TIME_SCALE, DimSpec, Mapping, key_path
 from gaitdata.recording import Recording
 
-__all__ = ["ANGLE_WORDS", "check_angles", "check_time_rates", "implausible_units"]
+__all__ = [
+    "ANGLE_WORDS",
+    "GAP_FACTOR",
+    "check_angles",
+    "check_time_rates",
+    "implausible_units",
+    "interpolated_gaps",
+]
 
 ANGLE_WORDS = re.compile(
     r"knee|hip|ankle|elbow|shoulder|wrist|angle|flex|extension|dorsi|plantar|abduct|adduct"
@@ -35,6 +42,8 @@ ANGLE_WORDS = re.compile(
 """A dimension whose name, field or key matches this holds a joint / segment angle."""
 
 _TURN = {"rad": 2.0 * math.pi, "deg": 360.0}
+GAP_FACTOR = 5.0
+"""An interval between samples this many times the median step (and ≥ 3 frames) is a gap."""
 _RATE_FACTOR = 10.0
 """A time base implying a rate this many times away from fps, when another unit fits, is wrong."""
 
@@ -142,3 +151,41 @@ def implausible_units(path: Path, rec: Recording, mapping: Mapping, fmt: str) ->
     if fmt in ("matlab", "table"):
         problems += check_time_rates(path, rec, mapping)
     return problems
+
+
+def interpolated_gaps(
+    path: Path, rec: Recording, mapping: Mapping, spans: list[tuple[int, int]]
+) -> list[str]:
+    """One note per mapped (not ``hold``) series that the ingest interpolated across a gap inside
+    an episode (``spans``: each episode's (start_ns, end_ns)): an interval longer than
+    :data:`GAP_FACTOR` × its median step and 3 frame periods. ``episode_gap_s`` would cut there."""
+    frame_ns = 3 * 1_000_000_000 / mapping.fps
+    out: list[str] = []
+    seen: set[str] = set()
+    for feat in mapping.features.values():
+        for dim in feat.dims:
+            s = rec.series.get(dim.ref)
+            if dim.interp == "hold" or s is None or s.t_log_ns.size < 3 or str(dim.ref) in seen:
+                continue
+            seen.add(str(dim.ref))
+            t = np.sort(s.times(mapping.clock))
+            d = np.diff(t)
+            pos = d[d > 0]
+            if pos.size == 0:
+                continue
+            limit = max(GAP_FACTOR * float(np.median(pos)), frame_ns)
+            idx = np.flatnonzero(d > limit)
+            inside = [int(i) for i in idx
+                      if any(a <= t[i] and t[i + 1] <= b for a, b in spans)]
+            if not inside:
+                continue
+            longest = max(inside, key=lambda i: int(d[i]))
+            t0 = min(a for a, _ in spans)
+            out.append(
+                f"{path}: {key_path('features', feat.name, dim.name)}: {dim.ref} has "
+                f"{len(inside)} gap(s) inside the episodes that were interpolated across "
+                f"({dim.interp}), the longest {d[longest] / 1e9:.3f} s at "
+                f"t = {(t[longest] - t0) / 1e9:.3f} s (median step "
+                f"{float(np.median(pos)) / 1e6:.3g} ms); set episode_gap_s to cut episodes there"
+            )
+    return out

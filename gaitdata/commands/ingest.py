@@ -74,6 +74,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise ConfigError(f"--workers: {args.workers} is not a positive number of processes")
+    from pathlib import Path
+
+    out = Path(args.out)
+    if out.is_dir() and not args.append:  # said in the command's own words, not the API's
+        raise ConfigError(
+            f"{out}: already exists; pass --append to add episodes to it, or choose a new "
+            "output folder for --out"
+        )
     _, summary = ingest_with_summary(
         args.sources,
         mapping=args.mapping,

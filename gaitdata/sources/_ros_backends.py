@@ -185,7 +185,7 @@ def _bare_files(shown: Path, files: list[Path], *, salvage: bool) -> Backend:
                     raise fail(
                         f,
                         "sqlite recording was not closed cleanly (its -wal file holds rows not "
-                        "yet in the database); re-run with --salvage to recover every committed "
+                        "yet in the database); `gait ingest --salvage` recovers every committed "
                         "row",
                     )
                 tmp = tempfile.TemporaryDirectory(prefix="gaitdata-salvage-")

@@ -62,7 +62,7 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
     """Plain MCAP through the ``mcap`` package; ``salvage`` streams records up to the damage."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
-    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.records import Channel, Chunk, DataEnd, Message, Schema
     from mcap.stream_reader import StreamReader, breakup_chunk
 
     bad = mcap_errors()
@@ -87,15 +87,17 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
         if not salvage:
             raise fail(
                 path,
-                "cannot read MCAP (truncated or damaged); re-run with --salvage to ingest every "
+                "cannot read MCAP (truncated or damaged); `gait ingest --salvage` ingests every "
                 "complete chunk",
                 err,
             ) from err
         salvaged = []
         nchunks = 0
+        data_end = False  # the data section was read to its end: only the summary is cut off
         try:
             with path.open("rb") as fh:
-                for rec in StreamReader(fh, skip_magic=False).records:
+                for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+                    data_end = data_end or isinstance(rec, DataEnd)
                     recs = breakup_chunk(rec) if isinstance(rec, Chunk) else [rec]
                     if isinstance(rec, Chunk):
                         nchunks += 1
@@ -112,10 +114,12 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
                 raise fail(
                     path, "cannot read MCAP and nothing could be salvaged (no complete chunk)", err2
                 ) from err2
-            warnings.append(
-                f"{path}: salvaged {len(salvaged)} messages from {nchunks} complete chunks; "
-                f"the rest of the file is lost ({err2 or type(err2).__name__})"
+            where = f"{nchunks} complete chunks" if nchunks else "the unchunked data section"
+            lost = (
+                "no message was lost (only the summary section was cut off)" if data_end
+                else f"the rest of the file is lost ({err2 or type(err2).__name__})"
             )
+            warnings.append(f"{path}: salvaged {len(salvaged)} messages from {where}; {lost}")
     topics: dict[str, TopicMeta] = {}
     chan_topic: dict[int, str] = {}
 

@@ -344,7 +344,7 @@ def test_append_adds_episodes_and_a_failed_append_changes_nothing(
     out = tmp_path / "o"
     ingest([make_fake(tmp_path / "a.npz")], mapping=m, out=out, progress=False)
     before = snapshot(out)
-    with pytest.raises(ConfigError, match="already exists; pass --append"):
+    with pytest.raises(ConfigError, match="already exists; pass append=True"):
         ingest([make_fake(tmp_path / "b.npz")], mapping=m, out=out, progress=False)
     bad = make_fake(tmp_path / "c.npz", extra={"fail": np.zeros(1)})
     with pytest.raises(SourceError):
