@@ -19,8 +19,6 @@ row-major shapes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,137 +26,21 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import SourceError
+from gaitdata.sources._lab_matbase import MatArray, MatTree, add_struct, join_path, walk_v5
 
 __all__ = ["MatArray", "MatTree", "load_tree"]
 
-_NUMERIC_CLASSES = {
-    "double", "single", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
-    "logical",
-}  # fmt: skip
-
-
-@dataclass
-class MatArray:
-    """One leaf of a MAT file: a numeric array, text, a cell array or something unmappable."""
-
-    struct: str
-    name: str
-    shape: tuple[int, ...]
-    mclass: str  # double, single, int32, logical, char, cell, opaque, ...
-    loader: Callable[[], NDArray[Any]] = field(repr=False)
-    text: str | None = None  # char arrays
-    cellstr: list[str] | None = None  # cell arrays of strings (e.g. colheaders)
-
-    @property
-    def numeric(self) -> bool:
-        return self.mclass in _NUMERIC_CLASSES and 0 not in self.shape
-
-    @property
-    def where(self) -> str:
-        return f"{self.struct}.{self.name}" if self.struct else self.name
-
-
-@dataclass
-class MatTree:
-    """Every struct path (in file order) and its leaves; ``version`` is "4", "5" or "7.3"."""
-
-    version: str
-    header: str
-    structs: dict[str, list[MatArray]]
-    notes: list[str]
-
-    def leaf(self, struct: str, name: str) -> MatArray | None:
-        for a in self.structs.get(struct, []):
-            if a.name == name:
-                return a
-        return None
-
-
-def _add(structs: dict[str, list[MatArray]], path: str) -> None:
-    structs.setdefault(path, [])
-
-
-def _join(path: str, name: str) -> str:
-    return f"{path}.{name}" if path else name
-
-
-# --------------------------------------------------------------------------- v4 / v5 (scipy)
-def _v5_text(v: NDArray[Any]) -> str:
-    if v.size == 0:
-        return ""
-    return "\n".join(str(s) for s in v.reshape(-1))
-
-
-def _v5_cellstr(v: NDArray[Any]) -> list[str] | None:
-    out: list[str] = []
-    for item in v.reshape(-1, order="F"):
-        if isinstance(item, np.ndarray) and item.dtype.kind == "U":
-            out.append(_v5_text(item))
-        elif isinstance(item, str):
-            out.append(item)
-        else:
-            return None
-    return out
-
-
-def _v5_walk(
-    v: Any, path: str, name: str, structs: dict[str, list[MatArray]], notes: list[str]
-) -> None:
-    if isinstance(v, np.ndarray) and v.dtype.names is not None:  # struct
-        sub = _join(path, name)
-        if v.size == 1:
-            _add(structs, sub)
-            elem = v.reshape(-1)[0]
-            for n in v.dtype.names:
-                _v5_walk(elem[n], sub, n, structs, notes)
-        elif v.size == 0:
-            notes.append(f"{sub}: empty struct array (skipped)")
-        else:
-            for i, elem in enumerate(v.reshape(-1, order="F")):
-                p = f"{sub}[{i}]"
-                _add(structs, p)
-                for n in v.dtype.names:
-                    _v5_walk(elem[n], p, n, structs, notes)
-        return
-    _add(structs, path)
-    if not isinstance(v, np.ndarray):
-        notes.append(f"{_join(path, name)}: {type(v).__name__} object (not mappable)")
-        return
-    arr: NDArray[Any] = v
-    shape = tuple(int(s) for s in arr.shape)
-
-    def keep() -> NDArray[Any]:
-        return arr
-
-    if arr.dtype.kind == "U":
-        structs[path].append(MatArray(path, name, shape, "char", keep, text=_v5_text(arr)))
-    elif arr.dtype == object:
-        items = list(arr.reshape(-1, order="F"))
-        if items and all(
-            isinstance(x, np.ndarray) and x.dtype.names is not None and x.size == 1 for x in items
-        ):  # a cell of structs ({trial1, trial2}): element i is the struct "name[i]"
-            for i, x in enumerate(items):
-                _v5_walk(x, path, f"{name}[{i}]", structs, notes)
-            return
-        structs[path].append(MatArray(path, name, shape, "cell", keep, cellstr=_v5_cellstr(arr)))
-    elif arr.dtype.kind in "biuf":
-        mclass = {
-            "float64": "double", "float32": "single", "bool": "logical",
-        }.get(str(arr.dtype), str(arr.dtype))  # fmt: skip
-        structs[path].append(MatArray(path, name, shape, mclass, keep))
-    elif arr.dtype.kind == "c":
-        structs[path].append(MatArray(path, name, shape, "complex", keep))
-    else:
-        structs[path].append(MatArray(path, name, shape, str(arr.dtype), keep))
-
-
 def _load_v5(path: Path) -> MatTree:
+    import warnings
+
     import scipy.io as sio
 
     try:
-        data = sio.loadmat(
-            str(path), squeeze_me=False, struct_as_record=True, chars_as_strings=True
-        )
+        with warnings.catch_warnings():  # class objects: "Duplicate variable name None"
+            warnings.simplefilter("ignore", sio.matlab.MatReadWarning)
+            data = sio.loadmat(
+                str(path), squeeze_me=False, struct_as_record=True, chars_as_strings=True
+            )
     except Exception as err:  # scipy raises MatReadError, IndexError, ValueError, ... on damage
         msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise SourceError(
@@ -166,12 +48,17 @@ def _load_v5(path: Path) -> MatTree:
         ) from err
     header = data.get("__header__", b"")
     text = header.decode("latin-1", "replace") if isinstance(header, bytes) else str(header)
+    from gaitdata.sources._lab_mcos import has_objects, load_objects
+
+    if has_objects(data):  # table, string, datetime …: opaque to scipy
+        tree: MatTree = load_objects(path, "5", text.strip())
+        return tree
     structs: dict[str, list[MatArray]] = {}
     notes: list[str] = []
     for name, v in data.items():
         if name.startswith("__"):
             continue
-        _v5_walk(v, "", name, structs, notes)
+        walk_v5(v, "", name, structs, notes)
     return MatTree(version="5", header=text.strip(), structs=structs, notes=notes)
 
 
@@ -227,15 +114,15 @@ def _h5_walk(
 
     mclass = _attr_str(obj, "MATLAB_class")
     if isinstance(obj, h5py.Group):
-        sub = _join(path, name)
+        sub = join_path(path, name)
         if mclass not in (None, "struct"):
-            _add(structs, path)
+            add_struct(structs, path)
             notes.append(f"{sub}: MATLAB {mclass} object (not mappable)")
             return
         if _is_struct_array(obj):
             _h5_struct_array(f, obj, sub, structs, notes)
             return
-        _add(structs, sub)
+        add_struct(structs, sub)
         order: list[str] = list(obj.keys())
         fields_attr = obj.attrs.get("MATLAB_fields")
         if fields_attr is not None:
@@ -249,7 +136,7 @@ def _h5_walk(
         return
     if not isinstance(obj, h5py.Dataset):
         return
-    _add(structs, path)
+    add_struct(structs, path)
     matlab = mclass is not None
     h5shape = tuple(int(s) for s in obj.shape)
     if matlab and obj.attrs.get("MATLAB_empty", 0):
@@ -277,7 +164,7 @@ def _h5_walk(
             return
         structs[path].append(MatArray(path, name, shape, "cell", load, cellstr=_h5_cellstr(f, obj)))
     elif obj.dtype.names is not None:
-        notes.append(f"{_join(path, name)}: compound dataset (complex or record; not mappable)")
+        notes.append(f"{join_path(path, name)}: compound dataset (complex or record; not mappable)")
         structs[path].append(MatArray(path, name, shape, "complex", load))
     elif obj.dtype.kind in "biuf":
         cls = mclass or {"float64": "double", "float32": "single", "bool": "logical"}.get(
@@ -311,7 +198,7 @@ def _h5_struct_array(
     count = len(next(iter(refs.values())))
     for i in range(count):
         elem = f"{sub}[{i}]"
-        _add(structs, elem)
+        add_struct(structs, elem)
         for n in names:
             try:
                 target = f[refs[n][i]]
@@ -334,6 +221,12 @@ def _load_v73(path: Path) -> MatTree:
         raise SourceError(f"{path}: cannot open the MATLAB v7.3 (HDF5) file: {err}") from err
     with path.open("rb") as fh:
         head = fh.read(116).decode("latin-1", "replace").rstrip("\x00 ")
+    from gaitdata.sources._lab_mcos import has_objects_h5, load_objects
+
+    if has_objects_h5(f):  # table, string, datetime …: references h5py cannot decode
+        f.close()
+        objects: MatTree = load_objects(path, "7.3", head.strip())
+        return objects
     structs: dict[str, list[MatArray]] = {}
     notes: list[str] = []
     for name in f:

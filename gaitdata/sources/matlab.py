@@ -677,7 +677,7 @@ class MatReader:
             streams.append(
                 StreamInfo(
                     name=s,
-                    type=f"MATLAB struct (v{tree.version})"
+                    type=f"MATLAB {tree.kinds.get(s, 'struct')} (v{tree.version})"
                     if s
                     else f"MATLAB variables (v{tree.version})",
                     count=count,
