@@ -20,12 +20,18 @@ from typing import Any
 from rosbags.interfaces import Nodetype
 
 __all__ = [
+    "EXPAND",
     "IDENTIFYING",
+    "KEY_LISTS",
     "Selector",
+    "check_expand",
     "check_selector",
+    "duration_ns",
     "element_prefixes",
+    "key_list_path",
     "parse_selector",
     "select",
+    "split_expand",
 ]
 
 IDENTIFYING: tuple[str, ...] = ("child_frame_id", "header.frame_id", "frame_id", "name", "id")
@@ -149,3 +155,90 @@ def select(msg: Any, sel: Selector) -> Any:
 def element_prefixes(field: str) -> list[str]:
     """Positional element paths in ``field``: ``a[0].b[2].c`` -> ``a[0].``, ``a[0].b[2].``."""
     return [field[: m.end()] for m in _ELEMENT.finditer(field)]
+
+
+# --------------------------------------------------------------------------- key lists, expansion
+KEY_LISTS: tuple[str, ...] = ("name", "joint_names", "names")
+"""Parallel string lists a ``key`` looks up (beside the field, then in enclosing messages):
+``sensor_msgs/JointState.name``, ``trajectory_msgs/JointTrajectory.joint_names`` …"""
+
+EXPAND = "[*]"
+"""``points[*].positions``: every element of a trajectory's ``points``, each a sample at the
+message time + its ``time_from_start``."""
+
+
+def key_list_path(ts: Any, msgtype: str, field: str) -> str | None:
+    """The path of the string list ``key`` selects by for ``field`` (``[*]`` read as ``[0]``):
+    the nearest of :data:`KEY_LISTS` beside the field or in an enclosing message, else None."""
+    from gaitdata.sources._ros_layout import parse_path
+
+    try:
+        tokens = parse_path(field.replace(EXPAND, "[0]"))
+    except ValueError:
+        return None
+    fields = ts.get_msgdef(msgtype).fields
+    levels: list[tuple[str, Any]] = [("", fields)]
+    prefix = ""
+    for name, idxs in tokens[:-1]:
+        table = dict(fields)
+        if name not in table:
+            return None
+        desc = table[name]
+        for _ in idxs:
+            if desc[0] not in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                return None
+            desc = desc[1][0]
+        if desc[0] != Nodetype.NAME:
+            return None
+        prefix += name + "".join(f"[{i}]" for i in idxs) + "."
+        fields = ts.get_msgdef(desc[1]).fields
+        levels.append((prefix, fields))
+    for at, level in reversed(levels):
+        table = dict(level)
+        for cand in KEY_LISTS:
+            d = table.get(cand)
+            if (d is not None and d[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE)
+                    and d[1][0][0] == Nodetype.BASE and d[1][0][1][0] == "string"):
+                if EXPAND in field and at.startswith(field.split(EXPAND, 1)[0]):
+                    continue  # inside the expanded element: not one list per message
+                return str(at + cand)
+    return None
+
+
+def split_expand(field: str) -> tuple[str, str]:
+    """``points[*].positions`` -> (``points``, ``positions``); ValueError for more than one."""
+    if field.count(EXPAND) != 1:
+        raise ValueError(f"{field!r}: one [*] (trajectory points) per field path")
+    array, rest = field.split(EXPAND, 1)
+    if not array or (rest and not rest.startswith(".")):
+        raise ValueError(f"{field!r}: write <array>[*].<field>, e.g. points[*].positions")
+    return array, rest[1:]
+
+
+def check_expand(ts: Any, msgtype: str, field: str) -> str | None:
+    """What is wrong with a ``[*]`` field on ``msgtype`` (``None`` when it fits): the array must
+    hold messages with a ``time_from_start``."""
+    try:
+        array, _rest = split_expand(field)
+    except ValueError as err:
+        return str(err)
+    elem = _element_type(ts, msgtype, array)
+    if elem is None:
+        return f"{array} is not an array of messages; [*] expands trajectory points"
+    names = {n for n, _ in ts.get_msgdef(elem).fields}
+    if "time_from_start" not in names:
+        return (f"[*] expands trajectory points by their time_from_start; the elements of {array} "
+                f"({elem}) have none")
+    return None
+
+
+def duration_ns(d: Any) -> int:
+    """A ``builtin_interfaces/Duration`` (ROS 2 ``sec``/``nanosec``, ROS 1 ``secs``/``nsecs``) in
+    int ns."""
+    sec: Any = getattr(d, "sec", None)
+    if sec is None:
+        sec = getattr(d, "secs", 0)
+    nsec: Any = getattr(d, "nanosec", None)
+    if nsec is None:
+        nsec = getattr(d, "nsecs", 0)
+    return int(sec) * 1_000_000_000 + int(nsec)

@@ -413,12 +413,9 @@ class MatReader:
         if fields is None:
             fields = self._all_fields(time)
         refs = [(str(f), f.topic, f.field, f.key) for f in fields]
-        for e in events:
-            if e.kind != "flag":
-                problems.add(
-                    f"{self.path}: [events] {e.name}: kind {e.kind!r}: MAT files log flags; "
-                    'use kind = "flag" (rising edges, nonzero is true)'
-                )
+        tevents = [e for e in events if e.kind == "time"]
+        events = [e for e in events if e.kind != "time"]
+        tplan = self._plan_event_times(tevents, problems)
         erefs: list[tuple[str, str, str, str | None]] = [
             (f"[events] {e.name}", e.topic, e.field, None) for e in events
         ]
@@ -448,6 +445,10 @@ class MatReader:
                 unit=units.get((a.struct, a.name)),
             )
         found: dict[str, NDArray[np.int64]] = {}
+        for e, a in zip(tevents, tplan, strict=True):
+            v = np.asarray(a.loader(), dtype=np.float64).reshape(-1)
+            unit = time.unit if time is not None else guess_time_unit(a.name)
+            found[e.name] = np.sort(time_to_ns(v[np.isfinite(v)], unit, f"{self.path}: {a.where}"))
         for e, (_, a, idx, tdesc, ta, unit, n) in zip(events, eplan, strict=True):
             n_time = _Layout(ta, None).n if ta is not None else None
             t_flag = times(tdesc, ta, unit, n)
@@ -469,6 +470,27 @@ class MatReader:
             metadata={"mat_version": tree.version, **self._parameters()},
             warnings=warnings,
         )
+
+    def _plan_event_times(self, events: list[EventSpec], problems: Problems) -> list[MatArray]:
+        """``kind = "time"`` events: each a numeric vector (or scalar, or empty) of event times in
+        the ``[time]`` unit, on the file's time base (NaN entries, MATLAB's padding, are
+        skipped)."""
+        out: list[MatArray] = []
+        for e in events:
+            what = f"[events] {e.name}"
+            a = self._find(e.topic, e.field, problems, what)
+            if a is None:
+                continue
+            kind = _Layout(a, None).kind
+            if kind not in ("vector", "scalar", "empty") or not (a.numeric or kind == "empty"):
+                problems.add(
+                    f"{self.path}: {what}: {a.where} is {a.mclass} {_dims(a.shape)}; kind = "
+                    '"time" needs a numeric vector of event times (kind = "flag" for a per-sample '
+                    "flag)"
+                )
+                continue
+            out.append(a)
+        return out
 
     def _parameters(self) -> dict[str, Any]:
         """Scalars, short vectors (≤ 16 values) and text of the file, for the episode metadata:

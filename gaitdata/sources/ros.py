@@ -54,12 +54,18 @@ from gaitdata.sources._ros_layout import (
     walk,
 )
 from gaitdata.sources._ros_select import (
+    EXPAND,
     IDENTIFYING,
+    KEY_LISTS,
     Selector,
+    check_expand,
     check_selector,
+    duration_ns,
     element_prefixes,
+    key_list_path,
     parse_selector,
     select,
+    split_expand,
 )
 from gaitdata.sources._ros_types import (
     build_typestore,
@@ -210,6 +216,7 @@ class RosReader:
         self._types: dict[str, tuple[Any, dict[str, str]]] = {}
         # (topic, field, identifying string path) -> values seen (positional element indexes)
         self._idents: dict[tuple[str, str, str], set[str]] = {}
+        self._keylists: dict[FieldRef, str] = {}  # key ref -> path of its string list
 
     # ------------------------------------------------------------------ opening and types
     def _get_backend(self, salvage: bool) -> Backend:
@@ -360,6 +367,17 @@ class RosReader:
             return
         ts = self._typestore(backend, wire)[0]
         info.fields = list_fields(ts, meta.msgtype)
+        for f in info.fields:  # trajectories: points expand into samples by time_from_start
+            arr = f[: -len("[i].time_from_start.sec")]
+            if f.endswith("[i].time_from_start.sec") and any(
+                g.startswith(f"{arr}[i].positions") for g in info.fields
+            ):
+                lst = key_list_path(ts, meta.msgtype, f"{arr}[*].positions")
+                key = f', key = "<one of {lst}>"' if lst else ""
+                info.notes.append(
+                    f'trajectory: field = "{arr}[*].positions"{key} gives one sample per point, at '
+                    "the message stamp + its time_from_start"
+                )
         if not c.raws:
             return
         layout = self._layout(backend, name, c.raws[0])
@@ -480,17 +498,25 @@ class RosReader:
         for name in sorted(set(backend.topics) - topics):
             if (err := self._schema_error(backend, name)) is not None:
                 warnings.append(f"{self.path}: skipped topic {name} (not mapped): {err}")
-        by_topic = {t: [r for r in refs if r.topic == t] for t in topics}
+        expand = [r for r in refs if EXPAND in r.field]
+        by_topic = {t: [r for r in refs if r.topic == t and r not in expand] for t in topics}
+        exp_topic = {t: [r for r in expand if r.topic == t] for t in topics}
         self._idents = {}
         acc = _Accumulator()
+        exp = _Accumulator()
         for topic, c in self._batches(backend, topics):
             acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
+            if exp_topic[topic]:
+                exp.add(topic, self._expand(backend, topic, exp_topic[topic], c), len(c.raws))
         empty = [t for t in sorted(topics) if acc.counts.get(t, 0) == 0]
         if empty:
             raise SourceError(
                 [f"{self.path}: mapped topic {t} has no messages in this file" for t in empty]
             )
-        series, problems = acc.finish(self.path, refs, warnings)
+        series, problems = acc.finish(self.path, [r for r in refs if r not in expand], warnings)
+        more, problems2 = exp.finish(self.path, expand, warnings)
+        series.update(more)
+        problems += problems2
         if problems:
             raise MappingError(problems)
         warnings.extend(self._ident_warnings())
@@ -548,9 +574,14 @@ class RosReader:
                 problems.append(f"{self.path}: {ref}: {err}")
                 continue
             why = check_selector(ts, meta.msgtype, sel) if sel is not None else None
+            if why is None and EXPAND in ref.field:
+                why = check_expand(ts, meta.msgtype, ref.field)
             if why is None:
-                plain = sel.at(0) if sel is not None else ref.field
-                _dtype, why = check_field(ts, meta.msgtype, plain, ref.key)
+                plain = sel.at(0) if sel is not None else ref.field.replace(EXPAND, "[0]")
+                if ref.key is None:
+                    _dtype, why = check_field(ts, meta.msgtype, plain, None)
+                else:
+                    why = self._check_key(ts, meta.msgtype, ref, plain)
             if why is not None:
                 fields = ", ".join(list_fields(ts, meta.msgtype)) or "(none)"
                 problems.append(
@@ -571,16 +602,16 @@ class RosReader:
                 continue  # reported as "no messages" when read
             try:
                 msg = self._deserialize(backend, ref.topic, raw)
-                tokens = parse_path(ref.field)
                 if ref.key is not None:
-                    names = list(_get(msg, [*tokens[:-1], ("name", [])]))
+                    lst = self._keylists.get(ref, "name")
+                    names = list(_get(msg, parse_path(lst)))
                     if ref.key not in names:
                         problems.append(
                             f"{self.path}: {ref}: key {ref.key!r} is not in the message's "
-                            f"name list {names}"
+                            f"{lst.rsplit('.', 1)[-1]} list {names}"
                         )
                 else:
-                    value = _get(msg, tokens)
+                    value = _get(msg, parse_path(ref.field))
                     if not isinstance(value, bool | int | float):
                         problems.append(
                             f"{self.path}: {ref}: not a number in the first message ({value!r:.60})"
@@ -595,6 +626,81 @@ class RosReader:
                     f"{self.path}: topic {ref.topic}: cannot decode its first message: {err}"
                 )
         return problems
+
+    def _check_key(self, ts: Any, msgtype: str, ref: FieldRef, plain: str) -> str | None:
+        """What is wrong with ``ref``'s key (``None``: it fits, its string list is remembered):
+        the field must be a numeric array and a string list (:data:`KEY_LISTS`) must sit
+        beside it or in an enclosing message."""
+        _dtype, why = check_field(ts, msgtype, plain + "[0]", None)
+        if why is not None:
+            return f"key needs a numeric array field, {ref.field} is not one ({why})"
+        lst = key_list_path(ts, msgtype, ref.field)
+        if lst is None:
+            return (f"key needs a parallel string list ({', '.join(KEY_LISTS)}) beside "
+                    f"{ref.field} or in an enclosing message; {msgtype} has none")
+        self._keylists[ref] = lst
+        return None
+
+    def _expand(
+        self, backend: Backend, topic: str, refs: list[FieldRef], c: _Collected
+    ) -> dict[FieldRef, _Piece]:
+        """Trajectory fields (``points[*].positions``): one sample per point of every message, at
+        the message's log time (and header stamp, where every message sets one) + the point's
+        ``time_from_start``."""
+        meta = backend.topics[topic]
+        got: dict[FieldRef, tuple[list[int], list[int], list[Any]]] = {
+            r: ([], [], []) for r in refs
+        }
+        stamped = {r: True for r in refs}
+        for i, raw in enumerate(c.raws):
+            try:
+                msg = self._deserialize(backend, topic, raw)
+            except Exception as err:  # rosbags / json raise many kinds
+                raise SourceError(
+                    f"{self.path}: topic {topic}: message {i} cannot be decoded as "
+                    f"{meta.msgtype}: {err}"
+                ) from err
+            for r in refs:
+                array, rest = split_expand(r.field)
+                stamp = 0
+                try:  # the header of the trajectory holding the points (moveit nests it)
+                    parent = array.rsplit(".", 1)[0] + "." if "." in array else ""
+                    stamp = duration_ns(_get(msg, parse_path(parent + "header.stamp")))
+                except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                    pass
+                stamped[r] = stamped[r] and stamp != 0
+                try:
+                    points = _get(msg, parse_path(array))
+                    names = (list(_get(msg, parse_path(self._keylists[r])))
+                             if r.key is not None else None)
+                    col = names.index(r.key) if names is not None and r.key in names else None
+                except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                    continue
+                if r.key is not None and col is None:
+                    continue
+                t_log, t_hdr, vals = got[r]
+                for p in points:
+                    try:
+                        v = _get(p, parse_path(rest)) if rest else p
+                        if col is not None:
+                            v = v[col]
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    if not isinstance(v, bool | int | float | np.generic):
+                        continue
+                    dt = duration_ns(p.time_from_start)
+                    t_log.append(c.t_log_ns[i] + dt)
+                    t_hdr.append(stamp + dt)
+                    vals.append(v)
+        out: dict[FieldRef, _Piece] = {}
+        for r, (t_log, t_hdr, vals) in got.items():
+            if vals:
+                out[r] = _Piece(
+                    np.asarray(t_log, dtype=np.int64),
+                    np.asarray(vals),
+                    np.asarray(t_hdr, dtype=np.int64) if stamped[r] else None,
+                )
+        return out
 
     def _read_all(self, backend: Backend, warnings: list[str]) -> Recording:
         topics: set[str] = set()
@@ -716,7 +822,7 @@ class RosReader:
                     - len(tokens[r][-1][0])
                     - sum(len(f"[{i}]") for i in tokens[r][-1][1])
                 ]
-                names = layout.strings.get(parent + "name")
+                names = layout.strings.get(self._keylists.get(r, parent + "name"))
                 if names is None or r.key not in names[2]:
                     leaf[r] = None
                     continue
@@ -798,7 +904,9 @@ class RosReader:
                         v = _get(msg, tokens[r])
                     else:
                         arr = _get(msg, tokens[r])
-                        names = list(_get(msg, [*tokens[r][:-1], ("name", [])]))
+                        lst = self._keylists.get(r)
+                        names = list(_get(msg, parse_path(lst) if lst is not None
+                                          else [*tokens[r][:-1], ("name", [])]))
                         v = arr[names.index(r.key)]
                 except (AttributeError, KeyError, IndexError, TypeError, ValueError):
                     continue
