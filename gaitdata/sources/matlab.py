@@ -489,6 +489,16 @@ class MatReader:
                     "flag)"
                 )
                 continue
+            if kind != "empty":
+                v = np.asarray(a.loader()).reshape(-1)
+                flags = a.mclass == "logical" or (v.size >= 3 and np.isin(v, (0, 1)).all())
+                if flags:
+                    problems.add(
+                        f"{self.path}: {what}: kind 'time' but {a.where} holds only 0/1 values "
+                        f"({a.mclass} {_dims(a.shape)}): a per-sample flag, not event times; use "
+                        'kind = "flag"'
+                    )
+                    continue
             out.append(a)
         return out
 
