@@ -52,7 +52,10 @@ class FieldRef:
     for C3D. ``field``: dotted path with ``[i]`` indexes (``wrench.force.z``, ``position[0]``),
     a struct field, a column label, or a C3D label with component (``RKneeAngles[0]``).
     ``key``: for JointState-style messages, select the array element whose entry in the parallel
-    ``name`` list equals ``key``.
+    string list (``name``, ``joint_names``, ``names``; beside the field or in an enclosing
+    message) equals ``key``. ROS fields may also select an array element by a string field,
+    ``transforms[child_frame_id=base_link].transform.translation.x``, and expand trajectory
+    points into samples by their ``time_from_start``, ``points[*].positions``.
     """
 
     topic: str

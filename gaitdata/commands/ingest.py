@@ -28,8 +28,15 @@ example mapping (mapping.toml):
   [features.action]
   stiffness = { topic = "/impedance", field = "data[0]", interp = "hold" }
 
+  [features."observation.state_fsm"]
+  state = { topic = "/fsm", field = "state", dtype = "int64" }
+
   [events]                          # per-frame bool features events.<name> + exact times
   heel_strike = { topic = "/fsm", field = "heel_strike", kind = "flag" }
+
+  [fsm]                             # the controller's own state codes (default STF=0 … SWE=3)
+  feature = "observation.state_fsm"
+  codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }
 
   # non-ROS files (MATLAB, CSV): the file-level time base
   # [time]
@@ -37,9 +44,22 @@ example mapping (mapping.toml):
   # field = "time_out"
   # unit = "s"                      # s | ms | us | ns
 
-dimension keys: topic, field, key (JointState-style name match), unit, scale, offset (applied
-after interpolation: value * scale + offset), interp (linear | hold | nearest; default linear for
-floats, hold for int64/bool), dtype (float32 default | float64 | int64 | bool; or per feature).
+dimension keys: topic, field, key (the element whose entry in a parallel string list — name,
+joint_names — equals it), unit, scale, offset (applied after interpolation: value * scale +
+offset), interp (linear | hold | nearest; default linear for floats, hold for int64/bool), dtype
+(float32 default | float64 | int64 | bool; or per feature).
+
+field paths: dotted names with [i] indexes (wrench.force.z, data[0]); name[field=value] picks the
+array element whose string field equals value, e.g. /tf
+"transforms[child_frame_id=base_link].transform.translation.x" (a message without it gives no
+sample); points[*].positions expands a trajectory (JointTrajectory, moveit RobotTrajectory) into
+one sample per point at the message stamp + its time_from_start. MATLAB tables and timetables are
+topics whose columns are fields.
+
+refused (exit 2) rather than written wrong: a joint angle declared rad / deg that turns more than
+once (degrees declared rad), a [time] unit that puts the sample rate 10x or more away from fps
+when another unit fits, a truncated bag without --salvage (with it: every complete chunk is kept
+and what was lost is said).
 
 examples:
   gait ingest session_*.mcap --mapping datasets/knee/mapping.toml --out data/knee
