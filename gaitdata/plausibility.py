@@ -6,7 +6,8 @@ check returns one line per problem (the ingest raises them as one :class:`Mappin
 - **angles**: a dimension declared ``unit = "rad"`` (or ``"deg"``) whose name, field or key names
   a joint angle (``knee``, ``hip``, ``ankle``, ``angle``, ``flexion`` …) must stay within one turn
   (|value| ≤ 2π rad, 360°) after ``scale`` and ``offset``: a knee angle left in degrees but
-  declared ``rad`` runs to 66 "rad" and is refused, naming the scale that converts it;
+  declared ``rad`` runs to 66 "rad" and is refused, naming the scale that converts it (a
+  monotonic series is a cumulative angle, such as an oscillator's phase, and passes);
 - **time base**: for files whose time base the mapping declares (MATLAB, tables), the sample rate
   the ``[time] unit`` implies is compared with ``fps``: when it is 10× or more away from ``fps``
   and another time unit would bring it within 10×, the unit is wrong (a seconds vector declared
@@ -77,6 +78,9 @@ def check_angles(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
             ext = _robust_extremes(v)
             if ext is None or max(abs(ext[0]), abs(ext[1])) <= _TURN[unit]:
                 continue
+            d = np.diff(v[np.isfinite(v)])
+            if d.size and (np.all(d >= 0) or np.all(d <= 0)):
+                continue  # a cumulative (unwrapped) angle, e.g. an oscillator's phase
             lo, hi = ext
             if unit == "rad":
                 fix = (f"if it is in degrees, add scale = {math.pi / 180.0!r} (π/180) to convert "

@@ -80,3 +80,20 @@ def test_inspect_shows_min_max(tmp_path: Path, run_gait) -> None:  # type: ignor
     status, out, _ = run_gait("inspect", _mat(tmp_path))
     assert any(line.strip().startswith("knee") and "max 65.4" in line
                for line in out.splitlines())
+
+
+def test_cumulative_phase_angle_passes(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    t = np.arange(1000) / RATE
+    mat = tmp_path / "phase.mat"
+    scipy.io.savemat(mat, {"Log": {"time": t.reshape(-1, 1),
+                                   "phase": (2 * np.pi * 0.9 * t).reshape(-1, 1)}})
+    m = write_toml(tmp_path / "m.toml", """
+fps = 100
+[time]
+topic = "Log"
+field = "time"
+[features."observation.state"]
+phase_angle = { topic = "Log", field = "phase", unit = "rad" }
+""")
+    status, _, err = run_gait("ingest", mat, "--mapping", m, "--out", tmp_path / "ds")
+    assert status == 0, err
