@@ -30,6 +30,7 @@ __all__ = [
     "ANGLE_WORDS",
     "GAP_FACTOR",
     "check_angles",
+    "check_fsm_codes",
     "check_time_rates",
     "implausible_units",
     "interpolated_gaps",
@@ -148,10 +149,40 @@ def _hz(rate: float) -> str:
     return f"{rate:.4g} Hz"
 
 
+def check_fsm_codes(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """The ``[fsm]`` feature's logged values that are none of its ``codes`` (one line)."""
+    if mapping.fsm is None:
+        return []
+    name = mapping.fsm.feature
+    dims = [
+        (f, d) for f in mapping.features.values() for d in f.dims
+        if name == f.name or name == f"{f.name}.{d.name}"
+    ]
+    if len(dims) != 1:
+        return []
+    _feat, dim = dims[0]
+    s = rec.series.get(dim.ref)
+    if s is None or s.values.size == 0 or s.values.dtype.kind not in "fiub":
+        return []
+    v = np.asarray(s.values, dtype=np.float64) * dim.scale + dim.offset
+    seen = np.unique(v[np.isfinite(v)])
+    codes = mapping.fsm.as_dict()
+    bad = [x for x in seen.tolist() if x != round(x) or int(x) not in codes]
+    if not bad:
+        return []
+    shown = ", ".join(f"{x:g}" for x in bad[:8]) + (" …" if len(bad) > 8 else "")
+    return [
+        f"{path}: fsm.codes: {dim.ref} ({name}) logs {shown}, which [fsm] codes does not name "
+        f"(codes: {', '.join(str(c) for c in sorted(codes))}); add them (\"none\" for states "
+        "outside the gait phases)"
+    ]
+
+
 def implausible_units(path: Path, rec: Recording, mapping: Mapping, fmt: str) -> list[str]:
     """Every unit problem of one read source (``fmt`` the reader module: ``matlab``, ``table``
-    get the time-base check, every format the angle check)."""
-    problems = check_angles(path, rec, mapping)
+    get the time-base check, every format the angle check), and logged FSM states that the
+    mapping's ``[fsm] codes`` do not name."""
+    problems = check_angles(path, rec, mapping) + check_fsm_codes(path, rec, mapping)
     if fmt in ("matlab", "table"):
         problems += check_time_rates(path, rec, mapping)
     return problems

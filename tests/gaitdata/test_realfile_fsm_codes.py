@@ -112,3 +112,15 @@ def test_fsm_section_is_validated() -> None:
         "1": "STF", "2": "STE", "3": "SWF", "4": "SWE"}}})
     assert m.fsm is not None and m.fsm.as_dict()[4] == "SWE"
     assert Mapping.from_dict(m.to_dict()) == m
+
+
+def test_codes_the_mapping_does_not_name_are_refused_at_ingest(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    bag, _ = _bag(tmp_path)
+    m = write_toml(tmp_path / "m.toml", MAPPING + """
+[fsm]
+feature = "observation.fsm_state"
+codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE" }
+""")
+    status, _, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")
+    assert status == 2 and not (tmp_path / "ds").exists()
+    assert "logs 0, which [fsm] codes does not name" in err
