@@ -76,6 +76,9 @@ def check_angles(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
             if s is None or s.values.size == 0 or s.values.dtype.kind not in "fiub":
                 continue
             v = np.asarray(s.values, dtype=np.float64) * dim.scale + dim.offset
+            finite = v[np.isfinite(v)]
+            if not finite.size or float(np.abs(finite).max()) <= _TURN[unit]:
+                continue  # the common case, without sorting anything
             ext = _robust_extremes(v)
             if ext is None or max(abs(ext[0]), abs(ext[1])) <= _TURN[unit]:
                 continue
@@ -203,18 +206,26 @@ def interpolated_gaps(
             if dim.interp == "hold" or s is None or s.t_log_ns.size < 3 or str(dim.ref) in seen:
                 continue
             seen.add(str(dim.ref))
-            t = np.sort(s.times(mapping.clock))
+            t = s.times(mapping.clock)
             d = np.diff(t)
+            if np.any(d < 0):  # header stamps need not be in log order
+                t = np.sort(t)
+                d = np.diff(t)
             pos = d[d > 0]
-            if pos.size == 0:
+            if pos.size == 0 or not spans:
                 continue
             limit = max(GAP_FACTOR * float(np.median(pos)), frame_ns)
             idx = np.flatnonzero(d > limit)
-            inside = [int(i) for i in idx
-                      if any(a <= t[i] and t[i + 1] <= b for a, b in spans)]
-            if not inside:
+            starts = np.asarray([a for a, _ in spans], dtype=np.int64)
+            ends = np.asarray([b for _, b in spans], dtype=np.int64)
+            order = np.argsort(starts)
+            starts, ends = starts[order], ends[order]
+            k = np.searchsorted(starts, t[idx], side="right") - 1  # the span a gap starts in
+            ok = (k >= 0) & (t[idx + 1] <= ends[np.clip(k, 0, None)])
+            inside = idx[ok]
+            if inside.size == 0:
                 continue
-            longest = max(inside, key=lambda i: int(d[i]))
+            longest = int(inside[np.argmax(d[inside])])
             t0 = min(a for a, _ in spans)
             out.append(
                 f"{path}: {key_path('features', feat.name, dim.name)}: {dim.ref} has "
