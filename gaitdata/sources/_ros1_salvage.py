@@ -167,6 +167,7 @@ class Salvaged:
     lost_bytes: int | None = None
     index_only: bool = False
     cut_chunk: bool = False
+    kept_bytes: int = 0  # bytes of the complete chunk records (for a lost-duration estimate)
 
 
 def _scan_chunk(raw: bytes, out: Salvaged, keep: bool) -> list[int]:
@@ -206,7 +207,7 @@ def salvage_ros1(path: Path) -> Salvaged:
         return out
     index_pos = 0
     end = len(MAGIC)  # the end of the last complete record
-    for _pos, hdr, data, ok, rec_end in _records(buf, len(MAGIC)):
+    for pos, hdr, data, ok, rec_end in _records(buf, len(MAGIC)):
         op = hdr.get("op", b"\0")[:1]
         if op == bytes([_OP_HEADER]) and len(hdr.get("index_pos", b"")) == 8:
             (index_pos,) = struct.unpack("<Q", hdr["index_pos"])
@@ -234,6 +235,9 @@ def salvage_ros1(path: Path) -> Salvaged:
                     out.lost_span = (min(times), max(times))
                 break
             out.chunks += 1
+            out.kept_bytes += rec_end - pos
+        elif op == b"\x04" and ok:  # index records of the kept chunks: part of the data rate
+            out.kept_bytes += rec_end - pos
         if not ok:
             break
         end = rec_end
@@ -279,7 +283,11 @@ def salvaged_backend(path: Path, why: str | None) -> Backend:
         elif s.cut_chunk:
             parts.append("the cut-off chunk (too little of it left to count its messages)")
         if s.lost_bytes is not None:
-            parts.append(f"{s.lost_bytes} bytes of recorded chunks")
+            est = ""
+            if s.kept_bytes and last > first:  # at the data rate of what was kept
+                lost_s = s.lost_bytes / s.kept_bytes * (last - first) / 1e9
+                est = f" (≈ {lost_s:.1f} s of recording)"
+            parts.append(f"{s.lost_bytes} bytes of recorded chunks{est}")
         else:
             parts.append("the bag was never closed: how long it went on is unknown")
         lost = "lost " + "; ".join(parts)

@@ -84,6 +84,10 @@ def test_truncated_bag_salvaged_with_what_was_lost(tmp_path: Path, run_gait) -> 
         assert 0.4 * N < x.size < 0.7 * N
         kept = int(warn[0].split("salvaged ")[1].split(" messages")[0])
         assert kept >= x.size
+        # the lost duration, estimated from the kept data rate, is close to the truth
+        estimate = float(warn[0].split("≈ ")[1].split(" s")[0])
+        truth = (N - kept) / 100.0
+        assert abs(estimate - truth) <= 0.1 * truth + 0.2
         if compression is None:  # cut inside a plain chunk: what it held is counted
             lost = int(warn[0].split("at least ")[1].split(" message")[0])
             assert kept + lost <= N and lost > 0
