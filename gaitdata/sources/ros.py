@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import re
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -528,9 +529,15 @@ class RosReader:
         out = []
         done: set[tuple[str, str, str]] = set()
         order = {k: i for i, k in enumerate(IDENTIFYING)}
-        items = sorted(self._idents.items(),
-                       key=lambda kv: (kv[0][0], kv[0][1], order[kv[0][2].rsplit("].", 1)[1]]))
+        items = sorted(
+            self._idents.items(),
+            key=lambda kv: (kv[0][0], kv[0][1], order.get(kv[0][2].rsplit("].", 1)[-1], -1)),
+        )
         for (topic, fld, spath), values in items:
+            if "#" in spath:
+                if len(values) > 1:
+                    out.append(self._order_warning(topic, fld, spath, values))
+                continue
             prefix, key = spath.rsplit("].", 1)
             if len(values) < 2 or (topic, fld, prefix) in done:
                 continue
@@ -546,6 +553,19 @@ class RosReader:
                 f'one by name, e.g. field = "{example}"'
             )
         return out
+
+    def _order_warning(self, topic: str, fld: str, spath: str, values: set[str]) -> str:
+        """``position[1]`` whose ``name[1]`` changes between messages: it mixes joints."""
+        lst, _i = spath.split("#", 1)
+        m = _FLAT_INDEX.match(fld)
+        array = (m.group(1) + m.group(2)) if m is not None else fld
+        names = sorted(values)
+        shown = ", ".join(names[:6]) + (" …" if len(names) > 6 else "")
+        return (
+            f"{self.path}: {topic}:{fld}: the element at this index is not always the same: "
+            f"{lst} names it {shown} in different messages, so the series mixes them; select "
+            f'one by name, e.g. field = "{array}", key = "{names[0]}"'
+        )
 
     def _validate(self, backend: Backend, refs: list[FieldRef]) -> list[str]:
         problems: list[str] = []
@@ -815,6 +835,7 @@ class RosReader:
                     continue
                 if r.key is None:
                     watch += _identifying(layout, r, canon)
+                    watch += _listed(layout, raws[int(remaining[0])], r, canon, cdr=cdr)
                     leaf[r] = canon if canon in layout.leaves else None
                     continue
                 parent = canon[
@@ -877,6 +898,10 @@ class RosReader:
             r: [p + k for p in element_prefixes(r.field) for k in IDENTIFYING]
             for r in wanted if r not in sels and r.key is None and "[" in r.field
         }
+        listed = {
+            r: m for r in wanted
+            if r not in sels and r.key is None and (m := _FLAT_INDEX.match(r.field)) is not None
+        }
         picked: dict[FieldRef, list[Any]] = {r: [] for r in wanted}
         got: dict[FieldRef, list[int]] = {r: [] for r in wanted}
         for i in rows:
@@ -888,6 +913,16 @@ class RosReader:
                     f"{self.path}: topic {topic}: message {int(i)} cannot be decoded as "
                     f"{meta.msgtype}: {err}"
                 ) from err
+            for r, m in listed.items():
+                for cand in KEY_LISTS:
+                    try:
+                        names = _get(msg, parse_path(m.group(1) + cand))
+                        name = names[int(m.group(3))]
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    key = (topic, r.field, f"{m.group(1)}{cand}#{m.group(3)}")
+                    self._idents.setdefault(key, set()).add(str(name))
+                    break
             for r in wanted:
                 for spath in watch.get(r, ()):
                     try:
@@ -943,6 +978,37 @@ def _selected_leaf(layout: Layout, sel: Selector, same: list[tuple[int, int]]) -
                 break
         i += 1
     return found
+
+
+_FLAT_INDEX = re.compile(r"^((?:.*\.)?)([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]$")
+"""A positional index into a flat array: ``position[1]`` -> (parent ``""``, ``position``, 1)."""
+
+
+def _listed(
+    layout: Layout, raw: bytes, ref: FieldRef, canon: str, *, cdr: bool
+) -> list[tuple[FieldRef, str, tuple[int, int]]]:
+    """For ``position[i]`` beside a parallel string list (``name`` …): the byte range of that
+    list's entry ``i`` in ``layout`` (watched, so a changing element order is reported)."""
+    m = _FLAT_INDEX.match(canon)
+    if m is None:
+        return []
+    parent, i = m.group(1), int(m.group(3))
+    for cand in KEY_LISTS:
+        hit = layout.strings.get(parent + cand)
+        if hit is None:
+            continue
+        start, _end, values = hit
+        if i >= len(values):
+            return []
+        pos = start
+        for k in range(i + 1):  # strings: uint32 length, text (CDR: NUL, 4-byte aligned)
+            if cdr and k:
+                pos += (-(pos - 4)) % 4
+            (n,) = struct.unpack_from("<I", raw, pos)
+            if k == i:
+                return [(ref, f"{parent}{cand}#{i}", (pos, pos + 4 + n))]
+            pos += 4 + n
+    return []
 
 
 def _identifying(

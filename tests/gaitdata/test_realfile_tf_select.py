@@ -113,3 +113,39 @@ b = { topic = "/tf", field = "transforms[child_frame_id=].transform.translation.
     assert "'frame' is not a string field of geometry_msgs/msg/TransformStamped" in lines[0]
     assert "child_frame_id" in lines[0]  # the string fields it does have
     assert "needs an array before it and a value" in lines[1]
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_joint_order_change_under_a_positional_index(tmp_path: Path, run_gait, fmt: str) -> None:  # type: ignore[no-untyped-def]
+    """/joint_states from two publishers (an arm and a gripper driver, say) list their joints in
+    different orders: position[0] mixes them and is warned about; key picks by name."""
+    ros1 = fmt == "ros1"
+    ts = std1 if ros1 else std
+    T = ts.types
+    msgs = []
+    for k in range(200):
+        t = T0 + k * 10_000_000
+        names = ["knee", "hip"] if k % 2 == 0 else ["hip", "knee"]
+        vals = {"knee": 0.5 + k * 0.001, "hip": -0.25}
+        stamp = T["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+        hdr = (T["std_msgs/msg/Header"](seq=k, stamp=stamp, frame_id="") if ros1
+               else T["std_msgs/msg/Header"](stamp=stamp, frame_id=""))
+        msgs.append((t, T["sensor_msgs/msg/JointState"](
+            header=hdr, name=names, position=np.array([vals[n] for n in names]),
+            velocity=np.zeros(2), effort=np.zeros(2))))
+    topics = {"/joint_states": ("sensor_msgs/msg/JointState", msgs)}
+    bag = (write_ros1(tmp_path / "j.bag", topics) if ros1
+           else write_ros2_mcap(tmp_path / "j", topics))
+    m = write_toml(tmp_path / "m.toml", """
+fps = 100
+[features."observation.state"]
+first = { topic = "/joint_states", field = "position[0]", unit = "rad" }
+knee = { topic = "/joint_states", field = "position", key = "knee", unit = "rad" }
+""")
+    status, out, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds", "--json")
+    assert status == 0, err
+    hits = [w for w in json.loads(out)["warnings"] if "not always the same" in w]
+    assert len(hits) == 1 and "position[0]" in hits[0] and "name names it hip, knee" in hits[0]
+    assert 'field = "position", key = "hip"' in hits[0]
+    x = np.asarray(Dataset.open(tmp_path / "ds").to_numpy("observation.state"))
+    np.testing.assert_allclose(x[:, 1], 0.5 + np.arange(x.shape[0]) * 0.001, atol=1e-6)
