@@ -30,6 +30,7 @@ __all__ = [
     "ANGLE_WORDS",
     "GAP_FACTOR",
     "check_angles",
+    "check_float32_range",
     "check_fsm_codes",
     "check_time_rates",
     "implausible_units",
@@ -181,11 +182,39 @@ def check_fsm_codes(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
     ]
 
 
+def check_float32_range(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
+    """float32 dimensions whose finite values (after scale/offset) overflow float32 (they would
+    be written as ±inf)."""
+    limit = float(np.finfo(np.float32).max)
+    out = []
+    for feat in mapping.features.values():
+        if feat.dtype != "float32":
+            continue
+        for dim in feat.dims:
+            s = rec.series.get(dim.ref)
+            if s is None or s.values.size == 0 or s.values.dtype.kind not in "fiu":
+                continue
+            v = np.asarray(s.values, dtype=np.float64) * dim.scale + dim.offset
+            big = np.isfinite(v) & (np.abs(v) > limit)
+            if big.any():
+                out.append(
+                    f"{path}: {key_path('features', feat.name, dim.name)}: {dim.ref} holds "
+                    f"{int(big.sum())} value(s) beyond the float32 range (up to "
+                    f"{float(np.abs(v[big]).max()):.3g}); they would be written as inf: use "
+                    'dtype = "float64" or a scale'
+                )
+    return out
+
+
 def implausible_units(path: Path, rec: Recording, mapping: Mapping, fmt: str) -> list[str]:
     """Every unit problem of one read source (``fmt`` the reader module: ``matlab``, ``table``
     get the time-base check, every format the angle check), and logged FSM states that the
     mapping's ``[fsm] codes`` do not name."""
-    problems = check_angles(path, rec, mapping) + check_fsm_codes(path, rec, mapping)
+    problems = [
+        *check_angles(path, rec, mapping),
+        *check_fsm_codes(path, rec, mapping),
+        *check_float32_range(path, rec, mapping),
+    ]
     if fmt in ("matlab", "table"):
         problems += check_time_rates(path, rec, mapping)
     return problems

@@ -97,3 +97,19 @@ phase_angle = { topic = "Log", field = "phase", unit = "rad" }
 """)
     status, _, err = run_gait("ingest", mat, "--mapping", m, "--out", tmp_path / "ds")
     assert status == 0, err
+
+
+def test_values_beyond_float32_are_refused(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    t = np.arange(500) / RATE
+    mat = tmp_path / "big.mat"
+    scipy.io.savemat(mat, {"Log": {"time": t.reshape(-1, 1), "x": np.full((500, 1), 1e39)}})
+    m = write_toml(tmp_path / "m.toml", """
+fps = 100
+[time]
+topic = "Log"
+field = "time"
+[features."observation.state"]
+x = { topic = "Log", field = "x" }
+""")
+    status, _, err = run_gait("ingest", mat, "--mapping", m, "--out", tmp_path / "ds")
+    assert status == 2 and "beyond the float32 range" in err and "float64" in err
