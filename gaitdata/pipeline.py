@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
+from gaitdata.plausibility import implausible_units, interpolated_gaps
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 from gaitdata.util import to_jsonable
@@ -198,6 +199,9 @@ def process_file(
         raise annotated from err
     except Exception as err:  # a reader failing on a file it accepted: still one line for the user
         raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    bad_units = implausible_units(p, rec, mapping, reader_module(p))
+    if bad_units:  # a unit that cannot be right: refuse rather than write wrong numbers
+        raise MappingError(bad_units)
     mapped = set(mapping.field_refs())
     for ev in own_flags:
         ref = FieldRef(ev.topic, ev.field)
@@ -207,6 +211,8 @@ def process_file(
             del rec.series[ref]
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     result = align(rec, mapping)
+    spans = [(e.start_ns, e.end_ns) for e in result.episodes]
+    unit_hints += interpolated_gaps(p, rec, mapping, spans)  # silent interpolation, said
     return FileResult(
         path=str(p),
         format=rec.format,
@@ -491,7 +497,7 @@ def _episode_metadata(
             "source": info.path,
             "source_sha256": info.sha256,
             "format": res.format,
-            "clock": mapping.clock,
+            "clock": mapping.clock if res.format in ("ros1", "ros2", "mcap") else "file",
             "start_ns": ep.start_ns,
             "span_ns": [ep.start_ns, ep.end_ns],
             "clock_epoch": ep.epoch,
@@ -544,7 +550,7 @@ def ingest_with_summary(
         )
     if exists and not append:
         raise ConfigError(
-            f"{out_p}: already exists; pass --append (append=True) to add episodes to it, "
+            f"{out_p}: already exists; pass append=True to add episodes to it, "
             "or choose a new output folder"
         )
     if exists and not (out_p / "meta" / "info.json").is_file():
@@ -583,6 +589,7 @@ def ingest_with_summary(
             mode="append" if exists else "create",
             gaitdata_meta=gaitdata_meta,
         ) as writer:
+            summary.warnings.extend(getattr(writer, "stale_removed", []))
             why_empty: list[str] = []  # per file without episodes: why
             for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
                 frames = 0

@@ -62,6 +62,7 @@ from gaitdata.lerobot._format import (
     json_default,
     next_chunk_file,
 )
+from gaitdata.lerobot._staging import remove_stale, staging_name
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
 from gaitdata.util import VERSION, atomic_write
 
@@ -196,7 +197,8 @@ class DatasetWriter:
                 )
         elif not self.root.is_dir():
             raise ConfigError(f"{self.root}: no dataset to append to; use mode='create'")
-        tmp = parent / f".{self.root.name}.gaitdata-tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        self.stale_removed: list[str] = remove_stale(self.root)  # a killed writer's litter
+        tmp = parent / staging_name(self.root)
         try:
             parent.mkdir(parents=True, exist_ok=True)
             tmp.mkdir()

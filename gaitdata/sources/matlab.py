@@ -68,6 +68,7 @@ from gaitdata.sources._lab_common import (
     guess_time_unit,
     is_time_like,
     parse_index,
+    read_noting_salvage,
     rising_edges_ns,
     samples_to_ns,
     time_to_ns,
@@ -388,6 +389,18 @@ class MatReader:
         events: list[EventSpec] | tuple[EventSpec, ...] = (),
         salvage: bool = False,
     ) -> Recording:
+        """The reader contract's ``read``; ``salvage`` cannot help a MATLAB file and says so."""
+        return read_noting_salvage(
+            self.path, "MATLAB", salvage, lambda: self._read(fields, time=time, events=events)
+        )
+
+    def _read(
+        self,
+        fields: list[FieldRef] | None = None,
+        *,
+        time: TimeSpec | None = None,
+        events: list[EventSpec] | tuple[EventSpec, ...] = (),
+    ) -> Recording:
         """Read ``fields`` (every numeric series with a time base when ``None``).
 
         Every request is validated first; all problems are raised together as one
@@ -400,12 +413,9 @@ class MatReader:
         if fields is None:
             fields = self._all_fields(time)
         refs = [(str(f), f.topic, f.field, f.key) for f in fields]
-        for e in events:
-            if e.kind != "flag":
-                problems.add(
-                    f"{self.path}: [events] {e.name}: kind {e.kind!r}: MAT files log flags; "
-                    'use kind = "flag" (rising edges, nonzero is true)'
-                )
+        tevents = [e for e in events if e.kind == "time"]
+        events = [e for e in events if e.kind != "time"]
+        tplan = self._plan_event_times(tevents, problems)
         erefs: list[tuple[str, str, str, str | None]] = [
             (f"[events] {e.name}", e.topic, e.field, None) for e in events
         ]
@@ -435,6 +445,10 @@ class MatReader:
                 unit=units.get((a.struct, a.name)),
             )
         found: dict[str, NDArray[np.int64]] = {}
+        for e, a in zip(tevents, tplan, strict=True):
+            v = np.asarray(a.loader(), dtype=np.float64).reshape(-1)
+            unit = time.unit if time is not None else guess_time_unit(a.name)
+            found[e.name] = np.sort(time_to_ns(v[np.isfinite(v)], unit, f"{self.path}: {a.where}"))
         for e, (_, a, idx, tdesc, ta, unit, n) in zip(events, eplan, strict=True):
             n_time = _Layout(ta, None).n if ta is not None else None
             t_flag = times(tdesc, ta, unit, n)
@@ -456,6 +470,37 @@ class MatReader:
             metadata={"mat_version": tree.version, **self._parameters()},
             warnings=warnings,
         )
+
+    def _plan_event_times(self, events: list[EventSpec], problems: Problems) -> list[MatArray]:
+        """``kind = "time"`` events: each a numeric vector (or scalar, or empty) of event times in
+        the ``[time]`` unit, on the file's time base (NaN entries, MATLAB's padding, are
+        skipped)."""
+        out: list[MatArray] = []
+        for e in events:
+            what = f"[events] {e.name}"
+            a = self._find(e.topic, e.field, problems, what)
+            if a is None:
+                continue
+            kind = _Layout(a, None).kind
+            if kind not in ("vector", "scalar", "empty") or not (a.numeric or kind == "empty"):
+                problems.add(
+                    f"{self.path}: {what}: {a.where} is {a.mclass} {_dims(a.shape)}; kind = "
+                    '"time" needs a numeric vector of event times (kind = "flag" for a per-sample '
+                    "flag)"
+                )
+                continue
+            if kind != "empty":
+                v = np.asarray(a.loader()).reshape(-1)
+                flags = a.mclass == "logical" or (v.size >= 3 and np.isin(v, (0, 1)).all())
+                if flags:
+                    problems.add(
+                        f"{self.path}: {what}: kind 'time' but {a.where} holds only 0/1 values "
+                        f"({a.mclass} {_dims(a.shape)}): a per-sample flag, not event times; use "
+                        'kind = "flag"'
+                    )
+                    continue
+            out.append(a)
+        return out
 
     def _parameters(self) -> dict[str, Any]:
         """Scalars, short vectors (≤ 16 values) and text of the file, for the episode metadata:
@@ -533,17 +578,23 @@ class MatReader:
         step_s = 1.0 / rate
         out = []
         for p in self.tree.structs.get(topic, []):
-            if not p.numeric or _Layout(p, None).kind != "scalar":
+            kind = _Layout(p, None).kind if p.numeric else "none"
+            if kind not in ("scalar", "vector"):
                 continue
-            v = float(np.asarray(p.loader()).reshape(-1)[0])
+            raw = np.asarray(p.loader(), dtype=np.float64).reshape(-1)
+            raw = raw[np.isfinite(raw) & (raw > 0)]
+            if raw.size == 0:
+                continue
+            v = float(np.median(raw))  # a per-sample dt / rate array: its median, like a scalar
+            each = "" if kind == "scalar" else f" (median of {raw.size} per-sample values)"
             low = p.name.lower()
             if low in _PERIOD_NAMES and v > 0:
                 # a period in the time vector's unit or in seconds
                 candidates = [v * TIME_UNITS_NS.get(unit, 1) / 1e9, v]
-                label = f"sample period {p.where} = {v:g}"
+                label = f"sample period {p.where} = {v:g}{each}"
             elif low in _RATE_NAMES and v > 0:
                 candidates = [1.0 / v]
-                label = f"sample rate {p.where} = {v:g} Hz"
+                label = f"sample rate {p.where} = {v:g} Hz{each}"
             else:
                 continue
             if all(abs(c - step_s) > 0.01 * step_s for c in candidates):
@@ -584,9 +635,12 @@ class MatReader:
             fields: list[str] = []
             notes: list[str] = []
             lengths: list[int] = []
+            ranges: dict[str, tuple[float, float]] = {}
             for a in arrays:
                 lay = _Layout(a, n_time)
                 desc = f"{a.name}: {a.mclass} {_dims(a.shape)}"
+                if lay.kind in ("vector", "matrix"):
+                    ranges.update(_ranges(a, lay))
                 if lay.kind == "vector":
                     fields.append(a.name)
                     lengths.append(lay.n)
@@ -655,7 +709,7 @@ class MatReader:
             streams.append(
                 StreamInfo(
                     name=s,
-                    type=f"MATLAB struct (v{tree.version})"
+                    type=f"MATLAB {tree.kinds.get(s, 'struct')} (v{tree.version})"
                     if s
                     else f"MATLAB variables (v{tree.version})",
                     count=count,
@@ -665,6 +719,7 @@ class MatReader:
                     end_ns=end,
                     units={a: u for (st, a), u in units.items() if st == s},
                     notes=notes,
+                    ranges=ranges,
                 )
             )
         clocks: dict[str, str] = {}
@@ -705,6 +760,27 @@ class MatReader:
         if tree is not None and hasattr(tree, "_h5"):
             tree._h5.close()
         self._tree = None
+
+
+def _ranges(a: MatArray, lay: _Layout) -> dict[str, tuple[float, float]]:
+    """(min, max) of the finite values of a vector, or of each channel of a matrix."""
+    try:
+        arr = np.asarray(a.loader(), dtype=np.float64)
+    except (TypeError, ValueError):
+        return {}
+    out: dict[str, tuple[float, float]] = {}
+    if lay.kind == "vector":
+        cols = {a.name: arr.reshape(-1)}
+    else:
+        cols = {
+            f"{a.name}[{j}]": (arr[:, j] if lay.axis == 0 else arr[j, :])
+            for j in range(min(lay.k, _MAX_LISTED_COLUMNS))
+        }
+    for name, v in cols.items():
+        f = v[np.isfinite(v)]
+        if f.size:
+            out[name] = (float(f.min()), float(f.max()))
+    return out
 
 
 def open(path: Path, *, msg_dir: Path | None = None) -> MatReader:

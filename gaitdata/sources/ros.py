@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import re
+import struct
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +44,7 @@ from gaitdata.recording import (
     StreamInfo,
     TimeSpec,
 )
+from gaitdata.sources._ros1_salvage import truncation
 from gaitdata.sources._ros_backends import Backend, open_backend
 from gaitdata.sources._ros_layout import (
     Layout,
@@ -51,6 +53,20 @@ from gaitdata.sources._ros_layout import (
     conforming_mask,
     parse_path,
     walk,
+)
+from gaitdata.sources._ros_select import (
+    EXPAND,
+    IDENTIFYING,
+    KEY_LISTS,
+    Selector,
+    check_expand,
+    check_selector,
+    duration_ns,
+    element_prefixes,
+    key_list_path,
+    parse_selector,
+    select,
+    split_expand,
 )
 from gaitdata.sources._ros_types import (
     build_typestore,
@@ -188,15 +204,20 @@ class RosReader:
         try:
             self._backend = open_backend(self.path)
         except SourceError as err:
-            if self.path.suffix.lower() not in (".mcap", ".db3") and not self.path.is_dir():
+            suffix = self.path.suffix.lower()
+            cut_bag = suffix == ".bag" and truncation(self.path) is not None
+            if suffix not in (".mcap", ".db3") and not cut_bag and not self.path.is_dir():
                 raise
             self._open_error = err  # maybe salvageable: raised by inspect() / read(salvage=False)
         self.format = (
             self._backend.format
             if self._backend
-            else ("mcap" if self.path.suffix == ".mcap" else "ros2")
+            else {".mcap": "mcap", ".bag": "ros1"}.get(self.path.suffix.lower(), "ros2")
         )
         self._types: dict[str, tuple[Any, dict[str, str]]] = {}
+        # (topic, field, identifying string path) -> values seen (positional element indexes)
+        self._idents: dict[tuple[str, str, str], set[str]] = {}
+        self._keylists: dict[FieldRef, str] = {}  # key ref -> path of its string list
 
     # ------------------------------------------------------------------ opening and types
     def _get_backend(self, salvage: bool) -> Backend:
@@ -347,9 +368,21 @@ class RosReader:
             return
         ts = self._typestore(backend, wire)[0]
         info.fields = list_fields(ts, meta.msgtype)
+        for f in info.fields:  # trajectories: points expand into samples by time_from_start
+            arr = f[: -len("[i].time_from_start.sec")]
+            if f.endswith("[i].time_from_start.sec") and any(
+                g.startswith(f"{arr}[i].positions") for g in info.fields
+            ):
+                lst = key_list_path(ts, meta.msgtype, f"{arr}[*].positions")
+                key = f', key = "<one of {lst}>"' if lst else ""
+                info.notes.append(
+                    f'trajectory: field = "{arr}[*].positions"{key} gives one sample per point, at '
+                    "the message stamp + its time_from_start"
+                )
         if not c.raws:
             return
         layout = self._layout(backend, name, c.raws[0])
+        self._sample_ranges(backend, name, layout, c, info)
         lengths: dict[str, int] = {}
         for leaf in layout.leaves:  # arrays of numbers: how many elements [i] can address
             m = _FLAT_ARRAY.match(leaf)
@@ -402,6 +435,31 @@ class RosReader:
                     f"over the first {k} messages"
                 )
 
+    def _sample_ranges(
+        self, backend: Backend, name: str, layout: Layout, c: _Collected, info: StreamInfo
+    ) -> None:
+        """(min, max) of every numeric leaf over the sampled first messages (for the units)."""
+        leaves = [lf for lf in layout.leaves if not lf.startswith("header.stamp")][:MAX_ALL_INDEX]
+        if not leaves:
+            return
+        sample = _Collected(c.t_log_ns[: len(c.raws)], c.raws)
+        try:
+            pieces = self._decode(backend, name, [FieldRef(name, lf) for lf in leaves], sample)
+        except SourceError:
+            return
+        for ref, piece in pieces.items():
+            v = np.asarray(piece.values)
+            f = v[np.isfinite(v)] if v.dtype.kind == "f" else v
+            if f.size and v.dtype.kind in "fiub":
+                lo, hi = float(f.min()), float(f.max())
+                info.ranges[ref.field] = (lo, hi)
+                shown = re.sub(r"\[\d+\]", "[i]", ref.field)  # as `fields` lists arrays
+                if shown != ref.field:
+                    a, b = info.ranges.get(shown, (lo, hi))
+                    info.ranges[shown] = (min(a, lo), max(b, hi))
+        if info.ranges:
+            info.notes.append(f"min/max over the first {len(c.raws)} messages")
+
     # ------------------------------------------------------------------ read
     def read(
         self,
@@ -441,19 +499,73 @@ class RosReader:
         for name in sorted(set(backend.topics) - topics):
             if (err := self._schema_error(backend, name)) is not None:
                 warnings.append(f"{self.path}: skipped topic {name} (not mapped): {err}")
-        by_topic = {t: [r for r in refs if r.topic == t] for t in topics}
+        expand = [r for r in refs if EXPAND in r.field]
+        by_topic = {t: [r for r in refs if r.topic == t and r not in expand] for t in topics}
+        exp_topic = {t: [r for r in expand if r.topic == t] for t in topics}
+        self._idents = {}
         acc = _Accumulator()
+        exp = _Accumulator()
         for topic, c in self._batches(backend, topics):
             acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
+            if exp_topic[topic]:
+                exp.add(topic, self._expand(backend, topic, exp_topic[topic], c), len(c.raws))
         empty = [t for t in sorted(topics) if acc.counts.get(t, 0) == 0]
         if empty:
             raise SourceError(
                 [f"{self.path}: mapped topic {t} has no messages in this file" for t in empty]
             )
-        series, problems = acc.finish(self.path, refs, warnings)
+        series, problems = acc.finish(self.path, [r for r in refs if r not in expand], warnings)
+        more, problems2 = exp.finish(self.path, expand, warnings)
+        series.update(more)
+        problems += problems2
         if problems:
             raise MappingError(problems)
+        warnings.extend(self._ident_warnings())
         return Recording(path=self.path, format=backend.format, series=series, warnings=warnings)
+
+    def _ident_warnings(self) -> list[str]:
+        """One warning per positional array index whose element changed identity (named by the
+        first of :data:`IDENTIFYING` that changed)."""
+        out = []
+        done: set[tuple[str, str, str]] = set()
+        order = {k: i for i, k in enumerate(IDENTIFYING)}
+        items = sorted(
+            self._idents.items(),
+            key=lambda kv: (kv[0][0], kv[0][1], order.get(kv[0][2].rsplit("].", 1)[-1], -1)),
+        )
+        for (topic, fld, spath), values in items:
+            if "#" in spath:
+                if len(values) > 1:
+                    out.append(self._order_warning(topic, fld, spath, values))
+                continue
+            prefix, key = spath.rsplit("].", 1)
+            if len(values) < 2 or (topic, fld, prefix) in done:
+                continue
+            done.add((topic, fld, prefix))
+            array = prefix.rsplit("[", 1)[0]
+            first = sorted(values)
+            shown = ", ".join(first[:6]) + (" …" if len(first) > 6 else "")
+            rest = fld[len(prefix) + 2 :]
+            example = f"{array}[{key}={first[0]}]" + (f".{rest}" if rest else "")
+            out.append(
+                f"{self.path}: {topic}:{fld}: {prefix}] is not always the same element: its "
+                f"{key} takes {len(values)} values ({shown}), so the series mixes them; select "
+                f'one by name, e.g. field = "{example}"'
+            )
+        return out
+
+    def _order_warning(self, topic: str, fld: str, spath: str, values: set[str]) -> str:
+        """``position[1]`` whose ``name[1]`` changes between messages: it mixes joints."""
+        lst, _i = spath.split("#", 1)
+        m = _FLAT_INDEX.match(fld)
+        array = (m.group(1) + m.group(2)) if m is not None else fld
+        names = sorted(values)
+        shown = ", ".join(names[:6]) + (" …" if len(names) > 6 else "")
+        return (
+            f"{self.path}: {topic}:{fld}: the element at this index is not always the same: "
+            f"{lst} names it {shown} in different messages, so the series mixes them; select "
+            f'one by name, e.g. field = "{array}", key = "{names[0]}"'
+        )
 
     def _validate(self, backend: Backend, refs: list[FieldRef]) -> list[str]:
         problems: list[str] = []
@@ -476,7 +588,20 @@ class RosReader:
             if meta.wire == "json":
                 continue  # checked against the first message below
             ts = self._typestore(backend, meta.wire)[0]
-            _dtype, why = check_field(ts, meta.msgtype, ref.field, ref.key)
+            try:
+                sel = parse_selector(ref.field)
+            except ValueError as err:
+                problems.append(f"{self.path}: {ref}: {err}")
+                continue
+            why = check_selector(ts, meta.msgtype, sel) if sel is not None else None
+            if why is None and EXPAND in ref.field:
+                why = check_expand(ts, meta.msgtype, ref.field)
+            if why is None:
+                plain = sel.at(0) if sel is not None else ref.field.replace(EXPAND, "[0]")
+                if ref.key is None:
+                    _dtype, why = check_field(ts, meta.msgtype, plain, None)
+                else:
+                    why = self._check_key(ts, meta.msgtype, ref, plain)
             if why is not None:
                 fields = ", ".join(list_fields(ts, meta.msgtype)) or "(none)"
                 problems.append(
@@ -485,7 +610,9 @@ class RosReader:
             elif ref.key is not None:
                 key_refs.append(ref)
         json_refs = [
-            r for r in refs if r.topic in backend.topics and backend.topics[r.topic].wire == "json"
+            r for r in refs
+            if r.topic in backend.topics and backend.topics[r.topic].wire == "json"
+            and "=" not in r.field  # a selector may match no element of the first message
         ]
         need = {r.topic for r in key_refs + json_refs}
         first = self._first_messages(backend, need)
@@ -495,16 +622,16 @@ class RosReader:
                 continue  # reported as "no messages" when read
             try:
                 msg = self._deserialize(backend, ref.topic, raw)
-                tokens = parse_path(ref.field)
                 if ref.key is not None:
-                    names = list(_get(msg, [*tokens[:-1], ("name", [])]))
+                    lst = self._keylists.get(ref, "name")
+                    names = list(_get(msg, parse_path(lst)))
                     if ref.key not in names:
                         problems.append(
                             f"{self.path}: {ref}: key {ref.key!r} is not in the message's "
-                            f"name list {names}"
+                            f"{lst.rsplit('.', 1)[-1]} list {names}"
                         )
                 else:
-                    value = _get(msg, tokens)
+                    value = _get(msg, parse_path(ref.field))
                     if not isinstance(value, bool | int | float):
                         problems.append(
                             f"{self.path}: {ref}: not a number in the first message ({value!r:.60})"
@@ -519,6 +646,81 @@ class RosReader:
                     f"{self.path}: topic {ref.topic}: cannot decode its first message: {err}"
                 )
         return problems
+
+    def _check_key(self, ts: Any, msgtype: str, ref: FieldRef, plain: str) -> str | None:
+        """What is wrong with ``ref``'s key (``None``: it fits, its string list is remembered):
+        the field must be a numeric array and a string list (:data:`KEY_LISTS`) must sit
+        beside it or in an enclosing message."""
+        _dtype, why = check_field(ts, msgtype, plain + "[0]", None)
+        if why is not None:
+            return f"key needs a numeric array field, {ref.field} is not one ({why})"
+        lst = key_list_path(ts, msgtype, ref.field)
+        if lst is None:
+            return (f"key needs a parallel string list ({', '.join(KEY_LISTS)}) beside "
+                    f"{ref.field} or in an enclosing message; {msgtype} has none")
+        self._keylists[ref] = lst
+        return None
+
+    def _expand(
+        self, backend: Backend, topic: str, refs: list[FieldRef], c: _Collected
+    ) -> dict[FieldRef, _Piece]:
+        """Trajectory fields (``points[*].positions``): one sample per point of every message, at
+        the message's log time (and header stamp, where every message sets one) + the point's
+        ``time_from_start``."""
+        meta = backend.topics[topic]
+        got: dict[FieldRef, tuple[list[int], list[int], list[Any]]] = {
+            r: ([], [], []) for r in refs
+        }
+        stamped = {r: True for r in refs}
+        for i, raw in enumerate(c.raws):
+            try:
+                msg = self._deserialize(backend, topic, raw)
+            except Exception as err:  # rosbags / json raise many kinds
+                raise SourceError(
+                    f"{self.path}: topic {topic}: message {i} cannot be decoded as "
+                    f"{meta.msgtype}: {err}"
+                ) from err
+            for r in refs:
+                array, rest = split_expand(r.field)
+                stamp = 0
+                try:  # the header of the trajectory holding the points (moveit nests it)
+                    parent = array.rsplit(".", 1)[0] + "." if "." in array else ""
+                    stamp = duration_ns(_get(msg, parse_path(parent + "header.stamp")))
+                except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                    pass
+                stamped[r] = stamped[r] and stamp != 0
+                try:
+                    points = _get(msg, parse_path(array))
+                    names = (list(_get(msg, parse_path(self._keylists[r])))
+                             if r.key is not None else None)
+                    col = names.index(r.key) if names is not None and r.key in names else None
+                except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                    continue
+                if r.key is not None and col is None:
+                    continue
+                t_log, t_hdr, vals = got[r]
+                for p in points:
+                    try:
+                        v = _get(p, parse_path(rest)) if rest else p
+                        if col is not None:
+                            v = v[col]
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    if not isinstance(v, bool | int | float | np.generic):
+                        continue
+                    dt = duration_ns(p.time_from_start)
+                    t_log.append(c.t_log_ns[i] + dt)
+                    t_hdr.append(stamp + dt)
+                    vals.append(v)
+        out: dict[FieldRef, _Piece] = {}
+        for r, (t_log, t_hdr, vals) in got.items():
+            if vals:
+                out[r] = _Piece(
+                    np.asarray(t_log, dtype=np.int64),
+                    np.asarray(vals),
+                    np.asarray(t_hdr, dtype=np.int64) if stamped[r] else None,
+                )
+        return out
 
     def _read_all(self, backend: Backend, warnings: list[str]) -> Recording:
         topics: set[str] = set()
@@ -616,16 +818,24 @@ class RosReader:
         n = len(raws)
         lengths = np.fromiter(map(len, raws), dtype=np.int64, count=n)
         remaining = np.arange(n)
-        tokens = {r: parse_path(r.field) for r in wanted}
+        sels = {r: sel for r in wanted if (sel := parse_selector(r.field)) is not None}
+        tokens = {r: parse_path(sels[r].at(0) if r in sels else r.field) for r in wanted}
         for _ in range(MAX_LAYOUTS):
             if not remaining.size:
                 break
             layout = self._layout(backend, topic, raws[int(remaining[0])])
             leaf: dict[FieldRef, str | None] = {}
             exact: tuple[int, int] | None = None
+            same: list[tuple[int, int]] = []  # byte ranges the selectors' strings occupy
+            watch: list[tuple[FieldRef, str, tuple[int, int]]] = []
             for r in wanted:
                 canon = ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens[r])
+                if r in sels:
+                    leaf[r] = _selected_leaf(layout, sels[r], same)
+                    continue
                 if r.key is None:
+                    watch += _identifying(layout, r, canon)
+                    watch += _listed(layout, raws[int(remaining[0])], r, canon, cdr=cdr)
                     leaf[r] = canon if canon in layout.leaves else None
                     continue
                 parent = canon[
@@ -633,7 +843,7 @@ class RosReader:
                     - len(tokens[r][-1][0])
                     - sum(len(f"[{i}]") for i in tokens[r][-1][1])
                 ]
-                names = layout.strings.get(parent + "name")
+                names = layout.strings.get(self._keylists.get(r, parent + "name"))
                 if names is None or r.key not in names[2]:
                     leaf[r] = None
                     continue
@@ -649,8 +859,13 @@ class RosReader:
             else:
                 buf = b"".join([raws[int(i)] for i in cand_rows])
             mask = conforming_mask(layout, buf, int(cand_rows.size), cdr=cdr, exact=exact)
+            if same:
+                mask &= _same_bytes(buf, int(cand_rows.size), layout.size, same)
             mask[0] = True  # cand_rows[0] is the message the layout was taken from
             rows = cand_rows[mask]
+            for r, spath, (start, end) in watch:
+                seen = self._idents.setdefault((topic, r.field, spath), set())
+                seen.update(_strings_in(buf, int(cand_rows.size), layout.size, start, end, mask))
             for r in wanted:
                 lf = leaf[r]
                 if lf is None:
@@ -677,7 +892,16 @@ class RosReader:
     ) -> None:
         """Deserialise ``rows`` one message at a time (rosbags or json) and pick the fields."""
         n = len(raws)
-        tokens = {r: parse_path(r.field) for r in wanted}
+        sels = {r: sel for r in wanted if (sel := parse_selector(r.field)) is not None}
+        tokens = {r: parse_path(sels[r].at(0) if r in sels else r.field) for r in wanted}
+        watch = {
+            r: [p + k for p in element_prefixes(r.field) for k in IDENTIFYING]
+            for r in wanted if r not in sels and r.key is None and "[" in r.field
+        }
+        listed = {
+            r: m for r in wanted
+            if r not in sels and r.key is None and (m := _FLAT_INDEX.match(r.field)) is not None
+        }
         picked: dict[FieldRef, list[Any]] = {r: [] for r in wanted}
         got: dict[FieldRef, list[int]] = {r: [] for r in wanted}
         for i in rows:
@@ -689,13 +913,35 @@ class RosReader:
                     f"{self.path}: topic {topic}: message {int(i)} cannot be decoded as "
                     f"{meta.msgtype}: {err}"
                 ) from err
+            for r, m in listed.items():
+                for cand in KEY_LISTS:
+                    try:
+                        names = _get(msg, parse_path(m.group(1) + cand))
+                        name = names[int(m.group(3))]
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    key = (topic, r.field, f"{m.group(1)}{cand}#{m.group(3)}")
+                    self._idents.setdefault(key, set()).add(str(name))
+                    break
             for r in wanted:
+                for spath in watch.get(r, ()):
+                    try:
+                        ident = _get(msg, parse_path(spath))
+                    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+                        continue
+                    self._idents.setdefault((topic, r.field, spath), set()).add(str(ident))
                 try:
-                    if r.key is None:
+                    if r in sels:
+                        v = select(msg, sels[r])
+                        if v is None:
+                            continue  # no element matches: no sample from this message
+                    elif r.key is None:
                         v = _get(msg, tokens[r])
                     else:
                         arr = _get(msg, tokens[r])
-                        names = list(_get(msg, [*tokens[r][:-1], ("name", [])]))
+                        lst = self._keylists.get(r)
+                        names = list(_get(msg, parse_path(lst) if lst is not None
+                                          else [*tokens[r][:-1], ("name", [])]))
                         v = arr[names.index(r.key)]
                 except (AttributeError, KeyError, IndexError, TypeError, ValueError):
                     continue
@@ -714,6 +960,94 @@ class RosReader:
             idx = np.asarray(got[r], dtype=np.intp)
             values[r][idx] = arr.astype(values[r].dtype, copy=False)
             ok[r][idx] = True
+
+
+def _selected_leaf(layout: Layout, sel: Selector, same: list[tuple[int, int]]) -> str | None:
+    """The leaf ``sel`` picks in ``layout`` (``None``: no element matches). Adds the byte range of
+    every element's identifying string to ``same``: a message shares the pick only when all of
+    them are equal (same-length names such as wheel_lf / wheel_rf must not pass)."""
+    found: str | None = None
+    i = 0
+    while (k := sel.key_at(i)) in layout.strings:
+        start, end, values = layout.strings[k]
+        same.append((start, end))
+        if found is None and values == [sel.value]:
+            cand = sel.at(i)
+            found = cand if cand in layout.leaves else None
+            if found is None:
+                break
+        i += 1
+    return found
+
+
+_FLAT_INDEX = re.compile(r"^((?:.*\.)?)([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]$")
+"""A positional index into a flat array: ``position[1]`` -> (parent ``""``, ``position``, 1)."""
+
+
+def _listed(
+    layout: Layout, raw: bytes, ref: FieldRef, canon: str, *, cdr: bool
+) -> list[tuple[FieldRef, str, tuple[int, int]]]:
+    """For ``position[i]`` beside a parallel string list (``name`` …): the byte range of that
+    list's entry ``i`` in ``layout`` (watched, so a changing element order is reported)."""
+    m = _FLAT_INDEX.match(canon)
+    if m is None:
+        return []
+    parent, i = m.group(1), int(m.group(3))
+    for cand in KEY_LISTS:
+        hit = layout.strings.get(parent + cand)
+        if hit is None:
+            continue
+        start, _end, values = hit
+        if i >= len(values):
+            return []
+        pos = start
+        for k in range(i + 1):  # strings: uint32 length, text (CDR: NUL, 4-byte aligned)
+            if cdr and k:
+                pos += (-(pos - 4)) % 4
+            (n,) = struct.unpack_from("<I", raw, pos)
+            if k == i:
+                return [(ref, f"{parent}{cand}#{i}", (pos, pos + 4 + n))]
+            pos += 4 + n
+    return []
+
+
+def _identifying(
+    layout: Layout, ref: FieldRef, canon: str
+) -> list[tuple[FieldRef, str, tuple[int, int]]]:
+    """The identifying strings (``child_frame_id``, ``name`` …) of each element ``canon`` indexes
+    by position, with their byte ranges in ``layout``."""
+    out = []
+    for prefix in element_prefixes(canon):
+        for k in IDENTIFYING:
+            hit = layout.strings.get(prefix + k)
+            if hit is not None:
+                out.append((ref, prefix + k, (hit[0], hit[1])))
+    return out
+
+
+def _same_bytes(
+    buf: bytes, n: int, stride: int, ranges: list[tuple[int, int]]
+) -> NDArray[np.bool_]:
+    """Which of ``n`` messages (rows of ``stride`` bytes) equal the first in every byte range."""
+    rows = np.frombuffer(buf, dtype=np.uint8, count=n * stride).reshape(n, stride)
+    mask = np.ones(n, dtype=bool)
+    for start, end in ranges:
+        part = rows[:, start:end]
+        mask &= np.all(part == part[0], axis=1)
+    return mask
+
+
+def _strings_in(
+    buf: bytes, n: int, stride: int, start: int, end: int, mask: NDArray[np.bool_]
+) -> set[str]:
+    """The distinct string values in bytes [start, end) (a uint32 length, then the text) of the
+    masked rows."""
+    rows = np.frombuffer(buf, dtype=np.uint8, count=n * stride).reshape(n, stride)[mask]
+    part = np.ascontiguousarray(rows[:, start + 4 : end])
+    if not part.size:
+        return set()
+    distinct = np.unique(part.view(np.dtype((np.void, part.shape[1]))).ravel())
+    return {bytes(v).rstrip(b"\0").decode(errors="replace") for v in distinct}
 
 
 def _indexes(leaf: str) -> list[str]:

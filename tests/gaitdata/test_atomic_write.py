@@ -1,4 +1,4 @@
-"""gaitdata._atomic.atomic_write: all or nothing, ordinary permissions."""
+"""gaitdata.util.atomic_write: all or nothing, ordinary permissions."""
 
 from __future__ import annotations
 
