@@ -12,8 +12,8 @@ import pytest
 from realfiles import std, write_ros2_mcap, write_toml
 
 from gaitdata.errors import MappingError
-from gaitdata.gait.fsm import fsm_from_codes
 from gaitdata.gait.dataset import fsm_feature
+from gaitdata.gait.fsm import fsm_from_codes
 from gaitdata.gait.synthetic import synthetic_knee_session
 from gaitdata.knee import PHASES
 from gaitdata.lerobot import Dataset
