@@ -29,6 +29,7 @@ hip ab/adduction/rotation joints, and the pelvis forward position is excluded as
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,6 +44,7 @@ __all__ = [
     "ANKLE_GEAR_NM",
     "CONDITIONS",
     "MODEL_PATH",
+    "OBSERVATION_LIMITS",
     "OBSERVATION_NAMES",
     "OBSERVATION_SETS",
     "OBSERVATION_UNITS",
@@ -98,6 +100,10 @@ OBSERVATION_SETS: dict[str, tuple[int, ...]] = {
     "minimal": (0, 1, 2, 3, 4, 8, 9, 11, 12, 13),
 }
 """Indices into the full observation of each named set (see the module docstring)."""
+
+OBSERVATION_LIMITS: NDArray[np.float64] = np.array([3.0] + [math.pi] * 7 + [20.0] * 9)
+"""Symmetric bound of each full-observation entry (the Env's Box; observations are clipped to it):
+3 m for the height, π rad for angles, 20 m/s or rad/s for velocities."""
 
 PAPER_DIMS: dict[str, int] = {"full": 36, "reduced": 22, "minimal": 16}
 """The paper's observation size each of our sets mirrors (Tables I, II, III)."""
