@@ -11,13 +11,16 @@ imported by the code that needs them.
 from __future__ import annotations
 
 from learners.base import REGISTRY, Learner, cli_learner, load
+from learners.bc import BehaviourCloning, FrameData
 from learners.phased import PhasedPolicy
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
 
 __all__ = [
     "REGISTRY",
+    "BehaviourCloning",
     "BoxQP",
+    "FrameData",
     "Learner",
     "PhasedPolicy",
     "QuadraticPolicyIteration",

@@ -279,8 +279,15 @@ class BehaviourCloning(Learner):
                 f"BehaviourCloning: predict expects (n, {len(self.x_names_)}) observations "
                 f"({', '.join(self.x_names_)}), got shape {a.shape}"
             )
-        with torch.no_grad():
-            out = self._deployed()(torch.from_numpy(a2.astype(np.float32))).double().numpy()
+        threads = torch.get_num_threads()
+        if threads != 1:  # a small MLP is many times slower on 2 threads here (DESIGN.md)
+            torch.set_num_threads(1)
+        try:
+            with torch.no_grad():
+                out = self._deployed()(torch.from_numpy(a2.astype(np.float32))).double().numpy()
+        finally:
+            if threads != 1:
+                torch.set_num_threads(threads)
         return np.asarray(out[0] if single else out, dtype=np.float64)
 
     def export(self, path: str | Path) -> Path:

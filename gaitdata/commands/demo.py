@@ -5,9 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-HELP = "the whole loop on a simulated knee prosthesis: bag -> dataset -> policy -> validation"
+HELP = "the whole loop on a simulated knee prosthesis (default) or another system's demo"
 DESCRIPTION = """\
-The whole toolkit on an embedded default, in about a minute:
+gait demo [SYSTEM]: SYSTEM is "knee" (the default) or "il-vs-rl".
+
+The knee demo runs the whole toolkit on an embedded default, in about a minute:
 
   1 simulate  two exploratory sessions of the knee-prosthesis simulator into a ROS 2 MCAP bag
   2 ingest    the bag into a LeRobot v3.0 dataset with datasets/knee-fsm-sim/mapping.toml
@@ -19,10 +21,23 @@ The whole toolkit on an embedded default, in about a minute:
 
 Everything goes under --out (default ./demo-output/). Exit status 0 when every safety gate
 passed, 1 when one failed, 2 for bad input.
+
+gait demo il-vs-rl [--quick] (papers/il-vs-rl-transtibial-prosthesis-mujoco.txt): expert
+demonstrations of the MuJoCo walker as LeRobot datasets, behaviour cloning and PPO for the
+prosthetic right ankle for each observation set (full/reduced/minimal) and limb condition
+(original/prosthesis), closed-loop evaluation against the expert; writes comparison.json, run.json
+and fig6_mae.png, fig7_steps.png, fig8_cycles.png. --quick: test-suite size (a few thousand PPO
+steps, 600-step roll-outs); the full run takes tens of minutes (README).
 """
+
+SYSTEMS = ("knee", "il-vs-rl")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("system", nargs="?", default="knee", metavar="SYSTEM",
+                   help="which demo: knee (default) or il-vs-rl")
+    p.add_argument("--quick", action="store_true",
+                   help="il-vs-rl: test-suite size instead of the full comparison")
     p.add_argument(
         "--out",
         type=Path,
@@ -51,6 +66,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from gaitdata.errors import ConfigError
 
+    if args.system not in SYSTEMS:
+        raise ConfigError(f"gait demo: unknown system {args.system!r}; expected one of "
+                          f"{', '.join(SYSTEMS)}")
+    if args.system == "il-vs-rl":
+        return _il_vs_rl(args)
     problems = []
     if args.seed < 0:
         problems.append(f"--seed must be >= 0, got {args.seed}")
@@ -70,3 +90,16 @@ def run(args: argparse.Namespace) -> int:
         log=lambda s: print(s, flush=True),
     )
     return result.status
+
+
+def _il_vs_rl(args: argparse.Namespace) -> int:
+    from gaitdata.errors import ConfigError
+
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
+    from replay.sims.transtibial.comparison import ComparisonConfig, run_il_vs_rl
+
+    cfg = ComparisonConfig.quick_config(args.seed) if args.quick else ComparisonConfig(
+        seed=args.seed)
+    run_il_vs_rl(args.out, cfg, log=lambda s: print(s, flush=True))
+    return 0
