@@ -24,18 +24,23 @@ def build_mlp(sizes: tuple[int, ...], activation: str) -> torch.nn.Sequential:
 
 
 class Deployed(torch.nn.Module):
-    """The network with its standardisation: ``y = net((x − μx)/σx)·σy + μy`` in float32."""
+    """The network with its standardisation: ``y = net((x − μx)/σx)·σy + μy``.
+
+    Computes in float64 (the float32-trained weights widened), whatever the input dtype, so that
+    it reproduces :meth:`learners.BehaviourCloning.predict` to round-off.
+    """
 
     def __init__(self, net: torch.nn.Sequential, x_mean: NDArray[np.float64],
                  x_std: NDArray[np.float64], y_mean: NDArray[np.float64],
                  y_std: NDArray[np.float64]) -> None:
         super().__init__()
         self.net = net
-        self.register_buffer("x_mean", torch.as_tensor(x_mean, dtype=torch.float32))
-        self.register_buffer("x_std", torch.as_tensor(x_std, dtype=torch.float32))
-        self.register_buffer("y_mean", torch.as_tensor(y_mean, dtype=torch.float32))
-        self.register_buffer("y_std", torch.as_tensor(y_std, dtype=torch.float32))
+        self.register_buffer("x_mean", torch.as_tensor(x_mean, dtype=torch.float64))
+        self.register_buffer("x_std", torch.as_tensor(x_std, dtype=torch.float64))
+        self.register_buffer("y_mean", torch.as_tensor(y_mean, dtype=torch.float64))
+        self.register_buffer("y_std", torch.as_tensor(y_std, dtype=torch.float64))
+        self.net.double()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        z = (x - self.x_mean) / self.x_std
+        z = (x.to(torch.float64) - self.x_mean) / self.x_std
         return self.net(z) * self.y_std + self.y_mean

@@ -16,9 +16,11 @@ and the expert's output. Here, for any frames ``X (n, d_in) -> Y (n, d_out)``:
 - ``torch.set_num_threads(1)`` during ``fit`` (restored after): on small MLPs more threads are
   slower on these machines; the same data, configuration and seed give bit-identical weights.
 
-The deployable export (:meth:`BehaviourCloning.export`) is a TorchScript file holding the
-standardisation and the network: ``torch.jit.load(path)(x_float32 (n, d_in)) -> (n, d_out)``, no
-gaitdata needed; :meth:`predict` runs the same float32 computation.
+:meth:`predict` evaluates the stored float32 weights in float64 numpy (batch-invariant, no torch
+needed). The deployable export (:meth:`BehaviourCloning.export`) is a TorchScript file holding the
+standardisation and the network in float64: ``torch.jit.load(path)(x (n, d_in)) -> (n, d_out)``
+(float64 out, any float input), no gaitdata needed; it agrees with :meth:`predict` to round-off
+(tested to 1e-5 N·m / the output's unit, measured ~1e-13).
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ from learners.base import (
     unit_of,
 )
 
-__all__ = ["BehaviourCloning", "FrameData", "as_frames"]
+__all__ = ["BehaviourCloning", "FrameData", "as_frames", "select_frames"]
 
 Array = NDArray[np.float64]
 
@@ -92,6 +94,50 @@ class FrameData:
         self.episode = None if episode is None else np.asarray(episode, dtype=np.int64)
 
 
+def select_frames(dataset: Any, x: list[str], y: list[str],
+                  episodes: list[int] | None = None) -> FrameData:
+    """Frames from a LeRobot dataset (an open ``gaitdata.lerobot.Dataset`` or its path).
+
+    ``x``/``y``: feature names (every dimension) or ``"feature.dimname"`` (one dimension), in
+    order; names and units come from the dataset's feature declarations (``names``, ``unit``).
+    """
+    from gaitdata.lerobot import Dataset
+
+    ds = Dataset.open(dataset) if isinstance(dataset, str | Path) else dataset
+    if not x or not y:
+        raise ConfigError("BehaviourCloning: the frames need at least one x and one y feature "
+                          "(config keys x = [...], y = [...])")
+
+    def block(names: list[str]) -> tuple[Array, list[str], list[str]]:
+        cols, out_names, units = [], [], []
+        for name in names:
+            a = np.asarray(ds.to_numpy(name, episodes=episodes), dtype=np.float64)
+            feat = name if name in ds.features else name.rsplit(".", 1)[0]
+            ft = ds.features[feat]
+            dims = list(ft.get("names") or [])
+            unit = ft.get("unit")
+            if a.ndim == 1:
+                cols.append(a[:, None])
+                dim = name[len(feat) + 1:] if name != feat else (dims[0] if dims else name)
+                out_names.append(dim)
+                k = dims.index(dim) if dim in dims else 0
+                units.append(unit[k] if isinstance(unit, list) and k < len(unit)
+                             else unit_of(dim))
+            else:
+                cols.append(a)
+                dn = dims if len(dims) == a.shape[1] else [f"{name}[{j}]" for j in
+                                                            range(a.shape[1])]
+                out_names.extend(dn)
+                units.extend(unit if isinstance(unit, list) and len(unit) == a.shape[1]
+                             else [unit_of(n) for n in dn])
+        return np.hstack(cols), out_names, units
+
+    xa, xn, xu = block(list(x))
+    ya, yn, yu = block(list(y))
+    ep = np.asarray(ds.to_numpy("episode_index", episodes=episodes)).reshape(-1)
+    return FrameData(xa, ya, x_names=xn, y_names=yn, x_units=xu, y_units=yu, episode=ep)
+
+
 def as_frames(data: Any, who: str) -> FrameData:
     """``data`` as :class:`FrameData` (frames object or a tuple ``(X, Y)``), checked."""
     if isinstance(data, tuple | list) and len(data) == 2:
@@ -123,6 +169,18 @@ def as_frames(data: Any, who: str) -> FrameData:
     if problems:
         raise DatasetFormatError(problems)
     return fr
+
+
+def _activate(z: Array, activation: str) -> Array:
+    if activation == "relu":
+        return np.maximum(z, 0.0)
+    if activation == "tanh":
+        return np.tanh(z)
+    if activation == "elu":
+        return np.where(z > 0.0, z, np.expm1(np.minimum(z, 0.0)))
+    from scipy.special import erf  # gelu (exact, as torch.nn.GELU)
+
+    return np.asarray(0.5 * z * (1.0 + erf(z / math.sqrt(2.0))), dtype=np.float64)
 
 
 def _split(fr: FrameData, fraction: float, seed: int) -> tuple[NDArray[np.int64],
@@ -189,6 +247,12 @@ class BehaviourCloning(Learner):
         self.seed: int
         self._module: Any = None
 
+    @classmethod
+    def from_cli_config(cls, config: dict[str, Any], data: Any) -> BehaviourCloning:
+        """``gait fit bc``: the learner from the TOML's parameters (``x``/``y`` name the
+        frames and are used by the command, not here)."""
+        return cls(**{k: v for k, v in config.items() if k not in ("x", "y", "episodes")})
+
     # ------------------------------------------------------------------ fitting
     def fit(self, data: Any) -> BehaviourCloning:
         """Fit on frames ``X -> Y`` (or a tuple ``(X, Y)``); returns ``self``."""
@@ -244,6 +308,7 @@ class BehaviourCloning(Learner):
             torch.set_num_threads(threads)
         self.weights_ = {k: v.detach().numpy().copy() for k, v in net.state_dict().items()}
         self.x_mean_, self.x_std_, self.y_mean_, self.y_std_ = x_mean, x_std, y_mean, y_std
+        self.x_min_, self.x_max_ = fr.X[train].min(axis=0), fr.X[train].max(axis=0)
         self.x_names_, self.y_names_ = fr.x_names, fr.y_names
         self.x_units_, self.y_units_ = fr.x_units, fr.y_units
         self.history_ = np.asarray(history, dtype=np.float64).reshape(-1, 2)
@@ -267,28 +332,41 @@ class BehaviourCloning(Learner):
                                     self.y_std_).eval()
         return self._module
 
+    def _layers(self) -> list[tuple[Array, Array]]:
+        keys = sorted({int(k.split(".")[0]) for k in self.weights_})
+        return [(np.asarray(self.weights_[f"{i}.weight"], dtype=np.float64),
+                 np.asarray(self.weights_[f"{i}.bias"], dtype=np.float64)) for i in keys]
+
     def predict(self, x: Any) -> Array:
-        """Actions for observations ``x`` (d_in,) or (n, d_in) -> (d_out,) or (n, d_out), SI."""
+        """Actions for observations ``x`` (d_in,) or (n, d_in) -> (d_out,) or (n, d_out), SI.
+
+        Computed in float64 with numpy (``einsum``, no BLAS: a row's result does not depend on
+        the batch it is in); the float64 TorchScript export agrees to round-off.
+        """
         self._check_fitted("predict")
-        torch = _torch()
         a = np.asarray(x, dtype=np.float64)
         single = a.ndim == 1
-        a2 = a.reshape(1, -1) if single else a
-        if a2.ndim != 2 or a2.shape[1] != len(self.x_names_):
+        z = a.reshape(1, -1) if single else a
+        if z.ndim != 2 or z.shape[1] != len(self.x_names_):
             raise ConfigError(
                 f"BehaviourCloning: predict expects (n, {len(self.x_names_)}) observations "
                 f"({', '.join(self.x_names_)}), got shape {a.shape}"
             )
-        threads = torch.get_num_threads()
-        if threads != 1:  # a small MLP is many times slower on 2 threads here (DESIGN.md)
-            torch.set_num_threads(1)
-        try:
-            with torch.no_grad():
-                out = self._deployed()(torch.from_numpy(a2.astype(np.float32))).double().numpy()
-        finally:
-            if threads != 1:
-                torch.set_num_threads(threads)
+        z = (z - self.x_mean_) / self.x_std_
+        layers = self._layers()
+        for i, (w, b) in enumerate(layers):
+            z = np.einsum("nj,kj->nk", z, w) + b
+            if i < len(layers) - 1:
+                z = _activate(z, self.activation)
+        out = z * self.y_std_ + self.y_mean_
         return np.asarray(out[0] if single else out, dtype=np.float64)
+
+    @property
+    def support_(self) -> tuple[Array, Array]:
+        """The training inputs' range ``(x_min (d_in,), x_max (d_in,))``: outside it the network
+        extrapolates (the open-loop replay flags such states)."""
+        self._check_fitted("report the support")
+        return self.x_min_, self.x_max_
 
     def export(self, path: str | Path) -> Path:
         """Write the TorchScript export (module docstring) atomically; returns the path."""
@@ -367,7 +445,8 @@ class BehaviourCloning(Learner):
         }
         arrays: dict[str, NDArray[Any]] = {f"net.{k}": v for k, v in self.weights_.items()}
         arrays.update(x_mean=self.x_mean_, x_std=self.x_std_, y_mean=self.y_mean_,
-                      y_std=self.y_std_, history=self.history_, val_mae=self.val_mae_)
+                      y_std=self.y_std_, history=self.history_, val_mae=self.val_mae_,
+                      x_min=self.x_min_, x_max=self.x_max_)
         return fields, arrays
 
     @classmethod
@@ -380,6 +459,8 @@ class BehaviourCloning(Learner):
         obj.y_mean_ = np.asarray(arrays["y_mean"], dtype=np.float64)
         obj.y_std_ = np.asarray(arrays["y_std"], dtype=np.float64)
         obj.history_ = np.asarray(arrays["history"], dtype=np.float64)
+        obj.x_min_ = np.asarray(arrays["x_min"], dtype=np.float64)
+        obj.x_max_ = np.asarray(arrays["x_max"], dtype=np.float64)
         obj.val_mae_ = np.asarray(arrays["val_mae"], dtype=np.float64)
         feats, units = doc["features"], doc["units"]
         obj.x_names_, obj.y_names_ = list(feats["state"]), list(feats["action"])

@@ -47,6 +47,7 @@ __all__ = [
     "knee_cycle_arrays",
     "open_loop",
     "open_loop_arrays",
+    "support_report",
 ]
 
 DEFAULT_KNEE_TUPLES: dict[str, Any] = {
@@ -84,6 +85,8 @@ class OpenLoopReport:
     toolkit_version: str = __version__
     elapsed_s: float = 0.0
     kind: str = "open_loop"
+    support: dict[str, Any] | None = None
+    """Out-of-support states (:func:`support_report`), when the policy records its training range."""
 
     @property
     def passed(self) -> bool:
@@ -114,6 +117,7 @@ class OpenLoopReport:
             "config": self.config,
             "toolkit_version": self.toolkit_version,
             "elapsed_s": self.elapsed_s,
+            "support": self.support,
         }
 
     def to_json(self, indent: int | None = 2, max_violations: int | None = 200) -> str:
@@ -137,6 +141,20 @@ class OpenLoopReport:
                 f"  {name:<{width}}  {m['mae']:>11.4g} {m['rmse']:>11.4g} "
                 f"{m['max_abs_error']:>11.4g} {m['bias']:>+11.4g}"
             )
+        if self.per_phase and self.mode == "frame":
+            lines.append("  per gait phase (MAE):")
+            for p, by_name in self.per_phase.items():
+                text = ", ".join(f"{n} {m['mae']:.4g}" for n, m in by_name.items())
+                lines.append(f"    {p}: {text} (n={next(iter(by_name.values()))['n']})")
+        if self.support is not None:
+            s = self.support
+            lines.append(
+                f"  out-of-support states: {s['n_out']} of {s['n']} ({100 * s['fraction']:.2f} %) "
+                "outside the training range of at least one input"
+            )
+            for n, k in s["per_dimension"].items():
+                if k:
+                    lines.append(f"    {n}: {k}")
         return lines
 
 
@@ -226,6 +244,48 @@ def open_loop_arrays(
         gates=gates,
         elapsed_s=time.perf_counter() - t0,
     )
+
+
+def _policy_columns(pol: Any, x: NDArray[np.float64], names: Any,
+                    state: str) -> tuple[NDArray[np.float64], list[int] | None]:
+    """The columns of ``x`` the policy takes, by its input names (``x_names_``), when it names
+    them and they are a selection of the state feature's dimension names."""
+    want = getattr(pol, "x_names_", None)
+    if not isinstance(want, list) or not isinstance(names, list) or want == names:
+        return x, None
+    missing = [n for n in want if n not in names]
+    if missing:
+        raise ConfigError(
+            f"open_loop: the policy takes {', '.join(missing)}, which the dataset's {state!r} "
+            f"does not have (it has {', '.join(names)})"
+        )
+    picked = [names.index(n) for n in want]
+    return x[:, picked], picked
+
+
+def support_report(pol: Any, x: NDArray[np.float64], pred: NDArray[np.float64],
+                   logged: NDArray[np.float64], names: Sequence[str]) -> dict[str, Any] | None:
+    """Frames whose input lies outside the policy's training range (``support_``: (lo, hi) per
+    input): count, fraction, per input dimension, and the action metrics inside vs outside."""
+    support = getattr(pol, "support_", None)
+    if support is None:
+        return None
+    lo, hi = (np.asarray(a, dtype=np.float64) for a in support)
+    out_dim = (x < lo) | (x > hi)
+    out = out_dim.any(axis=1)
+    in_names = getattr(pol, "x_names_", None) or [f"x{j}" for j in range(x.shape[1])]
+    return {
+        "n": int(x.shape[0]),
+        "n_out": int(out.sum()),
+        "fraction": float(out.mean()) if x.shape[0] else 0.0,
+        "per_dimension": {str(n): int(k) for n, k in zip(in_names, out_dim.sum(axis=0),
+                                                         strict=True)},
+        "out_rows": np.flatnonzero(out)[:1000].tolist(),
+        "metrics_inside": {n: action_metrics(pred[~out, j], logged[~out, j])
+                           for j, n in enumerate(names)},
+        "metrics_outside": {n: action_metrics(pred[out, j], logged[out, j])
+                            for j, n in enumerate(names)},
+    }
 
 
 def _gate_finite(pred: NDArray[np.float64], names: list[str]) -> GateResult:
@@ -412,6 +472,9 @@ def open_loop(
         x = np.asarray(ds.to_numpy(state, episodes=eps), dtype=np.float64)
         if x.ndim == 1:
             x = x[:, None]
+        x, picked = _policy_columns(pol, x, ds.features[state].get("names"), state)
+        if picked is not None:
+            config["state_dims"] = picked
         u = np.asarray(ds.to_numpy(action, episodes=eps), dtype=np.float64)
         if u.ndim == 1:
             u = u[:, None]
@@ -421,9 +484,12 @@ def open_loop(
         phase = None
         if "observation.fsm_phase" in ds.features:
             codes = np.asarray(ds.to_numpy("observation.fsm_phase", episodes=eps)).reshape(-1)
-            inv = {v: k for k, v in PHASE_STATE.items()}
+            labels = ds.features["observation.fsm_phase"].get("labels")
+            inv = (dict(enumerate(labels)) if isinstance(labels, list)
+                   else {v: k for k, v in PHASE_STATE.items()})
             phase = np.asarray([inv.get(int(c), str(int(c))) for c in codes])
         rep = open_loop_arrays(pol, x, u, names, phase=phase, mode="frame")
+        rep.support = support_report(pol, x, rep.predicted, rep.logged, names)
     rep.dataset = ds_info
     rep.policy = pol_info
     rep.config = config

@@ -72,7 +72,30 @@ _QPI_BAD: list[tuple[dict[str, Any], str]] = [
     ({"normalize": "yes"}, "QuadraticPolicyIteration: normalize must be True or False, got 'yes'"),
 ]
 
+def _frames(seed: int = 0) -> Any:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1, 1, (64, 3))
+    y = np.column_stack([np.sin(2 * x[:, 0]) + x[:, 1], x[:, 2] ** 2])
+    return learners.FrameData(x, y, x_names=["a_rad", "b_rad", "c_m"],
+                              y_names=["torque_nm", "force_n"], episode=np.repeat(np.arange(4), 16))
+
+
 CASES: dict[str, Case] = {
+    "BehaviourCloning": Case(
+        make=lambda: learners.BehaviourCloning(hidden_sizes=(16,), epochs=3, batch_size=16),
+        data=_frames,
+        states=lambda: np.random.default_rng(7).uniform(-1, 1, (5, 3)),
+        out_dim=2,
+        bad_configs=[
+            ({"epochs": 0}, "BehaviourCloning: epochs must be an integer in [1, 100000], got 0"),
+            ({"activation": "swish"}, "BehaviourCloning: activation must be one of 'relu', "
+                                      "'tanh', 'elu', 'gelu', got 'swish'"),
+            ({"hidden_sizes": []}, "BehaviourCloning: hidden_sizes must be a non-empty list of "
+                                   "layer widths in [1, 4096], got []"),
+            ({"learning_rate": 0.0}, "BehaviourCloning: learning_rate must be in (0, 1), got 0.0"),
+            ({"validation_split": 0.95}, "BehaviourCloning: validation_split must be in [0, 0.9]"),
+        ],
+    ),
     "QuadraticPolicyIteration": Case(
         make=lambda: learners.QuadraticPolicyIteration(action_bounds=[[-0.3, 0.3]] * 3),
         data=_arrays,

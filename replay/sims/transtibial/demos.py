@@ -9,7 +9,7 @@ condition. Frame columns (fps 100):
   (the label behaviour cloning fits);
 - ``observation.applied_torque`` float32 (1,) — the torque actually applied (differs from the
   label only when ``action_noise_nm`` > 0);
-- ``observation.fsm_state`` int64 (1,) — the expert's FSM state (``expert.FSM_STATES``), the gait
+- ``observation.fsm_phase`` int64 (1,) — the expert's FSM state (``expert.FSM_STATES``), the gait
   phase used by the open-loop replay's per-phase errors.
 
 ``action_noise_nm`` > 0 perturbs the *applied* torque with Gaussian noise of that standard
@@ -79,7 +79,7 @@ def record_demonstrations(
         ACTION_FEATURE: Feature("float32", (1,), ["ankle_r_torque_nm"], extra={"unit": ["N·m"]}),
         "observation.applied_torque": Feature("float32", (1,), ["ankle_r_applied_torque_nm"],
                                               extra={"unit": ["N·m"]}),
-        "observation.fsm_state": Feature("int64", (1,), ["fsm_state"],
+        "observation.fsm_phase": Feature("int64", (1,), ["fsm_state"],
                                          extra={"unit": ["1"], "labels": list(FSM_STATES)}),
     }
     meta = {"simulator": "transtibial", "condition": condition,
@@ -92,7 +92,7 @@ def record_demonstrations(
             writer.add_episode(
                 {STATE_FEATURE: ep.obs, ACTION_FEATURE: ep.expert_nm,
                  "observation.applied_torque": ep.applied_nm,
-                 "observation.fsm_state": ep.fsm},
+                 "observation.fsm_phase": ep.fsm},
                 task=f"walk, {condition} right shank/foot, expert ankle",
                 metadata={"seed": int(seed), "condition": condition, "fell": ep.fell,
                           "steps": ep.steps_before_fall, "action_noise_nm": action_noise_nm},
