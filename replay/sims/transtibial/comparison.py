@@ -51,7 +51,7 @@ class ComparisonConfig:
         "hidden_sizes": [256, 256], "activation": "relu", "learning_rate": 1e-3, "epochs": 30,
         "batch_size": 256, "weight_decay": 0.0, "validation_split": 0.125, "seed": 0})
     """BehaviourCloning parameters (the seed follows :attr:`seed`)."""
-    ppo: PPOConfig = PPOConfig(timesteps=100_000)
+    ppo: PPOConfig = PPOConfig(timesteps=50_000)
     quick: bool = False
     seed: int = 0
 
@@ -130,6 +130,7 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
                 f"({ppo.training_episodes} training episodes); walked "
                 f"{[e.steps_before_fall for e in rl]}")
             m_il, m_rl = compare(il, expert), compare(rl, expert)
+            log(f"[{condition}/{oset}] IL {m_il}; PPO {m_rl}")
             rows.append({
                 "observation_set": oset,
                 "obs_dim": len(idx),
