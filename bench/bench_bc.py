@@ -1,0 +1,143 @@
+"""Benchmark: learners.BehaviourCloning vs d3rlpy's BC on the same expert frames, side by side.
+
+Data: expert demonstrations of the transtibial walker (``--episodes`` × ``--steps`` frames, full
+observation, 17 → 1 right-ankle torque in N·m); one episode held out for validation. Both learners
+get the same MLP (256, 256, ReLU), batch 256, Adam at 1e-3, no weight decay, standardised
+observations, ``torch.set_num_threads(1)``, and the same number of training samples
+(``--epochs`` passes over the training frames). Reported: training samples/s (fit wall time,
+imports and a warm-up excluded), validation MAE (N·m) at the end, and the time our learner needs
+to reach d3rlpy's final validation MAE (its epoch-wise history) — the ratio at equal validation
+error.
+
+d3rlpy 2.8.1 declares ``gymnasium==1.0.0`` and needs the old ``gym`` package; a plain ``pip install
+d3rlpy`` would downgrade gymnasium 1.4, and ``gym`` in the venv makes stable-baselines3 print gym's
+deprecation notice on import. So it goes into a side folder, outside the venv (torch 2.13 and
+gymnasium 1.4 untouched; d3rlpy runs with both)::
+
+    pip install --no-deps --target .bench-deps d3rlpy==2.8.1 gym==0.26.2 gym-notices==0.1.0 \
+        colorama==0.4.6 dataclasses-json==0.6.7 "marshmallow<4" structlog typing-inspect
+    PYTHONPATH=$PWD:$PWD/.bench-deps .venv/bin/python bench/bench_bc.py
+d3rlpy's continuous BC has a tanh-bounded deterministic policy, so its actions are min-max scaled
+to [−1, 1] (MinMaxActionScaler) — the standard d3rlpy setup.
+
+    options: [--episodes 6] [--steps 3000] [--epochs 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from learners import BehaviourCloning, FrameData
+
+
+def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from gaitdata.lerobot import Dataset
+    from replay.sims.transtibial.demos import record_demonstrations
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = record_demonstrations(Path(tmp) / "demos", condition="original",
+                                     seeds=range(episodes), steps=steps)
+        ds = Dataset.open(root)
+        x = ds.to_numpy("observation.state").astype(np.float64)
+        y = ds.to_numpy("action").astype(np.float64).reshape(-1, 1)
+        ep = ds.to_numpy("episode_index").reshape(-1)
+    return x, y, ep
+
+
+def ours(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int) -> dict[str, object]:
+    held = ep == ep.max()
+    BehaviourCloning(epochs=1, hidden_sizes=[8]).fit(FrameData(x[:512], y[:512]))  # warm-up
+    # per-epoch validation MAE on the held-out episode, measured after the fit from history
+    # would need the held-out rows inside fit: fit once with them as the validation split
+    fr_all = FrameData(x, y, episode=np.where(held, 1, 0))
+    bc = BehaviourCloning(hidden_sizes=[256, 256], epochs=epochs, batch_size=256,
+                          learning_rate=1e-3, validation_split=0.5, seed=_seed_holding(1))
+    t0 = time.perf_counter()
+    bc.fit(fr_all)
+    wall = time.perf_counter() - t0
+    assert bc.n_val_ == int(held.sum()), "the validation split must be the held-out episode"
+    maes = bc.val_mae_[:, 0].tolist()
+    times = [wall * (i + 1) / epochs for i in range(epochs)]  # epochs take equal time
+    return {"wall_s": wall, "samples_per_s": epochs * bc.n_train_ / wall, "val_mae": maes,
+            "times": times, "n_train": bc.n_train_}
+
+
+def _seed_holding(label: int) -> int:
+    """A seed whose validation split (1 of 2 episodes) holds out episode ``label``."""
+    for s in range(100):
+        if np.random.default_rng(s).permutation(np.array([0, 1]))[0] == label:
+            return s
+    raise RuntimeError("no seed found")
+
+
+def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int) -> dict[str, object]:
+    import d3rlpy
+    from d3rlpy.logging import NoopAdapterFactory
+
+    held = ep == ep.max()
+    xt, yt, ept = x[~held], y[~held], ep[~held]
+    terminals = np.zeros(len(xt))
+    timeouts = np.zeros(len(xt))
+    timeouts[np.flatnonzero(np.diff(ept))] = 1.0
+    timeouts[-1] = 1.0
+    data = d3rlpy.dataset.MDPDataset(xt.astype(np.float32), yt.astype(np.float32),
+                                     np.zeros(len(xt), dtype=np.float32), terminals,
+                                     timeouts=timeouts)
+    algo = d3rlpy.algos.BCConfig(
+        batch_size=256, learning_rate=1e-3,
+        encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden_units=[256, 256]),
+        observation_scaler=d3rlpy.preprocessing.StandardObservationScaler(),
+        action_scaler=d3rlpy.preprocessing.MinMaxActionScaler(),
+    ).create(device="cpu")
+    steps_per_epoch = len(xt) // 256
+    maes, times = [], []
+    t_fit = 0.0
+    algo.build_with_dataset(data)
+    for _ in range(epochs):
+        t0 = time.perf_counter()
+        for _ in algo.fitter(data, n_steps=steps_per_epoch, n_steps_per_epoch=steps_per_epoch,
+                             logger_adapter=NoopAdapterFactory(), show_progress=False,
+                             save_interval=10**9):
+            pass
+        t_fit += time.perf_counter() - t0
+        times.append(t_fit)
+        maes.append(float(np.mean(np.abs(algo.predict(x[held].astype(np.float32)).reshape(-1)
+                                          - y[held].reshape(-1)))))
+    n = epochs * steps_per_epoch * 256
+    return {"wall_s": t_fit, "samples_per_s": n / t_fit, "val_mae": maes, "times": times}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--episodes", type=int, default=6)
+    p.add_argument("--steps", type=int, default=3000)
+    p.add_argument("--epochs", type=int, default=10)
+    a = p.parse_args()
+    torch.set_num_threads(1)
+    x, y, ep = expert_frames(a.episodes, a.steps)
+    print(f"frames: {len(x)} ({a.episodes} episodes x {a.steps}), held-out episode "
+          f"{int(ep.max())} ({int((ep == ep.max()).sum())} frames), {a.epochs} epochs each")
+    mine = ours(x, y, ep, a.epochs)
+    ref = d3rlpy_bc(x, y, ep, a.epochs)
+    target = ref["val_mae"][-1]  # type: ignore[index]
+    reach = next((t for t, m in zip(mine["times"], mine["val_mae"])  # type: ignore[call-overload]
+                  if m <= target), None)
+    for name, r in (("gaitdata BehaviourCloning", mine), ("d3rlpy 2.8.1 BC", ref)):
+        print(f"{name:27s} {r['samples_per_s']:10.0f} samples/s  fit {r['wall_s']:7.2f} s  "
+              f"val MAE {r['val_mae'][-1]:.3f} N·m")  # type: ignore[index]
+    print(f"throughput ratio (same samples): {mine['samples_per_s'] / ref['samples_per_s']:.2f}x")
+    if reach is None:
+        print(f"ours did not reach d3rlpy's final val MAE {target:.3f} N·m in {a.epochs} epochs")
+    else:
+        print(f"time to d3rlpy's final val MAE ({target:.3f} N·m): ours {reach:.2f} s vs d3rlpy "
+              f"{ref['wall_s']:.2f} s -> {ref['wall_s'] / reach:.2f}x")  # type: ignore[operator]
+
+
+if __name__ == "__main__":
+    main()
