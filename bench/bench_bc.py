@@ -126,7 +126,7 @@ def main() -> None:
     mine = ours(x, y, ep, a.epochs)
     ref = d3rlpy_bc(x, y, ep, a.epochs)
     target = ref["val_mae"][-1]  # type: ignore[index]
-    reach = next((t for t, m in zip(mine["times"], mine["val_mae"])  # type: ignore[call-overload]
+    reach = next((t for t, m in zip(mine["times"], mine["val_mae"], strict=True)  # type: ignore[call-overload]
                   if m <= target), None)
     for name, r in (("gaitdata BehaviourCloning", mine), ("d3rlpy 2.8.1 BC", ref)):
         print(f"{name:27s} {r['samples_per_s']:10.0f} samples/s  fit {r['wall_s']:7.2f} s  "

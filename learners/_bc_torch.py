@@ -41,6 +41,12 @@ class Deployed(torch.nn.Module):
         self.register_buffer("y_std", torch.as_tensor(y_std, dtype=torch.float64))
         self.net.double()
 
+    x_mean: torch.Tensor
+    x_std: torch.Tensor
+    y_mean: torch.Tensor
+    y_std: torch.Tensor
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         z = (x.to(torch.float64) - self.x_mean) / self.x_std
-        return self.net(z) * self.y_std + self.y_mean
+        out: torch.Tensor = self.net(z) * self.y_std + self.y_mean
+        return out

@@ -313,7 +313,7 @@ class BehaviourCloning(Learner):
         self.x_units_, self.y_units_ = fr.x_units, fr.y_units
         self.history_ = np.asarray(history, dtype=np.float64).reshape(-1, 2)
         self.val_mae_ = np.asarray(val_mae, dtype=np.float64).reshape(-1, fr.Y.shape[1])
-        self.n_train_, self.n_val_ = int(len(train)), int(len(val))
+        self.n_train_, self.n_val_ = len(train), len(val)
         self.data_hash_ = _frames_hash(fr)
         self._module = None
         return self
@@ -400,7 +400,7 @@ class BehaviourCloning(Learner):
         lines = [repr(self), f"{self.n_train_} training / {self.n_val_} validation frames",
                  "epoch  train MSE  val MSE (standardised)"]
         step = max(1, len(self.history_) // 10)
-        for i in list(range(0, len(self.history_), step)) + [len(self.history_) - 1]:
+        for i in [*range(0, len(self.history_), step), len(self.history_) - 1]:
             t, v = self.history_[i]
             lines.append(f"{i + 1:5d}  {t:9.5f}  {v:9.5f}")
         for n, u, v in zip(self.y_names_, self.y_units_, self.val_mae_[-1], strict=True):
@@ -478,5 +478,5 @@ def _frames_hash(fr: FrameData) -> str:
     h = hashlib.sha256()
     for a in (fr.X, fr.Y):
         h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
-    h.update("\x1f".join(fr.x_names + ["|"] + fr.y_names).encode())
+    h.update("\x1f".join([*fr.x_names, "|", *fr.y_names]).encode())
     return "sha256:" + h.hexdigest()

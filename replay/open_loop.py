@@ -86,7 +86,7 @@ class OpenLoopReport:
     elapsed_s: float = 0.0
     kind: str = "open_loop"
     support: dict[str, Any] | None = None
-    """Out-of-support states (:func:`support_report`), when the policy records its training range."""
+    """Out-of-support states (:func:`support_report`) when the policy records its training range."""
 
     @property
     def passed(self) -> bool:

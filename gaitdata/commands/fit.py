@@ -41,7 +41,8 @@ The --config TOML holds the learner's parameters, e.g. for pi:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("learner", metavar="LEARNER", help="learner name (pi, bc)")
     p.add_argument(
-        "data", metavar="DATA", type=Path, help="training data (pi: a tuples parquet file; bc: a dataset directory)"
+        "data", metavar="DATA", type=Path,
+        help="training data (pi: a tuples parquet file; bc: a dataset directory)"
     )
     p.add_argument("--out", required=True, type=Path, help="policy artifact directory to write")
     p.add_argument("--config", type=Path, default=None, help="TOML file of learner parameters")

@@ -117,7 +117,8 @@ def test_bad_data_is_reported(tmp_path: Path) -> None:
     with pytest.raises(DatasetFormatError, match="fit expects frames"):
         bc.fit("frames.parquet")
     fitted = BehaviourCloning(epochs=1).fit(_linear(100))
-    with pytest.raises(ConfigError, match=r"predict expects \(n, 2\) observations \(a_rad, b_rad_s\)"):
+    with pytest.raises(ConfigError,
+                       match=r"predict expects \(n, 2\) observations \(a_rad, b_rad_s\)"):
         fitted.predict(np.zeros((3, 5)))
 
 

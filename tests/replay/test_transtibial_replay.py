@@ -70,7 +70,8 @@ def test_replaying_the_expert_label_gives_zero_error(demos: Path) -> None:
     class Logged:
         """Returns the logged torque of the frames it is asked about (in dataset order)."""
 
-        x_names_ = list(OBSERVATION_NAMES)
+        def __init__(self) -> None:
+            self.x_names_ = list(OBSERVATION_NAMES)
 
         def predict(self, x: np.ndarray) -> np.ndarray:
             assert x.shape == (len(label), 17)

@@ -57,7 +57,8 @@ def test_limb_conditions_set_the_papers_mass_properties() -> None:
     assert pros.model.body_ipos[shank][2] == pytest.approx(-0.25)
     assert orig.model.body_mass[shank] == pytest.approx(3.0)
     assert orig.total_mass_kg - pros.total_mass_kg == pytest.approx(2.5)
-    assert CONDITIONS["prosthesis"].shank_inertia_kgm2[1] < CONDITIONS["original"].shank_inertia_kgm2[1]
+    pros_i, orig_i = (CONDITIONS[c].shank_inertia_kgm2[1] for c in ("prosthesis", "original"))
+    assert pros_i < orig_i
     with pytest.raises(ConfigError, match="unknown condition 'robotic'"):
         load_model("robotic")
 

@@ -6,10 +6,11 @@ For each limb condition ("original", "prosthesis"):
    dataset ``demos-<condition>/`` (:mod:`~replay.sims.transtibial.demos`);
 2. the expert walks the evaluation seeds (10 000 + k) for ``max_steps``: its steps before a fall
    and the reference cycles;
-3. for each observation set (``full``, ``reduced``, ``minimal``): a :class:`learners.BehaviourCloning`
-   MLP is fitted on the dataset's frames (the set's dimensions of ``observation.state`` →
-   ``action``) and a PPO agent is trained on the Env for ``ppo.timesteps`` steps; both then drive
-   the right ankle on the evaluation seeds from the same initial states as the expert.
+3. for each observation set (``full``, ``reduced``, ``minimal``): a
+   :class:`learners.BehaviourCloning` MLP is fitted on the dataset's frames (the set's dimensions
+   of ``observation.state`` → ``action``) and a PPO agent is trained on the Env for
+   ``ppo.timesteps`` steps; both then drive the right ankle on the evaluation seeds from the same
+   initial states as the expert.
 
 Metrics (:func:`~replay.sims.transtibial.runner.compare`): ankle-angle and ankle-torque MAE of the
 mean time-normalised cycle against the expert's, and the mean number of steps before a fall (at
@@ -51,7 +52,7 @@ class ComparisonConfig:
         "hidden_sizes": [256, 256], "activation": "relu", "learning_rate": 1e-3, "epochs": 30,
         "batch_size": 256, "weight_decay": 0.0, "validation_split": 0.125, "seed": 0})
     """BehaviourCloning parameters (the seed follows :attr:`seed`)."""
-    ppo: PPOConfig = PPOConfig(timesteps=50_000)
+    ppo: PPOConfig = field(default_factory=lambda: PPOConfig(timesteps=50_000))
     quick: bool = False
     seed: int = 0
 
@@ -67,7 +68,7 @@ class ComparisonConfig:
 
 
 def _steps(eps: list[Episode]) -> int:
-    return int(round(float(np.mean([e.steps_before_fall for e in eps]))))
+    return round(float(np.mean([e.steps_before_fall for e in eps])))
 
 
 def _round(v: float | None, nd: int = 3) -> float | None:
@@ -81,8 +82,7 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
 
     import learners
     from gaitdata.lerobot import Dataset
-    from replay.sims.transtibial.demos import ACTION_FEATURE, STATE_FEATURE, \
-        record_demonstrations
+    from replay.sims.transtibial.demos import ACTION_FEATURE, STATE_FEATURE, record_demonstrations
     from replay.sims.transtibial.ppo import train_ppo
     from replay.sims.transtibial.runner import rollout
 
@@ -116,7 +116,7 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
             bc = learners.BehaviourCloning(**{**config.bc, "seed": config.seed}).fit(frames)
             t_bc = time.perf_counter() - t0
             bc.save(root / "policies" / f"bc-{condition}-{oset}")
-            il = rollout(lambda o: bc.predict(o)[:, 0], condition=condition, seeds=eval_seeds,
+            il = rollout(_column(bc), condition=condition, seeds=eval_seeds,
                          max_steps=config.max_steps, observation_set=oset)
             log(f"[{condition}/{oset}] BC fitted in {t_bc:.1f} s; walked "
                 f"{[e.steps_before_fall for e in il]}; training PPO for {config.ppo.timesteps} "
@@ -171,6 +171,11 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
     plot_comparison(doc, profiles, root)
     log(f"wrote {root / 'comparison.json'} in {wall:.1f} s")
     return doc
+
+
+def _column(policy: Any) -> Callable[[Any], Any]:
+    """``obs -> policy.predict(obs)[:, 0]`` (the ankle torque column)."""
+    return lambda obs: policy.predict(obs)[:, 0]
 
 
 def _write_json(path: Path, obj: Any) -> None:

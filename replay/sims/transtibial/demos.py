@@ -1,4 +1,4 @@
-"""Expert demonstrations as a LeRobot v3.0 dataset (through :class:`gaitdata.lerobot.DatasetWriter`).
+"""Expert demonstrations as a LeRobot v3.0 dataset, through :class:`gaitdata.lerobot.DatasetWriter`.
 
 One episode per seed: the expert walks ``steps`` control steps (10 ms) of the chosen limb
 condition. Frame columns (fps 100):

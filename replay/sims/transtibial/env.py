@@ -55,7 +55,7 @@ class TranstibialEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     def _obs(self) -> NDArray[np.float32]:
         obs = self.walker.observation()[self._idx].astype(np.float32)
-        return np.clip(np.nan_to_num(obs), -self._limit, self._limit)
+        return np.asarray(np.clip(np.nan_to_num(obs), -self._limit, self._limit), dtype=np.float32)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[NDArray[np.float32], dict[str, Any]]:

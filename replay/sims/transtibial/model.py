@@ -208,7 +208,7 @@ def _mujoco() -> Any:
 
 
 def load_model(condition: str = "original", *, timestep_s: float = 0.002) -> WalkerModel:
-    """Load ``walker.xml`` with the right shank/foot of ``condition`` ("original" | "prosthesis")."""
+    """Load ``walker.xml`` with the right shank/foot of ``condition`` (original | prosthesis)."""
     if condition not in CONDITIONS:
         raise ConfigError(
             f"transtibial: unknown condition {condition!r}; expected one of "

@@ -87,6 +87,6 @@ def train_ppo(condition: str, observation_set: str, config: PPOConfig, *, seed: 
         model.learn(total_timesteps=config.timesteps)
     finally:
         torch.set_num_threads(threads)
-    monitor = venv.envs[0]
+    monitor: Any = venv.envs[0]
     episodes = len(monitor.get_episode_lengths())
     return PPOPolicy(model, norm.obs_rms, config.timesteps, episodes)

@@ -13,6 +13,7 @@ error between a controller's mean cycle and the expert's mean cycle is the angle
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -150,8 +151,9 @@ def cycle_profiles(ep: Episode, *, control_dt_s: float = 0.01, skip_cycles: int 
     angle = _lowpass(ep.ankle_angle_rad, fs)
     torque = _lowpass(ep.applied_nm, fs)
     grid = np.linspace(0.0, 1.0, samples)
-    a_cyc, t_cyc = [], []
-    for lo, hi in zip(hs[:-1], hs[1:], strict=True):
+    a_cyc: list[NDArray[np.float64]] = []
+    t_cyc: list[NDArray[np.float64]] = []
+    for lo, hi in itertools.pairwise(hs):
         if len(a_cyc) == n_cycles:
             break
         u = np.linspace(0.0, 1.0, hi - lo + 1)
