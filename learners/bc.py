@@ -45,7 +45,7 @@ from learners.base import (
     unit_of,
 )
 
-__all__ = ["BehaviourCloning", "FrameData", "as_frames", "select_frames"]
+__all__ = ["BehaviourCloning", "as_frames"]
 
 Array = NDArray[np.float64]
 
@@ -72,78 +72,32 @@ def _hidden_sizes() -> Param:
     return Param(check, "widths of the hidden layers")
 
 
-class FrameData:
-    """Frames for fitting: ``X (n, d_in)``, ``Y (n, d_out)`` float64, names, units, episodes.
-
-    Anything with ``X``, ``Y``, ``x_names``, ``y_names`` (and optionally ``x_units``, ``y_units``,
-    ``episode``) — such as the data layer's frames selection — works the same; see
-    :func:`as_frames`.
-    """
+class _Frames:
+    """Checked frames: ``X (n, d_in)``, ``Y (n, d_out)`` float64, names, units, episodes."""
 
     def __init__(self, X: Any, Y: Any, *, x_names: list[str] | None = None,
-                 y_names: list[str] | None = None, x_units: list[str] | None = None,
-                 y_units: list[str] | None = None, episode: Any = None) -> None:
+                 y_names: list[str] | None = None, x_units: list[str | None] | None = None,
+                 y_units: list[str | None] | None = None, episode: Any = None) -> None:
         x = np.asarray(X, dtype=np.float64)
         y = np.asarray(Y, dtype=np.float64)
         self.X = x.reshape(-1, 1) if x.ndim == 1 else x
         self.Y = y.reshape(-1, 1) if y.ndim == 1 else y
         self.x_names = list(x_names or [f"x{j}" for j in range(self.X.shape[1])])
         self.y_names = list(y_names or [f"y{j}" for j in range(self.Y.shape[1])])
-        self.x_units = list(x_units or [unit_of(n) for n in self.x_names])
-        self.y_units = list(y_units or [unit_of(n) for n in self.y_names])
+        self.x_units = [u or unit_of(n) for n, u in
+                        zip(self.x_names, x_units or [None] * len(self.x_names), strict=False)]
+        self.y_units = [u or unit_of(n) for n, u in
+                        zip(self.y_names, y_units or [None] * len(self.y_names), strict=False)]
         self.episode = None if episode is None else np.asarray(episode, dtype=np.int64)
 
 
-def select_frames(dataset: Any, x: list[str], y: list[str],
-                  episodes: list[int] | None = None) -> FrameData:
-    """Frames from a LeRobot dataset (an open ``gaitdata.lerobot.Dataset`` or its path).
-
-    ``x``/``y``: feature names (every dimension) or ``"feature.dimname"`` (one dimension), in
-    order; names and units come from the dataset's feature declarations (``names``, ``unit``).
-    """
-    from gaitdata.lerobot import Dataset
-
-    ds = Dataset.open(dataset) if isinstance(dataset, str | Path) else dataset
-    if not x or not y:
-        raise ConfigError("BehaviourCloning: the frames need at least one x and one y feature "
-                          "(config keys x = [...], y = [...])")
-
-    def block(names: list[str]) -> tuple[Array, list[str], list[str]]:
-        cols, out_names, units = [], [], []
-        for name in names:
-            a = np.asarray(ds.to_numpy(name, episodes=episodes), dtype=np.float64)
-            feat = name if name in ds.features else name.rsplit(".", 1)[0]
-            ft = ds.features[feat]
-            dims = list(ft.get("names") or [])
-            unit = ft.get("unit")
-            if a.ndim == 1:
-                cols.append(a[:, None])
-                dim = name[len(feat) + 1:] if name != feat else (dims[0] if dims else name)
-                out_names.append(dim)
-                k = dims.index(dim) if dim in dims else 0
-                units.append(unit[k] if isinstance(unit, list) and k < len(unit)
-                             else unit_of(dim))
-            else:
-                cols.append(a)
-                dn = dims if len(dims) == a.shape[1] else [f"{name}[{j}]" for j in
-                                                            range(a.shape[1])]
-                out_names.extend(dn)
-                units.extend(unit if isinstance(unit, list) and len(unit) == a.shape[1]
-                             else [unit_of(n) for n in dn])
-        return np.hstack(cols), out_names, units
-
-    xa, xn, xu = block(list(x))
-    ya, yn, yu = block(list(y))
-    ep = np.asarray(ds.to_numpy("episode_index", episodes=episodes)).reshape(-1)
-    return FrameData(xa, ya, x_names=xn, y_names=yn, x_units=xu, y_units=yu, episode=ep)
-
-
-def as_frames(data: Any, who: str) -> FrameData:
-    """``data`` as :class:`FrameData` (frames object or a tuple ``(X, Y)``), checked."""
+def as_frames(data: Any, who: str) -> _Frames:
+    """``data`` checked: :class:`gaitdata.frames.Frames` (or anything with ``X``, ``Y``,
+    ``x_names``, ``y_names`` and optionally units and ``episode``), or a tuple ``(X, Y)``."""
     if isinstance(data, tuple | list) and len(data) == 2:
-        fr = FrameData(data[0], data[1])
+        fr = _Frames(data[0], data[1])
     elif all(hasattr(data, a) for a in ("X", "Y", "x_names", "y_names")):
-        fr = FrameData(data.X, data.Y, x_names=list(data.x_names), y_names=list(data.y_names),
+        fr = _Frames(data.X, data.Y, x_names=list(data.x_names), y_names=list(data.y_names),
                        x_units=getattr(data, "x_units", None),
                        y_units=getattr(data, "y_units", None),
                        episode=getattr(data, "episode", None))
@@ -183,7 +137,7 @@ def _activate(z: Array, activation: str) -> Array:
     return np.asarray(0.5 * z * (1.0 + erf(z / math.sqrt(2.0))), dtype=np.float64)
 
 
-def _split(fr: FrameData, fraction: float, seed: int) -> tuple[NDArray[np.int64],
+def _split(fr: _Frames, fraction: float, seed: int) -> tuple[NDArray[np.int64],
                                                                  NDArray[np.int64]]:
     """Training and validation row indices (whole episodes held out when there are ≥ 2)."""
     n = fr.X.shape[0]
@@ -208,6 +162,8 @@ class BehaviourCloning(Learner):
 
     data_kind: ClassVar[str] = "frames"
     cli_name: ClassVar[str | None] = "bc"
+    description: ClassVar[str] = "behaviour cloning: a torch MLP from observation to action frames"
+    paper: ClassVar[str | None] = "il-vs-rl-transtibial-prosthesis-mujoco.txt"
     params: ClassVar[dict[str, Param]] = {
         "hidden_sizes": _hidden_sizes(),
         "activation": one_of("relu", "tanh", "elu", "gelu"),
@@ -247,15 +203,10 @@ class BehaviourCloning(Learner):
         self.seed: int
         self._module: Any = None
 
-    @classmethod
-    def from_cli_config(cls, config: dict[str, Any], data: Any) -> BehaviourCloning:
-        """``gait fit bc``: the learner from the TOML's parameters (``x``/``y`` name the
-        frames and are used by the command, not here)."""
-        return cls(**{k: v for k, v in config.items() if k not in ("x", "y", "episodes")})
-
     # ------------------------------------------------------------------ fitting
     def fit(self, data: Any) -> BehaviourCloning:
-        """Fit on frames ``X -> Y`` (or a tuple ``(X, Y)``); returns ``self``."""
+        """Fit on frames ``X -> Y`` (:class:`gaitdata.frames.Frames` or a tuple ``(X, Y)``);
+        returns ``self``."""
         torch = _torch()
         from learners._bc_torch import build_mlp
 
@@ -370,7 +321,7 @@ class BehaviourCloning(Learner):
 
     def export(self, path: str | Path) -> Path:
         """Write the TorchScript export (module docstring) atomically; returns the path."""
-        from gaitdata._atomic import atomic_write
+        from gaitdata.util import atomic_write
 
         self._check_fitted("export")
         torch = _torch()
@@ -472,7 +423,7 @@ class BehaviourCloning(Learner):
         return obj
 
 
-def _frames_hash(fr: FrameData) -> str:
+def _frames_hash(fr: _Frames) -> str:
     import hashlib
 
     h = hashlib.sha256()

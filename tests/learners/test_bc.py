@@ -15,16 +15,17 @@ from hypothesis import strategies as st
 
 import learners
 from gaitdata.errors import ConfigError, DatasetFormatError
-from gaitdata.lerobot import DatasetWriter, Feature
-from learners.bc import BehaviourCloning, FrameData, select_frames
+from gaitdata.lerobot import Dataset, DatasetWriter, Feature
+from gaitdata.frames import Frames, select
+from learners.bc import BehaviourCloning
 
 
-def _linear(n: int = 800, seed: int = 0) -> FrameData:
+def _linear(n: int = 800, seed: int = 0) -> Frames:
     rng = np.random.default_rng(seed)
     x = rng.uniform(-1, 1, (n, 2))
     y = 2.0 * x[:, :1] - x[:, 1:2] + 5.0
-    return FrameData(x, y, x_names=["a_rad", "b_rad_s"], y_names=["torque_nm"],
-                     episode=np.arange(n) * 8 // n)
+    return Frames(x, y, x_names=["a_rad", "b_rad_s"], y_names=["torque_nm"],
+                  episode=np.arange(n) * 8 // n)
 
 
 def test_learns_a_linear_map_to_small_validation_error() -> None:
@@ -41,7 +42,7 @@ def test_validation_holds_out_whole_episodes_chosen_by_seed() -> None:
     fr = _linear()
     a = BehaviourCloning(epochs=1, validation_split=0.25, seed=1).fit(fr)
     assert a.n_val_ == 200 and a.n_train_ == 600  # 2 of 8 episodes of 100 frames
-    rows = FrameData(fr.X, fr.Y)  # no episode column: rows are held out
+    rows = (fr.X, fr.Y)  # no episode column: rows are held out
     b = BehaviourCloning(epochs=1, validation_split=0.1).fit(rows)
     assert b.n_val_ == 80
     c = BehaviourCloning(epochs=1, validation_split=0.0).fit(rows)
@@ -137,22 +138,24 @@ def _dataset(root: Path) -> Path:
     return root
 
 
-def test_select_frames_takes_features_and_single_dimensions(tmp_path: Path) -> None:
-    ds = _dataset(tmp_path / "ds")
-    fr = select_frames(ds, ["observation.state"], ["action"])
+def test_fits_the_frames_the_data_layer_selects(tmp_path: Path) -> None:
+    ds = Dataset.open(_dataset(tmp_path / "ds"))
+    fr = select(ds, x=["observation.state"], y=["action"])
     assert fr.X.shape == (400, 3) and fr.x_names == ["q_rad", "qd_rad_s", "h_m"]
-    assert fr.x_units == ["rad", "rad/s", "m"] and fr.y_units == ["N·m"]
     np.testing.assert_array_equal(np.unique(fr.episode), [0, 1, 2, 3])
-    part = select_frames(ds, ["observation.state.h_m", "observation.state.q_rad"], ["action"])
-    assert part.x_names == ["h_m", "q_rad"] and part.x_units == ["m", "rad"]
+    part = select(ds, x=["observation.state.h_m", "observation.state.q_rad"], y=["action"])
     np.testing.assert_array_equal(part.X, fr.X[:, [2, 0]])
+    bc = BehaviourCloning(epochs=2, hidden_sizes=[8], validation_split=0.25).fit(part)
+    assert bc.n_val_ == 100  # one whole episode of the four
+    assert bc.x_units_ == list(part.x_units) and bc.y_units_ == ["N·m"]
 
 
 def test_gait_fit_bc_writes_artifact_and_export(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     ds = _dataset(tmp_path / "ds")
     cfg = tmp_path / "bc.toml"
-    cfg.write_text('x = ["observation.state.q_rad", "observation.state.h_m"]\ny = ["action"]\n'
-                   "hidden_sizes = [16]\nepochs = 3\nbatch_size = 32\nvalidation_split = 0.25\n")
+    cfg.write_text("hidden_sizes = [16]\nepochs = 3\nbatch_size = 32\nvalidation_split = 0.25\n"
+                   '[frames]\nx = ["observation.state.q_rad", "observation.state.h_m"]\n'
+                   'y = ["action"]\n')
     status, out, err = run_gait("fit", "bc", ds, "--config", cfg, "--out", tmp_path / "pol",
                                 "--json")
     assert status == 0, err
@@ -167,4 +170,4 @@ def test_gait_fit_bc_writes_artifact_and_export(tmp_path: Path, run_gait) -> Non
     assert status == 2 and "cannot read the config file" in err
     cfg.write_text("epochs = 3\n")
     status, _, err = run_gait("fit", "bc", ds, "--config", cfg, "--out", tmp_path / "p3")
-    assert status == 2 and "x must be a list of feature names" in err
+    assert status == 2 and "[frames] table" in err

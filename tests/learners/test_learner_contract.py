@@ -76,8 +76,10 @@ def _frames(seed: int = 0) -> Any:
     rng = np.random.default_rng(seed)
     x = rng.uniform(-1, 1, (64, 3))
     y = np.column_stack([np.sin(2 * x[:, 0]) + x[:, 1], x[:, 2] ** 2])
-    return learners.FrameData(x, y, x_names=["a_rad", "b_rad", "c_m"],
-                              y_names=["torque_nm", "force_n"], episode=np.repeat(np.arange(4), 16))
+    from gaitdata.frames import Frames
+
+    return Frames(x, y, x_names=["a_rad", "b_rad", "c_m"], y_names=["torque_nm", "force_n"],
+                  episode=np.repeat(np.arange(4), 16))
 
 
 CASES: dict[str, Case] = {

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import learners
+from gaitdata.frames import Frames
 from gaitdata.lerobot import Dataset
-from replay.open_loop import open_loop
+from replay.logged import open_loop
 from replay.sims.transtibial.demos import record_demonstrations
 from replay.sims.transtibial.expert import FSM_STATES
 from replay.sims.transtibial.model import OBSERVATION_NAMES, observation_indices
@@ -40,8 +41,8 @@ def test_open_loop_replay_of_bc_reports_per_dimension_phase_and_support(
     x = ds.to_numpy("observation.state", episodes=[0, 1])[:, idx]
     y = ds.to_numpy("action", episodes=[0, 1])
     bc = learners.BehaviourCloning(hidden_sizes=[32], epochs=5, validation_split=0.0).fit(
-        learners.FrameData(x, y, x_names=[OBSERVATION_NAMES[i] for i in idx],
-                           y_names=["ankle_r_torque_nm"]))
+        Frames(x, y.reshape(-1, 1), x_names=[OBSERVATION_NAMES[i] for i in idx],
+               y_names=["ankle_r_torque_nm"]))
     bc.save(tmp_path / "pol")
     rep = open_loop(tmp_path / "pol", demos, episodes=[2])
     assert rep.mode == "frame" and rep.config["state_dims"] == idx

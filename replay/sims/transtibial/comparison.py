@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from gaitdata._atomic import atomic_write
+from gaitdata.util import atomic_write
 from replay.sims.transtibial.model import OBSERVATION_SETS, observation_indices
 from replay.sims.transtibial.ppo import PPOConfig
 from replay.sims.transtibial.runner import Episode, compare, cycle_profiles
 
-__all__ = ["ComparisonConfig", "run_il_vs_rl"]
+__all__ = ["ComparisonConfig", "il_vs_rl_demo", "run_il_vs_rl"]
 
 CONDITIONS = ("original", "prosthesis")
 
@@ -81,6 +81,7 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
     import torch
 
     import learners
+    from gaitdata.frames import Frames
     from gaitdata.lerobot import Dataset
     from replay.sims.transtibial.demos import ACTION_FEATURE, STATE_FEATURE, record_demonstrations
     from replay.sims.transtibial.ppo import train_ppo
@@ -109,8 +110,8 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
         exp_prof = [p for p in (cycle_profiles(e) for e in expert) if p is not None]
         for oset in OBSERVATION_SETS:
             idx = list(observation_indices(oset))
-            frames = learners.bc.FrameData(
-                x_all[:, idx], y_all, x_names=[names[i] for i in idx],
+            frames = Frames(
+                X=x_all[:, idx], Y=y_all.reshape(-1, 1), x_names=[names[i] for i in idx],
                 y_names=["ankle_r_torque_nm"], episode=episode)
             t0 = time.perf_counter()
             bc = learners.BehaviourCloning(**{**config.bc, "seed": config.seed}).fit(frames)
@@ -171,6 +172,38 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
     plot_comparison(doc, profiles, root)
     log(f"wrote {root / 'comparison.json'} in {wall:.1f} s")
     return doc
+
+
+_OPTIONS = {"episodes": "eval_episodes", "max_steps": "max_steps",
+            "demo_episodes": "demo_episodes", "demo_steps": "demo_steps",
+            "ppo_timesteps": "ppo_timesteps"}
+
+
+def il_vs_rl_demo(out: Path, *, seed: int, quick: bool, options: dict[str, Any],
+                  log: Callable[[str], None]) -> int:
+    """``gait demo il-vs-rl [--quick] [--set key=value]``: :func:`run_il_vs_rl`; options
+    ``episodes`` (evaluation roll-outs), ``max_steps``, ``demo_episodes``, ``demo_steps``,
+    ``ppo_timesteps`` override the full (or ``--quick``) sizes. Exit status 0."""
+    from dataclasses import replace
+
+    from gaitdata.errors import ConfigError
+
+    unknown = sorted(set(options) - set(_OPTIONS))
+    bad = [k for k in set(options) & set(_OPTIONS)
+           if isinstance(options[k], bool) or not isinstance(options[k], int) or options[k] < 1]
+    if unknown or bad:
+        raise ConfigError(
+            [f"gait demo il-vs-rl: unknown option {k!r}; options are {', '.join(_OPTIONS)}"
+             for k in unknown]
+            + [f"gait demo il-vs-rl: {k} must be an integer >= 1, got {options[k]!r}"
+               for k in sorted(bad)])
+    cfg = ComparisonConfig.quick_config(seed) if quick else ComparisonConfig(seed=seed)
+    sizes = {_OPTIONS[k]: int(v) for k, v in options.items() if k != "ppo_timesteps"}
+    cfg = replace(cfg, **sizes)
+    if "ppo_timesteps" in options:
+        cfg = replace(cfg, ppo=replace(cfg.ppo, timesteps=int(options["ppo_timesteps"])))
+    run_il_vs_rl(out, cfg, log=log)
+    return 0
 
 
 def _column(policy: Any) -> Callable[[Any], Any]:

@@ -38,6 +38,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
+from gaitdata.problems.transtibial import (
+    ANKLE_LIMIT_NM,
+    OBSERVATION_NAMES,
+    OBSERVATION_SETS,
+    OBSERVATION_UNITS,
+    PAPER_DIMS,
+)
 
 __all__ = [
     "ACTUATED_JOINTS",
@@ -64,50 +71,12 @@ STANDING_HIP_HEIGHT_M = 0.97
 ACTUATED_JOINTS = ("hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l")
 """Actuator order (ctrl index)."""
 
-ANKLE_GEAR_NM = 120.0
+ANKLE_GEAR_NM = ANKLE_LIMIT_NM
 """Torque of the right-ankle motor at ctrl = 1, N·m (the prosthesis' peak torque)."""
-
-OBSERVATION_NAMES: tuple[str, ...] = (
-    "pelvis_height_m",
-    "pelvis_pitch_rad",
-    "hip_r_rad",
-    "knee_r_rad",
-    "ankle_r_rad",
-    "hip_l_rad",
-    "knee_l_rad",
-    "ankle_l_rad",
-    "pelvis_vx_m_s",
-    "pelvis_vz_m_s",
-    "pelvis_pitch_rate_rad_s",
-    "hip_r_rad_s",
-    "knee_r_rad_s",
-    "ankle_r_rad_s",
-    "hip_l_rad_s",
-    "knee_l_rad_s",
-    "ankle_l_rad_s",
-)
-"""The full observation (17,), in order."""
-
-OBSERVATION_UNITS: tuple[str, ...] = (
-    "m", "rad", "rad", "rad", "rad", "rad", "rad", "rad",
-    "m/s", "m/s", "rad/s", "rad/s", "rad/s", "rad/s", "rad/s", "rad/s", "rad/s",
-)
-"""SI unit of each full-observation entry."""
-
-OBSERVATION_SETS: dict[str, tuple[int, ...]] = {
-    "full": tuple(range(17)),
-    "reduced": (0, 1, 2, 3, 4, 8, 9, 10, 11, 12, 13),
-    "minimal": (0, 1, 2, 3, 4, 8, 9, 11, 12, 13),
-}
-"""Indices into the full observation of each named set (see the module docstring)."""
 
 OBSERVATION_LIMITS: NDArray[np.float64] = np.array([3.0] + [math.pi] * 7 + [20.0] * 9)
 """Symmetric bound of each full-observation entry (the Env's Box; observations are clipped to it):
 3 m for the height, π rad for angles, 20 m/s or rad/s for velocities."""
-
-PAPER_DIMS: dict[str, int] = {"full": 36, "reduced": 22, "minimal": 16}
-"""The paper's observation size each of our sets mirrors (Tables I, II, III)."""
-
 
 def observation_indices(name: str) -> tuple[int, ...]:
     """Indices of the observation set ``name``; :class:`ConfigError` naming the known sets."""

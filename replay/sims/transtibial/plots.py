@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from gaitdata._atomic import atomic_write
+from gaitdata.util import atomic_write
 
 __all__ = ["plot_comparison"]
 
