@@ -42,12 +42,21 @@ from learners.base import (
     interval,
     one_of,
     register,
-    unit_of,
 )
 
 __all__ = ["BehaviourCloning", "as_frames"]
 
 Array = NDArray[np.float64]
+
+
+_UNITS = (("_nm", "N·m"), ("_rad_s", "rad/s"), ("_rad", "rad"), ("_m_s", "m/s"), ("_m", "m"),
+          ("_n", "N"), ("_s", "s"))
+
+
+def unit_of(name: str) -> str:
+    """Unit from a name's suffix (``ankle_r_torque_nm`` -> ``N·m``); ``"1"`` when none."""
+    low = name.lower()
+    return next((u for suffix, u in _UNITS if low.endswith(suffix)), "1")
 
 
 def _torch() -> Any:
@@ -346,9 +355,10 @@ class BehaviourCloning(Learner):
                         for i, (t, v) in enumerate(self.history_)],
         }
 
-    def report_lines(self) -> list[str]:
+    def report_lines(self, tag: str = "") -> list[str]:
         self._check_fitted("report")
-        lines = [repr(self), f"{self.n_train_} training / {self.n_val_} validation frames",
+        head = f"{tag}: {self!r}" if tag else repr(self)
+        lines = [head, f"{self.n_train_} training / {self.n_val_} validation frames",
                  "epoch  train MSE  val MSE (standardised)"]
         step = max(1, len(self.history_) // 10)
         for i in [*range(0, len(self.history_), step), len(self.history_) - 1]:

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange
 
 __all__ = [
@@ -100,8 +102,8 @@ TRANSTIBIAL = ProblemSpec(
     state=tuple(_dim(n, u) for n, u in zip(OBSERVATION_NAMES, OBSERVATION_UNITS, strict=True)),
     action=(Dim("ankle_r_torque_nm", "N·m", label="right-ankle torque"),),
     action_mode="absolute",
-    action_bounds=((-ANKLE_LIMIT_NM, ANKLE_LIMIT_NM),),
-    nominal=(0.0,),
+    action_bounds=np.array([[-ANKLE_LIMIT_NM, ANKLE_LIMIT_NM]]),
+    nominal=np.zeros(1),
     signal_ranges=(
         SignalRange(gate="no_fall_height", what="pelvis height", signal="pelvis_height_m",
                     unit="m", low=MIN_PELVIS_HEIGHT_M),

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 
 import learners
 from gaitdata.errors import ConfigError, DatasetFormatError
-from gaitdata.lerobot import Dataset, DatasetWriter, Feature
 from gaitdata.frames import Frames, select
+from gaitdata.lerobot import Dataset, DatasetWriter, Feature
 from learners.bc import BehaviourCloning
 
 

@@ -198,7 +198,8 @@ def il_vs_rl_demo(out: Path, *, seed: int, quick: bool, options: dict[str, Any],
             + [f"gait demo il-vs-rl: {k} must be an integer >= 1, got {options[k]!r}"
                for k in sorted(bad)])
     cfg = ComparisonConfig.quick_config(seed) if quick else ComparisonConfig(seed=seed)
-    sizes = {_OPTIONS[k]: int(v) for k, v in options.items() if k != "ppo_timesteps"}
+    sizes: dict[str, Any] = {_OPTIONS[k]: int(v) for k, v in options.items()
+                             if k != "ppo_timesteps"}
     cfg = replace(cfg, **sizes)
     if "ppo_timesteps" in options:
         cfg = replace(cfg, ppo=replace(cfg.ppo, timesteps=int(options["ppo_timesteps"])))

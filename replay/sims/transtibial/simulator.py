@@ -54,7 +54,7 @@ class TranstibialBatch:
         return UpdateResult(
             state=self.obs.copy(),
             signals={"pelvis_height_m": height, "pelvis_pitch_rad": self.obs[:, 1:2].copy()},
-            finite=np.isfinite(self.obs).all(axis=1, keepdims=True),
+            finite=np.asarray(np.isfinite(self.obs).all(axis=1, keepdims=True), dtype=bool),
         )
 
 
