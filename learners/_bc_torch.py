@@ -1,6 +1,8 @@
-"""The torch pieces of behaviour cloning (imported by :mod:`learners.bc` only when torch is)."""
+"""The torch pieces of behaviour cloning (imported by :mod:`learners.bc` only when torch is).
 
-from __future__ import annotations
+No ``from __future__ import annotations`` here: TorchScript reads the annotations as objects.
+"""
+
 
 import numpy as np
 import torch

@@ -252,6 +252,11 @@ def _policy_columns(pol: Any, x: NDArray[np.float64], names: Any,
     want = getattr(pol, "x_names_", None)
     if not isinstance(want, list) or not isinstance(names, list) or want == names:
         return x, None
+    prefix = state + "."  # frames selected by feature name carry it: observation.state.q_rad
+    want = [n[len(prefix):] if n.startswith(prefix) and n[len(prefix):] in names else n
+            for n in want]
+    if want == names:
+        return x, None
     missing = [n for n in want if n not in names]
     if missing:
         raise ConfigError(

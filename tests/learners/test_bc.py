@@ -141,7 +141,9 @@ def _dataset(root: Path) -> Path:
 def test_fits_the_frames_the_data_layer_selects(tmp_path: Path) -> None:
     ds = Dataset.open(_dataset(tmp_path / "ds"))
     fr = select(ds, x=["observation.state"], y=["action"])
-    assert fr.X.shape == (400, 3) and fr.x_names == ["q_rad", "qd_rad_s", "h_m"]
+    assert fr.X.shape == (400, 3)
+    assert fr.x_names == ["observation.state.q_rad", "observation.state.qd_rad_s",
+                          "observation.state.h_m"]
     np.testing.assert_array_equal(np.unique(fr.episode), [0, 1, 2, 3])
     part = select(ds, x=["observation.state.h_m", "observation.state.q_rad"], y=["action"])
     np.testing.assert_array_equal(part.X, fr.X[:, [2, 0]])
@@ -164,7 +166,8 @@ def test_gait_fit_bc_writes_artifact_and_export(tmp_path: Path, run_gait) -> Non
     assert {"policy.json", "weights.safetensors", "policy.ts", "training.png"} <= set(
         summary["files"])
     pol = learners.load(tmp_path / "pol")
-    assert pol.x_names_ == ["q_rad", "h_m"]  # type: ignore[attr-defined]
+    assert pol.x_names_ == ["observation.state.q_rad",  # type: ignore[attr-defined]
+                            "observation.state.h_m"]
     status, _, err = run_gait("fit", "bc", ds, "--config", tmp_path / "missing.toml", "--out",
                               tmp_path / "p2")
     assert status == 2 and "cannot read the config file" in err

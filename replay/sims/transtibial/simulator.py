@@ -98,6 +98,8 @@ class TranstibialSimulator(Simulator):
     def rollout(self, policy: Any, *, initial: Array, n_updates: int, seed: int,
                 subjects: Sequence[int] | None = None, spec: Any = None) -> Trajectories:
         names = getattr(policy, "x_names_", None)
+        if isinstance(names, list):  # "observation.state.hip_r_rad" (frames of a dataset) too
+            names = [n.removeprefix("observation.state.") for n in names]
         if isinstance(names, list) and names != list(OBSERVATION_NAMES):
             missing = [n for n in names if n not in OBSERVATION_NAMES]
             if missing:
