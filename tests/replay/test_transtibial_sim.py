@@ -131,3 +131,29 @@ def test_heel_strikes_and_cycle_metrics_known_answer() -> None:
     assert shifted["torque_mae_nm"] == pytest.approx(10.0 * math.radians(2.0), abs=1e-6)
     short = compare([_synthetic(2, 40)], [ep])
     assert short["angle_mae_deg"] is None
+
+
+class _Constant:
+    """A torque policy of the ``minimal`` observation set (checks the columns it is fed)."""
+
+    def __init__(self, torque_nm: float) -> None:
+        self.torque_nm = torque_nm
+        self.x_names_ = [f"observation.state.{OBSERVATION_NAMES[i]}"
+                         for i in observation_indices("minimal")]
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        assert x.shape[1] == 10
+        return np.full((len(x), 1), self.torque_nm)
+
+
+def test_registered_simulator_gates_a_fall_in_closed_loop() -> None:
+    import replay
+    from replay import sims
+
+    info = sims.get("transtibial")
+    assert info.spec.n_state == 17 and info.spec.action_names == ["ankle_r_torque_nm"]
+    bad = replay.validate(_Constant(-40.0), sim="transtibial", episodes=1, updates=300, seed=0)
+    assert not bad.passed
+    assert "no_fall_height" in [g.name for g in bad.failed_gates]
+    with pytest.raises(ConfigError, match="unknown option 'terrain'"):
+        sims.make("transtibial", {"terrain": "stairs"})
