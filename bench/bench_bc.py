@@ -2,7 +2,8 @@
 
 Data: expert demonstrations of the transtibial walker (``--episodes`` × ``--steps`` frames, full
 observation, 17 → 1 right-ankle torque in N·m); one episode held out for validation. Both learners
-get the same MLP (256, 256, ReLU), batch 256, Adam at 1e-3, no weight decay, standardised
+get the same MLP (``--hidden``, default 256 × 256 — the demo's; ReLU), batch 256, Adam at 1e-3,
+no weight decay, standardised
 observations, ``torch.set_num_threads(1)``, and the same number of training samples
 (``--epochs`` passes over the training frames). Reported: training samples/s (fit wall time,
 imports and a warm-up excluded), validation MAE (N·m) at the end, and the time our learner needs
@@ -50,13 +51,14 @@ def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np
     return x, y, ep
 
 
-def ours(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int) -> dict[str, object]:
+def ours(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
+         hidden: list[int]) -> dict[str, object]:
     held = ep == ep.max()
     BehaviourCloning(epochs=1, hidden_sizes=[8]).fit(FrameData(x[:512], y[:512]))  # warm-up
     # per-epoch validation MAE on the held-out episode, measured after the fit from history
     # would need the held-out rows inside fit: fit once with them as the validation split
     fr_all = FrameData(x, y, episode=np.where(held, 1, 0))
-    bc = BehaviourCloning(hidden_sizes=[256, 256], epochs=epochs, batch_size=256,
+    bc = BehaviourCloning(hidden_sizes=hidden, epochs=epochs, batch_size=256,
                           learning_rate=1e-3, validation_split=0.5, seed=_seed_holding(1))
     t0 = time.perf_counter()
     bc.fit(fr_all)
@@ -76,7 +78,8 @@ def _seed_holding(label: int) -> int:
     raise RuntimeError("no seed found")
 
 
-def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int) -> dict[str, object]:
+def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
+              hidden: list[int]) -> dict[str, object]:
     import d3rlpy
     from d3rlpy.logging import NoopAdapterFactory
 
@@ -91,7 +94,7 @@ def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int) -> dict
                                      timeouts=timeouts)
     algo = d3rlpy.algos.BCConfig(
         batch_size=256, learning_rate=1e-3,
-        encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden_units=[256, 256]),
+        encoder_factory=d3rlpy.models.VectorEncoderFactory(hidden_units=hidden),
         observation_scaler=d3rlpy.preprocessing.StandardObservationScaler(),
         action_scaler=d3rlpy.preprocessing.MinMaxActionScaler(),
     ).create(device="cpu")
@@ -118,13 +121,16 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=6)
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--hidden", type=int, nargs="+", default=[256, 256],
+                   help="hidden layer widths of both MLPs (default 256 256, the demo's)")
     a = p.parse_args()
     torch.set_num_threads(1)
     x, y, ep = expert_frames(a.episodes, a.steps)
     print(f"frames: {len(x)} ({a.episodes} episodes x {a.steps}), held-out episode "
           f"{int(ep.max())} ({int((ep == ep.max()).sum())} frames), {a.epochs} epochs each")
-    mine = ours(x, y, ep, a.epochs)
-    ref = d3rlpy_bc(x, y, ep, a.epochs)
+    print(f"MLP hidden sizes {a.hidden}, batch 256, Adam 1e-3, torch threads 1")
+    mine = ours(x, y, ep, a.epochs, a.hidden)
+    ref = d3rlpy_bc(x, y, ep, a.epochs, a.hidden)
     target = ref["val_mae"][-1]  # type: ignore[index]
     reach = next((t for t, m in zip(mine["times"], mine["val_mae"], strict=True)  # type: ignore[call-overload]
                   if m <= target), None)
