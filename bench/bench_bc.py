@@ -34,7 +34,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from learners import BehaviourCloning, FrameData
+from gaitdata.frames import Frames
+from learners import BehaviourCloning
 
 
 def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -54,10 +55,11 @@ def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np
 def ours(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
          hidden: list[int]) -> dict[str, object]:
     held = ep == ep.max()
-    BehaviourCloning(epochs=1, hidden_sizes=[8]).fit(FrameData(x[:512], y[:512]))  # warm-up
+    BehaviourCloning(epochs=1, hidden_sizes=[8]).fit((x[:512], y[:512]))  # warm-up
     # per-epoch validation MAE on the held-out episode, measured after the fit from history
     # would need the held-out rows inside fit: fit once with them as the validation split
-    fr_all = FrameData(x, y, episode=np.where(held, 1, 0))
+    fr_all = Frames(x, y, x_names=[f"x{j}" for j in range(x.shape[1])], y_names=["torque_nm"],
+                    episode=np.where(held, 1, 0))
     bc = BehaviourCloning(hidden_sizes=hidden, epochs=epochs, batch_size=256,
                           learning_rate=1e-3, validation_split=0.5, seed=_seed_holding(1))
     t0 = time.perf_counter()
