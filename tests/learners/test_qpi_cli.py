@@ -79,7 +79,7 @@ def test_fit_bad_inputs_exit_2_one_line_per_problem(
     status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "p", "--config", cfg)
     assert status == 2 and "QuadraticPolicyIteration: gamma must be in (0, 1), got 1.5" in err
     status, _, err = run_gait("fit", "nosuch", data, "--out", tmp_path / "p")
-    assert status == 2 and "unknown learner 'nosuch': expected one of pi" in err
+    assert status == 2 and "unknown learner 'nosuch': expected one of bc, pi" in err
     status, _, err = run_gait("fit", "pi", tmp_path, "--out", tmp_path / "p")
     assert status == 2 and "gait tuples" in err
     status, _, err = run_gait("fit", "pi", tmp_path / "none.parquet", "--out", tmp_path / "p")
