@@ -30,6 +30,7 @@ import argparse
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -53,11 +54,11 @@ def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np
 
 
 def ours(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
-         hidden: list[int]) -> dict[str, object]:
+         hidden: list[int]) -> dict[str, Any]:
     held = ep == ep.max()
     BehaviourCloning(epochs=1, hidden_sizes=[8]).fit((x[:512], y[:512]))  # warm-up
-    # per-epoch validation MAE on the held-out episode, measured after the fit from history
-    # would need the held-out rows inside fit: fit once with them as the validation split
+    # the held-out episode is the learner's own validation split: its per-epoch history gives the
+    # validation MAE after every epoch of one timed fit
     fr_all = Frames(x, y, x_names=[f"x{j}" for j in range(x.shape[1])], y_names=["torque_nm"],
                     episode=np.where(held, 1, 0))
     bc = BehaviourCloning(hidden_sizes=hidden, epochs=epochs, batch_size=256,
@@ -81,7 +82,7 @@ def _seed_holding(label: int) -> int:
 
 
 def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
-              hidden: list[int]) -> dict[str, object]:
+              hidden: list[int]) -> dict[str, Any]:
     import d3rlpy
     from d3rlpy.logging import NoopAdapterFactory
 
@@ -123,6 +124,9 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=6)
     p.add_argument("--steps", type=int, default=3000)
     p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--our-epochs", type=int, default=None,
+                   help="epochs our learner may take to reach d3rlpy's final validation MAE "
+                   "(default 4 x --epochs)")
     p.add_argument("--hidden", type=int, nargs="+", default=[256, 256],
                    help="hidden layer widths of both MLPs (default 256 256, the demo's)")
     a = p.parse_args()
@@ -131,20 +135,24 @@ def main() -> None:
     print(f"frames: {len(x)} ({a.episodes} episodes x {a.steps}), held-out episode "
           f"{int(ep.max())} ({int((ep == ep.max()).sum())} frames), {a.epochs} epochs each")
     print(f"MLP hidden sizes {a.hidden}, batch 256, Adam 1e-3, torch threads 1")
-    mine = ours(x, y, ep, a.epochs, a.hidden)
     ref = d3rlpy_bc(x, y, ep, a.epochs, a.hidden)
-    target = ref["val_mae"][-1]  # type: ignore[index]
-    reach = next((t for t, m in zip(mine["times"], mine["val_mae"], strict=True)  # type: ignore[call-overload]
+    mine = ours(x, y, ep, a.our_epochs or 4 * a.epochs, a.hidden)
+    target = ref["val_mae"][-1]
+    reach = next((t for t, m in zip(mine["times"], mine["val_mae"], strict=True)
                   if m <= target), None)
-    for name, r in (("gaitdata BehaviourCloning", mine), ("d3rlpy 2.8.1 BC", ref)):
-        print(f"{name:27s} {r['samples_per_s']:10.0f} samples/s  fit {r['wall_s']:7.2f} s  "
-              f"val MAE {r['val_mae'][-1]:.3f} N·m")  # type: ignore[index]
+    same = mine["val_mae"][a.epochs - 1]
+    print(f"{'gaitdata BehaviourCloning':27s} {mine['samples_per_s']:10.0f} samples/s  "
+          f"val MAE {same:.3f} N·m after {a.epochs} epochs, "
+          f"{mine['val_mae'][-1]:.3f} after {len(mine['val_mae'])}")
+    print(f"{'d3rlpy 2.8.1 BC':27s} {ref['samples_per_s']:10.0f} samples/s  fit "
+          f"{ref['wall_s']:7.2f} s  val MAE {target:.3f} N·m after {a.epochs} epochs")
     print(f"throughput ratio (same samples): {mine['samples_per_s'] / ref['samples_per_s']:.2f}x")
     if reach is None:
-        print(f"ours did not reach d3rlpy's final val MAE {target:.3f} N·m in {a.epochs} epochs")
+        print(f"ours did not reach d3rlpy's final val MAE {target:.3f} N·m in "
+              f"{len(mine['val_mae'])} epochs")
     else:
         print(f"time to d3rlpy's final val MAE ({target:.3f} N·m): ours {reach:.2f} s vs d3rlpy "
-              f"{ref['wall_s']:.2f} s -> {ref['wall_s'] / reach:.2f}x")  # type: ignore[operator]
+              f"{ref['wall_s']:.2f} s -> {ref['wall_s'] / reach:.2f}x")
 
 
 if __name__ == "__main__":
