@@ -99,7 +99,7 @@ def test_gait_demo_il_vs_rl_quick_writes_the_fixed_shape(tmp_path: Path, run_gai
             assert 1 <= r[who]["steps_before_fall"] <= doc["max_steps"]
             assert r[who]["angle_mae_deg"] is None or r[who]["angle_mae_deg"] >= 0.0
     run = json.loads((tmp_path / "d" / "run.json").read_text())
-    assert run["config"]["ppo"]["timesteps"] == 1024 and run["wall_time_s"] > 0
+    assert run["config"]["ppo"]["timesteps"] == 512 and run["wall_time_s"] > 0
     for fig in ("fig6_mae.png", "fig7_steps.png", "fig8_cycles.png"):
         assert (tmp_path / "d" / fig).stat().st_size > 1000
     assert Dataset.open(tmp_path / "d" / "demos-original").num_episodes == 2

@@ -63,7 +63,7 @@ class ComparisonConfig:
                    bc={"hidden_sizes": [64, 64], "activation": "relu", "learning_rate": 1e-3,
                        "epochs": 5, "batch_size": 128, "weight_decay": 0.0,
                        "validation_split": 0.5, "seed": seed},
-                   ppo=PPOConfig(timesteps=1024, n_steps=512, n_epochs=2),
+                   ppo=PPOConfig(timesteps=512, n_steps=256, n_epochs=2),
                    quick=True, seed=seed)
 
 
