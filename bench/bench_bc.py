@@ -86,6 +86,7 @@ def d3rlpy_bc(x: np.ndarray, y: np.ndarray, ep: np.ndarray, epochs: int,
     import d3rlpy
     from d3rlpy.logging import NoopAdapterFactory
 
+    d3rlpy.seed(0)
     held = ep == ep.max()
     xt, yt, ept = x[~held], y[~held], ep[~held]
     terminals = np.zeros(len(xt))
