@@ -10,6 +10,7 @@ imported by the code that needs them.
 
 from __future__ import annotations
 
+from learners.adhdp import ADHDP
 from learners.base import (
     DATA_KINDS,
     REGISTRY,
@@ -23,8 +24,10 @@ from learners.bc import BehaviourCloning
 from learners.phased import PhasedPolicy, from_config
 from learners.qp import BoxQP
 from learners.qpi import QuadraticPolicyIteration
+from learners.tiers import TierLaw
 
 __all__ = [
+    "ADHDP",
     "DATA_KINDS",
     "REGISTRY",
     "BehaviourCloning",
@@ -32,6 +35,7 @@ __all__ = [
     "Learner",
     "PhasedPolicy",
     "QuadraticPolicyIteration",
+    "TierLaw",
     "cli_learner",
     "cli_learners",
     "from_config",
