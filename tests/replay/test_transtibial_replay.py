@@ -104,3 +104,15 @@ def test_gait_demo_il_vs_rl_quick_writes_the_fixed_shape(tmp_path: Path, run_gai
         assert (tmp_path / "d" / fig).stat().st_size > 1000
     assert Dataset.open(tmp_path / "d" / "demos-original").num_episodes == 2
     assert "wrote" in out
+
+
+def test_the_recipes_bc_config_fits_the_demonstrations(demos: Path, tmp_path: Path,
+                                                        run_gait) -> None:  # type: ignore[no-untyped-def]
+    recipe = Path(__file__).resolve().parents[2] / "datasets" / "transtibial-sim" / "bc.toml"
+    status, out, err = run_gait("fit", "bc", demos, "--config", recipe, "--out", tmp_path / "p",
+                                "--json")
+    assert status == 0, err
+    summary = json.loads(out)
+    assert summary["n_train"] == 800 and summary["n_val"] == 400  # 1 of 3 episodes held out
+    assert (tmp_path / "p" / "policy.ts").is_file()
+    assert learners.load(tmp_path / "p").x_names_[0] == "observation.state.pelvis_height_m"  # type: ignore[attr-defined]
