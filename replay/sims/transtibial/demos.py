@@ -20,6 +20,7 @@ recover from them. Episode metadata: seed, condition, noise, fell, steps walked.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -41,7 +42,7 @@ def record_episode(condition: str, seed: int, steps: int, *, action_noise_nm: fl
                    config: WalkerConfig | None = None) -> Episode:
     """One expert roll-out (stops at a fall); noise on the applied torque as in the module doc."""
     base = config or WalkerConfig()
-    w = Walker(WalkerConfig(**{**base.__dict__, "condition": condition}))
+    w = Walker(dataclasses.replace(base, condition=condition))
     rng = np.random.default_rng(seed)
     noise_rng = np.random.default_rng([seed, 1])
     obs = np.zeros((steps, 17))

@@ -16,6 +16,7 @@ paper's two-agent setup, Fig. 3–4). One step = one 10 ms control period.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import gymnasium as gym
@@ -46,7 +47,7 @@ class TranstibialEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.observation_set = observation_set
         self._idx = np.asarray(observation_indices(observation_set))
         base = config or WalkerConfig()
-        self.walker = Walker(WalkerConfig(**{**base.__dict__, "condition": condition}))
+        self.walker = Walker(dataclasses.replace(base, condition=condition))
         self.max_steps = max_steps
         self._limit = OBSERVATION_LIMITS[self._idx].astype(np.float32)
         self.observation_space = gym.spaces.Box(-self._limit, self._limit, dtype=np.float32)

@@ -13,6 +13,7 @@ error between a controller's mean cycle and the expert's mean cycle is the angle
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -75,7 +76,7 @@ def rollout(
     """Run one walker per seed until it falls or reaches ``max_steps`` (see module docstring)."""
     idx = np.asarray(observation_indices(observation_set))
     base = config or WalkerConfig(condition=condition)
-    cfg = WalkerConfig(**{**base.__dict__, "condition": condition})
+    cfg = dataclasses.replace(base, condition=condition)
     walkers = [Walker(cfg) for _ in seeds]
     n = len(walkers)
     obs = np.zeros((n, max_steps, 17))
