@@ -21,6 +21,7 @@ from learners.base import (
     register,
 )
 from learners.baselines import GreedySearch, RandomSearch
+from learners.bc import BehaviourCloning
 from learners.bo import BayesianOptimizer
 from learners.gmr import GMR
 from learners.gp import GaussianProcess
@@ -39,6 +40,7 @@ __all__ = [
     "REGISTRY",
     "AskTellOptimizer",
     "BayesianOptimizer",
+    "BehaviourCloning",
     "BoxQP",
     "GaussianProcess",
     "GreedySearch",

@@ -103,3 +103,18 @@ register_demo(
     "Fig. 4, Fig. 5",
     paper="therapist-taught-gmm-gmr-foot-drop.txt",
 )
+
+
+def _il_vs_rl(out: Path, **kw: Any) -> int:
+    from replay.sims.transtibial.comparison import il_vs_rl_demo
+
+    return il_vs_rl_demo(out, **kw)
+
+
+register_demo(
+    "il-vs-rl",
+    _il_vs_rl,
+    description="transtibial ankle in a MuJoCo walker: expert demonstrations -> behaviour "
+    "cloning vs PPO for 3 observation sets x 2 limb conditions -> comparison.json, Figs. 6-8",
+    paper="il-vs-rl-transtibial-prosthesis-mujoco.txt",
+)

@@ -37,6 +37,11 @@ gmr  Gaussian mixture regression (papers/therapist-taught-gmm-gmr-foot-drop.txt)
   robot = "action.robot_lift"
   samples_per_cycle = 5000
 
+bc   behaviour cloning (papers/il-vs-rl-transtibial-prosthesis-mujoco.txt, Sec. III-E): a torch
+     MLP on frames ([frames] x -> y) of a dataset directory; writes weights.safetensors,
+     training.png and the deployable TorchScript export policy.ts (torch.jit.load(path)(x));
+     config example: datasets/transtibial-sim/bc.toml
+
 pi   quadratic policy iteration (papers/offline-policy-iteration-knee-prosthesis.txt, Algorithm 1)
      on tuples; with FSM phases in the tuples, one policy per phase (PhasedPolicy) saved as one
      artifact. Prints the ||S(i+1) - S(i)||_F history per phase and writes convergence.png
@@ -220,6 +225,9 @@ def run(args: argparse.Namespace) -> int:
     model = learners.from_config(cls, config, data)
     model.fit(data)
     out = model.save(args.out, plots=True)
+    export = getattr(model, "export", None)
+    if callable(export):  # a deployable export beside the artifact (bc: TorchScript policy.ts)
+        export(out / "policy.ts")
     files = sorted(p.name for p in out.iterdir())
     if args.json:
         summary = model.summary()

@@ -26,7 +26,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from gaitdata.problems import ANKLE_AAN, FORCE_FIELD, HIP_LIFT, KNEE_FSM
+from gaitdata.problems import ANKLE_AAN, FORCE_FIELD, HIP_LIFT, KNEE_FSM, TRANSTIBIAL
 from replay.sims.base import BatchRunner, Simulator, UpdateResult
 from replay.sims.behaviour import BehaviourPolicy, collect_tuples
 from replay.sims.knee_fsm import (
@@ -149,4 +149,20 @@ register(
     description="planar upper-limb robot, radial force field of stiffness lambda (eq. 1), "
     "Stribeck friction, simulated subjects who learn; EG, TE, J per trial (eq. 6-10)",
     paper="bayesian-optimization-aan-upper-limb.txt",
+)
+
+
+def _transtibial(config: Any) -> Simulator:
+    from replay.sims.transtibial.simulator import TranstibialSimulator
+
+    return TranstibialSimulator(config)
+
+
+register(
+    "transtibial",
+    _transtibial,
+    spec=TRANSTIBIAL,
+    description="MuJoCo planar walker with a powered right-ankle prosthesis (expert body, "
+    "learned ankle torque), original or prosthesis shank/foot, fall gates",
+    paper="il-vs-rl-transtibial-prosthesis-mujoco.txt",
 )

@@ -97,6 +97,16 @@ def _trials(seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return x, np.sin(7.0 * x[:, 0]) + 0.05 * rng.normal(size=25)
 
 
+def _bc_frames(seed: int = 0) -> Any:
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1, 1, (64, 3))
+    y = np.column_stack([np.sin(2 * x[:, 0]) + x[:, 1], x[:, 2] ** 2])
+    from gaitdata.frames import Frames
+
+    return Frames(x, y, x_names=["a_rad", "b_rad", "c_m"], y_names=["torque_nm", "force_n"],
+                  episode=np.repeat(np.arange(4), 16))
+
+
 CASES: dict[str, Case] = {
     "ADHDP": Case(
         make=lambda: learners.ADHDP(x_scale=[0.05, 0.05, 0.05], epochs=2, seed=3),
@@ -111,6 +121,21 @@ CASES: dict[str, Case] = {
             ({"tiers": {"zeta1": 3}}, "ADHDP: tiers must be None or a mapping with keys from"),
             ({"explore": -0.1}, "ADHDP: explore must be in [0, inf), got -0.1"),
             ({"d0": 1.0}, "ADHDP: d0 must be below rho"),
+        ],
+    ),
+    "BehaviourCloning": Case(
+        make=lambda: learners.BehaviourCloning(hidden_sizes=(16,), epochs=3, batch_size=16),
+        data=_bc_frames,
+        states=lambda: np.random.default_rng(7).uniform(-1, 1, (5, 3)),
+        out_dim=2,
+        bad_configs=[
+            ({"epochs": 0}, "BehaviourCloning: epochs must be an integer in [1, 100000], got 0"),
+            ({"activation": "swish"}, "BehaviourCloning: activation must be one of 'relu', "
+                                      "'tanh', 'elu', 'gelu', got 'swish'"),
+            ({"hidden_sizes": []}, "BehaviourCloning: hidden_sizes must be a non-empty list of "
+                                   "layer widths in [1, 4096], got []"),
+            ({"learning_rate": 0.0}, "BehaviourCloning: learning_rate must be in (0, 1), got 0.0"),
+            ({"validation_split": 0.95}, "BehaviourCloning: validation_split must be in [0, 0.9]"),
         ],
     ),
     "GMR": Case(
