@@ -33,6 +33,7 @@ from gaitdata._json import to_jsonable
 from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
+from gaitdata.profiling import phase, profiling
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 
@@ -99,9 +100,13 @@ class IngestSummary:
     dropped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     elapsed_s: float = 0.0
+    #: with ``profile=True``: seconds and entries per phase (:mod:`gaitdata.profiling`)
+    profile: dict[str, dict[str, float]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        extra = {"profile": self.profile} if self.profile is not None else {}
         return {
+            **extra,
             "out": self.out,
             "appended": self.appended,
             "episodes": self.episodes,
@@ -141,6 +146,14 @@ class IngestSummary:
             out.extend(f"  {w}" for w in self.warnings[:max_items])
             if len(self.warnings) > max_items:
                 out.append(f"  ... and {len(self.warnings) - max_items} more (all in --json)")
+        if self.profile is not None:
+            out.append(f"profile (wall clock, {self.elapsed_s:.3f} s in all; nested phases "
+                       "count in their parent too):")
+            width = max((len(k) for k in self.profile), default=5)
+            for name, p in self.profile.items():
+                share = 100.0 * p["seconds"] / self.elapsed_s if self.elapsed_s else 0.0
+                out.append(f"  {name:<{width}} {p['seconds']:8.3f} s {share:5.1f} %  "
+                           f"({int(p['calls'])}x)")
         return out
 
 
@@ -187,11 +200,12 @@ def process_file(
     p = Path(path)
     fields, reader_events, own_flags = _requests(p, mapping)
     try:
-        reader = open_reader(p, msg_dir=msg_dir)
-        try:
-            rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
-        finally:
-            reader.close()
+        with phase("read"):
+            reader = open_reader(p, msg_dir=msg_dir)
+            try:
+                rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
+            finally:
+                reader.close()
     except GaitDataError as err:
         annotated = type(err)(_annotate(err.problems, mapping))
         annotated.exit_code = err.exit_code
@@ -206,7 +220,8 @@ def process_file(
         if ref not in mapped:
             del rec.series[ref]
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
-    result = align(rec, mapping)
+    with phase("align"):
+        result = align(rec, mapping)
     return FileResult(
         path=str(p),
         format=rec.format,
@@ -381,7 +396,8 @@ def _validate_sources(
             continue
         finally:
             reader.close()
-        sha, size = _sha256(p)
+        with phase("hash sources"):
+            sha, size = _sha256(p)
         infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
@@ -512,6 +528,7 @@ def ingest_with_summary(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    profile: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
 
@@ -519,11 +536,35 @@ def ingest_with_summary(
     existing dataset at ``out`` (created when absent); otherwise ``out`` must not exist.
     ``workers``: read and align that many files in parallel processes. ``salvage``: let readers
     keep every complete chunk / committed row of a damaged file (what was lost is in the
-    warnings).
+    warnings). ``profile``: time the phases (open, hash, read raw bytes, decode, sort, align,
+    write, finalise) into ``summary.profile`` (:mod:`gaitdata.profiling`; this process only).
 
     Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
     problem; nothing is written then, and an existing dataset is never damaged.
     """
+    kwargs: dict[str, Any] = {
+        "mapping": mapping, "out": out, "append": append, "msg_dir": msg_dir,
+        "workers": workers, "salvage": salvage, "progress": progress,
+    }
+    if not profile:
+        return _ingest(sources, **kwargs)
+    with profiling() as prof:
+        ds, summary = _ingest(sources, **kwargs)
+    summary.profile = prof.to_dict()
+    return ds, summary
+
+
+def _ingest(
+    sources: Sequence[PathLike] | PathLike,
+    *,
+    mapping: Mapping | PathLike | dict[str, Any],
+    out: PathLike,
+    append: bool,
+    msg_dir: PathLike | None,
+    workers: int,
+    salvage: bool,
+    progress: bool,
+) -> tuple[Dataset, IngestSummary]:
     from gaitdata.lerobot import Dataset, DatasetWriter
 
     t_start = time.perf_counter()
@@ -555,7 +596,8 @@ def ingest_with_summary(
         )
     if exists:
         _check_append_target(out_p, m, features)
-    infos = _validate_sources(paths, m, msg_dir)
+    with phase("validate sources"):
+        infos = _validate_sources(paths, m, msg_dir)
 
     task = m.task_for(paths[0])
     gaitdata_meta: dict[str, Any] = {
@@ -586,11 +628,12 @@ def ingest_with_summary(
             why_empty: list[str] = []  # per file without episodes: why
             for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
                 frames = 0
-                for ep in res.episodes:
-                    writer.add_episode(
-                        ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
-                    )
-                    frames += ep.n_frames
+                with phase("write episodes"):
+                    for ep in res.episodes:
+                        writer.add_episode(
+                            ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
+                        )
+                        frames += ep.n_frames
                 why_empty.extend(_account(summary, info, res, frames))
                 bar.update(1)
                 bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
@@ -603,13 +646,16 @@ def ingest_with_summary(
                         *why_empty,
                     ]
                 )
+            with phase("finalise dataset"):
+                writer.close()
     except OSError as err:  # disk full, permissions: the writer has already cleaned up
         raise ConfigError(
             f"{out_p}: cannot write the dataset ({err.strerror or err}); nothing was written"
         ) from err
     finally:
         bar.close()
-    ds = Dataset.open(out_p)
+    with phase("open the result"):
+        ds = Dataset.open(out_p)
     summary.total_episodes = int(ds.num_episodes)
     summary.total_frames = int(ds.num_frames)
     summary.elapsed_s = time.perf_counter() - t_start
@@ -657,6 +703,7 @@ def ingest(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    profile: bool = False,
 ) -> Dataset:
     """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
 
@@ -671,6 +718,7 @@ def ingest(
         workers=workers,
         salvage=salvage,
         progress=progress,
+        profile=profile,
     )
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]

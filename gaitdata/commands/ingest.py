@@ -65,6 +65,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "report what was lost")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--profile", action="store_true",
+                   help="print where the time went (open, hash, read raw bytes, decode, sort, "
+                   "align, write, finalise; in --json under \"profile\")")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         salvage=args.salvage,
         progress=not args.no_progress and not args.json,
+        profile=args.profile,
     )
     if args.json:
         print_json(summary.to_dict())

@@ -26,7 +26,8 @@ from typing import Any
 from gaitdata.errors import SourceError
 from gaitdata.sources._ros_base import Backend, TopicMeta, fail, rosbags_errors
 from gaitdata.sources._ros_mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
-from gaitdata.sources._ros_ros1 import ros1_batches
+from gaitdata.sources._ros_frames import RawFrames
+from gaitdata.sources._ros_ros1 import read_ros1_index, ros1_batches, ros1_index_batches
 from gaitdata.sources._ros_sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
 
 __all__ = ["Backend", "TopicMeta", "open_backend"]
@@ -70,7 +71,7 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
     batches = None
     if fmt == "ros1" and len(readers) == 1 and hasattr(readers[0], "indexes"):
 
-        def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+        def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
             try:
                 yield from ros1_batches(readers[0], names, size)
             except errors as err:
@@ -78,12 +79,12 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
 
     if readers and all(isinstance(r, SqliteStorage) for r in readers):
 
-        def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+        def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
             for r in readers:
                 ids = {c.id: c.topic for c in r.connections if c.topic in names}
                 if ids:
-                    for cid, t, raw in r.batches(set(ids), size):
-                        yield ids[cid], t, raw
+                    for cid, frames in r.batches(set(ids), size):
+                        yield ids[cid], frames
 
     return Backend(path, fmt, topics, iterate, close, batches=batches)
 
@@ -108,7 +109,38 @@ def _open_rosbags(cls: Any, p: Path, shown: Path) -> Any:
 def _ros1(path: Path) -> Backend:
     from rosbags.rosbag1 import Reader
 
+    fast = _ros1_indexed(path)
+    if fast is not None:
+        return fast
     return _rosbags_backend(path, [_open_rosbags(Reader, path, path)], "ros1", "ros1")
+
+
+def _ros1_indexed(path: Path) -> Backend | None:
+    """An indexed ROS 1 bag read through its index section directly (:func:`read_ros1_index`);
+    None when the bag is anything else, for the rosbags reader to open or diagnose."""
+    index = read_ros1_index(path)
+    if index is None:
+        return None
+    errors = rosbags_errors()
+    topics: dict[str, TopicMeta] = {}
+    for c in index.connections:
+        meta = topics.setdefault(c.topic, TopicMeta(c.topic, c.msgtype, 0, "ros1"))
+        meta.count += sum(ch.counts.get(c.id, 0) for ch in index.chunks)
+        if ("msg", c.definition) not in meta.definitions:
+            meta.definitions.append(("msg", c.definition))
+
+    def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
+        try:
+            yield from ros1_index_batches(path, index, names, size)
+        except errors as err:
+            raise fail(path, "cannot read messages (file truncated or damaged?)", err) from err
+
+    def iterate(names: set[str]) -> Iterator[tuple[str, int, bytes]]:
+        for topic, frames in batches(names, 4096):
+            for k in range(len(frames)):
+                yield topic, int(frames.t_log_ns[k]), frames.raw(k)
+
+    return Backend(path, "ros1", topics, iterate, lambda: None, batches=batches)
 
 
 def _storage_files(folder: Path) -> tuple[list[Path], int, str | None]:

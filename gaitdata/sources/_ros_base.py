@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gaitdata.errors import SourceError
+from gaitdata.sources._ros_frames import RawFrames
 
 __all__ = ["U32", "Backend", "TopicMeta", "fail", "library_errors", "rosbags_errors"]
 
@@ -39,9 +40,9 @@ class Backend:
     close: Callable[[], None]
     warnings: list[str] = field(default_factory=list)
     claimed_count: int | None = None
-    #: optional fast path: ``batches(names, size)`` yields ``(topic, log times, raw messages)``
-    #: pieces of at most ``size`` messages without a per-message Python loop
-    batches: Callable[[set[str], int], Iterator[tuple[str, list[int], list[bytes]]]] | None = None
+    #: optional fast path: ``batches(names, size)`` yields ``(topic, frames)`` pieces of at most
+    #: ``size`` messages (slices of one buffer) without a per-message Python loop
+    batches: Callable[[set[str], int], Iterator[tuple[str, RawFrames]]] | None = None
 
 
 def fail(path: Path, what: str, err: BaseException | None = None) -> SourceError:

@@ -7,7 +7,11 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from gaitdata.sources._ros_base import U32, Backend, TopicMeta, fail, library_errors
+from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
 
 __all__ = ["is_ros2_mcap", "mcap_backend", "mcap_errors", "mcap_files_batches"]
 
@@ -167,14 +171,13 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
 
 
 _MCAP_RECORD = struct.Struct("<BQ")  # opcode, content length
-_MCAP_MESSAGE = struct.Struct("<HIQ")  # channel id, sequence, log time (publish time follows)
 _MCAP_CHUNK = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
 
 
 def mcap_files_batches(
     files: list[Path],
-) -> Callable[[set[str], int], Iterator[tuple[str, list[int], list[bytes]]]]:
-    def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+) -> Callable[[set[str], int], Iterator[tuple[str, RawFrames]]]:
+    def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
         for f in files:
             try:
                 yield from _mcap_chunk_batches(f, names, size)
@@ -200,13 +203,68 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
-def _mcap_chunk_batches(
-    path: Path, names: set[str], size: int
-) -> Iterator[tuple[str, list[int], list[bytes]]]:
-    """Raw messages of an indexed MCAP file straight from its chunks (MCAP spec: Chunk record =
-    start, end, uncompressed size, crc, compression string, records; Message record = channel id
-    u16, sequence u32, log time u64, publish time u64, data). One ``struct`` unpack per record
-    instead of the readers' per-message objects. Counts are checked against the summary."""
+_INDEX_ENTRY = np.dtype([("t", "<u8"), ("off", "<u8")])
+
+
+def _chunk_messages(
+    block: bytes, ci: Any, want: dict[int, str]
+) -> tuple[NDArray[np.uint8], dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]], dict[int, int]]:
+    """One chunk record and its message index records (``block``, read from the chunk's start):
+    the decompressed records and, per wanted topic, (log times, data offsets, data lengths) of its
+    message records in offset order, located with numpy from the message indexes (MCAP spec:
+    MessageIndex = channel id u16, u32 byte length, (log time u64, offset u64)*; Message = opcode
+    0x05, u64 length, channel id u16, sequence u32, log time u64, publish time u64, data)."""
+    base = ci.chunk_start_offset
+    op, length = _MCAP_RECORD.unpack_from(block, 0)
+    if op != 0x06 or 9 + length > len(block):
+        raise ValueError(f"no complete chunk record at offset {base}")
+    _s, _e, usize, _crc = _MCAP_CHUNK.unpack_from(block, 9)
+    clen = U32.unpack_from(block, 37)[0]
+    compression = block[41 : 41 + clen].decode()
+    rpos = 41 + clen
+    rlen = struct.unpack_from("<Q", block, rpos)[0]
+    raw = _decompress(compression, block[rpos + 8 : rpos + 8 + rlen], usize)
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    per_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
+    for cid, at in ci.message_index_offsets.items():
+        if cid not in want:
+            continue
+        p = at - base
+        op, length = _MCAP_RECORD.unpack_from(block, p)
+        ch, nbytes = struct.unpack_from("<HI", block, p + 9)
+        if op != 0x07 or ch != cid or nbytes % 16 or 15 + nbytes > 9 + length:
+            raise ValueError(f"no message index record for channel {cid} at offset {at}")
+        entries = np.frombuffer(block, dtype=_INDEX_ENTRY, count=nbytes // 16, offset=p + 15)
+        per_topic.setdefault(want[cid], []).append((cid, entries))
+    out: dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
+    seen: dict[int, int] = {}
+    n = len(raw)
+    for topic, parts in per_topic.items():
+        offs = np.concatenate([e["off"] for _, e in parts]).astype(np.int64)
+        cids = np.concatenate([np.full(len(e), c, dtype=np.int64) for c, e in parts])
+        for c, e in parts:
+            seen[c] = seen.get(c, 0) + len(e)
+        order = np.argsort(offs, kind="stable")
+        offs, cids = offs[order], cids[order]
+        if offs.size and (int(offs.min()) < 0 or int(offs.max()) + 31 > n):
+            raise ValueError(f"message index of the chunk at offset {base} points outside it")
+        ops = buf[offs]
+        lens = gather(buf, offs + 1, "<u8").astype(np.int64)
+        chans = gather(buf, offs + 9, "<u2").astype(np.int64)
+        if (ops != 0x05).any() or (chans != cids).any() or (lens < 22).any():
+            raise ValueError(f"message index of the chunk at offset {base} does not point at "
+                             "its messages")
+        if int((offs + 9 + lens).max()) > n:
+            raise ValueError(f"chunk at offset {base} ends inside a message record")
+        t = gather(buf, offs + 15, "<u8").astype(np.int64)
+        out[topic] = (t, offs + 31, lens - 22)
+    return buf, out, seen
+
+
+def _mcap_chunk_batches(path: Path, names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
+    """Raw messages of an indexed MCAP file straight from the chunks that hold a wanted channel
+    (one read per chunk: the chunk and its message indexes, which follow it), located with numpy
+    (:func:`_chunk_messages`). Counts are checked against the summary."""
     from mcap.reader import make_reader
 
     with path.open("rb") as fh:
@@ -218,40 +276,17 @@ def _mcap_chunk_batches(
         if sum(expected.values()) and not summary.chunk_indexes:
             raise ValueError("MCAP messages are not chunked; cannot read them by chunk")
         seen = dict.fromkeys(want, 0)
-        pending: dict[str, tuple[list[int], list[bytes]]] = {t: ([], []) for t in want.values()}
+        batcher = Batcher(size)
         for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if not set(ci.message_index_offsets) & set(want):
                 continue
             fh.seek(ci.chunk_start_offset)
-            rec = fh.read(ci.chunk_length)
-            op, length = _MCAP_RECORD.unpack_from(rec, 0)
-            if op != 0x06 or 9 + length > len(rec):
-                raise ValueError(f"no complete chunk record at offset {ci.chunk_start_offset}")
-            _s, _e, usize, _crc = _MCAP_CHUNK.unpack_from(rec, 9)
-            clen = U32.unpack_from(rec, 37)[0]
-            compression = rec[41 : 41 + clen].decode()
-            rpos = 41 + clen
-            rlen = struct.unpack_from("<Q", rec, rpos)[0]
-            buf = _decompress(compression, rec[rpos + 8 : rpos + 8 + rlen], usize)
-            pos, end = 0, len(buf)
-            while pos + 9 <= end:
-                op, length = _MCAP_RECORD.unpack_from(buf, pos)
-                if op == 0x05:
-                    cid, _seq, t = _MCAP_MESSAGE.unpack_from(buf, pos + 9)
-                    topic = want.get(cid)
-                    if topic is not None:
-                        t_list, r_list = pending[topic]
-                        t_list.append(t)
-                        r_list.append(buf[pos + 31 : pos + 9 + length])
-                        seen[cid] += 1
-                        if len(r_list) >= size:
-                            yield topic, t_list, r_list
-                            pending[topic] = ([], [])
-                pos += 9 + length
-            if pos != end:
-                raise ValueError(f"chunk at offset {ci.chunk_start_offset} ends inside a record")
+            block = fh.read(ci.chunk_length + ci.message_index_length)
+            buf, found, counts = _chunk_messages(block, ci, want)
+            del block
+            for cid, k in counts.items():
+                seen[cid] += k
+            yield from batcher.add(buf, found)
     if seen != expected:
         raise ValueError(f"chunks hold {seen} messages per channel, the summary claims {expected}")
-    for topic, (t_list, r_list) in pending.items():
-        if r_list:
-            yield topic, t_list, r_list
+    yield from batcher.flush()

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from gaitdata.sources._ros_base import U32
+import numpy as np
+from numpy.typing import NDArray
 
-__all__ = ["ros1_batches"]
+from gaitdata.sources._ros_base import U32
+from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
+
+__all__ = ["Ros1Index", "read_ros1_index", "ros1_batches", "ros1_index_batches"]
 
 _OP_MSGDATA = b"op=\x02"
 
 
-def ros1_batches(
-    reader: Any, names: set[str], size: int
-) -> Iterator[tuple[str, list[int], list[bytes]]]:
+def ros1_batches(reader: Any, names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
     """Raw messages of a ROS 1 bag straight from its chunks, through rosbags' own index.
 
     rosbags' ``Reader.messages`` parses every record header with its generic ``Header`` class
@@ -23,7 +28,6 @@ def ros1_batches(
     length, data. Anything unexpected at an offset (a connection record first) goes through the
     generic parse. Yields per-topic pieces of at most ``size`` messages, in chunk order.
     """
-    import numpy as np
     from rosbags.rosbag1.reader import ReaderError, read_bytes
 
     conns = [c for c in reader.connections if c.topic in names]
@@ -80,11 +84,11 @@ def ros1_batches(
             t_list.append(c_times[k])
             r_list.append(raw[dpos + 4 : dpos + 4 + dlen])
             if len(r_list) >= size:
-                yield topic, t_list, r_list
+                yield topic, RawFrames.from_raws(t_list, r_list)
                 pending[topic] = ([], [])
     for topic, (t_list, r_list) in pending.items():
         if r_list:
-            yield topic, t_list, r_list
+            yield topic, RawFrames.from_raws(t_list, r_list)
 
 
 def _skip_to_msgdata(raw: bytes, off: int) -> int:
@@ -101,3 +105,230 @@ def _skip_to_msgdata(raw: bytes, off: int) -> int:
         dlen = U32.unpack_from(raw, off + 4 + hlen)[0]
         off = off + 8 + hlen + dlen
     raise ReaderError("expected a message data record at an index offset")
+
+
+# ---------------------------------------------------------------------- the index read directly
+_OP_FIELD = b"\x04\x00\x00\x00op=\x02"
+_IDX = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
+
+
+@dataclass
+class Ros1Conn:
+    """One connection record of the bag's index section."""
+
+    id: int
+    topic: str
+    msgtype: str
+    definition: str
+
+
+@dataclass
+class Ros1Chunk:
+    """One chunk: file offset of its record, end of its index data, messages per connection."""
+
+    pos: int
+    end: int
+    counts: dict[int, int]
+
+
+@dataclass
+class Ros1Index:
+    """The bag's connections and chunks, from its index section (ROS bag format 2.0)."""
+
+    connections: list[Ros1Conn] = field(default_factory=list)
+    chunks: list[Ros1Chunk] = field(default_factory=list)
+
+
+def _fields(raw: bytes) -> dict[str, bytes]:
+    """A record header: ``uint32 length, name=value`` fields."""
+    out: dict[str, bytes] = {}
+    pos = 0
+    while pos < len(raw):
+        n = U32.unpack_from(raw, pos)[0]
+        name, sep, value = raw[pos + 4 : pos + 4 + n].partition(b"=")
+        if not sep or pos + 4 + n > len(raw):
+            raise ValueError("malformed record header")
+        out[name.decode()] = value
+        pos += 4 + n
+    return out
+
+
+def _record(buf: bytes, pos: int) -> tuple[dict[str, bytes], int, int]:
+    """(header fields, data start, data end) of the record at ``pos``."""
+    hlen = U32.unpack_from(buf, pos)[0]
+    header = _fields(buf[pos + 4 : pos + 4 + hlen])
+    dstart = pos + 8 + hlen
+    dlen = U32.unpack_from(buf, dstart - 4)[0]
+    if dstart + dlen > len(buf):
+        raise ValueError("record runs past the end of its block")
+    return header, dstart, dstart + dlen
+
+
+def read_ros1_index(path: Path) -> Ros1Index | None:
+    """Connections and chunk infos of an indexed, unencrypted ROS 1 bag (one read of the index
+    section at ``index_pos``, no per-message index objects), or None for anything else (the
+    rosbags reader then opens the file and explains what is wrong with it)."""
+    from rosbags.rosbag1.reader import normalize
+    from rosbags.typesys.msg import normalize_msgtype
+
+    try:
+        with path.open("rb") as fh:
+            if fh.read(13) != b"#ROSBAG V2.0\n":
+                return None
+            head = fh.read(4096 + 64)
+            header, _, _ = _record(head, 0)
+            if header.get("op") != b"\x03" or header.get("encryptor"):
+                return None
+            index_pos = struct.unpack("<Q", header["index_pos"])[0]
+            n_conns = U32.unpack(header["conn_count"])[0]
+            n_chunks = U32.unpack(header["chunk_count"])[0]
+            if index_pos == 0:
+                return None
+            fh.seek(index_pos)
+            tail = fh.read()
+        idx = Ros1Index()
+        pos = 0
+        for _ in range(n_conns):
+            h, ds, de = _record(tail, pos)
+            if h.get("op") != b"\x07":
+                return None
+            d = _fields(tail[ds:de])
+            idx.connections.append(
+                Ros1Conn(
+                    U32.unpack(h["conn"])[0],
+                    normalize(h["topic"].decode()),
+                    normalize_msgtype(d["type"].decode()),
+                    d["message_definition"].decode(),
+                )
+            )
+            pos = de
+        starts: list[tuple[int, dict[int, int]]] = []
+        for _ in range(n_chunks):
+            h, ds, de = _record(tail, pos)
+            if h.get("op") != b"\x06" or U32.unpack(h["ver"])[0] != 1:
+                return None
+            k = U32.unpack(h["count"])[0]
+            pairs = np.frombuffer(tail, dtype="<u4", count=2 * k, offset=ds).reshape(k, 2)
+            starts.append(
+                (
+                    struct.unpack("<Q", h["chunk_pos"])[0],
+                    dict(zip(pairs[:, 0].tolist(), pairs[:, 1].tolist(), strict=True)),
+                )
+            )
+            pos = de
+    except (OSError, ValueError, KeyError, IndexError, struct.error, UnicodeDecodeError):
+        return None
+    starts.sort(key=lambda c: c[0])
+    ends = [p for p, _ in starts[1:]] + [index_pos]
+    idx.chunks = [Ros1Chunk(p, e, c) for (p, c), e in zip(starts, ends, strict=True)]
+    return idx
+
+
+def _chunk_messages(
+    block: bytes, n_index: int, want: dict[int, str]
+) -> tuple[NDArray[np.uint8], dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]]]:
+    """Decompress one chunk (``block`` = chunk record + its index data records) and locate the
+    wanted messages in it: per topic (log times, data offsets, data lengths), in offset order."""
+    from rosbags.rosbag1.reader import ReaderError, decompressors
+
+    h, ds, de = _record(block, 0)
+    if h.get("op") != b"\x05":
+        raise ReaderError("expected a chunk record at a chunk info's position")
+    comp = h.get("compression", b"").decode()
+    if comp not in decompressors:
+        raise ReaderError(f"Compression {comp!r} is not supported.")
+    per_conn: list[tuple[int, NDArray[Any]]] = []
+    pos = de
+    for _ in range(n_index):
+        ih, ids, ide = _record(block, pos)
+        if ih.get("op") != b"\x04" or U32.unpack(ih["ver"])[0] != 1:
+            raise ReaderError("expected an index data record after a chunk")
+        conn = U32.unpack(ih["conn"])[0]
+        count = U32.unpack(ih["count"])[0]
+        if ide - ids != 12 * count:
+            raise ReaderError("index data record size does not match its count")
+        if conn in want and count:
+            per_conn.append((conn, np.frombuffer(block, dtype=_IDX, count=count, offset=ids)))
+        pos = ide
+    raw = decompressors[comp](block[ds:de])
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    out: dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
+    by_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
+    for conn, entries in per_conn:
+        by_topic.setdefault(want[conn], []).append((conn, entries))
+    for topic, parts in by_topic.items():
+        entries = np.concatenate([e for _, e in parts])
+        conns = np.concatenate([np.full(len(e), c, dtype=np.int64) for c, e in parts])
+        offs = entries["off"].astype(np.int64)
+        order = np.argsort(offs, kind="stable")
+        offs, conns = offs[order], conns[order]
+        t = entries["sec"].astype(np.int64)[order] * 1_000_000_000 + entries["nsec"][order]
+        start, size = _locate(raw, buf, offs, conns)
+        out[topic] = (t, start, size)
+    return buf, out
+
+
+def _locate(
+    raw: bytes, buf: NDArray[np.uint8], offs: NDArray[np.int64], conns: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Data offsets and lengths of the message data records at ``offs`` (index offsets) of an
+    uncompressed chunk. Records whose header is the usual 3-field one (``op=0x02``, ``conn``,
+    ``time``) at the same place as in the first record are located with numpy; the others (a
+    connection record first, another field order) one by one."""
+    from rosbags.rosbag1.reader import ReaderError
+
+    n = len(raw)
+    if offs.size and (int(offs.min()) < 0 or int(offs.max()) + 4 > n):
+        raise ReaderError("index offset outside its chunk")
+    hlen = gather(buf, offs, "<u4").astype(np.int64)
+    good = np.zeros(offs.size, dtype=bool)
+    op_at = conn_at = h0 = -1
+    for k in range(min(offs.size, 16)):  # the template: the first plain message data record
+        first, h0 = int(offs[k]), int(hlen[k])
+        if first + 8 + h0 > n:
+            break
+        op_at = raw.find(_OP_FIELD, first + 4, first + 4 + h0) - first - 4
+        conn_at = raw.find(b"\x09\x00\x00\x00conn=", first + 4, first + 4 + h0) - first - 4
+        if op_at >= 0 and conn_at >= 0:
+            break
+    if op_at >= 0 and conn_at >= 0:
+        good = (hlen == h0) & (offs + 4 + h0 + 4 <= n)
+        w = len(_OP_FIELD)
+        rows = np.flatnonzero(good)
+        win = np.lib.stride_tricks.as_strided(buf, shape=(buf.shape[0] - w + 1, w), strides=(1, 1))
+        good[rows] = (win[offs[rows] + 4 + op_at] == np.frombuffer(_OP_FIELD, np.uint8)).all(1)
+        rows = np.flatnonzero(good)
+        good[rows] = gather(buf, offs[rows] + 4 + conn_at + 9, "<u4") == conns[rows]
+    dpos = offs + 4 + hlen
+    for k in np.flatnonzero(~good).tolist():
+        off = _skip_to_msgdata(raw, int(offs[k]))
+        dpos[k] = off + 4 + U32.unpack_from(raw, off)[0]
+    if dpos.size and int(dpos.max()) + 4 > n:
+        raise ReaderError("message record runs past the end of its chunk")
+    size = gather(buf, dpos, "<u4").astype(np.int64)
+    start = dpos + 4
+    if start.size and int((start + size).max()) > n:
+        raise ReaderError("message record runs past the end of its chunk")
+    return start, size
+
+
+def ros1_index_batches(
+    path: Path, index: Ros1Index, names: set[str], size: int
+) -> Iterator[tuple[str, RawFrames]]:
+    """Raw messages of ``names`` from the chunks that hold any of them (one read per chunk: the
+    chunk and its index data; chunks without a wanted connection are not read). Consecutive chunks
+    are decoded as one buffer of at most ~64 MB; per-topic pieces hold at most ``size`` messages,
+    in file order."""
+    want = {c.id: c.topic for c in index.connections if c.topic in names}
+    if not want:
+        return
+    chunks = [c for c in index.chunks if any(c.counts.get(k, 0) for k in want)]
+    batcher = Batcher(size)
+    with path.open("rb") as fh:
+        for ch in chunks:
+            fh.seek(ch.pos)
+            block = fh.read(ch.end - ch.pos)
+            buf, found = _chunk_messages(block, len(ch.counts), want)
+            del block
+            yield from batcher.add(buf, found)
+    yield from batcher.flush()

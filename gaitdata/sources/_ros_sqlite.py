@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import operator
 import shutil
 import sqlite3
 from collections.abc import Iterable, Iterator
@@ -10,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitdata.sources._ros_base import fail
+from gaitdata.sources._ros_frames import RawFrames
 
 __all__ = ["SqliteStorage", "count_rows", "recover_sqlite", "sqlite_wal"]
 
@@ -50,7 +50,10 @@ class SqliteStorage:
 
         self.path = path
         try:
-            self.db = sqlite3.connect(f"file:{path}?immutable=1", uri=True)
+            # read by the prefetch thread of the reader (never by two threads at once)
+            self.db = sqlite3.connect(
+                f"file:{path}?immutable=1", uri=True, check_same_thread=False
+            )
             tables = {
                 r[0] for r in self.db.execute("SELECT name FROM sqlite_master WHERE type='table'")
             }
@@ -101,40 +104,76 @@ class SqliteStorage:
                 self.path, "cannot read messages (database truncated or damaged?)", err
             ) from err
 
-    def batches(
-        self, topic_ids: set[int], size: int
-    ) -> Iterator[tuple[int, list[int], list[bytes]]]:
-        """``(topic id, timestamps, raw messages)`` pieces of at most ``size`` rows: one scan of the
-        table, rows split by topic with numpy (no per-row Python loop)."""
+    def batches(self, topic_ids: set[int], size: int) -> Iterator[tuple[int, RawFrames]]:
+        """``(topic id, frames)`` pieces of at most ``size`` rows per topic.
+
+        One scan of the table in ranges of ``size`` row ids; per range, sqlite itself concatenates
+        the blobs, their lengths, topic ids and timestamps (``group_concat`` over the same rows, so
+        the four lists line up) and numpy splits them by topic: no Python object per row. A
+        database whose text encoding is not UTF-8 (where blobs would be transcoded) is read row
+        by row.
+        """
         import numpy as np
 
         marks = ",".join("?" * len(topic_ids))
+        ids = tuple(sorted(topic_ids))
         try:
-            cur = self.db.execute(
-                f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN ({marks})",
-                tuple(topic_ids),
+            lo_hi = self.db.execute("SELECT min(id), max(id) FROM messages").fetchone()
+            utf8 = str(self.db.execute("PRAGMA encoding").fetchone()[0]).upper() == "UTF-8"
+            if lo_hi is None or lo_hi[0] is None:
+                return
+            lo, hi = int(lo_hi[0]) - 1, int(lo_hi[1])
+            every = {int(r[0]) for r in self.db.execute("SELECT id FROM topics")} <= topic_ids
+            query = (
+                "SELECT CAST(group_concat(data, x'') AS BLOB), "
+                "group_concat(length(CAST(data AS BLOB))), group_concat(topic_id), "
+                "group_concat(timestamp) FROM messages WHERE id > ? AND id <= ?"
+                + ("" if every else f" AND topic_id IN ({marks})")
             )
-            while rows := cur.fetchmany(size):
-                cids, times, raws = zip(*rows, strict=True)
-                del rows
-                if len(topic_ids) == 1:
-                    yield cids[0], list(times), list(raws)
+            while lo < hi:
+                args = (lo, lo + size) if every else (lo, lo + size, *ids)
+                blob, lens, tids, times = self.db.execute(query, args).fetchone()
+                lo += size
+                if blob is None:
                     continue
-                ids = np.asarray(cids, dtype=np.int64)
-                t_all = np.asarray(times, dtype=np.int64)
-                for cid in topic_ids:
-                    idx = np.flatnonzero(ids == cid)
-                    if idx.size == 0:
+                size_a = np.fromstring(lens, dtype=np.int64, sep=",")
+                tid_a = np.fromstring(tids, dtype=np.int64, sep=",")
+                t_a = np.fromstring(times, dtype=np.int64, sep=",")
+                if not utf8 or int(size_a.sum()) != len(blob) or not (
+                    size_a.size == tid_a.size == t_a.size
+                ):
+                    yield from self._rows(ids, lo - size, lo, size)
+                    continue
+                buf = np.frombuffer(blob, dtype=np.uint8)
+                start = np.zeros(size_a.size, dtype=np.int64)
+                np.cumsum(size_a[:-1], out=start[1:])
+                for cid in ids:
+                    if len(ids) == 1:
+                        yield cid, RawFrames(t_a, buf, start, size_a)
                         continue
-                    if idx.size == 1:
-                        picked: tuple[bytes, ...] = (raws[int(idx[0])],)
-                    else:
-                        picked = operator.itemgetter(*idx.tolist())(raws)
-                    yield cid, t_all[idx].tolist(), list(picked)
+                    idx = np.flatnonzero(tid_a == cid)
+                    if idx.size:
+                        yield cid, RawFrames(t_a[idx], buf, start[idx], size_a[idx])
         except sqlite3.Error as err:
             raise fail(
                 self.path, "cannot read messages (database truncated or damaged?)", err
             ) from err
+
+    def _rows(
+        self, ids: tuple[int, ...], lo: int, hi: int, size: int
+    ) -> Iterator[tuple[int, RawFrames]]:
+        """Rows of ids (lo, hi] fetched one by one (the general path)."""
+        marks = ",".join("?" * len(ids))
+        rows = self.db.execute(
+            f"SELECT topic_id, timestamp, data FROM messages WHERE id > ? AND id <= ? "
+            f"AND topic_id IN ({marks})",
+            (lo, hi, *ids),
+        ).fetchall()
+        for cid in ids:
+            mine = [(t, bytes(d)) for c, t, d in rows if c == cid]
+            for k in range(0, len(mine), size):
+                part = mine[k : k + size]
+                yield cid, RawFrames.from_raws([t for t, _ in part], [d for _, d in part])
 
     def close(self) -> None:
         self.db.close()

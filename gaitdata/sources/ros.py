@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError, SourceError
+from gaitdata.profiling import phase, timed
 from gaitdata.recording import (
     EventSpec,
     FieldRef,
@@ -44,6 +45,7 @@ from gaitdata.recording import (
     TimeSpec,
 )
 from gaitdata.sources._ros_backends import Backend, open_backend
+from gaitdata.sources._ros_frames import RawFrames
 from gaitdata.sources._ros_layout import (
     Layout,
     LayoutError,
@@ -59,6 +61,7 @@ from gaitdata.sources._ros_types import (
     list_fields,
     load_msg_dir,
 )
+from gaitdata.sources._ros_vector import decode_columns, vector_path
 
 __all__ = ["BATCH", "MAX_LAYOUTS", "RosReader", "open"]
 
@@ -140,6 +143,9 @@ class _Accumulator:
                 warnings.append(
                     f"{path}: {ref}: {n - len(t_log)} of {n} messages lack it and were skipped"
                 )
+            if t_log.size < 2 or bool(np.all(t_log[1:] >= t_log[:-1])):
+                series[ref] = Series(t_log_ns=t_log, values=values, t_header_ns=t_header)
+                continue
             order = np.argsort(t_log, kind="stable")
             series[ref] = Series(
                 t_log_ns=t_log[order],
@@ -245,16 +251,15 @@ class RosReader:
         out = {t: _Collected([], []) for t in topics}
         for topic, c in self._batches(backend, topics):
             o = out[topic]
-            o.t_log_ns.extend(c.t_log_ns)
+            o.t_log_ns.extend(c.t_log_ns.tolist())
             if len(o.raws) < limit:
                 o.raws.extend(c.raws[: limit - len(o.raws)])
         return out
 
-    def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, _Collected]]:
+    def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, RawFrames]]:
         """Raw messages of ``topics``, at most :data:`BATCH` per topic at a time."""
         if backend.batches is not None:
-            for topic, times, raws in backend.batches(topics, BATCH):
-                yield topic, _Collected(times, raws)
+            yield from backend.batches(topics, BATCH)
             return
         pending = {t: _Collected([], []) for t in topics}
         for topic, t, raw in backend.iterate(topics):
@@ -262,11 +267,11 @@ class RosReader:
             c.t_log_ns.append(t)
             c.raws.append(raw)
             if len(c.raws) >= BATCH:
-                yield topic, c
+                yield topic, RawFrames.from_raws(c.t_log_ns, c.raws)
                 pending[topic] = _Collected([], [])
         for topic, c in pending.items():
             if c.raws:
-                yield topic, c
+                yield topic, RawFrames.from_raws(c.t_log_ns, c.raws)
 
     def _first_messages(self, backend: Backend, topics: set[str]) -> dict[str, bytes]:
         first: dict[str, bytes] = {}
@@ -443,14 +448,16 @@ class RosReader:
                 warnings.append(f"{self.path}: skipped topic {name} (not mapped): {err}")
         by_topic = {t: [r for r in refs if r.topic == t] for t in topics}
         acc = _Accumulator()
-        for topic, c in self._batches(backend, topics):
-            acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
+        for topic, c in timed("read: raw bytes", self._batches(backend, topics)):
+            with phase("read: decode"):
+                acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c))
         empty = [t for t in sorted(topics) if acc.counts.get(t, 0) == 0]
         if empty:
             raise SourceError(
                 [f"{self.path}: mapped topic {t} has no messages in this file" for t in empty]
             )
-        series, problems = acc.finish(self.path, refs, warnings)
+        with phase("read: sort"):
+            series, problems = acc.finish(self.path, refs, warnings)
         if problems:
             raise MappingError(problems)
         return Recording(path=self.path, format=backend.format, series=series, warnings=warnings)
@@ -532,10 +539,10 @@ class RosReader:
         chosen: dict[str, list[FieldRef] | None] = {}
         for topic, c in self._batches(backend, topics):
             if topic not in chosen:
-                chosen[topic] = self._all_fields(backend, topic, c.raws[0], warnings)
+                chosen[topic] = self._all_fields(backend, topic, c.raw(0), warnings)
             mine = chosen[topic]
             if mine:
-                acc.add(topic, self._decode(backend, topic, mine, c), len(c.raws))
+                acc.add(topic, self._decode(backend, topic, mine, c), len(c))
         refs = [r for topic in sorted(chosen) for r in chosen[topic] or []]
         series, problems = acc.finish(self.path, refs, warnings)
         warnings.extend(problems)
@@ -566,13 +573,13 @@ class RosReader:
         backend: Backend,
         topic: str,
         refs: list[FieldRef],
-        c: _Collected,
+        c: RawFrames,
     ) -> dict[FieldRef, _Piece]:
         """Decode one batch of one topic: per ref, the (log times, values, header times) of the
         messages that have it, in message order."""
         meta = backend.topics[topic]
-        n = len(c.raws)
-        t_log = np.asarray(c.t_log_ns, dtype=np.int64)
+        n = len(c)
+        t_log = c.t_log_ns
         header = False
         if meta.wire in ("cdr", "ros1"):
             ts = self._typestore(backend, meta.wire)[0]
@@ -580,11 +587,10 @@ class RosReader:
         wanted = list(refs) + (list(_HEADER) if header else [])
         values: dict[FieldRef, NDArray[Any]] = {}
         ok: dict[FieldRef, NDArray[np.bool_]] = {r: np.zeros(n, dtype=bool) for r in wanted}
-        remaining = np.arange(n)
         if meta.wire in ("cdr", "ros1"):
-            remaining = self._columnar(backend, topic, wanted, c.raws, values, ok)
-        if remaining.size:
-            self._per_message(backend, topic, wanted, c.raws, remaining, values, ok)
+            self._structured(backend, topic, wanted, c, values, ok)
+        else:
+            self._fallback(backend, topic, wanted, c, np.arange(n), values, ok)
         t_header: NDArray[np.int64] | None = None
         if header:
             hs, hn = (values.get(h) for h in _HEADER)
@@ -593,7 +599,9 @@ class RosReader:
         out: dict[FieldRef, _Piece] = {}
         for ref in refs:
             good = ok[ref]
-            if good.any():
+            if good.all():
+                out[ref] = _Piece(t_log, values[ref], t_header)
+            elif good.any():
                 out[ref] = _Piece(
                     t_log[good],
                     values[ref][good],
@@ -601,12 +609,74 @@ class RosReader:
                 )
         return out
 
+    def _structured(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        c: RawFrames,
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> None:
+        """CDR / ROS 1: the vector decoder (:mod:`._ros_vector`) for every message and field it
+        serves; the same-layout groups and rosbags (:meth:`_fallback`) for the rest.
+        ``MAX_LAYOUTS = 0`` turns both columnar decoders off (rosbags for every message)."""
+        n = len(c)
+        meta = backend.topics[topic]
+        vec = [r for r in wanted if vector_path(r) is not None] if MAX_LAYOUTS > 0 else []
+        rest = [r for r in wanted if r not in vec]
+        if vec:
+            ts = self._typestore(backend, meta.wire)[0]
+            d = decode_columns(ts, meta.msgtype, c, vec, cdr=meta.wire == "cdr")
+            for r in vec:
+                if r in d.values:
+                    values[r] = d.values[r]
+                    ok[r] = d.present[r]
+            left = np.flatnonzero(~d.handled)
+            if left.size:
+                self._fallback(backend, topic, vec, c, left, values, ok)
+        if rest:
+            self._fallback(backend, topic, rest, c, np.arange(n), values, ok)
+
+    def _fallback(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        c: RawFrames,
+        rows: NDArray[np.intp],
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> None:
+        """Messages ``rows``: same-layout groups with numpy, then rosbags / json per message."""
+        n = len(c)
+        sub = c.take(rows)
+        raws = sub.raws
+        sv: dict[FieldRef, NDArray[Any]] = {}
+        sok: dict[FieldRef, NDArray[np.bool_]] = {r: np.zeros(len(rows), bool) for r in wanted}
+        remaining = np.arange(len(rows))
+        if backend.topics[topic].wire in ("cdr", "ros1"):
+            remaining = self._columnar(backend, topic, wanted, raws, sv, sok)
+        if remaining.size:
+            self._per_message(backend, topic, wanted, raws, remaining, sv, sok)
+        for r in wanted:
+            if r not in sv:
+                continue
+            got = sv[r]
+            have = values.get(r)
+            if have is None:
+                have = values[r] = np.zeros(n, dtype=got.dtype)
+            elif got.dtype.kind == "f" and have.dtype.kind in "iub":
+                have = values[r] = have.astype(got.dtype)
+            have[rows] = got.astype(have.dtype, copy=False)
+            ok[r][rows] = sok[r]
+
     def _columnar(
         self,
         backend: Backend,
         topic: str,
         wanted: list[FieldRef],
-        raws: list[bytes],
+        raws: Sequence[bytes],
         values: dict[FieldRef, NDArray[Any]],
         ok: dict[FieldRef, NDArray[np.bool_]],
     ) -> NDArray[np.intp]:
@@ -670,7 +740,7 @@ class RosReader:
         backend: Backend,
         topic: str,
         wanted: list[FieldRef],
-        raws: list[bytes],
+        raws: Sequence[bytes],
         rows: NDArray[np.intp],
         values: dict[FieldRef, NDArray[Any]],
         ok: dict[FieldRef, NDArray[np.bool_]],

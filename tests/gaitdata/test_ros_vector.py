@@ -1,0 +1,231 @@
+"""The vector decoder (all messages at once, any byte layout) against rosbags, message by message.
+
+Variable-layout types — JointState with name lists of changing length and order, TFMessage with a
+changing number of transforms, Float64MultiArray with changing dims and data lengths — serialised by
+rosbags for ROS 2 (CDR) and ROS 1; every decoded value must equal rosbags' deserialisation of that
+message, every field a message lacks must be absent, and a damaged message must be left to the
+per-message path exactly when rosbags cannot read it either.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from gaitdata.recording import FieldRef
+from gaitdata.sources import _ros_vector
+from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
+from gaitdata.sources._ros_layout import parse_path
+from gaitdata.sources._ros_vector import decode_columns
+
+STORES = {"cdr": get_typestore(Stores.ROS2_HUMBLE), "ros1": get_typestore(Stores.EMPTY)}
+STORES["ros1"].register(get_typestore(Stores.ROS1_NOETIC).fielddefs)
+STORES["ros1"].register(
+    get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
+)
+JS, TF, MA = "sensor_msgs/msg/JointState", "tf2_msgs/msg/TFMessage", "std_msgs/msg/Float64MultiArray"
+NAMES = ["knee", "ankle", "hip", "toe", "kn", "knee2", "ünï"]
+TEXT = st.text(alphabet="abcdé_/", max_size=7)
+FLOATS = st.floats(allow_nan=False, width=64)
+
+REFS: dict[str, list[FieldRef]] = {
+    JS: [
+        FieldRef("t", "position", key="knee"),
+        FieldRef("t", "velocity", key="ünï"),
+        FieldRef("t", "position[1]"),
+        FieldRef("t", "effort[0]"),
+        FieldRef("t", "header.stamp.sec"),
+        FieldRef("t", "header.stamp.nanosec"),
+    ],
+    TF: [
+        FieldRef("t", "transforms[0].transform.translation.x"),
+        FieldRef("t", "transforms[2].transform.rotation.w"),
+        FieldRef("t", "transforms[1].header.stamp.sec"),
+    ],
+    MA: [
+        FieldRef("t", "data[0]"),
+        FieldRef("t", "data[3]"),
+        FieldRef("t", "layout.data_offset"),
+        FieldRef("t", "layout.dim[0].size"),
+        FieldRef("t", "layout.dim[1].stride"),
+    ],
+}
+
+
+def _header(T: Any, wire: str, sec: int, frame: str) -> Any:
+    stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=sec * 7 % 1_000_000_000)
+    extra = {"seq": sec % 11} if wire == "ros1" else {}
+    return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame, **extra)
+
+
+@st.composite
+def joint_states(draw: st.DrawFn, wire: str) -> Any:
+    T = STORES[wire].types
+    names = draw(st.lists(st.sampled_from(NAMES), max_size=5))
+    arr = {f: np.array(draw(st.lists(FLOATS, max_size=6))) for f in ("position", "velocity")}
+    effort = np.array(draw(st.lists(FLOATS, max_size=2)))
+    header = _header(T, wire, draw(st.integers(0, 2**31 - 1)), draw(TEXT))
+    return T[JS](header=header, name=names, effort=effort, **arr)
+
+
+@st.composite
+def tf_messages(draw: st.DrawFn, wire: str) -> Any:
+    T = STORES[wire].types
+    V, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    out = []
+    for _ in range(draw(st.integers(0, 4))):
+        x, w = draw(FLOATS), draw(FLOATS)
+        tr = T["geometry_msgs/msg/Transform"](
+            translation=V(x=x, y=1.0, z=2.0), rotation=Q(x=0.0, y=0.0, z=0.0, w=w)
+        )
+        out.append(
+            T["geometry_msgs/msg/TransformStamped"](
+                header=_header(T, wire, draw(st.integers(0, 2**31 - 1)), draw(TEXT)),
+                child_frame_id=draw(TEXT),
+                transform=tr,
+            )
+        )
+    return T[TF](transforms=out)
+
+
+@st.composite
+def multi_arrays(draw: st.DrawFn, wire: str) -> Any:
+    T = STORES[wire].types
+    D = T["std_msgs/msg/MultiArrayDimension"]
+    dims = [
+        D(label=draw(TEXT), size=draw(st.integers(0, 9)), stride=draw(st.integers(0, 9)))
+        for _ in range(draw(st.integers(0, 3)))
+    ]
+    layout = T["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=draw(st.integers(0, 99)))
+    return T[MA](layout=layout, data=np.array(draw(st.lists(FLOATS, max_size=6))))
+
+
+def _expected(msg: Any, ref: FieldRef) -> float | None:
+    """``ref`` of one deserialised message, as per-message decoding picks it (None: absent)."""
+    obj = msg
+    try:
+        for name, idxs in parse_path(ref.field):
+            obj = getattr(obj, name)
+            for i in idxs:
+                obj = obj[i]
+        if ref.key is not None:
+            names = list(msg.name)
+            obj = obj[names.index(ref.key)]
+    except (IndexError, ValueError):
+        return None
+    return float(obj)
+
+
+def _serialise(msgtype: str, msg: Any, wire: str) -> bytes:
+    ts = STORES[wire]
+    return bytes(ts.serialize_cdr(msg, msgtype) if wire == "cdr" else ts.serialize_ros1(msg, msgtype))
+
+
+def _deserialise(raw: bytes, msgtype: str, wire: str) -> Any:
+    ts = STORES[wire]
+    return ts.deserialize_cdr(raw, msgtype) if wire == "cdr" else ts.deserialize_ros1(raw, msgtype)
+
+
+def _frames(raws: list[bytes], junk: int) -> RawFrames:
+    """The messages inside one buffer with ``junk`` bytes before each (offsets are not trivial)."""
+    parts, starts, pos = [], [], 0
+    for raw in raws:
+        parts.append(b"\xa5" * junk + raw)
+        starts.append(pos + junk)
+        pos += junk + len(raw)
+    buf = np.frombuffer(b"".join(parts) or b"\0", dtype=np.uint8)
+    return RawFrames(
+        np.arange(len(raws), dtype=np.int64),
+        buf,
+        np.asarray(starts, dtype=np.int64),
+        np.asarray([len(r) for r in raws], dtype=np.int64),
+    )
+
+
+def _check(msgtype: str, wire: str, raws: list[bytes], junk: int, matrix: bool) -> None:
+    saved = _ros_vector.MATRIX_MAX_BYTES
+    _ros_vector.MATRIX_MAX_BYTES = saved if matrix else 0
+    try:
+        d = decode_columns(STORES[wire], msgtype, _frames(raws, junk), REFS[msgtype], cdr=wire == "cdr")
+    finally:
+        _ros_vector.MATRIX_MAX_BYTES = saved
+    for k, raw in enumerate(raws):
+        try:
+            msg = _deserialise(raw, msgtype, wire)
+        except Exception:  # rosbags cannot read it: the vector decoder must not claim it
+            assert not d.handled[k], f"message {k} is damaged but was decoded"
+            continue
+        if not d.handled[k]:
+            continue  # left to rosbags (allowed: rosbags is lenient where the walk is exact)
+        for ref in REFS[msgtype]:
+            want = _expected(msg, ref)
+            present = ref in d.present and bool(d.present[ref][k])
+            assert present == (want is not None), (k, ref)
+            if want is not None:
+                assert float(d.values[ref][k]) == want, (k, ref)
+
+
+@pytest.mark.parametrize("wire", ["cdr", "ros1"])
+@pytest.mark.parametrize(
+    ("msgtype", "strategy"), [(JS, joint_states), (TF, tf_messages), (MA, multi_arrays)]
+)
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_vector_decoding_equals_rosbags_per_message(
+    wire: str, msgtype: str, strategy: Any, data: st.DataObject
+) -> None:
+    msgs = data.draw(st.lists(strategy(wire), min_size=1, max_size=12))
+    raws = [_serialise(msgtype, m, wire) for m in msgs]
+    junk = data.draw(st.integers(0, 5))
+    matrix = data.draw(st.booleans())
+    d = decode_columns(STORES[wire], msgtype, _frames(raws, junk), REFS[msgtype], cdr=wire == "cdr")
+    assert d.handled.all()  # intact messages are all decoded here
+    _check(msgtype, wire, raws, junk, matrix)
+
+
+@pytest.mark.parametrize("wire", ["cdr", "ros1"])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_damaged_messages_are_left_to_rosbags(wire: str, data: st.DataObject) -> None:
+    msgs = data.draw(st.lists(joint_states(wire), min_size=2, max_size=8))
+    raws = [_serialise(JS, m, wire) for m in msgs]
+    for k in data.draw(st.lists(st.integers(0, len(raws) - 1), max_size=3)):
+        raw = bytearray(raws[k])
+        cut = data.draw(st.integers(0, len(raw)))
+        if data.draw(st.booleans()):
+            raws[k] = bytes(raw[:cut])  # truncated
+        elif cut + 4 <= len(raw):
+            raw[cut : cut + 4] = data.draw(st.binary(min_size=4, max_size=4))  # overwritten
+            raws[k] = bytes(raw)
+    _check(JS, wire, raws, data.draw(st.integers(0, 3)), data.draw(st.booleans()))
+
+
+def test_gather_reads_any_alignment() -> None:
+    raw = np.arange(40, dtype=np.uint8)
+    pos = np.array([0, 1, 3, 7, 31], dtype=np.int64)
+    got = gather(raw, pos, "<u4")
+    want = [int.from_bytes(bytes(raw[p : p + 4]), "little") for p in pos.tolist()]
+    assert got.tolist() == want
+    assert gather(raw, pos, "<f8").dtype == np.float64
+    assert gather(raw, np.zeros(0, dtype=np.int64), "<u2").shape == (0,)
+
+
+def test_batcher_keeps_file_order_and_piece_size() -> None:
+    b = Batcher(3)
+    out: list[tuple[str, RawFrames]] = []
+    for c in range(4):
+        buf = np.full(10, c, dtype=np.uint8)
+        t = np.arange(2, dtype=np.int64) + 10 * c
+        found = {"a": (t, np.array([0, 5], dtype=np.int64), np.array([5, 5], dtype=np.int64))}
+        out.extend(b.add(buf, found))
+    out.extend(b.flush())
+    assert all(len(f) <= 3 for _, f in out)
+    times = np.concatenate([f.t_log_ns for _, f in out])
+    assert times.tolist() == [0, 1, 10, 11, 20, 21, 30, 31]
+    firsts = [f.raw(k)[0] for _, f in out for k in range(len(f))]
+    assert firsts == [0, 0, 1, 1, 2, 2, 3, 3]
