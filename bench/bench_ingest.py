@@ -1,18 +1,23 @@
 """Ingest benchmark: bag -> LeRobot dataset against rosbags raw iteration and full deserialisation.
 
-Generates (into a temporary folder, never committed) a prosthesis-like log — JointState 4 joints at
-500 Hz, WrenchStamped 1 kHz, Imu 400 Hz, Float64MultiArray 100 Hz (2,000 msg/s; 1,000,000 messages
-is 8.3 min of recording) — as ROS 1, ROS 2 sqlite3 and ROS 2 mcap, then measures side by side,
-each in a fresh subprocess (so peak RSS is per measurement):
+Generates (into a temporary folder, never committed) a prosthesis-like log — JointState 4 named
+joints at 500 Hz, WrenchStamped 1 kHz, Imu 400 Hz, Float64MultiArray 100 Hz and TFMessage
+(2 transforms) 100 Hz (2,100 msg/s; 1,000,000 messages is 7.9 min of recording) — as ROS 1,
+ROS 2 sqlite3 and ROS 2 mcap, then measures side by side, each in a fresh subprocess (so peak RSS
+is per measurement):
 
 * ``raw``: rosbags iterating the raw message bytes (no decoding) — the floor of any reader;
 * ``deser``: rosbags deserialising every message (what a per-message Python reader pays);
 * ``ingest``: ``gaitdata.ingest`` end to end (read + align + write a finished dataset) with a
-  mapping of 11 dimensions over all four topics;
+  mapping of 12 dimensions over all five topics, the variable-layout types included (JointState
+  by name key, Float64MultiArray elements, a TFMessage transform);
 * ``ingest x3``: the same file given three times (peak memory must not grow with the file count).
 
-Usage: ``python bench/bench_ingest.py [--messages 1000000] [--formats ros1,sqlite3,mcap]``.
-The target (issue 3) is ingest msg/s > deser msg/s on every format.
+``--repeat N`` runs the four measurements N times, interleaved (the machine's load hits all of
+them alike), and reports the median time and median peak RSS of each.
+
+Usage: ``python bench/bench_ingest.py [--messages 1000000] [--formats ros1,sqlite3,mcap]
+[--repeat 3]``. Targets (issue 18): ingest / raw >= 1.0 and ingest / deser >= 3 on every format.
 """
 
 from __future__ import annotations
@@ -63,6 +68,11 @@ MAPPING: dict[str, Any] = {
             "gyro_y": {"topic": "/imu", "field": "angular_velocity.y", "unit": "rad/s"},
             "acc_x": {"topic": "/imu", "field": "linear_acceleration.x", "unit": "m/s^2"},
             "acc_z": {"topic": "/imu", "field": "linear_acceleration.z", "unit": "m/s^2"},
+            "foot_x": {
+                "topic": "/tf",
+                "field": "transforms[1].transform.translation.x",
+                "unit": "m",
+            },
         },
         "action": {
             "stiffness": {"topic": "/impedance", "field": "data[0]", "interp": "hold"},
@@ -145,12 +155,24 @@ def _copies(path: Path, k: int) -> list[Path]:
     return out
 
 
+KEYS = ("joint", "wrench", "imu", "impedance", "tf")
+KINDS = ("raw", "deser", "ingest", "ingest x3")
+
+
+def _median(runs: list[dict[str, float]]) -> dict[str, float]:
+    """Per key, the median over the runs."""
+    import statistics
+
+    return {k: float(statistics.median(r[k] for r in runs)) for k in runs[0]}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--messages", type=int, default=1_000_000, help="messages per bag (default 1e6)"
     )
     ap.add_argument("--formats", default="ros1,sqlite3,mcap")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per measurement (median)")
     ap.add_argument("--phase", help=argparse.SUPPRESS)
     ap.add_argument("--fmt", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
@@ -164,11 +186,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from bagfactory import write_bag
 
-    duration_s = args.messages / 2000.0
+    duration_s = args.messages / 2100.0
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     print(
-        f"benchmark log: {args.messages:,} messages ({duration_s / 60:.1f} min at 2,000 msg/s), "
-        f"formats {formats}"
+        f"benchmark log: {args.messages:,} messages ({duration_s / 60:.1f} min at 2,100 msg/s), "
+        f"formats {formats}, median of {args.repeat} run(s)"
     )
     rows: list[tuple[str, dict[str, dict[str, float]], int]] = []
     with tempfile.TemporaryDirectory(prefix="gaitdata-bench-") as tmp_s:
@@ -176,19 +198,24 @@ def main(argv: list[str] | None = None) -> int:
         for fmt in formats:
             path = tmp / (f"log_{fmt}.bag" if fmt == "ros1" else f"log_{fmt}")
             t0 = time.perf_counter()
-            write_bag(path, fmt, duration_s=duration_s, fast=True, max_messages=args.messages)
+            write_bag(
+                path, fmt, duration_s=duration_s, fast=True, max_messages=args.messages, keys=KEYS
+            )
             size = sum(f.stat().st_size for f in ([path] if path.is_file() else path.iterdir()))
             print(f"  wrote {fmt}: {size / 1e6:.1f} MB in {time.perf_counter() - t0:.1f} s")
-            res = {
-                "raw": _run_phase("raw", fmt, [path], tmp / "o"),
-                "deser": _run_phase("deser", fmt, [path], tmp / "o"),
-                "ingest": _run_phase("ingest", fmt, [path], tmp / f"out_{fmt}"),
-                "ingest x3": _run_phase("ingest", fmt, _copies(path, 3), tmp / f"out3_{fmt}"),
-            }
+            copies = _copies(path, 3)
+            runs: dict[str, list[dict[str, float]]] = {k: [] for k in KINDS}
+            for _ in range(args.repeat):
+                for kind in KINDS:
+                    srcs = copies if kind == "ingest x3" else [path]
+                    runs[kind].append(_run_phase(kind.split()[0], fmt, srcs, tmp / "out"))
+                    if (tmp / "out").exists():
+                        shutil.rmtree(tmp / "out")
+            res = {k: _median(v) for k, v in runs.items()}
             n = int(res["raw"]["count"])
             rows.append((fmt, res, n))
-            for p in tmp.glob("out*"):
-                shutil.rmtree(p)
+            times = {k: "/".join(f"{r['seconds']:.2f}" for r in v) for k, v in runs.items()}
+            print(f"  {fmt} seconds per run: " + ", ".join(f"{k} {t}" for k, t in times.items()))
             for p in tmp.glob(f"{path.stem}*"):
                 if p.is_dir():
                     shutil.rmtree(p)

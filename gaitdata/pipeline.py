@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import re
 import sys
 import time
@@ -359,10 +360,45 @@ def _annotate(problems: list[str], mapping: Mapping) -> list[str]:
     return out
 
 
+def _warm_up_imports() -> None:
+    """Import the dataset writer (pyarrow, pandas: ~0.5 s of module code) in a thread while the
+    sources are validated and the first one is read (which mostly runs outside the GIL)."""
+    import importlib
+    import threading
+
+    if "gaitdata.lerobot" not in sys.modules:
+        threading.Thread(
+            target=importlib.import_module, args=("gaitdata.lerobot",), daemon=True
+        ).start()
+
+
+def _hash_sources(infos: list[SourceInfo]) -> Future[list[SourceInfo]]:
+    """The infos with sha256 and size, computed by a worker thread (hashlib and file reads release
+    the GIL: the sources are hashed while the first one is read)."""
+    import concurrent.futures
+    import contextvars
+    import dataclasses
+
+    def work() -> list[SourceInfo]:
+        out = []
+        with phase("hash sources (worker thread)"):
+            for info in infos:
+                sha, size = _sha256(Path(info.path))
+                out.append(dataclasses.replace(info, sha256=sha, size_bytes=size))
+        return out
+
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gaitdata-hash")
+    try:
+        return pool.submit(contextvars.copy_context().run, work)
+    finally:
+        pool.shutdown(wait=False)
+
+
 def _validate_sources(
     sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None
 ) -> list[SourceInfo]:
-    """Open every source, let its reader check the mapping, hash it. All problems at once."""
+    """Open every source, let its reader check the mapping. All problems at once. (The returned
+    infos have no sha256 yet: :func:`_hash_sources`.)"""
     source_problems: list[str] = []
     mapping_problems: list[str] = []
     infos: list[SourceInfo] = []
@@ -396,9 +432,7 @@ def _validate_sources(
             continue
         finally:
             reader.close()
-        with phase("hash sources"):
-            sha, size = _sha256(p)
-        infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
+        infos.append(SourceInfo(path=str(p), format=fmt, sha256="", size_bytes=0))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
     if mapping_problems:
@@ -565,9 +599,8 @@ def _ingest(
     salvage: bool,
     progress: bool,
 ) -> tuple[Dataset, IngestSummary]:
-    from gaitdata.lerobot import Dataset, DatasetWriter
-
     t_start = time.perf_counter()
+    _warm_up_imports()
     if isinstance(sources, str | Path):
         sources = [sources]
     paths = [Path(s) for s in sources]
@@ -577,7 +610,6 @@ def _ingest(
         raise ConfigError(f"workers: {workers!r} is not a positive integer")
     m = load_mapping(mapping)
     out_p = Path(out)
-    features = _features(m)
     exists = out_p.exists()
     if exists and not out_p.is_dir():
         raise ConfigError(
@@ -595,21 +627,17 @@ def _ingest(
             "written by gait ingest: for a new dataset give --out a path that does not exist yet"
         )
     if exists:
-        _check_append_target(out_p, m, features)
+        _check_append_target(out_p, m, _features(m))
     with phase("validate sources"):
-        infos = _validate_sources(paths, m, msg_dir)
+        unhashed = _validate_sources(paths, m, msg_dir)
+    hashing = _hash_sources(unhashed)
 
     task = m.task_for(paths[0])
-    gaitdata_meta: dict[str, Any] = {
-        "mapping": m.to_dict(),
-        "mapping_file": m.source,
-        "sources": [i.to_dict() for i in infos],
-    }
     summary = IngestSummary(out=str(out_p), appended=exists)
     from tqdm import tqdm
 
     bar = tqdm(
-        total=len(infos),
+        total=len(unhashed),
         desc="ingest",
         unit="file",
         file=sys.stderr,
@@ -617,16 +645,30 @@ def _ingest(
         leave=False,
     )
     try:
+        # the first file is read and aligned while the sources are hashed; the writer (whose
+        # provenance lists every source's sha256) starts once both are done
+        results = _results(unhashed, m, msg_dir, salvage, workers)
+        first = next(results)
+        with phase("hash sources (wait)"):
+            infos = hashing.result()
+        from gaitdata.lerobot import DatasetWriter
+
+        gaitdata_meta: dict[str, Any] = {
+            "mapping": m.to_dict(),
+            "mapping_file": m.source,
+            "sources": [i.to_dict() for i in infos],
+        }
         with DatasetWriter(
             out_p,
             fps=m.fps,
-            features=features,
+            features=_features(m),
             robot_type=m.robot_type,
             mode="append" if exists else "create",
             gaitdata_meta=gaitdata_meta,
         ) as writer:
             why_empty: list[str] = []  # per file without episodes: why
-            for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
+            every = itertools.chain([first], results)
+            for info, res in zip(infos, every, strict=True):
                 frames = 0
                 with phase("write episodes"):
                     for ep in res.episodes:
@@ -654,6 +696,8 @@ def _ingest(
         ) from err
     finally:
         bar.close()
+    from gaitdata.lerobot import Dataset
+
     with phase("open the result"):
         ds = Dataset.open(out_p)
     summary.total_episodes = int(ds.num_episodes)

@@ -1,4 +1,4 @@
-"""Where the time of a run goes: wall-clock seconds summed per named phase (``gait ingest --profile``).
+"""Where the time of a run goes: wall-clock seconds per named phase (``gait ingest --profile``).
 
 Code marks its phases with :func:`phase` (a context manager) or :func:`timed` (an iterator whose
 ``next`` calls are one phase); both cost one context-variable lookup when no profile is active.

@@ -25,8 +25,8 @@ from typing import Any
 
 from gaitdata.errors import SourceError
 from gaitdata.sources._ros_base import Backend, TopicMeta, fail, rosbags_errors
-from gaitdata.sources._ros_mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
 from gaitdata.sources._ros_frames import RawFrames
+from gaitdata.sources._ros_mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
 from gaitdata.sources._ros_ros1 import read_ros1_index, ros1_batches, ros1_index_batches
 from gaitdata.sources._ros_sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
 

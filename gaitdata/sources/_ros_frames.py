@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 __all__ = ["MAX_BATCH_BYTES", "Batcher", "RawFrames", "gather", "prefetch"]
 
 T = TypeVar("T")
+Ints = NDArray[np.int64]
 
 #: decompressed bytes held by one :class:`Batcher` before it hands its frames out
 MAX_BATCH_BYTES = 64 << 20
@@ -29,8 +30,8 @@ MAX_BATCH_BYTES = 64 << 20
 
 @dataclass
 class RawFrames:
-    """``N`` raw messages: log times (int64 ns, (N,)), the buffer (uint8, (B,)), byte offsets and
-    lengths of each message in it (int64, (N,)). Messages may share the buffer with other topics'."""
+    """``N`` raw messages: log times (int64 ns, (N,)), the buffer (uint8, (B,)), byte offsets
+    and lengths of each message in it (int64, (N,)). The buffer may hold other topics' too."""
 
     t_log_ns: NDArray[np.int64]
     buf: NDArray[np.uint8]
@@ -41,7 +42,9 @@ class RawFrames:
         return int(self.start.shape[0])
 
     @classmethod
-    def from_raws(cls, t_log_ns: Sequence[int] | NDArray[np.int64], raws: Sequence[bytes]) -> RawFrames:
+    def from_raws(
+        cls, t_log_ns: Sequence[int] | NDArray[np.int64], raws: Sequence[bytes]
+    ) -> RawFrames:
         """Frames over ``b"".join(raws)`` (one copy of the bytes)."""
         size = np.fromiter(map(len, raws), dtype=np.int64, count=len(raws))
         start = np.zeros(len(raws), dtype=np.int64)
@@ -90,7 +93,9 @@ class _LazyRaws(Sequence[bytes]):
             yield self._f.raw(k)
 
 
-def gather(buf: NDArray[np.uint8], pos: NDArray[np.int64], dtype: str | np.dtype[Any]) -> NDArray[Any]:
+def gather(
+    buf: NDArray[np.uint8], pos: NDArray[np.int64], dtype: str | np.dtype[Any]
+) -> NDArray[Any]:
     """Values of little-endian ``dtype`` at byte offsets ``pos`` (any alignment) of ``buf``.
 
     Shape (len(pos),), native byte order. ``pos`` must satisfy ``0 <= pos <= len(buf) - itemsize``.
@@ -115,14 +120,14 @@ class Batcher:
     def __init__(self, size: int) -> None:
         self.size = size
         self._bufs: list[NDArray[np.uint8]] = []
-        self._parts: dict[str, list[tuple[int, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]]] = {}
+        self._parts: dict[str, list[tuple[int, Ints, Ints, Ints]]] = {}
         self._held: dict[str, int] = {}
         self._nbytes = 0
 
     def add(
         self,
         buf: NDArray[np.uint8],
-        found: dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]],
+        found: dict[str, tuple[Ints, Ints, Ints]],
     ) -> Iterator[tuple[str, RawFrames]]:
         """One chunk ``buf`` and per topic its messages (log times, offsets in ``buf``, lengths)."""
         k = len(self._bufs)

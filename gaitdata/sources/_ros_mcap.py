@@ -203,12 +203,13 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise ValueError(f"unsupported chunk compression {compression!r}")
 
 
+Ints = NDArray[np.int64]
 _INDEX_ENTRY = np.dtype([("t", "<u8"), ("off", "<u8")])
 
 
 def _chunk_messages(
     block: bytes, ci: Any, want: dict[int, str]
-) -> tuple[NDArray[np.uint8], dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]], dict[int, int]]:
+) -> tuple[NDArray[np.uint8], dict[str, tuple[Ints, Ints, Ints]], dict[int, int]]:
     """One chunk record and its message index records (``block``, read from the chunk's start):
     the decompressed records and, per wanted topic, (log times, data offsets, data lengths) of its
     message records in offset order, located with numpy from the message indexes (MCAP spec:
@@ -236,7 +237,7 @@ def _chunk_messages(
             raise ValueError(f"no message index record for channel {cid} at offset {at}")
         entries = np.frombuffer(block, dtype=_INDEX_ENTRY, count=nbytes // 16, offset=p + 15)
         per_topic.setdefault(want[cid], []).append((cid, entries))
-    out: dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
+    out: dict[str, tuple[Ints, Ints, Ints]] = {}
     seen: dict[int, int] = {}
     n = len(raw)
     for topic, parts in per_topic.items():

@@ -109,6 +109,7 @@ def _skip_to_msgdata(raw: bytes, off: int) -> int:
 
 # ---------------------------------------------------------------------- the index read directly
 _OP_FIELD = b"\x04\x00\x00\x00op=\x02"
+Ints = NDArray[np.int64]
 _IDX = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("off", "<u4")])
 
 
@@ -226,7 +227,7 @@ def read_ros1_index(path: Path) -> Ros1Index | None:
 
 def _chunk_messages(
     block: bytes, n_index: int, want: dict[int, str]
-) -> tuple[NDArray[np.uint8], dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]]]:
+) -> tuple[NDArray[np.uint8], dict[str, tuple[Ints, Ints, Ints]]]:
     """Decompress one chunk (``block`` = chunk record + its index data records) and locate the
     wanted messages in it: per topic (log times, data offsets, data lengths), in offset order."""
     from rosbags.rosbag1.reader import ReaderError, decompressors
@@ -252,7 +253,7 @@ def _chunk_messages(
         pos = ide
     raw = decompressors[comp](block[ds:de])
     buf = np.frombuffer(raw, dtype=np.uint8)
-    out: dict[str, tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]] = {}
+    out: dict[str, tuple[Ints, Ints, Ints]] = {}
     by_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
     for conn, entries in per_conn:
         by_topic.setdefault(want[conn], []).append((conn, entries))

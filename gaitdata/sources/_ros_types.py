@@ -83,7 +83,36 @@ def build_typestore(
 
     Definitions embedded in the file win over ``extra`` (``--msg-dir``), which wins over the
     standard ROS 2 Humble types used when ``ros2_fallback`` (a bag without definitions).
+    Without ``extra``, the store of the same definitions is built once per process (parsing them
+    costs ~0.1 s; a source is opened twice by an ingest, and sessions share their definitions):
+    callers must not register types into it.
     """
+    key = (
+        None
+        if extra
+        else (ros2_fallback, tuple(sorted((t, m, tuple(d)) for t, (m, d) in topics.items())))
+    )
+    if key is not None and key in _STORES:
+        ts, errors = _STORES[key]
+        return ts, dict(errors)
+    ts, errors = _build(topics, ros2_fallback=ros2_fallback, extra=extra)
+    if key is not None:
+        if len(_STORES) >= _MAX_STORES:
+            _STORES.pop(next(iter(_STORES)))
+        _STORES[key] = (ts, dict(errors))
+    return ts, errors
+
+
+_MAX_STORES = 8
+_STORES: dict[Any, tuple[Any, dict[str, str]]] = {}
+
+
+def _build(
+    topics: dict[str, tuple[str, list[tuple[str, str]]]],
+    *,
+    ros2_fallback: bool,
+    extra: dict[str, Any] | None,
+) -> tuple[Any, dict[str, str]]:
     from rosbags.typesys import Stores, get_typestore
 
     typs: dict[str, Any] = {}

@@ -5,8 +5,9 @@ batch, with one byte position *per message* (an int64 vector) instead of one mes
 It mirrors :class:`gaitdata.sources._ros_layout._Walker` (itself a mirror of rosbags'
 deserialisers, CDR alignment and ROS 1 packing) operation for operation:
 
-* a string or sequence length prefix is read for every message (:func:`gather`), and each message
-  advances by its own length, so strings of different lengths (``frame_id``, ``name`` lists), numeric
+* a string or sequence length prefix is read for every message (:func:`gather`), and each
+  message advances by its own length, so strings of different lengths (``frame_id``, ``name``
+  lists), numeric
   sequences of different counts (``Float64MultiArray.data``) and sequences of messages of
   different counts (``TFMessage.transforms``) are decoded without per-message Python;
 * a sequence of strings or of messages loops over its element index (up to the longest sequence in
@@ -122,7 +123,7 @@ class _Walk:
         good = need & inside
         if self.mat is not None and self.n:
             col = int(pos[0]) + self.base
-            if 0 <= col and col + w <= self.width and bool((pos == pos[0]).all()):
+            if col >= 0 and col + w <= self.width and bool((pos == pos[0]).all()):
                 vals = self.mat[:, col : col + w].copy().view(dtype).reshape(-1)
                 if not vals.dtype.isnative:
                     vals = vals.astype(vals.dtype.newbyteorder("="))

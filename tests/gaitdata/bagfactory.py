@@ -2,7 +2,8 @@
 
 A prosthesis-like log: ``/knee/joint_states`` (sensor_msgs/JointState, 4 named joints),
 ``/load_cell`` (geometry_msgs/WrenchStamped), ``/imu`` (sensor_msgs/Imu) and ``/impedance``
-(std_msgs/Float64MultiArray, 3 values). Every numeric value is a closed-form function of the log
+(std_msgs/Float64MultiArray, 3 values), and on request ``/tf`` (tf2_msgs/TFMessage, 2 transforms:
+key ``"tf"``). Every numeric value is a closed-form function of the log
 time ``t`` in seconds (:func:`signal`), so tests can check a decoded value against
 ``signal(topic, field, t)``. Header stamps are ``t_log - HEADER_LAG_NS``.
 
@@ -50,7 +51,9 @@ TOPICS: dict[str, TopicSpec] = {
     "wrench": TopicSpec("/load_cell", "geometry_msgs/msg/WrenchStamped", 1000.0),
     "imu": TopicSpec("/imu", "sensor_msgs/msg/Imu", 400.0),
     "impedance": TopicSpec("/impedance", "std_msgs/msg/Float64MultiArray", 100.0),
+    "tf": TopicSpec("/tf", "tf2_msgs/msg/TFMessage", 100.0),
 }
+TF_FRAMES = ("shank", "foot")
 
 
 def log_times(rate_hz: float, duration_s: float) -> NDArray[np.int64]:
@@ -88,13 +91,27 @@ def _signal(key: str, field: str, t_s: NDArray[np.float64]) -> Any:
     if key == "impedance":
         j = int(field.split("[")[1].rstrip("]"))
         return np.asarray([100.0, 2.0, 0.1][j] * (1.0 + 0.1 * np.sin(0.2 * t_s)))
+    if key == "tf":  # transforms[k].transform.{translation,rotation}.{x,y,z,w}
+        k = int(field.split("[")[1].split("]")[0])
+        part, axis_s = field.rsplit(".", 2)[1:]
+        axis = "xyzw".index(axis_s)
+        if part == "rotation":
+            return np.cos(0.5 * w * t_s + axis + k) * (0.5 if axis < 3 else 1.0)
+        return 0.4 * (k + 1) * np.sin(w * t_s + axis)
     raise KeyError(key)
 
 
 def _typestore(ros1: bool) -> Any:
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if not ros1:
+        return get_typestore(Stores.ROS2_HUMBLE)
+    ts = get_typestore(Stores.EMPTY)  # Noetic's store has no tf2_msgs
+    ts.register(get_typestore(Stores.ROS1_NOETIC).fielddefs)
+    ts.register(
+        get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
+    )
+    return ts
 
 
 def _message(ts: Any, key: str, t_ns: int, ros1: bool) -> Any:
@@ -138,6 +155,21 @@ def _message(ts: Any, key: str, t_ns: int, ros1: bool) -> Any:
             linear_acceleration=la,
             linear_acceleration_covariance=cov,
         )
+    if key == "tf":
+        V, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+        tfs = []
+        for k, child in enumerate(TF_FRAMES):
+            p = f"transforms[{k}].transform."
+            tr = T["geometry_msgs/msg/Transform"](
+                translation=V(**{a: v(f"{p}translation.{a}") for a in "xyz"}),
+                rotation=Q(**{a: v(f"{p}rotation.{a}") for a in "xyzw"}),
+            )
+            tfs.append(
+                T["geometry_msgs/msg/TransformStamped"](
+                    header=header, child_frame_id=child, transform=tr
+                )
+            )
+        return T["tf2_msgs/msg/TFMessage"](transforms=tfs)
     layout = T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
     return T["std_msgs/msg/Float64MultiArray"](
         layout=layout, data=np.array([v(f"data[{j}]") for j in range(3)])
@@ -160,11 +192,11 @@ def _fast_raws(ts: Any, key: str, times: NDArray[np.int64], ros1: bool) -> Itera
     t_s = ((times - T0_NS) * 1e-9).astype(np.float64)
     hstamp = times - HEADER_LAG_NS
     for leaf, (off, dtype) in layout.leaves.items():
-        if leaf == "header.stamp.sec":
+        if leaf.endswith("header.stamp.sec"):
             vals: NDArray[Any] = hstamp // 1_000_000_000
-        elif leaf == "header.stamp.nanosec":
+        elif leaf.endswith("header.stamp.nanosec"):
             vals = hstamp % 1_000_000_000
-        elif leaf.startswith("header.") or "covariance" in leaf or leaf.startswith("layout."):
+        elif "header." in leaf or "covariance" in leaf or leaf.startswith("layout."):
             continue
         else:
             vals = signal(key, leaf, t_s)

@@ -4,9 +4,10 @@ deserialised by rosbags' own readers (the golden path), on every format, for var
 The log has JointState with changing name lists (order and length) and frame_ids, TFMessage with a
 changing number of transforms, Float64MultiArray with changing dims and data lengths, and
 WrenchStamped with changing frame_ids, so no two neighbouring messages of a topic share one byte
-layout. The golden dataset: rosbags ``AnyReader`` deserialises every message, the mapped fields are
-picked message by message (keys by name), sorted by log time, aligned by :func:`gaitdata.align.align`;
-frame values and the per-episode / dataset statistics must equal the ingested dataset's exactly.
+layout. The golden dataset: rosbags ``AnyReader`` deserialises every message, the mapped fields
+are picked message by message (keys by name), sorted by log time, aligned by
+:func:`gaitdata.align.align`; frame values and the per-episode / dataset statistics must equal the
+ingested dataset's exactly.
 """
 
 from __future__ import annotations
@@ -97,8 +98,10 @@ def _message(T: Any, topic: str, i: int, t_ns: int, ros1: bool) -> Any:
         D = T["std_msgs/msg/MultiArrayDimension"]
         dims = [D(label="x" * (i % 3), size=3, stride=3)] * (i % 2)
         layout = T["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=0)
-        return T[TYPES[topic]](layout=layout, data=np.arange(4 + i % 3) * (1.0 + 0.1 * (i // 4)))
-    wrench = T["geometry_msgs/msg/Wrench"](force=V(x=0.0, y=0.0, z=500 * np.sin(t)), torque=V(x=1.0, y=2.0, z=3.0))
+        data = np.arange(4 + i % 3) * (1.0 + 0.1 * (i // 4))
+        return T[TYPES[topic]](layout=layout, data=data)
+    force, torque = V(x=0.0, y=0.0, z=500 * np.sin(t)), V(x=1.0, y=2.0, z=3.0)
+    wrench = T["geometry_msgs/msg/Wrench"](force=force, torque=torque)
     return T[TYPES[topic]](header=header, wrench=wrench)
 
 
@@ -215,6 +218,8 @@ def test_small_batches_and_rosbags_decoding_give_the_same_dataset(
     m = Mapping.from_dict(MAPPING)
     golden = _golden(bag, m, fmt == "ros1")
     monkeypatch.setattr(ros_module, "BATCH", 37)
-    _assert_same(ingest([bag], mapping=m, out=tmp_path / "a", progress=False), golden, tmp_path / "a")
+    ds = ingest([bag], mapping=m, out=tmp_path / "a", progress=False)
+    _assert_same(ds, golden, tmp_path / "a")
     monkeypatch.setattr(ros_module, "MAX_LAYOUTS", 0)
-    _assert_same(ingest([bag], mapping=m, out=tmp_path / "b", progress=False), golden, tmp_path / "b")
+    ds = ingest([bag], mapping=m, out=tmp_path / "b", progress=False)
+    _assert_same(ds, golden, tmp_path / "b")

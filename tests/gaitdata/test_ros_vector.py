@@ -28,7 +28,8 @@ STORES["ros1"].register(get_typestore(Stores.ROS1_NOETIC).fielddefs)
 STORES["ros1"].register(
     get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage")
 )
-JS, TF, MA = "sensor_msgs/msg/JointState", "tf2_msgs/msg/TFMessage", "std_msgs/msg/Float64MultiArray"
+JS, TF = "sensor_msgs/msg/JointState", "tf2_msgs/msg/TFMessage"
+MA = "std_msgs/msg/Float64MultiArray"
 NAMES = ["knee", "ankle", "hip", "toe", "kn", "knee2", "ünï"]
 TEXT = st.text(alphabet="abcdé_/", max_size=7)
 FLOATS = st.floats(allow_nan=False, width=64)
@@ -123,7 +124,8 @@ def _expected(msg: Any, ref: FieldRef) -> float | None:
 
 def _serialise(msgtype: str, msg: Any, wire: str) -> bytes:
     ts = STORES[wire]
-    return bytes(ts.serialize_cdr(msg, msgtype) if wire == "cdr" else ts.serialize_ros1(msg, msgtype))
+    raw = ts.serialize_cdr(msg, msgtype) if wire == "cdr" else ts.serialize_ros1(msg, msgtype)
+    return bytes(raw)
 
 
 def _deserialise(raw: bytes, msgtype: str, wire: str) -> Any:
@@ -151,7 +153,9 @@ def _check(msgtype: str, wire: str, raws: list[bytes], junk: int, matrix: bool) 
     saved = _ros_vector.MATRIX_MAX_BYTES
     _ros_vector.MATRIX_MAX_BYTES = saved if matrix else 0
     try:
-        d = decode_columns(STORES[wire], msgtype, _frames(raws, junk), REFS[msgtype], cdr=wire == "cdr")
+        d = decode_columns(
+            STORES[wire], msgtype, _frames(raws, junk), REFS[msgtype], cdr=wire == "cdr"
+        )
     finally:
         _ros_vector.MATRIX_MAX_BYTES = saved
     for k, raw in enumerate(raws):
