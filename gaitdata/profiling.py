@@ -9,7 +9,7 @@ Code marks its phases with :func:`phase` (a context manager) or :func:`timed` (a
     print("\\n".join(prof.lines()))
 
 Phases nest: a phase named ``"read: decode"`` inside ``"read"`` is counted in both (the report
-lists phases in the order they were first entered). Work done in other processes (``workers > 1``)
+lists phases in the order they first ended). Work done in other processes (``workers > 1``)
 is not seen.
 """
 
@@ -29,7 +29,7 @@ T = TypeVar("T")
 
 @dataclass
 class Profile:
-    """Seconds and entries per phase name, in the order the phases were first entered."""
+    """Seconds and entries per phase name, in the order the phases first ended."""
 
     seconds: dict[str, float] = field(default_factory=dict)
     calls: dict[str, int] = field(default_factory=dict)

@@ -183,8 +183,8 @@ def read_ros1_index(path: Path) -> Ros1Index | None:
             index_pos = struct.unpack("<Q", header["index_pos"])[0]
             n_conns = U32.unpack(header["conn_count"])[0]
             n_chunks = U32.unpack(header["chunk_count"])[0]
-            if index_pos == 0:
-                return None
+            if index_pos == 0 or n_chunks == 0:
+                return None  # unindexed; or no messages (rosbags then lists no connections)
             fh.seek(index_pos)
             tail = fh.read()
         idx = Ros1Index()

@@ -7,18 +7,23 @@ contract). ``read(fields)`` decodes only the requested fields of only the mapped
    :class:`MappingError` lists every problem (unknown topic -> the file's topics, unknown field ->
    the type's numeric fields, unknown key -> the message's ``name`` list); a mapped topic whose
    definition does not parse is a :class:`SourceError` (the file is at fault);
-2. raw message bytes of the mapped topics are collected without deserialising, in pieces of at most
-   :data:`BATCH` messages per topic (bounded memory; see :mod:`gaitdata.sources._ros_backends`
-   for the fast paths: sqlite rows fetched in bulk, ROS 1 records cut from decompressed chunks at
-   rosbags' index offsets);
-3. per topic, messages sharing one byte layout (same length, same string/sequence length prefixes;
-   see :mod:`gaitdata.sources._ros_layout`) are decoded columnar with numpy: one strided view per
-   field over the concatenated bytes. Up to :data:`MAX_LAYOUTS` layouts are tried per piece; what
-   is left is deserialised message by message with rosbags (or ``json``).
+2. raw message bytes of the mapped topics are collected without deserialising and without a Python
+   object per message: :class:`~gaitdata.sources._ros_frames.RawFrames` are slices of one buffer
+   (decompressed chunks back to back, a sqlite range concatenated by sqlite), in pieces of at most
+   :data:`BATCH` messages per topic (bounded memory; see :mod:`gaitdata.sources._ros_backends`:
+   ROS 1 index section read directly, MCAP chunks located through their message indexes, only
+   the chunks holding a mapped topic are read);
+3. per topic, every message is decoded at once by the vector decoder
+   (:mod:`gaitdata.sources._ros_vector`): one byte position per message, advanced field by field by
+   each message's own string and sequence lengths, so variable layouts (``JointState`` names,
+   ``Float64MultiArray``, ``TFMessage``) stay columnar too. Messages it cannot walk (damaged, or
+   fields it does not serve) go the earlier way: same-layout groups (:mod:`._ros_layout`, up to
+   :data:`MAX_LAYOUTS` layouts), then rosbags (or ``json``) message by message.
 
 Timestamps: ``t_log_ns`` (int64 ns) is the bag's log/receive time; ``t_header_ns`` is
 ``header.stamp.sec * 1e9 + header.stamp.nanosec`` for types with a ``std_msgs/Header``. Every
-:class:`Series` is sorted by ``t_log_ns`` (stable: duplicates keep file order).
+:class:`Series` is sorted by ``t_log_ns`` (stable: duplicates keep file order; a series already in
+order, the usual case, is not sorted again).
 """
 
 from __future__ import annotations
