@@ -1,4 +1,4 @@
-"""``gait ingest --profile``: where the time went, per phase (read raw bytes, decode, align, ...)."""
+"""``gait ingest --profile``: where the time went, per phase (read raw bytes, decode, align...)."""
 
 from __future__ import annotations
 
@@ -26,9 +26,8 @@ def test_phases_are_counted_only_inside_profiling() -> None:
         pass
     assert list(timed("outside", [1, 2])) == [1, 2]
     with profiling() as prof:
-        with phase("a"):
-            with phase("a: b"):
-                pass
+        with phase("a"), phase("a: b"):
+            pass
         with phase("a"):
             pass
         assert list(timed("it", iter([1, 2, 3]))) == [1, 2, 3]
@@ -51,7 +50,7 @@ def test_cli_ingest_profile(
     status, out, err = run_gait(*args, "--out", tmp_path / "b", "--json")
     assert status == 0, err
     prof = json.loads(out)["profile"]
-    assert PHASES <= set(prof)
+    assert set(prof) >= PHASES
     assert all(p["seconds"] >= 0.0 and p["calls"] >= 1 for p in prof.values())
     assert prof["read"]["seconds"] >= prof["read: decode"]["seconds"]
     status, out, err = run_gait(*args[:-1], "--out", tmp_path / "c", "--json")
