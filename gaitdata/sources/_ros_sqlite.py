@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import shutil
 import sqlite3
 from collections.abc import Iterable, Iterator
@@ -11,7 +12,10 @@ from typing import Any
 from gaitdata.sources._ros_base import fail
 from gaitdata.sources._ros_frames import RawFrames
 
-__all__ = ["SqliteStorage", "count_rows", "recover_sqlite", "sqlite_wal"]
+__all__ = ["QUERY_THREADS", "SqliteStorage", "count_rows", "recover_sqlite", "sqlite_wal"]
+
+#: worker threads (each with its own connection) querying row ranges ahead of the decoder
+QUERY_THREADS = 2
 
 
 def sqlite_wal(p: Path) -> Path | None:
@@ -130,19 +134,15 @@ class SqliteStorage:
                 "group_concat(timestamp) FROM messages WHERE id > ? AND id <= ?"
                 + ("" if every else f" AND topic_id IN ({marks})")
             )
-            while lo < hi:
-                args = (lo, lo + size) if every else (lo, lo + size, *ids)
-                blob, lens, tids, times = self.db.execute(query, args).fetchone()
-                lo += size
-                if blob is None:
+            ranges = [(a, min(a + size, hi)) for a in range(lo, hi, size)]
+            for (a, b), got in zip(ranges, self._ranges(query, ranges, every, ids), strict=True):
+                if got is None:
                     continue
-                size_a = np.fromstring(lens, dtype=np.int64, sep=",")
-                tid_a = np.fromstring(tids, dtype=np.int64, sep=",")
-                t_a = np.fromstring(times, dtype=np.int64, sep=",")
+                blob, size_a, tid_a, t_a = got
                 if not utf8 or int(size_a.sum()) != len(blob) or not (
                     size_a.size == tid_a.size == t_a.size
                 ):
-                    yield from self._rows(ids, lo - size, lo, size)
+                    yield from self._rows(ids, a, b, size)
                     continue
                 buf = np.frombuffer(blob, dtype=np.uint8)
                 start = np.zeros(size_a.size, dtype=np.int64)
@@ -158,6 +158,58 @@ class SqliteStorage:
             raise fail(
                 self.path, "cannot read messages (database truncated or damaged?)", err
             ) from err
+
+    def _ranges(
+        self, query: str, ranges: list[tuple[int, int]], every: bool, ids: tuple[int, ...]
+    ) -> Iterator[tuple[bytes, Any, Any, Any] | None]:
+        """The concatenated (blobs, lengths, topic ids, timestamps) of each row-id range, in order;
+        :data:`QUERY_THREADS` connections run the next ranges while this one is decoded (sqlite
+        releases the GIL while it steps)."""
+        import concurrent.futures
+        import threading
+        from collections import deque
+
+        import numpy as np
+
+        local = threading.local()
+        opened: list[sqlite3.Connection] = []
+
+        def run(a: int, b: int) -> tuple[bytes, Any, Any, Any] | None:
+            con = getattr(local, "con", None)
+            if con is None:
+                con = local.con = sqlite3.connect(
+                    f"file:{self.path}?immutable=1", uri=True, check_same_thread=False
+                )
+                opened.append(con)
+            args = (a, b) if every else (a, b, *ids)
+            blob, lens, tids, times = con.execute(query, args).fetchone()
+            if blob is None:
+                return None
+            return (
+                blob,
+                np.fromstring(lens, dtype=np.int64, sep=","),
+                np.fromstring(tids, dtype=np.int64, sep=","),
+                np.fromstring(times, dtype=np.int64, sep=","),
+            )
+
+        pool = concurrent.futures.ThreadPoolExecutor(QUERY_THREADS, "gaitdata-sqlite")
+        pending: deque[concurrent.futures.Future[tuple[bytes, Any, Any, Any] | None]] = deque()
+        todo = iter(ranges)
+        try:
+            for a, b in itertools.islice(todo, QUERY_THREADS):
+                pending.append(pool.submit(run, a, b))
+            while pending:
+                got = pending.popleft().result()
+                nxt = next(todo, None)
+                if nxt is not None:
+                    pending.append(pool.submit(run, *nxt))
+                yield got
+        finally:
+            for fut in pending:
+                fut.cancel()
+            pool.shutdown(wait=True)
+            for con in opened:
+                con.close()
 
     def _rows(
         self, ids: tuple[int, ...], lo: int, hi: int, size: int
