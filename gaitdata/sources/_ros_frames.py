@@ -9,23 +9,20 @@ materialises single messages on demand (:attr:`RawFrames.raws`).
 
 from __future__ import annotations
 
-import contextlib
-import queue
-import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar, overload
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MAX_BATCH_BYTES", "Batcher", "RawFrames", "gather", "prefetch"]
+__all__ = ["MAX_BATCH_BYTES", "Batcher", "Locate", "RawFrames", "gather"]
 
-T = TypeVar("T")
 Ints = NDArray[np.int64]
 
-#: decompressed bytes held by one :class:`Batcher` before it hands its frames out
-MAX_BATCH_BYTES = 64 << 20
+#: decompressed bytes held by one :class:`Batcher` before it hands its frames out (measured on the
+#: 1M-message bench log: 4-16 MB read ~15 % faster than 64 MB, whose gathers miss the caches)
+MAX_BATCH_BYTES = 16 << 20
 
 
 @dataclass
@@ -112,30 +109,38 @@ def gather(
     return out if dt.isnative else out.astype(dt.newbyteorder("="))
 
 
-class Batcher:
-    """Collects decompressed chunks and the messages located in them; hands out per-topic
-    :class:`RawFrames` of at most ``size`` messages over one buffer (the chunks back to back),
-    whenever a topic reaches ``size`` messages or the chunks :data:`MAX_BATCH_BYTES`."""
+Locate = Callable[[NDArray[np.uint8], Ints, Ints, Ints, Ints], tuple[Ints, Ints, Ints]]
 
-    def __init__(self, size: int) -> None:
+
+class Batcher:
+    """Collects decompressed chunks and the index entries of the messages in them; hands out
+    per-topic :class:`RawFrames` of at most ``size`` messages over one buffer (the chunks back to
+    back) whenever a topic reaches ``size`` messages or the chunks :data:`MAX_BATCH_BYTES`.
+
+    ``locate(buf, t, offsets, tags, ends)`` turns a topic's index entries (times, record offsets
+    in ``buf``, a per-entry tag such as the connection id, the end of each entry's chunk in
+    ``buf``) into ``(log times, message offsets, message lengths)``: once per batch and topic, not
+    once per chunk.
+    """
+
+    def __init__(self, size: int, locate: Locate) -> None:
         self.size = size
+        self.locate = locate
         self._bufs: list[NDArray[np.uint8]] = []
         self._parts: dict[str, list[tuple[int, Ints, Ints, Ints]]] = {}
         self._held: dict[str, int] = {}
         self._nbytes = 0
 
     def add(
-        self,
-        buf: NDArray[np.uint8],
-        found: dict[str, tuple[Ints, Ints, Ints]],
+        self, buf: NDArray[np.uint8], found: dict[str, tuple[Ints, Ints, Ints]]
     ) -> Iterator[tuple[str, RawFrames]]:
-        """One chunk ``buf`` and per topic its messages (log times, offsets in ``buf``, lengths)."""
+        """One chunk ``buf`` and per topic its index entries (times, record offsets, tags)."""
         k = len(self._bufs)
         self._bufs.append(buf)
         self._nbytes += buf.shape[0]
-        for topic, (t, st, sz) in found.items():
-            self._parts.setdefault(topic, []).append((k, t, st, sz))
-            self._held[topic] = self._held.get(topic, 0) + t.size
+        for topic, (t, offs, tags) in found.items():
+            self._parts.setdefault(topic, []).append((k, t, offs, tags))
+            self._held[topic] = self._held.get(topic, 0) + offs.size
         if self._nbytes >= MAX_BATCH_BYTES or max(self._held.values(), default=0) >= self.size:
             yield from self.flush()
 
@@ -143,67 +148,21 @@ class Batcher:
         """Everything held, as frames (the held chunks are released)."""
         if not self._bufs:
             return
-        base = np.cumsum([0] + [b.shape[0] for b in self._bufs[:-1]])
+        lens = np.asarray([b.shape[0] for b in self._bufs], dtype=np.int64)
+        ends = np.cumsum(lens)
+        base = ends - lens
         buf = self._bufs[0] if len(self._bufs) == 1 else np.concatenate(self._bufs)
         parts = self._parts
         self._bufs, self._parts, self._held, self._nbytes = [], {}, {}, 0
         for topic, ps in parts.items():
-            t = np.concatenate([p[1] for p in ps])
-            st = np.concatenate([p[2] + base[p[0]] for p in ps])
-            sz = np.concatenate([p[3] for p in ps])
+            offs = np.concatenate([p[2] + base[p[0]] for p in ps])
+            t, st, sz = self.locate(
+                buf,
+                np.concatenate([p[1] for p in ps]),
+                offs,
+                np.concatenate([p[3] for p in ps]),
+                np.concatenate([np.full(p[2].size, ends[p[0]], dtype=np.int64) for p in ps]),
+            )
             for k in range(0, t.size, self.size):
                 sl = slice(k, k + self.size)
                 yield topic, RawFrames(t[sl], buf, st[sl], sz[sl])
-
-
-def prefetch(items: Iterator[T], depth: int = 2) -> Iterator[T]:
-    """``items``, produced by a worker thread up to ``depth`` ahead of the consumer.
-
-    Reading, decompressing (zstd, lz4, bz2) and sqlite queries release the GIL: the next batch is
-    read while this one is decoded. The worker's exceptions are raised here; closing this
-    generator early stops the worker (and closes ``items``) before it returns, so the caller may
-    close the file right after.
-    """
-    q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=depth)
-    stop = threading.Event()
-
-    def put(kind: int, value: Any) -> bool:
-        while not stop.is_set():
-            try:
-                q.put((kind, value), timeout=0.05)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def work() -> None:
-        try:
-            for item in items:
-                if not put(0, item):
-                    break
-            else:
-                put(1, None)
-        except BaseException as err:  # handed to the consumer, raised there
-            put(2, err)
-        finally:
-            close = getattr(items, "close", None)
-            if close is not None:
-                close()
-
-    worker = threading.Thread(target=work, name="gaitdata-prefetch", daemon=True)
-    worker.start()
-    try:
-        while True:
-            kind, value = q.get()
-            if kind == 0:
-                yield value
-            elif kind == 2:
-                raise value
-            else:
-                return
-    finally:
-        stop.set()
-        while worker.is_alive():
-            with contextlib.suppress(queue.Empty):
-                q.get(timeout=0.05)
-        worker.join()

@@ -211,10 +211,9 @@ def _chunk_messages(
     block: bytes, ci: Any, want: dict[int, str]
 ) -> tuple[NDArray[np.uint8], dict[str, tuple[Ints, Ints, Ints]], dict[int, int]]:
     """One chunk record and its message index records (``block``, read from the chunk's start):
-    the decompressed records and, per wanted topic, (log times, data offsets, data lengths) of its
-    message records in offset order, located with numpy from the message indexes (MCAP spec:
-    MessageIndex = channel id u16, u32 byte length, (log time u64, offset u64)*; Message = opcode
-    0x05, u64 length, channel id u16, sequence u32, log time u64, publish time u64, data)."""
+    the decompressed records, per wanted topic the index entries of its messages (log times,
+    record offsets, channel ids) in offset order, and the count per channel (MCAP spec:
+    MessageIndex = channel id u16, u32 byte length, (log time u64, offset u64)*)."""
     base = ci.chunk_start_offset
     op, length = _MCAP_RECORD.unpack_from(block, 0)
     if op != 0x06 or 9 + length > len(block):
@@ -224,9 +223,13 @@ def _chunk_messages(
     compression = block[41 : 41 + clen].decode()
     rpos = 41 + clen
     rlen = struct.unpack_from("<Q", block, rpos)[0]
-    raw = _decompress(compression, block[rpos + 8 : rpos + 8 + rlen], usize)
-    buf = np.frombuffer(raw, dtype=np.uint8)
+    if compression == "":  # the records in place (the block stays alive with the frames)
+        buf = np.frombuffer(block, dtype=np.uint8, count=rlen, offset=rpos + 8)
+    else:
+        raw = _decompress(compression, block[rpos + 8 : rpos + 8 + rlen], usize)
+        buf = np.frombuffer(raw, dtype=np.uint8)
     per_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
+    seen: dict[int, int] = {}
     for cid, at in ci.message_index_offsets.items():
         if cid not in want:
             continue
@@ -237,29 +240,34 @@ def _chunk_messages(
             raise ValueError(f"no message index record for channel {cid} at offset {at}")
         entries = np.frombuffer(block, dtype=_INDEX_ENTRY, count=nbytes // 16, offset=p + 15)
         per_topic.setdefault(want[cid], []).append((cid, entries))
+        seen[cid] = len(entries)
     out: dict[str, tuple[Ints, Ints, Ints]] = {}
-    seen: dict[int, int] = {}
-    n = len(raw)
     for topic, parts in per_topic.items():
         offs = np.concatenate([e["off"] for _, e in parts]).astype(np.int64)
         cids = np.concatenate([np.full(len(e), c, dtype=np.int64) for c, e in parts])
-        for c, e in parts:
-            seen[c] = seen.get(c, 0) + len(e)
         order = np.argsort(offs, kind="stable")
-        offs, cids = offs[order], cids[order]
-        if offs.size and (int(offs.min()) < 0 or int(offs.max()) + 31 > n):
-            raise ValueError(f"message index of the chunk at offset {base} points outside it")
-        ops = buf[offs]
-        lens = gather(buf, offs + 1, "<u8").astype(np.int64)
-        chans = gather(buf, offs + 9, "<u2").astype(np.int64)
-        if (ops != 0x05).any() or (chans != cids).any() or (lens < 22).any():
-            raise ValueError(f"message index of the chunk at offset {base} does not point at "
-                             "its messages")
-        if int((offs + 9 + lens).max()) > n:
-            raise ValueError(f"chunk at offset {base} ends inside a message record")
-        t = gather(buf, offs + 15, "<u8").astype(np.int64)
-        out[topic] = (t, offs + 31, lens - 22)
+        t = np.concatenate([e["t"] for _, e in parts]).astype(np.int64)[order]
+        out[topic] = (t, offs[order], cids[order])
     return buf, out, seen
+
+
+def _locate(
+    buf: NDArray[np.uint8], t: Ints, offs: Ints, cids: Ints, ends: Ints
+) -> tuple[Ints, Ints, Ints]:
+    """(log times, data offsets, data lengths) of the Message records at ``offs`` (MCAP spec:
+    opcode 0x05, u64 length, channel id u16, sequence u32, log time u64, publish time u64, data),
+    each inside its chunk (``ends``); the log time is the record's own."""
+    del t  # the index's copy of the log time
+    if offs.size and bool(((offs < 0) | (offs + 31 > ends)).any()):
+        raise ValueError("a message index points outside its chunk")
+    ops = buf[offs]
+    lens = gather(buf, offs + 1, "<u8").astype(np.int64)
+    chans = gather(buf, offs + 9, "<u2").astype(np.int64)
+    if bool((ops != 0x05).any() or (chans != cids).any() or (lens < 22).any()):
+        raise ValueError("a message index does not point at its channel's message records")
+    if bool((offs + 9 + lens > ends).any()):
+        raise ValueError("a chunk ends inside a message record")
+    return gather(buf, offs + 15, "<u8").astype(np.int64), offs + 31, lens - 22
 
 
 def _mcap_chunk_batches(path: Path, names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
@@ -277,7 +285,7 @@ def _mcap_chunk_batches(path: Path, names: set[str], size: int) -> Iterator[tupl
         if sum(expected.values()) and not summary.chunk_indexes:
             raise ValueError("MCAP messages are not chunked; cannot read them by chunk")
         seen = dict.fromkeys(want, 0)
-        batcher = Batcher(size)
+        batcher = Batcher(size, _locate)
         for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
             if not set(ci.message_index_offsets) & set(want):
                 continue

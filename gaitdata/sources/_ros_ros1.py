@@ -91,13 +91,13 @@ def ros1_batches(reader: Any, names: set[str], size: int) -> Iterator[tuple[str,
             yield topic, RawFrames.from_raws(t_list, r_list)
 
 
-def _skip_to_msgdata(raw: bytes, off: int) -> int:
+def _skip_to_msgdata(raw: bytes | memoryview, off: int) -> int:
     """From a record offset, skip connection records to the next message-data record."""
     from rosbags.rosbag1.reader import ReaderError
 
     for _ in range(64):
         hlen = U32.unpack_from(raw, off)[0]
-        header = raw[off + 4 : off + 4 + hlen]
+        header = bytes(raw[off + 4 : off + 4 + hlen])
         if _OP_MSGDATA in header:
             return off
         if b"op=\x07" not in header:
@@ -228,8 +228,9 @@ def read_ros1_index(path: Path) -> Ros1Index | None:
 def _chunk_messages(
     block: bytes, n_index: int, want: dict[int, str]
 ) -> tuple[NDArray[np.uint8], dict[str, tuple[Ints, Ints, Ints]]]:
-    """Decompress one chunk (``block`` = chunk record + its index data records) and locate the
-    wanted messages in it: per topic (log times, data offsets, data lengths), in offset order."""
+    """Decompress one chunk (``block`` = chunk record + its index data records); per wanted topic
+    the index entries of its messages (log times, record offsets in the chunk, connection ids), in
+    offset order."""
     from rosbags.rosbag1.reader import ReaderError, decompressors
 
     h, ds, de = _record(block, 0)
@@ -238,7 +239,7 @@ def _chunk_messages(
     comp = h.get("compression", b"").decode()
     if comp not in decompressors:
         raise ReaderError(f"Compression {comp!r} is not supported.")
-    per_conn: list[tuple[int, NDArray[Any]]] = []
+    by_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
     pos = de
     for _ in range(n_index):
         ih, ids, ide = _record(block, pos)
@@ -249,51 +250,48 @@ def _chunk_messages(
         if ide - ids != 12 * count:
             raise ReaderError("index data record size does not match its count")
         if conn in want and count:
-            per_conn.append((conn, np.frombuffer(block, dtype=_IDX, count=count, offset=ids)))
+            entries = np.frombuffer(block, dtype=_IDX, count=count, offset=ids)
+            by_topic.setdefault(want[conn], []).append((conn, entries))
         pos = ide
-    raw = decompressors[comp](block[ds:de])
-    buf = np.frombuffer(raw, dtype=np.uint8)
+    if comp == "none":  # the records in place (the block stays alive with the frames)
+        buf = np.frombuffer(block, dtype=np.uint8, count=de - ds, offset=ds)
+    else:
+        buf = np.frombuffer(decompressors[comp](block[ds:de]), dtype=np.uint8)
     out: dict[str, tuple[Ints, Ints, Ints]] = {}
-    by_topic: dict[str, list[tuple[int, NDArray[Any]]]] = {}
-    for conn, entries in per_conn:
-        by_topic.setdefault(want[conn], []).append((conn, entries))
     for topic, parts in by_topic.items():
         entries = np.concatenate([e for _, e in parts])
         conns = np.concatenate([np.full(len(e), c, dtype=np.int64) for c, e in parts])
         offs = entries["off"].astype(np.int64)
         order = np.argsort(offs, kind="stable")
-        offs, conns = offs[order], conns[order]
         t = entries["sec"].astype(np.int64)[order] * 1_000_000_000 + entries["nsec"][order]
-        start, size = _locate(raw, buf, offs, conns)
-        out[topic] = (t, start, size)
+        out[topic] = (t, offs[order], conns[order])
     return buf, out
 
 
 def _locate(
-    raw: bytes, buf: NDArray[np.uint8], offs: NDArray[np.int64], conns: NDArray[np.int64]
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Data offsets and lengths of the message data records at ``offs`` (index offsets) of an
-    uncompressed chunk. Records whose header is the usual 3-field one (``op=0x02``, ``conn``,
-    ``time``) at the same place as in the first record are located with numpy; the others (a
-    connection record first, another field order) one by one."""
+    buf: NDArray[np.uint8], t: Ints, offs: Ints, conns: Ints, ends: Ints
+) -> tuple[Ints, Ints, Ints]:
+    """(log times, data offsets, data lengths) of the message data records at ``offs`` (index
+    offsets; each record must end by ``ends``, its chunk's end). Records whose header is the usual
+    3-field one (``op=0x02``, ``conn``, ``time``) at the same place as in the first such record are
+    located with numpy; the others (a connection record first, another field order) one by one."""
     from rosbags.rosbag1.reader import ReaderError
 
-    n = len(raw)
-    if offs.size and (int(offs.min()) < 0 or int(offs.max()) + 4 > n):
+    if offs.size and bool((offs + 4 > ends).any()):
         raise ReaderError("index offset outside its chunk")
     hlen = gather(buf, offs, "<u4").astype(np.int64)
     good = np.zeros(offs.size, dtype=bool)
     op_at = conn_at = h0 = -1
     for k in range(min(offs.size, 16)):  # the template: the first plain message data record
         first, h0 = int(offs[k]), int(hlen[k])
-        if first + 8 + h0 > n:
+        if first + 8 + h0 > int(ends[k]):
             break
-        op_at = raw.find(_OP_FIELD, first + 4, first + 4 + h0) - first - 4
-        conn_at = raw.find(b"\x09\x00\x00\x00conn=", first + 4, first + 4 + h0) - first - 4
+        header = buf[first + 4 : first + 4 + h0].tobytes()
+        op_at, conn_at = header.find(_OP_FIELD), header.find(b"\x09\x00\x00\x00conn=")
         if op_at >= 0 and conn_at >= 0:
             break
     if op_at >= 0 and conn_at >= 0:
-        good = (hlen == h0) & (offs + 4 + h0 + 4 <= n)
+        good = (hlen == h0) & (offs + 4 + h0 + 4 <= ends)
         w = len(_OP_FIELD)
         rows = np.flatnonzero(good)
         win = np.lib.stride_tricks.as_strided(buf, shape=(buf.shape[0] - w + 1, w), strides=(1, 1))
@@ -302,15 +300,16 @@ def _locate(
         good[rows] = gather(buf, offs[rows] + 4 + conn_at + 9, "<u4") == conns[rows]
     dpos = offs + 4 + hlen
     for k in np.flatnonzero(~good).tolist():
-        off = _skip_to_msgdata(raw, int(offs[k]))
-        dpos[k] = off + 4 + U32.unpack_from(raw, off)[0]
-    if dpos.size and int(dpos.max()) + 4 > n:
+        chunk = buf[: int(ends[k])].data
+        off = _skip_to_msgdata(chunk, int(offs[k]))
+        dpos[k] = off + 4 + U32.unpack_from(chunk, off)[0]
+    if dpos.size and bool((dpos + 4 > ends).any()):
         raise ReaderError("message record runs past the end of its chunk")
     size = gather(buf, dpos, "<u4").astype(np.int64)
     start = dpos + 4
-    if start.size and int((start + size).max()) > n:
+    if start.size and bool((start + size > ends).any()):
         raise ReaderError("message record runs past the end of its chunk")
-    return start, size
+    return t, start, size
 
 
 def ros1_index_batches(
@@ -318,13 +317,13 @@ def ros1_index_batches(
 ) -> Iterator[tuple[str, RawFrames]]:
     """Raw messages of ``names`` from the chunks that hold any of them (one read per chunk: the
     chunk and its index data; chunks without a wanted connection are not read). Consecutive chunks
-    are decoded as one buffer of at most ~64 MB; per-topic pieces hold at most ``size`` messages,
+    are decoded as one buffer (:class:`Batcher`); per-topic pieces hold at most ``size`` messages,
     in file order."""
     want = {c.id: c.topic for c in index.connections if c.topic in names}
     if not want:
         return
     chunks = [c for c in index.chunks if any(c.counts.get(k, 0) for k in want)]
-    batcher = Batcher(size)
+    batcher = Batcher(size, _locate)
     with path.open("rb") as fh:
         for ch in chunks:
             fh.seek(ch.pos)

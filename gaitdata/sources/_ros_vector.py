@@ -20,7 +20,9 @@ deserialisers, CDR alignment and ROS 1 packing) operation for operation:
 A message that does not fit its definition (a length prefix or value past its end, a missing CDR
 string terminator, a walk not ending at the message end as rosbags requires, a non little-endian CDR
 encapsulation) is *not handled*: the caller decodes it the old way (rosbags per message), which
-reports the problem exactly as before.
+reports the problem exactly as before. The bytes inside strings are not checked to be UTF-8 (only
+numbers are decoded; the layout walk of :mod:`._ros_layout` decodes them with ``errors="replace"``
+too), so a ``frame_id`` with a stray byte does not send a message to rosbags, which rejects it.
 """
 
 from __future__ import annotations

@@ -161,7 +161,9 @@ def _check(msgtype: str, wire: str, raws: list[bytes], junk: int, matrix: bool) 
     for k, raw in enumerate(raws):
         try:
             msg = _deserialise(raw, msgtype, wire)
-        except Exception:  # rosbags cannot read it: the vector decoder must not claim it
+        except Exception as err:  # rosbags cannot read it: the vector decoder must not claim it
+            if isinstance(err.__cause__, UnicodeDecodeError):
+                continue  # string contents are not checked (numbers only), as by the layout walk
             assert not d.handled[k], f"message {k} is damaged but was decoded"
             continue
         if not d.handled[k]:
@@ -220,7 +222,14 @@ def test_gather_reads_any_alignment() -> None:
 
 
 def test_batcher_keeps_file_order_and_piece_size() -> None:
-    b = Batcher(3)
+    ends_seen: list[int] = []
+
+    def locate(buf: Any, t: Any, offs: Any, sizes: Any, ends: Any) -> Any:
+        ends_seen.extend(ends.tolist())
+        assert (offs + sizes <= ends).all()  # each message inside its own chunk
+        return t, offs, sizes
+
+    b = Batcher(3, locate)
     out: list[tuple[str, RawFrames]] = []
     for c in range(4):
         buf = np.full(10, c, dtype=np.uint8)
@@ -233,3 +242,4 @@ def test_batcher_keeps_file_order_and_piece_size() -> None:
     assert times.tolist() == [0, 1, 10, 11, 20, 21, 30, 31]
     firsts = [f.raw(k)[0] for _, f in out for k in range(len(f))]
     assert firsts == [0, 0, 1, 1, 2, 2, 3, 3]
+    assert ends_seen == [10, 10, 20, 20, 10, 10, 20, 20]  # two chunks per batch of 4 messages
