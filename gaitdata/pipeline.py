@@ -22,6 +22,7 @@ import hashlib
 import itertools
 import re
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -364,7 +365,6 @@ def _warm_up_imports() -> None:
     """Import the dataset writer (pyarrow, pandas: ~0.5 s of module code) in a thread while the
     sources are validated and the first one is read (which mostly runs outside the GIL)."""
     import importlib
-    import threading
 
     if "gaitdata.lerobot" not in sys.modules:
         threading.Thread(
@@ -372,9 +372,11 @@ def _warm_up_imports() -> None:
         ).start()
 
 
-def _hash_sources(infos: list[SourceInfo]) -> Future[list[SourceInfo]]:
+def _hash_sources(
+    infos: list[SourceInfo], stop: threading.Event
+) -> Future[list[SourceInfo]]:
     """The infos with sha256 and size, computed by a worker thread (hashlib and file reads release
-    the GIL: the sources are hashed while the first one is read)."""
+    the GIL: the sources are hashed while the first one is read). ``stop`` ends it early."""
     import concurrent.futures
     import contextvars
     import dataclasses
@@ -383,6 +385,8 @@ def _hash_sources(infos: list[SourceInfo]) -> Future[list[SourceInfo]]:
         out = []
         with phase("hash sources (worker thread)"):
             for info in infos:
+                if stop.is_set():
+                    break
                 sha, size = _sha256(Path(info.path))
                 out.append(dataclasses.replace(info, sha256=sha, size_bytes=size))
         return out
@@ -630,7 +634,8 @@ def _ingest(
         _check_append_target(out_p, m, _features(m))
     with phase("validate sources"):
         unhashed = _validate_sources(paths, m, msg_dir)
-    hashing = _hash_sources(unhashed)
+    stop_hashing = threading.Event()
+    hashing = _hash_sources(unhashed, stop_hashing)
 
     task = m.task_for(paths[0])
     summary = IngestSummary(out=str(out_p), appended=exists)
@@ -695,6 +700,7 @@ def _ingest(
             f"{out_p}: cannot write the dataset ({err.strerror or err}); nothing was written"
         ) from err
     finally:
+        stop_hashing.set()  # an error before the hashes were needed: do not hash the rest
         bar.close()
     from gaitdata.lerobot import Dataset
 

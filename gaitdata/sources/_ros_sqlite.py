@@ -14,7 +14,8 @@ from gaitdata.sources._ros_frames import RawFrames
 
 __all__ = ["QUERY_THREADS", "SqliteStorage", "count_rows", "recover_sqlite", "sqlite_wal"]
 
-#: worker threads (each with its own connection) querying row ranges ahead of the decoder
+#: worker threads (each with its own connection) querying row ranges ahead of the decoder; 0: the
+#: queries run in the reading thread (measured under full load of both cores: no difference)
 QUERY_THREADS = 2
 
 
@@ -192,6 +193,14 @@ class SqliteStorage:
                 np.fromstring(times, dtype=np.int64, sep=","),
             )
 
+        if QUERY_THREADS < 1:  # in this thread
+            try:
+                for a, b in ranges:
+                    yield run(a, b)
+            finally:
+                for con in opened:
+                    con.close()
+            return
         pool = concurrent.futures.ThreadPoolExecutor(QUERY_THREADS, "gaitdata-sqlite")
         pending: deque[concurrent.futures.Future[tuple[bytes, Any, Any, Any] | None]] = deque()
         todo = iter(ranges)
