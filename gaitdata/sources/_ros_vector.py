@@ -58,7 +58,10 @@ def vector_path(ref: FieldRef) -> str | None:
         return None
     if ref.key is not None and tokens[-1][1]:
         return None
-    return ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens)
+    path = ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens)
+    # only plain dotted names with [i] indexes; any other syntax (element selectors) goes the
+    # per-message way
+    return path if path == ref.field else None
 
 
 @dataclass

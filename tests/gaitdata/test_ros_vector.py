@@ -21,7 +21,7 @@ from gaitdata.recording import FieldRef
 from gaitdata.sources import _ros_vector
 from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
 from gaitdata.sources._ros_layout import parse_path
-from gaitdata.sources._ros_vector import decode_columns
+from gaitdata.sources._ros_vector import decode_columns, vector_path
 
 STORES = {"cdr": get_typestore(Stores.ROS2_HUMBLE), "ros1": get_typestore(Stores.EMPTY)}
 STORES["ros1"].register(get_typestore(Stores.ROS1_NOETIC).fielddefs)
@@ -209,6 +209,15 @@ def test_damaged_messages_are_left_to_rosbags(wire: str, data: st.DataObject) ->
             raw[cut : cut + 4] = data.draw(st.binary(min_size=4, max_size=4))  # overwritten
             raws[k] = bytes(raw)
     _check(JS, wire, raws, data.draw(st.integers(0, 3)), data.draw(st.booleans()))
+
+
+def test_vector_path_serves_plain_paths_only() -> None:
+    assert vector_path(FieldRef("t", "transforms[1].transform.rotation.w")) == (
+        "transforms[1].transform.rotation.w"
+    )
+    assert vector_path(FieldRef("t", "position", key="knee")) == "position"
+    assert vector_path(FieldRef("t", "position[0]", key="knee")) is None
+    assert vector_path(FieldRef("t", "transforms[child_frame_id=foot].transform.x")) is None
 
 
 def test_gather_reads_any_alignment() -> None:
