@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import itertools
 import re
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -33,6 +35,7 @@ from gaitdata.align import AlignedEpisode, Span, align, flag_edges
 from gaitdata.errors import ConfigError, GaitDataError, MappingError, SourceError
 from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping, key_path
 from gaitdata.plausibility import implausible_units, interpolated_gaps
+from gaitdata.profiling import phase, profiling
 from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 from gaitdata.util import to_jsonable
@@ -100,9 +103,13 @@ class IngestSummary:
     dropped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     elapsed_s: float = 0.0
+    #: with ``profile=True``: seconds and entries per phase (:mod:`gaitdata.profiling`)
+    profile: dict[str, dict[str, float]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        extra = {"profile": self.profile} if self.profile is not None else {}
         return {
+            **extra,
             "out": self.out,
             "appended": self.appended,
             "episodes": self.episodes,
@@ -142,6 +149,14 @@ class IngestSummary:
             out.extend(f"  {w}" for w in self.warnings[:max_items])
             if len(self.warnings) > max_items:
                 out.append(f"  ... and {len(self.warnings) - max_items} more (all in --json)")
+        if self.profile is not None:
+            out.append(f"profile (wall clock, {self.elapsed_s:.3f} s in all; nested phases "
+                       "count in their parent too):")
+            width = max((len(k) for k in self.profile), default=5)
+            for name, p in self.profile.items():
+                share = 100.0 * p["seconds"] / self.elapsed_s if self.elapsed_s else 0.0
+                out.append(f"  {name:<{width}} {p['seconds']:8.3f} s {share:5.1f} %  "
+                           f"({int(p['calls'])}x)")
         return out
 
 
@@ -188,11 +203,12 @@ def process_file(
     p = Path(path)
     fields, reader_events, own_flags = _requests(p, mapping)
     try:
-        reader = open_reader(p, msg_dir=msg_dir)
-        try:
-            rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
-        finally:
-            reader.close()
+        with phase("read"):
+            reader = open_reader(p, msg_dir=msg_dir)
+            try:
+                rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
+            finally:
+                reader.close()
     except GaitDataError as err:
         annotated = type(err)(_annotate(err.problems, mapping))
         annotated.exit_code = err.exit_code
@@ -210,7 +226,8 @@ def process_file(
         if ref not in mapped:
             del rec.series[ref]
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
-    result = align(rec, mapping)
+    with phase("align"):
+        result = align(rec, mapping)
     spans = [(e.start_ns, e.end_ns) for e in result.episodes]
     unit_hints += interpolated_gaps(p, rec, mapping, spans)  # silent interpolation, said
     return FileResult(
@@ -350,10 +367,48 @@ def _annotate(problems: list[str], mapping: Mapping) -> list[str]:
     return out
 
 
+def _warm_up_imports() -> None:
+    """Import the dataset writer (pyarrow, pandas: ~0.5 s of module code) in a thread while the
+    sources are validated and the first one is read (which mostly runs outside the GIL)."""
+    import importlib
+
+    if "gaitdata.lerobot" not in sys.modules:
+        threading.Thread(
+            target=importlib.import_module, args=("gaitdata.lerobot",), daemon=True
+        ).start()
+
+
+def _hash_sources(
+    infos: list[SourceInfo], stop: threading.Event
+) -> Future[list[SourceInfo]]:
+    """The infos with sha256 and size, computed by a worker thread (hashlib and file reads release
+    the GIL: the sources are hashed while the first one is read). ``stop`` ends it early."""
+    import concurrent.futures
+    import contextvars
+    import dataclasses
+
+    def work() -> list[SourceInfo]:
+        out = []
+        with phase("hash sources (worker thread)"):
+            for info in infos:
+                if stop.is_set():
+                    break
+                sha, size = _sha256(Path(info.path))
+                out.append(dataclasses.replace(info, sha256=sha, size_bytes=size))
+        return out
+
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="gaitdata-hash")
+    try:
+        return pool.submit(contextvars.copy_context().run, work)
+    finally:
+        pool.shutdown(wait=False)
+
+
 def _validate_sources(
     sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None
 ) -> list[SourceInfo]:
-    """Open every source, let its reader check the mapping, hash it. All problems at once."""
+    """Open every source, let its reader check the mapping. All problems at once. (The returned
+    infos have no sha256 yet: :func:`_hash_sources`.)"""
     source_problems: list[str] = []
     mapping_problems: list[str] = []
     infos: list[SourceInfo] = []
@@ -387,8 +442,7 @@ def _validate_sources(
             continue
         finally:
             reader.close()
-        sha, size = _sha256(p)
-        infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
+        infos.append(SourceInfo(path=str(p), format=fmt, sha256="", size_bytes=0))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
     if mapping_problems:
@@ -518,6 +572,7 @@ def ingest_with_summary(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    profile: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
 
@@ -525,14 +580,37 @@ def ingest_with_summary(
     existing dataset at ``out`` (created when absent); otherwise ``out`` must not exist.
     ``workers``: read and align that many files in parallel processes. ``salvage``: let readers
     keep every complete chunk / committed row of a damaged file (what was lost is in the
-    warnings).
+    warnings). ``profile``: time the phases (open, hash, read raw bytes, decode, sort, align,
+    write, finalise) into ``summary.profile`` (:mod:`gaitdata.profiling`; this process only).
 
     Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
     problem; nothing is written then, and an existing dataset is never damaged.
     """
-    from gaitdata.lerobot import Dataset, DatasetWriter
+    kwargs: dict[str, Any] = {
+        "mapping": mapping, "out": out, "append": append, "msg_dir": msg_dir,
+        "workers": workers, "salvage": salvage, "progress": progress,
+    }
+    if not profile:
+        return _ingest(sources, **kwargs)
+    with profiling() as prof:
+        ds, summary = _ingest(sources, **kwargs)
+    summary.profile = prof.to_dict()
+    return ds, summary
 
+
+def _ingest(
+    sources: Sequence[PathLike] | PathLike,
+    *,
+    mapping: Mapping | PathLike | dict[str, Any],
+    out: PathLike,
+    append: bool,
+    msg_dir: PathLike | None,
+    workers: int,
+    salvage: bool,
+    progress: bool,
+) -> tuple[Dataset, IngestSummary]:
     t_start = time.perf_counter()
+    _warm_up_imports()
     if isinstance(sources, str | Path):
         sources = [sources]
     paths = [Path(s) for s in sources]
@@ -542,7 +620,6 @@ def ingest_with_summary(
         raise ConfigError(f"workers: {workers!r} is not a positive integer")
     m = load_mapping(mapping)
     out_p = Path(out)
-    features = _features(m)
     exists = out_p.exists()
     if exists and not out_p.is_dir():
         raise ConfigError(
@@ -560,20 +637,18 @@ def ingest_with_summary(
             "written by gait ingest: for a new dataset give --out a path that does not exist yet"
         )
     if exists:
-        _check_append_target(out_p, m, features)
-    infos = _validate_sources(paths, m, msg_dir)
+        _check_append_target(out_p, m, _features(m))
+    with phase("validate sources"):
+        unhashed = _validate_sources(paths, m, msg_dir)
+    stop_hashing = threading.Event()
+    hashing = _hash_sources(unhashed, stop_hashing)
 
     task = m.task_for(paths[0])
-    gaitdata_meta: dict[str, Any] = {
-        "mapping": m.to_dict(),
-        "mapping_file": m.source,
-        "sources": [i.to_dict() for i in infos],
-    }
     summary = IngestSummary(out=str(out_p), appended=exists)
     from tqdm import tqdm
 
     bar = tqdm(
-        total=len(infos),
+        total=len(unhashed),
         desc="ingest",
         unit="file",
         file=sys.stderr,
@@ -581,23 +656,38 @@ def ingest_with_summary(
         leave=False,
     )
     try:
+        # the first file is read and aligned while the sources are hashed; the writer (whose
+        # provenance lists every source's sha256) starts once both are done
+        results = _results(unhashed, m, msg_dir, salvage, workers)
+        first = next(results)
+        with phase("hash sources (wait)"):
+            infos = hashing.result()
+        from gaitdata.lerobot import DatasetWriter
+
+        gaitdata_meta: dict[str, Any] = {
+            "mapping": m.to_dict(),
+            "mapping_file": m.source,
+            "sources": [i.to_dict() for i in infos],
+        }
         with DatasetWriter(
             out_p,
             fps=m.fps,
-            features=features,
+            features=_features(m),
             robot_type=m.robot_type,
             mode="append" if exists else "create",
             gaitdata_meta=gaitdata_meta,
         ) as writer:
             summary.warnings.extend(getattr(writer, "stale_removed", []))
             why_empty: list[str] = []  # per file without episodes: why
-            for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
+            every = itertools.chain([first], results)
+            for info, res in zip(infos, every, strict=True):
                 frames = 0
-                for ep in res.episodes:
-                    writer.add_episode(
-                        ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
-                    )
-                    frames += ep.n_frames
+                with phase("write episodes"):
+                    for ep in res.episodes:
+                        writer.add_episode(
+                            ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
+                        )
+                        frames += ep.n_frames
                 why_empty.extend(_account(summary, info, res, frames))
                 bar.update(1)
                 bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
@@ -610,13 +700,19 @@ def ingest_with_summary(
                         *why_empty,
                     ]
                 )
+            with phase("finalise dataset"):
+                writer.close()
     except OSError as err:  # disk full, permissions: the writer has already cleaned up
         raise ConfigError(
             f"{out_p}: cannot write the dataset ({err.strerror or err}); nothing was written"
         ) from err
     finally:
+        stop_hashing.set()  # an error before the hashes were needed: do not hash the rest
         bar.close()
-    ds = Dataset.open(out_p)
+    from gaitdata.lerobot import Dataset
+
+    with phase("open the result"):
+        ds = Dataset.open(out_p)
     summary.total_episodes = int(ds.num_episodes)
     summary.total_frames = int(ds.num_frames)
     summary.elapsed_s = time.perf_counter() - t_start
@@ -664,6 +760,7 @@ def ingest(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    profile: bool = False,
 ) -> Dataset:
     """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
 
@@ -678,6 +775,7 @@ def ingest(
         workers=workers,
         salvage=salvage,
         progress=progress,
+        profile=profile,
     )
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]

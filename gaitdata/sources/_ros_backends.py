@@ -10,9 +10,12 @@ for the topics asked for, without deserialising anything. Readers:
 * plain MCAP that is not a ros2/cdr file (ros1msg, json encodings, other profiles) and salvage of
   truncated MCAP: the ``mcap`` package.
 
-Fast paths (``Backend.batches``): sqlite rows fetched in bulk (:mod:`._ros_sqlite`), ROS 1 records
-cut from decompressed chunks at rosbags' index offsets (:mod:`._ros_ros1`), MCAP message records
-cut from chunks (:mod:`._ros_mcap`). Shared records and error helpers: :mod:`._ros_base`.
+Fast paths (``Backend.batches``, yielding :class:`~._ros_frames.RawFrames`): sqlite ranges whose
+blobs sqlite concatenates itself (:mod:`._ros_sqlite`); indexed ROS 1 bags read through their index
+section directly, without rosbags' per-message index objects, message records located in the
+decompressed chunks with numpy (:mod:`._ros_ros1`; any other bag goes through rosbags' reader,
+which also explains what is wrong with a damaged one); MCAP message records located through the
+chunks' message indexes (:mod:`._ros_mcap`). Shared records and error helpers: :mod:`._ros_base`.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ from typing import Any
 
 from gaitdata.errors import SourceError
 from gaitdata.sources._ros_base import Backend, TopicMeta, fail, rosbags_errors
+from gaitdata.sources._ros_frames import RawFrames
 from gaitdata.sources._ros_mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
-from gaitdata.sources._ros_ros1 import ros1_batches
+from gaitdata.sources._ros_ros1 import read_ros1_index, ros1_batches, ros1_index_batches
 from gaitdata.sources._ros_sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
 
 __all__ = ["Backend", "TopicMeta", "open_backend"]
@@ -70,7 +74,7 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
     batches = None
     if fmt == "ros1" and len(readers) == 1 and hasattr(readers[0], "indexes"):
 
-        def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+        def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
             try:
                 yield from ros1_batches(readers[0], names, size)
             except errors as err:
@@ -78,12 +82,12 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
 
     if readers and all(isinstance(r, SqliteStorage) for r in readers):
 
-        def batches(names: set[str], size: int) -> Iterator[tuple[str, list[int], list[bytes]]]:
+        def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
             for r in readers:
                 ids = {c.id: c.topic for c in r.connections if c.topic in names}
                 if ids:
-                    for cid, t, raw in r.batches(set(ids), size):
-                        yield ids[cid], t, raw
+                    for cid, frames in r.batches(set(ids), size):
+                        yield ids[cid], frames
 
     return Backend(path, fmt, topics, iterate, close, batches=batches)
 
@@ -108,6 +112,9 @@ def _open_rosbags(cls: Any, p: Path, shown: Path) -> Any:
 def _ros1(path: Path, *, salvage: bool = False) -> Backend:
     from rosbags.rosbag1 import Reader
 
+    fast = _ros1_indexed(path)
+    if fast is not None:
+        return fast
     from gaitdata.sources._ros1_salvage import salvaged_backend, truncation
 
     try:
@@ -122,6 +129,34 @@ def _ros1(path: Path, *, salvage: bool = False) -> Backend:
             path, f"the ROS 1 bag is truncated: {why}; `gait ingest --salvage` keeps every "
             "complete chunk and reports what was lost"
         ) from None
+
+
+def _ros1_indexed(path: Path) -> Backend | None:
+    """An indexed ROS 1 bag read through its index section directly (:func:`read_ros1_index`);
+    None when the bag is anything else, for the rosbags reader to open or diagnose."""
+    index = read_ros1_index(path)
+    if index is None:
+        return None
+    errors = rosbags_errors()
+    topics: dict[str, TopicMeta] = {}
+    for c in index.connections:
+        meta = topics.setdefault(c.topic, TopicMeta(c.topic, c.msgtype, 0, "ros1"))
+        meta.count += sum(ch.counts.get(c.id, 0) for ch in index.chunks)
+        if ("msg", c.definition) not in meta.definitions:
+            meta.definitions.append(("msg", c.definition))
+
+    def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
+        try:
+            yield from ros1_index_batches(path, index, names, size)
+        except errors as err:
+            raise fail(path, "cannot read messages (file truncated or damaged?)", err) from err
+
+    def iterate(names: set[str]) -> Iterator[tuple[str, int, bytes]]:
+        for topic, frames in batches(names, 4096):
+            for k in range(len(frames)):
+                yield topic, int(frames.t_log_ns[k]), frames.raw(k)
+
+    return Backend(path, "ros1", topics, iterate, lambda: None, batches=batches)
 
 
 def _storage_files(folder: Path) -> tuple[list[Path], int, str | None]:

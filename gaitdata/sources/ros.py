@@ -7,18 +7,23 @@ contract). ``read(fields)`` decodes only the requested fields of only the mapped
    :class:`MappingError` lists every problem (unknown topic -> the file's topics, unknown field ->
    the type's numeric fields, unknown key -> the message's ``name`` list); a mapped topic whose
    definition does not parse is a :class:`SourceError` (the file is at fault);
-2. raw message bytes of the mapped topics are collected without deserialising, in pieces of at most
-   :data:`BATCH` messages per topic (bounded memory; see :mod:`gaitdata.sources._ros_backends`
-   for the fast paths: sqlite rows fetched in bulk, ROS 1 records cut from decompressed chunks at
-   rosbags' index offsets);
-3. per topic, messages sharing one byte layout (same length, same string/sequence length prefixes;
-   see :mod:`gaitdata.sources._ros_layout`) are decoded columnar with numpy: one strided view per
-   field over the concatenated bytes. Up to :data:`MAX_LAYOUTS` layouts are tried per piece; what
-   is left is deserialised message by message with rosbags (or ``json``).
+2. raw message bytes of the mapped topics are collected without deserialising and without a Python
+   object per message: :class:`~gaitdata.sources._ros_frames.RawFrames` are slices of one buffer
+   (decompressed chunks back to back, a sqlite range concatenated by sqlite), in pieces of at most
+   :data:`BATCH` messages per topic (bounded memory; see :mod:`gaitdata.sources._ros_backends`:
+   ROS 1 index section read directly, MCAP chunks located through their message indexes, only
+   the chunks holding a mapped topic are read);
+3. per topic, every message is decoded at once by the vector decoder
+   (:mod:`gaitdata.sources._ros_vector`): one byte position per message, advanced field by field by
+   each message's own string and sequence lengths, so variable layouts (``JointState`` names,
+   ``Float64MultiArray``, ``TFMessage``) stay columnar too. Messages it cannot walk (damaged, or
+   fields it does not serve) go the earlier way: same-layout groups (:mod:`._ros_layout`, up to
+   :data:`MAX_LAYOUTS` layouts), then rosbags (or ``json``) message by message.
 
 Timestamps: ``t_log_ns`` (int64 ns) is the bag's log/receive time; ``t_header_ns`` is
 ``header.stamp.sec * 1e9 + header.stamp.nanosec`` for types with a ``std_msgs/Header``. Every
-:class:`Series` is sorted by ``t_log_ns`` (stable: duplicates keep file order).
+:class:`Series` is sorted by ``t_log_ns`` (stable: duplicates keep file order; a series already in
+order, the usual case, is not sorted again).
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError, SourceError
+from gaitdata.profiling import phase, timed
 from gaitdata.recording import (
     EventSpec,
     FieldRef,
@@ -46,6 +52,7 @@ from gaitdata.recording import (
 )
 from gaitdata.sources._ros1_salvage import truncation
 from gaitdata.sources._ros_backends import Backend, open_backend
+from gaitdata.sources._ros_frames import RawFrames
 from gaitdata.sources._ros_layout import (
     Layout,
     LayoutError,
@@ -75,6 +82,7 @@ from gaitdata.sources._ros_types import (
     list_fields,
     load_msg_dir,
 )
+from gaitdata.sources._ros_vector import decode_columns, vector_path
 
 __all__ = ["BATCH", "MAX_LAYOUTS", "RosReader", "open"]
 
@@ -156,6 +164,9 @@ class _Accumulator:
                 warnings.append(
                     f"{path}: {ref}: {n - len(t_log)} of {n} messages lack it and were skipped"
                 )
+            if t_log.size < 2 or bool(np.all(t_log[1:] >= t_log[:-1])):
+                series[ref] = Series(t_log_ns=t_log, values=values, t_header_ns=t_header)
+                continue
             order = np.argsort(t_log, kind="stable")
             series[ref] = Series(
                 t_log_ns=t_log[order],
@@ -266,16 +277,15 @@ class RosReader:
         out = {t: _Collected([], []) for t in topics}
         for topic, c in self._batches(backend, topics):
             o = out[topic]
-            o.t_log_ns.extend(c.t_log_ns)
+            o.t_log_ns.extend(c.t_log_ns.tolist())
             if len(o.raws) < limit:
                 o.raws.extend(c.raws[: limit - len(o.raws)])
         return out
 
-    def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, _Collected]]:
+    def _batches(self, backend: Backend, topics: set[str]) -> Iterator[tuple[str, RawFrames]]:
         """Raw messages of ``topics``, at most :data:`BATCH` per topic at a time."""
         if backend.batches is not None:
-            for topic, times, raws in backend.batches(topics, BATCH):
-                yield topic, _Collected(times, raws)
+            yield from backend.batches(topics, BATCH)
             return
         pending = {t: _Collected([], []) for t in topics}
         for topic, t, raw in backend.iterate(topics):
@@ -283,11 +293,11 @@ class RosReader:
             c.t_log_ns.append(t)
             c.raws.append(raw)
             if len(c.raws) >= BATCH:
-                yield topic, c
+                yield topic, RawFrames.from_raws(c.t_log_ns, c.raws)
                 pending[topic] = _Collected([], [])
         for topic, c in pending.items():
             if c.raws:
-                yield topic, c
+                yield topic, RawFrames.from_raws(c.t_log_ns, c.raws)
 
     def _first_messages(self, backend: Backend, topics: set[str]) -> dict[str, bytes]:
         first: dict[str, bytes] = {}
@@ -442,7 +452,7 @@ class RosReader:
         leaves = [lf for lf in layout.leaves if not lf.startswith("header.stamp")][:MAX_ALL_INDEX]
         if not leaves:
             return
-        sample = _Collected(c.t_log_ns[: len(c.raws)], c.raws)
+        sample = RawFrames.from_raws(c.t_log_ns[: len(c.raws)], c.raws)
         try:
             pieces = self._decode(backend, name, [FieldRef(name, lf) for lf in leaves], sample)
         except SourceError:
@@ -505,17 +515,21 @@ class RosReader:
         self._idents = {}
         acc = _Accumulator()
         exp = _Accumulator()
-        for topic, c in self._batches(backend, topics):
-            acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c.raws))
-            if exp_topic[topic]:
-                exp.add(topic, self._expand(backend, topic, exp_topic[topic], c), len(c.raws))
+        for topic, c in timed("read: raw bytes", self._batches(backend, topics)):
+            with phase("read: decode"):
+                acc.add(topic, self._decode(backend, topic, by_topic[topic], c), len(c))
+                if exp_topic[topic]:
+                    exp.add(topic, self._expand(backend, topic, exp_topic[topic], c), len(c))
         empty = [t for t in sorted(topics) if acc.counts.get(t, 0) == 0]
         if empty:
             raise SourceError(
                 [f"{self.path}: mapped topic {t} has no messages in this file" for t in empty]
             )
-        series, problems = acc.finish(self.path, [r for r in refs if r not in expand], warnings)
-        more, problems2 = exp.finish(self.path, expand, warnings)
+        with phase("read: sort"):
+            series, problems = acc.finish(
+                self.path, [r for r in refs if r not in expand], warnings
+            )
+            more, problems2 = exp.finish(self.path, expand, warnings)
         series.update(more)
         problems += problems2
         if problems:
@@ -662,7 +676,7 @@ class RosReader:
         return None
 
     def _expand(
-        self, backend: Backend, topic: str, refs: list[FieldRef], c: _Collected
+        self, backend: Backend, topic: str, refs: list[FieldRef], c: RawFrames
     ) -> dict[FieldRef, _Piece]:
         """Trajectory fields (``points[*].positions``): one sample per point of every message, at
         the message's log time (and header stamp, where every message sets one) + the point's
@@ -734,10 +748,10 @@ class RosReader:
         chosen: dict[str, list[FieldRef] | None] = {}
         for topic, c in self._batches(backend, topics):
             if topic not in chosen:
-                chosen[topic] = self._all_fields(backend, topic, c.raws[0], warnings)
+                chosen[topic] = self._all_fields(backend, topic, c.raw(0), warnings)
             mine = chosen[topic]
             if mine:
-                acc.add(topic, self._decode(backend, topic, mine, c), len(c.raws))
+                acc.add(topic, self._decode(backend, topic, mine, c), len(c))
         refs = [r for topic in sorted(chosen) for r in chosen[topic] or []]
         series, problems = acc.finish(self.path, refs, warnings)
         warnings.extend(problems)
@@ -768,13 +782,13 @@ class RosReader:
         backend: Backend,
         topic: str,
         refs: list[FieldRef],
-        c: _Collected,
+        c: RawFrames,
     ) -> dict[FieldRef, _Piece]:
         """Decode one batch of one topic: per ref, the (log times, values, header times) of the
         messages that have it, in message order."""
         meta = backend.topics[topic]
-        n = len(c.raws)
-        t_log = np.asarray(c.t_log_ns, dtype=np.int64)
+        n = len(c)
+        t_log = c.t_log_ns
         header = False
         if meta.wire in ("cdr", "ros1"):
             ts = self._typestore(backend, meta.wire)[0]
@@ -782,11 +796,10 @@ class RosReader:
         wanted = list(refs) + (list(_HEADER) if header else [])
         values: dict[FieldRef, NDArray[Any]] = {}
         ok: dict[FieldRef, NDArray[np.bool_]] = {r: np.zeros(n, dtype=bool) for r in wanted}
-        remaining = np.arange(n)
         if meta.wire in ("cdr", "ros1"):
-            remaining = self._columnar(backend, topic, wanted, c.raws, values, ok)
-        if remaining.size:
-            self._per_message(backend, topic, wanted, c.raws, remaining, values, ok)
+            self._structured(backend, topic, wanted, c, values, ok)
+        else:
+            self._fallback(backend, topic, wanted, c, np.arange(n), values, ok)
         t_header: NDArray[np.int64] | None = None
         if header:
             hs, hn = (values.get(h) for h in _HEADER)
@@ -795,7 +808,9 @@ class RosReader:
         out: dict[FieldRef, _Piece] = {}
         for ref in refs:
             good = ok[ref]
-            if good.any():
+            if good.all():
+                out[ref] = _Piece(t_log, values[ref], t_header)
+            elif good.any():
                 out[ref] = _Piece(
                     t_log[good],
                     values[ref][good],
@@ -803,12 +818,74 @@ class RosReader:
                 )
         return out
 
+    def _structured(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        c: RawFrames,
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> None:
+        """CDR / ROS 1: the vector decoder (:mod:`._ros_vector`) for every message and field it
+        serves; the same-layout groups and rosbags (:meth:`_fallback`) for the rest.
+        ``MAX_LAYOUTS = 0`` turns both columnar decoders off (rosbags for every message)."""
+        n = len(c)
+        meta = backend.topics[topic]
+        vec = [r for r in wanted if vector_path(r) is not None] if MAX_LAYOUTS > 0 else []
+        rest = [r for r in wanted if r not in vec]
+        if vec:
+            ts = self._typestore(backend, meta.wire)[0]
+            d = decode_columns(ts, meta.msgtype, c, vec, cdr=meta.wire == "cdr")
+            for r in vec:
+                if r in d.values:
+                    values[r] = d.values[r]
+                    ok[r] = d.present[r]
+            left = np.flatnonzero(~d.handled)
+            if left.size:
+                self._fallback(backend, topic, vec, c, left, values, ok)
+        if rest:
+            self._fallback(backend, topic, rest, c, np.arange(n), values, ok)
+
+    def _fallback(
+        self,
+        backend: Backend,
+        topic: str,
+        wanted: list[FieldRef],
+        c: RawFrames,
+        rows: NDArray[np.intp],
+        values: dict[FieldRef, NDArray[Any]],
+        ok: dict[FieldRef, NDArray[np.bool_]],
+    ) -> None:
+        """Messages ``rows``: same-layout groups with numpy, then rosbags / json per message."""
+        n = len(c)
+        sub = c.take(rows)
+        raws = sub.raws
+        sv: dict[FieldRef, NDArray[Any]] = {}
+        sok: dict[FieldRef, NDArray[np.bool_]] = {r: np.zeros(len(rows), bool) for r in wanted}
+        remaining = np.arange(len(rows))
+        if backend.topics[topic].wire in ("cdr", "ros1"):
+            remaining = self._columnar(backend, topic, wanted, raws, sv, sok)
+        if remaining.size:
+            self._per_message(backend, topic, wanted, raws, remaining, sv, sok)
+        for r in wanted:
+            if r not in sv:
+                continue
+            got = sv[r]
+            have = values.get(r)
+            if have is None:
+                have = values[r] = np.zeros(n, dtype=got.dtype)
+            elif got.dtype.kind == "f" and have.dtype.kind in "iub":
+                have = values[r] = have.astype(got.dtype)
+            have[rows] = got.astype(have.dtype, copy=False)
+            ok[r][rows] = sok[r]
+
     def _columnar(
         self,
         backend: Backend,
         topic: str,
         wanted: list[FieldRef],
-        raws: list[bytes],
+        raws: Sequence[bytes],
         values: dict[FieldRef, NDArray[Any]],
         ok: dict[FieldRef, NDArray[np.bool_]],
     ) -> NDArray[np.intp]:
@@ -885,7 +962,7 @@ class RosReader:
         backend: Backend,
         topic: str,
         wanted: list[FieldRef],
-        raws: list[bytes],
+        raws: Sequence[bytes],
         rows: NDArray[np.intp],
         values: dict[FieldRef, NDArray[Any]],
         ok: dict[FieldRef, NDArray[np.bool_]],
