@@ -8,6 +8,13 @@ knee: ``[STF.peak_error_rad, STF.duration_error, STE.peak_error_rad, …]``, (8,
 or (B, P·du), phase-major (for the knee: :data:`gaitdata.knee.ACTION_NAMES` order, (12,)), in
 physical SI units within each phase's bounds.
 
+Safe-range projection (optional, ``safe_range``): with a table phase -> (du, 2) physical bounds
+on the *settings* the increments are added to (for the knee the impedance in force,
+:data:`gaitdata.knee.SAFE_RANGE`), ``predict(x, settings=s)`` solves each phase's eq. (17) over
+the box ``[max(u₋, lo − s), min(u₊, hi − s)]``, so the updates never leave the safe range (a
+setting already outside it is moved back by at most one bounded step). Without ``settings``
+``predict`` is the plain policy. The projection is part of the artifact's config.
+
 Per-phase action bounds, first match wins: ``action_bounds[phase]``; the base learner's own
 ``action_bounds``; Table I (:func:`gaitdata.knee.action_bounds`) when the tuples' action names are
 the knee's :data:`gaitdata.knee.IMPEDANCE_PARAMS` and the phase is a knee phase; otherwise none.
@@ -36,6 +43,7 @@ from learners.base import (
     data_hash,
     register,
 )
+from learners.qpi import QuadraticPolicyIteration
 
 __all__ = ["PhasedPolicy", "from_config"]
 
@@ -117,19 +125,35 @@ class PhasedPolicy(Learner):
         "base": _base_param(),
         "action_bounds": _phase_bounds_param(),
         "phases": _phases_param(),
+        "safe_range": _phase_bounds_param(),
     }
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("policies_", "phases_")
 
     base: Learner
     action_bounds: dict[str, Array] | None
     phases: list[str] | None
+    safe_range: dict[str, Array] | None
 
-    def __init__(self, *, base: Any = None, action_bounds: Any = None, phases: Any = None) -> None:
+    def __init__(
+        self,
+        *,
+        base: Any = None,
+        action_bounds: Any = None,
+        phases: Any = None,
+        safe_range: Any = None,
+    ) -> None:
         if base is None:
             from learners.qpi import QuadraticPolicyIteration
 
             base = QuadraticPolicyIteration()
-        self._set_params(base=base, action_bounds=action_bounds, phases=phases)
+        self._set_params(
+            base=base, action_bounds=action_bounds, phases=phases, safe_range=safe_range
+        )
+
+    @property
+    def uses_settings(self) -> bool:
+        """``predict`` takes ``settings=`` (those in force) to project onto the safe range."""
+        return self.safe_range is not None
 
     def config_json(self) -> dict[str, Any]:
         from gaitdata.util import to_jsonable
@@ -138,6 +162,7 @@ class PhasedPolicy(Learner):
             "base": {"learner": type(self.base).__name__, "config": self.base.config_json()},
             "action_bounds": to_jsonable(self.action_bounds),
             "phases": self.phases,
+            "safe_range": to_jsonable(self.safe_range),
         }
 
     # ------------------------------------------------------------------ fitting
@@ -183,8 +208,13 @@ class PhasedPolicy(Learner):
         return self
 
     # ------------------------------------------------------------------ prediction
-    def predict(self, x: Any) -> Array:
-        """Per-phase actions, concatenated: x (P·dx,) or (B, P·dx) -> (P·du,) or (B, P·du), SI."""
+    def predict(self, x: Any, *, settings: Any = None) -> Array:
+        """Per-phase actions, concatenated: x (P·dx,) or (B, P·dx) -> (P·du,) or (B, P·du), SI.
+
+        ``settings`` (P·du,) or (B, P·du), the settings in force (phase-major, as the actions):
+        with ``safe_range`` configured, each phase's update is the minimiser of its Q̂ over the
+        room left to the safe range (module docstring); ignored without ``safe_range``.
+        """
         self._check_fitted("predict")
         a = np.asarray(x, dtype=np.float64)
         dx = self._dims[0]
@@ -197,13 +227,51 @@ class PhasedPolicy(Learner):
                 f"phase-major {', '.join(self.phases_)} × {dx} states — got {a.shape}"
             )
         xx = np.atleast_2d(a)
-        out = np.hstack(
-            [
-                np.atleast_2d(self.policies_[p].predict(xx[:, k * dx : (k + 1) * dx]))
-                for k, p in enumerate(self.phases_)
-            ]
-        )
+        rooms = self._rooms(settings, xx.shape[0])
+        parts = []
+        for k, p in enumerate(self.phases_):
+            xk = xx[:, k * dx : (k + 1) * dx]
+            pol = self.policies_[p]
+            if rooms is None or p not in rooms:
+                parts.append(np.atleast_2d(pol.predict(xk)))
+                continue
+            lo, hi = rooms[p]
+            if isinstance(pol, QuadraticPolicyIteration):  # the exact per-state box QP
+                parts.append(np.atleast_2d(pol.predict(xk, low=lo, high=hi)))
+            else:
+                parts.append(np.clip(np.atleast_2d(pol.predict(xk)), lo, hi))
+        out = np.hstack(parts)
         return out[0] if a.ndim == 1 else out
+
+    def _rooms(self, settings: Any, n: int) -> dict[str, tuple[Array, Array]] | None:
+        """Per phase the (n, du) box of increments that keeps ``settings`` inside the safe range,
+        intersected with the phase's action bounds (never empty, see the module docstring)."""
+        if settings is None or self.safe_range is None:
+            return None
+        du = self._dims[1]
+        width = du * len(self.phases_)
+        s = np.atleast_2d(np.asarray(settings, dtype=np.float64))
+        if s.shape != (n, width) or not np.all(np.isfinite(s)):
+            raise ConfigError(
+                f"PhasedPolicy: predict settings must be finite with shape ({width},) or "
+                f"({n}, {width}), phase-major {', '.join(self.phases_)} x {du}; got "
+                f"{np.shape(settings)}"
+            )
+        out = {}
+        for k, p in enumerate(self.phases_):
+            box = self.safe_range.get(p)
+            if box is None:
+                continue
+            if box.shape != (du, 2):
+                raise ConfigError(
+                    f"PhasedPolicy: safe_range[{p!r}] has shape {box.shape}, expected ({du}, 2)"
+                )
+            sk = s[:, k * du : (k + 1) * du]
+            b = _phase_action_bounds(self.policies_[p], du)
+            lo = np.clip(box[:, 0] - sk, b[:, 0], b[:, 1])
+            hi = np.clip(box[:, 1] - sk, b[:, 0], b[:, 1])
+            out[p] = (lo, np.maximum(hi, lo))
+        return out
 
     # ------------------------------------------------------------------ reports
     def summary(self) -> dict[str, Any]:
@@ -280,30 +348,54 @@ class PhasedPolicy(Learner):
         return obj
 
 
+def _phase_action_bounds(pol: Learner, du: int) -> Array:
+    """A fitted phase policy's (du, 2) action bounds (±inf when it has none)."""
+    b = getattr(pol, "bounds_", None)
+    if b is None:
+        b = pol.get_params().get("action_bounds")
+    if b is None:
+        return np.column_stack([np.full(du, -np.inf), np.full(du, np.inf)])
+    return np.asarray(b, dtype=np.float64)
+
+
 def from_config(cls: type[Learner], config: Mapping[str, Any], data: Any) -> Learner:
     """The learner ``gait fit`` builds for ``cls`` from a TOML ``config`` and the loaded ``data``.
 
     A learner with ``phase_wise = True`` (e.g. quadratic policy iteration) fitted on tuples that
     carry FSM phases becomes a :class:`PhasedPolicy` over it — one policy per phase, saved as one
     artifact; its ``action_bounds`` may then be a table of per-phase (m, 2) arrays (default per
-    phase: Table I when the action names are the knee's). Every other learner: its own
+    phase: Table I when the action names are the knee's). ``safe_range`` (phased only): a per-phase
+    table of (m, 2) setting bounds, or ``"knee"`` for :data:`gaitdata.knee.SAFE_RANGE`: the
+    :class:`PhasedPolicy` safe-range projection. Every other learner: its own
     :meth:`~learners.base.Learner.from_cli_config`.
     """
     name = cls.cli_name or cls.__name__
     if not cls.phase_wise or cls.data_kind != "tuples":
         return cls.from_cli_config(config, data)
-    check_keys(f"gait fit {name}: config", list(config), list(cls.params))
+    check_keys(f"gait fit {name}: config", list(config), [*cls.params, "safe_range"])
     ts = as_tuples(data, f"gait fit {name}")
     bounds = config.get("action_bounds")
+    safe = config.get("safe_range")
+    if safe == "knee":
+        from gaitdata.knee import SAFE_RANGE
+
+        safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
+    elif isinstance(safe, str):
+        raise ConfigError(
+            f"gait fit {name}: config safe_range must be \"knee\" or a per-phase table of (m, 2) "
+            f"setting bounds, got {safe!r}"
+        )
     if not [p for p in ts.phases if p]:
-        if isinstance(bounds, Mapping):
+        if isinstance(bounds, Mapping) or safe is not None:
             raise ConfigError(
-                f"gait fit {name}: config action_bounds is a per-phase table but the tuples have "
-                "no phase labels; give one (m, 2) array"
+                f"gait fit {name}: config action_bounds as a per-phase table and safe_range need "
+                "tuples with phase labels; give one (m, 2) array and no safe_range"
             )
         return cls(**dict(config))
-    rest: dict[str, Any] = {k: v for k, v in config.items() if k != "action_bounds"}
+    rest: dict[str, Any] = {
+        k: v for k, v in config.items() if k not in ("action_bounds", "safe_range")
+    }
     if bounds is None or isinstance(bounds, Mapping):
-        return PhasedPolicy(base=cls(**rest), action_bounds=bounds)
+        return PhasedPolicy(base=cls(**rest), action_bounds=bounds, safe_range=safe)
     rest["action_bounds"] = bounds
-    return PhasedPolicy(base=cls(**rest))
+    return PhasedPolicy(base=cls(**rest), safe_range=safe)

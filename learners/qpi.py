@@ -305,11 +305,31 @@ class QuadraticPolicyIteration(Learner):
             raise ConfigError(f"{type(self).__name__}: {what} got non-finite states")
         return np.atleast_2d(a), a.ndim == 1
 
-    def predict(self, x: Any) -> Array:
-        """Bounded action(s) in physical units: x (dx,) or (n, dx) -> (du,) or (n, du)."""
+    def predict(self, x: Any, *, low: Any = None, high: Any = None) -> Array:
+        """Bounded action(s) in physical units: x (dx,) or (n, dx) -> (du,) or (n, du).
+
+        ``low`` / ``high`` (du,) or (n, du), physical, optional: a per-state box intersected with
+        the action bounds — eq. (17) with state-dependent ``u₋``, ``u₊`` (e.g. the room left to a
+        safe range, see :class:`learners.PhasedPolicy`). The minimiser of Q̂ over that box is
+        exact (every active set enumerated per state); the box must contain 0 or be non-empty.
+        """
         xx, single = self._states(x, "predict")
-        u = self._qp.solve(xx / self.x_scale_) * self.u_scale_
-        u = np.clip(u, self.bounds_[:, 0], self.bounds_[:, 1])
+        b_lo, b_hi = self.bounds_[:, 0], self.bounds_[:, 1]
+        if low is None and high is None:
+            u = self._qp.solve(xx / self.x_scale_) * self.u_scale_
+            u = np.clip(u, b_lo, b_hi)
+        else:
+            n, du = xx.shape[0], b_lo.shape[0]
+            lo = np.maximum(b_lo, _rows(low, n, du, -np.inf, "low"))
+            hi = np.minimum(b_hi, _rows(high, n, du, np.inf, "high"))
+            if np.any(lo > hi):
+                raise ConfigError(
+                    f"{type(self).__name__}: predict got a per-state box with low > high after "
+                    "intersecting it with the action bounds; give low <= high"
+                )
+            h, g, _ = _improvement_terms(self.S_, self.x_scale_.shape[0])
+            u = box_qp_rows(h, g, xx / self.x_scale_, lo / self.u_scale_, hi / self.u_scale_)
+            u = np.clip(u * self.u_scale_, lo, hi)
         return u[0] if single else u
 
     def q_value(self, x: Any, u: Any) -> Array:
@@ -432,6 +452,51 @@ class QuadraticPolicyIteration(Learner):
         obj.n_tuples_ = int(doc["n_tuples"])
         obj._build_policy()
         return obj
+
+
+def _rows(v: Any, n: int, du: int, fill: float, name: str) -> Array:
+    if v is None:
+        return np.full((n, du), fill)
+    a = np.asarray(v, dtype=np.float64)
+    if a.shape not in ((du,), (n, du)) or np.any(np.isnan(a)):
+        raise ConfigError(
+            f"QuadraticPolicyIteration: predict {name} must be ({du},) or ({n}, {du}) without NaN, "
+            f"got shape {a.shape}"
+        )
+    return np.broadcast_to(a, (n, du))
+
+
+def box_qp_rows(h: Array, g: Array, x: Array, lo: Array, hi: Array) -> Array:
+    """``argmin_u uᵀHu + 2uᵀGx`` s.t. ``lo_n ≤ u ≤ hi_n`` for every row n, with its own box.
+
+    ``h`` (m, m) positive definite, ``g`` (m, dx), ``x`` (n, dx), ``lo``/``hi`` (n, m) finite.
+    Exact: every one of the 3^m active sets (free / at low / at high) is solved for every row and
+    the feasible candidate with the smallest objective is kept (m ≤ 7, as :class:`BoxQP`).
+    """
+    from learners.qp import MAX_EXACT_ACTIONS, _patterns
+
+    m = h.shape[0]
+    if m > MAX_EXACT_ACTIONS:
+        raise ConfigError(
+            f"QuadraticPolicyIteration: a per-state box needs m <= {MAX_EXACT_ACTIONS} actions, "
+            f"got {m}"
+        )
+    codes = _patterns(m)  # (P, m)
+    free = codes == 0
+    both = free[:, :, None] & free[:, None, :]
+    mat = np.where(both, h, np.where(np.eye(m, dtype=bool), 1.0, 0.0))  # (P, m, m)
+    inv = np.linalg.inv(mat)
+    c = codes[:, None, :]
+    fixed = np.where(c == 1, lo[None], np.where(c == 2, hi[None], 0.0))  # (P, n, m)
+    lin = x @ g.T  # (n, m)
+    rhs = np.where(free[:, None, :], -(lin[None] + fixed @ h.T), fixed)  # (P, n, m)
+    cand = np.einsum("pij,pnj->pni", inv, rhs)
+    obj = np.sum(cand * (cand @ h + 2.0 * lin[None]), axis=2)
+    tol = 1e-9 * (1.0 + np.abs(lo) + np.abs(hi))
+    ok = np.all((cand >= lo[None] - tol) & (cand <= hi[None] + tol), axis=2)
+    best = np.argmin(np.where(ok, obj, np.inf), axis=0)
+    u: Array = cand[best, np.arange(x.shape[0])]
+    return np.asarray(np.clip(u, lo, hi))
 
 
 def _improvement_terms(s: Array, dx: int) -> tuple[Array, Array, float]:

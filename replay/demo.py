@@ -2,17 +2,22 @@
 
 Stages (each prints a progress line with its wall time), everything under ``out_dir``::
 
-    1 simulate  two exploratory sessions of the knee-prosthesis simulator -> a ROS 2 MCAP bag
-                (replay.sims.record_sessions; the behaviour policy of the paper's data collection)
+    1 simulate  four exploratory sessions of the knee-prosthesis simulator, one simulated person
+                each (subjects 0-3) -> a ROS 2 MCAP bag (replay.sims.record_sessions; the behaviour
+                policy of the paper's data collection, which used two sessions of one person)
     2 ingest    the bag -> a LeRobot v3.0 dataset with the knee-fsm-sim recipe (mapping.toml)
     3 segment   gait cycles (heel strikes from the load cell, FSM phases from the logged state)
     4 tuples    per-phase (x, u, x') tuples, 7-cycle windows under one impedance (paper Sec. III-C)
     5 fit       quadratic policy iteration per phase (learners.PhasedPolicy over
-                QuadraticPolicyIteration; gamma 0.8, Rx = diag(10, 1), Ru = I; Table I bounds)
-    6 validate  closed loop in the simulator from three initial impedance sets drawn from a seed
-                stream the training sessions never used (the paper's three sessions, Fig. 3), on
-                the simulated person the sessions were recorded on — the paper's protocol: one
-                subject's offline data, tested on the same subject
+                QuadraticPolicyIteration; the paper's gamma 0.8, Rx = diag(10, 1), Ru = I; Table I
+                bounds) with the safe-range projection (PhasedPolicy safe_range = the simulator's
+                SAFE_RANGE: each update is eq. (17) over the room left to the limits)
+    6 validate  closed loop in the simulator, the paper's protocol (Sec. IV): three sessions of
+                10 updates to reach the band and 30 more to stay in it (40 updates), on the
+                training subject 0, from three initial impedance sets with starting errors like
+                the paper's: of 30 sets drawn from the whole safe range with a seed stream the
+                training never used, the three whose initial |peak error| per phase is closest to
+                the paper's means (4.2°, 4.3°, 4.9°, 3.2°)
     7 report    report.json + report.md + errors.png / impedance.png / knee.png
 
 Folder layout: ``recording/`` (the bag), ``dataset/``, ``tuples.parquet``, ``policy/``,
@@ -34,7 +39,15 @@ import numpy as np
 from gaitdata.errors import ConfigError
 from gaitdata.problems.knee import RECIPE_TUPLES
 
-__all__ = ["DEMO_TUPLES", "DemoResult", "knee_demo", "recipe_path", "run_demo"]
+__all__ = [
+    "DEMO_TUPLES",
+    "PAPER_INITIAL_PEAK_ERROR_DEG",
+    "DemoResult",
+    "knee_demo",
+    "paper_like_initial",
+    "recipe_path",
+    "run_demo",
+]
 
 MARKER = ".gait-demo"
 _ENTRIES = ("recording", "dataset", "tuples.parquet", "policy", "report")
@@ -55,7 +68,53 @@ class DemoResult:
 
 
 TRAINING_SUBJECT = 0
-"""The simulated person who walks the recorded sessions and the validation episodes."""
+"""The simulated person who walks the validation episodes (one of the training sessions' people)."""
+
+PAPER_INITIAL_PEAK_ERROR_DEG: dict[str, tuple[float, float]] = {
+    "STF": (4.18, 3.28),
+    "STE": (4.33, 0.44),
+    "SWF": (4.92, 3.78),
+    "SWE": (3.21, 1.23),
+}
+"""The paper's mean ± SD absolute initial peak error per phase over its three sessions (Sec. IV-C);
+the largest single one was 7.4° (SWF, Fig. 4)."""
+
+PAPER_FINAL_PEAK_ERROR_DEG: dict[str, tuple[float, float]] = {
+    "STF": (0.56, 0.47),
+    "STE": (1.11, 0.66),
+    "SWF": (0.14, 0.04),
+    "SWE": (0.25, 0.23),
+}
+"""The paper's mean ± SD absolute final peak error per phase (Sec. IV-C)."""
+
+CANDIDATES = 30
+"""Initial sets drawn (whole safe range) to choose the paper-like three from."""
+
+
+def paper_like_initial(
+    n: int, seed: int, subject: int = TRAINING_SUBJECT, candidates: int = CANDIDATES
+) -> tuple[Any, Any]:
+    """``n`` initial impedance sets (n, 12) SI with starting errors like the paper's.
+
+    ``candidates`` sets are drawn uniformly from the whole safe range (``KNEE_FSM.initial_settings``
+    with spread 1.0, ``numpy.random.default_rng(SeedSequence(seed).spawn(2)[1])`` as
+    :func:`replay.validate` draws them); each is walked for one update (4 cycles) by ``subject``;
+    the ``n`` whose per-phase |peak error| (°) is nearest (Euclidean) to the paper's means are
+    returned, in draw order, with their measured initial |peak errors| (n, 4) in °.
+    """
+    from gaitdata.problems import KNEE_FSM
+    from replay.sims.knee_fsm import KneeFSMBatch
+    from replay.simulated import seed_children
+
+    sim_seed, init_seed = seed_children(int(seed))
+    cand = KNEE_FSM.initial_settings(candidates, np.random.default_rng(init_seed), 1.0)
+    sim = KneeFSMBatch(candidates, seed=sim_seed, subjects=[int(subject)] * candidates)
+    err = sim.run(cand, sim.config.cycles_per_update).errors.mean(axis=1)
+    peaks = np.degrees(np.abs(err[:, 0::2]))
+    target = np.array([PAPER_INITIAL_PEAK_ERROR_DEG[p][0] for p in PAPER_INITIAL_PEAK_ERROR_DEG])
+    dist = np.where(np.isfinite(peaks).all(axis=1), np.linalg.norm(peaks - target, axis=1), np.inf)
+    pick = np.sort(np.argsort(dist, kind="stable")[:n])
+    return cand[pick], peaks[pick]
 
 
 def recipe_path() -> Path:
@@ -98,20 +157,26 @@ def run_demo(
     out_dir: str | Path = "demo-output",
     *,
     seed: int = 0,
-    sessions: int = 2,
+    sessions: int = 4,
     session_updates: int = 70,
     cycles_per_update: int = 7,
     episodes: int = 3,
     updates: int = 10,
-    hold_updates: int = 10,
+    hold_updates: int = 30,
+    training_subjects: list[int] | None = None,
+    project: bool = True,
     log: Callable[[str], None] = print,
 ) -> DemoResult:
     """Run the seven stages (module docstring) into ``out_dir``; returns a :class:`DemoResult`.
 
     ``sessions`` × ``session_updates`` exploratory updates of ``cycles_per_update`` cycles are
-    recorded with ``seed``; validation runs ``episodes`` episodes with seed ``seed + 1`` (its own
-    SeedSequence streams) for ``updates`` + ``hold_updates`` updates.
+    recorded with ``seed``, session s walked by ``training_subjects[s]`` (default ``0, 1, …``);
+    validation runs ``episodes`` episodes on subject 0 with seed ``seed + 1`` (its own
+    SeedSequence streams) for ``updates`` + ``hold_updates`` updates, from the paper-like initial
+    sets of :func:`paper_like_initial`. ``project``: fit the policy with the safe-range
+    projection (``False``: the plain policy, as the paper; for comparisons).
     """
+    subjects = list(range(sessions)) if training_subjects is None else list(training_subjects)
     out = Path(out_dir)
     _prepare(out)
     timings: dict[str, float] = {}
@@ -134,7 +199,7 @@ def run_demo(
         seed=seed,
         updates=session_updates,
         cycles_per_update=cycles_per_update,
-        subject=TRAINING_SUBJECT,
+        subjects=subjects,
     )
     bag = Path(written.path)
     paths["recording"] = bag
@@ -142,8 +207,8 @@ def run_demo(
         1,
         "simulate",
         t0,
-        f"{sessions} sessions x {session_updates} updates x "
-        f"{cycles_per_update} cycles -> ROS 2 MCAP {bag}",
+        f"{sessions} sessions (subjects {', '.join(map(str, subjects))}) x {session_updates} "
+        f"updates x {cycles_per_update} cycles -> ROS 2 MCAP {bag}",
     )
 
     # 2 ingest
@@ -186,9 +251,11 @@ def run_demo(
 
     # 5 fit
     t0 = time.perf_counter()
+    from gaitdata.knee import PHASES, SAFE_RANGE
     from learners import PhasedPolicy, QuadraticPolicyIteration
 
-    pol = PhasedPolicy(base=QuadraticPolicyIteration(gamma=0.8)).fit(tup)
+    safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)} if project else None
+    pol = PhasedPolicy(base=QuadraticPolicyIteration(gamma=0.8), safe_range=safe).fit(tup)
     paths["policy"] = Path(pol.save(out / "policy", plots=True))
     iters = {
         p: q.n_iter_ for p, q in pol.policies_.items() if isinstance(q, QuadraticPolicyIteration)
@@ -199,7 +266,7 @@ def run_demo(
         t0,
         "quadratic policy iteration per phase (iterations: "
         + ", ".join(f"{p} {n}" for p, n in iters.items())
-        + f") -> {paths['policy']}",
+        + f"; safe-range projection {'on' if project else 'off'}) -> {paths['policy']}",
     )
 
     # 6 validate
@@ -207,15 +274,27 @@ def run_demo(
     from replay.report import write_report
     from replay.simulated import validate
 
+    initial, initial_peaks = paper_like_initial(episodes, seed + 1)
     rep = validate(
         paths["policy"],
         "knee-fsm",
-        episodes=episodes,
+        initial=initial,
         updates=updates,
         hold_updates=hold_updates,
         seed=seed + 1,
         subjects=[TRAINING_SUBJECT] * episodes,
     )
+    measured = np.degrees(np.abs(rep.trajectories.state[:, 0, 0::2]))
+    final = np.degrees(np.abs(rep.trajectories.state[:, -1, 0::2]))
+    comparison = {
+        p: {
+            "initial_deg": [float(np.mean(measured[:, i])), float(np.std(measured[:, i]))],
+            "paper_initial_deg": list(PAPER_INITIAL_PEAK_ERROR_DEG[p]),
+            "final_deg": [float(np.mean(final[:, i])), float(np.std(final[:, i]))],
+            "paper_final_deg": list(PAPER_FINAL_PEAK_ERROR_DEG[p]),
+        }
+        for i, p in enumerate(PHASES)
+    }
     unseen = _min_distance_to_logged(rep.trajectories.settings[:, 0], ds)
     rep.dataset = {
         "role": "training data of the policy",
@@ -227,10 +306,22 @@ def run_demo(
         "training_seed": seed,
         "validation_seed": seed + 1,
         "subject": TRAINING_SUBJECT,
+        "training_subjects": subjects,
         "sessions": sessions,
         "session_updates": session_updates,
         "cycles_per_update": cycles_per_update,
         "initial_sets_min_distance_to_training": unseen,
+        "initial_sets": f"the {episodes} of {CANDIDATES} sets drawn from the whole safe range "
+        "(spread 1.0) whose initial |peak error| per phase is nearest the paper's means",
+        "initial_screen_peak_error_deg": initial_peaks.tolist(),
+        "peak_error_vs_paper": comparison,
+        "policy": {
+            "learner": "PhasedPolicy(QuadraticPolicyIteration)",
+            "gamma": 0.8,
+            "Rx": [10.0, 1.0],
+            "Ru": "identity",
+            "safe_range_projection": project,
+        },
         "note": "initial impedance sets come from SeedSequence(seed + 1), a stream the training "
         "sessions never used; distance = min over logged impedances of the max |difference| "
         "relative to the safe range width",
@@ -252,6 +343,14 @@ def run_demo(
     log("")
     for line in rep.summary_lines():
         log(line)
+    log("initial -> final |peak error| per phase, mean ± SD over the episodes, vs the paper's:")
+    for p, c in comparison.items():
+        a, b = c["initial_deg"], c["final_deg"]
+        pa, pb = c["paper_initial_deg"], c["paper_final_deg"]
+        log(
+            f"  {p}: {a[0]:.1f} ± {a[1]:.1f}° -> {b[0]:.2f} ± {b[1]:.2f}°   "
+            f"(paper {pa[0]:.1f} ± {pa[1]:.1f}° -> {pb[0]:.2f} ± {pb[1]:.2f}°)"
+        )
     log("")
     log(f"report:    {files['markdown']}")
     log(f"json:      {files['json']}")
@@ -312,4 +411,12 @@ def knee_demo(
     kw = {k: int(v) for k, v in options.items()}
     if quick:
         kw.setdefault("session_updates", 12)
-    return run_demo(out, seed=seed, log=log, **kw).status
+    return run_demo(
+        out,
+        seed=seed,
+        log=log,
+        episodes=kw.get("episodes", 3),
+        session_updates=kw.get("session_updates", 70),
+        updates=kw.get("updates", 10),
+        hold_updates=kw.get("hold_updates", 30),
+    ).status

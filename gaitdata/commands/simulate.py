@@ -18,6 +18,7 @@ silence; datasets/knee-fsm-sim/mapping.toml ingests them as one episode each.
 
   gait simulate knee-fsm --sessions 2 --out sessions.mcap --format mcap
   gait simulate knee-fsm --sessions 1 --out session.bag --format bag --seed 3 --updates 10
+  gait simulate knee-fsm --sessions 4 --subjects 0,1,2,3 --updates 70 --out four.mcap
   gait ingest sessions.mcap --mapping datasets/knee-fsm-sim/mapping.toml --out data/knee-sim
 
 --format mcap|db3 with an --out ending in .mcap/.db3 writes a bare storage file; another --out
@@ -49,6 +50,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--subject", type=int, default=0, help="simulated subject id (default 0)")
     p.add_argument(
+        "--subjects",
+        default=None,
+        metavar="ID,ID,...",
+        help="one simulated subject id per session (training data from several people); "
+        "overrides --subject",
+    )
+    p.add_argument(
         "--set",
         dest="sets",
         action="append",
@@ -61,6 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import parse_sets, print_json
+    from gaitdata.errors import ConfigError
     from replay.sims import make
 
     sim = make(args.simulator, parse_sets(args.sets))
@@ -70,6 +79,13 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "subject": args.subject,
     }
+    if args.subjects is not None:
+        try:
+            options["subjects"] = [int(v) for v in str(args.subjects).split(",") if v.strip()]
+        except ValueError:
+            raise ConfigError(
+                f"--subjects {args.subjects!r}: expected comma-separated integer ids, e.g. 0,1,2"
+            ) from None
     if args.updates is not None:
         options["updates"] = args.updates
     if args.cycles_per_update is not None:

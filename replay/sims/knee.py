@@ -138,6 +138,40 @@ class KneeFSMSimulator(Simulator):
             raise ConfigError(f"gates.torque_limit.limit_nm must be positive, got {limit!r}")
         return [TorqueLimitGate(limit)]
 
+    def rollout(
+        self,
+        policy: Any,
+        *,
+        initial: Array,
+        n_updates: int,
+        seed: int,
+        subjects: Sequence[int] | None = None,
+        spec: ProblemSpec | None = None,
+    ) -> Trajectories:
+        """The default update loop; a policy with ``uses_settings`` (a
+        :class:`learners.PhasedPolicy` with a ``safe_range`` projection) is given the impedance
+        in force, ``predict(x, settings=s)``, as a device's tuning loop would. The projection it
+        applies is recorded in ``extras["policy"]`` and shown in the report; the gates check the
+        settings that resulted, unchanged."""
+        aware = bool(getattr(policy, "uses_settings", False))
+        run_policy = _SettingsFeed(policy, initial) if aware else policy
+        traj = super().rollout(
+            run_policy,
+            initial=initial,
+            n_updates=n_updates,
+            seed=seed,
+            subjects=subjects,
+            spec=spec,
+        )
+        traj.extras["policy"] = {
+            "settings_aware": aware,
+            "projection": "safe_range" if aware else None,
+        }
+        return traj
+
+    def summary(self, report: Any) -> dict[str, Any] | None:
+        return {"policy": report.trajectories.extras.get("policy")}
+
     # ------------------------------------------------------------------ reports
     def _knee(self, report: Any, which: str) -> Array:
         out: Array = np.asarray(report.trajectories.extras[which]["knee_norm_rad"])
@@ -158,11 +192,23 @@ class KneeFSMSimulator(Simulator):
         }
 
     def markdown(self, report: Any) -> list[str]:
+        pol = report.trajectories.extras.get("policy") or {}
+        proj = (
+            [
+                "The policy projected its updates onto the safe range (PhasedPolicy safe_range: "
+                "eq. (17) over the room left to the limits); the gates check the settings in "
+                "force.",
+                "",
+            ]
+            if pol.get("projection")
+            else []
+        )
         rom = report.gate("knee_range_of_motion")
         rng = report.spec.signal_range("knee_range_of_motion")
         tq = report.gate("torque_limit").metrics
         lo, hi = rom.metrics.get("knee_min_rad_min"), rom.metrics.get("knee_max_rad_max")
         return [
+            *proj,
             f"Knee range over all cycles: {_fmt(lo)}° … {_fmt(hi)}° (allowed "
             f"{rng.dim.show(rng.low or 0.0)} … {rng.dim.show(rng.high or 0.0)}). Peak knee torque "
             f"{_fmt(tq.get('peak_torque_nm'))} N·m (limit {tq.get('limit_nm'):g} N·m).",
@@ -178,6 +224,21 @@ class KneeFSMSimulator(Simulator):
         from replay.sims.record import record_sessions
 
         return record_sessions(out, config=self.sim_config, **options)
+
+
+class _SettingsFeed:
+    """``predict(x)`` for the update loop, calling ``policy.predict(x, settings=s)`` with the
+    settings in force, tracked by the loop's own rule (s += u where u is finite)."""
+
+    def __init__(self, policy: Any, initial: Array) -> None:
+        self._policy = policy
+        self._current = np.array(initial, dtype=np.float64)
+
+    def predict(self, x: Array) -> Array:
+        u = np.asarray(self._policy.predict(x, settings=self._current), dtype=np.float64)
+        if u.shape == self._current.shape:
+            self._current = self._current + np.where(np.isfinite(u), u, 0.0)
+        return u
 
 
 def _finite_max(a: Any) -> float | None:

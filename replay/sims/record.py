@@ -1,7 +1,8 @@
 """Simulated data-collection sessions written as real ROS bags (ROS 2 mcap / sqlite3, ROS 1).
 
-:func:`record_sessions` walks one simulated subject through ``sessions`` data-collection sessions
-(the paper collected its offline tuples in two): each starts from its own initial impedance inside
+:func:`record_sessions` walks one simulated subject (or, with ``subjects``, one subject per
+session) through ``sessions`` data-collection sessions (the paper collected its offline tuples in
+two, from one person): each starts from its own initial impedance inside
 :data:`~replay.sims.knee_fsm.SAFE_RANGE` (an acclimation block), then :class:`BehaviourPolicy`
 updates the impedance ``updates`` times, each update taking effect at a heel strike and held for
 ``cycles_per_update`` cycles (7 by default: the paper averaged each tuple's states over 7 cycles).
@@ -36,7 +37,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -83,6 +84,8 @@ class RecordSummary:
     """Per session the schedule (updates + 1, 12) SI: the initial set, then after each update."""
     errors: list[NDArray[np.float64]] = field(repr=False)
     """Per session the per-block mean errors (updates + 1, 8)."""
+    subjects: list[int] = field(default_factory=list)
+    """The subject id of each session."""
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON summary ``gait simulate --json`` prints."""
@@ -93,6 +96,7 @@ class RecordSummary:
             "updates": self.updates,
             "cycles_per_update": self.cycles_per_update,
             "subject": self.subject,
+            "subjects": self.subjects or [self.subject] * self.sessions,
             "seed": self.seed,
             "messages": self.messages,
             "session_start_ns": self.session_start_ns,
@@ -102,9 +106,15 @@ class RecordSummary:
 
     def lines(self) -> list[str]:
         """What ``gait simulate`` prints."""
+        ids = self.subjects or [self.subject]
+        who = (
+            f"subject {ids[0]}"
+            if len(set(ids)) == 1
+            else f"subjects {', '.join(str(i) for i in ids)}"
+        )
         return [
-            f"wrote {self.path} ({self.fmt}): {self.sessions} session(s) of subject "
-            f"{self.subject}, {self.updates} update(s) x {self.cycles_per_update} cycles, "
+            f"wrote {self.path} ({self.fmt}): {self.sessions} session(s) of {who}, "
+            f"{self.updates} update(s) x {self.cycles_per_update} cycles, "
             f"{self.duration_s:.1f} s",
             *(f"  {topic}: {n} messages" for topic, n in self.messages.items()),
         ]
@@ -237,14 +247,21 @@ def _stamp_fields(t_ns: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
 
 
 def _simulate(
-    sessions: int, updates: int, cycles_per_update: int, seed: int, subject: int, config: SimConfig
+    sessions: int,
+    updates: int,
+    cycles_per_update: int,
+    seed: int,
+    subjects: Sequence[int],
+    config: SimConfig,
 ) -> tuple[
     list[dict[str, NDArray[np.float64]]], list[NDArray[np.float64]], list[NDArray[np.float64]]
 ]:
-    """Run the sessions (in one batch, same subject) -> per-session high-rate arrays."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(subject, 7)))
+    """Run the sessions (in one batch, session s walked by ``subjects[s]``) -> per-session
+    high-rate arrays. Initial sets and behaviour seeds come from
+    ``SeedSequence(seed, spawn_key=(subjects[0], 7))`` (one subject: as before subjects existed)."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(int(subjects[0]), 7)))
     imp = rng.uniform(SAFE_RANGE[:, 0], SAFE_RANGE[:, 1], size=(sessions, 12))
-    sim = KneeFSMBatch(sessions, seed=seed, config=config, subjects=[subject] * sessions)
+    sim = KneeFSMBatch(sessions, seed=seed, config=config, subjects=[int(v) for v in subjects])
     policies = [BehaviourPolicy(seed=int(rng.integers(0, 2**31 - 1))) for _ in range(sessions)]
     blocks: list[dict[str, NDArray[np.float64]]] = []
     schedules = [imp.copy()]
@@ -285,11 +302,15 @@ def record_sessions(
     updates: int = 35,
     cycles_per_update: int = 7,
     subject: int = 0,
+    subjects: Sequence[int] | None = None,
     config: SimConfig | None = None,
     gap_s: float = 5.0,
     start_ns: int = DEFAULT_START_NS,
 ) -> RecordSummary:
     """Simulate ``sessions`` data-collection sessions of one subject and write them as ONE ROS bag.
+
+    ``subjects`` (one id per session) walks each session with its own simulated person (training
+    data from several people); it overrides ``subject``.
 
     See the module docstring for topics, rates, layout and the output path rules. Returns a
     :class:`RecordSummary` (message counts, session time spans, the impedance schedules and the
@@ -310,12 +331,21 @@ def record_sessions(
         problems.append(f"record gap_s={gap_s}: expected > 1 s (the recipe's episode_gap_s)")
     if out.exists():
         problems.append(f"{out}: exists already; choose a new output path or remove it first")
+    ids = [int(subject)] * int(sessions) if subjects is None else list(subjects)
+    if subjects is not None and (
+        len(ids) != sessions
+        or any(isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 0 for v in ids)
+    ):
+        problems.append(
+            f"record subjects={list(ids)!r}: expected {sessions} non-negative subject ids, one per "
+            "session"
+        )
     if problems:
         raise ConfigError(problems)
     cfg = config if config is not None else SimConfig()
 
     per_session, schedules, errors = _simulate(
-        sessions, updates, cycles_per_update, seed, subject, cfg
+        sessions, updates, cycles_per_update, seed, ids, cfg
     )
 
     # --- assemble every topic's time stamps and values -------------------------------------------
@@ -371,7 +401,7 @@ def record_sessions(
         sessions=sessions,
         updates=updates,
         cycles_per_update=cycles_per_update,
-        subject=subject,
+        subject=int(ids[0]),
         seed=seed,
         messages={k: len(v["t"]) for k, v in merged.items()},
         session_start_ns=session_start,
@@ -379,6 +409,7 @@ def record_sessions(
         duration_s=(session_end[-1] - session_start[0]) / 1e9,
         impedance=schedules,
         errors=errors,
+        subjects=[int(v) for v in ids],
     )
 
 

@@ -133,3 +133,22 @@ def test_per_phase_normalised_tuples_give_the_same_policy(
     x8 = np.random.default_rng(0).uniform(-0.1, 0.1, (20, 8))
     np.testing.assert_allclose(b.predict(x8), a.predict(x8), rtol=1e-9, atol=1e-12)
     assert a.data_hash_ != b.data_hash_
+
+
+def test_fit_pi_safe_range_knee_goes_into_the_artifact(
+    tmp_path: Path, knee_tuples: Callable[..., Any], run_gait: Callable[..., Any]
+) -> None:
+    from gaitdata.knee import SAFE_RANGE
+
+    data = _tuples(tmp_path, knee_tuples)
+    cfg = tmp_path / "pi.toml"
+    cfg.write_text('max_iter = 3\nsafe_range = "knee"\n')
+    status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "p", "--config", cfg)
+    assert status == 0, err
+    doc = json.loads((tmp_path / "p" / "policy.json").read_text())
+    np.testing.assert_allclose(np.asarray(doc["config"]["safe_range"]["SWE"]), SAFE_RANGE[9:12])
+    pol = learners.load(tmp_path / "p")
+    assert isinstance(pol, learners.PhasedPolicy) and pol.uses_settings
+    cfg.write_text('safe_range = "hip"\n')
+    status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "q", "--config", cfg)
+    assert status == 2 and 'safe_range must be "knee" or a per-phase table' in err

@@ -31,7 +31,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[DemoResult, Path, li
         sessions=2,
         session_updates=12,
         episodes=2,
-        updates=5,
+        updates=10,  # the paper's deadline: the starts are the paper-like ones (up to ~6°)
         hold_updates=2,
         log=lines.append,
     )
@@ -57,9 +57,22 @@ def test_demo_runs_every_stage_and_writes_the_report(
     assert isinstance(d["passed"], bool) and len(d["gates"]) == 7
     assert d["policy"]["sha256"] and d["config"]["demo"]["validation_seed"] == 1
     assert len(d["dataset"]["sha256"]) == 64 and d["dataset"]["path"] == str(out / "dataset")
-    assert d["config"]["episodes"] == 2 and d["config"]["total_updates"] == 7
+    assert d["config"]["episodes"] == 2 and d["config"]["total_updates"] == 12
     dist = d["config"]["demo"]["initial_sets_min_distance_to_training"]
     assert dist is None or dist > 0  # the validation starts were never logged in training
+    demo_cfg = d["config"]["demo"]
+    assert demo_cfg["training_subjects"] == [0, 1] and demo_cfg["subject"] == 0
+    assert demo_cfg["policy"]["safe_range_projection"] is True
+    assert d["summary"]["policy"]["projection"] == "safe_range"
+    pol_cfg = json.loads((out / "policy" / "policy.json").read_text())["config"]
+    assert set(pol_cfg["safe_range"]) == {"STF", "STE", "SWF", "SWE"}
+    # the paper-like starts: the initial |peak errors| reported beside the paper's
+    cmp = demo_cfg["peak_error_vs_paper"]
+    assert cmp["SWF"]["paper_initial_deg"] == [4.92, 3.78]
+    for i, p in enumerate(("STF", "STE", "SWF", "SWE")):
+        got = [ep["initial_state"][2 * i] for ep in d["episodes"]]
+        assert cmp[p]["initial_deg"][0] == pytest.approx(float(np.degrees(np.mean(np.abs(got)))))
+    assert any(line.startswith("  SWF: ") and "(paper 4.9 ± 3.8°" in line for line in lines)
     assert (out / "dataset" / "meta" / "info.json").is_file()
     assert (out / "policy" / "policy.json").is_file()
     tup = TupleSet.load(out / "tuples.parquet")
