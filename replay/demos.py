@@ -68,7 +68,7 @@ def _knee(out: Path, **kw: Any) -> int:
 register_demo(
     "knee-fsm",
     _knee,
-    description="knee prosthesis: simulate 2 sessions -> MCAP bag -> dataset -> tuples -> "
+    description="knee prosthesis: simulate 4 sessions -> MCAP bag -> dataset -> tuples -> "
     "quadratic policy iteration -> closed-loop validation",
     paper="offline-policy-iteration-knee-prosthesis.txt",
 )

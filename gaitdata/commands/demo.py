@@ -10,12 +10,14 @@ HELP = "the whole loop on an embedded default (default: the knee prosthesis; --l
 DESCRIPTION = """\
 The whole toolkit on an embedded default. Without SYSTEM, the knee prosthesis, in about a minute:
 
-  1 simulate  two exploratory sessions of the knee-prosthesis simulator into a ROS 2 MCAP bag
+  1 simulate  four exploratory sessions (simulated people 0-3) into a ROS 2 MCAP bag
   2 ingest    the bag into a LeRobot v3.0 dataset with datasets/knee-fsm-sim/mapping.toml
   3 segment   gait cycles
   4 tuples    per-phase (x, u, x') tuples averaged over 7 cycles
   5 fit       quadratic policy iteration per phase (papers/offline-policy-iteration-knee-prosthesis)
-  6 validate  closed loop from three initial impedance sets the training never used
+              with the safe-range projection
+  6 validate  the paper's protocol: 10 + 30 updates from three initial impedance sets the
+              training never used, with starting errors like the paper's
   7 report    report.json, report.md and plots (errors, impedance, knee angle before/after)
 
 `gait demo --list` shows every system's demo; `gait demo SYSTEM --quick` is a short run.
