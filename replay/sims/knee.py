@@ -172,6 +172,12 @@ class KneeFSMSimulator(Simulator):
     def summary(self, report: Any) -> dict[str, Any] | None:
         return {"policy": report.trajectories.extras.get("policy")}
 
+    def summary_lines(self, report: Any) -> list[str]:
+        pol = report.trajectories.extras.get("policy") or {}
+        if pol.get("projection"):
+            return ["  the policy projected its updates onto the safe range (safe_range config)"]
+        return []
+
     # ------------------------------------------------------------------ reports
     def _knee(self, report: Any, which: str) -> Array:
         out: Array = np.asarray(report.trajectories.extras[which]["knee_norm_rad"])

@@ -80,6 +80,7 @@ def test_report_has_per_episode_passed_initial_error_and_the_projection(tmp_path
     assert d["config"]["spread"] == 1.0
     assert d["summary"]["policy"]["projection"] == "safe_range"
     assert "projected its updates onto the safe range" in Path(files["markdown"]).read_text()
+    assert any("projected its updates onto the safe range" in ln for ln in rep.summary_lines())
     passed = rep.episode_passed()
     for e, ep in enumerate(d["episodes"]):
         assert ep["passed"] is passed[e]
