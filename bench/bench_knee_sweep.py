@@ -30,23 +30,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 from gaitdata.knee import PHASES
+from replay.demo import PAPER_FINAL_PEAK_ERROR_DEG, PAPER_INITIAL_PEAK_ERROR_DEG
 from replay.simulated import validate
 
 DEFAULT_SEED = 4242
 UNSEEN_FIRST_ID = 100
 
-_PAPER_INITIAL_DEG = {
-    "STF": (4.18, 3.28),
-    "STE": (4.33, 0.44),
-    "SWF": (4.92, 3.78),
-    "SWE": (3.21, 1.23),
-}
-_PAPER_FINAL_DEG = {
-    "STF": (0.56, 0.47),
-    "STE": (1.11, 0.66),
-    "SWF": (0.14, 0.04),
-    "SWE": (0.25, 0.23),
-}
+_PAPER_INITIAL_DEG = PAPER_INITIAL_PEAK_ERROR_DEG
+_PAPER_FINAL_DEG = PAPER_FINAL_PEAK_ERROR_DEG
 
 
 def classify(rep: Any) -> dict[str, Any]:

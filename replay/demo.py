@@ -41,6 +41,7 @@ from gaitdata.problems.knee import RECIPE_TUPLES
 
 __all__ = [
     "DEMO_TUPLES",
+    "PAPER_FINAL_PEAK_ERROR_DEG",
     "PAPER_INITIAL_PEAK_ERROR_DEG",
     "DemoResult",
     "knee_demo",
