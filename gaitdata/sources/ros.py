@@ -833,6 +833,7 @@ class RosReader:
         n = len(c)
         meta = backend.topics[topic]
         vec = [r for r in wanted if vector_path(r) is not None] if MAX_LAYOUTS > 0 else []
+        vec = [r for r in vec if r not in self._watched(backend, topic, vec, c)]
         rest = [r for r in wanted if r not in vec]
         if vec:
             ts = self._typestore(backend, meta.wire)[0]
@@ -846,6 +847,38 @@ class RosReader:
                 self._fallback(backend, topic, vec, c, left, values, ok)
         if rest:
             self._fallback(backend, topic, rest, c, np.arange(n), values, ok)
+
+    def _watched(
+        self, backend: Backend, topic: str, refs: list[FieldRef], c: RawFrames
+    ) -> set[FieldRef]:
+        """The refs the vector decoder must leave to the same-layout path: a positional index
+        whose element has an identifying string (``child_frame_id``, a parallel ``name`` list:
+        watched there, so a changing identity is warned about), and a key over a string list
+        other than the ``name`` beside the field (``joint_names`` of a trajectory)."""
+        out: set[FieldRef] = set()
+        positional = [r for r in refs if r.key is None and "[" in r.field]
+        for r in refs:
+            if r.key is None:
+                continue
+            tokens = parse_path(r.field)
+            parent = ".".join(
+                name + "".join(f"[{i}]" for i in idx) for name, idx in tokens[:-1]
+            )
+            beside = f"{parent}.name" if parent else "name"
+            if self._keylists.get(r, beside) != beside:
+                out.add(r)
+        if positional and len(c):
+            raw = c.raws[0]
+            try:
+                layout = self._layout(backend, topic, raw)
+            except SourceError:  # the old path decides what to make of this batch
+                return out | set(positional)
+            cdr = backend.topics[topic].wire == "cdr"
+            for r in positional:
+                canon = vector_path(r) or r.field
+                if _identifying(layout, r, canon) or _listed(layout, raw, r, canon, cdr=cdr):
+                    out.add(r)
+        return out
 
     def _fallback(
         self,
