@@ -37,7 +37,7 @@ from gaitdata.sources import open_reader, reader_module
 from gaitdata.util import to_jsonable
 
 if TYPE_CHECKING:
-    from gaitdata.lerobot import Dataset, Feature
+    from gaitdata.lerobot import Dataset, DatasetWriter, Feature
 
 __all__ = [
     "FileResult",
@@ -48,6 +48,7 @@ __all__ = [
     "load_mapping",
     "process_file",
     "read_recording",
+    "write_file_episodes",
 ]
 
 PathLike = str | Path
@@ -99,6 +100,8 @@ class IngestSummary:
     dropped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     elapsed_s: float = 0.0
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+    """Bad-input files left out (``skip_bad``): ``{"path", "error": [lines]}``."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -111,6 +114,7 @@ class IngestSummary:
             "files": self.files,
             "dropped": self.dropped,
             "warnings": self.warnings,
+            "skipped": self.skipped,
             "elapsed_s": self.elapsed_s,
         }
 
@@ -136,6 +140,9 @@ class IngestSummary:
                 out.append(f"  {d['file']}: {d['duration_s']:.3f} s: {d['reason']}")
             if len(self.dropped) > max_items:
                 out.append(f"  ... and {len(self.dropped) - max_items} more (all in --json)")
+        if self.skipped:
+            out.append(f"skipped (bad input): {len(self.skipped)} file(s)")
+            out.extend(f"  {s['path']}: {s['error'][0]}" for s in self.skipped[:max_items])
         if self.warnings:
             out.append(f"warnings: {len(self.warnings)}")
             out.extend(f"  {w}" for w in self.warnings[:max_items])
@@ -501,6 +508,18 @@ def _episode_metadata(
     return meta
 
 
+def write_file_episodes(
+    writer: DatasetWriter, res: FileResult, info: SourceInfo, *, mapping: Mapping, task: str
+) -> int:
+    """Write one source's episodes into ``writer`` — the dataset's own, or (cluster ingest) a
+    worker's part writer of one data file in the staging folder. Returns the frames written."""
+    frames = 0
+    for ep in res.episodes:
+        writer.add_episode(ep.data, task=task, metadata=_episode_metadata(res, ep, info, mapping))
+        frames += ep.n_frames
+    return frames
+
+
 # ---------------------------------------------------------------------- the entry points
 def ingest_with_summary(
     sources: Sequence[PathLike] | PathLike,
@@ -512,6 +531,8 @@ def ingest_with_summary(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    cluster: str | Any | None = None,
+    skip_bad: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
 
@@ -519,7 +540,10 @@ def ingest_with_summary(
     existing dataset at ``out`` (created when absent); otherwise ``out`` must not exist.
     ``workers``: read and align that many files in parallel processes. ``salvage``: let readers
     keep every complete chunk / committed row of a damaged file (what was lost is in the
-    warnings).
+    warnings). ``cluster``: ``"local:N"``, ``"tcp://HOST:PORT"`` or a ``distributed.Client``:
+    read, align and write the files on that dask cluster (:mod:`gaitdata.cluster`; workers need
+    the output folder on a shared file system; ``workers`` is then unused). ``skip_bad`` (with
+    ``cluster``): leave a bad-input file out and list it in ``summary.skipped`` instead of failing.
 
     Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
     problem; nothing is written then, and an existing dataset is never damaged.
@@ -534,6 +558,8 @@ def ingest_with_summary(
         raise ConfigError("no source recordings given; pass one or more files or bag folders")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers: {workers!r} is not a positive integer")
+    if skip_bad and cluster is None:
+        raise ConfigError("skip_bad (--skip-bad) goes with cluster (--cluster)")
     m = load_mapping(mapping)
     out_p = Path(out)
     features = _features(m)
@@ -584,17 +610,19 @@ def ingest_with_summary(
             gaitdata_meta=gaitdata_meta,
         ) as writer:
             why_empty: list[str] = []  # per file without episodes: why
-            for info, res in zip(infos, _results(infos, m, msg_dir, salvage, workers), strict=True):
-                frames = 0
-                for ep in res.episodes:
-                    writer.add_episode(
-                        ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
-                    )
-                    frames += ep.n_frames
-                why_empty.extend(_account(summary, info, res, frames))
-                bar.update(1)
-                bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
-                res.episodes.clear()  # free the arrays before the next file arrives
+            if cluster is not None:
+                why_empty = _ingest_on_cluster(
+                    cluster, writer, infos, m, task, summary, bar, msg_dir, salvage, skip_bad,
+                    announce=progress,
+                )
+            else:
+                results = _results(infos, m, msg_dir, salvage, workers)
+                for info, res in zip(infos, results, strict=True):
+                    frames = write_file_episodes(writer, res, info, mapping=m, task=task)
+                    why_empty.extend(_account(summary, info, res, frames))
+                    bar.update(1)
+                    bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+                    res.episodes.clear()  # free the arrays before the next file arrives
             if summary.episodes == 0:
                 raise SourceError(
                     [
@@ -614,6 +642,58 @@ def ingest_with_summary(
     summary.total_frames = int(ds.num_frames)
     summary.elapsed_s = time.perf_counter() - t_start
     return ds, summary
+
+
+def _ingest_on_cluster(
+    cluster: str | Any,
+    writer: DatasetWriter,
+    infos: Sequence[SourceInfo],
+    mapping: Mapping,
+    task: str,
+    summary: IngestSummary,
+    bar: Any,
+    msg_dir: PathLike | None,
+    salvage: bool,
+    skip_bad: bool,
+    *,
+    announce: bool,
+) -> list[str]:
+    """The per-file loop on a dask cluster (:mod:`gaitdata.cluster`); returns why files gave no
+    episodes, as the local loop."""
+    import functools
+
+    from gaitdata import cluster as dc
+
+    md = str(Path(msg_dir).resolve()) if msg_dir is not None else None
+    jobs = [dc.FileJob(i, i.path, str(Path(i.path).resolve())) for i in infos]
+    why_empty: list[str] = []
+
+    def on_file(info: SourceInfo, res: FileResult, frames: int) -> None:
+        why_empty.extend(_account(summary, info, res, frames))
+        bar.update(1)
+        bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+
+    def on_bad(info: SourceInfo, err: GaitDataError) -> None:
+        summary.skipped.append({"path": info.path, "error": list(err.problems)})
+        bar.update(1)
+
+    with dc.connect(cluster, announce=announce) as session:
+        dc.check_shared_folder(session, writer.staging, [j.path for j in jobs])
+        dc.ingest_files(
+            session,
+            writer,
+            jobs,
+            task=task,
+            process=functools.partial(process_file, mapping=mapping, msg_dir=md, salvage=salvage),
+            write_episodes=functools.partial(write_file_episodes, mapping=mapping, task=task),
+            on_file=on_file,
+            on_bad=on_bad if skip_bad else None,
+        )
+    if summary.skipped:
+        kept = {s["path"] for s in summary.skipped}
+        writer.set_meta("sources", [i.to_dict() for i in infos if i.path not in kept])
+        writer.set_meta("skipped", summary.skipped)
+    return why_empty
 
 
 def _account(
@@ -657,6 +737,8 @@ def ingest(
     workers: int = 1,
     salvage: bool = False,
     progress: bool = True,
+    cluster: str | Any | None = None,
+    skip_bad: bool = False,
 ) -> Dataset:
     """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
 
@@ -671,6 +753,8 @@ def ingest(
         workers=workers,
         salvage=salvage,
         progress=progress,
+        cluster=cluster,
+        skip_bad=skip_bad,
     )
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]

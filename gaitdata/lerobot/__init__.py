@@ -16,7 +16,7 @@ from gaitdata.lerobot._format import (
 )
 from gaitdata.lerobot.example import write_example_dataset
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
-from gaitdata.lerobot.writer import DatasetWriter, write_dataset
+from gaitdata.lerobot.writer import DatasetWriter, PartSpec, WrittenPart, write_dataset
 
 __all__ = [
     "CODEBASE_VERSION",
@@ -25,6 +25,8 @@ __all__ = [
     "Dataset",
     "DatasetWriter",
     "Feature",
+    "PartSpec",
+    "WrittenPart",
     "dataset_sha256",
     "feature_dim_names",
     "write_dataset",

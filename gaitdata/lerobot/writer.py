@@ -31,6 +31,7 @@ import os
 import shutil
 import uuid
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -65,7 +66,7 @@ from gaitdata.lerobot._format import (
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
 from gaitdata.util import VERSION, atomic_write
 
-__all__ = ["DatasetWriter", "write_dataset"]
+__all__ = ["PARTS_DIR", "DatasetWriter", "PartSpec", "WrittenPart", "write_dataset"]
 
 _RESERVED_META = {
     "episodes",
@@ -78,6 +79,8 @@ _RESERVED_META = {
 }
 GAITDATA_FORMAT_VERSION = 1
 _META_FILES = {INFO_PATH, STATS_PATH, TASKS_PATH, GAITDATA_PATH}
+PARTS_DIR = ".parts"
+"""Inside a staging folder: the part writers' temporary folders (removed before finalising)."""
 
 
 def _utc_now() -> str:
@@ -183,6 +186,7 @@ class DatasetWriter:
         self._ep_meta: dict[str, Any] = {}
         self._schema: pa.Schema | None = None
         self._user_info: dict[str, dict[str, Any]] | None = None
+        self._part: PartSpec | None = None
         self._start()
 
     # ------------------------------------------------------------------ set-up
@@ -543,6 +547,7 @@ class DatasetWriter:
             raise ConfigError(f"{self.root}: no episodes were added; nothing was written "
                               "(a LeRobot dataset needs at least one episode)")
         tmp = self._tmp
+        shutil.rmtree(tmp / PARTS_DIR, ignore_errors=True)  # a killed worker's leftovers
         episodes = self._episodes_table()
         path = tmp / EPISODES_PATH.format(chunk_index=0, file_index=0)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -600,6 +605,132 @@ class DatasetWriter:
         self._tmp = None
         shutil.rmtree(old, ignore_errors=True)
 
+    # ------------------------------------------------------------ data files written elsewhere
+    # A cluster ingest (gaitdata.cluster): each worker writes one source's episodes as one data
+    # file into this writer's staging folder through a part writer (:meth:`open_part`, the same
+    # add_episode as here, with the global offsets the coordinator assigned), and this writer
+    # adopts the parts in input order (:meth:`adopt_part`): rows, stats and metadata, never frames.
+    @property
+    def staging(self) -> Path:
+        """The temporary folder the dataset is built in (renamed onto ``root`` by :meth:`close`)."""
+        if self._tmp is None:
+            raise ConfigError(f"{self.root}: the writer is closed; open a new DatasetWriter")
+        return self._tmp
+
+    def set_meta(self, key: str, value: Any) -> None:
+        """Set (replace) one key of the ``gaitdata_meta`` written into ``meta/gaitdata.json``."""
+        if key in _RESERVED_META:
+            raise ConfigError(f"gaitdata_meta key {key!r} is reserved (written by the writer)")
+        self._caller_meta[key] = _jsonable(value, f"gaitdata_meta[{key!r}]")
+
+    @property
+    def total_frames(self) -> int:
+        """Frames in the dataset so far (existing ones included when appending)."""
+        return self._total_frames
+
+    @property
+    def next_data_file(self) -> tuple[int, int]:
+        """(chunk, file) index of the next data file this writer would start."""
+        if self._writer is not None:
+            return next_chunk_file(self._chunk, self._file, self.chunks_size)
+        return self._chunk, self._file
+
+    def part_spec(
+        self, *, chunk_index: int, file_index: int, first_episode: int, first_frame: int, task: str
+    ) -> PartSpec:
+        """What a worker needs to write one data file of this dataset (picklable)."""
+        tasks = dict(self._tasks)
+        tasks.setdefault(task, len(tasks))
+        return PartSpec(
+            staging=str(self.staging),
+            fps=self.fps,
+            features=dict(self._features),
+            user_info=self._user_info,
+            robot_type=self.robot_type,
+            chunks_size=self.chunks_size,
+            chunk_index=chunk_index,
+            file_index=file_index,
+            first_episode=first_episode,
+            first_frame=first_frame,
+            tasks=tasks,
+        )
+
+    @classmethod
+    def open_part(cls, spec: PartSpec) -> DatasetWriter:
+        """A writer of the single data file ``spec`` names inside an existing staging folder."""
+        staging = Path(spec.staging)
+        if not staging.is_dir():  # never recreate a staging folder the coordinator removed
+            raise ConfigError(f"{staging}: the staging folder is gone (ingest cancelled?)")
+        part = cls(
+            staging / PARTS_DIR / f"part-{spec.chunk_index:03d}-{spec.file_index:03d}",
+            fps=spec.fps,
+            features=spec.features,
+            robot_type=spec.robot_type,
+            chunks_size=spec.chunks_size,
+        )
+        part.data_file_size_mb = float("inf")  # one data file per part: no rollover
+        part._user_info = spec.user_info
+        part._schema = part._make_schema()
+        part._n_old_episodes = spec.first_episode
+        part._total_frames = spec.first_frame
+        part._tasks = dict(spec.tasks)
+        part._chunk, part._file = spec.chunk_index, spec.file_index
+        part._part = spec
+        return part
+
+    def finish_part(self) -> WrittenPart:
+        """Close a part writer: move its data file into the staging folder (by rename) and return
+        its episodes' rows, stats and metadata for :meth:`adopt_part`."""
+        spec = self._part
+        if spec is None or self._closed:
+            raise ConfigError(f"{self.root}: not an open part writer (see open_part)")
+        try:
+            if self._writer is not None:
+                self._writer.close()
+                self._writer = None
+            if self._writer_path is not None:
+                rel = DATA_PATH.format(chunk_index=spec.chunk_index, file_index=spec.file_index)
+                dest = Path(spec.staging) / rel
+                dest.parent.mkdir(exist_ok=True)  # no parents: staging/data exists or we stop
+                os.replace(self._writer_path, dest)
+            part = WrittenPart(
+                chunk_index=spec.chunk_index,
+                file_index=spec.file_index,
+                first_episode=spec.first_episode,
+                first_frame=spec.first_frame,
+                frames=self._total_frames - spec.first_frame,
+                rows=self._ep_rows,
+                stats=self._stats,
+                episode_meta=self._ep_meta,
+                tasks=self._tasks,
+            )
+        finally:
+            self.abort()
+        return part
+
+    def adopt_part(self, part: WrittenPart) -> None:
+        """Take over the episodes of a part written into :attr:`staging` (in input order)."""
+        if self._closed or self._tmp is None:
+            raise ConfigError(f"{self.root}: the writer is closed; open a new DatasetWriter")
+        if (part.first_episode, part.first_frame) != (self.num_episodes, self._total_frames):
+            raise ConfigError(
+                f"{self.root}: part {part.chunk_index}/{part.file_index} starts at episode "
+                f"{part.first_episode}, frame {part.first_frame}, but the dataset is at episode "
+                f"{self.num_episodes}, frame {self._total_frames}: adopt parts in input order"
+            )
+        if not part.rows:
+            return
+        for task, i in part.tasks.items():
+            self._tasks.setdefault(task, i)
+        self._ep_rows.extend(part.rows)
+        for name, per_ep in part.stats.items():
+            self._stats.setdefault(name, []).extend(per_ep)
+        self._ep_meta.update(part.episode_meta)
+        self._total_frames += part.frames
+        self._chunk, self._file = next_chunk_file(
+            part.chunk_index, part.file_index, self.chunks_size
+        )
+
     def abort(self) -> None:
         """Discard everything this writer wrote; an existing dataset is left as it was."""
         if self._writer is not None:
@@ -613,6 +744,43 @@ class DatasetWriter:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """One data file a worker writes into a staging folder (see :meth:`DatasetWriter.open_part`).
+
+    ``first_episode`` / ``first_frame``: the global episode index and frame ``index`` of its first
+    row, assigned by the coordinator in input order.
+    """
+
+    staging: str
+    fps: int
+    features: dict[str, Feature]
+    user_info: dict[str, dict[str, Any]] | None
+    robot_type: str | None
+    chunks_size: int
+    chunk_index: int
+    file_index: int
+    first_episode: int
+    first_frame: int
+    tasks: dict[str, int]
+
+
+@dataclass
+class WrittenPart:
+    """What a part writer wrote: per episode its episodes-table row (bounds, stats), its per-feature
+    stats arrays and its metadata; ``frames`` in all. Small: no frame data."""
+
+    chunk_index: int
+    file_index: int
+    first_episode: int
+    first_frame: int
+    frames: int
+    rows: list[dict[str, Any]]
+    stats: dict[str, list[dict[str, NDArray[Any]]]]
+    episode_meta: dict[str, Any]
+    tasks: dict[str, int]
 
 
 def write_dataset(

@@ -1,0 +1,465 @@
+"""Ingest on a ``dask.distributed`` cluster (``gait ingest … --cluster local:N | tcp://HOST:PORT``).
+
+No scheduler of our own: a LocalCluster (``local:N``: N worker processes, one thread each, on this
+machine) or any running scheduler by address. The division of work::
+
+    coordinator (this process)                    workers
+    ───────────────────────────                   ─────────────────────────────────────────────
+    validate mapping + sources, open the          read + align file k            (read task)
+      DatasetWriter's staging folder        ──>   describe it: episodes, frames  (small, sent back)
+    probe: every worker sees the staging          ...the aligned arrays stay on the worker
+      folder and the sources (shared FS)
+    in input order, per file: assign the    ──>   write its episodes as ONE data file
+      global episode / frame offsets and            data/chunk-CCC/file-FFF.parquet straight into
+      the data file index                           the staging folder (part writer: the same
+                                                    add_episode as the local path)
+    adopt the written parts in input order  <──   rows + per-episode stats (no frames)
+    aggregate stats, write meta, rename the
+      finished dataset into place (as locally)
+
+The coordinator holds one episodes-table row and one set of per-episode stats per episode: its
+memory grows with episodes, not frames. At most ``window`` files (2 per worker thread) are decoded
+on the cluster at any time. Workers and the coordinator must share the output folder's file system
+(same absolute path) and see the sources at the same paths; :func:`check_shared_folder` proves it
+before any data is read (a probe file each way).
+
+Faults: a worker that dies is replaced by the scheduler and its tasks run again elsewhere (dask
+recomputes a lost in-memory result from its inputs; a part is written under a temporary name and
+renamed onto its final path, so a rerun replaces, never corrupts). A bad input file fails the
+ingest with its own error lines (or, with ``skip_bad``, is left out and listed); any failure or
+Ctrl-C cancels the outstanding tasks, waits until no worker is still writing into the staging
+folder, and the writer removes it: nothing is left.
+
+The data files differ from a local ingest only in layout (one data file per source file with
+episodes, instead of files rolled over at ~100 MB): info.json, the episodes (bounds, lengths,
+stats), frame values, stats.json and the metadata are the same.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Protocol
+
+from gaitdata.errors import ConfigError, GaitDataError, SourceError
+from gaitdata.lerobot._format import next_chunk_file
+from gaitdata.lerobot.writer import DatasetWriter, WrittenPart
+from gaitdata.util import VERSION
+
+__all__ = [
+    "ClusterSession",
+    "FileJob",
+    "check_shared_folder",
+    "connect",
+    "ingest_files",
+    "parse_cluster",
+]
+
+_INSTALL = "install the cluster extra: pip install 'gaitdata[cluster]'"
+_DRAIN_TIMEOUT_S = 60.0
+_CONNECT_TIMEOUT_S = 20.0
+
+
+# ---------------------------------------------------------------------- connecting
+def parse_cluster(spec: str) -> tuple[str, int | str]:
+    """``"local:N"`` -> ("local", N); ``"local"`` -> ("local", CPU count); ``"tcp://H:P"`` (or
+    ``tls://``) -> ("address", spec). Anything else: :class:`ConfigError`."""
+    s = spec.strip()
+    if s == "local" or s.startswith("local:"):
+        n_s = s.partition(":")[2] or str(os.cpu_count() or 1)
+        if not n_s.isdigit() or int(n_s) < 1:
+            raise ConfigError(
+                f"--cluster {spec!r}: local:N needs a positive number of worker processes"
+            )
+        return "local", int(n_s)
+    if "://" in s and s.split("://", 1)[1].rpartition(":")[2].isdigit():
+        return "address", s
+    raise ConfigError(
+        f"--cluster {spec!r}: expected local:N (a LocalCluster of N worker processes) or a "
+        "scheduler address tcp://HOST:PORT"
+    )
+
+
+@dataclass
+class ClusterSession:
+    """A connected ``distributed.Client``; ``owned``: a LocalCluster we started (closed with us)."""
+
+    client: Any
+    cluster: Any | None
+    address: str
+    dashboard: str | None
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info()["workers"])
+
+    @property
+    def n_threads(self) -> int:
+        return int(sum(w["nthreads"] for w in self.client.scheduler_info()["workers"].values()))
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ImportError as err:  # pragma: no cover - the extra is installed with [all]
+        raise ConfigError(f"--cluster needs dask.distributed; {_INSTALL}") from err
+    return distributed
+
+
+@contextlib.contextmanager
+def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSession]:
+    """A session on ``cluster``: a spec string (:func:`parse_cluster`) or a ``distributed.Client``
+    (used as is, not closed). Prints the dashboard address to stderr when ``announce`` and the
+    scheduler runs one (it needs bokeh)."""
+    distributed = _distributed()
+    owned_cluster = None
+    if isinstance(cluster, distributed.Client):
+        client, owns_client = cluster, False
+    elif isinstance(cluster, str):
+        kind, arg = parse_cluster(cluster)
+        if kind == "local":
+            import dask
+
+            with dask.config.set({"distributed.worker.daemon": False}):
+                owned_cluster = distributed.LocalCluster(
+                    n_workers=int(arg),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",
+                    silence_logs=logging.ERROR,
+                )
+            client = distributed.Client(owned_cluster)
+        else:
+            try:
+                client = distributed.Client(str(arg), timeout=f"{_CONNECT_TIMEOUT_S}s")
+            except (OSError, TimeoutError) as err:
+                raise ConfigError(
+                    f"--cluster {arg}: cannot reach a dask scheduler there ({err}); start one "
+                    "with `dask scheduler` and workers with `dask worker ADDRESS`, or use local:N"
+                ) from err
+        owns_client = True
+    else:
+        raise ConfigError(
+            f"cluster: expected 'local:N', 'tcp://HOST:PORT' or a distributed.Client, got "
+            f"{type(cluster).__name__}"
+        )
+    try:
+        try:
+            client.wait_for_workers(1, timeout=_CONNECT_TIMEOUT_S)
+        except TimeoutError as err:
+            raise ConfigError(
+                f"--cluster {client.scheduler.address}: no worker joined the scheduler within "
+                f"{_CONNECT_TIMEOUT_S:.0f} s; start workers with `dask worker ADDRESS`"
+            ) from err
+        services = client.scheduler_info().get("services", {})
+        dashboard = client.dashboard_link if "dashboard" in services else None
+        session = ClusterSession(client, owned_cluster, client.scheduler.address, dashboard)
+        if announce:
+            where = f", dashboard {dashboard}" if dashboard else ""
+            print(
+                f"dask cluster {session.address}: {session.n_workers} worker(s), "
+                f"{session.n_threads} thread(s){where}",
+                file=sys.stderr,
+            )
+        yield session
+    finally:
+        if owns_client:
+            with contextlib.suppress(Exception):
+                client.close()
+        if owned_cluster is not None:
+            with contextlib.suppress(Exception):
+                owned_cluster.close()
+
+
+# ---------------------------------------------------------------------- shared file system
+def _probe(folder: str, token: str, sources: list[str], dask_worker: Any = None) -> dict[str, Any]:
+    """On a worker: read the coordinator's probe, write our own, check the sources exist."""
+    ours = None
+    try:
+        seen = (Path(folder) / f".probe-{token}").read_text(encoding="utf-8") == token
+        if seen:
+            name = uuid.uuid4().hex[:12]
+            (Path(folder) / f".probe-{token}-{name}").write_text(token, encoding="utf-8")
+            ours = name
+    except OSError:
+        seen = False
+    missing = [s for s in sources if not os.path.exists(s)]
+    return {"seen": seen, "wrote": ours, "missing": missing[:3], "n_missing": len(missing),
+            "version": VERSION, "host": os.uname().nodename}
+
+
+def check_shared_folder(session: ClusterSession, folder: Path, sources: Sequence[str]) -> None:
+    """Every worker must see ``folder`` (a probe file the coordinator wrote, and the coordinator
+    the one it writes back), run this gaitdata version, and see every source. All problems at once.
+    """
+    token = uuid.uuid4().hex
+    probe = folder / f".probe-{token}"
+    probe.write_text(token, encoding="utf-8")
+    problems: list[str] = []
+    try:
+        answers: dict[str, dict[str, Any]] = session.client.run(
+            _probe, str(folder), token, list(sources)
+        )
+        for worker, a in sorted(answers.items()):
+            where = f"worker {worker} on {a['host']}"
+            if not a["seen"]:
+                problems.append(
+                    f"{where}: cannot read {probe}; workers write episode data straight into the "
+                    "output folder, so it must be on a file system they share at the same path"
+                )
+            elif not (folder / f".probe-{token}-{a['wrote']}").is_file():
+                problems.append(
+                    f"{where}: wrote a probe file into {folder} that this machine cannot see; "
+                    "mount the output folder's file system on every worker at the same path"
+                )
+            if a["n_missing"]:
+                problems.append(
+                    f"{where}: {a['n_missing']} source(s) not found there (e.g. "
+                    f"{', '.join(a['missing'])}); workers must see the sources at the same paths"
+                )
+            if a["version"] != VERSION:
+                problems.append(
+                    f"{where}: runs gaitdata {a['version']}, this machine {VERSION}; install "
+                    "the same version on every worker"
+                )
+    finally:
+        for p in folder.glob(f".probe-{token}*"):
+            p.unlink(missing_ok=True)
+    if problems:
+        raise ConfigError([*problems, f"{folder.name}: nothing was written"])
+
+
+# ---------------------------------------------------------------------- worker tasks
+class _Result(Protocol):
+    """What ``process`` returns (a :class:`gaitdata.pipeline.FileResult`, a dataclass)."""
+
+    path: str
+    episodes: list[Any]
+    warnings: list[str]
+
+
+@dataclass(frozen=True)
+class FileJob:
+    """One source: ``info`` (its :class:`~gaitdata.pipeline.SourceInfo`), the path as the user
+    gave it and as workers open it (absolute)."""
+
+    info: Any
+    given: str
+    path: str
+
+
+@dataclass(frozen=True)
+class _Failed:
+    """A file that is bad input: its error class and one line per problem."""
+
+    error: type[GaitDataError]
+    problems: list[str]
+    exit_code: int
+
+    def exception(self) -> GaitDataError:
+        err = self.error(self.problems)
+        err.exit_code = self.exit_code
+        return err
+
+
+@dataclass(frozen=True)
+class _Light:
+    """What the coordinator gets back from a read: the result without frame data + frame counts."""
+
+    result: Any
+    frames: list[int]
+
+
+def _localise(text: str, job: FileJob) -> str:
+    return text.replace(job.path, job.given) if job.path != job.given else text
+
+
+def _read(process: Callable[[str], Any], job: FileJob) -> Any:
+    """Worker: read + align one file (its arrays stay in this worker's memory)."""
+    try:
+        res = process(job.path)
+    except GaitDataError as err:
+        lines = [_localise(line, job) for p in err.problems for line in p.split("\n")]
+        return _Failed(type(err), lines, err.exit_code)
+    res.path = job.given
+    res.warnings = [_localise(w, job) for w in res.warnings]
+    return res
+
+
+def _describe(res: Any) -> _Failed | _Light:
+    """Worker: the read result without its frame data (sent to the coordinator)."""
+    if isinstance(res, _Failed):
+        return res
+    eps = list(res.episodes)
+    return _Light(replace(res, episodes=[replace(ep, data={}) for ep in eps]),
+                  [int(ep.n_frames) for ep in eps])
+
+
+def _write(
+    res: Any, spec: Any, info: Any, write_episodes: Callable[[DatasetWriter, Any, Any], int]
+) -> WrittenPart:
+    """Worker: write one file's episodes as one data file into the staging folder."""
+    part = DatasetWriter.open_part(spec)
+    try:
+        write_episodes(part, res, info)
+    except BaseException:
+        part.abort()
+        raise
+    return part.finish_part()
+
+
+def _executing(prefix: str, dask_worker: Any = None) -> int:
+    """On a worker: how many of our tasks (keys starting with ``prefix``) are running."""
+    return sum(str(ts.key).startswith(prefix) for ts in dask_worker.state.executing)
+
+
+# ---------------------------------------------------------------------- the coordinator
+def ingest_files(
+    session: ClusterSession,
+    writer: DatasetWriter,
+    jobs: Sequence[FileJob],
+    *,
+    task: str,
+    process: Callable[[str], Any],
+    write_episodes: Callable[[DatasetWriter, Any, Any], int],
+    on_file: Callable[[Any, Any, int], None],
+    on_bad: Callable[[Any, GaitDataError], None] | None = None,
+    window: int | None = None,
+) -> None:
+    """Read, align and write ``jobs`` on the cluster into ``writer``'s staging folder; adopt them
+    in input order (see the module docstring).
+
+    ``process(path)`` -> a FileResult (worker); ``write_episodes(writer, result, info)`` writes
+    its episodes (worker, into a part writer); ``on_file(info, result_without_frames, frames)``
+    runs on the coordinator per file in input order (summary, progress). ``on_bad(info, error)``:
+    skip a bad-input file (else its error fails the ingest). Raises the file's error, or
+    :class:`SourceError` when the cluster could not run a file.
+    """
+    distributed = _distributed()
+    client = session.client
+    n = len(jobs)
+    win = window if window is not None else max(2, 2 * session.n_threads)
+    prefix = f"gait-ingest-{uuid.uuid4().hex[:10]}-"
+    (writer.staging / "data").mkdir(exist_ok=True)
+    reads: dict[int, Any] = {}
+    futures: dict[str, tuple[str, int]] = {}
+    lights: dict[int, _Failed | _Light] = {}
+    ready: dict[int, tuple[_Failed | _Light, WrittenPart | None]] = {}
+    writes: dict[int, Any] = {}
+    written: dict[int, _Light] = {}  # files being written: their descriptions until adopted
+    episode, frame = writer.num_episodes, writer.total_frames
+    chunk, file = writer.next_data_file
+    nxt = {"submit": 0, "plan": 0, "adopt": 0}
+    ac = distributed.as_completed()
+
+    def submit_reads() -> None:
+        while nxt["submit"] < n and nxt["submit"] - nxt["adopt"] < win:
+            k = nxt["submit"]
+            r = client.submit(_read, process, jobs[k], key=f"{prefix}read-{k}", priority=-k)
+            d = client.submit(_describe, r, key=f"{prefix}describe-{k}", priority=-k)
+            reads[k] = r
+            futures[d.key] = ("describe", k)
+            ac.add(d)
+            nxt["submit"] += 1
+
+    def plan() -> None:
+        nonlocal episode, frame, chunk, file
+        while nxt["plan"] in lights:
+            k = nxt["plan"]
+            light = lights.pop(k)
+            if isinstance(light, _Failed):
+                if on_bad is None:
+                    raise light.exception()
+                ready[k] = (light, None)
+                reads.pop(k).release()
+            elif not light.frames:
+                ready[k] = (light, None)
+                reads.pop(k).release()
+            else:
+                spec = writer.part_spec(chunk_index=chunk, file_index=file, first_episode=episode,
+                                        first_frame=frame, task=task)
+                w = client.submit(_write, reads[k], spec, jobs[k].info, write_episodes,
+                                  key=f"{prefix}write-{k}", priority=n)
+                writes[k] = w
+                written[k] = light
+                futures[w.key] = ("write", k)
+                ac.add(w)
+                episode += len(light.frames)
+                frame += sum(light.frames)
+                chunk, file = next_chunk_file(chunk, file, writer.chunks_size)
+            nxt["plan"] += 1
+
+    def adopt() -> None:
+        while nxt["adopt"] in ready:
+            k = nxt["adopt"]
+            light, part = ready.pop(k)
+            if isinstance(light, _Failed):
+                assert on_bad is not None
+                on_bad(jobs[k].info, light.exception())
+            else:
+                if part is not None:
+                    writer.adopt_part(part)
+                    writes.pop(k).release()
+                    reads.pop(k).release()
+                on_file(jobs[k].info, light.result, sum(light.frames))
+            nxt["adopt"] += 1
+        submit_reads()
+
+    def result(fut: Any, k: int) -> Any:
+        try:
+            return fut.result()
+        except GaitDataError:
+            raise
+        except distributed.KilledWorker as err:
+            raise SourceError(
+                f"{jobs[k].given}: the cluster lost the workers processing it repeatedly "
+                f"({err}); check the workers' memory (one decoded file per worker thread), "
+                "then ingest again"
+            ) from err
+        except Exception as err:
+            raise SourceError(
+                f"{jobs[k].given}: failed on the cluster ({type(err).__name__}: {err})"
+            ) from err
+
+    done = False
+    try:
+        submit_reads()
+        for fut in ac:
+            kind, k = futures.pop(fut.key)
+            value = result(fut, k)
+            if kind == "describe":
+                lights[k] = value
+                plan()
+            else:
+                ready[k] = (written.pop(k), value)
+            adopt()
+        if nxt["adopt"] != n:  # pragma: no cover - every future is accounted for above
+            raise SourceError(f"cluster ingest stopped after {nxt['adopt']} of {n} file(s)")
+        done = True
+    finally:
+        if not done:
+            _cancel(session, [*reads.values(), *writes.values()], prefix)
+
+
+def _cancel(session: ClusterSession, futures: list[Any], prefix: str) -> None:
+    """Cancel our tasks and wait (bounded) until no worker still runs one: then the staging folder
+    can be removed without a worker writing into it afterwards."""
+    client = session.client
+    with contextlib.suppress(Exception):
+        client.cancel(futures, force=True)
+    deadline = time.monotonic() + _DRAIN_TIMEOUT_S
+    while time.monotonic() < deadline:
+        try:
+            running = sum(client.run(_executing, prefix).values())
+        except Exception:
+            return
+        if running == 0:
+            return
+        time.sleep(0.05)
