@@ -560,6 +560,10 @@ def ingest_with_summary(
         raise ConfigError(f"workers: {workers!r} is not a positive integer")
     if skip_bad and cluster is None:
         raise ConfigError("skip_bad (--skip-bad) goes with cluster (--cluster)")
+    if isinstance(cluster, str):
+        from gaitdata.cluster import parse_cluster
+
+        parse_cluster(cluster)
     m = load_mapping(mapping)
     out_p = Path(out)
     features = _features(m)

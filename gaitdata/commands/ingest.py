@@ -44,8 +44,20 @@ floats, hold for int64/bool), dtype (float32 default | float64 | int64 | bool; o
 examples:
   gait ingest session_*.mcap --mapping datasets/knee/mapping.toml --out data/knee
   gait ingest day2.bag --mapping m.toml --out data/knee --append --workers 2
+  gait ingest /shared/bags/*.mcap --mapping m.toml --out /shared/data/knee --cluster local:2
+  gait ingest /shared/bags/*.mcap --mapping m.toml --out /shared/data/knee \
+      --cluster tcp://scheduler:8786 --skip-bad
 
-exit status: 0 written, 2 bad input (one line per problem; nothing written)
+--cluster runs the work on dask.distributed (pip install 'gaitdata[cluster]'): local:N starts a
+LocalCluster of N worker processes here, tcp://HOST:PORT uses a running `dask scheduler`. Workers
+read, align and write each file's episodes straight into the dataset being built, so the --out
+folder must be on a file system every worker mounts at the same path, and the sources must be at
+the same paths there (checked before any data is read). The dataset equals a local ingest's
+(one data file per source instead of ~100 MB files). --skip-bad leaves a bad file out and lists
+it instead of failing the ingest.
+
+exit status: 0 written, 2 bad input (one line per problem; nothing written), 130 interrupted
+(Ctrl-C: the cluster's tasks are cancelled, nothing is written)
 """
 
 
@@ -60,6 +72,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="folder of custom .msg/.idl message definitions")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="read and align N files in parallel processes (default 1)")
+    p.add_argument("--cluster", metavar="SPEC", default=None,
+                   help="run on a dask cluster: local:N (a LocalCluster of N workers) or "
+                   "tcp://HOST:PORT (a running scheduler); --out must be on a shared file system")
+    p.add_argument("--skip-bad", action="store_true",
+                   help="with --cluster: leave out (and list) files that are bad input instead of "
+                   "failing the ingest")
     p.add_argument("--salvage", action="store_true",
                    help="ingest every complete chunk / committed row of a damaged recording and "
                    "report what was lost")
@@ -83,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         salvage=args.salvage,
         progress=not args.no_progress and not args.json,
+        cluster=args.cluster,
+        skip_bad=args.skip_bad,
     )
     if args.json:
         print_json(summary.to_dict())

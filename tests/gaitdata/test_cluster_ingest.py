@@ -1,0 +1,241 @@
+"""Ingest on dask.distributed equals the local ingest: a real scheduler + two workers started with
+``dask scheduler`` / ``dask worker`` on 127.0.0.1 (killed by pid at the end), and a LocalCluster.
+A worker killed mid-ingest changes nothing; a bad file fails the ingest (or is skipped) and
+leaves nothing behind."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from bagfactory import write_bag
+
+from gaitdata import SourceError, ingest
+from gaitdata.lerobot import Dataset
+
+REPO = Path(__file__).resolve().parents[2]
+BIN = Path(sys.executable).parent
+MAPPING: dict[str, Any] = {
+    "fps": 100,
+    "task": "cluster walking",
+    "robot_type": "knee_prosthesis",
+    "features": {
+        "observation.state": {
+            "knee": {"topic": "/knee/joint_states", "field": "position", "key": "knee",
+                     "unit": "rad"},
+            "load_z": {"topic": "/load_cell", "field": "wrench.force.z", "unit": "N"},
+            "gyro_y": {"topic": "/imu", "field": "angular_velocity.y", "unit": "rad/s"},
+        },
+        "action": {"stiffness": {"topic": "/impedance", "field": "data[0]", "interp": "hold"}},
+    },
+}
+_VOLATILE = {"created_utc", "updated_utc", "time_utc"}
+_LAYOUT = {"data/chunk_index", "data/file_index"}  # one data file per source on the cluster
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_for(cond: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not cond():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{what} within {timeout_s} s")
+        time.sleep(0.05)
+
+
+class DaskProcs:
+    """``dask scheduler`` + ``dask worker`` processes on loopback, stopped by pid."""
+
+    def __init__(self, cwd: Path, n_workers: int) -> None:
+        self.port = _free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        env = {**os.environ, "PYTHONPATH": str(REPO), "DASK_DISTRIBUTED__ADMIN__LOG_LEVEL": "error"}
+        common: dict[str, Any] = {"cwd": cwd, "env": env, "stdout": subprocess.DEVNULL,
+                                  "stderr": subprocess.DEVNULL}
+        self.procs = [subprocess.Popen(
+            [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(self.port),
+             "--no-dashboard", "--no-show"], **common)]
+        for _ in range(n_workers):
+            self.procs.append(subprocess.Popen(
+                [str(BIN / "dask"), "worker", self.address, "--host", "127.0.0.1", "--nthreads",
+                 "1", "--no-nanny", "--no-dashboard", "--death-timeout", "60"], **common))
+        from distributed import Client
+
+        self.client = Client(self.address, timeout="60s")
+        self.client.wait_for_workers(n_workers, timeout=60)
+
+    def worker_pids(self) -> dict[str, int]:
+        return dict(self.client.run(os.getpid))
+
+    def stop(self) -> None:
+        self.client.close()
+        for p in self.procs:  # by pid; only the processes started here
+            if p.poll() is None:
+                os.kill(p.pid, signal.SIGKILL)
+            p.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    d = tmp_path_factory.mktemp("bags")
+    out = []
+    for i in range(5):
+        fmt = "mcap" if i % 2 else "ros1"
+        name = f"s{i}_mcap" if fmt == "mcap" else f"s{i}.bag"
+        out.append(write_bag(d / name, fmt, duration_s=0.6 + 0.15 * i, fast=True))
+    return out
+
+
+@pytest.fixture(scope="module")
+def external(tmp_path_factory: pytest.TempPathFactory) -> Iterator[DaskProcs]:
+    procs = DaskProcs(tmp_path_factory.mktemp("workers-cwd"), 2)
+    try:
+        yield procs
+    finally:
+        procs.stop()
+
+
+def _gaitdata_json(root: Path) -> Any:
+    def scrub(obj: Any) -> Any:
+        if isinstance(obj, dict):
+            return {k: scrub(v) for k, v in obj.items() if k not in _VOLATILE}
+        if isinstance(obj, list):
+            return [scrub(v) for v in obj]
+        return obj
+
+    return scrub(json.loads((root / "meta" / "gaitdata.json").read_text()))
+
+
+def assert_same_dataset(a: Path, b: Path) -> None:
+    """info.json, tasks, gaitdata.json (but times) equal; episodes (but the data file layout) and
+    frame values equal; stats to 1e-6 relative."""
+    for name in ("info.json",):
+        assert json.loads((a / "meta" / name).read_text()) == json.loads(
+            (b / "meta" / name).read_text())
+    assert _gaitdata_json(a) == _gaitdata_json(b)
+    sa, sb = (json.loads((r / "meta" / "stats.json").read_text()) for r in (a, b))
+    assert sa.keys() == sb.keys()
+    for feat, stats in sa.items():
+        assert stats.keys() == sb[feat].keys()
+        for key, v in stats.items():
+            np.testing.assert_allclose(np.asarray(sb[feat][key], float), np.asarray(v, float),
+                                       rtol=1e-6, atol=0, err_msg=f"{feat}/{key}")
+    da, db = Dataset.open(a), Dataset.open(b)
+    assert da.tasks == db.tasks
+    ea = da._episodes_table.to_pandas().drop(columns=sorted(_LAYOUT))
+    eb = db._episodes_table.to_pandas().drop(columns=sorted(_LAYOUT))
+    pd.testing.assert_frame_equal(ea, eb, check_exact=False, rtol=1e-6)
+    assert da.frames().equals(db.frames())
+
+
+def test_scheduler_workers_and_local_cluster_equal_local_ingest(
+    tmp_path: Path, bags: list[Path], external: DaskProcs
+) -> None:
+    local = tmp_path / "local"
+    ds = ingest(bags, mapping=MAPPING, out=local, progress=False)
+    assert ds.num_episodes == len(bags)
+    ingest(bags, mapping=MAPPING, out=tmp_path / "ext", progress=False, cluster=external.address)
+    ingest(bags, mapping=MAPPING, out=tmp_path / "lc", progress=False, cluster="local:2")
+    assert_same_dataset(local, tmp_path / "ext")
+    assert_same_dataset(local, tmp_path / "lc")
+    # one data file per source on the cluster, in input order
+    files = sorted(p.name for p in (tmp_path / "ext" / "data" / "chunk-000").iterdir())
+    assert files == [f"file-{i:03d}.parquet" for i in range(len(bags))]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ext", "lc", "local"]
+
+
+def test_worker_killed_mid_ingest_still_gives_the_local_dataset(
+    tmp_path: Path, bags: list[Path]
+) -> None:
+    procs = DaskProcs(tmp_path, 2)
+    try:
+        pids = procs.worker_pids()
+        victim = sorted(pids)[0]
+        killed: list[str] = []
+
+        def ours_running() -> bool:
+            running = procs.client.run(
+                lambda dask_worker: [str(t.key) for t in dask_worker.state.executing],
+                workers=[victim],
+            )
+            return any("gait-ingest" in k for k in running.get(victim, []))
+
+        def killer() -> None:
+            _wait_for(ours_running, 60, "a worker to run an ingest task")
+            os.kill(pids[victim], signal.SIGKILL)
+            killed.append(victim)
+
+        t = threading.Thread(target=killer, daemon=True)
+        t.start()
+        many = bags * 1  # each file long enough that the kill lands mid-ingest
+        ingest(many, mapping=MAPPING, out=tmp_path / "ext", progress=False,
+               cluster=procs.address)
+        t.join(timeout=60)
+        assert killed == [victim]
+        assert len(procs.client.scheduler_info()["workers"]) == 1
+    finally:
+        procs.stop()
+    ingest(bags, mapping=MAPPING, out=tmp_path / "local", progress=False)
+    assert_same_dataset(tmp_path / "local", tmp_path / "ext")
+
+
+def _damaged(path: Path) -> Path:
+    write_bag(path, "ros1", duration_s=0.5, fast=True, compression="lz4")
+    b = bytearray(path.read_bytes())
+    for i in range(len(b) // 3, len(b) // 3 + 64):
+        b[i] ^= 0xFF
+    path.write_bytes(bytes(b))
+    return path
+
+
+def test_bad_file_fails_with_its_line_and_writes_nothing_or_is_skipped(
+    tmp_path: Path, bags: list[Path], external: DaskProcs
+) -> None:
+    bad = _damaged(tmp_path / "bad.bag")
+    files = [bags[0], bad, bags[1]]
+    with pytest.raises(SourceError) as exc:
+        ingest(files, mapping=MAPPING, out=tmp_path / "o", progress=False,
+               cluster=external.address)
+    assert len(exc.value.problems) == 1 and str(bad) in exc.value.problems[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.bag"]  # no output, no staging
+
+    from gaitdata.pipeline import ingest_with_summary
+
+    ds, summary = ingest_with_summary(files, mapping=MAPPING, out=tmp_path / "o", progress=False,
+                                      cluster=external.address, skip_bad=True)
+    assert [s["path"] for s in summary.skipped] == [str(bad)]
+    assert "skipped (bad input): 1 file(s)" in summary.lines()
+    ingest([bags[0], bags[1]], mapping=MAPPING, out=tmp_path / "good", progress=False)
+    assert ds.num_episodes == 2
+    meta = _gaitdata_json(tmp_path / "o")
+    assert [s["path"] for s in meta["skipped"]] == [str(bad)]
+    assert [s["path"] for s in meta["sources"]] == [str(bags[0]), str(bags[1])]
+    assert Dataset.open(tmp_path / "o").frames().equals(Dataset.open(tmp_path / "good").frames())
+
+
+def test_cluster_spec_errors_are_one_line(tmp_path: Path, bags: list[Path]) -> None:
+    from gaitdata import ConfigError
+
+    for spec, needle in [("local:0", "positive number"), ("spark://x", "expected local:N")]:
+        with pytest.raises(ConfigError) as exc:
+            ingest(bags[:1], mapping=MAPPING, out=tmp_path / "o", progress=False, cluster=spec)
+        assert needle in str(exc.value) and len(exc.value.problems) == 1
+    with pytest.raises(ConfigError, match="goes with cluster"):
+        ingest(bags[:1], mapping=MAPPING, out=tmp_path / "o", progress=False, skip_bad=True)
+    assert list(tmp_path.iterdir()) == []
