@@ -65,23 +65,28 @@ class DaskProcs:
     def __init__(self, cwd: Path, n_workers: int) -> None:
         self.port = _free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
-        env = {**os.environ, "PYTHONPATH": str(REPO), "DASK_DISTRIBUTED__ADMIN__LOG_LEVEL": "error"}
-        common: dict[str, Any] = {"cwd": cwd, "env": env, "stdout": subprocess.DEVNULL,
-                                  "stderr": subprocess.DEVNULL}
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        self._popen: dict[str, Any] = {"cwd": cwd, "env": env, "stdout": subprocess.DEVNULL,
+                                       "stderr": subprocess.DEVNULL}
         self.procs = [subprocess.Popen(
             [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(self.port),
-             "--no-dashboard", "--no-show"], **common)]
+             "--no-dashboard", "--no-show"], **self._popen)]
         for _ in range(n_workers):
-            self.procs.append(subprocess.Popen(
-                [str(BIN / "dask"), "worker", self.address, "--host", "127.0.0.1", "--nthreads",
-                 "1", "--no-nanny", "--no-dashboard", "--death-timeout", "60"], **common))
+            self.add_worker()
         from distributed import Client
 
         self.client = Client(self.address, timeout="60s")
         self.client.wait_for_workers(n_workers, timeout=60)
 
-    def worker_pids(self) -> dict[str, int]:
-        return dict(self.client.run(os.getpid))
+    def add_worker(self) -> subprocess.Popen[bytes]:
+        p = subprocess.Popen(
+            [str(BIN / "dask"), "worker", self.address, "--host", "127.0.0.1", "--nthreads", "1",
+             "--no-nanny", "--no-dashboard", "--death-timeout", "60"], **self._popen)
+        self.procs.append(p)
+        return p
+
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info()["workers"])
 
     def stop(self) -> None:
         self.client.close()
@@ -95,10 +100,19 @@ class DaskProcs:
 def bags(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     d = tmp_path_factory.mktemp("bags")
     out = []
-    for i in range(5):
+    for i in range(4):
         fmt = "mcap" if i % 2 else "ros1"
         name = f"s{i}_mcap" if fmt == "mcap" else f"s{i}.bag"
         out.append(write_bag(d / name, fmt, duration_s=0.6 + 0.15 * i, fast=True))
+    return out
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory: pytest.TempPathFactory, bags: list[Path]) -> Path:
+    """The local (in-process) ingest of ``bags``: the reference."""
+    out = tmp_path_factory.mktemp("local") / "ds"
+    ds = ingest(bags, mapping=MAPPING, out=out, progress=False)
+    assert ds.num_episodes == len(bags)
     return out
 
 
@@ -145,11 +159,8 @@ def assert_same_dataset(a: Path, b: Path) -> None:
 
 
 def test_scheduler_workers_and_local_cluster_equal_local_ingest(
-    tmp_path: Path, bags: list[Path], external: DaskProcs
+    tmp_path: Path, bags: list[Path], local: Path, external: DaskProcs
 ) -> None:
-    local = tmp_path / "local"
-    ds = ingest(bags, mapping=MAPPING, out=local, progress=False)
-    assert ds.num_episodes == len(bags)
     ingest(bags, mapping=MAPPING, out=tmp_path / "ext", progress=False, cluster=external.address)
     ingest(bags, mapping=MAPPING, out=tmp_path / "lc", progress=False, cluster="local:2")
     assert_same_dataset(local, tmp_path / "ext")
@@ -157,42 +168,37 @@ def test_scheduler_workers_and_local_cluster_equal_local_ingest(
     # one data file per source on the cluster, in input order
     files = sorted(p.name for p in (tmp_path / "ext" / "data" / "chunk-000").iterdir())
     assert files == [f"file-{i:03d}.parquet" for i in range(len(bags))]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["ext", "lc", "local"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ext", "lc"]
 
 
 def test_worker_killed_mid_ingest_still_gives_the_local_dataset(
-    tmp_path: Path, bags: list[Path]
+    tmp_path: Path, bags: list[Path], local: Path, external: DaskProcs
 ) -> None:
-    procs = DaskProcs(tmp_path, 2)
-    try:
-        pids = procs.worker_pids()
-        victim = sorted(pids)[0]
-        killed: list[str] = []
+    """A third worker joins, runs ingest tasks and is killed (SIGKILL by pid) while it runs one:
+    its tasks are rerun on the others and the dataset is still the local one."""
+    victim = external.add_worker()
+    _wait_for(lambda: external.n_workers() == 3, 60, "the third worker to join")
+    addr = next(a for a, pid in external.client.run(os.getpid).items() if pid == victim.pid)
+    killed: list[int] = []
 
-        def ours_running() -> bool:
-            running = procs.client.run(
-                lambda dask_worker: [str(t.key) for t in dask_worker.state.executing],
-                workers=[victim],
-            )
-            return any("gait-ingest" in k for k in running.get(victim, []))
+    def ours_running() -> bool:
+        running = external.client.run(
+            lambda dask_worker: [str(t.key) for t in dask_worker.state.executing], workers=[addr]
+        )
+        return any("gait-ingest" in k for k in running.get(addr, []))
 
-        def killer() -> None:
-            _wait_for(ours_running, 60, "a worker to run an ingest task")
-            os.kill(pids[victim], signal.SIGKILL)
-            killed.append(victim)
+    def killer() -> None:
+        _wait_for(ours_running, 60, "the third worker to run an ingest task")
+        os.kill(victim.pid, signal.SIGKILL)
+        killed.append(victim.pid)
 
-        t = threading.Thread(target=killer, daemon=True)
-        t.start()
-        many = bags * 1  # each file long enough that the kill lands mid-ingest
-        ingest(many, mapping=MAPPING, out=tmp_path / "ext", progress=False,
-               cluster=procs.address)
-        t.join(timeout=60)
-        assert killed == [victim]
-        assert len(procs.client.scheduler_info()["workers"]) == 1
-    finally:
-        procs.stop()
-    ingest(bags, mapping=MAPPING, out=tmp_path / "local", progress=False)
-    assert_same_dataset(tmp_path / "local", tmp_path / "ext")
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
+    ingest(bags, mapping=MAPPING, out=tmp_path / "ext", progress=False, cluster=external.address)
+    t.join(timeout=60)
+    assert killed == [victim.pid] and victim.wait(timeout=30) == -signal.SIGKILL
+    _wait_for(lambda: external.n_workers() == 2, 60, "the scheduler to drop the killed worker")
+    assert_same_dataset(local, tmp_path / "ext")
 
 
 def _damaged(path: Path) -> Path:

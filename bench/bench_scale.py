@@ -1,0 +1,209 @@
+"""Scale-out benchmark: 32 bags ingested on a dask LocalCluster (1, 2 workers) and the local pool.
+
+Generates (into a temporary folder, never committed) one prosthesis-like ROS 2 MCAP log —
+JointState 4 joints at 500 Hz, WrenchStamped 1 kHz, Imu 400 Hz, Float64MultiArray 100 Hz (2,000
+msg/s) — and 31 hard-linked copies under other names (32 sources, the same work each), then
+ingests them with the mapping of bench_ingest.py (11 dimensions over all four topics), side by
+side, each in a fresh interpreter (so peak RSS is per measurement):
+
+* ``local``:  ``gaitdata.ingest(workers=1)`` — one process, the anchor;
+* ``pool-2``: ``gaitdata.ingest(workers=2)`` — the local process pool;
+* ``dask-1``: ``gaitdata.ingest(cluster=client)`` on a LocalCluster of 1 worker process;
+* ``dask-2``: the same with 2 worker processes (one thread each).
+
+Per run: wall time of the ingest (cluster start-up reported apart), files/s, messages/s, peak RSS
+of the coordinator and of each worker (VmHWM), and the coordinator's state per episode (bytes of
+the episodes-table row + per-episode stats it holds, measured on the result). Then the ratios
+dask-2 / dask-1 and dask-2 / local, and a memory probe: peak RSS of reading + aligning one bag of
+``--probe-s`` seconds and of twice that, for the per-worker memory of one-hour bags
+(bench/capacity_plan.md uses these numbers).
+
+Usage: ``python bench/bench_scale.py [--bags 32] [--seconds 15] [--probe-s 60] [--json FILE]``.
+The target (issue 16): 2 workers faster than 1 on 2 cores; equal datasets (the tests check that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests" / "gaitdata"))
+sys.path.insert(0, str(REPO / "bench"))
+sys.path.insert(0, str(REPO))
+
+MSG_PER_S = 2000
+MODES = ("local", "pool-2", "dask-1", "dask-2")
+
+
+def _vm_hwm_mb() -> float:
+    """Peak resident memory of this process (MB), from /proc (ru_maxrss survives exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _coordinator_bytes_per_episode(out: Path) -> float:
+    """What the coordinator holds per episode: its episodes-table row (bounds, stats lists) and
+    metadata, pickled (the live objects are of the same order)."""
+    from gaitdata.lerobot import Dataset
+
+    ds = Dataset.open(out)
+    rows = ds._episodes_table.to_pylist()
+    meta = [ds.episode_metadata(i) for i in range(ds.num_episodes)]
+    return len(pickle.dumps((rows, meta))) / max(1, ds.num_episodes)
+
+
+def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
+    """One measurement, run in a fresh interpreter."""
+    from bench_ingest import MAPPING
+
+    from gaitdata.pipeline import ingest
+
+    res: dict[str, Any] = {"mode": mode}
+    if mode.startswith("dask-"):
+        from gaitdata.cluster import connect
+
+        t0 = time.perf_counter()
+        with connect(f"local:{int(mode.split('-')[1])}") as session:
+            res["startup_s"] = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client)
+            res["seconds"] = time.perf_counter() - t1
+            res["worker_rss_mb"] = sorted(session.client.run(_vm_hwm_mb).values())
+    else:
+        import resource
+
+        t1 = time.perf_counter()
+        ds = ingest(paths, mapping=MAPPING, out=out, progress=False,
+                    workers=2 if mode == "pool-2" else 1)
+        res["seconds"] = time.perf_counter() - t1
+        if mode == "pool-2":  # the largest pool child (the pool has exited)
+            res["worker_rss_mb"] = [resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024]
+    res["episodes"] = ds.num_episodes
+    res["frames"] = ds.num_frames
+    res["coordinator_rss_mb"] = _vm_hwm_mb()
+    res["coordinator_bytes_per_episode"] = _coordinator_bytes_per_episode(out)
+    return res
+
+
+def _probe(path: str) -> dict[str, Any]:
+    """Peak RSS of reading + aligning one file (what a worker holds per file in flight)."""
+    from bench_ingest import MAPPING
+
+    from gaitdata.pipeline import load_mapping, process_file
+
+    before = _vm_hwm_mb()
+    t0 = time.perf_counter()
+    r = process_file(path, load_mapping(MAPPING))
+    return {"seconds": time.perf_counter() - t0, "rss_mb": _vm_hwm_mb(), "import_rss_mb": before,
+            "frames": sum(ep.n_frames for ep in r.episodes)}
+
+
+def _run(args: list[str]) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    res = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
+                         check=False, env=env)
+    if res.returncode != 0:
+        raise SystemExit(f"phase {args[:2]} failed:\n{res.stderr[-3000:]}")
+    out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def _copies(path: Path, k: int) -> list[Path]:
+    """``k`` distinct bag folders with the same content (hard links: no extra disk)."""
+    out = [path]
+    for i in range(1, k):
+        dst = path.with_name(f"{path.name}_{i:03d}")
+        dst.mkdir()
+        for f in path.iterdir():
+            os.link(f, dst / f.name)
+        out.append(dst)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bags", type=int, default=32)
+    ap.add_argument("--seconds", type=float, default=15.0, help="recording length of each bag")
+    ap.add_argument("--probe-s", type=float, default=60.0, help="memory probe bag length")
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--phase", help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
+    ap.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.phase == "probe":
+        print(json.dumps(_probe(args.paths[0])))
+        return 0
+    if args.phase:
+        print(json.dumps(_phase(args.phase, args.paths, Path(args.out))))
+        return 0
+
+    from bagfactory import write_bag
+
+    msgs = round(args.seconds * MSG_PER_S)
+    print(f"{args.bags} MCAP bags of {args.seconds:g} s ({msgs:,} messages each, "
+          f"{args.bags * msgs:,} in all); {os.cpu_count()} CPU(s); load average "
+          f"{os.getloadavg()[0]:.1f} at the start")
+    results: dict[str, Any] = {"bags": args.bags, "seconds_per_bag": args.seconds,
+                               "messages_per_bag": msgs, "load_avg_start": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory(prefix="gaitdata-scale-") as tmp_s:
+        tmp = Path(tmp_s)
+        bag = write_bag(tmp / "bag", "mcap", duration_s=args.seconds, fast=True)
+        paths = [str(p) for p in _copies(bag, args.bags)]
+        runs = {}
+        for mode in MODES:
+            r = _run(["--phase", mode, "--out", str(tmp / f"out_{mode}"), *paths])
+            r["files_per_s"] = args.bags / r["seconds"]
+            r["messages_per_s"] = args.bags * msgs / r["seconds"]
+            runs[mode] = r
+            workers = ", ".join(f"{v:.0f}" for v in r.get("worker_rss_mb", [])) or "-"
+            start = f", start-up {r['startup_s']:.1f} s" if "startup_s" in r else ""
+            print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} files/s, "
+                  f"{r['messages_per_s'] / 1e3:7.1f} k msg/s; peak RSS coordinator "
+                  f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
+                  f"{r['coordinator_bytes_per_episode']:.0f} B/episode")
+        results["runs"] = runs
+        ratios = {
+            "dask-2 / dask-1": runs["dask-1"]["seconds"] / runs["dask-2"]["seconds"],
+            "dask-2 / local": runs["local"]["seconds"] / runs["dask-2"]["seconds"],
+            "dask-2 / pool-2": runs["pool-2"]["seconds"] / runs["dask-2"]["seconds"],
+            "pool-2 / local": runs["local"]["seconds"] / runs["pool-2"]["seconds"],
+        }
+        results["speed_ratios"] = ratios
+        print("speed ratios (higher = first faster): "
+              + ", ".join(f"{k} {v:.2f}×" for k, v in ratios.items()))
+        probes = {}
+        for s in (args.probe_s, 2 * args.probe_s):
+            p = write_bag(tmp / f"probe_{s:g}", "mcap", duration_s=s, fast=True)
+            probes[s] = _run(["--phase", "probe", str(p)])
+            print(f"  memory probe: one {s:g} s bag read + aligned in "
+                  f"{probes[s]['seconds']:.2f} s, peak RSS {probes[s]['rss_mb']:.0f} MB "
+                  f"(after imports {probes[s]['import_rss_mb']:.0f} MB)")
+        a, b = probes[args.probe_s], probes[2 * args.probe_s]
+        slope = (b["rss_mb"] - a["rss_mb"]) / (args.probe_s / 60.0)  # MB per recorded minute
+        hour = a["rss_mb"] + slope * (60.0 - args.probe_s / 60.0)
+        results["probe"] = {"by_seconds": probes, "mb_per_recorded_minute": slope,
+                            "one_hour_bag_rss_mb": hour}
+        print(f"  -> {slope:.1f} MB per recorded minute; one 1-hour bag ≈ {hour:.0f} MB per "
+              "worker thread (linear extrapolation)")
+    results["load_avg_end"] = os.getloadavg()[0]
+    print(f"load average at the end {results['load_avg_end']:.1f} (shared machine: noisy)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
