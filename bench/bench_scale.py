@@ -11,11 +11,13 @@ side, each in a fresh interpreter (so peak RSS is per measurement):
 * ``dask-1``: ``gaitdata.ingest(cluster=client)`` on a LocalCluster of 1 worker process;
 * ``dask-2``: the same with 2 worker processes (one thread each).
 
-Per run: wall time of the ingest (cluster start-up reported apart), files/s, messages/s, peak RSS
-of the coordinator and of each worker (VmHWM), and the coordinator's state per episode (bytes of
-the episodes-table row + per-episode stats it holds, measured on the result). Then the ratios
-dask-2 / dask-1 and dask-2 / local, and a memory probe: peak RSS of reading + aligning one bag of
-``--probe-s`` seconds and of twice that, for the per-worker memory of one-hour bags
+Each mode runs ``--rounds`` times, the modes interleaved (the machine is shared: medians over
+rounds, every round printed). Per run: wall time of the ingest (cluster start-up and worker
+imports reported apart), files/s, messages/s, peak RSS of the coordinator and of each worker
+(VmHWM), and the coordinator's state per episode (bytes of the episodes-table row + per-episode
+stats it holds, measured on the result). Then the ratios dask-2 / dask-1 and dask-2 / local, and
+a memory probe: peak RSS of reading + aligning one bag of ``--probe-s`` seconds and of twice
+that, for the per-worker memory of one-hour bags
 (bench/capacity_plan.md uses these numbers).
 
 Usage: ``python bench/bench_scale.py [--bags 32] [--seconds 15] [--probe-s 60] [--json FILE]``.
@@ -28,6 +30,8 @@ import argparse
 import json
 import os
 import pickle
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -54,6 +58,11 @@ def _vm_hwm_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def _warm_up() -> None:
+    import gaitdata.pipeline
+    import gaitdata.sources.ros  # noqa: F401
+
+
 def _coordinator_bytes_per_episode(out: Path) -> float:
     """What the coordinator holds per episode: its episodes-table row (bounds, stats lists) and
     metadata, pickled (the live objects are of the same order)."""
@@ -77,6 +86,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
 
         t0 = time.perf_counter()
         with connect(f"local:{int(mode.split('-')[1])}") as session:
+            session.client.run(_warm_up)  # imports on every worker, as a long-running cluster
             res["startup_s"] = time.perf_counter() - t0
             t1 = time.perf_counter()
             ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client)
@@ -138,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bags", type=int, default=32)
     ap.add_argument("--seconds", type=float, default=15.0, help="recording length of each bag")
     ap.add_argument("--probe-s", type=float, default=60.0, help="memory probe bag length")
+    ap.add_argument("--rounds", type=int, default=3, help="runs per mode, interleaved (median)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--phase", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
@@ -162,20 +173,30 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp_s)
         bag = write_bag(tmp / "bag", "mcap", duration_s=args.seconds, fast=True)
         paths = [str(p) for p in _copies(bag, args.bags)]
-        runs = {}
-        for mode in MODES:
-            r = _run(["--phase", mode, "--out", str(tmp / f"out_{mode}"), *paths])
-            r["files_per_s"] = args.bags / r["seconds"]
-            r["messages_per_s"] = args.bags * msgs / r["seconds"]
-            runs[mode] = r
-            workers = ", ".join(f"{v:.0f}" for v in r.get("worker_rss_mb", [])) or "-"
-            start = f", start-up {r['startup_s']:.1f} s" if "startup_s" in r else ""
-            print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} files/s, "
-                  f"{r['messages_per_s'] / 1e3:7.1f} k msg/s; peak RSS coordinator "
-                  f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
-                  f"{r['coordinator_bytes_per_episode']:.0f} B/episode")
+        rounds: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
+        for i in range(args.rounds):
+            print(f" round {i + 1}/{args.rounds} (load average {os.getloadavg()[0]:.1f})")
+            for mode in MODES:
+                out = tmp / f"out_{mode}_{i}"
+                r = _run(["--phase", mode, "--out", str(out), *paths])
+                shutil.rmtree(out)
+                r["files_per_s"] = args.bags / r["seconds"]
+                r["messages_per_s"] = args.bags * msgs / r["seconds"]
+                rounds[mode].append(r)
+                workers = ", ".join(f"{v:.0f}" for v in r.get("worker_rss_mb", [])) or "-"
+                start = f" (start-up {r['startup_s']:.1f} s)" if "startup_s" in r else ""
+                print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
+                      f"files/s, {r['messages_per_s'] / 1e3:6.1f} k msg/s; peak RSS coordinator "
+                      f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
+                      f"{r['coordinator_bytes_per_episode']:.0f} B/episode")
+        runs = {m: {**min(rs, key=lambda r: abs(r["seconds"] - statistics.median(
+            x["seconds"] for x in rs))), "seconds_all": [r["seconds"] for r in rs]}
+            for m, rs in rounds.items()}
         results["runs"] = runs
-        ratios = {
+        print("medians: " + ", ".join(
+            f"{m} {r['seconds']:.2f} s ({r['messages_per_s'] / 1e3:.1f} k msg/s)"
+            for m, r in runs.items()))
+        ratios = {  # of the medians
             "dask-2 / dask-1": runs["dask-1"]["seconds"] / runs["dask-2"]["seconds"],
             "dask-2 / local": runs["local"]["seconds"] / runs["dask-2"]["seconds"],
             "dask-2 / pool-2": runs["pool-2"]["seconds"] / runs["dask-2"]["seconds"],

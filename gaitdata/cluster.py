@@ -127,7 +127,9 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
         if kind == "local":
             import dask
 
-            with dask.config.set({"distributed.worker.daemon": False}):
+            # no statistical profiler sampling the reading thread every 10 ms (we have no use
+            # for it without a dashboard, and it costs CPU on small machines)
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
                 owned_cluster = distributed.LocalCluster(
                     n_workers=int(arg),
                     threads_per_worker=1,

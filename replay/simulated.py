@@ -287,6 +287,8 @@ def validate(
     spread: float = 0.5,
     sim_config: Mapping[str, Any] | None = None,
     subjects: Sequence[int] | None = None,
+    cluster: str | Any | None = None,
+    progress: bool = False,
 ) -> ValidationReport:
     """Run ``policy`` in closed loop on ``episodes`` simulated subjects and apply the safety gates.
 
@@ -301,6 +303,9 @@ def validate(
     ``subjects``: which simulated people walk the episodes (ids, one per episode; an id is the
     same person for every seed): ``None`` gives subjects ``0 … episodes − 1``; the training subject
     repeated reproduces the paper's protocol (trained and tested on one person).
+    ``cluster``: ``"local:N"``, ``"tcp://HOST:PORT"`` or a ``distributed.Client``: run the
+    episodes in chunks on that dask cluster (:mod:`replay.sweep`; the same report, bit-identical
+    trajectories); ``progress``: a progress bar of episodes (and the dashboard address) there.
     Returns a :class:`ValidationReport`; raises :class:`ConfigError` for bad arguments.
     """
     t0 = time.perf_counter()
@@ -357,14 +362,28 @@ def validate(
         )
     n_up = spec.converge_within + spec.hold_updates
     sim_gates = simulator.gates(dict(base.sim))
-    traj = simulator.rollout(
-        pol,
-        initial=init,
-        n_updates=n_up,
-        seed=sim_seed,
-        subjects=None if subjects is None else [int(s) for s in subjects],
-        spec=spec,
-    )
+    chosen = None if subjects is None else [int(s) for s in subjects]
+    if cluster is None:
+        traj = simulator.rollout(
+            pol, initial=init, n_updates=n_up, seed=sim_seed, subjects=chosen, spec=spec
+        )
+    else:
+        from replay.sweep import rollout_on_cluster
+
+        by_name = isinstance(sim, str)
+        traj = rollout_on_cluster(
+            cluster,
+            policy if isinstance(policy, str | Path) else pol,
+            sim if by_name else simulator,
+            sim_config if by_name else None,
+            resolved_policy=pol,
+            initial=init,
+            n_updates=n_up,
+            seed=sim_seed,
+            subjects=chosen,
+            spec=spec,
+            progress=progress,
+        )
     results = evaluate_gates(traj, spec, sim_gates)
     config = {
         "episodes": n_ep,

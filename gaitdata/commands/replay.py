@@ -33,6 +33,11 @@ is read as TOML). Top-level keys are the simulator's options (see --list-sims --
 Open loop (--dataset DIR): the policy's action on every logged state against the logged action
 (MAE, RMSE, max error, bias per action and per phase).
 
+Closed loop on a dask cluster (--cluster local:N | tcp://HOST:PORT; pip install
+'gaitdata[cluster]'): the episodes run in chunks on the workers (every repeat of a --subject in
+one chunk) and the report is the local run's, episode for episode, bit for bit. A policy artifact
+is loaded by each worker from the same path (a shared file system for remote workers).
+
 Exit status: 0 every gate passed, 1 a gate failed (failing gates and their first violations are
 printed), 2 bad input. --json prints the report (every episode with its own `passed`).
 
@@ -40,6 +45,7 @@ examples:
   gait replay --list-sims
   gait replay policies/knee-pi --sim knee-fsm --episodes 20 --spread 1.0 --report out/replay
   gait replay policies/knee-pi --dataset data/knee-heldout --json
+  gait replay policies/knee-pi --sim knee-fsm --episodes 400 --spread 1.0 --cluster local:2
 """
 
 _FIRST_VIOLATIONS = 3
@@ -142,6 +148,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="write report.json, report.md and PNG plots into DIR",
     )
+    p.add_argument(
+        "--cluster",
+        metavar="SPEC",
+        default=None,
+        help="closed loop: run the episodes on a dask cluster: local:N (a LocalCluster of N "
+        "workers) or tcp://HOST:PORT (a running scheduler)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
 
 
@@ -225,6 +238,15 @@ def _check(args: argparse.Namespace) -> None:
         )
     if args.episodes < 1:
         problems.append(f"--episodes must be at least 1, got {args.episodes}")
+    if args.cluster is not None and args.dataset is not None:
+        problems.append("--cluster runs closed-loop episodes; it does not go with --dataset")
+    if args.cluster is not None:
+        from gaitdata.cluster import parse_cluster
+
+        try:
+            parse_cluster(args.cluster)
+        except ConfigError as err:
+            problems.extend(err.problems)
     if args.subject is not None and args.subject < 0:
         problems.append(f"--subject must be a non-negative subject id, got {args.subject}")
     if args.updates is not None and args.updates < 1:
@@ -278,6 +300,8 @@ def run(args: argparse.Namespace) -> int:
             spread=args.spread,
             sim_config=cfg,
             subjects=None if args.subject is None else [args.subject] * args.episodes,
+            cluster=args.cluster,
+            progress=args.cluster is not None and not args.json,
         )
     paths = write_report(report, args.report) if args.report is not None else {}
     out = sys.stderr if args.json else sys.stdout
