@@ -245,3 +245,57 @@ def test_cluster_spec_errors_are_one_line(tmp_path: Path, bags: list[Path]) -> N
     with pytest.raises(ConfigError, match="goes with cluster"):
         ingest(bags[:1], mapping=MAPPING, out=tmp_path / "o", progress=False, skip_bad=True)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_cancels_the_cluster_tasks_and_leaves_nothing(
+    tmp_path: Path, bags: list[Path], external: DaskProcs, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from gaitdata.lerobot import DatasetWriter
+
+    def interrupted(self: DatasetWriter, part: Any) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(DatasetWriter, "adopt_part", interrupted)  # Ctrl-C at the first file
+    with pytest.raises(KeyboardInterrupt):
+        ingest(bags, mapping=MAPPING, out=tmp_path / "o", progress=False,
+               cluster=external.address)
+    assert list(tmp_path.iterdir()) == []
+    running = external.client.run(
+        lambda dask_worker: [str(t.key) for t in dask_worker.state.executing])
+    assert not any("gait-ingest" in k for keys in running.values() for k in keys)
+    assert not any("gait-ingest" in str(k) for keys in external.client.processing().values()
+                   for k in keys)
+
+
+MAPPING_TOML = """\
+fps = 100
+task = "cluster walking"
+robot_type = "knee_prosthesis"
+[features."observation.state"]
+knee = { topic = "/knee/joint_states", field = "position", key = "knee", unit = "rad" }
+load_z = { topic = "/load_cell", field = "wrench.force.z", unit = "N" }
+gyro_y = { topic = "/imu", field = "angular_velocity.y", unit = "rad/s" }
+[features.action]
+stiffness = { topic = "/impedance", field = "data[0]", interp = "hold" }
+"""
+
+
+def test_cli_ingest_on_the_cluster_and_its_errors(
+    tmp_path: Path, bags: list[Path], local: Path, external: DaskProcs,
+    run_gait: Callable[..., tuple[int, str, str]],
+) -> None:
+    m = tmp_path / "m.toml"
+    m.write_text(MAPPING_TOML, encoding="utf-8")
+    status, out, err = run_gait("ingest", *bags, "--mapping", m, "--out", tmp_path / "o",
+                                "--cluster", external.address, "--json")
+    assert status == 0, err
+    summary = json.loads(out)
+    assert summary["episodes"] == len(bags) and summary["skipped"] == []
+    assert_same_dataset(local, tmp_path / "o")
+    status, _, err = run_gait("ingest", bags[0], "--mapping", m, "--out", tmp_path / "p",
+                              "--cluster", "local:x")
+    assert status == 2 and len(err.strip().splitlines()) == 1 and "local:N" in err
+    status, _, err = run_gait("ingest", bags[0], "--mapping", m, "--out", tmp_path / "p",
+                              "--skip-bad")
+    assert status == 2 and "goes with cluster" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.toml", "o"]
