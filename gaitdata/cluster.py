@@ -272,19 +272,32 @@ class _Failed:
 
 
 @dataclass(frozen=True)
+class _Read:
+    """A read on a worker: the result (with its arrays) and the source's info, completed there."""
+
+    result: Any
+    info: Any
+
+
+@dataclass(frozen=True)
 class _Light:
-    """What the coordinator gets back from a read: the result without frame data + frame counts."""
+    """What the coordinator gets back from a read: the result without frame data, the frame
+    counts, and the source's info (hashed on the worker)."""
 
     result: Any
     frames: list[int]
+    info: Any
 
 
 def _localise(text: str, job: FileJob) -> str:
     return text.replace(job.path, job.given) if job.path != job.given else text
 
 
-def _read(process: Callable[[str], Any], job: FileJob) -> Any:
-    """Worker: read + align one file (its arrays stay in this worker's memory)."""
+def _read(
+    process: Callable[[str], Any], job: FileJob, finish_info: Callable[[Any, str], Any] | None
+) -> _Read | _Failed:
+    """Worker: read + align one file (its arrays stay in this worker's memory), then complete its
+    info (the sha256 of the file, while its bytes are in this machine's cache)."""
     try:
         res = process(job.path)
     except GaitDataError as err:
@@ -292,25 +305,25 @@ def _read(process: Callable[[str], Any], job: FileJob) -> Any:
         return _Failed(type(err), lines, err.exit_code)
     res.path = job.given
     res.warnings = [_localise(w, job) for w in res.warnings]
-    return res
+    return _Read(res, finish_info(job.info, job.path) if finish_info is not None else job.info)
 
 
-def _describe(res: Any) -> _Failed | _Light:
+def _describe(read: _Read | _Failed) -> _Failed | _Light:
     """Worker: the read result without its frame data (sent to the coordinator)."""
-    if isinstance(res, _Failed):
-        return res
-    eps = list(res.episodes)
-    return _Light(replace(res, episodes=[replace(ep, data={}) for ep in eps]),
-                  [int(ep.n_frames) for ep in eps])
+    if isinstance(read, _Failed):
+        return read
+    eps = list(read.result.episodes)
+    return _Light(replace(read.result, episodes=[replace(ep, data={}) for ep in eps]),
+                  [int(ep.n_frames) for ep in eps], read.info)
 
 
 def _write(
-    res: Any, spec: Any, info: Any, write_episodes: Callable[[DatasetWriter, Any, Any], int]
+    read: _Read, spec: Any, write_episodes: Callable[[DatasetWriter, Any, Any], int]
 ) -> WrittenPart:
     """Worker: write one file's episodes as one data file into the staging folder."""
     part = DatasetWriter.open_part(spec)
     try:
-        write_episodes(part, res, info)
+        write_episodes(part, read.result, read.info)
     except BaseException:
         part.abort()
         raise
@@ -333,14 +346,17 @@ def ingest_files(
     write_episodes: Callable[[DatasetWriter, Any, Any], int],
     on_file: Callable[[Any, Any, int], None],
     on_bad: Callable[[Any, GaitDataError], None] | None = None,
+    finish_info: Callable[[Any, str], Any] | None = None,
     window: int | None = None,
 ) -> None:
     """Read, align and write ``jobs`` on the cluster into ``writer``'s staging folder; adopt them
     in input order (see the module docstring).
 
     ``process(path)`` -> a FileResult (worker); ``write_episodes(writer, result, info)`` writes
-    its episodes (worker, into a part writer); ``on_file(info, result_without_frames, frames)``
-    runs on the coordinator per file in input order (summary, progress). ``on_bad(info, error)``:
+    its episodes (worker, into a part writer); ``finish_info(info, path)`` completes a job's info
+    on the worker after the read (e.g. its sha256); ``on_file(info, result_without_frames,
+    frames)`` runs on the coordinator per file in input order (summary, progress), with the
+    completed info. ``on_bad(info, error)``:
     skip a bad-input file (else its error fails the ingest). Raises the file's error, or
     :class:`SourceError` when the cluster could not run a file.
     """
@@ -364,7 +380,8 @@ def ingest_files(
     def submit_reads() -> None:
         while nxt["submit"] < n and nxt["submit"] - nxt["adopt"] < win:
             k = nxt["submit"]
-            r = client.submit(_read, process, jobs[k], key=f"{prefix}read-{k}", priority=-k)
+            r = client.submit(_read, process, jobs[k], finish_info, key=f"{prefix}read-{k}",
+                              priority=-k)
             d = client.submit(_describe, r, key=f"{prefix}describe-{k}", priority=-k)
             reads[k] = r
             futures[d.key] = ("describe", k)
@@ -387,7 +404,7 @@ def ingest_files(
             else:
                 spec = writer.part_spec(chunk_index=chunk, file_index=file, first_episode=episode,
                                         first_frame=frame, task=task)
-                w = client.submit(_write, reads[k], spec, jobs[k].info, write_episodes,
+                w = client.submit(_write, reads[k], spec, write_episodes,
                                   key=f"{prefix}write-{k}", priority=n)
                 writes[k] = w
                 written[k] = light
@@ -410,7 +427,7 @@ def ingest_files(
                     writer.adopt_part(part)
                     writes.pop(k).release()
                     reads.pop(k).release()
-                on_file(jobs[k].info, light.result, sum(light.frames))
+                on_file(light.info, light.result, sum(light.frames))
             nxt["adopt"] += 1
         submit_reads()
 

@@ -352,9 +352,10 @@ def _annotate(problems: list[str], mapping: Mapping) -> list[str]:
 
 
 def _validate_sources(
-    sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None
+    sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None, *, hash: bool = True
 ) -> list[SourceInfo]:
-    """Open every source, let its reader check the mapping, hash it. All problems at once."""
+    """Open every source, let its reader check the mapping, hash it (unless not ``hash``: a
+    cluster ingest hashes on the workers, see :func:`_hashed`). All problems at once."""
     source_problems: list[str] = []
     mapping_problems: list[str] = []
     infos: list[SourceInfo] = []
@@ -388,7 +389,7 @@ def _validate_sources(
             continue
         finally:
             reader.close()
-        sha, size = _sha256(p)
+        sha, size = _sha256(p) if hash else ("", 0)
         infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
@@ -585,7 +586,7 @@ def ingest_with_summary(
         )
     if exists:
         _check_append_target(out_p, m, features)
-    infos = _validate_sources(paths, m, msg_dir)
+    infos = _validate_sources(paths, m, msg_dir, hash=cluster is None)
 
     task = m.task_for(paths[0])
     gaitdata_meta: dict[str, Any] = {
@@ -672,7 +673,10 @@ def _ingest_on_cluster(
     jobs = [dc.FileJob(i, i.path, str(Path(i.path).resolve())) for i in infos]
     why_empty: list[str] = []
 
+    done: list[SourceInfo] = []
+
     def on_file(info: SourceInfo, res: FileResult, frames: int) -> None:
+        done.append(info)
         why_empty.extend(_account(summary, info, res, frames))
         bar.update(1)
         bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
@@ -692,12 +696,18 @@ def _ingest_on_cluster(
             write_episodes=functools.partial(write_file_episodes, mapping=mapping, task=task),
             on_file=on_file,
             on_bad=on_bad if skip_bad else None,
+            finish_info=_hashed,
         )
+    writer.set_meta("sources", [i.to_dict() for i in done])  # hashed on the workers
     if summary.skipped:
-        kept = {s["path"] for s in summary.skipped}
-        writer.set_meta("sources", [i.to_dict() for i in infos if i.path not in kept])
         writer.set_meta("skipped", summary.skipped)
     return why_empty
+
+
+def _hashed(info: SourceInfo, path: str) -> SourceInfo:
+    """``info`` with the sha256 and size of the source at ``path`` (on a cluster worker)."""
+    sha, size = _sha256(Path(path))
+    return SourceInfo(path=info.path, format=info.format, sha256=sha, size_bytes=size)
 
 
 def _account(

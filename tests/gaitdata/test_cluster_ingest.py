@@ -281,7 +281,7 @@ stiffness = { topic = "/impedance", field = "data[0]", interp = "hold" }
 
 
 def test_cli_ingest_on_the_cluster_and_its_errors(
-    tmp_path: Path, bags: list[Path], local: Path, external: DaskProcs,
+    tmp_path: Path, bags: list[Path], external: DaskProcs,
     run_gait: Callable[..., tuple[int, str, str]],
 ) -> None:
     m = tmp_path / "m.toml"
@@ -291,11 +291,12 @@ def test_cli_ingest_on_the_cluster_and_its_errors(
     assert status == 0, err
     summary = json.loads(out)
     assert summary["episodes"] == len(bags) and summary["skipped"] == []
-    assert_same_dataset(local, tmp_path / "o")
+    assert run_gait("ingest", *bags, "--mapping", m, "--out", tmp_path / "ref")[0] == 0
+    assert_same_dataset(tmp_path / "ref", tmp_path / "o")
     status, _, err = run_gait("ingest", bags[0], "--mapping", m, "--out", tmp_path / "p",
                               "--cluster", "local:x")
     assert status == 2 and len(err.strip().splitlines()) == 1 and "local:N" in err
     status, _, err = run_gait("ingest", bags[0], "--mapping", m, "--out", tmp_path / "p",
                               "--skip-bad")
     assert status == 2 and "goes with cluster" in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.toml", "o"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.toml", "o", "ref"]
