@@ -5,8 +5,8 @@ machine) or any running scheduler by address. The division of work::
 
     coordinator (this process)                    workers
     ───────────────────────────                   ─────────────────────────────────────────────
-    validate mapping + sources, open the          read + align file k            (read task)
-      DatasetWriter's staging folder        ──>   describe it: episodes, frames  (small, sent back)
+    validate mapping + sources (open, check;      read + align file k, hash it   (read task)
+      no hashing), open the staging folder  ──>   describe it: episodes, frames  (small, sent back)
     probe: every worker sees the staging          ...the aligned arrays stay on the worker
       folder and the sources (shared FS)
     in input order, per file: assign the    ──>   write its episodes as ONE data file
@@ -23,10 +23,12 @@ on the cluster at any time. Workers and the coordinator must share the output fo
 (same absolute path) and see the sources at the same paths; :func:`check_shared_folder` proves it
 before any data is read (a probe file each way).
 
-Faults: a worker that dies is replaced by the scheduler and its tasks run again elsewhere (dask
-recomputes a lost in-memory result from its inputs; a part is written under a temporary name and
-renamed onto its final path, so a rerun replaces, never corrupts). A bad input file fails the
-ingest with its own error lines (or, with ``skip_bad``, is left out and listed); any failure or
+Faults: the tasks of a worker that dies run again on the others (dask recomputes a lost in-memory
+result from its inputs; a nanny, where there is one, restarts the worker; a part is written under
+a temporary name and renamed onto its final path, so a rerun replaces, never corrupts). A file
+that fails to read on a worker (damaged data) fails the ingest with its own error lines (or, with
+``skip_bad``, is left out and listed; problems the coordinator's up-front pass finds — missing
+files, a mapping that does not fit — always fail it, all at once); any failure or
 Ctrl-C cancels the outstanding tasks, waits until no worker is still writing into the staging
 folder, and the writer removes it: nothing is left.
 

@@ -53,8 +53,9 @@ LocalCluster of N worker processes here, tcp://HOST:PORT uses a running `dask sc
 read, align and write each file's episodes straight into the dataset being built, so the --out
 folder must be on a file system every worker mounts at the same path, and the sources must be at
 the same paths there (checked before any data is read). The dataset equals a local ingest's
-(one data file per source instead of ~100 MB files). --skip-bad leaves a bad file out and lists
-it instead of failing the ingest.
+(one data file per source instead of ~100 MB files). --skip-bad leaves out (and lists) a file
+that fails to read on a worker instead of failing the ingest; missing files and a mapping that
+does not fit a file are still reported, all at once, before anything runs.
 
 exit status: 0 written, 2 bad input (one line per problem; nothing written), 130 interrupted
 (Ctrl-C: the cluster's tasks are cancelled, nothing is written)
