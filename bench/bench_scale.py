@@ -12,12 +12,13 @@ side, each in a fresh interpreter (so peak RSS is per measurement):
 * ``dask-2``: the same with 2 worker processes (one thread each).
 
 Each mode runs ``--rounds`` times, the modes interleaved (the machine is shared: medians over
-rounds, every round printed). Per run: wall time of the ingest (cluster start-up and worker
-imports reported apart), files/s, messages/s, peak RSS of the coordinator and of each worker
-(VmHWM), and the coordinator's state per episode (bytes of the episodes-table row + per-episode
-stats it holds, measured on the result). Then the ratios dask-2 / dask-1 and dask-2 / local, and
-a memory probe: peak RSS of reading + aligning one bag of ``--probe-s`` seconds and of twice
-that, for the per-worker memory of one-hour bags
+rounds, every round printed). Per run: wall time of the ingest (cluster start-up, and a first
+small ingest that warms the workers' imports as on a long-running cluster, reported apart),
+files/s, messages/s, peak RSS (VmHWM) and CPU time of the coordinator and of each worker, and the
+coordinator's state per episode (bytes of the episodes-table row + per-episode stats it holds,
+measured on the result). Then the ratios dask-2 / dask-1 and dask-2 / local, and a memory probe:
+peak RSS of reading + aligning one bag of ``--probe-s`` seconds and of twice that, for the
+per-worker memory of one-hour bags
 (bench/capacity_plan.md uses these numbers).
 
 Usage: ``python bench/bench_scale.py [--bags 32] [--seconds 15] [--probe-s 60] [--json FILE]``.
@@ -58,11 +59,6 @@ def _vm_hwm_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def _warm_up() -> None:
-    import gaitdata.pipeline
-    import gaitdata.sources.ros  # noqa: F401
-
-
 def _coordinator_bytes_per_episode(out: Path) -> float:
     """What the coordinator holds per episode: its episodes-table row (bounds, stats lists) and
     metadata, pickled (the live objects are of the same order)."""
@@ -84,23 +80,44 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     if mode.startswith("dask-"):
         from gaitdata.cluster import connect
 
+        n = int(mode.split("-")[1])
         t0 = time.perf_counter()
-        with connect(f"local:{int(mode.split('-')[1])}") as session:
-            session.client.run(_warm_up)  # imports on every worker, as a long-running cluster
+        with connect(f"local:{n}") as session:
             res["startup_s"] = time.perf_counter() - t0
+            # a long-running cluster's workers have imported the readers and writers: warm them
+            # with a first small ingest (timed apart) before the measured one
+            t0 = time.perf_counter()
+            ingest(paths[: 2 * n], mapping=MAPPING, out=out.with_name(out.name + "_warm"),
+                   progress=False, cluster=session.client)
+            res["warm_up_s"] = time.perf_counter() - t0
+            shutil.rmtree(out.with_name(out.name + "_warm"))
+            w0 = session.client.run(time.process_time)
+            c0 = time.process_time()
             t1 = time.perf_counter()
             ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client)
             res["seconds"] = time.perf_counter() - t1
+            res["coordinator_cpu_s"] = time.process_time() - c0
+            w1 = session.client.run(time.process_time)
+            res["worker_cpu_s"] = sorted(w1[k] - w0[k] for k in w0)
             res["worker_rss_mb"] = sorted(session.client.run(_vm_hwm_mb).values())
     else:
         import resource
 
+        workers = 2 if mode == "pool-2" else 1
+        t0 = time.perf_counter()  # the same warm-up (a pool starts its processes per ingest)
+        ingest(paths[:2], mapping=MAPPING, out=out.with_name(out.name + "_warm"), progress=False,
+               workers=workers)
+        res["warm_up_s"] = time.perf_counter() - t0
+        shutil.rmtree(out.with_name(out.name + "_warm"))
+        c0 = time.process_time()
         t1 = time.perf_counter()
-        ds = ingest(paths, mapping=MAPPING, out=out, progress=False,
-                    workers=2 if mode == "pool-2" else 1)
+        ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers)
         res["seconds"] = time.perf_counter() - t1
+        res["coordinator_cpu_s"] = time.process_time() - c0
         if mode == "pool-2":  # the largest pool child (the pool has exited)
-            res["worker_rss_mb"] = [resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024]
+            kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+            res["worker_rss_mb"] = [kids.ru_maxrss / 1024]
+            res["worker_cpu_s"] = [kids.ru_utime + kids.ru_stime]  # all children, both pools
     res["episodes"] = ds.num_episodes
     res["frames"] = ds.num_frames
     res["coordinator_rss_mb"] = _vm_hwm_mb()
@@ -184,11 +201,14 @@ def main(argv: list[str] | None = None) -> int:
                 r["messages_per_s"] = args.bags * msgs / r["seconds"]
                 rounds[mode].append(r)
                 workers = ", ".join(f"{v:.0f}" for v in r.get("worker_rss_mb", [])) or "-"
-                start = f" (start-up {r['startup_s']:.1f} s)" if "startup_s" in r else ""
+                start = (f" (start-up {r['startup_s']:.1f} s, warm-up {r['warm_up_s']:.1f} s)"
+                         if "startup_s" in r else f" (warm-up {r['warm_up_s']:.1f} s)")
+                cpu = ", ".join(f"{v:.1f}" for v in r.get("worker_cpu_s", [])) or "-"
                 print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
                       f"files/s, {r['messages_per_s'] / 1e3:6.1f} k msg/s; peak RSS coordinator "
                       f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
-                      f"{r['coordinator_bytes_per_episode']:.0f} B/episode")
+                      f"{r['coordinator_bytes_per_episode']:.0f} B/episode; CPU coordinator "
+                      f"{r['coordinator_cpu_s']:.1f} s, workers [{cpu}] s")
         runs = {m: {**min(rs, key=lambda r: abs(r["seconds"] - statistics.median(
             x["seconds"] for x in rs))), "seconds_all": [r["seconds"] for r in rs]}
             for m, rs in rounds.items()}

@@ -137,7 +137,7 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=":0",
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,  # no shutdown noise on the terminal
                 )
             client = distributed.Client(owned_cluster)
         else:

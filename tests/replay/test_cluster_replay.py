@@ -121,3 +121,14 @@ def test_chunks_cover_every_episode_once_and_keep_repeats_together(
     assert len(chunks) <= max(1, n) and all(c == sorted(c) for c in chunks)
     owner = {subjects[e]: i for i, c in enumerate(chunks) for e in c}
     assert all(owner[subjects[e]] == i for i, c in enumerate(chunks) for e in c)
+
+
+def test_cli_replay_cluster_errors_are_one_line_each(
+    tmp_path: Path, run_gait: Any
+) -> None:
+    art = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()).fit(_knee_tuples())
+    path = Path(art.save(tmp_path / "pi"))
+    status, _, err = run_gait("replay", path, "--cluster", "local:zero")
+    assert status == 2 and err.count("\n") == 1 and "local:N" in err
+    status, _, err = run_gait("replay", path, "--dataset", tmp_path, "--cluster", "local:2")
+    assert status == 2 and "does not go with --dataset" in err
