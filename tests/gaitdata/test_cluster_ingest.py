@@ -300,3 +300,16 @@ def test_cli_ingest_on_the_cluster_and_its_errors(
                               "--skip-bad")
     assert status == 2 and "goes with cluster" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.toml", "o", "ref"]
+
+
+def test_append_on_the_cluster_equals_a_local_append(
+    tmp_path: Path, bags: list[Path], external: DaskProcs
+) -> None:
+    for name, cluster in (("loc", None), ("ext", external.address)):
+        ingest(bags[:2], mapping=MAPPING, out=tmp_path / name, progress=False)
+        ingest(bags[2:], mapping=MAPPING, out=tmp_path / name, progress=False, append=True,
+               cluster=cluster)
+    assert_same_dataset(tmp_path / "loc", tmp_path / "ext")
+    # the appended episodes went to new data files after the existing one, one per source
+    files = sorted(p.name for p in (tmp_path / "ext" / "data" / "chunk-000").iterdir())
+    assert files == ["file-000.parquet", "file-001.parquet", "file-002.parquet"]
