@@ -352,9 +352,9 @@ def _annotate(problems: list[str], mapping: Mapping) -> list[str]:
 
 
 def _validate_sources(
-    sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None, *, hash: bool = True
+    sources: Sequence[Path], mapping: Mapping, msg_dir: PathLike | None, *, sha256: bool = True
 ) -> list[SourceInfo]:
-    """Open every source, let its reader check the mapping, hash it (unless not ``hash``: a
+    """Open every source, let its reader check the mapping, hash it (unless not ``sha256``: a
     cluster ingest hashes on the workers, see :func:`_hashed`). All problems at once."""
     source_problems: list[str] = []
     mapping_problems: list[str] = []
@@ -389,7 +389,7 @@ def _validate_sources(
             continue
         finally:
             reader.close()
-        sha, size = _sha256(p) if hash else ("", 0)
+        sha, size = _sha256(p) if sha256 else ("", 0)
         infos.append(SourceInfo(path=str(p), format=fmt, sha256=sha, size_bytes=size))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
@@ -586,7 +586,7 @@ def ingest_with_summary(
         )
     if exists:
         _check_append_target(out_p, m, features)
-    infos = _validate_sources(paths, m, msg_dir, hash=cluster is None)
+    infos = _validate_sources(paths, m, msg_dir, sha256=cluster is None)
 
     task = m.task_for(paths[0])
     gaitdata_meta: dict[str, Any] = {
