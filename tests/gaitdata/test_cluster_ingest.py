@@ -313,3 +313,24 @@ def test_append_on_the_cluster_equals_a_local_append(
     # the appended episodes went to new data files after the existing one, one per source
     files = sorted(p.name for p in (tmp_path / "ext" / "data" / "chunk-000").iterdir())
     assert files == ["file-000.parquet", "file-001.parquet", "file-002.parquet"]
+
+
+@pytest.mark.slow
+def test_cluster_written_dataset_loads_in_the_real_lerobot(
+    tmp_path: Path, bags: list[Path], external: DaskProcs
+) -> None:
+    """One data file per source (and a cluster append after a local ingest): lerobot 0.4.4 loads
+    both with zero mismatches (tests/compat/lerobot_compat.py, cached env)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "lerobot_compat", Path(__file__).resolve().parents[1] / "compat" / "lerobot_compat.py"
+    )
+    assert spec is not None and spec.loader is not None
+    compat = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compat)
+    ingest(bags, mapping=MAPPING, out=tmp_path / "a", progress=False, cluster=external.address)
+    ingest(bags[:1], mapping=MAPPING, out=tmp_path / "b", progress=False)
+    ingest(bags[1:], mapping=MAPPING, out=tmp_path / "b", progress=False, append=True,
+           cluster=external.address)
+    assert compat.check_with_real_lerobot([tmp_path / "a", tmp_path / "b"]) == []
