@@ -42,7 +42,9 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
@@ -116,6 +118,20 @@ def _distributed() -> Any:
 
 
 @contextlib.contextmanager
+def _no_sigint() -> Iterator[None]:
+    """Start processes that ignore SIGINT (inherited): Ctrl-C at a terminal reaches the whole
+    process group, but only the coordinator should act on it (cancel, clean up, close)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
 def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSession]:
     """A session on ``cluster``: a spec string (:func:`parse_cluster`) or a ``distributed.Client``
     (used as is, not closed). Prints the dashboard address to stderr when ``announce`` and the
@@ -131,7 +147,7 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
 
             # no statistical profiler sampling the reading thread every 10 ms (we have no use
             # for it without a dashboard, and it costs CPU on small machines)
-            with dask.config.set({"distributed.worker.profile.enabled": False}):
+            with dask.config.set({"distributed.worker.profile.enabled": False}), _no_sigint():
                 owned_cluster = distributed.LocalCluster(
                     n_workers=int(arg),
                     threads_per_worker=1,
