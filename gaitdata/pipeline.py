@@ -41,7 +41,7 @@ from gaitdata.sources import open_reader, reader_module
 from gaitdata.util import to_jsonable
 
 if TYPE_CHECKING:
-    from gaitdata.lerobot import Dataset, Feature
+    from gaitdata.lerobot import Dataset, DatasetWriter, Feature
 
 __all__ = [
     "FileResult",
@@ -52,6 +52,7 @@ __all__ = [
     "load_mapping",
     "process_file",
     "read_recording",
+    "write_file_episodes",
 ]
 
 PathLike = str | Path
@@ -105,6 +106,8 @@ class IngestSummary:
     elapsed_s: float = 0.0
     #: with ``profile=True``: seconds and entries per phase (:mod:`gaitdata.profiling`)
     profile: dict[str, dict[str, float]] | None = None
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+    """Bad-input files left out (``skip_bad``): ``{"path", "error": [lines]}``."""
 
     def to_dict(self) -> dict[str, Any]:
         extra = {"profile": self.profile} if self.profile is not None else {}
@@ -119,6 +122,7 @@ class IngestSummary:
             "files": self.files,
             "dropped": self.dropped,
             "warnings": self.warnings,
+            "skipped": self.skipped,
             "elapsed_s": self.elapsed_s,
         }
 
@@ -144,6 +148,9 @@ class IngestSummary:
                 out.append(f"  {d['file']}: {d['duration_s']:.3f} s: {d['reason']}")
             if len(self.dropped) > max_items:
                 out.append(f"  ... and {len(self.dropped) - max_items} more (all in --json)")
+        if self.skipped:
+            out.append(f"skipped (bad input): {len(self.skipped)} file(s)")
+            out.extend(f"  {s['path']}: {s['error'][0]}" for s in self.skipped[:max_items])
         if self.warnings:
             out.append(f"warnings: {len(self.warnings)}")
             out.extend(f"  {w}" for w in self.warnings[:max_items])
@@ -561,6 +568,18 @@ def _episode_metadata(
     return meta
 
 
+def write_file_episodes(
+    writer: DatasetWriter, res: FileResult, info: SourceInfo, *, mapping: Mapping, task: str
+) -> int:
+    """Write one source's episodes into ``writer`` — the dataset's own, or (cluster ingest) a
+    worker's part writer of one data file in the staging folder. Returns the frames written."""
+    frames = 0
+    for ep in res.episodes:
+        writer.add_episode(ep.data, task=task, metadata=_episode_metadata(res, ep, info, mapping))
+        frames += ep.n_frames
+    return frames
+
+
 # ---------------------------------------------------------------------- the entry points
 def ingest_with_summary(
     sources: Sequence[PathLike] | PathLike,
@@ -573,6 +592,8 @@ def ingest_with_summary(
     salvage: bool = False,
     progress: bool = True,
     profile: bool = False,
+    cluster: str | Any | None = None,
+    skip_bad: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
 
@@ -582,6 +603,10 @@ def ingest_with_summary(
     keep every complete chunk / committed row of a damaged file (what was lost is in the
     warnings). ``profile``: time the phases (open, hash, read raw bytes, decode, sort, align,
     write, finalise) into ``summary.profile`` (:mod:`gaitdata.profiling`; this process only).
+    ``cluster``: ``"local:N"``, ``"tcp://HOST:PORT"`` or a ``distributed.Client``:
+    read, align and write the files on that dask cluster (:mod:`gaitdata.cluster`; workers need
+    the output folder on a shared file system; ``workers`` is then unused). ``skip_bad`` (with
+    ``cluster``): leave a bad-input file out and list it in ``summary.skipped`` instead of failing.
 
     Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
     problem; nothing is written then, and an existing dataset is never damaged.
@@ -589,6 +614,7 @@ def ingest_with_summary(
     kwargs: dict[str, Any] = {
         "mapping": mapping, "out": out, "append": append, "msg_dir": msg_dir,
         "workers": workers, "salvage": salvage, "progress": progress,
+        "cluster": cluster, "skip_bad": skip_bad,
     }
     if not profile:
         return _ingest(sources, **kwargs)
@@ -608,6 +634,8 @@ def _ingest(
     workers: int,
     salvage: bool,
     progress: bool,
+    cluster: str | Any | None,
+    skip_bad: bool,
 ) -> tuple[Dataset, IngestSummary]:
     t_start = time.perf_counter()
     _warm_up_imports()
@@ -618,6 +646,12 @@ def _ingest(
         raise ConfigError("no source recordings given; pass one or more files or bag folders")
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers: {workers!r} is not a positive integer")
+    if skip_bad and cluster is None:
+        raise ConfigError("skip_bad (--skip-bad) goes with cluster (--cluster)")
+    if isinstance(cluster, str):
+        from gaitdata.cluster import parse_cluster
+
+        parse_cluster(cluster)
     m = load_mapping(mapping)
     out_p = Path(out)
     exists = out_p.exists()
@@ -641,7 +675,8 @@ def _ingest(
     with phase("validate sources"):
         unhashed = _validate_sources(paths, m, msg_dir)
     stop_hashing = threading.Event()
-    hashing = _hash_sources(unhashed, stop_hashing)
+    # a cluster ingest hashes each file on the worker that reads it (gaitdata.cluster)
+    hashing = _hash_sources(unhashed, stop_hashing) if cluster is None else None
 
     task = m.task_for(paths[0])
     summary = IngestSummary(out=str(out_p), appended=exists)
@@ -658,10 +693,13 @@ def _ingest(
     try:
         # the first file is read and aligned while the sources are hashed; the writer (whose
         # provenance lists every source's sha256) starts once both are done
-        results = _results(unhashed, m, msg_dir, salvage, workers)
-        first = next(results)
-        with phase("hash sources (wait)"):
-            infos = hashing.result()
+        if hashing is not None:
+            results = _results(unhashed, m, msg_dir, salvage, workers)
+            first = next(results)
+            with phase("hash sources (wait)"):
+                infos = hashing.result()
+        else:
+            infos = unhashed
         from gaitdata.lerobot import DatasetWriter
 
         gaitdata_meta: dict[str, Any] = {
@@ -679,19 +717,20 @@ def _ingest(
         ) as writer:
             summary.warnings.extend(getattr(writer, "stale_removed", []))
             why_empty: list[str] = []  # per file without episodes: why
-            every = itertools.chain([first], results)
-            for info, res in zip(infos, every, strict=True):
-                frames = 0
-                with phase("write episodes"):
-                    for ep in res.episodes:
-                        writer.add_episode(
-                            ep.data, task=task, metadata=_episode_metadata(res, ep, info, m)
-                        )
-                        frames += ep.n_frames
-                why_empty.extend(_account(summary, info, res, frames))
-                bar.update(1)
-                bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
-                res.episodes.clear()  # free the arrays before the next file arrives
+            if hashing is None:
+                why_empty = _ingest_on_cluster(
+                    cluster, writer, infos, m, task, summary, bar, msg_dir, salvage, skip_bad,
+                    announce=progress,
+                )
+            else:
+                every = itertools.chain([first], results)
+                for info, res in zip(infos, every, strict=True):
+                    with phase("write episodes"):
+                        frames = write_file_episodes(writer, res, info, mapping=m, task=task)
+                    why_empty.extend(_account(summary, info, res, frames))
+                    bar.update(1)
+                    bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+                    res.episodes.clear()  # free the arrays before the next file arrives
             if summary.episodes == 0:
                 raise SourceError(
                     [
@@ -717,6 +756,67 @@ def _ingest(
     summary.total_frames = int(ds.num_frames)
     summary.elapsed_s = time.perf_counter() - t_start
     return ds, summary
+
+
+def _ingest_on_cluster(
+    cluster: str | Any,
+    writer: DatasetWriter,
+    infos: Sequence[SourceInfo],
+    mapping: Mapping,
+    task: str,
+    summary: IngestSummary,
+    bar: Any,
+    msg_dir: PathLike | None,
+    salvage: bool,
+    skip_bad: bool,
+    *,
+    announce: bool,
+) -> list[str]:
+    """The per-file loop on a dask cluster (:mod:`gaitdata.cluster`); returns why files gave no
+    episodes, as the local loop."""
+    import functools
+
+    from gaitdata import cluster as dc
+
+    md = str(Path(msg_dir).resolve()) if msg_dir is not None else None
+    jobs = [dc.FileJob(i, i.path, str(Path(i.path).resolve())) for i in infos]
+    why_empty: list[str] = []
+
+    done: list[SourceInfo] = []
+
+    def on_file(info: SourceInfo, res: FileResult, frames: int) -> None:
+        done.append(info)
+        why_empty.extend(_account(summary, info, res, frames))
+        bar.update(1)
+        bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+
+    def on_bad(info: SourceInfo, err: GaitDataError) -> None:
+        summary.skipped.append({"path": info.path, "error": list(err.problems)})
+        bar.update(1)
+
+    with dc.connect(cluster, announce=announce) as session:
+        dc.check_shared_folder(session, writer.staging, [j.path for j in jobs])
+        dc.ingest_files(
+            session,
+            writer,
+            jobs,
+            task=task,
+            process=functools.partial(process_file, mapping=mapping, msg_dir=md, salvage=salvage),
+            write_episodes=functools.partial(write_file_episodes, mapping=mapping, task=task),
+            on_file=on_file,
+            on_bad=on_bad if skip_bad else None,
+            finish_info=_hashed,
+        )
+    writer.set_meta("sources", [i.to_dict() for i in done])  # hashed on the workers
+    if summary.skipped:
+        writer.set_meta("skipped", summary.skipped)
+    return why_empty
+
+
+def _hashed(info: SourceInfo, path: str) -> SourceInfo:
+    """``info`` with the sha256 and size of the source at ``path`` (on a cluster worker)."""
+    sha, size = _sha256(Path(path))
+    return SourceInfo(path=info.path, format=info.format, sha256=sha, size_bytes=size)
 
 
 def _account(
@@ -761,6 +861,8 @@ def ingest(
     salvage: bool = False,
     progress: bool = True,
     profile: bool = False,
+    cluster: str | Any | None = None,
+    skip_bad: bool = False,
 ) -> Dataset:
     """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
 
@@ -776,6 +878,8 @@ def ingest(
         salvage=salvage,
         progress=progress,
         profile=profile,
+        cluster=cluster,
+        skip_bad=skip_bad,
     )
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]
