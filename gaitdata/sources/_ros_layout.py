@@ -98,6 +98,30 @@ def _basesize(t: str) -> int:
     return _SIZE[t] if t != "string" else 4
 
 
+def field_align(ts: Any, desc: Any) -> int:
+    """The CDR alignment of a field with rosbags' type descriptor ``desc`` (its first scalar's
+    size; 4 for strings and sequence lengths)."""
+    if desc[0] == Nodetype.BASE:
+        return _basesize(desc[1][0])
+    if desc[0] == Nodetype.NAME:
+        return field_align(ts, ts.get_msgdef(desc[1]).fields[0][1])
+    if desc[0] == Nodetype.ARRAY:
+        return field_align(ts, desc[1][0])
+    return 4
+
+
+def field_align_after(ts: Any, desc: Any) -> int:
+    """The alignment the stream is left at after a field (its last scalar's size; 1 after a
+    string), as rosbags' deserialiser tracks it."""
+    if desc[0] == Nodetype.BASE:
+        return 1 if desc[1][0] == "string" else _SIZE[desc[1][0]]
+    if desc[0] == Nodetype.NAME:
+        return field_align_after(ts, ts.get_msgdef(desc[1]).fields[-1][1])
+    if desc[0] == Nodetype.ARRAY:
+        return field_align_after(ts, desc[1][0])
+    return min(4, field_align_after(ts, desc[1][0]))
+
+
 class _Walker:
     """One pass over one raw message, mirroring rosbags' deserialiser control flow exactly."""
 
@@ -110,22 +134,10 @@ class _Walker:
 
     # -- alignment helpers, as rosbags.serde.utils.align / align_after (CDR only) --
     def align(self, desc: Any) -> int:
-        if desc[0] == Nodetype.BASE:
-            return _basesize(desc[1][0])
-        if desc[0] == Nodetype.NAME:
-            return self.align(self.ts.get_msgdef(desc[1]).fields[0][1])
-        if desc[0] == Nodetype.ARRAY:
-            return self.align(desc[1][0])
-        return 4
+        return field_align(self.ts, desc)
 
     def align_after(self, desc: Any) -> int:
-        if desc[0] == Nodetype.BASE:
-            return 1 if desc[1][0] == "string" else _SIZE[desc[1][0]]
-        if desc[0] == Nodetype.NAME:
-            return self.align_after(self.ts.get_msgdef(desc[1]).fields[-1][1])
-        if desc[0] == Nodetype.ARRAY:
-            return self.align_after(desc[1][0])
-        return min(4, self.align_after(desc[1][0]))
+        return field_align_after(self.ts, desc)
 
     def _pad(self, pos: int, a: int) -> int:
         return (pos + a - 1) & -a if self.cdr else pos

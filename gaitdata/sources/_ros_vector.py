@@ -36,7 +36,7 @@ from rosbags.interfaces import Nodetype
 
 from gaitdata.recording import FieldRef
 from gaitdata.sources._ros_frames import RawFrames, gather
-from gaitdata.sources._ros_layout import NUMERIC, parse_path
+from gaitdata.sources._ros_layout import NUMERIC, field_align, field_align_after, parse_path
 
 __all__ = ["LOOP_LIMIT", "MATRIX_MAX_BYTES", "Decoded", "decode_columns", "vector_path"]
 
@@ -148,22 +148,10 @@ class _Walk:
         return (pos + (a - 1)) & -a if self.cdr else pos
 
     def align(self, desc: Any) -> int:
-        if desc[0] == Nodetype.BASE:
-            return _SIZE[desc[1][0]] if desc[1][0] != "string" else 4
-        if desc[0] == Nodetype.NAME:
-            return self.align(self.ts.get_msgdef(desc[1]).fields[0][1])
-        if desc[0] == Nodetype.ARRAY:
-            return self.align(desc[1][0])
-        return 4
+        return field_align(self.ts, desc)
 
     def align_after(self, desc: Any) -> int:
-        if desc[0] == Nodetype.BASE:
-            return 1 if desc[1][0] == "string" else _SIZE[desc[1][0]]
-        if desc[0] == Nodetype.NAME:
-            return self.align_after(self.ts.get_msgdef(desc[1]).fields[-1][1])
-        if desc[0] == Nodetype.ARRAY:
-            return self.align_after(desc[1][0])
-        return min(4, self.align_after(desc[1][0]))
+        return field_align_after(self.ts, desc)
 
     def count(self, pos: Ints, act: Bools) -> Ints:
         """A uint32 length prefix; a count longer than the message makes it unhandled."""
