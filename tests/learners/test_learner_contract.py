@@ -15,32 +15,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from knee_tuples import knee_tuples
 
 import learners
 from gaitdata.errors import ConfigError, GaitDataError, NotFittedError, PolicyFormatError
 from gaitdata.knee import ACTION_NAMES, PHASES, action_bounds
-
-
-def _knee(seed: int = 0) -> Any:
-    from gaitdata.knee import IMPEDANCE_PARAMS, STATE_NAMES
-    from gaitdata.tuples import TupleSet
-
-    rng = np.random.default_rng(seed)
-    n = 24
-    xs, us, xns, ph = [], [], [], []
-    for phase in PHASES:
-        b = action_bounds(phase)
-        x = np.column_stack([rng.uniform(-0.1, 0.1, n), rng.uniform(-0.04, 0.04, n)])
-        u = rng.uniform(b[:, 0], b[:, 1], (n, 3))
-        xn = 0.7 * x + u @ np.array([[0.002, 0.0, 0.9], [0.0, 1.5, 0.05]]).T
-        xs.append(x)
-        us.append(u)
-        xns.append(xn + 1e-3 * rng.normal(size=x.shape))
-        ph += [phase] * n
-    return TupleSet(
-        x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
-        state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS), phase=np.asarray(ph),
-    )
 
 
 def _arrays(seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -171,7 +150,7 @@ CASES: dict[str, Case] = {
     ),
     "PhasedPolicy": Case(
         make=lambda: learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()),
-        data=_knee,
+        data=knee_tuples,
         states=lambda: np.random.default_rng(6).uniform(-0.05, 0.05, (5, 8)),
         out_dim=12,
         bad_configs=[
@@ -331,7 +310,7 @@ def test_save_refuses_to_overwrite_a_foreign_directory(case: Case, tmp_path: Pat
 
 
 def test_phased_knee_policy_matches_the_replay_contract() -> None:
-    pol = learners.PhasedPolicy().fit(_knee())
+    pol = learners.PhasedPolicy().fit(knee_tuples())
     assert pol.action_names_ == list(ACTION_NAMES)
     assert pol.state_names_[:2] == ["STF.peak_error_rad", "STF.duration_error"]
     x8 = np.random.default_rng(1).uniform(-0.2, 0.2, (50, 8))

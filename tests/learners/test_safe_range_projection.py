@@ -9,34 +9,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from knee_tuples import knee_tuples
 
 import learners
 from gaitdata.errors import ConfigError
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, SAFE_RANGE, STATE_NAMES, action_bounds
-from gaitdata.tuples import TupleSet
+from gaitdata.knee import PHASES, SAFE_RANGE, action_bounds
 from learners import BoxQP
 from learners.qpi import box_qp_rows
 
 SAFE = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
-
-
-def _knee(seed: int = 0) -> TupleSet:
-    rng = np.random.default_rng(seed)
-    n = 24
-    xs, us, xns, ph = [], [], [], []
-    for phase in PHASES:
-        b = action_bounds(phase)
-        x = np.column_stack([rng.uniform(-0.1, 0.1, n), rng.uniform(-0.04, 0.04, n)])
-        u = rng.uniform(b[:, 0], b[:, 1], (n, 3))
-        xn = 0.7 * x + u @ np.array([[0.002, 0.0, 0.9], [0.0, 1.5, 0.05]]).T
-        xs.append(x)
-        us.append(u)
-        xns.append(xn + 1e-3 * rng.normal(size=x.shape))
-        ph += [phase] * n
-    return TupleSet(
-        x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
-        state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS), phase=np.asarray(ph),
-    )
 
 
 @settings(max_examples=30, deadline=None)
@@ -67,7 +48,7 @@ def test_rows_with_their_own_boxes_equal_one_fixed_qp_per_row() -> None:
 
 
 def test_projection_keeps_every_setting_in_the_safe_range_and_is_otherwise_the_policy() -> None:
-    ts = _knee()
+    ts = knee_tuples()
     plain = learners.PhasedPolicy().fit(ts)
     proj = learners.PhasedPolicy(safe_range=SAFE).fit(ts)
     assert proj.uses_settings and not plain.uses_settings
@@ -96,7 +77,7 @@ def test_projection_keeps_every_setting_in_the_safe_range_and_is_otherwise_the_p
 
 
 def test_a_setting_outside_the_range_is_moved_back_by_at_most_one_step() -> None:
-    pol = learners.PhasedPolicy(safe_range=SAFE).fit(_knee())
+    pol = learners.PhasedPolicy(safe_range=SAFE).fit(knee_tuples())
     s = SAFE_RANGE[:, 1] + 10.0  # far above every limit
     u = pol.predict(np.zeros(8), settings=s)
     lo = np.concatenate([action_bounds(p)[:, 0] for p in PHASES])
@@ -104,7 +85,7 @@ def test_a_setting_outside_the_range_is_moved_back_by_at_most_one_step() -> None
 
 
 def test_projection_is_in_the_artifact_config_and_survives_save_load(tmp_path: Path) -> None:
-    pol = learners.PhasedPolicy(safe_range=SAFE).fit(_knee())
+    pol = learners.PhasedPolicy(safe_range=SAFE).fit(knee_tuples())
     out = pol.save(tmp_path / "p")
     import json
 
@@ -119,7 +100,7 @@ def test_projection_is_in_the_artifact_config_and_survives_save_load(tmp_path: P
 
 
 def test_bad_settings_and_boxes_are_refused() -> None:
-    pol = learners.PhasedPolicy(safe_range=SAFE).fit(_knee())
+    pol = learners.PhasedPolicy(safe_range=SAFE).fit(knee_tuples())
     with pytest.raises(ConfigError, match=r"settings must be finite with shape \(12,\)"):
         pol.predict(np.zeros(8), settings=np.zeros(11))
     with pytest.raises(ConfigError, match="settings must be finite"):

@@ -15,32 +15,11 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from knee_tuples import knee_tuples
 
 import learners
-from gaitdata.knee import PHASES, action_bounds
 from replay.simulated import validate
 from replay.sweep import batch_independent, plan_chunks
-
-
-def _knee_tuples(seed: int = 0) -> Any:
-    from gaitdata.knee import IMPEDANCE_PARAMS, STATE_NAMES
-    from gaitdata.tuples import TupleSet
-
-    rng = np.random.default_rng(seed)
-    n = 24
-    xs, us, xns, ph = [], [], [], []
-    for phase in PHASES:
-        b = action_bounds(phase)
-        x = np.column_stack([rng.uniform(-0.1, 0.1, n), rng.uniform(-0.04, 0.04, n)])
-        u = rng.uniform(b[:, 0], b[:, 1], (n, 3))
-        xn = 0.7 * x + u @ np.array([[0.002, 0.0, 0.9], [0.0, 1.5, 0.05]]).T
-        xs.append(x)
-        us.append(u)
-        xns.append(xn + 1e-3 * rng.normal(size=x.shape))
-        ph += [phase] * n
-    return TupleSet(x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
-                    state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS),
-                    phase=np.asarray(ph))
 
 
 class Matmul:
@@ -89,7 +68,7 @@ def _same(a: Any, b: Any) -> None:
 def test_artifact_on_cluster_gives_the_local_report_bit_for_bit(
     tmp_path: Path, client: Any
 ) -> None:
-    art = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()).fit(_knee_tuples())
+    art = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()).fit(knee_tuples())
     path = Path(art.save(tmp_path / "pi"))
     kw: dict[str, Any] = {"episodes": 7, "updates": 3, "hold_updates": 2, "seed": 11,
                           "spread": 1.0}
@@ -126,7 +105,7 @@ def test_chunks_cover_every_episode_once_and_keep_repeats_together(
 def test_cli_replay_cluster_errors_are_one_line_each(
     tmp_path: Path, run_gait: Any
 ) -> None:
-    art = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()).fit(_knee_tuples())
+    art = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration()).fit(knee_tuples())
     path = Path(art.save(tmp_path / "pi"))
     status, _, err = run_gait("replay", path, "--cluster", "local:zero")
     assert status == 2 and err.count("\n") == 1 and "local:N" in err
