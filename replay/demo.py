@@ -27,7 +27,6 @@ replaces those entries, and the demo refuses to overwrite them in a folder witho
 
 from __future__ import annotations
 
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ import numpy as np
 
 from gaitdata.errors import ConfigError
 from gaitdata.problems.knee import RECIPE_TUPLES
+from replay.demo_folder import prepare_demo_folder
 
 __all__ = [
     "DEMO_TUPLES",
@@ -50,7 +50,6 @@ __all__ = [
     "run_demo",
 ]
 
-MARKER = ".gait-demo"
 _ENTRIES = ("recording", "dataset", "tuples.parquet", "policy", "report")
 
 DEMO_TUPLES: dict[str, Any] = dict(RECIPE_TUPLES)
@@ -135,25 +134,6 @@ def recipe_path() -> Path:
     return Path(str(shipped))
 
 
-def _prepare(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"gait demo: --out {out} is a file; give a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    present = [e for e in _ENTRIES if (out / e).exists()]
-    if present and not (out / MARKER).exists():
-        raise ConfigError(
-            f"gait demo: {out} already holds {', '.join(present)} and is not a demo folder (no "
-            f"{MARKER} marker); choose another --out"
-        )
-    for e in present:
-        p = out / e
-        if p.is_dir():
-            shutil.rmtree(p)
-        else:
-            p.unlink()
-    (out / MARKER).write_text("written by `gait demo`; its entries are replaced on the next run\n")
-
-
 def run_demo(
     out_dir: str | Path = "demo-output",
     *,
@@ -179,7 +159,7 @@ def run_demo(
     """
     subjects = list(range(sessions)) if training_subjects is None else list(training_subjects)
     out = Path(out_dir)
-    _prepare(out)
+    prepare_demo_folder(out, _ENTRIES, "gait demo")
     timings: dict[str, float] = {}
     paths: dict[str, Path] = {}
     total = 7

@@ -88,81 +88,49 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'replay.sims' has no attribute {name!r}")
 
 
-def _knee_fsm(config: Any) -> Simulator:
-    from replay.sims.knee import KneeFSMSimulator
+def _lazy(module: str, cls: str) -> Any:
+    """A factory that imports ``module`` (heavy dependencies included) only when first used."""
 
-    return KneeFSMSimulator(config)
+    def factory(config: Any) -> Simulator:
+        built: Simulator = getattr(importlib.import_module(module), cls)(config)
+        return built
+
+    return factory
 
 
-register(
-    "knee-fsm",
-    _knee_fsm,
-    spec=KNEE_FSM,
-    description="powered knee prosthesis, 4-phase FSM impedance control (12 parameters), "
-    "normative thigh motion, per-phase peak/duration errors",
-    paper="offline-policy-iteration-knee-prosthesis.txt",
+# name, module, class, spec, one-line description, paper
+_BUILT_IN: tuple[tuple[str, str, str, Any, str, str], ...] = (
+    (
+        "knee-fsm", "replay.sims.knee", "KneeFSMSimulator", KNEE_FSM,
+        "powered knee prosthesis, 4-phase FSM impedance control (12 parameters), "
+        "normative thigh motion, per-phase peak/duration errors",
+        "offline-policy-iteration-knee-prosthesis.txt",
+    ),
+    (
+        "ankle-aan", "replay.sims.ankle", "AnkleAANSimulator", ANKLE_AAN,
+        "ankle orthosis in swing, assist-as-needed impedance field (width d per stride), "
+        "impaired-dorsiflexion subjects who slack and learn; B, T1-T3, P protocol",
+        "rl-aan-gait-training-adhdp.txt",
+    ),
+    (
+        "hip-lift", "replay.sims.hip_lift.simulator", "HipLiftSimulator", HIP_LIFT,
+        "treadmill walker with foot drop, rope to a hip harness, 2-DoF robot under TDE "
+        "impedance control; one update = one gait cycle, toe clearance per swing",
+        "therapist-taught-gmm-gmr-foot-drop.txt",
+    ),
+    (
+        "force-field", "replay.sims.force_field_sim", "ForceFieldSimulator", FORCE_FIELD,
+        "planar upper-limb robot, radial force field of stiffness lambda (eq. 1), "
+        "Stribeck friction, simulated subjects who learn; EG, TE, J per trial (eq. 6-10)",
+        "bayesian-optimization-aan-upper-limb.txt",
+    ),
+    (
+        "transtibial", "replay.sims.transtibial.simulator", "TranstibialSimulator", TRANSTIBIAL,
+        "MuJoCo planar walker with a powered right-ankle prosthesis (expert body, "
+        "learned ankle torque), original or prosthesis shank/foot, fall gates",
+        "il-vs-rl-transtibial-prosthesis-mujoco.txt",
+    ),
 )
 
-
-def _ankle_aan(config: Any) -> Simulator:
-    from replay.sims.ankle import AnkleAANSimulator
-
-    return AnkleAANSimulator(config)
-
-
-register(
-    "ankle-aan",
-    _ankle_aan,
-    spec=ANKLE_AAN,
-    description="ankle orthosis in swing, assist-as-needed impedance field (width d per stride), "
-    "impaired-dorsiflexion subjects who slack and learn; B, T1-T3, P protocol",
-    paper="rl-aan-gait-training-adhdp.txt",
-)
-
-
-def _hip_lift(config: Any) -> Simulator:
-    from replay.sims.hip_lift.simulator import HipLiftSimulator
-
-    return HipLiftSimulator(config)
-
-
-register(
-    "hip-lift",
-    _hip_lift,
-    spec=HIP_LIFT,
-    description="treadmill walker with foot drop, rope to a hip harness, 2-DoF robot under TDE "
-    "impedance control; one update = one gait cycle, toe clearance per swing",
-    paper="therapist-taught-gmm-gmr-foot-drop.txt",
-)
-
-
-def _force_field(config: Any) -> Simulator:
-    from replay.sims.force_field_sim import ForceFieldSimulator
-
-    return ForceFieldSimulator(config)
-
-
-register(
-    "force-field",
-    _force_field,
-    spec=FORCE_FIELD,
-    description="planar upper-limb robot, radial force field of stiffness lambda (eq. 1), "
-    "Stribeck friction, simulated subjects who learn; EG, TE, J per trial (eq. 6-10)",
-    paper="bayesian-optimization-aan-upper-limb.txt",
-)
-
-
-def _transtibial(config: Any) -> Simulator:
-    from replay.sims.transtibial.simulator import TranstibialSimulator
-
-    return TranstibialSimulator(config)
-
-
-register(
-    "transtibial",
-    _transtibial,
-    spec=TRANSTIBIAL,
-    description="MuJoCo planar walker with a powered right-ankle prosthesis (expert body, "
-    "learned ankle torque), original or prosthesis shank/foot, fall gates",
-    paper="il-vs-rl-transtibial-prosthesis-mujoco.txt",
-)
+for _name, _module, _cls, _spec, _description, _paper in _BUILT_IN:
+    register(_name, _lazy(_module, _cls), spec=_spec, description=_description, paper=_paper)

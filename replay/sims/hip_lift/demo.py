@@ -21,7 +21,6 @@ Also in the report (not in the summary): the imitation with the paper's own imit
 from __future__ import annotations
 
 import dataclasses
-import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,10 +28,10 @@ from pathlib import Path
 from typing import Any
 
 from gaitdata.errors import ConfigError
+from replay.demo_folder import prepare_demo_folder
 
 __all__ = ["HipLiftDemoResult", "hip_lift_demo", "recipe_path", "run_hip_lift_demo"]
 
-MARKER = ".gait-demo"
 _ENTRIES = ("recording", "dataset", "policy", "report")
 
 
@@ -56,22 +55,6 @@ def recipe_path() -> Path:
             "from a gaitdata checkout"
         )
     return repo
-
-
-def _prepare(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"gait demo hip-lift: --out {out} is a file; give a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    present = [e for e in _ENTRIES if (out / e).exists()]
-    if present and not (out / MARKER).exists():
-        raise ConfigError(
-            f"gait demo hip-lift: {out} already holds {', '.join(present)} and is not a demo "
-            f"folder (no {MARKER} marker); choose another --out"
-        )
-    for e in present:
-        p = out / e
-        shutil.rmtree(p) if p.is_dir() else p.unlink()
-    (out / MARKER).write_text("written by `gait demo`; its entries are replaced on the next run\n")
 
 
 def run_hip_lift_demo(
@@ -100,7 +83,7 @@ def run_hip_lift_demo(
     sim = make("hip-lift", dict(sim_options or {}))
     cfg = dataclasses.replace(sim.hl_config, cycles=cycles)  # type: ignore[attr-defined]
     out = Path(out_dir)
-    _prepare(out)
+    prepare_demo_folder(out, _ENTRIES, "gait demo hip-lift")
     timings: dict[str, float] = {}
     paths: dict[str, Path] = {}
 
