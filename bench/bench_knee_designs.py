@@ -4,7 +4,8 @@ Tuples straight from the simulator (no bag: :class:`replay.sims.BehaviourPolicy`
 demo records them, ``--per-subject`` sessions of ``--updates`` updates × 7 cycles per person of
 ``--subjects``), one fit per design, then ``bench_knee_sweep.sweep`` (the training subject 0 and
 unseen ids 100…129, ``--spread 1.0``, 10 + 30 updates) at each seed. Every design keeps the
-paper's Rx = diag(10, 1), the Table I bounds and the safe-range projection; what differs:
+paper's Table I bounds and the safe-range projection (and, but for ``model``, its Rx = diag(10, 1));
+what differs:
 
 - ``paper``: γ = 0.8, Ru = I (the paper's Sec. IV-B);
 - ``augment``: the paper's cost on a per-phase state augmented with the impedance in force,
@@ -16,7 +17,12 @@ paper's Rx = diag(10, 1), the Table I bounds and the safe-range projection; what
   costly);
 - ``swf-ru0.1``: that only in swing flexion (``PhasedPolicy(phase_params=…)``);
 - ``swing-ru0.1-gamma0.95``: SWF and SWE Ru = diag(0.1, 0.1, 1), γ = 0.95;
-- ``duration``: γ = 0.95 and SWF Ru = diag(0.1, 0.1, 1) (:data:`replay.demo.DURATION_POLICY`).
+- ``duration``: γ = 0.95 and SWF Ru = diag(0.1, 0.1, 1) (:data:`replay.demo.DURATION_POLICY`);
+- ``model-paper-cost``: Q̂ from an identified increment model ``x' = x + B u`` per phase
+  (``evaluation="model"``, :mod:`learners._lqmodel`), the paper's cost and γ;
+- ``model``: the same with Rx = diag(10, 10) (:data:`replay.demo.MODEL_POLICY`);
+- ``model-ce``: ``model`` without the parameter-error term (certainty equivalence,
+  ``uncertainty=0``).
 
     PYTHONPATH=. .venv/bin/python bench/bench_knee_designs.py paper duration [--seeds 4242,5151]
         [--subjects 0,1,2,3] [--per-subject 1] [--updates 70] [--data-seed 0] [--json OUT]
@@ -53,7 +59,7 @@ from gaitdata.knee import (
 )
 from gaitdata.tuples import TupleSet
 from learners import PhasedPolicy, QuadraticPolicyIteration
-from replay.demo import DURATION_POLICY
+from replay.demo import DURATION_POLICY, MODEL_POLICY
 from replay.sims.behaviour import BehaviourPolicy, explore_sessions
 from replay.sims.knee_fsm import KneeFSMBatch
 
@@ -73,6 +79,9 @@ DESIGNS: dict[str, dict[str, Any]] = {
         "phase_params": {"SWF": {"Ru": CHEAP}, "SWE": {"Ru": CHEAP}},
     },
     "duration": dict(DURATION_POLICY),
+    "model-paper-cost": {"gamma": 0.8, "evaluation": "model", "model": "increment"},
+    "model": dict(MODEL_POLICY),
+    "model-ce": {**MODEL_POLICY, "uncertainty": 0.0},
 }
 
 
@@ -143,8 +152,8 @@ def fit(design: dict[str, Any], data: tuple[Array, Array, Array, Array]) -> Any:
     if design.get("augment"):
         return AugmentedPolicy(x, u, xn, s, float(design["gamma"]))
     base: dict[str, Any] = {"gamma": float(design["gamma"])}
-    if "Ru" in design:
-        base["Ru"] = design["Ru"]
+    keys = ("Ru", "Rx", "evaluation", "model", "uncertainty")
+    base.update({k: design[k] for k in keys if k in design})
     safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
     return PhasedPolicy(
         base=QuadraticPolicyIteration(**base),

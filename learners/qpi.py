@@ -11,7 +11,7 @@ papers/offline-policy-iteration-knee-prosthesis.txt, Sec. III-B:
 - initial policy: zero (the paper: "a zero output policy is sufficient"); convergence monitored by
   ``‖S⁽ⁱ⁺¹⁾ − S⁽ⁱ⁾‖_F`` (Fig. 2).
 
-Two evaluations (``evaluation=``), both solved as ``min ‖A svec(S) − b‖² s.t. S ⪰ 0``:
+Three evaluations (``evaluation=``); the first two solved as ``min ‖A svec(S) − b‖² s.t. S ⪰ 0``:
 
 - ``"residual"`` — the paper's eq. (15), least squares on the Bellman residual of every tuple:
   ``A = Φ − γΦ'``, ``b = U`` (rows of Φ are φ(μ_n), :mod:`learners._quad`). Exact on noise-free
@@ -20,6 +20,14 @@ Two evaluations (``evaluation=``), both solved as ``min ‖A svec(S) − b‖² 
   instruments: ``Φᵀ(Φ − γΦ') svec(S) = Φᵀ U``, i.e. ``A = Φᵀ(Φ − γΦ')/n``, ``b = ΦᵀU/n``. Consistent
   under noise. When its solution is not PSD, the PSD-constrained minimiser of the same equation's
   residual is taken.
+- ``"model"`` — beyond the paper: identify a linear model of the tuples (``model="linear"``:
+  ``x' = Ax + Bu``; ``"increment"``: ``x' = x + Bu``) by least squares and evaluate every policy on
+  it exactly (Hewer's policy iteration to the discounted Riccati kernel), :mod:`learners._lqmodel`.
+  Same Q̂ = μᵀSμ, same improvement and ``predict``; far fewer numbers estimated from the tuples
+  (dx·du instead of p(p+1)/2 per phase); the expected cost of the model's own parameter error
+  is part of Q̂ (``uncertainty``), so levers the tuples determine poorly are used cautiously.
+  ``solver`` is not used (no SDP); the improvement inside the iteration is unconstrained (the box
+  applies in ``predict``).
 
 Two solvers (``solver=``) for the same programs: ``"exact"`` (numpy: least squares, and when that is
 not PSD a FISTA projection solve, :func:`learners._quad.psd_lstsq`; the improvement by enumerating
@@ -103,13 +111,18 @@ class QuadraticPolicyIteration(Learner):
     identity, as the paper); ``action_bounds`` (du, 2) physical (low, high) per action or None;
     ``max_iter`` iterations of Algorithm 1 (paper 100); ``tol`` stop when
     ``‖S⁽ⁱ⁺¹⁾−S⁽ⁱ⁾‖_F ≤ tol·max(1, ‖S⁽ⁱ⁺¹⁾‖_F)`` (0: always run ``max_iter``); ``solver`` "exact" |
-    "cvxpy"; ``evaluation`` "lstd" | "residual"; ``normalize`` scale samples to [−1, 1].
+    "cvxpy"; ``evaluation`` "lstd" | "residual" | "model"; ``model`` "linear" | "increment" (the
+    identified model's form, used with ``evaluation="model"``); ``uncertainty`` ≥ 0 the weight of
+    that model's parameter error in Q̂ (1: its expected cost under the least-squares error; 0:
+    certainty equivalence); ``normalize`` scale samples to [−1, 1].
 
     Fitted attributes: ``S_`` (p, p) with p = dx + du, normalised coordinates; ``n_iter_``;
     ``history_`` (n_iter_ − 1,) ‖ΔS‖_F per iteration; ``converged_``; ``x_scale_`` (dx,),
     ``u_scale_`` (du,); ``K_`` (du, dx) unconstrained gain (ũ = −K_ x̃); ``ridge_``; ``psd_active_``
     (iterations where S ⪰ 0 was active); ``psd_capped_`` (of those, solves stopped at their step
-    limit: S then approximate); ``state_names_``, ``action_names_``, ``data_hash_``,
+    limit: S then approximate); with ``evaluation="model"`` ``model_A_`` (dx, dx), ``model_B_``
+    (dx, du), ``model_B_se_`` (dx, du) standard errors and ``model_noise_sd_`` (dx,), normalised
+    coordinates (None otherwise); ``state_names_``, ``action_names_``, ``data_hash_``,
     ``n_tuples_``.
     """
 
@@ -121,7 +134,13 @@ class QuadraticPolicyIteration(Learner):
         "max_iter": integer(1, doc="iterations of Algorithm 1"),
         "tol": interval(0.0, np.inf, lo_closed=True, doc="relative ‖ΔS‖_F stopping tolerance"),
         "solver": one_of("exact", "cvxpy"),
-        "evaluation": one_of("lstd", "residual"),
+        "evaluation": one_of("lstd", "residual", "model"),
+        "model": one_of("linear", "increment", doc="identified model (evaluation='model')"),
+        "uncertainty": interval(
+            0.0, np.inf, lo_closed=True,
+            doc="weight of the model's parameter error in Q̂ (evaluation='model'; 0: certainty "
+            "equivalence)",
+        ),
         "normalize": boolean(),
     }
     cli_name: ClassVar[str | None] = "pi"
@@ -142,6 +161,8 @@ class QuadraticPolicyIteration(Learner):
     tol: float
     solver: str
     evaluation: str
+    model: str
+    uncertainty: float
     normalize: bool
 
     def __init__(
@@ -155,11 +176,14 @@ class QuadraticPolicyIteration(Learner):
         tol: float = 1e-10,
         solver: str = "exact",
         evaluation: str = "lstd",
+        model: str = "linear",
+        uncertainty: float = 1.0,
         normalize: bool = True,
     ) -> None:
         self._set_params(
             gamma=gamma, Rx=Rx, Ru=Ru, action_bounds=action_bounds, max_iter=max_iter, tol=tol,
-            solver=solver, evaluation=evaluation, normalize=normalize,
+            solver=solver, evaluation=evaluation, model=model, uncertainty=uncertainty,
+            normalize=normalize,
         )
 
     # ------------------------------------------------------------------ fitting
@@ -178,38 +202,18 @@ class QuadraticPolicyIteration(Learner):
         xt, ut, xnt, xs, us = self._normalised(ts)
         lo, hi = bounds[:, 0] / us, bounds[:, 1] / us
         n = len(ts)
-        # eq. (7) on the normalised samples
-        cost = np.einsum("ni,ij,nj->n", xt, rx, xt) + np.einsum("ni,ij,nj->n", ut, ru, ut)
-        phi = quad_features(np.hstack([xt, ut]))
-        p = dx + du
-
-        evaluate, improve = self._solvers(n, p, lo, hi)
-        u_next = np.broadcast_to(np.clip(0.0, lo, hi), (n, du)).copy()  # π⁽¹⁾ = 0
-        history: list[float] = []
-        s_prev: Array | None = None
-        psd_active = psd_capped = 0
-        converged = False
-        s = np.zeros((p, p))
-        ridge = 0.0
-        it = 0
-        for it in range(1, self.max_iter + 1):  # noqa: B007 - the count is kept
-            phi_next = quad_features(np.hstack([xnt, u_next]))
-            if self.evaluation == "residual":  # eq. (15)
-                a, b = (phi - self.gamma * phi_next) / np.sqrt(n), cost / np.sqrt(n)
-            else:  # LSTD-Q
-                a, b = phi.T @ (phi - self.gamma * phi_next) / n, phi.T @ cost / n
-            s, status = evaluate(a, b)  # 0: S ⪰ 0 inactive, 1: active, 2: active, solve capped
-            psd_active += int(status >= 1)
-            psd_capped += int(status == 2)
-            h, g, ridge = _improvement_terms(s, dx)
-            u_next = improve(h, g, xnt)  # eq. (16)–(17) at the next states
-            if s_prev is not None:
-                d = float(np.linalg.norm(s - s_prev))
-                history.append(d)
-                if self.tol > 0 and d <= self.tol * max(1.0, float(np.linalg.norm(s))):
-                    converged = True
-                    break
-            s_prev = s
+        self.model_A_: Array | None = None
+        self.model_B_: Array | None = None
+        self.model_B_se_: Array | None = None
+        self.model_noise_sd_: Array | None = None
+        if self.evaluation == "model":
+            s, history, it, converged = self._fit_model(xt, ut, xnt, rx, ru)
+            psd_active = psd_capped = 0
+        else:
+            s, history, it, converged, psd_active, psd_capped = self._fit_tuples(
+                xt, ut, xnt, rx, ru, lo, hi
+            )
+        ridge = _improvement_terms(s, dx)[2]
 
         self.S_ = s
         self.n_iter_ = it
@@ -227,6 +231,64 @@ class QuadraticPolicyIteration(Learner):
         self.n_tuples_ = n
         self._build_policy()
         return self
+
+    def _fit_tuples(
+        self, xt: Array, ut: Array, xnt: Array, rx: Array, ru: Array, lo: Array, hi: Array
+    ) -> tuple[Array, list[float], int, bool, int, int]:
+        """Algorithm 1 on the normalised tuples: (S, history, iterations, converged, PSD active,
+        PSD capped)."""
+        n, dx = xt.shape
+        du = ut.shape[1]
+        # eq. (7) on the normalised samples
+        cost = np.einsum("ni,ij,nj->n", xt, rx, xt) + np.einsum("ni,ij,nj->n", ut, ru, ut)
+        phi = quad_features(np.hstack([xt, ut]))
+        p = dx + du
+        evaluate, improve = self._solvers(n, p, lo, hi)
+        u_next = np.broadcast_to(np.clip(0.0, lo, hi), (n, du)).copy()  # π⁽¹⁾ = 0
+        history: list[float] = []
+        s_prev: Array | None = None
+        psd_active = psd_capped = 0
+        converged = False
+        s = np.zeros((p, p))
+        it = 0
+        for it in range(1, self.max_iter + 1):  # noqa: B007 - the count is kept
+            phi_next = quad_features(np.hstack([xnt, u_next]))
+            if self.evaluation == "residual":  # eq. (15)
+                a, b = (phi - self.gamma * phi_next) / np.sqrt(n), cost / np.sqrt(n)
+            else:  # LSTD-Q
+                a, b = phi.T @ (phi - self.gamma * phi_next) / n, phi.T @ cost / n
+            s, status = evaluate(a, b)  # 0: S ⪰ 0 inactive, 1: active, 2: active, solve capped
+            psd_active += int(status >= 1)
+            psd_capped += int(status == 2)
+            h, g, _ = _improvement_terms(s, dx)
+            u_next = improve(h, g, xnt)  # eq. (16)–(17) at the next states
+            if s_prev is not None:
+                d = float(np.linalg.norm(s - s_prev))
+                history.append(d)
+                if self.tol > 0 and d <= self.tol * max(1.0, float(np.linalg.norm(s))):
+                    converged = True
+                    break
+            s_prev = s
+        return s, history, it, converged, psd_active, psd_capped
+
+    def _fit_model(
+        self, xt: Array, ut: Array, xnt: Array, rx: Array, ru: Array
+    ) -> tuple[Array, list[float], int, bool]:
+        """``evaluation="model"``: identify, then policy iteration on the model (module doc)."""
+        from learners._lqmodel import identify, model_policy_iteration
+
+        who = type(self).__name__
+        if self.solver != "exact":
+            raise ConfigError(
+                f"{who}: evaluation='model' solves no SDP, so solver={self.solver!r} has nothing "
+                "to do; use solver='exact' (the default)"
+            )
+        m = identify(xt, ut, xnt, self.model, who)
+        self.model_A_, self.model_B_ = m.A, m.B
+        self.model_B_se_, self.model_noise_sd_ = m.B_se, m.noise_sd
+        return model_policy_iteration(
+            m, rx, ru, self.gamma, self.max_iter, self.tol, who, self.uncertainty
+        )
 
     def _bounds(self, du: int) -> Array:
         if self.action_bounds is None:
@@ -358,6 +420,22 @@ class QuadraticPolicyIteration(Learner):
             "history": self.history_.tolist(),
             "psd_constraint_active": self.psd_active_,
             "psd_solve_capped": self.psd_capped_,
+            **({"identified_model": self._model_summary()} if self.model_B_ is not None else {}),
+        }
+
+    def _model_summary(self) -> dict[str, Any]:
+        """The identified model in physical units (B[i, j]: change of state i per unit of action
+        j), its |B / standard error| and the residual noise sd (physical state units)."""
+        assert self.model_B_ is not None and self.model_B_se_ is not None
+        assert self.model_noise_sd_ is not None
+        xs, us = self.x_scale_, self.u_scale_
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.abs(self.model_B_) / self.model_B_se_
+        return {
+            "form": self.model,
+            "B": (self.model_B_ * xs[:, None] / us[None, :]).tolist(),
+            "B_over_se": np.where(np.isfinite(t), t, np.inf).round(2).tolist(),
+            "noise_sd": (self.model_noise_sd_ * xs).tolist(),
         }
 
     def history(self) -> Array:
@@ -370,10 +448,20 @@ class QuadraticPolicyIteration(Learner):
         self._check_fitted("report")
         head = f"{tag}: " if tag else ""
         state = "converged" if self.converged_ else "stopped at max_iter"
-        lines = [
-            f"{head}{self.n_tuples_} tuples, {self.n_iter_} iterations ({state}), evaluation="
-            f"{self.evaluation}, solver={self.solver}, PSD constraint active in {self.psd_active_}"
-        ]
+        if self.model_B_ is not None:
+            m = self._model_summary()
+            lines = [
+                f"{head}{self.n_tuples_} tuples, {self.n_iter_} iterations ({state}), evaluation="
+                f"model ({self.model}: x' = {'x' if self.model == 'increment' else 'Ax'} + Bu); "
+                "|B / standard error| (a row per state): "
+                + "; ".join(" ".join(f"{v:.1f}" for v in row) for row in m["B_over_se"])
+            ]
+        else:
+            lines = [
+                f"{head}{self.n_tuples_} tuples, {self.n_iter_} iterations ({state}), evaluation="
+                f"{self.evaluation}, solver={self.solver}, PSD constraint active in "
+                f"{self.psd_active_}"
+            ]
         if self.psd_capped_:
             lines.append(
                 f"  warning: in {self.psd_capped_} iteration(s) the PSD-constrained evaluation "
@@ -424,6 +512,11 @@ class QuadraticPolicyIteration(Learner):
             "bounds": self.bounds_,
             "history": self.history_,
         }
+        extra = {"model_A": self.model_A_, "model_B": self.model_B_,
+                 "model_B_se": self.model_B_se_, "model_noise_sd": self.model_noise_sd_}
+        if self.model_B_ is not None:
+            fields["model"] = self.model
+            arrays.update({k: v for k, v in extra.items() if v is not None})
         return fields, arrays
 
     @classmethod
@@ -436,6 +529,9 @@ class QuadraticPolicyIteration(Learner):
         obj.u_scale_ = np.asarray(arrays["u_scale"], dtype=np.float64)
         obj.bounds_ = np.asarray(arrays["bounds"], dtype=np.float64)
         obj.history_ = np.asarray(arrays["history"], dtype=np.float64)
+        for name in ("model_A", "model_B", "model_B_se", "model_noise_sd"):
+            setattr(obj, name + "_",
+                    np.asarray(arrays[name], dtype=np.float64) if name in arrays else None)
         p = obj.x_scale_.shape[0] + obj.u_scale_.shape[0]
         if obj.S_.shape != (p, p) or obj.bounds_.shape != (obj.u_scale_.shape[0], 2):
             raise ValueError(f"S {obj.S_.shape} / bounds {obj.bounds_.shape} do not fit the scales")

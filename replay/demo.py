@@ -9,10 +9,12 @@ Stages (each prints a progress line with its wall time), everything under ``out_
     3 segment   gait cycles (heel strikes from the load cell, FSM phases from the logged state)
     4 tuples    per-phase (x, u, x') tuples, 7-cycle windows under one impedance (paper Sec. III-C)
     5 fit       quadratic policy iteration per phase (learners.PhasedPolicy over
-                QuadraticPolicyIteration; the paper's gamma 0.8, Rx = diag(10, 1), Ru = I; Table I
-                bounds: PAPER_POLICY, or with ``policy="duration"`` DURATION_POLICY) with the
-                safe-range projection (PhasedPolicy safe_range = the simulator's SAFE_RANGE: each
-                update is eq. (17) over the room left to the limits)
+                QuadraticPolicyIteration) with Q̂ from an identified increment model and the
+                duration weighted as the peak (MODEL_POLICY: gamma 0.8, Rx = diag(10, 10),
+                Ru = I, Table I bounds); ``policy="paper"`` is the paper's own configuration
+                (PAPER_POLICY: LSTD-Q on the tuples, Rx = diag(10, 1)), ``policy="duration"``
+                DURATION_POLICY; with the safe-range projection (PhasedPolicy safe_range = the
+                simulator's SAFE_RANGE: each update is eq. (17) over the room left to the limits)
     6 validate  closed loop in the simulator, the paper's protocol (Sec. IV): three sessions of
                 10 updates to reach the band and 30 more to stay in it (40 updates), on the
                 training subject 0, from three initial impedance sets with starting errors like
@@ -43,6 +45,7 @@ from replay.demo_folder import prepare_demo_folder
 __all__ = [
     "DEMO_TUPLES",
     "DURATION_POLICY",
+    "MODEL_POLICY",
     "PAPER_FINAL_PEAK_ERROR_DEG",
     "PAPER_INITIAL_PEAK_ERROR_DEG",
     "PAPER_POLICY",
@@ -77,7 +80,7 @@ PAPER_POLICY: dict[str, Any] = {"gamma": 0.8, "phase_params": None}
 DURATION_POLICY: dict[str, Any] = {"gamma": 0.95, "phase_params": {"SWF": {"Ru": [0.1, 0.1, 1.0]}}}
 """A configuration that corrects swing durations: the paper's Rx and Table I bounds, with
 γ = 0.95 and, in swing flexion, Ru = diag(0.1, 0.1, 1) (stiffness and damping steps a tenth as
-costly). ``run_demo(policy="duration")``; not the default (see below).
+costly). ``run_demo(policy="duration")``; not the default (see below and MODEL_POLICY).
 
 Why (datasets/knee-fsm-sim/SWEEP.md, measured): the swing durations move by only 0.1–0.3 % of
 the cycle per Table I step of stiffness or damping, so with γ = 0.8 (a horizon of ~5 updates) and
@@ -89,10 +92,42 @@ mode contracts (eigenvalue ≈ 0.92) and the SWE one no longer drifts — when t
 Q̂ are well determined: it passes more unseen people than the paper's configuration on every
 realisation of simulator tuples measured, but fitted on the demo's own 4 recorded sessions it
 does not (21/30, 12/30 vs 22/30, 11/30 at seed 4242); with 3 sessions per person it does
-(SWEEP.md §9–10), at about three times the demo's simulate time. So the demo keeps the paper's
-configuration by default."""
+(SWEEP.md §9–10), at about three times the demo's simulate time. Superseded as the demo's
+default by MODEL_POLICY (SWEEP.md §12)."""
 
-POLICIES: dict[str, dict[str, Any]] = {"paper": PAPER_POLICY, "duration": DURATION_POLICY}
+MODEL_POLICY: dict[str, Any] = {
+    "gamma": 0.8,
+    "evaluation": "model",
+    "model": "increment",
+    "Rx": [10.0, 10.0],
+    "phase_params": None,
+}
+"""Q̂ from an identified model, with the duration weighted as the peak: per phase
+``x' = x + B u`` fitted by least squares and Hewer's policy iteration on it
+(``QuadraticPolicyIteration(evaluation="model", model="increment")``, beyond the paper), Rx =
+diag(10, 10) on the normalised [peak, duration] errors, γ = 0.8 and Ru = I as the paper, Table I
+bounds. The demo's default (``run_demo(policy="model")``).
+
+Why (datasets/knee-fsm-sim/SWEEP.md §12, measured): the swing durations' responses to a Table I
+step (0.08–0.64 % of the cycle) are small against the per-update noise, so the duration terms of an
+LSTD-Q kernel are poorly determined and acting on them with a larger duration weight made things
+worse (§2); in the model's B every duration lever the policy needs is resolved at 4.6–8.9
+standard errors from the same tuples (the demo's 280 per phase), and with
+it the duration weight corrects the durations instead of trading peak error for them. Through the
+demo's own 4 recorded sessions it passes 27–30/30 on the training subject and 24–28/30 on unseen
+people at six sweep seeds (the paper's configuration: 21–25 and 11–19).
+
+Limitation (measured): Rx weighs the *normalised* errors (the tuples' max |x|, the paper's
+convention), so the weight of a duration percent depends on how far the durations spread in the
+data. With 2 sessions × 12 updates (24 tuples per phase) the SWF duration scale is 1.07 % (2.31 %
+with the default 4 × 70) and the design trades the SWF peak for the duration (−6.4° on one
+episode); with 4 × 12 (``--quick``, 48 tuples) it passes."""
+
+POLICIES: dict[str, dict[str, Any]] = {
+    "paper": PAPER_POLICY,
+    "duration": DURATION_POLICY,
+    "model": MODEL_POLICY,
+}
 """The knee demo's policy configurations by name (``run_demo(policy=…)``)."""
 
 TRAINING_SUBJECT = 0
@@ -174,7 +209,7 @@ def run_demo(
     hold_updates: int = 30,
     training_subjects: list[int] | None = None,
     project: bool = True,
-    policy: str = "paper",
+    policy: str = "model",
     log: Callable[[str], None] = print,
 ) -> DemoResult:
     """Run the seven stages (module docstring) into ``out_dir``; returns a :class:`DemoResult`.
@@ -185,7 +220,8 @@ def run_demo(
     SeedSequence streams) for ``updates`` + ``hold_updates`` updates, from the paper-like initial
     sets of :func:`paper_like_initial`. ``project``: fit the policy with the safe-range
     projection (``False``: the plain policy, as the paper; for comparisons). ``policy``:
-    ``"paper"`` fits with :data:`PAPER_POLICY` (γ = 0.8, Ru = I), ``"duration"`` with
+    ``"model"`` (default) fits with :data:`MODEL_POLICY`, ``"paper"`` with :data:`PAPER_POLICY`
+    (the paper's γ = 0.8, Rx = diag(10, 1), Ru = I, LSTD-Q), ``"duration"`` with
     :data:`DURATION_POLICY`.
     """
     if policy not in POLICIES:
@@ -273,7 +309,7 @@ def run_demo(
     safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)} if project else None
     design = POLICIES[policy]
     pol = PhasedPolicy(
-        base=QuadraticPolicyIteration(gamma=design["gamma"]),
+        base=QuadraticPolicyIteration(**{k: v for k, v in design.items() if k != "phase_params"}),
         safe_range=safe,
         phase_params=design["phase_params"],
     ).fit(tup)
@@ -287,7 +323,9 @@ def run_demo(
         t0,
         "quadratic policy iteration per phase (iterations: "
         + ", ".join(f"{p} {n}" for p, n in iters.items())
-        + f"; gamma {design['gamma']:g}"
+        + (f"; identified model ({design['model']})" if design.get("evaluation") == "model"
+           else "")
+        + f"; gamma {design['gamma']:g}; Rx diag({', '.join(map(str, design.get('Rx', [10, 1])))})"
         + ("; SWF Ru diag(0.1, 0.1, 1)" if design["phase_params"] else "; Ru = I")
         + f"; safe-range projection {'on' if project else 'off'}) -> {paths['policy']}",
     )
@@ -341,7 +379,8 @@ def run_demo(
         "policy": {
             "learner": "PhasedPolicy(QuadraticPolicyIteration)",
             "gamma": design["gamma"],
-            "Rx": [10.0, 1.0],
+            "Rx": list(design.get("Rx", [10.0, 1.0])),
+            "evaluation": design.get("evaluation", "lstd"),
             "Ru": "identity" if not design["phase_params"] else "identity, phase_params aside",
             "phase_params": design["phase_params"],
             "design": policy,
@@ -416,7 +455,8 @@ def knee_demo(
 ) -> int:
     """``gait demo`` / ``gait demo knee-fsm``: :func:`run_demo` with ``options`` (``episodes``,
     ``sessions`` — session s walked by simulated person s mod 4 —, ``session_updates``,
-    ``updates``, ``hold_updates``, ``policy`` = ``"paper"`` | ``"duration"``); ``quick`` records
+    ``updates``, ``hold_updates``, ``policy`` = ``"model"`` | ``"paper"`` | ``"duration"``);
+    ``quick`` records
     shorter sessions."""
     allowed = {"episodes", "sessions", "session_updates", "updates", "hold_updates", "policy"}
     unknown = sorted(set(options) - allowed)
@@ -429,7 +469,7 @@ def knee_demo(
             ]
         )
     problems = []
-    pol = options.get("policy", "paper")
+    pol = options.get("policy", "model")
     if pol not in POLICIES:
         problems.append(
             f"gait demo knee-fsm: policy must be one of {', '.join(sorted(POLICIES))}, got {pol!r}"

@@ -15,15 +15,16 @@ The whole toolkit on an embedded default. Without SYSTEM, the knee prosthesis, i
   3 segment   gait cycles
   4 tuples    per-phase (x, u, x') tuples averaged over 7 cycles
   5 fit       quadratic policy iteration per phase (papers/offline-policy-iteration-knee-prosthesis)
-              with the safe-range projection
+              with Q-hat from an identified model, the duration weighted as the peak, and the
+              safe-range projection (--set policy=paper: the paper's own LSTD-Q configuration)
   6 validate  the paper's protocol: 10 + 30 updates from three initial impedance sets the
               training never used, with starting errors like the paper's
   7 report    report.json, report.md and plots (errors, impedance, knee angle before/after)
 
 `gait demo --list` shows every system's demo; `gait demo SYSTEM --quick` is a short run.
 System options: --set key=value (the knee's: episodes, sessions, session_updates, updates,
-hold_updates, policy = paper | duration; e.g. --set sessions=12 --set policy=duration, the
-measured alternative of datasets/knee-fsm-sim/SWEEP.md, about three times longer).
+hold_updates, policy = model | paper | duration; e.g. --set policy=paper for the paper's
+configuration; the measurements behind each are in datasets/knee-fsm-sim/SWEEP.md).
 
 Everything goes under --out (default ./demo-output/). Exit status 0 when every safety gate
 passed, 1 when one failed, 2 for bad input.

@@ -52,7 +52,9 @@ pi   quadratic policy iteration (papers/offline-policy-iteration-knee-prosthesis
   max_iter = 100
   tol = 1e-10
   solver = "exact"          # or "cvxpy"
-  evaluation = "lstd"       # or "residual" (the paper's eq. 15)
+  evaluation = "lstd"       # or "residual" (the paper's eq. 15), or "model": Q-hat from an
+  model = "increment"       # identified x' = x + B u (or "linear": x' = A x + B u), the
+  uncertainty = 1.0         # demo's default with Rx = [10.0, 10.0] (SWEEP.md section 12)
   safe_range = "knee"       # project each update onto the knee's safe range
   [action_bounds]           # per phase, physical (low, high) per action; default Table I
   SWF = [[-0.573, 0.573], [-0.0573, 0.0573], [-0.0349, 0.0349]]

@@ -166,6 +166,7 @@ class KneeFSMSimulator(Simulator):
         traj.extras["policy"] = {
             "settings_aware": aware,
             "projection": "safe_range" if aware else None,
+            "q_estimate": _q_estimate(policy),
         }
         return traj
 
@@ -174,9 +175,14 @@ class KneeFSMSimulator(Simulator):
 
     def summary_lines(self, report: Any) -> list[str]:
         pol = report.trajectories.extras.get("policy") or {}
+        lines = []
+        if pol.get("q_estimate"):
+            lines.append(f"  the policy's Q-hat: {pol['q_estimate']}")
         if pol.get("projection"):
-            return ["  the policy projected its updates onto the safe range (safe_range config)"]
-        return []
+            lines.append(
+                "  the policy projected its updates onto the safe range (safe_range config)"
+            )
+        return lines
 
     # ------------------------------------------------------------------ reports
     def _knee(self, report: Any, which: str) -> Array:
@@ -208,7 +214,7 @@ class KneeFSMSimulator(Simulator):
             ]
             if pol.get("projection")
             else []
-        )
+        ) + ([f"The policy's Q̂: {pol['q_estimate']}.", ""] if pol.get("q_estimate") else [])
         rom = report.gate("knee_range_of_motion")
         rng = report.spec.signal_range("knee_range_of_motion")
         tq = report.gate("torque_limit").metrics
@@ -327,3 +333,22 @@ def _plot_knee(report: Any, sim: KneeFSMSimulator, path: Path) -> None:
     fig.suptitle("Knee angle over the gait cycle before and after tuning")
     fig.savefig(path, dpi=110, format="png")
     plt.close(fig)
+
+
+def _q_estimate(policy: Any) -> str | None:
+    """How a quadratic policy's Q̂ was estimated, for the report: the ``evaluation`` of every
+    :class:`learners.QuadraticPolicyIteration` in it (one, or a PhasedPolicy's per phase), e.g.
+    ``"identified increment model (evaluation='model')"``; None for other policies."""
+    parts = getattr(policy, "policies_", None)
+    members = list(parts.values()) if isinstance(parts, dict) else [policy]
+    kinds = set()
+    for q in members:
+        ev = getattr(q, "evaluation", None)
+        if not isinstance(ev, str) or not hasattr(q, "S_"):
+            return None
+        kinds.add(
+            f"identified {getattr(q, 'model', 'linear')} model (evaluation='model')"
+            if ev == "model"
+            else f"fitted to the tuples (evaluation='{ev}', the paper's Algorithm 1)"
+        )
+    return "; ".join(sorted(kinds)) if kinds else None

@@ -171,3 +171,31 @@ def test_fit_pi_phase_params_table_goes_into_the_artifact(
     cfg.write_text("[phase_params.SWF]\nrho = 1.0\n")
     status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "q", "--config", cfg)
     assert status == 2 and "phase_params['SWF'] has 'rho'" in err
+
+
+def test_fit_pi_model_evaluation_from_config(
+    tmp_path: Path, knee_tuples: Callable[..., Any], run_gait: Callable[..., Any]
+) -> None:
+    """The demo's default design through `gait fit pi --config`: the identified model per phase
+    in the --json summary and the report line, and in the saved artifact."""
+    data = _tuples(tmp_path, knee_tuples)
+    cfg = tmp_path / "model.toml"
+    cfg.write_text('evaluation = "model"\nmodel = "increment"\nRx = [10.0, 10.0]\n'
+                   'safe_range = "knee"\n')
+    status, out, err = run_gait(
+        "fit", "pi", data, "--out", tmp_path / "m", "--config", cfg, "--json"
+    )
+    assert status == 0, err
+    summary = json.loads(out)
+    for s in summary["phases"].values():
+        im = s["identified_model"]
+        assert im["form"] == "increment" and np.asarray(im["B"]).shape == (2, 3)
+        assert s["psd_constraint_active"] == 0 and s["converged"]
+    status, out, err = run_gait("fit", "pi", data, "--out", tmp_path / "m2", "--config", cfg)
+    assert status == 0, err
+    assert "evaluation=model (increment: x' = x + Bu)" in out
+    pol = learners.load(tmp_path / "m")
+    assert isinstance(pol, learners.PhasedPolicy)
+    swf = pol.policies_["SWF"]
+    assert isinstance(swf, learners.QuadraticPolicyIteration) and swf.model_B_ is not None
+    assert pol.predict(np.zeros(8), settings=np.full(12, 0.5)).shape == (12,)

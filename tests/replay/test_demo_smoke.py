@@ -28,7 +28,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[DemoResult, Path, li
     res = run_demo(
         out,
         seed=0,
-        sessions=2,
+        sessions=4,  # the quick demo's data (48 tuples per phase); see MODEL_POLICY on less
         session_updates=12,
         episodes=2,
         updates=10,  # the paper's deadline: the starts are the paper-like ones (up to ~6°)
@@ -61,14 +61,23 @@ def test_demo_runs_every_stage_and_writes_the_report(
     dist = d["config"]["demo"]["initial_sets_min_distance_to_training"]
     assert dist is None or dist > 0  # the validation starts were never logged in training
     demo_cfg = d["config"]["demo"]
-    assert demo_cfg["training_subjects"] == [0, 1] and demo_cfg["subject"] == 0
+    assert demo_cfg["training_subjects"] == [0, 1, 2, 3] and demo_cfg["subject"] == 0
     assert demo_cfg["policy"]["safe_range_projection"] is True
     assert d["summary"]["policy"]["projection"] == "safe_range"
+    q_hat = "identified increment model (evaluation='model')"
+    assert d["summary"]["policy"]["q_estimate"] == q_hat
+    assert any(line == f"  the policy's Q-hat: {q_hat}" for line in lines)
+    assert f"The policy's Q̂: {q_hat}." in res.paths["report.markdown"].read_text()
     pol_cfg = json.loads((out / "policy" / "policy.json").read_text())["config"]
     assert set(pol_cfg["safe_range"]) == {"STF", "STE", "SWF", "SWE"}
-    # the default design (PAPER_POLICY) is in the artifact's config and in the report
-    assert pol_cfg["base"]["config"]["gamma"] == 0.8 == demo_cfg["policy"]["gamma"]
-    assert pol_cfg["phase_params"] is None and demo_cfg["policy"]["design"] == "paper"
+    # the default design (MODEL_POLICY) is in the artifact's config and in the report
+    base_cfg = pol_cfg["base"]["config"]
+    assert base_cfg["gamma"] == 0.8 == demo_cfg["policy"]["gamma"]
+    assert base_cfg["evaluation"] == "model" == demo_cfg["policy"]["evaluation"]
+    assert base_cfg["model"] == "increment" and base_cfg["Rx"] == [10.0, 10.0]
+    assert demo_cfg["policy"]["Rx"] == [10.0, 10.0]
+    assert pol_cfg["phase_params"] is None and demo_cfg["policy"]["design"] == "model"
+    assert any("identified model (increment)" in line for line in lines)
     # the paper-like starts: the initial |peak errors| reported beside the paper's
     cmp = demo_cfg["peak_error_vs_paper"]
     assert cmp["SWF"]["paper_initial_deg"] == [4.92, 3.78]
@@ -149,9 +158,9 @@ def test_gait_demo_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
 
 
 def test_knee_demo_policy_and_sessions_options_are_checked(tmp_path: Path) -> None:
-    from replay.demo import DURATION_POLICY, PAPER_POLICY, POLICIES, knee_demo
+    from replay.demo import DURATION_POLICY, MODEL_POLICY, PAPER_POLICY, POLICIES, knee_demo
 
-    assert POLICIES == {"paper": PAPER_POLICY, "duration": DURATION_POLICY}
+    assert POLICIES == {"paper": PAPER_POLICY, "duration": DURATION_POLICY, "model": MODEL_POLICY}
     assert PAPER_POLICY == {"gamma": 0.8, "phase_params": None}  # the paper's Sec. IV-B
     with pytest.raises(ConfigError) as info:
         knee_demo(
@@ -162,7 +171,7 @@ def test_knee_demo_policy_and_sessions_options_are_checked(tmp_path: Path) -> No
             log=lambda _: None,
         )
     problems = info.value.problems
-    assert any("policy must be one of duration, paper, got 'fast'" in p for p in problems)
+    assert any("policy must be one of duration, model, paper, got 'fast'" in p for p in problems)
     assert any("sessions must be an integer >= 1" in p for p in problems)
     assert not (tmp_path / "d").exists()
     with pytest.raises(ConfigError, match="gait demo: policy 'fast'"):

@@ -48,8 +48,12 @@ def test_a_settings_aware_policy_is_fed_the_impedance_in_force() -> None:
     assert len(aware.seen) == t.n_updates
     for k, s in enumerate(aware.seen):
         np.testing.assert_array_equal(s, t.settings[:, k, :])
-    assert rep.summary() == {"policy": {"settings_aware": True, "projection": "safe_range"}}
-    assert plain.summary() == {"policy": {"settings_aware": False, "projection": None}}
+    assert rep.summary() == {
+        "policy": {"settings_aware": True, "projection": "safe_range", "q_estimate": None}
+    }  # a hand-written policy: no Q̂ to describe
+    assert plain.summary() == {
+        "policy": {"settings_aware": False, "projection": None, "q_estimate": None}
+    }
 
 
 def _tuples(seed: int = 0) -> TupleSet:
