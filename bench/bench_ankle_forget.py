@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import tempfile
 import time
@@ -77,39 +76,12 @@ class ForgettingADHDP(learners.ADHDP):
     decay = 0.0
     curve = False
 
+    def _critic_step(self, xs: Any, ut: float, target: float, shrink: float = 1.0) -> float:
+        # each critic iteration shrinks W1 and w2 by (1 − lr_critic·λ) before the paper's step
+        return super()._critic_step(xs, ut, target, shrink * (1.0 - self.lr_critic * self.decay))
+
     def _stride(self, xv: Any, uv: float, c: float, xn: Any) -> None:
-        if self.decay == 0.0:
-            super()._stride(xv, uv, c, xn)
-        else:
-            # the critic step of ADHDP._stride, operation for operation, plus the decay
-            xs, xns = xv / self.x_scale_, xn / self.x_scale_
-            k_u = (self.rho - self.d_min) / self.action_scale
-            u0 = self.d_min / self.action_scale
-            ut = min(max(uv, self.d_min), self.rho) / self.action_scale
-            cw, lr_c = self.critic_, self.lr_critic
-            un, _ = self._a1(xns)
-            target = c / self.value_scale + self.gamma * self._c1(xns, u0 + un * k_u)[0]
-            keep = 1.0 - lr_c * self.decay
-            delta0 = math.nan
-            for it in range(self.critic_iters):
-                q, h, z = self._c1(xs, ut)
-                delta = target - q
-                if it == 0:
-                    delta0 = delta
-                gh = delta * cw["w2"] * (1.0 - h**2)
-                cw["w2"] *= keep
-                cw["W1"] *= keep
-                cw["w2"] += lr_c * delta * h
-                cw["b2"] += lr_c * delta
-                cw["W1"] += lr_c * np.outer(gh, z)
-                cw["b1"] += lr_c * gh
-            iters = self.critic_iters
-            self.critic_iters = 0  # the tier law and the actor: the learner's own code
-            try:
-                super()._stride(xv, uv, c, xn)
-            finally:
-                self.critic_iters = iters
-            self.history_["td_error"][-1] = delta0 * self.value_scale
+        super()._stride(xv, uv, c, xn)
         if self.curve:
             ds = np.radians(CURVE_D_DEG)
             v = self.value(np.tile(np.asarray(xn), (ds.size, 1)), ds)

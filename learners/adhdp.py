@@ -489,6 +489,28 @@ class ADHDP(Learner):
         h = np.tanh(c["W1"] @ z + c["b1"])
         return float(c["w2"] @ h) + float(c["b2"][0]), h, z
 
+    def _critic_step(self, xs: Array, ut: float, target: float, shrink: float = 1.0) -> float:
+        """``critic_iters`` semi-gradient steps on E_c = ½ δ² (eq. 8–9) toward ``target`` at the
+        scaled state ``xs`` and critic input ``ut``; returns the first δ (value units).
+        ``shrink`` multiplies W1 and w2 before each step's increment (weight decay, for the
+        diagnostic bench/bench_ankle_forget.py; 1 = the paper's update, bit for bit)."""
+        cw, lr_c = self.critic_, self.lr_critic
+        delta0 = math.nan
+        for it in range(self.critic_iters):
+            q, h, z = self._c1(xs, ut)
+            delta = target - q
+            if it == 0:
+                delta0 = delta
+            gh = delta * cw["w2"] * (1.0 - h**2)  # −∂E_c/∂(pre-activation)
+            if shrink != 1.0:
+                cw["w2"] *= shrink
+                cw["W1"] *= shrink
+            cw["w2"] += lr_c * delta * h
+            cw["b2"] += lr_c * delta
+            cw["W1"] += lr_c * np.outer(gh, z)
+            cw["b1"] += lr_c * gh
+        return delta0
+
     def _stride(self, xv: Array, uv: float, c: float, xn: Array) -> None:
         uc_before = self.tiers_.uc  # Ū_c(k), computed from the costs up to r(k − 1)
         step = self.tiers_.step(c)  # Ū_c(k + 1), eq. 10–11 with r(k)
@@ -501,21 +523,10 @@ class ADHDP(Learner):
         ut = min(max(uv, self.d_min), self.rho) / self.action_scale
         r = c / self.value_scale
         cw = self.critic_
-        lr_c, lr_a = self.lr_critic, self.lr_actor
-        # critic: semi-gradient descent on E_c = ½ δ² (eq. 8–9)
+        lr_a = self.lr_actor
         un, _ = self._a1(xns)
         target = r + self.gamma * self._c1(xns, u0 + un * k_u)[0]
-        delta0 = math.nan
-        for it in range(self.critic_iters):
-            q, h, z = self._c1(xs, ut)
-            delta = target - q
-            if it == 0:
-                delta0 = delta
-            gh = delta * cw["w2"] * (1.0 - h**2)  # −∂E_c/∂(pre-activation)
-            cw["w2"] += lr_c * delta * h
-            cw["b2"] += lr_c * delta
-            cw["W1"] += lr_c * np.outer(gh, z)
-            cw["b1"] += lr_c * gh
+        delta0 = self._critic_step(xs, ut, target)
         # actor: E_a = ½ (Ṽ(k) − Ū_c(k))² (eq. 12) at x' through the critic
         aw = self.actor_
         p_lo, p_hi = self._guard_band()
