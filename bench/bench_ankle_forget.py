@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import tempfile
 import time
@@ -75,6 +76,16 @@ class ForgettingADHDP(learners.ADHDP):
 
     decay = 0.0
     curve = False
+    explore_d_deg = 0.0
+
+    def explore_action(self, x: Any) -> float:
+        # --explore-d-deg SD: Gaussian noise of SD degrees on d itself (clipped to [d_min, ρ])
+        # instead of the learner's noise on the actor's pre-sigmoid output
+        if self.explore_d_deg == 0.0:
+            return super().explore_action(x)
+        d = float(self.predict(np.asarray(x, dtype=np.float64))[0])
+        d += math.radians(self.explore_d_deg) * float(self.rng_.normal())
+        return min(max(d, self.d_min), self.rho)
 
     def _critic_step(self, xs: Any, ut: float, target: float, shrink: float = 1.0) -> float:
         # each critic iteration shrinks W1 and w2 by (1 − lr_critic·λ) before the paper's step
@@ -150,7 +161,10 @@ def main() -> None:
     ap.add_argument("--decay", type=float, nargs="+", default=[0.0, 0.2])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     ap.add_argument("--curve", action="store_true")
+    ap.add_argument("--explore-d-deg", type=float, default=0.0,
+                    help="exploration noise sd on d in degrees (0: the learner's own)")
     args = ap.parse_args()
+    ForgettingADHDP.explore_d_deg = args.explore_d_deg
     for lam in args.decay:
         for seed in args.seeds:
             row = run(lam, seed, curve=args.curve)
