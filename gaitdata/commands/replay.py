@@ -113,12 +113,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
     p.add_argument(
         "--subject",
-        type=int,
         default=None,
-        metavar="ID",
+        metavar="ID|FIRST-LAST",
         help="closed loop: the simulated person for every episode (e.g. the one the "
-        "training sessions were recorded on, as in the paper); default: episode i "
-        "walks subject i",
+        "training sessions were recorded on, as in the paper), or a range of people, episode "
+        "i walking FIRST + i (e.g. 100-129 with --episodes 30: people no training session "
+        "walked); default: episode i walks subject i",
     )
     p.add_argument(
         "--sim-config",
@@ -269,8 +269,18 @@ def _check(args: argparse.Namespace) -> None:
             parse_cluster(args.cluster)
         except ConfigError as err:
             problems.extend(err.problems)
-    if args.subject is not None and args.subject < 0:
-        problems.append(f"--subject must be a non-negative subject id, got {args.subject}")
+    if args.subject is not None:
+        args.subject, problem = _subject_arg(str(args.subject))
+        if problem:
+            problems.append(problem)
+        elif isinstance(args.subject, tuple) and (
+            args.subject[1] - args.subject[0] + 1 != args.episodes
+        ):
+            first, last = args.subject
+            problems.append(
+                f"--subject {first}-{last} names {last - first + 1} people but --episodes is "
+                f"{args.episodes}; give --episodes {last - first + 1} (one episode per person)"
+            )
     if args.updates is not None and args.updates < 1:
         problems.append(f"--updates must be at least 1, got {args.updates}")
     if args.hold_updates is not None and args.hold_updates < 0:
@@ -387,7 +397,7 @@ def run(args: argparse.Namespace) -> int:
             gates=gates,
             spread=args.spread,
             sim_config=cfg,
-            subjects=None if args.subject is None else [args.subject] * args.episodes,
+            subjects=_subjects(args.subject, args.episodes),
             cluster=args.cluster,
             progress=args.cluster is not None and not args.json,
         )
@@ -410,3 +420,27 @@ def run(args: argparse.Namespace) -> int:
     if paths:
         print("report: " + ", ".join(str(p) for p in paths.values()), file=out)
     return 0 if report.passed else 1
+
+
+def _subject_arg(text: str) -> tuple[int | tuple[int, int] | None, str | None]:
+    """``--subject ID`` or ``FIRST-LAST`` (inclusive, non-negative ids): (value, problem)."""
+    first, sep, last = text.partition("-")
+    try:
+        ids = (int(first), int(last)) if sep and first else (int(text), int(text))
+    except ValueError:
+        return None, (
+            f"--subject must be a subject id or a range FIRST-LAST of ids (e.g. 0 or 100-129), "
+            f"got {text!r}"
+        )
+    if ids[0] < 0 or ids[1] < ids[0]:
+        return None, f"--subject must be non-negative ids with FIRST <= LAST, got {text!r}"
+    return (ids if sep and first else ids[0]), None
+
+
+def _subjects(subject: int | tuple[int, int] | None, episodes: int) -> list[int] | None:
+    """The per-episode subject ids of ``--subject`` (None: the simulator's default)."""
+    if subject is None:
+        return None
+    if isinstance(subject, tuple):
+        return list(range(subject[0], subject[1] + 1))
+    return [subject] * episodes

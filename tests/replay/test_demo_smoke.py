@@ -149,6 +149,20 @@ def test_gait_replay_dataset_cli(
     assert d["dataset"]["sha256"] and d["kind"] == "open_loop"
 
 
+def test_gait_replay_subject_range_walks_unseen_people(
+    run_gait: Any, demo: tuple[DemoResult, Path, list[str]]
+) -> None:
+    """--subject FIRST-LAST: episode i walks FIRST + i (the issue's unseen cohort, 100-129)."""
+    _, out, _ = demo
+    status, stdout, err = run_gait(
+        "replay", out / "policy", "--sim", "knee-fsm", "--subject", "100-102", "--episodes", "3",
+        "--updates", "2", "--hold-updates", "0", "--spread", "1.0", "--json",
+    )
+    assert status in (0, 1), err
+    d = json.loads(stdout)
+    assert [ep["subject"] for ep in d["episodes"]] == [100, 101, 102]
+
+
 def test_gait_demo_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
     status, _, err = run_gait("demo", "--out", tmp_path / "d", "--episodes", "0")
     assert status == 2 and "--episodes" in err and not (tmp_path / "d").exists()

@@ -353,5 +353,13 @@ def test_gait_replay_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
     assert status == 2 and "tolerance" in err
     status, _, err = run_gait("replay", tmp_path / "p", "--spread", "0")
     assert status == 2 and "--spread" in err
+    status, _, err = run_gait("replay", tmp_path / "p", "--subject", "5-3")
+    assert status == 2 and "FIRST <= LAST, got '5-3'" in err
+    status, _, err = run_gait("replay", tmp_path / "p", "--subject", "-1")
+    assert status == 2 and "non-negative ids with FIRST <= LAST, got '-1'" in err
+    status, _, err = run_gait("replay", tmp_path / "p", "--subject", "ten")
+    assert status == 2 and "a range FIRST-LAST of ids (e.g. 0 or 100-129), got 'ten'" in err
+    status, _, err = run_gait("replay", tmp_path / "p", "--subject", "100-129")
+    assert status == 2 and "names 30 people but --episodes is 3; give --episodes 30" in err
     status, _, err = run_gait("replay", tmp_path / "p", "--set", "noequals")
     assert status == 2 and "key=value" in err
