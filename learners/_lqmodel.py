@@ -145,6 +145,13 @@ def model_policy_iteration(
     for it in range(1, max_iter + 1):  # noqa: B007 - the count is kept
         lift = np.vstack([np.eye(dx), -k])  # μ = [x; u] = lift · x under u = −K x
         p = _lyapunov(a - b @ k, rx + k.T @ ru @ k, gamma, lift.T @ c @ lift, sig)
+        lam = np.linalg.eigvalsh(p) if np.all(np.isfinite(p)) else np.array([-np.inf])
+        if lam[0] < -1e-9 * max(1.0, float(np.abs(lam).max())):
+            raise DatasetFormatError(
+                f"{who}: evaluation='model': the cost to go of policy {it} diverges under the "
+                f"identified model and its parameter error (uncertainty={uncertainty:g}); fit "
+                "with more tuples, uncertainty=0, or evaluation='lstd'"
+            )
         ab = np.hstack([a, b])
         s = (np.block([[rx, np.zeros((dx, b.shape[1]))], [np.zeros((b.shape[1], dx)), ru]])
              + gamma * ab.T @ p @ ab + gamma * float(np.sum(p * sig)) * c)

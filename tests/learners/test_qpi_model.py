@@ -186,3 +186,17 @@ def test_parameter_error_makes_poorly_determined_levers_expensive() -> None:
         (x, u, xn)
     )
     np.testing.assert_allclose(a.S_, b.S_, rtol=1e-6, atol=1e-9)
+
+
+def test_a_cost_that_diverges_under_the_parameter_error_is_refused() -> None:
+    """12 very noisy tuples of a linear system: the certainty-equivalent fit stands, but the
+    zero policy's expected cost under the estimate's error diverges (γ·E‖A + δ‖² ≥ 1)."""
+    rng = np.random.default_rng(10)
+    x, u = rng.uniform(-1, 1, (12, 2)), rng.uniform(-1, 1, (12, 3))
+    xn = 0.95 * x + u @ (0.3 * rng.normal(size=(3, 2))) + rng.normal(size=(12, 2))
+    ce = QuadraticPolicyIteration(evaluation="model", normalize=False, uncertainty=0.0).fit(
+        (x, u, xn)
+    )
+    assert ce.model_A_ is not None and np.max(np.abs(np.linalg.eigvals(ce.model_A_))) < 1.0
+    with pytest.raises(DatasetFormatError, match="cost to go of policy 1 diverges"):
+        QuadraticPolicyIteration(evaluation="model", normalize=False).fit((x, u, xn))
