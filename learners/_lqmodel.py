@@ -142,7 +142,7 @@ def model_policy_iteration(
     s = np.zeros((a.shape[0] + b.shape[1],) * 2)
     converged = False
     it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007 - the count is kept
+    for it in range(1, max_iter + 1):
         lift = np.vstack([np.eye(dx), -k])  # μ = [x; u] = lift · x under u = −K x
         p = _lyapunov(a - b @ k, rx + k.T @ ru @ k, gamma, lift.T @ c @ lift, sig)
         lam = np.linalg.eigvalsh(p) if np.all(np.isfinite(p)) else np.array([-np.inf])
