@@ -308,8 +308,10 @@ def run_demo(
 
     safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)} if project else None
     design = POLICIES[policy]
+    base = QuadraticPolicyIteration(**{k: v for k, v in design.items() if k != "phase_params"})
+    rx = np.asarray(base.Rx).tolist()  # the learner's own parameters, defaults included
     pol = PhasedPolicy(
-        base=QuadraticPolicyIteration(**{k: v for k, v in design.items() if k != "phase_params"}),
+        base=base,
         safe_range=safe,
         phase_params=design["phase_params"],
     ).fit(tup)
@@ -323,9 +325,8 @@ def run_demo(
         t0,
         "quadratic policy iteration per phase (iterations: "
         + ", ".join(f"{p} {n}" for p, n in iters.items())
-        + (f"; identified model ({design['model']})" if design.get("evaluation") == "model"
-           else "")
-        + f"; gamma {design['gamma']:g}; Rx diag({', '.join(map(str, design.get('Rx', [10, 1])))})"
+        + (f"; identified model ({base.model})" if base.evaluation == "model" else "")
+        + f"; gamma {base.gamma:g}; Rx diag({', '.join(map(str, rx))})"
         + ("; SWF Ru diag(0.1, 0.1, 1)" if design["phase_params"] else "; Ru = I")
         + f"; safe-range projection {'on' if project else 'off'}) -> {paths['policy']}",
     )
@@ -378,9 +379,9 @@ def run_demo(
         "peak_error_vs_paper": comparison,
         "policy": {
             "learner": "PhasedPolicy(QuadraticPolicyIteration)",
-            "gamma": design["gamma"],
-            "Rx": list(design.get("Rx", [10.0, 1.0])),
-            "evaluation": design.get("evaluation", "lstd"),
+            "gamma": base.gamma,
+            "Rx": rx,
+            "evaluation": base.evaluation,
             "Ru": "identity" if not design["phase_params"] else "identity, phase_params aside",
             "phase_params": design["phase_params"],
             "design": policy,
