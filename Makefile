@@ -1,20 +1,25 @@
 # The two set-up commands of the README: `make demo` and `make test`.
-# Each creates .venv when absent and installs what it needs. torch==2.13.0 (a CPU build on this
-# machine's disk) goes in first, so nothing that depends on torch pulls a multi-GB CUDA build.
+# Each creates .venv when absent and installs exactly the versions in requirements/main.txt (pip
+# constraints; `make lock` regenerates it from the ranges in pyproject.toml). torch==2.13.0 (a CPU
+# build on this machine's disk) goes in first, so nothing that depends on torch pulls a CUDA build.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements/main.txt
+LEROBOT_LOCK := requirements/lerobot.txt
+LINT_PATHS := gaitdata learners replay tests bench requirements
+PYTEST := -m pytest -n 2 --dist loadfile -q
 
-.PHONY: demo test lint bench install clean
+.PHONY: demo test lint bench install lock test-latest clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[all,dev]"
+$(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
+	$(BIN)/pip install -q -c $(LOCK) pip
+	$(BIN)/pip install -q -c $(LOCK) torch==2.13.0
+	$(BIN)/pip install -q -c $(LOCK) -e ".[all,dev]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -23,15 +28,52 @@ demo: $(STAMP)
 	$(BIN)/gait demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 --dist loadfile -q
+	$(BIN)/python $(PYTEST)
 	$(MAKE) lint
 
 lint: $(STAMP)
-	$(BIN)/ruff check gaitdata learners replay tests bench
+	$(BIN)/ruff check $(LINT_PATHS)
 	$(BIN)/mypy
 
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# Regenerate both lock files from the ranges (newest releases the ranges allow), each in a fresh
+# environment under .cache/; review the diff it prints, then commit requirements/.
+lock:
+	rm -rf .cache/lock-env .cache/lock-lerobot-env
+	$(PYTHON) -m venv .cache/lock-env
+	.cache/lock-env/bin/pip install -q --upgrade pip
+	.cache/lock-env/bin/pip install -q torch==2.13.0
+	.cache/lock-env/bin/pip install -q -e ".[all,dev]"
+	.cache/lock-env/bin/pip freeze --all --exclude-editable > .cache/lock-main.freeze
+	$(PYTHON) requirements/lock.py diff $(LOCK) .cache/lock-main.freeze || true
+	$(PYTHON) requirements/lock.py write $(LOCK) .cache/lock-main.freeze 'pip install -e ".[all,dev]"'
+	GAITDATA_LEROBOT_LOCK= bash tests/compat/make_lerobot_env.sh .cache/lock-lerobot-env
+	.cache/lock-lerobot-env/bin/pip freeze --all > .cache/lock-lerobot.freeze
+	$(PYTHON) requirements/lock.py diff $(LEROBOT_LOCK) .cache/lock-lerobot.freeze || true
+	$(PYTHON) requirements/lock.py write $(LEROBOT_LOCK) .cache/lock-lerobot.freeze 'tests/compat/make_lerobot_env.sh'
+
+# Drift before users see it: the suite and lint against the newest releases the ranges allow, in
+# environments of their own (.cache/latest-env, .cache/lerobot-env-latest); prints what changed
+# against the lock files first. Not part of .ci/run. The lock-equality test is left out here: this
+# environment is unlocked by design, and the diff printed above is its report.
+LATEST := .cache/latest-env
+test-latest:
+	rm -rf $(LATEST) .cache/lerobot-env-latest
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/pip install -q --upgrade pip
+	$(LATEST)/bin/pip install -q torch==2.13.0
+	$(LATEST)/bin/pip install -q --upgrade --upgrade-strategy eager -e ".[all,dev]"
+	$(LATEST)/bin/pip freeze --all --exclude-editable > .cache/latest-main.freeze
+	$(PYTHON) requirements/lock.py diff $(LOCK) .cache/latest-main.freeze
+	GAITDATA_LEROBOT_LOCK= GAITDATA_LEROBOT_ENV=$(CURDIR)/.cache/lerobot-env-latest \
+	    $(LATEST)/bin/python $(PYTEST) --deselect tests/test_lock.py::test_installed_distributions_equal_the_lock
+	.cache/lerobot-env-latest/bin/pip freeze --all > .cache/latest-lerobot.freeze
+	$(PYTHON) requirements/lock.py diff $(LEROBOT_LOCK) .cache/latest-lerobot.freeze
+	$(LATEST)/bin/ruff check $(LINT_PATHS)
+	$(LATEST)/bin/mypy
+	@echo "test-latest: the suite and lint pass on the newest releases (changes listed above)"
 
 clean:
 	rm -rf $(VENV) .cache demo-output

@@ -63,7 +63,8 @@ class Conditional:
         k, d = self.covariances.shape[0], self.covariances.shape[1]
         cov: Array = (self.priors @ self.covariances.reshape(k, d * d)).reshape(-1, d, d)
         cov = cov + np.swapaxes(dev * self.priors[:, :, None], 1, 2) @ dev
-        return cov[0] if self.single else cov
+        out: Array = cov[0] if self.single else cov
+        return out
 
 
 @dataclass(frozen=True)

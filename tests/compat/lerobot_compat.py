@@ -13,6 +13,7 @@ Any dataset root works, so ingest tests can add theirs.
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import os
 import subprocess
@@ -29,16 +30,29 @@ ENV_DIR = Path(os.environ.get("GAITDATA_LEROBOT_ENV", REPO / ".cache" / "lerobot
 _HERE = Path(__file__).resolve().parent
 
 
+LOCK = os.environ.get("GAITDATA_LEROBOT_LOCK", str(REPO / "requirements" / "lerobot.txt"))
+"""Pip constraints the env is built from (``$GAITDATA_LEROBOT_LOCK``; empty: newest releases)."""
+
+
+def _env_is_current() -> bool:
+    """The env is finished and built from today's lock (``.complete`` holds the lock's hash)."""
+    done = ENV_DIR / ".complete"
+    if not done.exists():
+        return False
+    want = hashlib.sha256(Path(LOCK).read_bytes()).hexdigest() if LOCK else "latest"
+    return done.read_text().strip() == want
+
+
 def ensure_lerobot_env() -> Path:
     """Build the lerobot env once (file lock: parallel workers wait); return its python."""
     python = ENV_DIR / "bin" / "python"
-    if (ENV_DIR / ".complete").exists():
+    if _env_is_current():
         return python
     ENV_DIR.parent.mkdir(parents=True, exist_ok=True)
     with open(ENV_DIR.parent / "lerobot-env.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
-            if not (ENV_DIR / ".complete").exists():
+            if not _env_is_current():
                 subprocess.run(["bash", str(_HERE / "make_lerobot_env.sh"), str(ENV_DIR)],
                                check=True, timeout=3600)
         finally:
