@@ -21,8 +21,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 import learners
-from replay.sims import SAFE_RANGE, KneeFSMBatch
-from replay.sims.ankle_aan import WidthRunner
+from replay.systems.ankle_aan.physics import WidthRunner
+from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch
 
 TARGET = 5000.0
 

@@ -64,7 +64,7 @@ from learners import BehaviourCloning
 
 def expert_frames(episodes: int, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from gaitdata.lerobot import Dataset
-    from replay.sims.transtibial.demos import record_demonstrations
+    from replay.systems.transtibial.record import record_demonstrations
 
     with tempfile.TemporaryDirectory() as tmp:
         root = record_demonstrations(Path(tmp) / "demos", condition="original",

@@ -15,7 +15,7 @@ import time
 
 from threadpoolctl import threadpool_limits
 
-from replay.sims.hip_lift import HipLiftBatch, HipLiftConfig
+from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig
 
 
 def main() -> None:

@@ -1,6 +1,7 @@
 """Policy designs for the knee, one change at a time, each through the 30 + 30-episode sweep.
 
-Tuples straight from the simulator (no bag: :class:`replay.sims.BehaviourPolicy` sessions as the
+Tuples straight from the simulator (no bag:
+:class:`replay.systems.knee_fsm.behaviour.BehaviourPolicy` sessions as the
 demo records them, ``--per-subject`` sessions of ``--updates`` updates × 7 cycles per person of
 ``--subjects``), one fit per design, then ``bench_knee_sweep.sweep`` (the training subject 0 and
 unseen ids 100…129, ``--spread 1.0``, 10 + 30 updates) at each seed. Every design keeps the
@@ -17,10 +18,11 @@ what differs:
   costly);
 - ``swf-ru0.1``: that only in swing flexion (``PhasedPolicy(phase_params=…)``);
 - ``swing-ru0.1-gamma0.95``: SWF and SWE Ru = diag(0.1, 0.1, 1), γ = 0.95;
-- ``duration``: γ = 0.95 and SWF Ru = diag(0.1, 0.1, 1) (:data:`replay.demo.DURATION_POLICY`);
+- ``duration``: γ = 0.95 and SWF Ru = diag(0.1, 0.1, 1)
+  (:data:`replay.systems.knee_fsm.demo.DURATION_POLICY`);
 - ``model-paper-cost``: Q̂ from an identified increment model ``x' = x + B u`` per phase
   (``evaluation="model"``, :mod:`learners._lqmodel`), the paper's cost and γ;
-- ``model``: the same with Rx = diag(10, 10) (:data:`replay.demo.MODEL_POLICY`);
+- ``model``: the same with Rx = diag(10, 10) (:data:`replay.systems.knee_fsm.demo.MODEL_POLICY`);
 - ``model-ce``: ``model`` without the parameter-error term (certainty equivalence,
   ``uncertainty=0``).
 
@@ -59,9 +61,9 @@ from gaitdata.knee import (
 )
 from gaitdata.tuples import TupleSet
 from learners import PhasedPolicy, QuadraticPolicyIteration
-from replay.demo import DURATION_POLICY, MODEL_POLICY
-from replay.sims.behaviour import BehaviourPolicy, explore_sessions
-from replay.sims.knee_fsm import KneeFSMBatch
+from replay.systems.knee_fsm.behaviour import BehaviourPolicy, explore_sessions
+from replay.systems.knee_fsm.demo import DURATION_POLICY, MODEL_POLICY
+from replay.systems.knee_fsm.physics import KneeFSMBatch
 
 Array = NDArray[np.float64]
 SPAN = SAFE_RANGE[:, 1] - SAFE_RANGE[:, 0]

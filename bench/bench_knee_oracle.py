@@ -42,9 +42,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.knee import NOMINAL_IMPEDANCE, SAFE_RANGE, all_action_bounds
-from gaitdata.problems import KNEE_FSM
-from replay.sims.knee_fsm import KneeFSMBatch, SimConfig
 from replay.simulated import seed_children
+from replay.systems.knee_fsm.physics import KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.problem import KNEE_FSM
 
 Array = NDArray[np.float64]
 TOL = np.asarray(KNEE_FSM.tolerance, dtype=np.float64)

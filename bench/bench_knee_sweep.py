@@ -30,8 +30,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 
 from gaitdata.knee import PHASES
-from replay.demo import PAPER_FINAL_PEAK_ERROR_DEG, PAPER_INITIAL_PEAK_ERROR_DEG
 from replay.simulated import validate
+from replay.systems.knee_fsm.demo import PAPER_FINAL_PEAK_ERROR_DEG, PAPER_INITIAL_PEAK_ERROR_DEG
 
 DEFAULT_SEED = 4242
 UNSEEN_FIRST_ID = 100
@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     policy: Any = a.policy
     if a.demo is not None:
-        from replay.demo import run_demo
+        from replay.systems.knee_fsm.demo import run_demo
 
         t0 = time.perf_counter()
         run_demo(a.demo, log=print)

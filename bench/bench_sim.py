@@ -21,7 +21,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-from replay.sims import SAFE_RANGE, KneeFSMBatch, record_sessions
+from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch
+from replay.systems.knee_fsm.record import record_sessions
 
 TARGET_CYCLES_PER_S = 5000.0
 

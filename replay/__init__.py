@@ -1,6 +1,6 @@
 """replay: validate a learned policy before it goes onto a device.
 
-- :func:`validate` — closed loop in a registered simulator (:mod:`replay.sims`: ``register``,
+- :func:`validate` — closed loop in a registered simulator (:mod:`replay.simulators`: ``register``,
   ``registered``; built in ``knee-fsm``), with the safety gates of :mod:`replay.gates` drawn from
   the simulator's problem spec plus its own, returning a :class:`ValidationReport`;
 - :func:`open_loop` — the policy's action on every logged state of a dataset against the logged
@@ -21,7 +21,6 @@ from replay.logged import OpenLoopReport, open_loop, open_loop_arrays
 from replay.simulated import ValidationReport, artifact_sha256, validate
 
 if TYPE_CHECKING:
-    from replay.demo import DemoResult, run_demo
     from replay.gates import (
         GateConfig,
         GateResult,
@@ -31,6 +30,7 @@ if TYPE_CHECKING:
         gate_names,
     )
     from replay.report import write_report
+    from replay.systems.knee_fsm.demo import DemoResult, run_demo
 
 __all__ = [
     "DemoResult",
@@ -58,14 +58,14 @@ _LAZY: dict[str, str] = {
     "evaluate_gates": "replay.gates",
     "gate_names": "replay.gates",
     "write_report": "replay.report",
-    "DemoResult": "replay.demo",
-    "run_demo": "replay.demo",
+    "DemoResult": "replay.systems.knee_fsm.demo",
+    "run_demo": "replay.systems.knee_fsm.demo",
 }
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
-    if name in ("sims", "demos"):
+    if name in ("simulators", "demos", "systems"):
         return importlib.import_module(f"replay.{name}")
     raise AttributeError(f"module 'replay' has no attribute {name!r}")

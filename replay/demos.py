@@ -60,7 +60,7 @@ def get_demo(name: str | None) -> DemoInfo:
 
 
 def _knee(out: Path, **kw: Any) -> int:
-    from replay.demo import knee_demo
+    from replay.systems.knee_fsm.demo import knee_demo
 
     return knee_demo(out, **kw)
 
@@ -75,7 +75,7 @@ register_demo(
 
 
 def _ankle(out: Path, **kw: Any) -> int:
-    from replay.demo_ankle import ankle_demo
+    from replay.systems.ankle_aan.demo import ankle_demo
 
     return ankle_demo(out, **kw)
 
@@ -90,7 +90,7 @@ register_demo(
 
 
 def _hip_lift(out: Path, **kw: Any) -> int:
-    from replay.sims.hip_lift.demo import hip_lift_demo
+    from replay.systems.hip_lift.demo import hip_lift_demo
 
     return hip_lift_demo(out, **kw)
 
@@ -106,7 +106,7 @@ register_demo(
 
 
 def _il_vs_rl(out: Path, **kw: Any) -> int:
-    from replay.sims.transtibial.comparison import il_vs_rl_demo
+    from replay.systems.transtibial.demo import il_vs_rl_demo
 
     return il_vs_rl_demo(out, **kw)
 

@@ -36,12 +36,12 @@ from numpy.typing import NDArray
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
 from gaitdata.lerobot import dataset_sha256
-from gaitdata.problems import KNEE_FSM, ProblemSpec
-from gaitdata.problems.knee import RECIPE_TUPLES
+from gaitdata.problems import ProblemSpec
 from gaitdata.tuples import TuplesConfig
 from gaitdata.util import VERSION
 from replay.gates import GateResult, Violation, verdict_lines
 from replay.simulated import resolve_policy
+from replay.systems.knee_fsm.problem import KNEE_FSM, RECIPE_TUPLES
 
 __all__ = [
     "OpenLoopReport",

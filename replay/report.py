@@ -27,8 +27,9 @@ from typing import Any
 import numpy as np
 
 from gaitdata.knee import ACTION_NAMES
-from gaitdata.problems import KNEE_FSM, Dim
+from gaitdata.problems import Dim
 from gaitdata.util import atomic_write
+from replay.systems.knee_fsm.problem import KNEE_FSM
 
 __all__ = ["markdown", "write_report"]
 

@@ -1,7 +1,7 @@
 """Closed-loop validation of a policy in a registered simulator, with safety gates from its spec.
 
 The experiment of papers/offline-policy-iteration-knee-prosthesis.txt (Sec. IV, Figs. 3–5)
-generalised to any registered simulator (:mod:`replay.sims`), vectorised over episodes::
+generalised to any registered simulator (:mod:`replay.simulators`), vectorised over episodes::
 
     for each episode e (one simulated subject, one initial setting s_e(0)):
         observe x(0) under s_e(0)
@@ -43,7 +43,7 @@ from replay.gates import (
     evaluate_gates,
     verdict_lines,
 )
-from replay.sims.base import Simulator
+from replay.simulator import Simulator
 
 __all__ = [
     "ValidationReport",
@@ -101,7 +101,7 @@ def resolve_policy(policy: Any) -> tuple[Any, dict[str, Any]]:
 
 def resolve_simulator(sim: str | Simulator, config: Mapping[str, Any] | None = None) -> Simulator:
     """A :class:`Simulator` from a registered name (built with ``config``) or an instance."""
-    from replay.sims import make
+    from replay.simulators import make
 
     if isinstance(sim, Simulator):
         if config:
@@ -109,7 +109,7 @@ def resolve_simulator(sim: str | Simulator, config: Mapping[str, Any] | None = N
         return sim
     if not isinstance(sim, str):
         raise ConfigError(
-            f"validate: sim must be a simulator name or a replay.sims.Simulator, got "
+            f"validate: sim must be a simulator name or a replay.simulator.Simulator, got "
             f"{type(sim).__name__}"
         )
     return make(sim, config)
@@ -296,7 +296,7 @@ def validate(
 
     ``policy``: an object with ``predict`` ((E, n_state) -> (E, n_action), SI) or the path of a
     policy artifact (loaded with ``learners.load`` and hashed). ``sim``: a registered simulator's
-    name (built with ``sim_config``, its options) or a :class:`~replay.sims.Simulator`.
+    name (built with ``sim_config``, its options) or a :class:`~replay.simulator.Simulator`.
     ``updates``: the convergence deadline K (default: the problem's; the paper's 10);
     ``hold_updates``: updates after it the state must stay in the band (default: the problem's);
     the run lasts K + H updates. ``gates``: overrides of the problem's limits. ``initial``

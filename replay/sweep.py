@@ -2,7 +2,8 @@
 
 The E episodes of :func:`replay.validate` (one simulated subject and one initial setting each,
 for one seed) are split into chunks; each chunk runs the simulator's own
-:meth:`~replay.sims.Simulator.rollout` on a worker with that chunk's initial settings, subject ids
+:meth:`~replay.simulator.Simulator.rollout` on a worker with that chunk's initial settings, subject
+ids
 and the run's simulator seed; the coordinator concatenates the chunks in episode order and
 applies the gates exactly as the local run (``validate`` does that part itself).
 
@@ -39,7 +40,7 @@ from numpy.typing import NDArray
 from gaitdata.errors import ConfigError
 from gaitdata.problems import ProblemSpec
 from replay.gates import Trajectories
-from replay.sims.base import Simulator, predict_batch
+from replay.simulator import Simulator, predict_batch
 
 __all__ = ["batch_independent", "concat_trajectories", "plan_chunks", "rollout_on_cluster"]
 
@@ -128,7 +129,7 @@ def _rollout_chunk(
 
         policy = load(policy)
     if isinstance(sim, str):
-        from replay.sims import make
+        from replay.simulators import make
 
         simulator = make(sim, sim_config)
     else:

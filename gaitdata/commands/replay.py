@@ -181,7 +181,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _list_sims(as_json: bool) -> int:
-    from replay.sims import make, registered
+    from replay.simulators import make, registered
 
     rows = []
     for info in registered():
@@ -205,7 +205,7 @@ def _list_sims(as_json: bool) -> int:
 
 def _gate_names(name: str) -> list[str]:
     from replay.gates import gate_names
-    from replay.sims import make
+    from replay.simulators import make
 
     sim = make(name)
     return gate_names(sim.spec, sim.gates({}))
@@ -300,7 +300,7 @@ def _check(args: argparse.Namespace) -> None:
 def _ask_tell(args: argparse.Namespace) -> int:
     """``--sim force-field`` without a policy: the training protocol with ask/tell optimisers."""
     from gaitdata.errors import ConfigError
-    from replay.sims import make
+    from replay.simulators import make
 
     names = [n.strip() for n in (args.optimizer or "bo,greedy").split(",") if n.strip()]
     bad = [n for n in names if n not in ("bo", "greedy", "random")]
@@ -338,7 +338,7 @@ def _ask_tell(args: argparse.Namespace) -> int:
             doc["files"] = {k: str(v) for k, v in paths.items()}
         print_json(doc)
     else:
-        from replay.sims.force_field_report import markdown
+        from replay.systems.force_field.report import markdown
 
         for line in markdown(doc["summary"]):
             print(line)
@@ -377,7 +377,7 @@ def run(args: argparse.Namespace) -> int:
             args.policy, args.dataset, mode=args.mode, tuples_config=args.tuples_config
         )
     else:
-        from replay.sims import get
+        from replay.simulators import get
 
         name = args.sim or "knee-fsm"
         info = get(name)

@@ -9,7 +9,8 @@ from typing import Any
 HELP = "simulate data-collection sessions of a registered simulator and write them as a ROS bag"
 DESCRIPTION = """\
 Walk a simulated subject through N data-collection sessions and write ONE recording. Simulators
-that record are marked in `gait replay --list-sims`. knee-fsm (replay.sims.KneeFSMBatch: 1-DOF
+that record are marked in `gait replay --list-sims`. knee-fsm
+(replay.systems.knee_fsm.physics.KneeFSMBatch: 1-DOF
 knee, 4-phase FSM impedance control) runs an exploratory behaviour policy (impedance updates within
 the Table I step bounds, each held for C cycles and applied at a heel strike) and writes
 /knee/joint_states (JointState, >= 500 Hz), /load_cell (WrenchStamped, 1 kHz), /impedance
@@ -70,7 +71,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from gaitdata.commands._common import parse_sets, print_json
     from gaitdata.errors import ConfigError
-    from replay.sims import make
+    from replay.simulators import make
 
     sim = make(args.simulator, parse_sets(args.sets))
     options: dict[str, Any] = {

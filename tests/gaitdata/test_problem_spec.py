@@ -10,7 +10,8 @@ import pytest
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES, NOMINAL_IMPEDANCE, SAFE_RANGE, all_action_bounds
-from gaitdata.problems import KNEE_FSM, Dim, ProblemSpec, SignalRange
+from gaitdata.problems import Dim, ProblemSpec, SignalRange
+from replay.systems.knee_fsm.problem import KNEE_FSM
 
 DEG = math.pi / 180
 

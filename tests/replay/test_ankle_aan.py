@@ -12,8 +12,8 @@ import learners
 from gaitdata.ankle import COST_DISPLAY_SCALE, impedance_torque, stride_cost
 from gaitdata.errors import ConfigError
 from gaitdata.gait import stage_cost
-from replay.sims.ankle_aan import AnkleAANBatch, AnkleSimConfig
-from replay.sims.ankle_protocol import cross_correlation_lag, run_protocol
+from replay.systems.ankle_aan.physics import AnkleAANBatch, AnkleSimConfig
+from replay.systems.ankle_aan.protocol import cross_correlation_lag, run_protocol
 
 DEG = math.pi / 180.0
 
@@ -77,7 +77,7 @@ def test_cross_correlation_lag_finds_a_known_delay() -> None:
 
 def test_env_steps_one_stride_with_d_from_the_normalised_action() -> None:
     # check_env runs for every registered simulator in tests/replay/test_sims_registry.py
-    from replay.sims.ankle_env import AnkleAAN
+    from replay.systems.ankle_aan.env import AnkleAAN
 
     env = AnkleAAN(max_strides=4, baseline_s=6.0, ramp_s=4.0)
     obs, info = env.reset(seed=3, options={"subject": 2})
@@ -112,7 +112,7 @@ def test_protocol_effect_comes_from_motor_learning_not_from_the_metrics() -> Non
 
 
 def test_width_runner_stiffer_field_assists_more() -> None:
-    import replay.sims as sims
+    import replay.simulators as sims
 
     sim = sims.make("ankle-aan", {"strides_per_update": 15})
     res = sim.batch(3, seed=0, subjects=[1, 1, 1]).run(np.radians([[1.0], [6.0], [19.0]]))
@@ -127,7 +127,7 @@ def test_width_runner_stiffer_field_assists_more() -> None:
 
 def test_protocol_sessions_recorded_as_readable_bags(tmp_path) -> None:  # type: ignore[no-untyped-def]
     import gaitdata
-    from replay.sims.ankle_record import ANKLE_TOPICS, record_protocol
+    from replay.systems.ankle_aan.record import ANKLE_TOPICS, record_protocol
 
     cfg = AnkleSimConfig(baseline_s=6.0, train_s=6.0, post_s=6.0, ramp_s=2.0, analysis_s=3.0,
                          n_train=1)
@@ -147,7 +147,7 @@ def test_protocol_sessions_recorded_as_readable_bags(tmp_path) -> None:  # type:
 
 
 def test_lag_is_the_peak_of_the_level_cross_correlation() -> None:
-    from replay.sims.ankle_protocol import cross_correlation, cross_correlation_peak
+    from replay.systems.ankle_aan.protocol import cross_correlation, cross_correlation_peak
 
     # a staircase goal and a first-order follower with a 3-stride dead time
     lead = np.repeat([10.0, 20.0, 10.0, 30.0, 20.0, 10.0], 40)
@@ -163,7 +163,7 @@ def test_lag_is_the_peak_of_the_level_cross_correlation() -> None:
 
 
 def test_effort_drift_is_off_by_default_and_validated() -> None:
-    from replay.sims.ankle_aan import AnkleAANBatch
+    from replay.systems.ankle_aan.physics import AnkleAANBatch
 
     with pytest.raises(ConfigError, match="effort_drift_ar"):
         AnkleSimConfig(effort_drift_ar=1.5)
@@ -176,7 +176,7 @@ def test_effort_drift_is_off_by_default_and_validated() -> None:
 
 
 def test_climb_back_counts_strides_to_half_way_after_a_fall_to_zeta1() -> None:
-    from replay.sims.ankle_protocol import ProtocolResult
+    from replay.systems.ankle_aan.protocol import ProtocolResult
 
     # Ū_c: climbs 0 → 20 (the trial's start: not a climb-back), holds, falls to 10, climbs
     # back to 20 at stride 45 and holds; d (deg): 15 at Ū_c = 20, floor 1 after the fall, then

@@ -47,8 +47,8 @@ def test_replay_runs_the_protocol_with_gates_and_report(run_gait, tmp_path: Path
 
 def test_fit_adhdp_from_recorded_strides_with_cost(run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     from gaitdata.tuples import TupleSet
-    from replay.sims.ankle_aan import AnkleSimConfig
-    from replay.sims.ankle_protocol import run_protocol
+    from replay.systems.ankle_aan.physics import AnkleSimConfig
+    from replay.systems.ankle_aan.protocol import run_protocol
 
     cfg = AnkleSimConfig(baseline_s=16.0, train_s=30.0, post_s=16.0, ramp_s=8.0, analysis_s=8.0,
                          n_train=1)

@@ -83,7 +83,7 @@ def test_repeated_subject_and_set_options_on_cluster(client: Any) -> None:
 
 
 def test_a_batch_dependent_policy_is_detected() -> None:
-    from gaitdata.problems import KNEE_FSM
+    from replay.systems.knee_fsm.problem import KNEE_FSM
 
     chunks = [[0], [1, 2, 3, 4]]
     assert not batch_independent(Matmul(), KNEE_FSM, chunks)

@@ -25,9 +25,10 @@ from gaitdata.problems import Dim, ProblemSpec, SignalRange
 from gaitdata.trials import TrialSet
 from learners.base import Learner, Param, as_trials, interval, register, unregister
 from replay.gates import GateResult, Trajectories, Violation
-from replay.sims import Simulator, UpdateResult, registered
-from replay.sims import register as register_sim
-from replay.sims import unregister as unregister_sim
+from replay.simulator import Simulator, UpdateResult
+from replay.simulators import register as register_sim
+from replay.simulators import registered
+from replay.simulators import unregister as unregister_sim
 
 TOY = ProblemSpec(
     name="toy-spring",

@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES
 from gaitdata.tuples import TupleSet
-from replay.demo import DemoResult, recipe_path, run_demo
 from replay.logged import knee_cycle_arrays, open_loop
+from replay.systems.knee_fsm.demo import DemoResult, recipe_path, run_demo
 
 
 @pytest.fixture(scope="module")
@@ -172,7 +172,13 @@ def test_gait_demo_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
 
 
 def test_knee_demo_policy_and_sessions_options_are_checked(tmp_path: Path) -> None:
-    from replay.demo import DURATION_POLICY, MODEL_POLICY, PAPER_POLICY, POLICIES, knee_demo
+    from replay.systems.knee_fsm.demo import (
+        DURATION_POLICY,
+        MODEL_POLICY,
+        PAPER_POLICY,
+        POLICIES,
+        knee_demo,
+    )
 
     assert POLICIES == {"paper": PAPER_POLICY, "duration": DURATION_POLICY, "model": MODEL_POLICY}
     assert PAPER_POLICY == {"gamma": 0.8, "phase_params": None}  # the paper's Sec. IV-B

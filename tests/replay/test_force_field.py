@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from replay.sims.force_field import (
+from replay.systems.force_field.env import ForceFieldEnv
+from replay.systems.force_field.physics import (
     GUIDE_POINTS_M,
     RADIUS_M,
     ForceFieldBatch,
@@ -21,7 +22,6 @@ from replay.sims.force_field import (
     desired_y,
     stribeck_friction,
 )
-from replay.sims.force_field_env import ForceFieldEnv
 
 FAST = ForceFieldConfig(v_ref_m_s=0.1)  # 6 s trials instead of 31 s: same physics, faster pace
 

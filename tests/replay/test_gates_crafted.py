@@ -14,7 +14,6 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS, all_action_bounds
-from gaitdata.problems import KNEE_FSM
 from replay.gates import (
     GateConfig,
     GateResult,
@@ -23,7 +22,8 @@ from replay.gates import (
     evaluate_gates,
     gate_names,
 )
-from replay.sims.knee import TorqueLimitGate
+from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.simulator import TorqueLimitGate
 
 DEG = math.pi / 180
 NOMINAL = np.tile([150.0, 2.0, 10 * DEG], 4)

@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from gaitdata.errors import ConfigError, PolicyFormatError
-from replay.sims.hip_lift import HipLiftBatch, HipLiftConfig
-from replay.sims.hip_lift.analysis import ks_per_index
-from replay.sims.hip_lift.robot import (
+from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig
+from replay.systems.hip_lift.report import ks_per_index
+from replay.systems.hip_lift.robot import (
     FusedLoop,
     RobotParams,
     TDEImpedance,
@@ -109,7 +109,7 @@ def test_experienced_therapist_clears_and_inexperienced_lifts_late(
 
 
 def test_env_passes_check_env_without_filters() -> None:
-    from replay.sims.hip_lift.env import HipLiftEnv
+    from replay.systems.hip_lift.env import HipLiftEnv
 
     env = HipLiftEnv(config=HipLiftConfig(cycles=1))
     with warnings.catch_warnings():
@@ -211,7 +211,7 @@ def test_demo_writes_the_summary_of_the_issue(tmp_path: Path, run_gait) -> None:
 
 def test_a_policy_with_other_inputs_is_refused() -> None:
     import learners
-    from replay.sims.hip_lift.policy import policy_function
+    from replay.systems.hip_lift.policy import policy_function
 
     rng = np.random.default_rng(0)
     g = learners.GMR(n_components=2).fit(rng.normal(size=(50, 3)), rng.normal(size=(50, 1)))

@@ -14,8 +14,8 @@ from gaitdata.errors import ConfigError
 from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, SAFE_RANGE, STATE_NAMES, action_bounds
 from gaitdata.tuples import TupleSet
 from replay.report import write_report
-from replay.sims import record_sessions
 from replay.simulated import validate
+from replay.systems.knee_fsm.record import record_sessions
 
 SAFE = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
 HI = np.concatenate([action_bounds(p)[:, 1] for p in PHASES])

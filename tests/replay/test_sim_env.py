@@ -10,7 +10,8 @@ from gymnasium.spaces import Box
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import PHASES, action_bounds
-from replay.sims import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSM, SimConfig, cost_u
+from replay.systems.knee_fsm.env import KneeFSM, cost_u
+from replay.systems.knee_fsm.physics import NOMINAL_IMPEDANCE, SAFE_RANGE, SimConfig
 
 DEG = math.pi / 180.0
 

@@ -15,8 +15,8 @@ import numpy as np
 
 from gaitdata.knee import PHASES, action_bounds
 from learners import QuadraticPolicyIteration
-from replay.sims import SAFE_RANGE, KneeFSMBatch
-from replay.sims.behaviour import collect_tuples
+from replay.systems.knee_fsm.behaviour import collect_tuples
+from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch
 
 DEG = math.pi / 180.0
 

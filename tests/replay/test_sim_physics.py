@@ -19,7 +19,7 @@ from gaitdata.knee import (
     normative_knee_curve,
     target_points,
 )
-from replay.sims import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.physics import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSMBatch, SimConfig
 
 DEG = math.pi / 180.0
 QUIET = SimConfig(noise=0.0, subject_spread=0.0)  # the average subject, identical cycles

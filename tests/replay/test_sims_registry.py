@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import replay.sims as sims
+import replay.simulators as sims
 from gaitdata.errors import ConfigError
 
 NAMES = [info.name for info in sims.registered()]

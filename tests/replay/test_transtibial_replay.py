@@ -12,9 +12,9 @@ import learners
 from gaitdata.frames import Frames
 from gaitdata.lerobot import Dataset
 from replay.logged import open_loop
-from replay.sims.transtibial.demos import record_demonstrations
-from replay.sims.transtibial.expert import FSM_STATES
-from replay.sims.transtibial.model import OBSERVATION_NAMES, observation_indices
+from replay.systems.transtibial.expert import FSM_STATES
+from replay.systems.transtibial.model import OBSERVATION_NAMES, observation_indices
+from replay.systems.transtibial.record import record_demonstrations
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_demonstrations_are_a_valid_dataset_with_units_and_phases(demos: Path) -
 
 def test_dart_noise_perturbs_the_applied_torque_and_keeps_the_experts_label(
         tmp_path: Path) -> None:
-    from replay.sims.transtibial.demos import record_episode
+    from replay.systems.transtibial.record import record_episode
 
     ds = Dataset.open(record_demonstrations(tmp_path / "dart", condition="original", seeds=[0],
                                             steps=300, action_noise_nm=5.0))

@@ -10,8 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from gaitdata.errors import ConfigError
-from replay.sims.transtibial.env import FALL_REWARD, STEP_REWARD, TranstibialEnv
-from replay.sims.transtibial.model import (
+from replay.systems.transtibial.env import FALL_REWARD, STEP_REWARD, TranstibialEnv
+from replay.systems.transtibial.model import (
     CONDITIONS,
     OBSERVATION_NAMES,
     OBSERVATION_SETS,
@@ -19,8 +19,14 @@ from replay.sims.transtibial.model import (
     load_model,
     observation_indices,
 )
-from replay.sims.transtibial.runner import Episode, compare, cycle_profiles, heel_strikes, rollout
-from replay.sims.transtibial.walker import Walker, WalkerConfig
+from replay.systems.transtibial.runner import (
+    Episode,
+    compare,
+    cycle_profiles,
+    heel_strikes,
+    rollout,
+)
+from replay.systems.transtibial.walker import Walker, WalkerConfig
 
 
 @pytest.mark.parametrize("obs_set", sorted(OBSERVATION_SETS))
@@ -148,7 +154,7 @@ class _Constant:
 
 def test_registered_simulator_gates_a_fall_in_closed_loop() -> None:
     import replay
-    from replay import sims
+    from replay import simulators as sims
 
     info = sims.get("transtibial")
     assert info.spec.n_state == 17 and info.spec.action_names == ["ankle_r_torque_nm"]

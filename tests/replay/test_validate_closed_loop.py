@@ -20,11 +20,13 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES, PHASES, TABLE_I_BOUNDS, all_action_bounds
-from gaitdata.problems import KNEE_FSM, ProblemSpec
+from gaitdata.problems import ProblemSpec
 from replay.report import write_report
-from replay.sims import Simulator, UpdateResult, register, unregister
-from replay.sims.knee import TorqueLimitGate
 from replay.simulated import ValidationReport, artifact_sha256, validate
+from replay.simulator import Simulator, UpdateResult
+from replay.simulators import register, unregister
+from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.simulator import TorqueLimitGate
 
 DEG = math.pi / 180
 NOMINAL = np.tile([150.0, 2.0, 10 * DEG], 4)  # K N·m/rad, B N·m·s/rad, θe rad

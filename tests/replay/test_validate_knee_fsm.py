@@ -21,8 +21,8 @@ import learners
 from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS
 from learners.base import Learner
 from replay.gates import gate_names
-from replay.sims import make
 from replay.simulated import artifact_sha256, validate
+from replay.simulators import make
 
 SWF_K = ACTION_NAMES.index("SWF.stiffness_nm_per_rad")
 

@@ -1,0 +1,131 @@
+"""The simulators of the registry (:mod:`gaitdata.registry`, kind ``simulators``), by name.
+
+A simulator is declared as an entry point whose target is a :class:`replay.simulator.Simulator`
+subclass (its class attributes ``spec``, ``description`` and ``paper`` are read without building
+one)::
+
+    [project.entry-points."gaitdata.simulators"]
+    knee-fsm = "replay.systems.knee_fsm.simulator:KneeFSMSimulator"
+
+or registered at run time with :func:`register` (``factory(config: dict) -> Simulator``). Both reach
+:func:`replay.validate`, ``gait replay --sim NAME``, ``gait replay --list-sims`` and
+:func:`replay.check_simulator`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from gaitdata import registry
+from gaitdata.errors import ConfigError
+from gaitdata.problems import ProblemSpec
+from replay.simulator import Simulator
+
+__all__ = ["SimulatorInfo", "get", "make", "register", "registered", "unregister"]
+
+KIND = "simulators"
+
+
+@dataclass(frozen=True)
+class SimulatorInfo:
+    """A registry entry. ``factory(config) -> Simulator``."""
+
+    name: str
+    factory: Callable[[Mapping[str, Any]], Simulator]
+    spec: ProblemSpec
+    description: str
+    paper: str | None = None
+    distribution: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "paper": self.paper,
+            "problem": self.spec.name,
+            "state": self.spec.state_names,
+            "action": self.spec.action_names,
+            "phases": list(self.spec.phases),
+            "distribution": self.distribution,
+        }
+
+
+def _info(entry: registry.Entry) -> SimulatorInfo:
+    obj = entry.load()
+    if isinstance(obj, SimulatorInfo):
+        return obj
+    if isinstance(obj, type) and issubclass(obj, Simulator):
+        spec = getattr(obj, "spec", None)
+        if not isinstance(spec, ProblemSpec) or not obj.description:
+            raise ConfigError(
+                f"simulator {entry.name!r} ({entry.target}): the class needs a ProblemSpec "
+                "`spec` and a one-line `description` class attribute"
+            )
+        return SimulatorInfo(entry.name, obj, spec, obj.description, obj.paper,
+                             entry.distribution)
+    raise ConfigError(
+        f"simulator {entry.name!r} ({entry.target}): the entry point must name a "
+        f"replay.simulator.Simulator subclass, not {type(obj).__name__}"
+    )
+
+
+def register(
+    name: str,
+    factory: Callable[[Mapping[str, Any]], Simulator],
+    *,
+    spec: ProblemSpec,
+    description: str,
+    paper: str | None = None,
+    replace: bool = False,
+) -> SimulatorInfo:
+    """Register a simulator; ConfigError for a name taken (unless ``replace``) or a bad entry."""
+    problems = []
+    if not isinstance(name, str) or not name or any(c.isspace() for c in name):
+        problems.append(f"register: simulator name must be a non-empty word, got {name!r}")
+    if not callable(factory):
+        problems.append(f"register: factory of {name!r} must be callable")
+    if not isinstance(spec, ProblemSpec):
+        problems.append(f"register: spec of {name!r} must be a ProblemSpec")
+    if not description:
+        problems.append(f"register: {name!r} needs a one-line description")
+    if not problems and not replace and name in registry.entries(KIND):
+        problems.append(f"register: a simulator named {name!r} is registered already")
+    if problems:
+        raise ConfigError(problems)
+    info = SimulatorInfo(name, factory, spec, description.strip(), paper)
+    registry.register(KIND, name, obj=info, description=info.description, replace=True)
+    return info
+
+
+def unregister(name: str) -> None:
+    """Remove a run-time registration (tests registering a toy one clean up with this)."""
+    registry.unregister(KIND, name)
+
+
+def registered() -> list[SimulatorInfo]:
+    """Every simulator: declared ones (by name), then run-time registrations."""
+    return [_info(e) for e in registry.entries(KIND).values()]
+
+
+def get(name: str) -> SimulatorInfo:
+    """The entry of ``name``; ConfigError listing the known names."""
+    found = registry.entries(KIND)
+    if name not in found:
+        raise ConfigError(
+            f"unknown simulator {name!r}; expected one of {', '.join(found) or 'none'} "
+            "(`gait replay --list-sims`)"
+        )
+    return _info(found[name])
+
+
+def make(name: str, config: Mapping[str, Any] | None = None) -> Simulator:
+    """Build the simulator ``name`` from ``config`` (its options; see ``--list-sims``)."""
+    sim = get(name).factory(dict(config or {}))
+    if not isinstance(sim, Simulator):
+        raise ConfigError(
+            f"simulator {name!r}: the factory returned {type(sim).__name__}, "
+            "not a replay.simulator.Simulator"
+        )
+    return sim
