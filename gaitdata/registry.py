@@ -38,6 +38,7 @@ __all__ = [
     "Entry",
     "entries",
     "get",
+    "hook",
     "load",
     "names",
     "register",
@@ -208,3 +209,10 @@ def unregister(kind: str, name: str) -> None:
     _check_kind(kind)
     with _lock:
         _runtime[kind].pop(name, None)
+
+
+def hook(problem: str, name: str) -> Any:
+    """The hook ``name`` a system registered for ``problem`` (entry ``<problem>.<name>`` of kind
+    ``hooks``), loaded; ``None`` when the system registered none (the caller's generic default)."""
+    entry = entries("hooks").get(f"{problem}.{name}")
+    return None if entry is None else entry.load()

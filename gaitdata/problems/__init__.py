@@ -9,6 +9,26 @@ with their systems (``replay/systems/<name>/problem.py``) and are found through 
 
 from __future__ import annotations
 
+from gaitdata.errors import ConfigError
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
 
-__all__ = ["Dim", "ProblemSpec", "SignalRange", "dims"]
+__all__ = ["Dim", "ProblemSpec", "SignalRange", "dims", "get_problem", "problem_names"]
+
+
+def problem_names() -> list[str]:
+    """Every registered problem (entry-point group ``gaitdata.problems``), by name."""
+    from gaitdata import registry
+
+    return registry.names("problems")
+
+
+def get_problem(name: str) -> ProblemSpec:
+    """The registered :class:`ProblemSpec` ``name``; ConfigError naming the known problems."""
+    from gaitdata import registry
+
+    spec = registry.load("problems", name)
+    if not isinstance(spec, ProblemSpec):
+        raise ConfigError(
+            f"problem {name!r}: the entry point names a {type(spec).__name__}, not a ProblemSpec"
+        )
+    return spec
