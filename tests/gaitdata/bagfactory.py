@@ -182,7 +182,7 @@ def _serialize(ts: Any, msg: Any, msgtype: str, ros1: bool) -> bytes:
 
 def _fast_raws(ts: Any, key: str, times: NDArray[np.int64], ros1: bool) -> Iterator[bytes]:
     """Serialise once, then patch every numeric leaf column with numpy (same bytes as rosbags)."""
-    from gaitdata.sources._ros_layout import walk
+    from gaitdata.sources.ros._layout import walk
 
     spec = TOPICS[key]
     template = _serialize(ts, _message(ts, key, int(times[0]), ros1), spec.msgtype, ros1)

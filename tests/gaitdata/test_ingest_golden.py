@@ -25,8 +25,8 @@ from gaitdata.lerobot._stats import aggregate_stats, episode_stats
 from gaitdata.mapping import Mapping
 from gaitdata.pipeline import ingest
 from gaitdata.recording import FieldRef, Recording, Series
-from gaitdata.sources import ros as ros_module
-from gaitdata.sources._ros_layout import parse_path
+from gaitdata.sources.ros import _limits as ros_limits
+from gaitdata.sources.ros._layout import parse_path
 
 T0 = 1_600_000_000_000_000_000
 JOINT_LISTS = [["knee", "ankle", "hip"], ["ankle", "knee"], ["hip", "toe", "ankle", "knee"]]
@@ -217,9 +217,9 @@ def test_small_batches_and_rosbags_decoding_give_the_same_dataset(
     bag = _write(tmp_path / ("log.bag" if fmt == "ros1" else "log"), fmt, duration_s=0.6)
     m = Mapping.from_dict(MAPPING)
     golden = _golden(bag, m, fmt == "ros1")
-    monkeypatch.setattr(ros_module, "BATCH", 37)
+    monkeypatch.setattr(ros_limits, "BATCH", 37)
     ds = ingest([bag], mapping=m, out=tmp_path / "a", progress=False)
     _assert_same(ds, golden, tmp_path / "a")
-    monkeypatch.setattr(ros_module, "MAX_LAYOUTS", 0)
+    monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", 0)
     ds = ingest([bag], mapping=m, out=tmp_path / "b", progress=False)
     _assert_same(ds, golden, tmp_path / "b")

@@ -14,7 +14,7 @@ import pytest
 from realfiles import std, std1, write_ros1, write_ros2_mcap, write_toml
 
 from gaitdata.lerobot import Dataset
-from gaitdata.sources.ros import RosReader
+from gaitdata.sources.ros import _decode as ros_decode
 
 T0 = 1_700_000_000_000_000_000
 
@@ -89,7 +89,7 @@ def _vector_only(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args: Any, **kwargs: Any) -> None:
         raise AssertionError("a message left the vector decoder")
 
-    monkeypatch.setattr(RosReader, "_fallback", refuse)
+    monkeypatch.setattr(ros_decode, "fallback", refuse)
 
 
 @pytest.mark.parametrize("vector_only", [False, True])

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from gaitdata.sources._ros_layout import LayoutError, column, conforming_mask, parse_path, walk
+from gaitdata.sources.ros._layout import LayoutError, column, conforming_mask, parse_path, walk
 
 ROS2 = get_typestore(Stores.ROS2_HUMBLE)
 ROS1 = get_typestore(Stores.ROS1_NOETIC)

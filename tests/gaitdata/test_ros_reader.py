@@ -16,7 +16,8 @@ from bagfactory import HEADER_LAG_NS, JOINTS, T0_NS, TOPICS, log_times, signal, 
 from gaitdata.errors import MappingError, SourceError
 from gaitdata.recording import FieldRef
 from gaitdata.sources import open_reader
-from gaitdata.sources import ros as ros_module
+from gaitdata.sources.ros import _limits as ros_limits
+from gaitdata.sources.ros import _raw as ros_raw
 
 JS, LOAD, IMU, IMP = (TOPICS[k].name for k in ("joint", "wrench", "imu", "impedance"))
 KEY_OF = {TOPICS[k].name: k for k in TOPICS}
@@ -98,7 +99,7 @@ def test_columnar_equals_per_message_deserialisation(
 ) -> None:
     path = bags[fmt, None]
     fast = open_reader(path).read(REFS)
-    monkeypatch.setattr(ros_module, "MAX_LAYOUTS", 0)  # nothing columnar: rosbags for every message
+    monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", 0)  # nothing columnar: rosbags for every message
     slow = open_reader(path).read(REFS)
     for ref in REFS:
         np.testing.assert_array_equal(fast.series[ref].values, slow.series[ref].values)
@@ -143,7 +144,7 @@ def test_changing_name_lists_use_several_layouts(
     expect = np.where(idx < 10, 10.0 + idx, 11.0 + idx)
     np.testing.assert_array_equal(s.values, expect)
     np.testing.assert_array_equal(s.t_header_ns, idx * 1_000_000_000)
-    monkeypatch.setattr(ros_module, "MAX_LAYOUTS", 0)
+    monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", 0)
     slow = open_reader(path).read([ref]).series[ref]
     np.testing.assert_array_equal(slow.values, s.values)
 
@@ -205,7 +206,7 @@ def test_custom_types_from_msg_dir(tmp_path: Path, bags_dir: Path) -> None:
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
 
-    from gaitdata.sources._ros_types import load_msg_dir
+    from gaitdata.sources.ros._types import load_msg_dir
 
     msg_dir = bags_dir / "unitree_go" / "msg"
     custom = load_msg_dir(msg_dir)
@@ -428,7 +429,8 @@ def test_mapping_is_checked_before_any_message_is_read(
     def no_reading(*_a: object, **_k: object) -> None:
         raise AssertionError("messages were read before the mapping was validated")
 
-    monkeypatch.setattr(ros_module.RosReader, "_collect", no_reading)
+    monkeypatch.setattr(ros_raw, "batches", no_reading)
+    monkeypatch.setattr(ros_raw, "collect", no_reading)
     with pytest.raises(MappingError) as info:
         open_reader(bags["mcap", None]).read([FieldRef(LOAD, "wrench.force"), FieldRef("/x", "y")])
     assert len(info.value.problems) == 2
@@ -466,7 +468,7 @@ def test_small_batches_give_the_same_series(
     """Decoding in pieces (bounded memory) changes nothing, for mapped fields and read(None)."""
     whole = open_reader(bags[fmt, None]).read(REFS)
     every = open_reader(bags[fmt, None]).read(None)
-    monkeypatch.setattr(ros_module, "BATCH", 7)
+    monkeypatch.setattr(ros_limits, "BATCH", 7)
     pieces = open_reader(bags[fmt, None]).read(REFS)
     every_pieces = open_reader(bags[fmt, None]).read(None)
     assert set(every.series) == set(every_pieces.series)

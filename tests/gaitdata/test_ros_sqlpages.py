@@ -18,9 +18,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gaitdata.sources import _ros_sqlite
-from gaitdata.sources._ros_sqlite import SqliteStorage
-from gaitdata.sources._ros_sqlpages import open_pages
+from gaitdata.sources.ros import _sqlite
+from gaitdata.sources.ros._sqlite import SqliteStorage
+from gaitdata.sources.ros._sqlpages import open_pages
 
 SCHEMA = """
 CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
@@ -59,7 +59,7 @@ def _db(
 def _read(
     path: Path, topics: set[int], *, pages: bool, size: int, monkeypatch: pytest.MonkeyPatch
 ) -> dict[int, list[tuple[int, bytes]]]:
-    monkeypatch.setattr(_ros_sqlite, "PAGES", pages)
+    monkeypatch.setattr(_sqlite, "PAGES", pages)
     store = SqliteStorage(path, path)
     out: dict[int, list[tuple[int, bytes]]] = {}
     try:

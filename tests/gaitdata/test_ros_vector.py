@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from gaitdata.recording import FieldRef
-from gaitdata.sources import _ros_vector
-from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
-from gaitdata.sources._ros_layout import parse_path
-from gaitdata.sources._ros_vector import decode_columns, vector_path
+from gaitdata.sources.ros import _vector
+from gaitdata.sources.ros._frames import Batcher, RawFrames, gather
+from gaitdata.sources.ros._layout import parse_path
+from gaitdata.sources.ros._vector import decode_columns, vector_path
 
 STORES = {"cdr": get_typestore(Stores.ROS2_HUMBLE), "ros1": get_typestore(Stores.EMPTY)}
 STORES["ros1"].register(get_typestore(Stores.ROS1_NOETIC).fielddefs)
@@ -150,14 +150,14 @@ def _frames(raws: list[bytes], junk: int) -> RawFrames:
 
 
 def _check(msgtype: str, wire: str, raws: list[bytes], junk: int, matrix: bool) -> None:
-    saved = _ros_vector.MATRIX_MAX_BYTES
-    _ros_vector.MATRIX_MAX_BYTES = saved if matrix else 0
+    saved = _vector.MATRIX_MAX_BYTES
+    _vector.MATRIX_MAX_BYTES = saved if matrix else 0
     try:
         d = decode_columns(
             STORES[wire], msgtype, _frames(raws, junk), REFS[msgtype], cdr=wire == "cdr"
         )
     finally:
-        _ros_vector.MATRIX_MAX_BYTES = saved
+        _vector.MATRIX_MAX_BYTES = saved
     for k, raw in enumerate(raws):
         try:
             msg = _deserialise(raw, msgtype, wire)
@@ -266,18 +266,18 @@ WATCHED: dict[str, list[FieldRef]] = {
 
 def _layout_idents(msgtype: str, wire: str, raws: list[bytes]) -> dict[tuple[str, str], set[str]]:
     """Per (field, identifying string path), the values the same-layout path collects, walking
-    each message on its own (:func:`gaitdata.sources.ros._identifying` / ``_listed``)."""
-    from gaitdata.sources import ros
-    from gaitdata.sources._ros_layout import walk
+    each message on its own (:func:`gaitdata.sources.ros._idents.identifying` / ``listed``)."""
+    from gaitdata.sources.ros._idents import identifying, listed, strings_in
+    from gaitdata.sources.ros._layout import walk
 
     out: dict[tuple[str, str], set[str]] = {}
     for raw in raws:
         lay = walk(STORES[wire], msgtype, raw, cdr=wire == "cdr")
         for ref in WATCHED[msgtype]:
-            found = ros._identifying(lay, ref, ref.field)
-            found += ros._listed(lay, raw, ref, ref.field, cdr=wire == "cdr")
+            found = identifying(lay, ref, ref.field)
+            found += listed(lay, raw, ref, ref.field, cdr=wire == "cdr")
             for _r, spath, (start, end) in found:
-                got = ros._strings_in(raw, 1, len(raw), start, end, np.ones(1, dtype=bool))
+                got = strings_in(raw, 1, len(raw), start, end, np.ones(1, dtype=bool))
                 out.setdefault((ref.field, spath), set()).update(got)
     return {k: v for k, v in out.items() if v}
 

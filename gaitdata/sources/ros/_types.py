@@ -13,7 +13,7 @@ from typing import Any
 
 from rosbags.interfaces import Nodetype
 
-from gaitdata.sources._ros_layout import NUMERIC, parse_path
+from gaitdata.sources.ros._layout import NUMERIC, parse_path
 
 __all__ = ["build_typestore", "check_field", "has_header", "list_fields", "load_msg_dir"]
 

@@ -176,7 +176,7 @@ message time + its ``time_from_start``."""
 def key_list_path(ts: Any, msgtype: str, field: str) -> str | None:
     """The path of the string list ``key`` selects by for ``field`` (``[*]`` read as ``[0]``):
     the nearest of :data:`KEY_LISTS` beside the field or in an enclosing message, else None."""
-    from gaitdata.sources._ros_layout import parse_path
+    from gaitdata.sources.ros._layout import parse_path
 
     try:
         tokens = parse_path(field.replace(EXPAND, "[0]"))

@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.sources._ros_base import U32, Backend, TopicMeta, fail, library_errors
-from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
+from gaitdata.sources.ros._base import U32, Backend, TopicMeta, fail, library_errors
+from gaitdata.sources.ros._frames import Batcher, RawFrames, gather
 
 __all__ = ["is_ros2_mcap", "mcap_backend", "mcap_errors", "mcap_files_batches"]
 

@@ -21,7 +21,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from gaitdata.sources._ros_base import Backend, TopicMeta, fail
+from gaitdata.sources.ros._base import Backend, TopicMeta, fail
 
 __all__ = ["Salvaged", "salvage_ros1", "salvaged_backend", "truncation"]
 

@@ -2,7 +2,7 @@
 
 :func:`decode_columns` walks a message type's definition once for a whole :class:`RawFrames`
 batch, with one byte position *per message* (an int64 vector) instead of one message at a time.
-It mirrors :class:`gaitdata.sources._ros_layout._Walker` (itself a mirror of rosbags'
+It mirrors :class:`gaitdata.sources.ros._layout._Walker` (itself a mirror of rosbags'
 deserialisers, CDR alignment and ROS 1 packing) operation for operation:
 
 * a string or sequence length prefix is read for every message (:func:`gather`), and each
@@ -17,8 +17,8 @@ deserialisers, CDR alignment and ROS 1 packing) operation for operation:
   e.g. a trajectory's ``joint_names``) with the key's bytes;
 * a positional index into identified elements is watched as the same-layout path watches it: the
   distinct values of each identifying string of the indexed element (``transforms[1].
-  child_frame_id``, :data:`~._ros_select.IDENTIFYING`) and of a parallel list's entry
-  (``name[1]`` beside ``position[1]``, :data:`~._ros_select.KEY_LISTS`) are collected for all
+  child_frame_id``, :data:`~._select.IDENTIFYING`) and of a parallel list's entry
+  (``name[1]`` beside ``position[1]``, :data:`~._select.KEY_LISTS`) are collected for all
   messages at once (:attr:`Decoded.idents`), so the reader warns when the element changes;
 * a requested numeric leaf is gathered for every message that has it (a ``position[3]`` of a
   message with two positions is absent in that message, as in per-message decoding).
@@ -27,7 +27,7 @@ A message that does not fit its definition (a length prefix or value past its en
 string terminator, a walk not ending at the message end as rosbags requires, a non little-endian CDR
 encapsulation) is *not handled*: the caller decodes it the old way (rosbags per message), which
 reports the problem exactly as before. The bytes inside strings are not checked to be UTF-8 (only
-numbers are decoded; the layout walk of :mod:`._ros_layout` decodes them with ``errors="replace"``
+numbers are decoded; the layout walk of :mod:`._layout` decodes them with ``errors="replace"``
 too), so a ``frame_id`` with a stray byte does not send a message to rosbags, which rejects it.
 """
 
@@ -42,9 +42,9 @@ from numpy.typing import NDArray
 from rosbags.interfaces import Nodetype
 
 from gaitdata.recording import FieldRef
-from gaitdata.sources._ros_frames import RawFrames, gather
-from gaitdata.sources._ros_layout import NUMERIC, field_align, field_align_after, parse_path
-from gaitdata.sources._ros_select import FLAT_INDEX, IDENTIFYING, KEY_LISTS, element_prefixes
+from gaitdata.sources.ros._frames import RawFrames, gather
+from gaitdata.sources.ros._layout import NUMERIC, field_align, field_align_after, parse_path
+from gaitdata.sources.ros._select import FLAT_INDEX, IDENTIFYING, KEY_LISTS, element_prefixes
 
 __all__ = ["LOOP_LIMIT", "MATRIX_MAX_BYTES", "Decoded", "decode_columns", "vector_path"]
 
@@ -225,7 +225,7 @@ class _Walk:
 
     def texts(self, pos: Ints, length: Ints, rows: Bools) -> set[str]:
         """The distinct strings of bytes [pos, pos + length) of ``rows`` (trailing NULs dropped,
-        as :func:`gaitdata.sources.ros._strings_in` does; an empty range gives no value)."""
+        as :func:`._idents.strings_in` does; an empty range gives no value)."""
         out: set[str] = set()
         sel = np.flatnonzero(rows & self.ok & (length > 0))
         if not sel.size:
@@ -280,7 +280,7 @@ class _Walk:
             self.ranges[path] = (start, pos, act.copy())
         return pos
 
-    # -- the walk (same control flow as _ros_layout._Walker.message) -----------------------
+    # -- the walk (same control flow as _layout._Walker.message) -----------------------
     def message(self, typename: str, pos: Ints, prefix: str, act: Bools) -> Ints:
         fields = self.ts.get_msgdef(typename).fields
         aligned = 8
@@ -472,7 +472,7 @@ def decode_columns(
 
 def _watch(w: _Walk, ref: FieldRef, path: str, idents: dict[tuple[str, str], set[str]]) -> None:
     """The identifying strings of the element(s) positional ``ref`` indexes, as the same-layout
-    path collects them (:func:`gaitdata.sources.ros._identifying` / ``_listed``): the byte range
+    path collects them (:func:`._idents.identifying` / ``listed``): the byte range
     of each :data:`IDENTIFYING` string of an indexed element; for ``a[i]``, entry ``i`` of the
     first :data:`KEY_LISTS` list beside ``a`` that a message has (a message whose list is
     shorter gives no value)."""

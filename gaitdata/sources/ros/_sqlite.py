@@ -9,9 +9,9 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from gaitdata.sources._ros_base import fail
-from gaitdata.sources._ros_frames import RawFrames
-from gaitdata.sources._ros_sqlpages import open_pages
+from gaitdata.sources.ros._base import fail
+from gaitdata.sources.ros._frames import RawFrames
+from gaitdata.sources.ros._sqlpages import open_pages
 
 __all__ = [
     "PAGES",
@@ -22,7 +22,7 @@ __all__ = [
     "sqlite_wal",
 ]
 
-#: read the messages table from the file's b-tree pages where it can (:mod:`._ros_sqlpages`);
+#: read the messages table from the file's b-tree pages where it can (:mod:`._sqlpages`);
 #: False: always ask sqlite (the two paths deliver the same rows, tested)
 PAGES = True
 
@@ -124,7 +124,7 @@ class SqliteStorage:
     def batches(self, topic_ids: set[int], size: int) -> Iterator[tuple[int, RawFrames]]:
         """``(topic id, frames)`` pieces of at most ``size`` rows per topic, in rowid order.
 
-        The table's leaf pages parsed with numpy (:mod:`._ros_sqlpages`), as far as that reader
+        The table's leaf pages parsed with numpy (:mod:`._sqlpages`), as far as that reader
         understands the file; the rest (all of it, when :data:`PAGES` is off or the file is not
         one it reads) in SQL: one scan of the table in ranges of ``size`` row ids; per range,
         sqlite itself concatenates the blobs, their lengths, topic ids and timestamps

@@ -6,7 +6,7 @@ the rows sit in the file as cells of table b-tree leaf pages. Here the leaf page
 groups of :data:`GROUP_BYTES` (coalesced into contiguous reads), and every cell of a group is
 parsed at once: cell pointers, varints (payload size, rowid, record header), serial types and
 big-endian integers as vector operations. A message's bytes are then a slice of the group buffer
-(:class:`~._ros_frames.RawFrames`), never copied.
+(:class:`~._frames.RawFrames`), never copied.
 
 Format (https://www.sqlite.org/fileformat2.html): page size at header offset 16 (1 = 65536),
 reserved bytes per page at 20 (usable size ``U``); a table interior page (type 5) has a 12-byte
@@ -16,7 +16,7 @@ varint rowid, payload); a payload of more than ``U - 35`` bytes spills into over
 payload is a record: a varint header size, one varint serial type per column, the values.
 
 Only what is certainly understood is read this way; everything else goes to the SQL path
-(:class:`~._ros_sqlite.SqliteStorage`), which raises or reads as before:
+(:class:`~._sqlite.SqliteStorage`), which raises or reads as before:
 
 * :func:`open_pages` returns ``None`` (the SQL path reads the whole table) unless the file has the
   SQLite header, a whole number of pages, no hot journal and no non-empty write-ahead log (a WAL
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.sources._ros_frames import RawFrames, gather
+from gaitdata.sources.ros._frames import RawFrames, gather
 
 __all__ = ["GROUP_BYTES", "PREFETCH", "PageScan", "open_pages"]
 

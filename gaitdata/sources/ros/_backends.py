@@ -10,14 +10,14 @@ for the topics asked for, without deserialising anything. Readers:
 * plain MCAP that is not a ros2/cdr file (ros1msg, json encodings, other profiles) and salvage of
   truncated MCAP: the ``mcap`` package.
 
-Fast paths (``Backend.batches``, yielding :class:`~._ros_frames.RawFrames`): the sqlite messages
-table's leaf pages parsed with numpy (:mod:`._ros_sqlpages`; ranges whose blobs sqlite
-concatenates itself, :mod:`._ros_sqlite`, for what that reader does not understand); indexed ROS 1
+Fast paths (``Backend.batches``, yielding :class:`~._frames.RawFrames`): the sqlite messages
+table's leaf pages parsed with numpy (:mod:`._sqlpages`; ranges whose blobs sqlite
+concatenates itself, :mod:`._sqlite`, for what that reader does not understand); indexed ROS 1
 bags read through their index
 section directly, without rosbags' per-message index objects, message records located in the
-decompressed chunks with numpy (:mod:`._ros_ros1`; any other bag goes through rosbags' reader,
+decompressed chunks with numpy (:mod:`._ros1`; any other bag goes through rosbags' reader,
 which also explains what is wrong with a damaged one); MCAP message records located through the
-chunks' message indexes (:mod:`._ros_mcap`). Shared records and error helpers: :mod:`._ros_base`.
+chunks' message indexes (:mod:`._mcap`). Shared records and error helpers: :mod:`._base`.
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ from pathlib import Path
 from typing import Any
 
 from gaitdata.errors import SourceError
-from gaitdata.sources._ros_base import Backend, TopicMeta, fail, rosbags_errors
-from gaitdata.sources._ros_frames import RawFrames
-from gaitdata.sources._ros_mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
-from gaitdata.sources._ros_ros1 import read_ros1_index, ros1_batches, ros1_index_batches
-from gaitdata.sources._ros_sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
+from gaitdata.sources.ros._base import Backend, TopicMeta, fail, rosbags_errors
+from gaitdata.sources.ros._frames import RawFrames
+from gaitdata.sources.ros._mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
+from gaitdata.sources.ros._ros1 import read_ros1_index, ros1_batches, ros1_index_batches
+from gaitdata.sources.ros._sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
 
 __all__ = ["Backend", "TopicMeta", "open_backend"]
 
@@ -118,7 +118,7 @@ def _ros1(path: Path, *, salvage: bool = False) -> Backend:
     fast = _ros1_indexed(path)
     if fast is not None:
         return fast
-    from gaitdata.sources._ros1_salvage import salvaged_backend, truncation
+    from gaitdata.sources.ros._ros1_salvage import salvaged_backend, truncation
 
     try:
         return _rosbags_backend(path, [_open_rosbags(Reader, path, path)], "ros1", "ros1")

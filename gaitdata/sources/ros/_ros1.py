@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.sources._ros_base import U32
-from gaitdata.sources._ros_frames import Batcher, RawFrames, gather
+from gaitdata.sources.ros._base import U32
+from gaitdata.sources.ros._frames import Batcher, RawFrames, gather
 
 __all__ = ["Ros1Index", "read_ros1_index", "ros1_batches", "ros1_index_batches"]
 

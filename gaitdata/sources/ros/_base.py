@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gaitdata.errors import SourceError
-from gaitdata.sources._ros_frames import RawFrames
+from gaitdata.sources.ros._frames import RawFrames
 
 __all__ = ["U32", "Backend", "TopicMeta", "fail", "library_errors", "rosbags_errors"]
 
