@@ -64,10 +64,7 @@ def _mcap_wire(message_encoding: str, schema_encoding: str) -> str:
 
 def mcap_backend(path: Path, *, salvage: bool) -> Backend:
     """Plain MCAP through the ``mcap`` package; ``salvage`` streams records up to the damage."""
-    from mcap.exceptions import McapError
     from mcap.reader import make_reader
-    from mcap.records import Channel, Chunk, DataEnd, Message, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
 
     bad = mcap_errors()
     if path.stat().st_size == 0:
@@ -78,15 +75,7 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
     counts: dict[int, int] = {}
     salvaged: list[tuple[int, int, bytes]] | None = None
     try:
-        with path.open("rb") as fh:
-            reader = make_reader(fh)
-            summary = reader.get_summary()
-            if summary is None:
-                raise McapError("the file has no summary section (truncated?)")
-            schemas = dict(summary.schemas)
-            channels = dict(summary.channels)
-            if summary.statistics is not None:
-                counts = dict(summary.statistics.channel_message_counts)
+        _read_summary(path, schemas, channels, counts)
     except bad as err:
         if not salvage:
             raise fail(
@@ -95,62 +84,8 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
                 "complete chunk",
                 err,
             ) from err
-        salvaged = []
-        nchunks = 0
-        data_end = False  # the data section was read to its end: only the summary is cut off
-        try:
-            with path.open("rb") as fh:
-                for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
-                    data_end = data_end or isinstance(rec, DataEnd)
-                    recs = breakup_chunk(rec) if isinstance(rec, Chunk) else [rec]
-                    if isinstance(rec, Chunk):
-                        nchunks += 1
-                    for r in recs:
-                        if isinstance(r, Schema):
-                            schemas[r.id] = r
-                        elif isinstance(r, Channel):
-                            channels[r.id] = r
-                        elif isinstance(r, Message):
-                            salvaged.append((r.channel_id, r.log_time, bytes(r.data)))
-                            counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
-        except bad as err2:
-            if not salvaged:
-                raise fail(
-                    path, "cannot read MCAP and nothing could be salvaged (no complete chunk)", err2
-                ) from err2
-            where = f"{nchunks} complete chunks" if nchunks else "the unchunked data section"
-            lost = (
-                "no message was lost (only the summary section was cut off)" if data_end
-                else f"the rest of the file is lost ({err2 or type(err2).__name__})"
-            )
-            warnings.append(f"{path}: salvaged {len(salvaged)} messages from {where}; {lost}")
-    topics: dict[str, TopicMeta] = {}
-    chan_topic: dict[int, str] = {}
-
-    def wire_of(ch: Any) -> str:
-        sc = schemas.get(ch.schema_id)
-        return _mcap_wire(ch.message_encoding, sc.encoding if sc is not None else "")
-
-    for cid, ch in channels.items():
-        sc = schemas.get(ch.schema_id)
-        sname = sc.name if sc is not None else ""
-        if sname.count("/") == 1 and wire_of(ch) in ("cdr", "ros1"):
-            sname = sname.replace("/", "/msg/")  # ROS 1 style "pkg/Type"
-        senc = sc.encoding if sc is not None else ""
-        wire = _mcap_wire(ch.message_encoding, senc)
-        meta = topics.setdefault(ch.topic, TopicMeta(ch.topic, sname, 0, wire))
-        meta.count += counts.get(cid, 0)
-        chan_topic[cid] = ch.topic
-        if sc is not None:
-            kind = {
-                "ros2msg": "msg",
-                "ros2idl": "idl",
-                "ros1msg": "msg",
-                "jsonschema": "jsonschema",
-            }.get(senc, "none")
-            d = (kind, sc.data.decode(errors="replace"))
-            if d not in meta.definitions:
-                meta.definitions.append(d)
+        salvaged = _salvage_records(path, bad, schemas, channels, counts, warnings)
+    topics, chan_topic = _mcap_topics(schemas, channels, counts)
 
     def iterate(names: set[str]) -> Iterator[tuple[str, int, bytes]]:
         if salvaged is not None:
@@ -172,6 +107,100 @@ def mcap_backend(path: Path, *, salvage: bool) -> Backend:
     if salvaged is None:
         backend.batches = mcap_files_batches([path])
     return backend
+
+
+def _read_summary(
+    path: Path, schemas: dict[int, Any], channels: dict[int, Any], counts: dict[int, int]
+) -> None:
+    """Schemas, channels and message counts per channel from the summary section (filled in
+    place); raises one of :func:`mcap_errors` when the file has no readable summary."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        if summary is None:
+            raise McapError("the file has no summary section (truncated?)")
+        schemas.update(summary.schemas)
+        channels.update(summary.channels)
+        if summary.statistics is not None:
+            counts.update(summary.statistics.channel_message_counts)
+
+
+def _salvage_records(
+    path: Path,
+    bad: tuple[type[BaseException], ...],
+    schemas: dict[int, Any],
+    channels: dict[int, Any],
+    counts: dict[int, int],
+    warnings: list[str],
+) -> list[tuple[int, int, bytes]]:
+    """Every message (channel id, log time, data) of a damaged MCAP, streamed record by record up
+    to the damage; schemas, channels and counts are filled in place, the loss is a warning."""
+    from mcap.records import Channel, Chunk, DataEnd, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    salvaged: list[tuple[int, int, bytes]] = []
+    nchunks = 0
+    data_end = False  # the data section was read to its end: only the summary is cut off
+    try:
+        with path.open("rb") as fh:
+            for rec in StreamReader(fh, skip_magic=False, emit_chunks=True).records:
+                data_end = data_end or isinstance(rec, DataEnd)
+                recs = breakup_chunk(rec) if isinstance(rec, Chunk) else [rec]
+                if isinstance(rec, Chunk):
+                    nchunks += 1
+                for r in recs:
+                    if isinstance(r, Schema):
+                        schemas[r.id] = r
+                    elif isinstance(r, Channel):
+                        channels[r.id] = r
+                    elif isinstance(r, Message):
+                        salvaged.append((r.channel_id, r.log_time, bytes(r.data)))
+                        counts[r.channel_id] = counts.get(r.channel_id, 0) + 1
+    except bad as err2:
+        if not salvaged:
+            raise fail(
+                path, "cannot read MCAP and nothing could be salvaged (no complete chunk)", err2
+            ) from err2
+        where = f"{nchunks} complete chunks" if nchunks else "the unchunked data section"
+        lost = (
+            "no message was lost (only the summary section was cut off)" if data_end
+            else f"the rest of the file is lost ({err2 or type(err2).__name__})"
+        )
+        warnings.append(f"{path}: salvaged {len(salvaged)} messages from {where}; {lost}")
+    return salvaged
+
+
+def _mcap_topics(
+    schemas: dict[int, Any], channels: dict[int, Any], counts: dict[int, int]
+) -> tuple[dict[str, TopicMeta], dict[int, str]]:
+    """Topics (channels of one topic merged: counts summed, distinct definitions kept) and the
+    topic of each channel id."""
+    topics: dict[str, TopicMeta] = {}
+    chan_topic: dict[int, str] = {}
+    for cid, ch in channels.items():
+        sc = schemas.get(ch.schema_id)
+        sname = sc.name if sc is not None else ""
+        senc = sc.encoding if sc is not None else ""
+        wire = _mcap_wire(ch.message_encoding, senc)
+        if sname.count("/") == 1 and wire in ("cdr", "ros1"):
+            sname = sname.replace("/", "/msg/")  # ROS 1 style "pkg/Type"
+        meta = topics.setdefault(ch.topic, TopicMeta(ch.topic, sname, 0, wire))
+        meta.count += counts.get(cid, 0)
+        chan_topic[cid] = ch.topic
+        if sc is not None:
+            kind = {
+                "ros2msg": "msg",
+                "ros2idl": "idl",
+                "ros1msg": "msg",
+                "jsonschema": "jsonschema",
+            }.get(senc, "none")
+            d = (kind, sc.data.decode(errors="replace"))
+            if d not in meta.definitions:
+                meta.definitions.append(d)
+    return topics, chan_topic
 
 
 _MCAP_RECORD = struct.Struct("<BQ")  # opcode, content length
