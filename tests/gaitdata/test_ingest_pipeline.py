@@ -157,8 +157,8 @@ def fake(monkeypatch: pytest.MonkeyPatch) -> None:
             raise SourceError(f"{p}: no such file or folder")
         return FakeReader(p)
 
-    monkeypatch.setattr("gaitdata.pipeline.reader_module", reader_module)
-    monkeypatch.setattr("gaitdata.pipeline.open_reader", open_reader)
+    monkeypatch.setattr("gaitdata.pipeline.files.reader_module", reader_module)
+    monkeypatch.setattr("gaitdata.pipeline.files.open_reader", open_reader)
     monkeypatch.setattr("gaitdata.sources.open_reader", open_reader)
 
 

@@ -194,7 +194,7 @@ def test_no_common_span_says_by_how_much(tmp_path: Path) -> None:
 def test_interrupt_mid_ingest_leaves_nothing(
     run_gait: Any, device_bag: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import gaitdata.pipeline as pipeline
+    import gaitdata.pipeline.files as pipeline
 
     def interrupted(*args: Any, **kwargs: Any) -> Any:
         raise KeyboardInterrupt

@@ -1,0 +1,426 @@
+"""Ingest on a ``dask.distributed`` cluster (``gait ingest … --cluster local:N | tcp://HOST:PORT``).
+
+The session (a LocalCluster or a running scheduler) comes from :func:`gaitdata.cluster.connect`.
+The division of work::
+
+    coordinator (this process)                    workers
+    ───────────────────────────                   ─────────────────────────────────────────────
+    validate mapping + sources (open, check;      read + align file k, hash it   (read task)
+      no hashing), open the staging folder  ──>   describe it: episodes, frames  (small, sent back)
+    probe: every worker sees the staging          ...the aligned arrays stay on the worker
+      folder and the sources (shared FS)
+    in input order, per file: assign the    ──>   write its episodes as ONE data file
+      global episode / frame offsets and            data/chunk-CCC/file-FFF.parquet straight into
+      the data file index                           the staging folder (part writer: the same
+                                                    add_episode as the local path)
+    adopt the written parts in input order  <──   rows + per-episode stats (no frames)
+    aggregate stats, write meta, rename the
+      finished dataset into place (as locally)
+
+The coordinator holds one episodes-table row and one set of per-episode stats per episode: its
+memory grows with episodes, not frames. At most ``window`` files (2 per worker thread) are decoded
+on the cluster at any time. Workers and the coordinator must share the output folder's file system
+(same absolute path) and see the sources at the same paths; :func:`check_shared_folder` proves it
+before any data is read (a probe file each way).
+
+Faults: the tasks of a worker that dies run again on the others (dask recomputes a lost in-memory
+result from its inputs; a nanny, where there is one, restarts the worker; a part is written under
+a temporary name and renamed onto its final path, so a rerun replaces, never corrupts). A file
+that fails to read on a worker (damaged data) fails the ingest with its own error lines (or, with
+``skip_bad``, is left out and listed; problems the coordinator's up-front pass finds — missing
+files, a mapping that does not fit — always fail it, all at once); any failure or
+Ctrl-C cancels the outstanding tasks, waits until no worker is still writing into the staging
+folder, and the writer removes it: nothing is left.
+
+The data files differ from a local ingest only in layout (one data file per source file with
+episodes, instead of files rolled over at ~100 MB): info.json, the episodes (bounds, lengths,
+stats), frame values, stats.json and the metadata are the same.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import os
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+from gaitdata.cluster import ClusterSession, connect, require_distributed
+from gaitdata.errors import ConfigError, GaitDataError, SourceError
+from gaitdata.mapping import Mapping
+from gaitdata.pipeline.files import PathLike, process_file, write_file_episodes
+from gaitdata.pipeline.hashing import hashed_info
+from gaitdata.pipeline.summary import FileResult, IngestSummary, SourceInfo, account_file
+from gaitdata.util import VERSION
+
+if TYPE_CHECKING:
+    from gaitdata.lerobot import DatasetWriter, WrittenPart
+
+__all__ = ["FileJob", "check_shared_folder", "ingest_files", "ingest_on_cluster"]
+
+_DRAIN_TIMEOUT_S = 60.0
+
+
+# ---------------------------------------------------------------------- shared file system
+def _probe(folder: str, token: str, sources: list[str], dask_worker: Any = None) -> dict[str, Any]:
+    """On a worker: read the coordinator's probe, write our own, check the sources exist."""
+    ours = None
+    try:
+        seen = (Path(folder) / f".probe-{token}").read_text(encoding="utf-8") == token
+        if seen:
+            name = uuid.uuid4().hex[:12]
+            (Path(folder) / f".probe-{token}-{name}").write_text(token, encoding="utf-8")
+            ours = name
+    except OSError:
+        seen = False
+    missing = [s for s in sources if not os.path.exists(s)]
+    return {"seen": seen, "wrote": ours, "missing": missing[:3], "n_missing": len(missing),
+            "version": VERSION, "host": os.uname().nodename}
+
+
+def check_shared_folder(session: ClusterSession, folder: Path, sources: Sequence[str]) -> None:
+    """Every worker must see ``folder`` (a probe file the coordinator wrote, and the coordinator
+    the one it writes back), run this gaitdata version, and see every source. All problems at once.
+    """
+    token = uuid.uuid4().hex
+    probe = folder / f".probe-{token}"
+    probe.write_text(token, encoding="utf-8")
+    problems: list[str] = []
+    try:
+        answers: dict[str, dict[str, Any]] = session.client.run(
+            _probe, str(folder), token, list(sources)
+        )
+        for worker, a in sorted(answers.items()):
+            where = f"worker {worker} on {a['host']}"
+            if not a["seen"]:
+                problems.append(
+                    f"{where}: cannot read {probe}; workers write episode data straight into the "
+                    "output folder, so it must be on a file system they share at the same path"
+                )
+            elif not (folder / f".probe-{token}-{a['wrote']}").is_file():
+                problems.append(
+                    f"{where}: wrote a probe file into {folder} that this machine cannot see; "
+                    "mount the output folder's file system on every worker at the same path"
+                )
+            if a["n_missing"]:
+                problems.append(
+                    f"{where}: {a['n_missing']} source(s) not found there (e.g. "
+                    f"{', '.join(a['missing'])}); workers must see the sources at the same paths"
+                )
+            if a["version"] != VERSION:
+                problems.append(
+                    f"{where}: runs gaitdata {a['version']}, this machine {VERSION}; install "
+                    "the same version on every worker"
+                )
+    finally:
+        for p in folder.glob(f".probe-{token}*"):
+            p.unlink(missing_ok=True)
+    if problems:
+        raise ConfigError([*problems, f"{folder.name}: nothing was written"])
+
+
+# ---------------------------------------------------------------------- worker tasks
+class _Result(Protocol):
+    """What ``process`` returns (a :class:`gaitdata.pipeline.FileResult`, a dataclass)."""
+
+    path: str
+    episodes: list[Any]
+    warnings: list[str]
+
+
+@dataclass(frozen=True)
+class FileJob:
+    """One source: ``info`` (its :class:`~gaitdata.pipeline.SourceInfo`), the path as the user
+    gave it and as workers open it (absolute)."""
+
+    info: Any
+    given: str
+    path: str
+
+
+@dataclass(frozen=True)
+class _Failed:
+    """A file that is bad input: its error class and one line per problem."""
+
+    error: type[GaitDataError]
+    problems: list[str]
+    exit_code: int
+
+    def exception(self) -> GaitDataError:
+        err = self.error(self.problems)
+        err.exit_code = self.exit_code
+        return err
+
+
+@dataclass(frozen=True)
+class _Read:
+    """A read on a worker: the result (with its arrays) and the source's info, completed there."""
+
+    result: Any
+    info: Any
+
+
+@dataclass(frozen=True)
+class _Light:
+    """What the coordinator gets back from a read: the result without frame data, the frame
+    counts, and the source's info (hashed on the worker)."""
+
+    result: Any
+    frames: list[int]
+    info: Any
+
+
+def _localise(text: str, job: FileJob) -> str:
+    return text.replace(job.path, job.given) if job.path != job.given else text
+
+
+def _read(
+    process: Callable[[str], Any], job: FileJob, finish_info: Callable[[Any, str], Any] | None
+) -> _Read | _Failed:
+    """Worker: read + align one file (its arrays stay in this worker's memory), then complete its
+    info (the sha256 of the file, while its bytes are in this machine's cache)."""
+    try:
+        res = process(job.path)
+    except GaitDataError as err:
+        lines = [_localise(line, job) for p in err.problems for line in p.split("\n")]
+        return _Failed(type(err), lines, err.exit_code)
+    res.path = job.given
+    res.warnings = [_localise(w, job) for w in res.warnings]
+    return _Read(res, finish_info(job.info, job.path) if finish_info is not None else job.info)
+
+
+def _describe(read: _Read | _Failed) -> _Failed | _Light:
+    """Worker: the read result without its frame data (sent to the coordinator)."""
+    if isinstance(read, _Failed):
+        return read
+    eps = list(read.result.episodes)
+    return _Light(replace(read.result, episodes=[replace(ep, data={}) for ep in eps]),
+                  [int(ep.n_frames) for ep in eps], read.info)
+
+
+def _write(
+    read: _Read, spec: Any, write_episodes: Callable[[DatasetWriter, Any, Any], int]
+) -> WrittenPart:
+    """Worker: write one file's episodes as one data file into the staging folder."""
+    from gaitdata.lerobot import DatasetWriter
+
+    part = DatasetWriter.open_part(spec)
+    try:
+        write_episodes(part, read.result, read.info)
+    except BaseException:
+        part.abort()
+        raise
+    return part.finish_part()
+
+
+def _executing(prefix: str, dask_worker: Any = None) -> int:
+    """On a worker: how many of our tasks (keys starting with ``prefix``) are running."""
+    return sum(str(ts.key).startswith(prefix) for ts in dask_worker.state.executing)
+
+
+# ---------------------------------------------------------------------- the coordinator
+def ingest_files(
+    session: ClusterSession,
+    writer: DatasetWriter,
+    jobs: Sequence[FileJob],
+    *,
+    task: str,
+    process: Callable[[str], Any],
+    write_episodes: Callable[[DatasetWriter, Any, Any], int],
+    on_file: Callable[[Any, Any, int], None],
+    on_bad: Callable[[Any, GaitDataError], None] | None = None,
+    finish_info: Callable[[Any, str], Any] | None = None,
+    window: int | None = None,
+) -> None:
+    """Read, align and write ``jobs`` on the cluster into ``writer``'s staging folder; adopt them
+    in input order (see the module docstring).
+
+    ``process(path)`` -> a FileResult (worker); ``write_episodes(writer, result, info)`` writes
+    its episodes (worker, into a part writer); ``finish_info(info, path)`` completes a job's info
+    on the worker after the read (e.g. its sha256); ``on_file(info, result_without_frames,
+    frames)`` runs on the coordinator per file in input order (summary, progress), with the
+    completed info. ``on_bad(info, error)``:
+    skip a bad-input file (else its error fails the ingest). Raises the file's error, or
+    :class:`SourceError` when the cluster could not run a file.
+    """
+    from gaitdata.lerobot._format import next_chunk_file
+
+    distributed = require_distributed()
+    client = session.client
+    n = len(jobs)
+    win = window if window is not None else max(2, 2 * session.n_threads)
+    prefix = f"gait-ingest-{uuid.uuid4().hex[:10]}-"
+    (writer.staging / "data").mkdir(exist_ok=True)
+    reads: dict[int, Any] = {}
+    futures: dict[str, tuple[str, int]] = {}
+    lights: dict[int, _Failed | _Light] = {}
+    ready: dict[int, tuple[_Failed | _Light, WrittenPart | None]] = {}
+    writes: dict[int, Any] = {}
+    written: dict[int, _Light] = {}  # files being written: their descriptions until adopted
+    episode, frame = writer.num_episodes, writer.total_frames
+    chunk, file = writer.next_data_file
+    nxt = {"submit": 0, "plan": 0, "adopt": 0}
+    ac = distributed.as_completed()
+
+    def submit_reads() -> None:
+        while nxt["submit"] < n and nxt["submit"] - nxt["adopt"] < win:
+            k = nxt["submit"]
+            r = client.submit(_read, process, jobs[k], finish_info, key=f"{prefix}read-{k}",
+                              priority=-k)
+            d = client.submit(_describe, r, key=f"{prefix}describe-{k}", priority=-k)
+            reads[k] = r
+            futures[d.key] = ("describe", k)
+            ac.add(d)
+            nxt["submit"] += 1
+
+    def plan() -> None:
+        nonlocal episode, frame, chunk, file
+        while nxt["plan"] in lights:
+            k = nxt["plan"]
+            light = lights.pop(k)
+            if isinstance(light, _Failed):
+                if on_bad is None:
+                    raise light.exception()
+                ready[k] = (light, None)
+                reads.pop(k).release()
+            elif not light.frames:
+                ready[k] = (light, None)
+                reads.pop(k).release()
+            else:
+                spec = writer.part_spec(chunk_index=chunk, file_index=file, first_episode=episode,
+                                        first_frame=frame, task=task)
+                w = client.submit(_write, reads[k], spec, write_episodes,
+                                  key=f"{prefix}write-{k}", priority=n)
+                writes[k] = w
+                written[k] = light
+                futures[w.key] = ("write", k)
+                ac.add(w)
+                episode += len(light.frames)
+                frame += sum(light.frames)
+                chunk, file = next_chunk_file(chunk, file, writer.chunks_size)
+            nxt["plan"] += 1
+
+    def adopt() -> None:
+        while nxt["adopt"] in ready:
+            k = nxt["adopt"]
+            light, part = ready.pop(k)
+            if isinstance(light, _Failed):
+                assert on_bad is not None
+                on_bad(jobs[k].info, light.exception())
+            else:
+                if part is not None:
+                    writer.adopt_part(part)
+                    writes.pop(k).release()
+                    reads.pop(k).release()
+                on_file(light.info, light.result, sum(light.frames))
+            nxt["adopt"] += 1
+        submit_reads()
+
+    def result(fut: Any, k: int) -> Any:
+        try:
+            return fut.result()
+        except GaitDataError:
+            raise
+        except distributed.KilledWorker as err:
+            raise SourceError(
+                f"{jobs[k].given}: the cluster lost the workers processing it repeatedly "
+                f"({err}); check the workers' memory (one decoded file per worker thread), "
+                "then ingest again"
+            ) from err
+        except Exception as err:
+            raise SourceError(
+                f"{jobs[k].given}: failed on the cluster ({type(err).__name__}: {err})"
+            ) from err
+
+    done = False
+    try:
+        submit_reads()
+        for fut in ac:
+            kind, k = futures.pop(fut.key)
+            value = result(fut, k)
+            if kind == "describe":
+                lights[k] = value
+                plan()
+            else:
+                ready[k] = (written.pop(k), value)
+            adopt()
+        if nxt["adopt"] != n:  # pragma: no cover - every future is accounted for above
+            raise SourceError(f"cluster ingest stopped after {nxt['adopt']} of {n} file(s)")
+        done = True
+    finally:
+        if not done:
+            _cancel(session, [*reads.values(), *writes.values()], prefix)
+
+
+def _cancel(session: ClusterSession, futures: list[Any], prefix: str) -> None:
+    """Cancel our tasks and wait (bounded) until no worker still runs one: then the staging folder
+    can be removed without a worker writing into it afterwards."""
+    client = session.client
+    with contextlib.suppress(Exception):
+        client.cancel(futures, force=True)
+    deadline = time.monotonic() + _DRAIN_TIMEOUT_S
+    while time.monotonic() < deadline:
+        try:
+            running = sum(client.run(_executing, prefix).values())
+        except Exception:
+            return
+        if running == 0:
+            return
+        time.sleep(0.05)
+
+
+# ---------------------------------------------------------------------- the ingest's loop
+def ingest_on_cluster(
+    cluster: str | Any,
+    writer: DatasetWriter,
+    infos: Sequence[SourceInfo],
+    mapping: Mapping,
+    task: str,
+    summary: IngestSummary,
+    bar: Any,
+    msg_dir: PathLike | None,
+    salvage: bool,
+    skip_bad: bool,
+    *,
+    announce: bool,
+) -> list[str]:
+    """The per-file loop of :func:`gaitdata.pipeline.ingest` on a dask cluster (``cluster``: a
+    spec string or a ``distributed.Client``); returns why files gave no episodes, as the local
+    loop. The sources' infos are hashed on the workers and stored as ``sources``."""
+    md = str(Path(msg_dir).resolve()) if msg_dir is not None else None
+    jobs = [FileJob(i, i.path, str(Path(i.path).resolve())) for i in infos]
+    why_empty: list[str] = []
+
+    done: list[SourceInfo] = []
+
+    def on_file(info: SourceInfo, res: FileResult, frames: int) -> None:
+        done.append(info)
+        why_empty.extend(account_file(summary, info, res, frames))
+        bar.update(1)
+        bar.set_postfix(episodes=summary.episodes, frames=summary.frames)
+
+    def on_bad(info: SourceInfo, err: GaitDataError) -> None:
+        summary.skipped.append({"path": info.path, "error": list(err.problems)})
+        bar.update(1)
+
+    with connect(cluster, announce=announce) as session:
+        check_shared_folder(session, writer.staging, [j.path for j in jobs])
+        ingest_files(
+            session,
+            writer,
+            jobs,
+            task=task,
+            process=functools.partial(process_file, mapping=mapping, msg_dir=md, salvage=salvage),
+            write_episodes=functools.partial(write_file_episodes, mapping=mapping, task=task),
+            on_file=on_file,
+            on_bad=on_bad if skip_bad else None,
+            finish_info=hashed_info,
+        )
+    writer.set_meta("sources", [i.to_dict() for i in done])  # hashed on the workers
+    if summary.skipped:
+        writer.set_meta("skipped", summary.skipped)
+    return why_empty
