@@ -388,40 +388,57 @@ class _Validator:
             if "features" in info:
                 self.p(INFO_PATH, "field 'features' must be an object name -> feature")
             return None
+        ok = all([self._info_feature(name, ft) for name, ft in features.items()])
+        ok = self._info_default_features(features) and ok
+        splits = info.get("splits")
+        total_eps = info.get("total_episodes")
+        if "splits" in info and _is_int(total_eps) and splits != {"train": f"0:{total_eps}"}:
+            self.p(INFO_PATH, f"field 'splits' is {splits!r}; expected "
+                   f"{{'train': '0:{total_eps}'}}")
+        if missing or not ok:
+            return None
+        self.ds.info = info
+        return info
+
+    def _info_feature(self, name: str, ft: Any) -> bool:
+        """Check one entry of info.json's ``features``; False if it is unusable."""
         ok = True
-        for name, ft in features.items():
-            where = f"field 'features.{name}'"
-            if not isinstance(ft, dict):
-                self.p(INFO_PATH, f"{where} must be an object with dtype, shape, names")
+        where = f"field 'features.{name}'"
+        if not isinstance(ft, dict):
+            self.p(INFO_PATH, f"{where} must be an object with dtype, shape, names")
+            return False
+        for key in ("dtype", "shape"):
+            if key not in ft:
+                self.p(INFO_PATH, f"field 'features.{name}.{key}' is missing")
                 ok = False
-                continue
-            for key in ("dtype", "shape"):
-                if key not in ft:
-                    self.p(INFO_PATH, f"field 'features.{name}.{key}' is missing")
-                    ok = False
-            if "names" not in ft:
-                self.p(INFO_PATH, f"field 'features.{name}.names' is missing "
-                       "(use null for unnamed dimensions)")
-            dtype, shape = ft.get("dtype"), ft.get("shape")
-            if dtype in ("video", "image"):
-                self.p(INFO_PATH, f"field 'features.{name}.dtype' is {dtype!r}; gaitdata reads "
-                       "numeric "
-                       "features only (no video or image datasets)")
-                ok = False
-            elif "dtype" in ft and dtype not in DTYPES:
-                self.p(INFO_PATH, f"field 'features.{name}.dtype' is {dtype!r}; expected one "
-                       f"of {sorted(DTYPES)}")
-                ok = False
-            if "shape" in ft and (not isinstance(shape, list) or len(shape) != 1
-                                  or not _is_int(shape[0]) or shape[0] < 1):
-                self.p(INFO_PATH, f"field 'features.{name}.shape' is {shape!r}; expected [k] "
-                       "with k >= 1")
-                ok = False
-            names = feature_dim_names(ft)
-            if (isinstance(shape, list) and len(shape) == 1 and names is not None
-                    and len(names) != shape[0]):
-                self.p(INFO_PATH, f"field 'features.{name}.names' has {len(names)} entries but "
-                       f"shape is {shape}")
+        if "names" not in ft:
+            self.p(INFO_PATH, f"field 'features.{name}.names' is missing "
+                   "(use null for unnamed dimensions)")
+        dtype, shape = ft.get("dtype"), ft.get("shape")
+        if dtype in ("video", "image"):
+            self.p(INFO_PATH, f"field 'features.{name}.dtype' is {dtype!r}; gaitdata reads "
+                   "numeric "
+                   "features only (no video or image datasets)")
+            ok = False
+        elif "dtype" in ft and dtype not in DTYPES:
+            self.p(INFO_PATH, f"field 'features.{name}.dtype' is {dtype!r}; expected one "
+                   f"of {sorted(DTYPES)}")
+            ok = False
+        if "shape" in ft and (not isinstance(shape, list) or len(shape) != 1
+                              or not _is_int(shape[0]) or shape[0] < 1):
+            self.p(INFO_PATH, f"field 'features.{name}.shape' is {shape!r}; expected [k] "
+                   "with k >= 1")
+            ok = False
+        names = feature_dim_names(ft)
+        if (isinstance(shape, list) and len(shape) == 1 and names is not None
+                and len(names) != shape[0]):
+            self.p(INFO_PATH, f"field 'features.{name}.names' has {len(names)} entries but "
+                   f"shape is {shape}")
+        return ok
+
+    def _info_default_features(self, features: dict[str, Any]) -> bool:
+        """The five default columns must be declared with their dtype and shape."""
+        ok = True
         for name, dft in DEFAULT_FEATURES.items():
             ft = features.get(name)
             if ft is None:
@@ -433,15 +450,7 @@ class _Validator:
                 self.p(INFO_PATH, f"field 'features.{name}' is dtype {ft.get('dtype')!r} shape "
                        f"{ft.get('shape')!r}; expected {dft['dtype']!r} {dft['shape']}")
                 ok = False
-        splits = info.get("splits")
-        total_eps = info.get("total_episodes")
-        if "splits" in info and _is_int(total_eps) and splits != {"train": f"0:{total_eps}"}:
-            self.p(INFO_PATH, f"field 'splits' is {splits!r}; expected "
-                   f"{{'train': '0:{total_eps}'}}")
-        if missing or not ok:
-            return None
-        self.ds.info = info
-        return info
+        return ok
 
     # --------------------------------------------------------------- gaitdata.json
     def _gaitdata(self) -> None:
@@ -538,12 +547,27 @@ class _Validator:
         length = table.column("length").to_numpy()
         lo = table.column("dataset_from_index").to_numpy()
         hi = table.column("dataset_to_index").to_numpy()
+        bounds_ok = self._episode_bounds(rel, info, length, lo, hi)
+        self._episode_tasks(rel, table)
+        for name, ft in features.items():
+            self._episode_stats_columns(rel, table, name, ft["shape"][0], length)
+        self.ds._episodes_table = table
+        if bounds_ok:
+            self.ds._bounds = np.stack([lo, hi], axis=1).astype(np.int64)
+
+    def _episode_bounds(
+        self, rel: str, info: dict[str, Any], length: NDArray[Any], lo: NDArray[Any],
+        hi: NDArray[Any],
+    ) -> bool:
+        """Episode lengths >= 1, row bounds following from them, their sum total_frames; False
+        if the bounds cannot be used."""
         bounds_ok = True
-        if table.num_rows and (length < 1).any():
+        num_rows = len(length)
+        if num_rows and (length < 1).any():
             self.p(rel, f"column 'length' has episodes with no frames: "
                    f"{np.flatnonzero(length < 1).tolist()[:10]}")
             bounds_ok = False
-        if table.num_rows:
+        if num_rows:
             exp_lo = np.concatenate([[0], np.cumsum(length)[:-1]])
             exp_hi = np.cumsum(length)
             for col, arr, exp in (("dataset_from_index", lo, exp_lo),
@@ -559,6 +583,10 @@ class _Validator:
             if n != info["total_frames"]:
                 self.p(INFO_PATH, f"field 'total_frames' is {info['total_frames']} but the "
                        f"episode lengths sum to {n} (len(dataset) would be wrong)")
+        return bounds_ok
+
+    def _episode_tasks(self, rel: str, table: pa.Table) -> None:
+        """Every episode's ``tasks``: a non-empty list of strings known to tasks.parquet."""
         tasks_col = table.column("tasks").to_pylist()
         known = set(self.ds.tasks)
         for i, ts in enumerate(tasks_col):
@@ -568,33 +596,34 @@ class _Validator:
             elif self.ds.tasks and not set(ts) <= known:
                 self.p(rel, f"column 'tasks' of episode {i} has tasks "
                        f"{sorted(set(ts) - known)} not in {TASKS_PATH}")
-        for name, ft in features.items():
-            k = ft["shape"][0]
-            for s in STATS_KEYS:
-                c = f"stats/{name}/{s}"
-                if c not in table.column_names:
-                    continue
-                col = table.column(c)
-                want = 1 if s == "count" else k
-                if not (pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type)):
-                    self.p(rel, f"column {c!r} has type {col.type}; expected a list per episode")
-                    continue
-                lens = pc.list_value_length(col).fill_null(-1).to_numpy()
-                bad = np.flatnonzero(lens != want)
+
+    def _episode_stats_columns(
+        self, rel: str, table: pa.Table, name: str, k: int, length: NDArray[Any]
+    ) -> None:
+        """The per-episode stats columns of feature ``name`` (width ``k``): a list of k values
+        per episode (count: one, the episode's length)."""
+        for s in STATS_KEYS:
+            c = f"stats/{name}/{s}"
+            if c not in table.column_names:
+                continue
+            col = table.column(c)
+            want = 1 if s == "count" else k
+            if not (pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type)):
+                self.p(rel, f"column {c!r} has type {col.type}; expected a list per episode")
+                continue
+            lens = pc.list_value_length(col).fill_null(-1).to_numpy()
+            bad = np.flatnonzero(lens != want)
+            if len(bad):
+                i = int(bad[0])
+                self.p(rel, f"column {c!r} of episode {i} is {col[i].as_py()!r}; expected a "
+                       f"list of {want} values ({len(bad)} episodes wrong)")
+            elif s == "count":
+                counts = pc.list_flatten(col).to_numpy()
+                bad = np.flatnonzero(counts != length)
                 if len(bad):
                     i = int(bad[0])
-                    self.p(rel, f"column {c!r} of episode {i} is {col[i].as_py()!r}; expected a "
-                           f"list of {want} values ({len(bad)} episodes wrong)")
-                elif s == "count":
-                    counts = pc.list_flatten(col).to_numpy()
-                    bad = np.flatnonzero(counts != length)
-                    if len(bad):
-                        i = int(bad[0])
-                        self.p(rel, f"column {c!r} of episode {i} is [{int(counts[i])}]; "
-                               f"expected [{int(length[i])}] (the episode length)")
-        self.ds._episodes_table = table
-        if bounds_ok:
-            self.ds._bounds = np.stack([lo, hi], axis=1).astype(np.int64)
+                    self.p(rel, f"column {c!r} of episode {i} is [{int(counts[i])}]; "
+                           f"expected [{int(length[i])}] (the episode length)")
 
     # --------------------------------------------------------------- stats.json
     def _stats(self, info: dict[str, Any]) -> None:
@@ -645,27 +674,8 @@ class _Validator:
                 self.p(rel, f"cannot be read as parquet ({err})")
                 schema_ok = False
                 continue
-            schema = pf.schema_arrow
-            names = schema.names
-            missing = [n for n in expected if n not in names]
-            extra = [n for n in names if n not in expected]
-            if missing:
-                self.p(rel, f"columns {missing} are missing (every non-video feature of "
-                       f"{INFO_PATH} must be a column; lerobot would fail or return None)")
-                schema_ok = False
-            if extra:
-                self.p(rel, f"columns {extra} are not features in {INFO_PATH} (columns must "
-                       "equal the non-video feature names exactly)")
-                schema_ok = False
-            for n in names:
-                if n not in expected:
-                    continue
-                want = arrow_type(expected[n]["dtype"], expected[n]["shape"])
-                got = schema.field(n).type
-                if got != want:
-                    self.p(rel, f"column {n!r} has type {got}; expected {want} (dtype "
-                           f"{expected[n]['dtype']}, shape {expected[n]['shape']})")
-                    schema_ok = False
+            names = pf.schema_arrow.names
+            schema_ok = self._data_schema(rel, pf.schema_arrow, expected) and schema_ok
             md = pf.metadata
             rg_rows = tuple(md.row_group(i).num_rows for i in range(md.num_row_groups))
             rg_starts = tuple(int(s) for s in start + np.concatenate(
@@ -681,8 +691,8 @@ class _Validator:
             present = [n for n in DEFAULT_FEATURES if n in names]
             if len(present) == len(DEFAULT_FEATURES):
                 t = pf.read(columns=present)
-                for n in present:
-                    cols[n].append(t.column(n).to_numpy())
+                for name in present:
+                    cols[name].append(t.column(name).to_numpy())
         total = info["total_frames"]
         if start != total:
             self.p(INFO_PATH, f"field 'total_frames' is {total} but the data files hold {start} "
@@ -727,25 +737,61 @@ class _Validator:
             self.p(self._file_of(files, i), f"column 'timestamp' is not frame_index / fps "
                    f"(fps {fps}) in {len(bad)} rows (first at row {i}: {float(arr['timestamp'][i])}"
                    f" s, expected {exp_fi[i] / fps} s)")
-        ti = arr["task_index"]
-        ntasks = len(self.ds.tasks)
         if self.ds.tasks:
-            bad = np.flatnonzero((ti < 0) | (ti >= ntasks))
-            if len(bad):
-                i = int(bad[0])
-                self.p(self._file_of(files, i), f"column 'task_index' is {int(ti[i])} at row {i}; "
-                       f"expected 0..{ntasks - 1} ({TASKS_PATH})")
-            else:
-                ep_tasks = table.column("tasks").to_pylist()
-                lookup = {t: j for j, t in enumerate(self.ds.tasks)}
-                for e, (lo, hi) in enumerate(bounds):
-                    allowed = {lookup.get(t, -1) for t in (ep_tasks[e] or [])}
-                    used = set(np.unique(ti[lo:hi]).tolist())
-                    if not used <= allowed:
-                        self.p(self._file_of(files, int(lo)), f"column 'task_index' of episode "
-                               f"{e} uses {sorted(used)} but the episode's tasks are "
-                               f"{ep_tasks[e]!r}")
-        # each episode lies in the data file its episodes row names
+            self._data_task_index(files, arr["task_index"], table, bounds)
+        self._data_placement(files, table, bounds, n)
+
+    def _data_schema(self, rel: str, schema: pa.Schema, expected: dict[str, Any]) -> bool:
+        """A data file's columns: exactly the non-video features, each of its arrow type."""
+        schema_ok = True
+        names = schema.names
+        missing = [n for n in expected if n not in names]
+        extra = [n for n in names if n not in expected]
+        if missing:
+            self.p(rel, f"columns {missing} are missing (every non-video feature of "
+                   f"{INFO_PATH} must be a column; lerobot would fail or return None)")
+            schema_ok = False
+        if extra:
+            self.p(rel, f"columns {extra} are not features in {INFO_PATH} (columns must "
+                   "equal the non-video feature names exactly)")
+            schema_ok = False
+        for n in names:
+            if n not in expected:
+                continue
+            want = arrow_type(expected[n]["dtype"], expected[n]["shape"])
+            got = schema.field(n).type
+            if got != want:
+                self.p(rel, f"column {n!r} has type {got}; expected {want} (dtype "
+                       f"{expected[n]['dtype']}, shape {expected[n]['shape']})")
+                schema_ok = False
+        return schema_ok
+
+    def _data_task_index(
+        self, files: list[_DataFile], ti: NDArray[Any], table: pa.Table, bounds: NDArray[Any]
+    ) -> None:
+        """Column ``task_index`` (all rows, ``ti``): in tasks.parquet, and within each episode one
+        of the episode's own tasks."""
+        ntasks = len(self.ds.tasks)
+        bad = np.flatnonzero((ti < 0) | (ti >= ntasks))
+        if len(bad):
+            i = int(bad[0])
+            self.p(self._file_of(files, i), f"column 'task_index' is {int(ti[i])} at row {i}; "
+                   f"expected 0..{ntasks - 1} ({TASKS_PATH})")
+            return
+        ep_tasks = table.column("tasks").to_pylist()
+        lookup = {t: j for j, t in enumerate(self.ds.tasks)}
+        for e, (lo, hi) in enumerate(bounds):
+            allowed = {lookup.get(t, -1) for t in (ep_tasks[e] or [])}
+            used = set(np.unique(ti[lo:hi]).tolist())
+            if not used <= allowed:
+                self.p(self._file_of(files, int(lo)), f"column 'task_index' of episode "
+                       f"{e} uses {sorted(used)} but the episode's tasks are "
+                       f"{ep_tasks[e]!r}")
+
+    def _data_placement(
+        self, files: list[_DataFile], table: pa.Table, bounds: NDArray[Any], n: int
+    ) -> None:
+        """Each episode lies in the data file its episodes row names (``n``: rows in all)."""
         file_rows = np.array([f.start for f in files] + [n])
         chunk = table.column("data/chunk_index").to_numpy()
         fidx = table.column("data/file_index").to_numpy()
