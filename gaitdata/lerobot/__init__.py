@@ -15,8 +15,9 @@ from gaitdata.lerobot._format import (
     feature_dim_names,
 )
 from gaitdata.lerobot.example import write_example_dataset
+from gaitdata.lerobot.parts import PartSpec, WrittenPart
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
-from gaitdata.lerobot.writer import DatasetWriter, PartSpec, WrittenPart, write_dataset
+from gaitdata.lerobot.writer import DatasetWriter, write_dataset
 
 __all__ = [
     "CODEBASE_VERSION",

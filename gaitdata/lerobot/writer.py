@@ -31,7 +31,6 @@ import os
 import shutil
 import uuid
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -65,6 +64,7 @@ from gaitdata.lerobot._format import (
 )
 from gaitdata.lerobot._staging import remove_stale, staging_name
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
+from gaitdata.lerobot.parts import PARTS_DIR, PartSpec, WrittenPart, remove_part_folders
 from gaitdata.util import VERSION, atomic_write
 
 __all__ = ["PARTS_DIR", "DatasetWriter", "PartSpec", "WrittenPart", "write_dataset"]
@@ -80,8 +80,6 @@ _RESERVED_META = {
 }
 GAITDATA_FORMAT_VERSION = 1
 _META_FILES = {INFO_PATH, STATS_PATH, TASKS_PATH, GAITDATA_PATH}
-PARTS_DIR = ".parts"
-"""Inside a staging folder: the part writers' temporary folders (removed before finalising)."""
 
 
 def _utc_now() -> str:
@@ -549,7 +547,7 @@ class DatasetWriter:
             raise ConfigError(f"{self.root}: no episodes were added; nothing was written "
                               "(a LeRobot dataset needs at least one episode)")
         tmp = self._tmp
-        shutil.rmtree(tmp / PARTS_DIR, ignore_errors=True)  # a killed worker's leftovers
+        remove_part_folders(tmp)  # a killed worker's leftovers
         episodes = self._episodes_table()
         path = tmp / EPISODES_PATH.format(chunk_index=0, file_index=0)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -608,10 +606,9 @@ class DatasetWriter:
         shutil.rmtree(old, ignore_errors=True)
 
     # ------------------------------------------------------------ data files written elsewhere
-    # A cluster ingest (gaitdata.cluster): each worker writes one source's episodes as one data
-    # file into this writer's staging folder through a part writer (:meth:`open_part`, the same
-    # add_episode as here, with the global offsets the coordinator assigned), and this writer
-    # adopts the parts in input order (:meth:`adopt_part`): rows, stats and metadata, never frames.
+    # The part protocol (gaitdata.lerobot.parts): workers write data files into this writer's
+    # staging folder through part writers (open_part / finish_part), this writer adopts them in
+    # input order (adopt_part): rows, stats and metadata, never frames.
     @property
     def staging(self) -> Path:
         """The temporary folder the dataset is built in (renamed onto ``root`` by :meth:`close`)."""
@@ -660,11 +657,8 @@ class DatasetWriter:
     @classmethod
     def open_part(cls, spec: PartSpec) -> DatasetWriter:
         """A writer of the single data file ``spec`` names inside an existing staging folder."""
-        staging = Path(spec.staging)
-        if not staging.is_dir():  # never recreate a staging folder the coordinator removed
-            raise ConfigError(f"{staging}: the staging folder is gone (ingest cancelled?)")
         part = cls(
-            staging / PARTS_DIR / f"part-{spec.chunk_index:03d}-{spec.file_index:03d}",
+            spec.folder(),
             fps=spec.fps,
             features=spec.features,
             robot_type=spec.robot_type,
@@ -690,11 +684,7 @@ class DatasetWriter:
             if self._writer is not None:
                 self._writer.close()
                 self._writer = None
-            if self._writer_path is not None:
-                rel = DATA_PATH.format(chunk_index=spec.chunk_index, file_index=spec.file_index)
-                dest = Path(spec.staging) / rel
-                dest.parent.mkdir(exist_ok=True)  # no parents: staging/data exists or we stop
-                os.replace(self._writer_path, dest)
+            spec.publish(self._writer_path)
             part = WrittenPart(
                 chunk_index=spec.chunk_index,
                 file_index=spec.file_index,
@@ -714,20 +704,11 @@ class DatasetWriter:
         """Take over the episodes of a part written into :attr:`staging` (in input order)."""
         if self._closed or self._tmp is None:
             raise ConfigError(f"{self.root}: the writer is closed; open a new DatasetWriter")
-        if (part.first_episode, part.first_frame) != (self.num_episodes, self._total_frames):
-            raise ConfigError(
-                f"{self.root}: part {part.chunk_index}/{part.file_index} starts at episode "
-                f"{part.first_episode}, frame {part.first_frame}, but the dataset is at episode "
-                f"{self.num_episodes}, frame {self._total_frames}: adopt parts in input order"
-            )
+        part.check_follows(self.root, self.num_episodes, self._total_frames)
         if not part.rows:
             return
-        for task, i in part.tasks.items():
-            self._tasks.setdefault(task, i)
-        self._ep_rows.extend(part.rows)
-        for name, per_ep in part.stats.items():
-            self._stats.setdefault(name, []).extend(per_ep)
-        self._ep_meta.update(part.episode_meta)
+        part.merge_into(tasks=self._tasks, rows=self._ep_rows, stats=self._stats,
+                        episode_meta=self._ep_meta)
         self._total_frames += part.frames
         self._chunk, self._file = next_chunk_file(
             part.chunk_index, part.file_index, self.chunks_size
@@ -746,43 +727,6 @@ class DatasetWriter:
         if self._tmp is not None:
             shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
-
-
-@dataclass(frozen=True)
-class PartSpec:
-    """One data file a worker writes into a staging folder (see :meth:`DatasetWriter.open_part`).
-
-    ``first_episode`` / ``first_frame``: the global episode index and frame ``index`` of its first
-    row, assigned by the coordinator in input order.
-    """
-
-    staging: str
-    fps: int
-    features: dict[str, Feature]
-    user_info: dict[str, dict[str, Any]] | None
-    robot_type: str | None
-    chunks_size: int
-    chunk_index: int
-    file_index: int
-    first_episode: int
-    first_frame: int
-    tasks: dict[str, int]
-
-
-@dataclass
-class WrittenPart:
-    """What a part writer wrote: per episode its episodes-table row (bounds, stats), its per-feature
-    stats arrays and its metadata; ``frames`` in all. Small: no frame data."""
-
-    chunk_index: int
-    file_index: int
-    first_episode: int
-    first_frame: int
-    frames: int
-    rows: list[dict[str, Any]]
-    stats: dict[str, list[dict[str, NDArray[Any]]]]
-    episode_meta: dict[str, Any]
-    tasks: dict[str, int]
 
 
 def write_dataset(
