@@ -13,8 +13,9 @@ from rosbags.highlevel import AnyReader
 
 from gaitdata.errors import ConfigError
 from gaitdata.knee import ACTION_NAMES, PHASES, TABLE_I_BOUNDS
+from replay.bags import LATENCY_NS
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig
-from replay.systems.knee_fsm.record import LATENCY_NS, RecordSummary, record_sessions
+from replay.systems.knee_fsm.record import RecordSummary, record_sessions
 
 REPO = Path(__file__).resolve().parents[2]
 RECIPE = REPO / "datasets" / "knee-fsm-sim" / "mapping.toml"

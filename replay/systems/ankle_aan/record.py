@@ -12,16 +12,14 @@ splits the bag into one episode per walk. Topics (header stamps = simulation tim
 - ``/aan/controller`` std_msgs/Float64MultiArray: [φ_a rad, θ_sr rad (NaN when not assisting),
   d rad (NaN when transparent), walk index].
 
-Messages are serialised columnar with the knee recorder's templates (one message serialised by the
-rosbags typestore with sentinels, the other messages' bytes filled in with numpy) and checked
-against the typestore's serialiser for the first message of every topic.
+Messages are serialised columnar with the shared bag writer :mod:`replay.bags` (one message
+serialised by the rosbags typestore with sentinels, the other messages' bytes filled in with numpy)
+and checked against the typestore's serialiser for the first message of every topic.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,16 +27,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.errors import ConfigError, SourceError
-from replay.systems.ankle_aan.protocol import ProtocolResult
-from replay.systems.knee_fsm.record import (
-    _F64_SENTINELS,
+from gaitdata.errors import ConfigError
+from replay.bags import (
     DEFAULT_START_NS,
-    _emit,
-    _Layout,
-    _layout,
-    _stamp_fields,
+    Layout,
+    Payload,
+    float64_array_layout,
+    layout,
+    stamp_fields,
+    typestore,
+    verify_first,
+    write_payload,
 )
+from replay.systems.ankle_aan.protocol import ProtocolResult
 
 __all__ = ["ANKLE_TOPICS", "AnkleRecordSummary", "record_protocol"]
 
@@ -59,7 +60,7 @@ class AnkleRecordSummary:
     messages: int
 
 
-def _layouts(store: Any) -> dict[str, _Layout]:
+def _layouts(store: Any) -> dict[str, Layout]:
     t = store.types
     ser = store.serialize_cdr
     time_t = t["builtin_interfaces/msg/Time"]
@@ -80,21 +81,13 @@ def _layouts(store: Any) -> dict[str, _Layout]:
 
     sec = {"sec": "<i4", "nanosec": "<u4"}
     out = {
-        "/ankle/joint_states": _layout(
+        "/ankle/joint_states": layout(
             joint, {**sec, "position": "<f8", "velocity": "<f8", "effort": "<f8"},
             lambda m: ser(m, "sensor_msgs/msg/JointState")),
-        "/insole/heel": _layout(wrench, {**sec, "force_z": "<f8"},
-                                lambda m: ser(m, "geometry_msgs/msg/WrenchStamped")),
+        "/insole/heel": layout(wrench, {**sec, "force_z": "<f8"},
+                               lambda m: ser(m, "geometry_msgs/msg/WrenchStamped")),
     }
-    layout = t["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
-    probe = t["std_msgs/msg/Float64MultiArray"](
-        layout=layout, data=np.array(_F64_SENTINELS[:_N_CTRL]))
-    buf = bytes(ser(probe, "std_msgs/msg/Float64MultiArray"))
-    off = buf.find(np.array(_F64_SENTINELS[:_N_CTRL]).tobytes())
-    if off < 0:
-        raise SourceError("record: cannot locate Float64MultiArray.data in the template")
-    out["/aan/controller"] = _Layout(buf, {f"d{k}": (off + 8 * k, "<f8")
-                                           for k in range(_N_CTRL)})
+    out["/aan/controller"] = float64_array_layout(store, _N_CTRL)
     return out
 
 
@@ -110,13 +103,11 @@ def record_protocol(
 ) -> AnkleRecordSummary:
     """Write one ROS 2 bag per walker of ``res`` (run with ``keep_walks=True``) into ``out_dir``:
     ``subject-<id>.mcap`` (learning group) / ``control-<id>.mcap``; ``fmt`` "mcap" or "db3"."""
-    from rosbags.typesys import Stores, get_typestore
-
     if fmt not in ("mcap", "db3"):
         raise ConfigError(f"record: fmt must be 'mcap' or 'db3', got {fmt!r}")
     if not res.walks:
         raise ConfigError("record: the protocol kept no samples; run it with keep_walks=True")
-    store = get_typestore(Stores.ROS2_HUMBLE)
+    store = typestore(fmt)
     layouts = _layouts(store)
     names = list(res.walks)
     n_walkers = next(iter(res.walks.values())).theta_rad.shape[0]
@@ -145,8 +136,8 @@ def record_protocol(
             t0 = int(t[-1]) + round(gap_s * 1e9)
         c = {k: np.concatenate(v) for k, v in cols.items()}
         t_ns = c["t"]
-        stamps = _stamp_fields(t_ns)
-        payload = {
+        stamps = stamp_fields(t_ns)
+        payload: Payload = {
             "/ankle/joint_states": (layouts["/ankle/joint_states"].pack(
                 t_ns.size, {**stamps, "position": c["th"], "velocity": c["om"],
                             "effort": c["tau"]}), t_ns),
@@ -156,36 +147,12 @@ def record_protocol(
                 t_ns.size, {"d0": c["ph"], "d1": c["ref"], "d2": c["d"], "d3": c["walk"]}),
                 t_ns),
         }
-        _verify(store, payload)
+        verify_first(store, False, payload, ANKLE_TOPICS)
         group = "subject" if i < res.n_subjects else "control"
         sid = res.subject_ids[i % res.n_subjects]
         path = out / f"{group}-{sid}.{fmt}"
-        _write(path, store, payload, fmt)
+        write_payload(path, fmt, store, payload, ANKLE_TOPICS)
         paths.append(path)
         total += 3 * int(t_ns.size)
     return AnkleRecordSummary(paths=paths, walks=names, messages=total)
-
-
-def _verify(store: Any, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]]) -> None:
-    for topic, (rows, _t) in payload.items():
-        raw = rows[0].tobytes()
-        msg = store.deserialize_cdr(raw, ANKLE_TOPICS[topic])
-        if bytes(store.serialize_cdr(msg, ANKLE_TOPICS[topic])) != raw:
-            raise SourceError(f"record: {topic}: columnar bytes differ from the serialiser's")
-
-
-def _write(path: Path, store: Any,
-           payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]], fmt: str) -> None:
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    tmp_dir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-    try:
-        bag_dir = tmp_dir / path.stem
-        plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-        with Writer(bag_dir, version=9, storage_plugin=plugin) as writer:
-            conns = [writer.add_connection(k, ANKLE_TOPICS[k], typestore=store) for k in payload]
-            _emit(writer.write, conns, payload)
-        os.replace(next(bag_dir.glob(f"*.{fmt}")), path)
-    finally:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
 

@@ -33,15 +33,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from replay.systems.hip_lift.physics import MODES, HipLiftBatch, HipLiftConfig, HipLiftRun, Policy
-from replay.systems.knee_fsm.record import (
+from replay.bags import (
     DEFAULT_START_NS,
     FORMATS,
-    _layout,
-    _stamp_fields,
-    _verify_first,
+    Layout,
+    Payload,
+    layout,
+    stamp_fields,
+    typestore,
+    verify_first,
     write_payload,
 )
+from replay.systems.hip_lift.physics import MODES, HipLiftBatch, HipLiftConfig, HipLiftRun, Policy
 
 __all__ = ["TOPICS", "HipLiftRecordSummary", "record_sessions"]
 
@@ -84,7 +87,7 @@ class HipLiftRecordSummary:
                 ] + [f"  {t}: {n} messages" for t, n in self.messages.items()]
 
 
-def _layouts(store: Any, ros1: bool) -> dict[str, Any]:
+def _layouts(store: Any, ros1: bool) -> dict[str, Layout]:
     t = store.types
     ser = store.serialize_ros1 if ros1 else store.serialize_cdr
     time_t = t["builtin_interfaces/msg/Time"]
@@ -121,17 +124,17 @@ def _layouts(store: Any, ros1: bool) -> dict[str, Any]:
 
     sec = {"sec": "<u4" if ros1 else "<i4", "nanosec": "<u4"}
     return {
-        "/markers/toe_left": _layout(point, {**sec, "x": "<f8", "z": "<f8"},
-                                     lambda m: ser(m, TOPICS["/markers/toe_left"])),
-        "/markers/toe_right": _layout(point, {**sec, "x": "<f8", "z": "<f8"},
-                                      lambda m: ser(m, TOPICS["/markers/toe_right"])),
-        "/robot/ee_pose": _layout(pose, {**sec, "x": "<f8", "y": "<f8"},
-                                  lambda m: ser(m, TOPICS["/robot/ee_pose"])),
-        "/robot/joint_states": _layout(
+        "/markers/toe_left": layout(point, {**sec, "x": "<f8", "z": "<f8"},
+                                    lambda m: ser(m, TOPICS["/markers/toe_left"])),
+        "/markers/toe_right": layout(point, {**sec, "x": "<f8", "z": "<f8"},
+                                     lambda m: ser(m, TOPICS["/markers/toe_right"])),
+        "/robot/ee_pose": layout(pose, {**sec, "x": "<f8", "y": "<f8"},
+                                 lambda m: ser(m, TOPICS["/robot/ee_pose"])),
+        "/robot/joint_states": layout(
             joints, {**sec, "p1": "<f8", "p2": "<f8", "v1": "<f8", "v2": "<f8"},
             lambda m: ser(m, TOPICS["/robot/joint_states"])),
-        "/force_sensor": _layout(wrench, {**sec, "fy": "<f8"},
-                                 lambda m: ser(m, TOPICS["/force_sensor"])),
+        "/force_sensor": layout(wrench, {**sec, "fy": "<f8"},
+                                lambda m: ser(m, TOPICS["/force_sensor"])),
     }
 
 
@@ -152,9 +155,8 @@ def record_sessions(
     """Simulate ``sessions`` sessions of patient ``subject`` in ``mode`` and write ONE bag.
 
     See the module docstring for topics and rates; output path rules as
-    :func:`replay.systems.knee_fsm.record.record_sessions`. :class:`ConfigError` for bad arguments
-    or an existing
-    output path.
+    :func:`replay.bags.write_payload`. :class:`ConfigError` for bad arguments or an existing output
+    path.
     """
     out = Path(path)
     problems = []
@@ -200,17 +202,15 @@ def record_sessions(
         offset = int(t_rec[-1]) + round(gap_s * 1e9)
     merged = {k: {f: np.concatenate([c[f] for c in v]) for f in v[0]} for k, v in cols.items()}
 
-    from rosbags.typesys import Stores, get_typestore
-
     ros1 = fmt == "bag"
-    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    store = typestore(fmt)
     layouts = _layouts(store, ros1)
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]] = {}
+    payload: Payload = {}
     for topic, values in merged.items():
         vals = dict(values)
-        vals.update(_stamp_fields(values["t"]))
+        vals.update(stamp_fields(values["t"]))
         payload[topic] = (layouts[topic].pack(len(values["t"]), vals), values["t"])
-    _verify_first(store, ros1, payload, TOPICS)
+    verify_first(store, ros1, payload, TOPICS)
     write_payload(out, fmt, store, payload, TOPICS)
     return HipLiftRecordSummary(
         path=out, fmt=fmt, mode=mode, sessions=sessions, cycles=run.heel_strike_s.shape[1] - 1,

@@ -26,17 +26,15 @@ Output: ``fmt="mcap"`` or ``"db3"`` with a path ending in ``.mcap`` / ``.db3`` w
 storage file; any other path becomes a ROS 2 bag folder (metadata.yaml + storage file).
 ``fmt="bag"`` writes a ROS 1 bag file. Writing is atomic (temporary sibling, then rename).
 
-Speed: fixed-layout messages are serialised columnar with numpy: one message is serialised by the
-rosbags typestore with sentinel values, the sentinels' byte offsets are located, and every
-message's bytes are filled in an (n, size) uint8 array (checked against the typestore's own
-serialiser for the first message of every topic).
+Speed: fixed-layout messages are serialised columnar with numpy (:mod:`replay.bags`): one
+message is serialised by the rosbags typestore with sentinel values, the sentinels' byte offsets
+are located, and every message's bytes are filled in an (n, size) uint8 array (checked against
+the typestore's own serialiser for the first message of every topic).
 """
 
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,13 +43,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.errors import ConfigError, SourceError
+from gaitdata.errors import ConfigError
+from replay.bags import (
+    DEFAULT_START_NS,
+    FORMATS,
+    Layout,
+    Payload,
+    float64_array_layout,
+    layout,
+    stamp_fields,
+    typestore,
+    verify_first,
+    write_payload,
+)
 from replay.systems.knee_fsm.behaviour import BehaviourPolicy
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig
 
 __all__ = ["FORMATS", "RecordSummary", "record_sessions"]
 
-FORMATS: tuple[str, ...] = ("mcap", "db3", "bag")
 TOPICS: dict[str, str] = {
     "/knee/joint_states": "sensor_msgs/msg/JointState",
     "/load_cell": "geometry_msgs/msg/WrenchStamped",
@@ -61,8 +70,6 @@ TOPICS: dict[str, str] = {
 LOAD_RATE_HZ = 1000.0
 IMPEDANCE_REPUBLISH_HZ = 10.0
 FSM_RATE_HZ = 50.0
-LATENCY_NS = 200_000
-DEFAULT_START_NS = 1_700_000_000_000_000_000
 
 
 @dataclass
@@ -121,62 +128,14 @@ class RecordSummary:
 
 
 # ---------------------------------------------------------------------------------------------
-# Columnar serialisation of fixed-layout messages.
-
-_F64_SENTINELS = [float(v) for v in (1.1e-300, 2.2e-300, 3.3e-300, 4.4e-300, 5.5e-300, 6.6e-300)]
-_I32_SENTINELS = [0x1A2B3C01, 0x1A2B3C02, 0x1A2B3C03]
+# Columnar serialisation of the four topics' fixed-layout messages (replay.bags).
 
 
-class _Layout:
-    """Byte template of one message type + offsets of its variable scalars."""
-
-    def __init__(self, template: bytes, offsets: dict[str, tuple[int, str]]) -> None:
-        self.template = np.frombuffer(template, dtype=np.uint8)
-        self.size = len(template)
-        self.offsets = offsets
-
-    def pack(self, n: int, values: dict[str, NDArray[Any]]) -> NDArray[np.uint8]:
-        out = np.empty((n, self.size), dtype=np.uint8)
-        out[:] = self.template
-        for name, (off, dt) in self.offsets.items():
-            width = np.dtype(dt).itemsize
-            col = np.ascontiguousarray(np.asarray(values[name], dtype=dt).reshape(n))
-            out[:, off : off + width] = col.view(np.uint8).reshape(n, width)
-        return out
-
-
-def _find(buf: bytes, value: bytes, what: str) -> int:
-    i = buf.find(value)
-    if i < 0 or buf.find(value, i + 1) >= 0:
-        raise SourceError(f"record: cannot locate field {what} in the serialised template")
-    return i
-
-
-def _layout(
-    make: Callable[[list[float], list[int]], object],
-    fields: dict[str, str],
-    serialize: Callable[[object], bytes],
-) -> _Layout:
-    """Serialise ``make(f64_sentinels, i32_sentinels)`` and locate each named sentinel."""
-    msg = make(_F64_SENTINELS, _I32_SENTINELS)
-    buf = bytes(serialize(msg))
-    offsets: dict[str, tuple[int, str]] = {}
-    fi = ii = 0
-    for name, dt in fields.items():
-        if dt == "<f8":
-            offsets[name] = (_find(buf, np.float64(_F64_SENTINELS[fi]).tobytes(), name), dt)
-            fi += 1
-        else:
-            offsets[name] = (_find(buf, np.array(_I32_SENTINELS[ii], dtype=dt).tobytes(), name), dt)
-            ii += 1
-    return _Layout(buf, offsets)
-
-
-def _layouts(typestore: Any, ros1: bool) -> dict[str, _Layout]:
-    """Templates for the four topics' message types in ``typestore``."""
-    t = typestore.types
+def _layouts(store: Any, ros1: bool) -> dict[str, Layout]:
+    """Templates for the four topics' message types in ``store`` (a rosbags typestore)."""
+    t = store.types
     ser: Callable[[object, str], bytes]
-    ser = typestore.serialize_ros1 if ros1 else typestore.serialize_cdr
+    ser = store.serialize_ros1 if ros1 else store.serialize_cdr
     Time = t["builtin_interfaces/msg/Time"]
 
     def header(i: list[int]) -> object:
@@ -203,44 +162,26 @@ def _layouts(typestore: Any, ros1: bool) -> dict[str, _Layout]:
             ),
         )
 
-    def multi(f: list[float], i: list[int]) -> object:
-        layout = t["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
-        data = np.array([f[k % 6] for k in range(12)])
-        return t["std_msgs/msg/Float64MultiArray"](layout=layout, data=data)
-
     def int32(f: list[float], i: list[int]) -> object:
         return t["std_msgs/msg/Int32"](data=i[0])
 
     sec_fields = {"sec": "<i4" if not ros1 else "<u4", "nanosec": "<u4"}
     out = {
-        "/knee/joint_states": _layout(
+        "/knee/joint_states": layout(
             joint,
             {**sec_fields, "position": "<f8", "velocity": "<f8", "effort": "<f8"},
             lambda m: ser(m, "sensor_msgs/msg/JointState"),
         ),
-        "/load_cell": _layout(
+        "/load_cell": layout(
             wrench,
             {**sec_fields, "force_z": "<f8"},
             lambda m: ser(m, "geometry_msgs/msg/WrenchStamped"),
         ),
-        "/fsm/state": _layout(int32, {"data": "<i4"}, lambda m: ser(m, "std_msgs/msg/Int32")),
+        "/fsm/state": layout(int32, {"data": "<i4"}, lambda m: ser(m, "std_msgs/msg/Int32")),
     }
-    # Float64MultiArray: 12 consecutive doubles (the sentinel pattern repeats, so locate the block)
-    probe = multi(_F64_SENTINELS, _I32_SENTINELS)
-    buf = bytes(ser(probe, "std_msgs/msg/Float64MultiArray"))
-    first = np.array([_F64_SENTINELS[k % 6] for k in range(12)]).tobytes()
-    off = buf.find(first)
-    if off < 0:
-        raise SourceError("record: cannot locate Float64MultiArray.data in the serialised template")
-    out["/impedance"] = _Layout(buf, {f"d{k}": (off + 8 * k, "<f8") for k in range(12)})
+    # Float64MultiArray: 12 consecutive doubles
+    out["/impedance"] = float64_array_layout(store, 12, ros1)
     return out
-
-
-def _stamp_fields(t_ns: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
-    return {
-        "sec": (t_ns // 1_000_000_000).astype(np.int64),
-        "nanosec": (t_ns % 1_000_000_000).astype(np.int64),
-    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -415,120 +356,16 @@ def record_sessions(
 
 def _write(out: Path, fmt: str, merged: dict[str, dict[str, NDArray[Any]]]) -> None:
     """Serialise and write all messages in time order, atomically."""
-    from rosbags.typesys import Stores, get_typestore
-
     ros1 = fmt == "bag"
-    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    store = typestore(fmt)
     layouts = _layouts(store, ros1)
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]] = {}
+    payload: Payload = {}
     for topic, values in merged.items():
         t_ns = values["t"]
         vals = dict(values)
         if topic in ("/knee/joint_states", "/load_cell"):
-            vals.update(_stamp_fields(t_ns))
+            vals.update(stamp_fields(t_ns))
         rows = layouts[topic].pack(len(t_ns), vals)
         payload[topic] = (rows, t_ns)
-    _verify_first(store, ros1, payload)
+    verify_first(store, ros1, payload, TOPICS)
     write_payload(out, fmt, store, payload, TOPICS)
-
-
-def write_payload(
-    out: Path,
-    fmt: str,
-    store: Any,
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-    types: dict[str, str],
-) -> None:
-    """Write serialised messages (topic -> (rows (n, size) uint8, t_ns)) as a bag, atomically.
-
-    ``fmt`` and the output path rules as :func:`record_sessions`; ``types`` topic -> msg type.
-    """
-    ros1 = fmt == "bag"
-    parent = out.parent if str(out.parent) else Path(".")
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp_dir = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
-        if ros1:
-            target = tmp_dir / "out.bag"
-            _write_ros1(target, store, payload, types)
-            os.replace(target, out)
-        else:
-            bag_dir = tmp_dir / (out.stem if out.suffix in (".mcap", ".db3") else out.name)
-            _write_ros2(bag_dir, store, payload, fmt, types)
-            if out.suffix in (".mcap", ".db3"):
-                storage = next(bag_dir.glob(f"*.{fmt}"))
-                os.replace(storage, out)
-            else:
-                os.replace(bag_dir, out)
-    finally:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
-
-
-def _order(
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-) -> tuple[list[str], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    topics = list(payload)
-    t_all = np.concatenate([payload[k][1] for k in topics])
-    which = np.concatenate([np.full(len(payload[k][1]), i) for i, k in enumerate(topics)])
-    local = np.concatenate([np.arange(len(payload[k][1])) for k in topics])
-    order = np.lexsort((which, t_all))
-    return topics, which[order], local[order], t_all[order]
-
-
-def _emit(
-    write: Callable[[Any, int, memoryview], None],
-    conns: list[Any],
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-) -> None:
-    topics, which, local, t_all = _order(payload)
-    views = [memoryview(payload[k][0].tobytes()) for k in topics]
-    sizes = [payload[k][0].shape[1] for k in topics]
-    for w, i, t in zip(which.tolist(), local.tolist(), t_all.tolist(), strict=True):
-        size = sizes[w]
-        write(conns[w], t + LATENCY_NS, views[w][i * size : (i + 1) * size])
-
-
-def _write_ros2(
-    bag_dir: Path,
-    store: Any,
-    payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-    fmt: str,
-    types: dict[str, str] = TOPICS,
-) -> None:
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    plugin = StoragePlugin.MCAP if fmt == "mcap" else StoragePlugin.SQLITE3
-    with Writer(bag_dir, version=9, storage_plugin=plugin) as writer:
-        conns = [writer.add_connection(k, types[k], typestore=store) for k in payload]
-        _emit(writer.write, conns, payload)
-
-
-def _write_ros1(
-    path: Path, store: Any, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-    types: dict[str, str] = TOPICS,
-) -> None:
-    from rosbags.rosbag1 import Writer
-
-    with Writer(path) as writer:
-        conns = [writer.add_connection(k, types[k], typestore=store) for k in payload]
-        _emit(writer.write, conns, payload)
-
-
-def _verify_first(
-    store: Any, ros1: bool, payload: dict[str, tuple[NDArray[np.uint8], NDArray[np.int64]]],
-    types: dict[str, str] = TOPICS,
-) -> None:
-    """Each topic's first columnar message decodes to its stamp and re-serialises identically."""
-    de = store.deserialize_ros1 if ros1 else store.deserialize_cdr
-    ser = store.serialize_ros1 if ros1 else store.serialize_cdr
-    for topic, (rows, t_ns) in payload.items():
-        raw = rows[0].tobytes()
-        msg = de(raw, types[topic])
-        if bytes(ser(msg, types[topic])) != raw:
-            raise SourceError(
-                f"record: {topic}: columnar bytes differ from the rosbags serialiser's"
-            )
-        if hasattr(msg, "header"):
-            got = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            if got != int(t_ns[0]):
-                raise SourceError(f"record: {topic} header stamp {got} != {int(t_ns[0])}")
