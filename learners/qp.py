@@ -23,12 +23,12 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
 
-__all__ = ["MAX_EXACT_ACTIONS", "BoxQP"]
+__all__ = ["MAX_EXACT_ACTIONS", "BoxQP", "patterns"]
 
 _PATTERNS: dict[int, NDArray[np.int64]] = {}
 
 
-def _patterns(m: int) -> NDArray[np.int64]:
+def patterns(m: int) -> NDArray[np.int64]:
     """All 3^m active-set codes, (3^m, m): 0 free, 1 at the lower, 2 at the upper bound."""
     if m not in _PATTERNS:
         _PATTERNS[m] = np.array(list(itertools.product((0, 1, 2), repeat=m)), dtype=np.int64)
@@ -60,7 +60,7 @@ class BoxQP:
             )
         self.H, self.G = H, G
         self.lo, self.hi = lo, hi
-        codes = _patterns(m)
+        codes = patterns(m)
         fixed = np.where(codes == 1, lo, np.where(codes == 2, hi, 0.0))  # (P, m)
         codes = codes[np.all(np.isfinite(fixed), axis=1)]
         fixed = fixed[np.all(np.isfinite(fixed), axis=1)]

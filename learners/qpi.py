@@ -569,7 +569,7 @@ def box_qp_rows(h: Array, g: Array, x: Array, lo: Array, hi: Array) -> Array:
     Exact: every one of the 3^m active sets (free / at low / at high) is solved for every row and
     the feasible candidate with the smallest objective is kept (m ≤ 7, as :class:`BoxQP`).
     """
-    from learners.qp import MAX_EXACT_ACTIONS, _patterns
+    from learners.qp import MAX_EXACT_ACTIONS, patterns
 
     m = h.shape[0]
     if m > MAX_EXACT_ACTIONS:
@@ -577,7 +577,7 @@ def box_qp_rows(h: Array, g: Array, x: Array, lo: Array, hi: Array) -> Array:
             f"QuadraticPolicyIteration: a per-state box needs m <= {MAX_EXACT_ACTIONS} actions, "
             f"got {m}"
         )
-    codes = _patterns(m)  # (P, m)
+    codes = patterns(m)  # (P, m)
     free = codes == 0
     both = free[:, :, None] & free[:, None, :]
     mat = np.where(both, h, np.where(np.eye(m, dtype=bool), 1.0, 0.0))  # (P, m, m)

@@ -28,7 +28,7 @@ from replay.systems.hip_lift.physics import (
     HipLiftBatch,
     HipLiftConfig,
     RopePatient,
-    _kinematics,
+    gait_kinematics,
     patient_states,
 )
 from replay.systems.hip_lift.robot import FusedLoop, forward
@@ -74,7 +74,7 @@ class HipLiftEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         c = self.config
         batch = HipLiftBatch(1, seed=0, config=c, subjects=[self.subject])
         sim_rng = np.random.default_rng(int(rng.integers(0, 2**31 - 1)))
-        hs, kin, cam = _kinematics(batch, c.cycles, sim_rng)
+        hs, kin, cam = gait_kinematics(batch, c.cycles, sim_rng)
         self._hs, self._kin = hs, kin
         _, _, self._state = patient_states(kin, cam, c.camera_hz, c.marker_noise_m, sim_rng)
         self._per = round(c.control_hz / c.camera_hz)

@@ -41,7 +41,18 @@ from replay.systems.hip_lift.robot import FusedLoop, RobotParams, forward, jacob
 from replay.systems.hip_lift.therapist import lift_profile, profile
 from replay.systems.hip_lift.walker import Subjects, hip_height, leg_tables, toe_and_support
 
-__all__ = ["HOME_JOINTS_RAD", "MODES", "HipLiftBatch", "HipLiftConfig", "HipLiftRun", "Policy"]
+__all__ = [
+    "HOME_JOINTS_RAD",
+    "MID_SWING",
+    "MODES",
+    "HipLiftBatch",
+    "HipLiftConfig",
+    "HipLiftRun",
+    "Policy",
+    "RopePatient",
+    "gait_kinematics",
+    "patient_states",
+]
 
 Array = NDArray[np.float64]
 Policy = Callable[[Array], Array]
@@ -277,7 +288,7 @@ class RopePatient:
         self.y = self.y + dt * self.dy
 
 
-def _kinematics(
+def gait_kinematics(
     b: HipLiftBatch, n_cyc: int, rng: np.random.Generator
 ) -> tuple[Array, dict[str, Array], NDArray[np.bool_]]:
     """Gait of every episode (independent of the lift, which only adds to the swing foot's height).
@@ -349,7 +360,7 @@ def _simulate(
 ) -> HipLiftRun:
     c, sub, e = b.config, b.subjects, b.n
     dt = 1.0 / c.control_hz
-    hs, kin, cam = _kinematics(b, n_cyc, rng)
+    hs, kin, cam = gait_kinematics(b, n_cyc, rng)
     n_steps = kin["t"].size
     rec_every = round(c.control_hz / c.record_hz)
     cam_every = round(c.control_hz / c.camera_hz)
