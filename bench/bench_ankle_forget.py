@@ -63,8 +63,8 @@ import numpy as np
 
 import learners
 import replay
-from gaitdata.ankle import ACTION_NAMES, STATE_NAMES, STATE_SCALE, STATE_UNITS
 from replay.simulators import make
+from replay.systems.ankle_aan.problem import ACTION_NAMES, STATE_NAMES, STATE_SCALE, STATE_UNITS
 
 CURVE_D_DEG = (1.0, 2.0, 4.0, 8.0, 12.0, 16.0, 20.0)
 _CURVES: dict[int, list[tuple[float, float, Any]]] = {}

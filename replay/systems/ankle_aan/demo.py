@@ -37,9 +37,14 @@ def ankle_demo(
     when every gate passed, 1 otherwise."""
     import learners
     import replay
-    from gaitdata.ankle import ACTION_NAMES, STATE_NAMES, STATE_SCALE, STATE_UNITS
     from replay.report import write_report
     from replay.simulators import make
+    from replay.systems.ankle_aan.problem import (
+        ACTION_NAMES,
+        STATE_NAMES,
+        STATE_SCALE,
+        STATE_UNITS,
+    )
 
     opts = dict(options)
     episodes = opts.pop("episodes", 8)

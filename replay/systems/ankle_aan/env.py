@@ -22,9 +22,9 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.ankle import RHO_RAD
 from gaitdata.errors import ConfigError
 from replay.systems.ankle_aan.physics import AnkleAANBatch, AnkleSimConfig, natural_pattern
+from replay.systems.ankle_aan.problem import RHO_RAD
 
 __all__ = ["D_MIN_RAD", "AnkleAAN"]
 

@@ -10,7 +10,7 @@ lock step at the high-level controller rate (100 Hz, ``dt_s``); per sample:
 - **phase estimator** (eq. 2–3): :class:`gaitdata.gait.AdaptiveOscillatorBank` on the measured
   ankle angle, aligned at the detected heel strikes; its phase φ_a times the reference;
 - **orthosis**: in assist mode, during swing (φ_a/2π ≥ ``toe_off_frac``) the impedance law of
-  eq. 1 (:func:`gaitdata.ankle.impedance_torque`, deadband 2°, |τ| < τ_max = 5 N·m) pulls towards
+  eq. 1 (:func:`impedance_torque`, deadband 2°, |τ| < τ_max = 5 N·m) pulls towards
   the reference θ_sr(φ_a) (eq. 4); in transparent mode it applies no torque;
 - **ankle**: the limb follows the subject's intended angle θ_int deflected by the orthosis torque
   through the subject's swing-ankle stiffness k (quasi-static impedance, first-order lag
@@ -43,18 +43,25 @@ streams as the learning group, a paired design).
 
 from __future__ import annotations
 
+import csv
 import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field, fields
+from importlib import resources
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from gaitdata.ankle import ANKLE_RANGE_RAD, impedance_torque, normative_ankle_curve, stride_cost
 from gaitdata.errors import ConfigError
 from gaitdata.gait import AdaptiveOscillatorBank, cycle_state, orthosis_target
+from replay.systems.ankle_aan.problem import (
+    ANKLE_RANGE_RAD,
+    DEADBAND_RAD,
+    TAU_MAX_NM,
+    stride_cost,
+)
 
 __all__ = [
     "GRID",
@@ -65,7 +72,9 @@ __all__ = [
     "StrideLog",
     "Walk",
     "WidthRunner",
+    "impedance_torque",
     "natural_pattern",
+    "normative_ankle_curve",
     "stride_states",
 ]
 
@@ -75,6 +84,45 @@ TWO_PI = 2.0 * math.pi
 GRID = np.linspace(0.0, 1.0, 101)
 """Phase grid (fraction of the cycle, 0 … 1 inclusive) of natural patterns and references."""
 _FINE = 1000
+
+
+def impedance_torque(
+    dtheta_rad: ArrayLike,
+    d_rad: ArrayLike,
+    tau_max_nm: float = TAU_MAX_NM,
+    deadband_rad: float = DEADBAND_RAD,
+) -> NDArray[np.float64]:
+    """Orthosis torque of eq. 1 (N·m), towards the reference: Δθ = θ_sr − θ_sm (rad), d > 0 (rad).
+
+    τ = sign(Δθ̃)·τ_max·[1 − exp(−(Δθ̃/d)²)], Δθ̃ = sign(Δθ)(|Δθ| − θ_db) outside the deadband and 0
+    inside (eq. 1b). Eq. 1a gives the magnitude; the sign makes the field pull towards the
+    reference. |τ| < τ_max always.
+    """
+    dth = np.asarray(dtheta_rad, dtype=np.float64)
+    d = np.asarray(d_rad, dtype=np.float64)
+    excess = np.maximum(np.abs(dth) - deadband_rad, 0.0)
+    return np.asarray(np.sign(dth) * tau_max_nm * (1.0 - np.exp(-((excess / d) ** 2))))
+
+
+def normative_ankle_curve(
+    cadence: str = "natural",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Winter's normative ankle angle over the stride (embedded table, 2 % steps).
+
+    Returns ``(t_frac, ankle_rad_mean, ankle_rad_sd)``, each (51,): time as a fraction of the cycle
+    from heel strike, ankle angle in rad (dorsiflexion positive).
+    """
+    text = resources.files("gaitdata").joinpath("data/winter_joint_angles.csv").read_text()
+    lines = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
+    rows = [
+        (float(r["percent_stride"]), float(r["ankle_deg_mean"]), float(r["ankle_deg_sd"]))
+        for r in csv.DictReader(lines)
+        if r["cadence"] == cadence
+    ]
+    if not rows:
+        raise KeyError(f"unknown cadence {cadence!r}: expected slow, natural or fast")
+    arr = np.asarray(rows, dtype=np.float64)
+    return arr[:, 0] / 100.0, np.deg2rad(arr[:, 1]), np.deg2rad(arr[:, 2])
 
 
 @dataclass(frozen=True)

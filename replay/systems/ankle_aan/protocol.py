@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.ankle import STATE_NAMES, STATE_SCALE, STATE_UNITS
 from gaitdata.errors import ConfigError
 from replay.systems.ankle_aan.physics import (
     AnkleAANBatch,
@@ -43,6 +42,13 @@ from replay.systems.ankle_aan.physics import (
     Walk,
     natural_pattern,
     stride_states,
+)
+from replay.systems.ankle_aan.problem import (
+    ACTION_NAMES,
+    STATE_NAMES,
+    STATE_SCALE,
+    STATE_UNITS,
+    stride_cost,
 )
 
 __all__ = [
@@ -311,7 +317,6 @@ class ProtocolResult:
         x = S(k−1), u = d_k (the width in force during stride k), cost = r(k) (eq. 6),
         x' = S(k); one episode per walker and training trial (strides never pair across trials).
         """
-        from gaitdata.ankle import ACTION_NAMES
         from gaitdata.tuples import TupleSet
 
         xs, us, xns, cs, eps = [], [], [], [], []
@@ -360,8 +365,6 @@ class ProtocolResult:
 
 
 def _rows(states: Array, extra: Array | None = None) -> Array:
-    from gaitdata.ankle import stride_cost
-
     n = states.shape[0]
     out = np.full((n, 13), np.nan)
     out[:, :3] = states
@@ -386,7 +389,7 @@ def run_protocol(
 
     ``policy``: a learner whose ``predict(S) -> d`` (rad) sets the width; an ADHDP additionally
     learns online (``config.online``). Each walker gets its own deep copy; an unfitted ADHDP is
-    initialised (seeded) with the ankle state names and :data:`gaitdata.ankle.STATE_SCALE`.
+    initialised (seeded) with the ankle state names and :data:`.problem.STATE_SCALE`.
     ``keep_walks`` keeps the sample arrays (recording bags). Returns a :class:`ProtocolResult`.
     """
     cfg = config if config is not None else AnkleSimConfig()

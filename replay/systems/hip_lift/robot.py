@@ -189,7 +189,8 @@ class FusedLoop:
     """Eq. 1 + eq. 7 for E robots, on (E,) columns (the batched runner's inner loop).
 
     The same equations as :class:`TDEImpedance` + :func:`step_plant` written without (E, 2)
-    temporaries; ``tests/replay/test_hip_lift.py`` checks that both give the same trajectory.
+    temporaries; ``tests/replay/systems/hip_lift/test_hip_lift.py`` checks that both give the same
+    trajectory.
     """
 
     def __init__(self, true: RobotParams, nominal: RobotParams, th: Array,

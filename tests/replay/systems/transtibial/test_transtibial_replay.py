@@ -131,7 +131,7 @@ def test_gait_demo_il_vs_rl_quick_writes_the_fixed_shape(tmp_path: Path, run_gai
 
 def test_the_recipes_bc_config_fits_the_demonstrations(demos: Path, tmp_path: Path,
                                                         run_gait) -> None:  # type: ignore[no-untyped-def]
-    recipe = Path(__file__).resolve().parents[2] / "datasets" / "transtibial-sim" / "bc.toml"
+    recipe = Path(__file__).resolve().parents[4] / "datasets" / "transtibial-sim" / "bc.toml"
     status, out, err = run_gait("fit", "bc", demos, "--config", recipe, "--out", tmp_path / "p",
                                 "--json")
     assert status == 0, err

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 import learners
-from gaitdata.ankle import STATE_NAMES, STATE_SCALE
+from replay.systems.ankle_aan.problem import STATE_NAMES, STATE_SCALE
 
 SUMMARY_KEYS = ["subjects", "lag_strides", "tier_cap_hits", "ep_B_mean", "ep_P_mean", "p_ep",
                 "control_ep_B_mean", "control_ep_P_mean"]

@@ -27,7 +27,7 @@ from replay.systems.hip_lift.robot import (
     step_plant,
 )
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[4]
 RECIPE = REPO / "datasets" / "hip-lift-sim" / "mapping.toml"
 HOME = np.array([[-0.6, 1.9]])
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import learners
-from gaitdata.ankle import COST_DISPLAY_SCALE, impedance_torque, stride_cost
 from gaitdata.errors import ConfigError
 from gaitdata.gait import stage_cost
-from replay.systems.ankle_aan.physics import AnkleAANBatch, AnkleSimConfig
+from replay.systems.ankle_aan.physics import AnkleAANBatch, AnkleSimConfig, impedance_torque
+from replay.systems.ankle_aan.problem import COST_DISPLAY_SCALE, stride_cost
 from replay.systems.ankle_aan.protocol import cross_correlation_lag, run_protocol
 
 DEG = math.pi / 180.0
