@@ -44,6 +44,7 @@ from learners.mixture import Conditional, Mixture
 __all__ = ["GMR"]
 
 Array = NDArray[np.float64]
+_LFD_HOOK = "lfd_frames"
 
 
 def _as_matrix(a: Any, what: str) -> Array:
@@ -107,7 +108,7 @@ class GMR(Learner):
     data_kind: ClassVar[str] = "frames"
     description: ClassVar[str] = (
         "Gaussian mixture regression (GMM fitted by EM, conditional mean and covariance); with "
-        "an [lfd] table: the time-normalised demonstration cycles ξ = [Δx_p, ẋ_p,u, x_r]"
+        "an [lfd] table: the demonstration frames its problem's lfd_frames hook builds"
     )
     paper: ClassVar[str | None] = "therapist-taught-gmm-gmr-foot-drop.txt"
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("priors_", "means_", "covariances_", "mixture_")
@@ -334,36 +335,26 @@ class GMR(Learner):
     @classmethod
     def load_cli_data(cls, path: Any, config: dict[str, Any]) -> Any:
         """``gait fit gmr DATASET`` with an ``[lfd]`` table (popped from ``config``): the
-        demonstrations' time-normalised cycles as :class:`gaitdata.frames.Frames` (X = [Δx_p,
-        ẋ_p,u], Y = [x_r]; ``frame_index`` = the sample within its cycle). Keys: ``affected_x``,
-        ``sound_x``, ``robot`` (features), ``samples_per_cycle`` (5000), ``episodes``,
-        ``min_cycle_s`` (:func:`gaitdata.lfd.demonstration_xi`). Without ``[lfd]``: ``None``
-        (the generic ``[frames]`` loader runs)."""
+        demonstration frames that the problem named by its ``problem`` key builds from the dataset
+        (the system's ``lfd_frames`` hook, :func:`gaitdata.registry.hook`, called with the path and
+        the table's other keys; e.g. hip-lift's time-normalised cycles ξ = [Δx_p, ẋ_p,u, x_r]).
+        Without ``[lfd]``: ``None`` (the generic ``[frames]`` loader runs)."""
         lfd = config.pop("lfd", None)
         if lfd is None:
             return None
         if not isinstance(lfd, Mapping):
             raise ConfigError("gait fit gmr: [lfd] must be a table of keys")
-        allowed = ["affected_x", "sound_x", "robot", "samples_per_cycle", "episodes",
-                   "min_cycle_s"]
-        check_keys("gait fit gmr: [lfd]", list(lfd), allowed)
-        from pathlib import Path
+        from gaitdata.registry import hook, names
 
-        from gaitdata.frames import Frames
-        from gaitdata.lerobot import Dataset
-        from gaitdata.lfd import demonstration_xi
-
-        p = Path(path)
-        if not (p / "meta" / "info.json").is_file():
+        table = dict(lfd)
+        problem = table.pop("problem", None)
+        offered = sorted(n.rsplit(".", 1)[0] for n in names("hooks")
+                         if n.endswith(f".{_LFD_HOOK}"))
+        build = hook(problem, _LFD_HOOK) if isinstance(problem, str) else None
+        if build is None:
             raise ConfigError(
-                f"{p}: not a dataset directory; `gait fit gmr` with [lfd] fits the demonstrations "
-                "of a LeRobot dataset (from `gait ingest`)"
+                f"gait fit gmr: [lfd] problem = {problem!r}: expected the name of a problem that "
+                f"builds demonstration frames (a {_LFD_HOOK!r} hook): "
+                f"{', '.join(offered) or 'none installed'}"
             )
-        xi = demonstration_xi(Dataset.open(p), **dict(lfd))
-        n = xi.samples_per_cycle
-        return Frames(
-            X=xi.X, Y=xi.Y, x_names=xi.x_names, y_names=xi.y_names,
-            x_units=list(xi.x_units), y_units=list(xi.y_units), episode=xi.episode,
-            frame_index=np.tile(np.arange(n, dtype=np.int64), xi.n_cycles),
-            provenance=dict(xi.provenance),
-        )
+        return build(path, table)

@@ -7,7 +7,7 @@ Stages (each prints a progress line with its wall time), everything under ``out_
                    K_d = 0 -> a ROS 2 MCAP bag (markers, robot pose and joints, force sensor)
     2 ingest       the bag -> a LeRobot v3.0 dataset with datasets/hip-lift-sim/mapping.toml
     3 xi           gait cycles (toe off to toe off) -> 5,000 samples each (cubic spline) ->
-                   ξ = [Δx_p, ẋ_p,u, x_r] (gaitdata.lfd)
+                   ξ = [Δx_p, ẋ_p,u, x_r] (.lfd)
     4 fit          GMR with 9 components (learners.GMR) -> policy/ (`gait fit gmr` does the same)
     5 imitate      the robot alone follows the GMR for the tracked patient state, 5 sessions of
                    the same patient (fresh seeds); the same patient unassisted for comparison;
@@ -109,8 +109,9 @@ def run_hip_lift_demo(
 
     t0 = time.perf_counter()
     from learners.gmr import GMR
+    from replay.systems.hip_lift.lfd import lfd_frames
 
-    frames = GMR.load_cli_data(paths["dataset"], {"lfd": {"samples_per_cycle": samples_per_cycle}})
+    frames = lfd_frames(paths["dataset"], {"samples_per_cycle": samples_per_cycle})
     n_cyc = int(frames.X.shape[0]) // samples_per_cycle
     stage(3, "xi", t0, f"{n_cyc} cycles x {samples_per_cycle} samples -> xi "
           f"{frames.X.shape[0]} x 3")

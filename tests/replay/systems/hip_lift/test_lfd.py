@@ -1,4 +1,4 @@
-"""gaitdata.lfd: toe-off events and the time-normalised ξ of demonstrations."""
+"""replay.systems.hip_lift.lfd: toe-off events and the time-normalised ξ of demonstrations."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gaitdata.lfd import toe_off_times
+from replay.systems.hip_lift.lfd import toe_off_times
 
 
 def _foot(period_s: float, fps: float, n_cycles: int, phase0: float) -> np.ndarray:

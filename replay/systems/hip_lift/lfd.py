@@ -17,24 +17,46 @@ forward positions and the robot position (the hip-lift recipe: ``observation.sta
    the second's);
 3. every complete cycle of ``[Δx_p, ẋ_p,u, x_r]`` resampled to ``samples_per_cycle`` points with
    a cubic spline (:func:`gaitdata.gait.normalize.normalize_cycle`).
+
+:func:`lfd_frames` is the system's ``lfd_frames`` hook (entry point ``hip-lift.lfd_frames`` in
+``gaitdata.hooks``): ``gait fit gmr DATASET --config`` with an ``[lfd]`` table naming
+``problem = "hip-lift"`` fits these cycles as :class:`gaitdata.frames.Frames`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.frames import Frames
 from gaitdata.gait.normalize import normalize_cycle
 from gaitdata.lerobot.reader import Dataset
+from learners.base import check_keys
 
-__all__ = ["XI_NAMES", "XI_UNITS", "DemonstrationXi", "demonstration_xi", "toe_off_times"]
+__all__ = [
+    "LFD_KEYS",
+    "XI_NAMES",
+    "XI_UNITS",
+    "DemonstrationXi",
+    "demonstration_xi",
+    "lfd_frames",
+    "toe_off_times",
+]
 
 XI_NAMES = ("delta_toe_x_m", "sound_toe_velocity_m_s", "robot_lift_m")
 XI_UNITS = ("m", "m/s", "m")
+LFD_KEYS: tuple[str, ...] = (
+    "affected_x", "sound_x", "robot", "samples_per_cycle", "episodes", "min_cycle_s",
+)
+"""Keys of the ``[lfd]`` table (besides ``problem``): the keyword arguments of
+:func:`demonstration_xi`."""
 Array = NDArray[np.float64]
 
 
@@ -155,4 +177,31 @@ def demonstration_xi(
         samples_per_cycle=samples_per_cycle,
         provenance={"dataset": str(ds.root), "episodes": eps, "affected_x": affected_x,
                     "sound_x": sound_x, "robot": robot, "cycles": n_cyc},
+    )
+
+
+def lfd_frames(path: str | os.PathLike[str], table: Mapping[str, Any]) -> Frames:
+    """The ``hip-lift.lfd_frames`` hook: the demonstrations' time-normalised cycles of the dataset
+    at ``path`` as :class:`~gaitdata.frames.Frames` (X = [Δx_p, ẋ_p,u] (n, 2), Y = [x_r] (n, 1),
+    SI; ``frame_index`` = the sample within its cycle).
+
+    ``table``: the ``[lfd]`` keys (:data:`LFD_KEYS`; ``problem`` already removed): ``affected_x``,
+    ``sound_x``, ``robot`` (features), ``samples_per_cycle`` (5000), ``episodes``,
+    ``min_cycle_s`` (:func:`demonstration_xi`). :class:`ConfigError` for an unknown key or a path
+    that is not a dataset directory.
+    """
+    check_keys("gait fit gmr: [lfd]", list(table), list(LFD_KEYS))
+    p = Path(path)
+    if not (p / "meta" / "info.json").is_file():
+        raise ConfigError(
+            f"{p}: not a dataset directory; `gait fit gmr` with [lfd] fits the demonstrations "
+            "of a LeRobot dataset (from `gait ingest`)"
+        )
+    xi = demonstration_xi(Dataset.open(p), **dict(table))
+    n = xi.samples_per_cycle
+    return Frames(
+        X=xi.X, Y=xi.Y, x_names=xi.x_names, y_names=xi.y_names,
+        x_units=list(xi.x_units), y_units=list(xi.y_units), episode=xi.episode,
+        frame_index=np.tile(np.arange(n, dtype=np.int64), xi.n_cycles),
+        provenance=dict(xi.provenance),
     )
