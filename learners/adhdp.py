@@ -258,8 +258,8 @@ class ADHDP(Learner):
     cli_name: ClassVar[str | None] = "adhdp"
     data_kind: ClassVar[str] = "tuples"
     description: ClassVar[str] = (
-        "ADHDP actor-critic setting the force-field width d per stride towards the three-tier "
-        "control goal; offline from strides with a cost, online with partial_fit"
+        "ADHDP actor-critic setting a bounded action d = ρ·sigmoid per cycle towards the "
+        "three-tier control goal; offline from tuples with a cost, online with partial_fit"
     )
     paper: ClassVar[str | None] = "rl-aan-gait-training-adhdp.txt"
     _fitted_attrs: ClassVar[tuple[str, ...]] = ("critic_", "actor_", "x_scale_", "tiers_")
@@ -335,7 +335,7 @@ class ADHDP(Learner):
     def initialize(
         self,
         state_names: list[str],
-        action_name: str = "d_rad",
+        action_name: str = "action",
         x_scale: Any = None,
         *,
         state_units: list[str | None] | None = None,
@@ -601,7 +601,7 @@ class ADHDP(Learner):
             "tier": int(self.tiers_.tier),
             "tier_cap_hits": int(self.tiers_.cap_hits),
             "actor_holds": int(sum(hist["held"])),
-            "d_rad": float(hist["d"][-1]) if hist["d"] else None,
+            "last_action": float(hist["d"][-1]) if hist["d"] else None,
             "td_error_rms": (float(np.sqrt(np.mean(np.square(hist["td_error"]))))
                              if hist["td_error"] else None),
         }
@@ -611,8 +611,12 @@ class ADHDP(Learner):
         pre = f"{tag}: " if tag else ""
         lines = [pre + repr(self), f"{pre}learned from {s['strides_learned']} strides; control "
                  f"goal Ū_c = {s['uc']:.1f} (tier {s['tier']}, {s['tier_cap_hits']} cap hits)"]
-        if s["d_rad"] is not None:
-            lines.append(f"{pre}last width d = {math.degrees(s['d_rad']):.2f} deg; TD error rms "
+        if s["last_action"] is not None:
+            name = self.action_names_[0]
+            unit = (self.action_units_ or [None])[0]
+            value = (f"{math.degrees(s['last_action']):.2f} deg" if unit == "rad"
+                     else f"{s['last_action']:.4g}" + (f" {unit}" if unit else ""))
+            lines.append(f"{pre}last action {name} = {value}; TD error rms "
                          f"{s['td_error_rms']:.3g} (cost units)")
         return lines
 

@@ -1,10 +1,10 @@
 """Random noisy 1-D test objectives for judging ask/tell optimisers (benches and tests).
 
-:func:`bump_objective` draws, from a seed, a smooth function on a box (default the paper's
-λ ∈ [0.1, 1.0]) that is a sum of 2–4 Gaussian dips and bumps plus a linear trend — several local
-minima, one global — and a noisy evaluation of it (Gaussian noise of standard deviation
-``noise``). ``f_min`` and ``x_min`` are found on a 20,001-point grid; the regret of a
-recommendation x is ``f(x) − f_min`` (noise-free).
+:func:`bump_objective` draws, from a seed, a smooth function on a box [low, high] (the
+force-field paper's λ ∈ [0.1, 1.0], say) that is a sum of 2–4 Gaussian dips and bumps plus a
+linear trend — several local minima, one global — and a noisy evaluation of it (Gaussian noise of
+standard deviation ``noise``). ``f_min`` and ``x_min`` are found on a 20,001-point grid; the
+regret of a recommendation x is ``f(x) − f_min`` (noise-free).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ class BumpObjective:
 
 
 def bump_objective(
-    seed: int, *, low: float = 0.1, high: float = 1.0, noise: float = 0.1
+    seed: int, *, low: float, high: float, noise: float = 0.1
 ) -> BumpObjective:
     """The objective of ``seed`` on [low, high] (module docstring)."""
     rng = np.random.default_rng([0xB0B0, seed])

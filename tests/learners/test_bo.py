@@ -177,7 +177,7 @@ def test_bo_beats_random_search_on_unseen_objectives() -> None:
     """A small, honest version of bench/bench_bo.py: 6 + 15 trials, seeds the bench never uses."""
     regrets = {"bo": [], "random": []}
     for seed in range(4):
-        obj = bump_objective(seed)
+        obj = bump_objective(seed, low=0.1, high=1.0)
         for name in regrets:
             opt = learners.OPTIMIZERS[name](bounds=[(0.1, 1.0)], seed=seed)
             rng = np.random.default_rng([seed, 1])

@@ -403,7 +403,7 @@ def run_protocol(
     n = len(walker_ids)
     if not getattr(policy, "is_fitted", True) and hasattr(policy, "initialize"):
         policy = copy.deepcopy(policy).initialize(
-            list(STATE_NAMES), "d_rad", list(STATE_SCALE), state_units=list(STATE_UNITS),
+            list(STATE_NAMES), ACTION_NAMES[0], list(STATE_SCALE), state_units=list(STATE_UNITS),
             action_unit="rad")
     policies = [copy.deepcopy(policy) for _ in range(n)]
     for p in policies:
