@@ -338,7 +338,8 @@ class GMR(Learner):
         demonstration frames that the problem named by its ``problem`` key builds from the dataset
         (the system's ``lfd_frames`` hook, :func:`gaitdata.registry.hook`, called with the path and
         the table's other keys; e.g. hip-lift's time-normalised cycles ξ = [Δx_p, ẋ_p,u, x_r]).
-        Without ``[lfd]``: ``None`` (the generic ``[frames]`` loader runs)."""
+        Without ``problem``: the one installed problem that has the hook (an error when there are
+        several). Without ``[lfd]``: ``None`` (the generic ``[frames]`` loader runs)."""
         lfd = config.pop("lfd", None)
         if lfd is None:
             return None
@@ -347,9 +348,9 @@ class GMR(Learner):
         from gaitdata.registry import hook, names
 
         table = dict(lfd)
-        problem = table.pop("problem", None)
         offered = sorted(n.rsplit(".", 1)[0] for n in names("hooks")
                          if n.endswith(f".{_LFD_HOOK}"))
+        problem = table.pop("problem", offered[0] if len(offered) == 1 else None)
         build = hook(problem, _LFD_HOOK) if isinstance(problem, str) else None
         if build is None:
             raise ConfigError(

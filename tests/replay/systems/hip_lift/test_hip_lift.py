@@ -158,8 +158,7 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
     status, _, err = run_gait("ingest", bag, "--mapping", RECIPE, "--out", ds)
     assert status == 0, err
     cfg = tmp_path / "gmr.toml"
-    cfg.write_text("n_components = 6\nseed = 0\n[lfd]\nproblem = \"hip-lift\"\n"
-                   "samples_per_cycle = 400\n")
+    cfg.write_text("n_components = 6\nseed = 0\n[lfd]\nsamples_per_cycle = 400\n")
     status, out, err = run_gait("fit", "gmr", ds, "--config", cfg, "--out", pol)
     assert status == 0, err
     assert "GMR: 6 components" in out and "[delta_toe_x_m, sound_toe_velocity_m_s]" in out
@@ -226,13 +225,13 @@ def test_lfd_table_names_the_problem_whose_hook_builds_the_frames(tmp_path: Path
     from replay.systems.hip_lift.lfd import lfd_frames
 
     assert hook("hip-lift", "lfd_frames") is lfd_frames
-    for table in ({}, {"problem": "no-such-problem"}):
-        with pytest.raises(ConfigError) as info:
-            GMR.load_cli_data(tmp_path, {"lfd": dict(table)})
-        assert "hip-lift" in str(info.value) and "lfd_frames" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        GMR.load_cli_data(tmp_path, {"lfd": {"problem": "no-such-problem"}})
+    assert "hip-lift" in str(info.value) and "lfd_frames" in str(info.value)
     with pytest.raises(ConfigError) as info:  # the hook checks its own keys
         GMR.load_cli_data(tmp_path, {"lfd": {"problem": "hip-lift", "toe": "x"}})
     assert "unknown config key 'toe'" in str(info.value)
-    with pytest.raises(ConfigError, match="not a dataset directory"):
-        GMR.load_cli_data(tmp_path, {"lfd": {"problem": "hip-lift"}})
+    for table in ({"problem": "hip-lift"}, {}):  # no problem: the one installed with the hook
+        with pytest.raises(ConfigError, match="not a dataset directory"):
+            GMR.load_cli_data(tmp_path, {"lfd": dict(table)})
     assert GMR.load_cli_data(tmp_path, {}) is None
