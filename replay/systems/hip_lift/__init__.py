@@ -8,6 +8,8 @@ robot imitating them from a learned policy.
   (:mod:`.batch`; geometry in :mod:`.walker`, robot and controller in :mod:`.robot`, therapist in
   :mod:`.therapist`);
 - :func:`record_sessions` — sessions as a real ROS bag (:mod:`.record`, needs rosbags);
+- :mod:`.lfd` — the demonstrations' time-normalised cycles ξ = [Δx_p, ẋ_p,u, x_r] and the
+  ``hip-lift.lfd_frames`` hook that ``gait fit gmr`` with an ``[lfd]`` table calls;
 - :class:`~.simulator.HipLiftSimulator` — the registered `hip-lift` simulator (the contract),
   :mod:`.analysis` — Table I, Fig. 4, Fig. 5 and the summary, :mod:`.demo` — `gait demo hip-lift`.
 """
