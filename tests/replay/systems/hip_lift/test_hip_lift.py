@@ -27,7 +27,7 @@ from replay.systems.hip_lift.robot import (
     step_plant,
 )
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[4]
 RECIPE = REPO / "datasets" / "hip-lift-sim" / "mapping.toml"
 HOME = np.array([[-0.6, 1.9]])
 
@@ -217,3 +217,21 @@ def test_a_policy_with_other_inputs_is_refused() -> None:
     g = learners.GMR(n_components=2).fit(rng.normal(size=(50, 3)), rng.normal(size=(50, 1)))
     with pytest.raises(PolicyFormatError, match="takes 3 inputs"):
         policy_function(g)
+
+
+def test_lfd_table_names_the_problem_whose_hook_builds_the_frames(tmp_path: Path) -> None:
+    from gaitdata.registry import hook
+    from learners.gmr import GMR
+    from replay.systems.hip_lift.lfd import lfd_frames
+
+    assert hook("hip-lift", "lfd_frames") is lfd_frames
+    with pytest.raises(ConfigError) as info:
+        GMR.load_cli_data(tmp_path, {"lfd": {"problem": "no-such-problem"}})
+    assert "hip-lift" in str(info.value) and "lfd_frames" in str(info.value)
+    with pytest.raises(ConfigError) as info:  # the hook checks its own keys
+        GMR.load_cli_data(tmp_path, {"lfd": {"problem": "hip-lift", "toe": "x"}})
+    assert "unknown config key 'toe'" in str(info.value)
+    for table in ({"problem": "hip-lift"}, {}):  # no problem: the one installed with the hook
+        with pytest.raises(ConfigError, match="not a dataset directory"):
+            GMR.load_cli_data(tmp_path, {"lfd": dict(table)})
+    assert GMR.load_cli_data(tmp_path, {}) is None
