@@ -59,18 +59,20 @@ lock:
 # against the lock files first. Not part of .ci/run. The lock-equality test is left out here: this
 # environment is unlocked by design, and the diff printed above is its report.
 LATEST := .cache/latest-env
+LEROBOT_LATEST := $(CURDIR)/.cache/lerobot-env-latest
 test-latest:
-	rm -rf $(LATEST) .cache/lerobot-env-latest
+	rm -rf $(LATEST) $(LEROBOT_LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/pip install -q --upgrade pip
 	$(LATEST)/bin/pip install -q torch==2.13.0
 	$(LATEST)/bin/pip install -q --upgrade --upgrade-strategy eager -e ".[all,dev]"
+	GAITDATA_LEROBOT_LOCK= bash tests/compat/make_lerobot_env.sh $(LEROBOT_LATEST)
 	$(LATEST)/bin/pip freeze --all --exclude-editable > .cache/latest-main.freeze
+	$(LEROBOT_LATEST)/bin/pip freeze --all > .cache/latest-lerobot.freeze
 	$(PYTHON) requirements/lock.py diff $(LOCK) .cache/latest-main.freeze
-	GAITDATA_LEROBOT_LOCK= GAITDATA_LEROBOT_ENV=$(CURDIR)/.cache/lerobot-env-latest \
-	    $(LATEST)/bin/python $(PYTEST) --deselect tests/test_lock.py::test_installed_distributions_equal_the_lock
-	.cache/lerobot-env-latest/bin/pip freeze --all > .cache/latest-lerobot.freeze
 	$(PYTHON) requirements/lock.py diff $(LEROBOT_LOCK) .cache/latest-lerobot.freeze
+	GAITDATA_LEROBOT_LOCK= GAITDATA_LEROBOT_ENV=$(LEROBOT_LATEST) \
+	    $(LATEST)/bin/python $(PYTEST) --deselect tests/test_lock.py::test_installed_distributions_equal_the_lock
 	$(LATEST)/bin/ruff check $(LINT_PATHS)
 	$(LATEST)/bin/mypy
 	@echo "test-latest: the suite and lint pass on the newest releases (changes listed above)"
