@@ -1,15 +1,19 @@
 """The ``gait`` command: a thin typed shell over the functions of gaitdata, learners and replay.
 
-Each subcommand lives in its own module ``gaitdata.commands.<name>`` exposing::
+The subcommands come from the registry (:mod:`gaitdata.registry`, kind ``commands``): each entry
+names a module exposing::
 
     HELP: str                                  # one line for ``gait --help``
     DESCRIPTION: str                           # the text of ``gait NAME --help``
     def add_arguments(p: argparse.ArgumentParser) -> None
     def run(args: argparse.Namespace) -> int   # exit status
 
-Command modules import only the standard library at module level; numpy, the readers, learners and
-replay are imported inside ``run`` so that ``gait --help`` and ``gait info`` start fast and
-``import gaitdata`` never pulls in torch or cvxpy.
+The built-ins are declared in the project's ``[project.entry-points."gaitdata.commands"]`` table
+(``gait fit`` and ``gait bo`` live in ``learners.commands``, ``gait simulate``, ``replay`` and
+``demo`` in ``replay.commands``: this module imports none of them by name); another installed
+distribution adds a command the same way. Command modules import only the standard library at
+module level; numpy, the readers, learners and replay are imported inside ``run`` so that
+``gait --help`` and ``gait info`` start fast and ``import gaitdata`` never pulls in torch or cvxpy.
 
 Exit status: 0 success, 1 a failed validation (a safety gate), 2 bad input (one line per problem on
 stderr, no traceback), 130 interrupted.
@@ -18,13 +22,14 @@ stderr, no traceback), 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from collections.abc import Sequence
+from typing import Any
 
+from gaitdata import registry
 from gaitdata.util import VERSION
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "build_parser", "command_names", "main"]
 
 COMMANDS: tuple[str, ...] = (
     "info",
@@ -38,11 +43,32 @@ COMMANDS: tuple[str, ...] = (
     "replay",
     "demo",
 )
-"""Subcommands in the order ``gait --help`` lists them (the order of a user's day)."""
+"""The order ``gait --help`` lists the commands in (the order of a user's day); a registered command
+not named here follows, by name. Which commands exist is the registry's business."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser (every subcommand registered)."""
+def command_names() -> list[str]:
+    """Every registered command, in :data:`COMMANDS` order, then the others by name."""
+    found = registry.names("commands")
+    rank = {name: i for i, name in enumerate(COMMANDS)}
+    return sorted(found, key=lambda n: (rank.get(n, len(rank)), n))
+
+
+def _add(sub: Any, name: str) -> None:
+    module = registry.load("commands", name)
+    p = sub.add_parser(
+        name,
+        help=module.HELP,
+        description=module.DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    module.add_arguments(p)
+    p.set_defaults(_run=module.run)
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser with every registered subcommand (``only``: just that one's options,
+    the others by name — what ``main`` uses to run one command without importing the rest)."""
     parser = argparse.ArgumentParser(
         prog="gait",
         description=(
@@ -54,16 +80,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"gaitdata {VERSION}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
-        module = importlib.import_module(f"gaitdata.commands.{name}")
-        p = sub.add_parser(
-            name,
-            help=module.HELP,
-            description=module.DESCRIPTION,
-            formatter_class=argparse.RawDescriptionHelpFormatter,
-        )
-        module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+    for name in command_names():
+        if only is None or name == only:
+            _add(sub, name)
+        else:
+            sub.add_parser(name)
     return parser
 
 
@@ -71,8 +92,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``gait`` console script; returns the exit status."""
     from gaitdata.errors import GaitDataError
 
-    parser = build_parser()
-    args = parser.parse_args(list(argv) if argv is not None else None)
+    argv = list(argv) if argv is not None else sys.argv[1:]
+    first = next((a for a in argv if not a.startswith("-")), None)
+    known = first is not None and first in registry.names("commands")
+    try:
+        parser = build_parser(first if known and argv[0] == first else None)
+    except GaitDataError as err:  # a command entry that cannot be imported
+        for line in err.problems:
+            print(f"gait: error: {line}", file=sys.stderr)
+        return err.exit_code
+    args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:
         parser.print_help(sys.stderr)
         return 2

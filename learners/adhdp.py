@@ -91,7 +91,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.tuples import TupleSet
-from learners.base import Invalid, Learner, Param, integer, interval, one_of, register
+from learners.base import ExampleData, Invalid, Learner, Param, integer, interval, one_of, register
 from learners.tiers import TierLaw
 
 __all__ = ["ADHDP", "CostTuples", "as_cost_tuples"]
@@ -672,3 +672,18 @@ class ADHDP(Learner):
         obj.rng_.bit_generator.state = dict(doc["rng_state"])
         obj.data_hash_ = str(doc["data_hash"])
         return obj
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """40 stride tuples (x = S, u = d rad, cost, x' = S') of a toy subject whose error grows
+        with d, 6 states, 2 epochs."""
+        rng = np.random.default_rng(seed)
+        n = 40
+        x = rng.normal(0.0, 0.03, (n, 3))
+        u = rng.uniform(0.01, 0.33, (n, 1))
+        xn = np.column_stack([rng.normal(0, 0.02, n), -0.02 - 0.1 * u[:, 0],
+                              0.02 + 0.05 * u[:, 0]])
+        cost = 1e4 * xn[:, 0] ** 2 + 3282 * 1.5 * (xn[:, 1] ** 2 + xn[:, 2] ** 2)
+        states = np.random.default_rng(seed + 7).normal(0.0, 0.03, (6, 3))
+        return ExampleData((x, u, cost, xn), states,
+                           {"x_scale": [0.05, 0.05, 0.05], "epochs": 2, "seed": 3})

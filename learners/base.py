@@ -18,7 +18,11 @@ A learner (scikit-learn style):
   DATA accordingly.
 
 Subclasses implement ``fit``, ``predict``, ``_fitted_state()`` (JSON-able metadata plus named
-arrays) and ``_restore(...)``, and register themselves with :func:`register`.
+arrays) and ``_restore(...)``, and a classmethod ``example_data(seed)`` (small data to fit, for
+:func:`learners.check_learner`). A learner is known to :func:`load` and ``gait fit`` through the
+registry (:mod:`gaitdata.registry`, kind ``learners``): an entry point of group
+``gaitdata.learners`` (``name = "pkg.mod:Class"``, the built-ins in the project's pyproject.toml),
+or :func:`register` at run time.
 """
 
 from __future__ import annotations
@@ -27,13 +31,14 @@ import abc
 import hashlib
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitdata import registry
 from gaitdata.errors import ConfigError, DatasetFormatError, NotFittedError, PolicyFormatError
 from gaitdata.frames import Frames
 from gaitdata.trials import TrialSet
@@ -43,6 +48,7 @@ from gaitdata.util import VERSION, to_jsonable
 __all__ = [
     "DATA_KINDS",
     "REGISTRY",
+    "ExampleData",
     "Invalid",
     "Learner",
     "Param",
@@ -57,6 +63,8 @@ __all__ = [
     "data_hash",
     "integer",
     "interval",
+    "learner_by_artifact_name",
+    "learner_classes",
     "load",
     "one_of",
     "register",
@@ -205,35 +213,115 @@ def _show(v: Any) -> str:
 # ------------------------------------------------------------------------------- registry
 
 L = TypeVar("L", bound="Learner")
-REGISTRY: dict[str, type[Learner]] = {}
-"""Every registered learner class by its artifact name (the class name)."""
+KIND = "learners"
+"""The registry kind (:mod:`gaitdata.registry`) of learners: entry name = the ``gait fit`` name."""
+
+
+
+class _ByArtifactName(dict[str, "type[Learner]"]):
+    """Run-time registrations by class name; a missing name is looked up in the registry's
+    ``learners`` entries (so ``REGISTRY[name]`` finds every learner an artifact can name)."""
+
+    def __missing__(self, key: str) -> type[Learner]:
+        cls = _declared_by_artifact_name(key)
+        if cls is None:
+            raise KeyError(key)
+        return cls
+
+    def get(self, key: str, default: Any = None) -> Any:
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+
+REGISTRY: dict[str, type[Learner]] = _ByArtifactName()
+"""Learner classes by their artifact name (the class name): the ones registered at run time
+(:func:`register`) are stored here; any other name is looked up among the registry's
+``learners`` entries (declared by any installed distribution)."""
+
+
+def _target_of(cls: type[Any]) -> str:
+    return f"{cls.__module__}:{cls.__qualname__}"
 
 
 def register(cls: type[L]) -> type[L]:
-    """Class decorator: make ``cls`` loadable by :func:`load` (``gait fit``: via ``cli_name``)."""
+    """Class decorator: make ``cls`` loadable by :func:`load` and, when no declared entry point
+    names it already, known to ``gait fit`` under its ``cli_name`` (or class name)."""
     REGISTRY[cls.__name__] = cls
+    declared = {e.target for e in registry.entries(KIND).values() if e.distribution is not None}
+    if _target_of(cls) not in declared:
+        registry.register(KIND, cls.cli_name or cls.__name__, obj=cls, replace=True)
     return cls
 
 
 def unregister(cls: type[Learner]) -> None:
     """Forget a registered learner (tests that register a toy one clean up with this)."""
     REGISTRY.pop(cls.__name__, None)
+    for name, entry in registry.entries(KIND).items():
+        if entry.distribution is None and entry.load() is cls:
+            registry.unregister(KIND, name)
+
+
+def _learner_class(entry: registry.Entry) -> type[Learner]:
+    obj = entry.load()
+    if not (isinstance(obj, type) and issubclass(obj, Learner)):
+        where = f"{entry.target}, from {entry.distribution}" if entry.distribution else entry.target
+        raise ConfigError(
+            f"learner {entry.name!r} ({where}): the entry point must name a learners.Learner "
+            f"subclass, not {type(obj).__name__}"
+        )
+    return obj
+
+
+def learner_classes() -> dict[str, type[Learner]]:
+    """Every learner of the registry (declared by any installed distribution, or registered) by
+    entry name, loaded: what the contract suite runs :func:`learners.check_learner` over."""
+    return {name: _learner_class(e) for name, e in registry.entries(KIND).items()}
 
 
 def cli_learners() -> dict[str, type[Learner]]:
-    """Every learner ``gait fit`` knows, by its command-line name."""
-    return {c.cli_name: c for c in REGISTRY.values() if c.cli_name}
+    """Every learner ``gait fit`` knows, by its command-line name (the entry name); learners with
+    ``cli_name = None`` (wrappers such as :class:`~learners.phased.PhasedPolicy`) are left out."""
+    return {n: c for n, c in learner_classes().items() if c.cli_name}
 
 
 def cli_learner(name: str) -> type[Learner]:
     """The learner class ``gait fit NAME`` uses; :class:`ConfigError` listing the known names."""
-    by_cli = cli_learners()
-    if name not in by_cli:
+    entry = registry.entries(KIND).get(name)
+    cls = _learner_class(entry) if entry is not None else None
+    if cls is None or not cls.cli_name:
         raise ConfigError(
-            f"gait fit: unknown learner {name!r}: expected one of {', '.join(sorted(by_cli))} "
-            "(`gait fit --list`)"
+            f"gait fit: unknown learner {name!r}: expected one of "
+            f"{', '.join(sorted(cli_learners()))} (`gait fit --list`)"
         )
-    return by_cli[name]
+    return cls
+
+
+def learner_by_artifact_name(name: str) -> type[Learner] | None:
+    """The class an artifact's ``"learner"`` names (its class name), or ``None``: run-time
+    registrations first, then the entry whose target names that class (only it is imported),
+    then every entry."""
+    if dict.__contains__(REGISTRY, name):
+        return dict.__getitem__(REGISTRY, name)
+    return _declared_by_artifact_name(name)
+
+
+def _declared_by_artifact_name(name: str) -> type[Learner] | None:
+    found = registry.entries(KIND)
+    for entry in found.values():
+        if entry.target.rpartition(":")[2].rpartition(".")[2] == name:
+            cls = _learner_class(entry)
+            if cls.__name__ == name:
+                return cls
+    for entry in found.values():
+        try:
+            cls = _learner_class(entry)
+        except ConfigError:
+            continue
+        if cls.__name__ == name:
+            return cls
+    return None
 
 
 # ------------------------------------------------------------------------------- data helpers
@@ -341,6 +429,16 @@ def data_hash(ts: TupleSet) -> str:
 # ------------------------------------------------------------------------------- the contract
 
 
+@dataclass(frozen=True)
+class ExampleData:
+    """A learner's own small test case (:meth:`Learner.example_data`): ``data`` to fit, ``states``
+    (n, dx) to predict on, and the keyword ``params`` of a small, fast configuration."""
+
+    data: Any
+    states: NDArray[np.float64]
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
 class Learner(abc.ABC):
     """Base class of every learner; see the module docstring for the contract."""
 
@@ -441,6 +539,15 @@ class Learner(abc.ABC):
         """The learner ``gait fit`` builds from a TOML config for ``data`` (``cls(**config)``)."""
         return cls(**dict(config))
 
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """Small data this learner fits in well under a second, states to predict on and a small
+        configuration: what :func:`learners.check_learner` runs the contract on. Every
+        registered learner provides one."""
+        raise NotImplementedError(
+            f"{cls.__name__}: no example_data(seed) classmethod; check_learner needs one"
+        )
+
     def history(self) -> NDArray[np.float64] | None:
         """The fit's convergence history (one value per iteration) for plots, or ``None``."""
         return None
@@ -496,11 +603,12 @@ def load(path: str | Path) -> Learner:
 
     doc, arrays = read_artifact(path)
     name = doc.get("learner")
-    cls = REGISTRY.get(str(name))
+    cls = learner_by_artifact_name(str(name))
     if cls is None:
+        known = sorted({c.__name__ for c in REGISTRY.values()} | _artifact_names())
         raise PolicyFormatError(
             f"{Path(path) / POLICY_FILE}: unknown learner {name!r}; this gaitdata knows "
-            f"{', '.join(sorted(REGISTRY))}"
+            f"{', '.join(known)}"
         )
     config = doc.get("config")
     if not isinstance(config, dict):
@@ -512,6 +620,16 @@ def load(path: str | Path) -> Learner:
             f"{Path(path) / POLICY_FILE}: cannot restore {name} ({type(err).__name__}: {err}); "
             "damaged artifact"
         ) from err
+
+
+def _artifact_names() -> set[str]:
+    out = set()
+    for entry in registry.entries(KIND).values():
+        try:
+            out.add(_learner_class(entry).__name__)
+        except ConfigError:
+            continue
+    return out
 
 
 def check_keys(who: str, given: Sequence[str], allowed: Sequence[str]) -> None:

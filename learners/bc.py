@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
 from learners.base import (
+    ExampleData,
     Invalid,
     Learner,
     Param,
@@ -434,6 +435,19 @@ class BehaviourCloning(Learner):
         obj.n_train_, obj.n_val_ = int(doc["n_train"]), int(doc["n_val"])
         obj.data_hash_ = str(doc["data_hash"])
         return obj
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """64 frames of 4 episodes (3 inputs -> 2 outputs), 5 states, a 16-unit MLP, 3 epochs."""
+        from gaitdata.frames import Frames
+
+        rng = np.random.default_rng(seed)
+        x = rng.uniform(-1, 1, (64, 3))
+        y = np.column_stack([np.sin(2 * x[:, 0]) + x[:, 1], x[:, 2] ** 2])
+        data = Frames(x, y, x_names=["a_rad", "b_rad", "c_m"],
+                      y_names=["torque_nm", "force_n"], episode=np.repeat(np.arange(4), 16))
+        states = np.random.default_rng(seed + 7).uniform(-1, 1, (5, 3))
+        return ExampleData(data, states, {"hidden_sizes": (16,), "epochs": 3, "batch_size": 16})
 
 
 def _frames_hash(fr: _Frames) -> str:

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
 from learners.base import (
+    ExampleData,
     Learner,
     Param,
     boolean,
@@ -367,3 +368,13 @@ class GMR(Learner):
             frame_index=np.tile(np.arange(n, dtype=np.int64), xi.n_cycles),
             provenance=dict(xi.provenance),
         )
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """300 noisy frames on a circle (X 2 -> Y 2), 9 states, 4 components."""
+        rng = np.random.default_rng(seed)
+        t = rng.uniform(0.0, 2.0 * np.pi, 300)
+        x = np.column_stack([np.sin(t), np.cos(t)]) + 0.02 * rng.normal(size=(300, 2))
+        y = np.column_stack([np.sin(2.0 * t), np.cos(t) ** 2]) + 0.02 * rng.normal(size=(300, 2))
+        states = np.random.default_rng(seed + 7).uniform(-1, 1, (9, 2))
+        return ExampleData((x, y), states, {"n_components": 4, "seed": 0})

@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
 from learners.base import (
+    ExampleData,
     Invalid,
     Learner,
     Param,
@@ -389,6 +390,15 @@ class GaussianProcess(Learner):
         model._cache()
         model.log_marginal_likelihood_ = float(doc["hyperparameters"]["log_marginal_likelihood"])
         return model
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """25 noisy trials of a 1-D function on [0.1, 1], 7 states."""
+        rng = np.random.default_rng(seed)
+        x = rng.uniform(0.1, 1.0, (25, 1))
+        y = np.sin(7.0 * x[:, 0]) + 0.05 * rng.normal(size=25)
+        states = np.random.default_rng(seed + 7).uniform(0.1, 1.0, (7, 1))
+        return ExampleData((x, y), states, {"bounds": [(0.1, 1.0)]})
 
 
 def _trials_hash(x: NDArray[np.float64], y: NDArray[np.float64]) -> str:

@@ -30,13 +30,14 @@ import abc
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gaitdata import registry
 from gaitdata.errors import ConfigError, PolicyFormatError
 from learners.base import Invalid, Param, boolean
 
@@ -55,16 +56,51 @@ STATE_FORMAT = "gaitdata.optimizer"
 STATE_VERSION = 1
 
 Opt = TypeVar("Opt", bound="AskTellOptimizer")
-OPTIMIZERS: dict[str, type[AskTellOptimizer]] = {}
-"""Ask/tell optimisers by short name (``bo``, ``greedy``, ``random``)."""
+KIND = "optimizers"
+"""The registry kind (:mod:`gaitdata.registry`) of ask/tell optimisers: entry name = short name."""
+
+
+class _Optimizers(Mapping[str, "type[AskTellOptimizer]"]):
+    """The registry's ``optimizers`` entries as a read-only mapping, loaded on access."""
+
+    def __getitem__(self, name: str) -> type[AskTellOptimizer]:
+        entry = registry.entries(KIND).get(name)
+        if entry is None:
+            raise KeyError(name)
+        cls = entry.load()
+        if not (isinstance(cls, type) and issubclass(cls, AskTellOptimizer)):
+            raise ConfigError(
+                f"optimizer {name!r} ({entry.target}): the entry point must name a "
+                f"learners.AskTellOptimizer subclass, not {type(cls).__name__}"
+            )
+        if not cls.short_name:
+            cls.short_name = name
+        return cls
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(registry.names(KIND))
+
+    def __len__(self) -> int:
+        return len(registry.names(KIND))
+
+    def __contains__(self, name: object) -> bool:
+        return isinstance(name, str) and name in registry.entries(KIND)
+
+
+OPTIMIZERS: Mapping[str, type[AskTellOptimizer]] = _Optimizers()
+"""Ask/tell optimisers by short name (``bo``, ``greedy``, ``random``, and whatever another
+installed distribution declares in group ``gaitdata.optimizers``), loaded on access."""
 
 
 def register_optimizer(name: str) -> Any:
-    """Class decorator: make the optimiser known by ``name`` and loadable from a state file."""
+    """Class decorator: make the optimiser known by ``name`` and loadable from a state file (a
+    class an entry point declares already is not registered a second time)."""
 
     def deco(cls: type[Opt]) -> type[Opt]:
         cls.short_name = name
-        OPTIMIZERS[name] = cls
+        declared = registry.entries(KIND).get(name)
+        if declared is None or declared.target != f"{cls.__module__}:{cls.__qualname__}":
+            registry.register(KIND, name, obj=cls, replace=True)
         return cls
 
     return deco

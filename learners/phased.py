@@ -39,6 +39,7 @@ from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
 from gaitdata.knee import action_bounds as knee_bounds
 from learners.base import (
     REGISTRY,
+    ExampleData,
     Invalid,
     Learner,
     Param,
@@ -398,6 +399,29 @@ class PhasedPolicy(Learner):
         obj._dims = (dims[0], dims[1])
         obj.data_hash_ = str(doc["data_hash"])
         return obj
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """Two phases ``A``, ``B`` of 24 tuples each (x 2 states, u 3 actions in ±0.3, a stable
+        linear stand-in), 5 concatenated states (5, 4), the default base learner."""
+        from gaitdata.tuples import TupleSet
+
+        rng = np.random.default_rng(seed)
+        xs, us, xns, ph = [], [], [], []
+        for phase in ("A", "B"):
+            x = rng.uniform(-0.1, 0.1, (24, 2))
+            u = rng.uniform(-0.3, 0.3, (24, 3))
+            xn = 0.7 * x + u @ np.array([[0.02, 0.0, 0.9], [0.0, 0.5, 0.05]]).T
+            xs.append(x)
+            us.append(u)
+            xns.append(xn + 1e-3 * rng.normal(size=x.shape))
+            ph += [phase] * 24
+        data = TupleSet(x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
+                        state_names=["e0", "e1"], action_names=["a0", "a1", "a2"],
+                        phase=np.asarray(ph))
+        states = np.random.default_rng(seed + 6).uniform(-0.05, 0.05, (5, 4))
+        return ExampleData(data, states, {"action_bounds": {p: [[-0.3, 0.3]] * 3
+                                                              for p in ("A", "B")}})
 
 
 def _phase_action_bounds(pol: Learner, du: int) -> Array:

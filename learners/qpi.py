@@ -64,6 +64,7 @@ from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.tuples import TupleSet
 from learners._quad import psd_lstsq, quad_features
 from learners.base import (
+    ExampleData,
     Learner,
     Param,
     as_tuples,
@@ -548,6 +549,17 @@ class QuadraticPolicyIteration(Learner):
         obj.n_tuples_ = int(doc["n_tuples"])
         obj._build_policy()
         return obj
+
+    @classmethod
+    def example_data(cls, seed: int = 0) -> ExampleData:
+        """30 tuples of a stable 2-state, 3-action linear system (generic names), 7 states, and
+        a box of ±0.3 per action."""
+        rng = np.random.default_rng(seed)
+        x = rng.uniform(-1, 1, (30, 2))
+        u = rng.uniform(-1, 1, (30, 3))
+        xn = x @ np.array([[0.5, 0.1], [0.0, 0.4]]).T + u @ rng.normal(size=(3, 2)) * 0.5
+        states = np.random.default_rng(seed + 5).uniform(-1, 1, (7, 2))
+        return ExampleData((x, u, xn), states, {"action_bounds": [[-0.3, 0.3]] * 3})
 
 
 def _rows(v: Any, n: int, du: int, fill: float, name: str) -> Array:

@@ -9,7 +9,9 @@
 - :func:`run_demo` — the whole loop of ``gait demo``; :mod:`replay.demos` the demo registry.
 
 The functions live in :mod:`replay.simulated` (closed loop) and :mod:`replay.logged` (open loop);
-the rest is imported lazily (PEP 562) so ``import replay`` stays light.
+:func:`check_simulator` runs the simulator contract (:mod:`replay.check`). Every name is imported
+lazily (PEP 562), so ``import replay`` (and ``gait --help``, whose replay commands live in
+:mod:`replay.commands`) stays light.
 """
 
 from __future__ import annotations
@@ -17,10 +19,8 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from replay.logged import OpenLoopReport, open_loop, open_loop_arrays
-from replay.simulated import ValidationReport, artifact_sha256, validate
-
 if TYPE_CHECKING:
+    from replay.check import check_simulator
     from replay.gates import (
         GateConfig,
         GateResult,
@@ -29,7 +29,9 @@ if TYPE_CHECKING:
         evaluate_gates,
         gate_names,
     )
+    from replay.logged import OpenLoopReport, open_loop, open_loop_arrays
     from replay.report import write_report
+    from replay.simulated import ValidationReport, artifact_sha256, validate
     from replay.systems.knee_fsm.demo import DemoResult, run_demo
 
 __all__ = [
@@ -41,6 +43,7 @@ __all__ = [
     "ValidationReport",
     "Violation",
     "artifact_sha256",
+    "check_simulator",
     "evaluate_gates",
     "gate_names",
     "open_loop",
@@ -51,6 +54,13 @@ __all__ = [
 ]
 
 _LAZY: dict[str, str] = {
+    "OpenLoopReport": "replay.logged",
+    "open_loop": "replay.logged",
+    "open_loop_arrays": "replay.logged",
+    "ValidationReport": "replay.simulated",
+    "artifact_sha256": "replay.simulated",
+    "validate": "replay.simulated",
+    "check_simulator": "replay.check",
     "GateConfig": "replay.gates",
     "GateResult": "replay.gates",
     "Trajectories": "replay.gates",
@@ -66,6 +76,6 @@ _LAZY: dict[str, str] = {
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
-    if name in ("simulators", "demos", "systems"):
+    if name in ("simulators", "demos", "systems", "commands", "check"):
         return importlib.import_module(f"replay.{name}")
     raise AttributeError(f"module 'replay' has no attribute {name!r}")

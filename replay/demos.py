@@ -1,120 +1,154 @@
-"""The demo registry: ``gait demo [SYSTEM]`` runs one system's whole loop on an embedded default.
+"""The demos of the registry (:mod:`gaitdata.registry`, kind ``demos``): ``gait demo [NAME]`` runs
+one system's whole loop on an embedded default.
 
-``register_demo(name, run, description=…, paper=…)`` with
+A demo is a function
 ``run(out: Path, *, seed: int, quick: bool, options: dict, log: Callable[[str], None]) -> int``
-(the exit status: 0 every gate passed, 1 one failed). ``options`` come from ``--set key=value``;
-a demo refuses keys it does not know. ``gait demo`` without a system runs :data:`DEFAULT_DEMO`.
+(the exit status: 0 every gate passed, 1 one failed); ``options`` come from ``--set key=value``
+and a demo refuses keys it does not know. It is declared as an entry point::
+
+    [project.entry-points."gaitdata.demos"]
+    my-demo = "my_pkg.demo:run"
+
+or registered at run time with :func:`register_demo`. Its one-line description is the function's
+``description`` attribute, else the first line of its module's docstring (a leading
+````gait demo NAME``:`` dropped), else of its own; its paper the ``paper`` attribute, else the
+first ``papers/<file>.txt`` its module's docstring cites, else the paper of a simulator declared
+from the same package. The entry named ``default`` is an alias:
+it names (by the same target) the demo ``gait demo`` runs without a name (:func:`default_name`).
 """
 
 from __future__ import annotations
 
+import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
+from gaitdata import registry
 from gaitdata.errors import ConfigError
 
-__all__ = ["DEFAULT_DEMO", "DemoInfo", "get_demo", "register_demo", "registered_demos"]
+__all__ = [
+    "DEFAULT",
+    "DemoInfo",
+    "default_name",
+    "get_demo",
+    "register_demo",
+    "registered_demos",
+]
+
+KIND = "demos"
+DEFAULT = "default"
+"""The alias entry naming the default demo."""
 
 DemoRun = Callable[..., int]
 
-DEFAULT_DEMO = "knee-fsm"
-"""The system ``gait demo`` runs when none is named."""
+_PAPER = re.compile(r"papers/([\w.-]+\.txt)")
+_LEAD = re.compile(r"^``gait demo[^`]*``\s*:\s*")
 
 
 @dataclass(frozen=True)
 class DemoInfo:
+    """A demo: its name, run function, one-line description, paper and distribution."""
+
     name: str
     run: DemoRun
     description: str
     paper: str | None = None
+    distribution: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "paper": self.paper,
+            "distribution": self.distribution,
+        }
 
 
-_DEMOS: dict[str, DemoInfo] = {}
+def _first_line(text: str | None) -> str:
+    lines = [ln.strip() for ln in (text or "").strip().splitlines()]
+    return _LEAD.sub("", lines[0]) if lines and lines[0] else ""
+
+
+def _info(entry: registry.Entry) -> DemoInfo:
+    obj = entry.load()
+    if isinstance(obj, DemoInfo):
+        return obj
+    if not callable(obj):
+        raise ConfigError(
+            f"demo {entry.name!r} ({entry.target}): the entry point must name a run function, "
+            f"not {type(obj).__name__}"
+        )
+    module_doc = getattr(sys.modules.get(getattr(obj, "__module__", "") or ""), "__doc__", None)
+    description = getattr(obj, "description", None)
+    if not isinstance(description, str) or not description.strip():
+        description = _first_line(module_doc) or _first_line(getattr(obj, "__doc__", None))
+    paper = getattr(obj, "paper", None)
+    if not isinstance(paper, str):
+        found = _PAPER.search(module_doc or "") or _PAPER.search(getattr(obj, "__doc__", "") or "")
+        paper = found.group(1) if found else _sibling_paper(getattr(obj, "__module__", "") or "")
+    return DemoInfo(entry.name, obj, description.strip(), paper, entry.distribution)
+
+
+def _sibling_paper(module: str) -> str | None:
+    """The paper of a simulator declared from the same package as the demo's module."""
+    from replay import simulators
+
+    package = module.rpartition(".")[0]
+    if not package:
+        return None
+    for name, entry in registry.entries(simulators.KIND).items():
+        if name != simulators.DEFAULT and entry.target.startswith(package + "."):
+            return simulators.get(name).paper
+    return None
 
 
 def register_demo(
     name: str, run: DemoRun, *, description: str, paper: str | None = None, replace: bool = False
 ) -> DemoInfo:
-    """Register a demo; ConfigError when the name is taken (unless ``replace``)."""
-    if name in _DEMOS and not replace:
-        raise ConfigError(f"register_demo: a demo named {name!r} is registered already")
+    """Register a demo at run time; ConfigError when the name is taken (unless ``replace``)."""
     if not callable(run) or not description:
         raise ConfigError(f"register_demo: {name!r} needs a callable run and a description")
+    if name in registry.entries(KIND) and not replace:
+        raise ConfigError(f"register_demo: a demo named {name!r} is registered already")
     info = DemoInfo(name, run, description.strip(), paper)
-    _DEMOS[name] = info
+    registry.register(KIND, name, obj=info, description=info.description, replace=True)
     return info
 
 
+def _entries() -> dict[str, registry.Entry]:
+    return {n: e for n, e in registry.entries(KIND).items() if n != DEFAULT}
+
+
 def registered_demos() -> list[DemoInfo]:
-    return list(_DEMOS.values())
+    """Every demo (declared by any installed distribution, then run-time registrations)."""
+    return [_info(e) for e in _entries().values()]
+
+
+def default_name() -> str:
+    """The demo the ``default`` entry names (the first with its target); without one, the only
+    demo there is. ConfigError otherwise."""
+    alias = registry.entries(KIND).get(DEFAULT)
+    others = _entries()
+    if alias is not None:
+        same = [n for n, e in others.items() if e.target == alias.target]
+        if same:
+            return same[0]
+    elif len(others) == 1:
+        return next(iter(others))
+    raise ConfigError(
+        f"gait demo: no default demo is declared (an entry point `default` in group "
+        f"gaitdata.{KIND}); name one of {', '.join(others) or 'none'}"
+    )
 
 
 def get_demo(name: str | None) -> DemoInfo:
-    """The demo ``name`` (``None``: the default); ConfigError listing the known ones."""
-    key = DEFAULT_DEMO if name is None else name
-    if key not in _DEMOS:
-        raise ConfigError(f"gait demo: unknown system {key!r}; expected one of {', '.join(_DEMOS)}")
-    return _DEMOS[key]
-
-
-def _knee(out: Path, **kw: Any) -> int:
-    from replay.systems.knee_fsm.demo import knee_demo
-
-    return knee_demo(out, **kw)
-
-
-register_demo(
-    "knee-fsm",
-    _knee,
-    description="knee prosthesis: simulate 4 sessions -> MCAP bag -> dataset -> tuples -> "
-    "quadratic policy iteration -> closed-loop validation",
-    paper="offline-policy-iteration-knee-prosthesis.txt",
-)
-
-
-def _ankle(out: Path, **kw: Any) -> int:
-    from replay.systems.ankle_aan.demo import ankle_demo
-
-    return ankle_demo(out, **kw)
-
-
-register_demo(
-    "ankle-aan",
-    _ankle,
-    description="ankle orthosis: fresh ADHDP -> B, T1-T3, P for 8 simulated subjects + control "
-    "group (online learning) -> report (Fig. 3, Fig. 4) -> offline pre-training from the strides",
-    paper="rl-aan-gait-training-adhdp.txt",
-)
-
-
-def _hip_lift(out: Path, **kw: Any) -> int:
-    from replay.systems.hip_lift.demo import hip_lift_demo
-
-    return hip_lift_demo(out, **kw)
-
-
-register_demo(
-    "hip-lift",
-    _hip_lift,
-    description="therapist-taught hip-lift robot for foot drop: 5 demonstrations -> MCAP bag -> "
-    "dataset -> 5,000-sample cycles -> GMR (9 components) -> the robot imitates -> Table I, "
-    "Fig. 4, Fig. 5",
-    paper="therapist-taught-gmm-gmr-foot-drop.txt",
-)
-
-
-def _il_vs_rl(out: Path, **kw: Any) -> int:
-    from replay.systems.transtibial.demo import il_vs_rl_demo
-
-    return il_vs_rl_demo(out, **kw)
-
-
-register_demo(
-    "il-vs-rl",
-    _il_vs_rl,
-    description="transtibial ankle in a MuJoCo walker: expert demonstrations -> behaviour "
-    "cloning vs PPO for 3 observation sets x 2 limb conditions -> comparison.json, Figs. 6-8",
-    paper="il-vs-rl-transtibial-prosthesis-mujoco.txt",
-)
+    """The demo ``name`` (``None``: :func:`default_name`); ConfigError listing the known ones."""
+    key = default_name() if name is None else name
+    found = _entries()
+    if key not in found:
+        raise ConfigError(
+            f"gait demo: unknown system {key!r}; expected one of {', '.join(found) or 'none'}"
+        )
+    return _info(found[key])

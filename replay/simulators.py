@@ -7,7 +7,9 @@ one)::
     [project.entry-points."gaitdata.simulators"]
     knee-fsm = "replay.systems.knee_fsm.simulator:KneeFSMSimulator"
 
-or registered at run time with :func:`register` (``factory(config: dict) -> Simulator``). Both reach
+or registered at run time with :func:`register` (``factory(config: dict) -> Simulator``). An entry
+named ``default`` is an alias, not a simulator of its own: it names (by the same target) the
+simulator ``gait replay POLICY`` uses without ``--sim`` (:func:`default_name`). Both reach
 :func:`replay.validate`, ``gait replay --sim NAME``, ``gait replay --list-sims`` and
 :func:`replay.check_simulator`.
 """
@@ -23,9 +25,21 @@ from gaitdata.errors import ConfigError
 from gaitdata.problems import ProblemSpec
 from replay.simulator import Simulator
 
-__all__ = ["SimulatorInfo", "get", "make", "register", "registered", "unregister"]
+__all__ = [
+    "DEFAULT",
+    "SimulatorInfo",
+    "default_name",
+    "get",
+    "make",
+    "names",
+    "register",
+    "registered",
+    "unregister",
+]
 
 KIND = "simulators"
+DEFAULT = "default"
+"""The alias entry naming the default simulator."""
 
 
 @dataclass(frozen=True)
@@ -104,14 +118,41 @@ def unregister(name: str) -> None:
     registry.unregister(KIND, name)
 
 
+def _entries() -> dict[str, registry.Entry]:
+    return {n: e for n, e in registry.entries(KIND).items() if n != DEFAULT}
+
+
+def names() -> list[str]:
+    """The names of every simulator (declared, then run-time; the ``default`` alias left out)."""
+    return list(_entries())
+
+
 def registered() -> list[SimulatorInfo]:
     """Every simulator: declared ones (by name), then run-time registrations."""
-    return [_info(e) for e in registry.entries(KIND).values()]
+    return [_info(e) for e in _entries().values()]
+
+
+def default_name() -> str:
+    """The simulator the ``default`` entry names (the first simulator with its target); without
+    one, the only simulator there is. ConfigError otherwise."""
+    found = registry.entries(KIND)
+    alias = found.get(DEFAULT)
+    others = _entries()
+    if alias is not None:
+        same = [n for n, e in others.items() if e.target == alias.target]
+        if same:
+            return same[0]
+    elif len(others) == 1:
+        return next(iter(others))
+    raise ConfigError(
+        "no default simulator is declared (an entry point `default` in group "
+        f"gaitdata.{KIND} naming one of {', '.join(others) or 'none'}); pass --sim NAME"
+    )
 
 
 def get(name: str) -> SimulatorInfo:
     """The entry of ``name``; ConfigError listing the known names."""
-    found = registry.entries(KIND)
+    found = _entries()
     if name not in found:
         raise ConfigError(
             f"unknown simulator {name!r}; expected one of {', '.join(found) or 'none'} "

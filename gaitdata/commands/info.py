@@ -219,7 +219,7 @@ def render(s: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands.common import print_json
     from gaitdata.lerobot import Dataset
 
     ds = Dataset.open(args.path)

@@ -110,7 +110,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands.common import print_json
     from gaitdata.errors import ConfigError
     from gaitdata.pipeline import ingest_with_summary
 

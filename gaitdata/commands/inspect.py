@@ -124,7 +124,7 @@ def field_ranges(reader: Any, insp: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands.common import print_json
     from gaitdata.sources import open_reader
 
     reader = open_reader(args.file, msg_dir=args.msg_dir)

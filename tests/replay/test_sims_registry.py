@@ -1,36 +1,49 @@
-"""Every registered simulator: check_env with no warning filtered, and the contract's shapes."""
+"""The simulator contract, run by :func:`replay.check_simulator` over every simulator of the
+registry (the project's entry points and any other installed distribution's) — gymnasium's
+check_env with no warning filtered, spec consistency, refusal of unknown options, the batch
+runner's shapes, gate names — plus the registry's own refusals and its declared default."""
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
+import replay
 import replay.simulators as sims
+from gaitdata import registry
 from gaitdata.errors import ConfigError
+from replay.check import simulator_checks
 
-NAMES = [info.name for info in sims.registered()]
+NAMES = sims.names()
 
 
+@pytest.mark.parametrize("check", simulator_checks())
 @pytest.mark.parametrize("name", NAMES)
-def test_check_env_without_warnings(name: str) -> None:
-    env = sims.make(name).make_env()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # any warning of gymnasium's checker fails the test
-        check_env(env, skip_render_check=True)
-    env.close()
+def test_check_simulator(name: str, check: str) -> None:
+    assert replay.check_simulator(name, checks=[check]) == [check]
 
 
-@pytest.mark.parametrize("name", NAMES)
-def test_entry_spec_and_simulator_agree(name: str) -> None:
-    info = sims.get(name)
-    sim = sims.make(name)
-    assert sim.spec == info.spec and sim.name == name
-    assert info.description and "\n" not in info.description
-    d = info.to_dict()
-    assert d["state"] == info.spec.state_names and d["action"] == info.spec.action_names
+def test_check_simulator_takes_a_class_or_instance_and_names_the_failure() -> None:
+    info = sims.get("knee-fsm")
+    assert replay.check_simulator(info.factory(), checks=["spec", "config", "gates"]) == [
+        "spec", "config", "gates"]
+
+    class Lenient(info.factory):  # type: ignore[misc,name-defined]
+        def __init__(self, config: object = None) -> None:
+            super().__init__({})  # accepts anything
+
+    with pytest.raises(AssertionError, match=r"check_simulator\(Lenient\): config: an unknown"):
+        replay.check_simulator(Lenient, checks=["config"])
+    with pytest.raises(ConfigError, match="unknown check"):
+        replay.check_simulator("knee-fsm", checks=["nope"])
+
+
+def test_every_builtin_simulator_is_declared_and_the_default_is_an_alias() -> None:
+    declared = registry.entries("simulators")
+    assert {"knee-fsm", "ankle-aan", "hip-lift", "force-field", "transtibial"} <= set(NAMES)
+    assert all(declared[n].distribution == "gaitdata" for n in NAMES)
+    assert sims.DEFAULT in declared and sims.DEFAULT not in NAMES
+    assert declared[sims.default_name()].target == declared[sims.DEFAULT].target
 
 
 def test_knee_batch_runner_gives_the_spec_shapes() -> None:

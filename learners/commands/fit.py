@@ -79,7 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _read_config(path: Path | None) -> dict[str, Any]:
-    from gaitdata.commands._common import read_toml
+    from gaitdata.commands.common import read_toml
 
     return {} if path is None else read_toml(path, "config")
 
@@ -176,9 +176,11 @@ def load_data(kind: str, path: Path, name: str, config: dict[str, Any]) -> Any:
 
 
 def _list(as_json: bool) -> int:
-    import learners
-    from gaitdata.commands._common import print_json
+    from gaitdata import registry
+    from gaitdata.commands.common import print_json
+    from learners.base import DATA_KINDS, KIND, cli_learners
 
+    found = registry.entries(KIND)
     rows: list[dict[str, Any]] = [
         {
             "name": n,
@@ -186,11 +188,13 @@ def _list(as_json: bool) -> int:
             "data_kind": c.data_kind,
             "description": c.description,
             "paper": c.paper,
+            "distribution": found[n].distribution,
+            "target": found[n].target,
         }
-        for n, c in sorted(learners.cli_learners().items())
+        for n, c in sorted(cli_learners().items())
     ]
     if as_json:
-        print_json({"learners": rows, "data_kinds": learners.DATA_KINDS})
+        print_json({"learners": rows, "data_kinds": DATA_KINDS})
         return 0
     width = max((len(r["name"]) for r in rows), default=4)
     for r in rows:
@@ -216,10 +220,11 @@ def run(args: argparse.Namespace) -> int:
             f"gait fit: missing {', '.join(missing)}; usage: gait fit LEARNER DATA "
             "--out DIR (gait fit --list shows the learners)"
         )
-    import learners
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands.common import print_json
+    from learners.base import cli_learner
+    from learners.phased import from_config
 
-    cls = learners.cli_learner(args.learner)
+    cls = cli_learner(args.learner)
     config = _read_config(args.config)
     # a learner may derive its data itself from a table of its config (GMR: [lfd], the
     # demonstrations' time-normalised cycles); None: the generic loader of its data kind
@@ -227,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
     data = derive(args.data, config) if derive is not None else None
     if data is None:
         data = load_data(cls.data_kind, args.data, args.learner, config)
-    model = learners.from_config(cls, config, data)
+    model = from_config(cls, config, data)
     model.fit(data)
     out = model.save(args.out, plots=True)
     export = getattr(model, "export", None)

@@ -195,7 +195,7 @@ def _status_doc(opt: Any, session: Path) -> dict[str, Any]:
 
 
 def _status(args: argparse.Namespace) -> int:
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands.common import print_json
 
     session: Path = args.session
     opt = _load(session)

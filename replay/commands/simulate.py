@@ -69,7 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitdata.commands._common import parse_sets, print_json
+    from gaitdata.commands.common import parse_sets, print_json
     from gaitdata.errors import ConfigError
     from replay.simulators import make
 

@@ -7,13 +7,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gaitdata.commands._common import merge, parse_sets, print_json, read_toml
+from gaitdata.commands.common import merge, parse_sets, print_json, read_toml
 
 HELP = "validate a policy: closed loop in a simulator with safety gates, or open loop on a dataset"
 DESCRIPTION = """\
 Validate a policy artifact before it goes onto a device.
 
-Closed loop (--sim NAME, default knee-fsm; `gait replay --list-sims` lists the simulators): every
+Closed loop (--sim NAME, default: the declared default; `gait replay --list-sims` lists them): every
 episode starts from its own initial setting (seeded, drawn from --spread of the simulator's safe
 range around its nominal setting) and applies the policy's updates; the run lasts UPDATES + hold
 updates (the problem's deadline, 10 + 10 for the knee). Safety gates come from the simulator's
@@ -41,7 +41,8 @@ is loaded by each worker from the same path (a shared file system for remote wor
 Exit status: 0 every gate passed, 1 a gate failed (failing gates and their first violations are
 printed), 2 bad input. --json prints the report (every episode with its own `passed`).
 
-Ask/tell training (--sim force-field without POLICY): the paper's protocol per simulated subject
+Ask/tell training (--sim NAME without POLICY, for a simulator with a training protocol, e.g.
+force-field): the paper's protocol per simulated subject
 (transparent trials before, 6 + 15 optimised trials, transparent trials after) for every
 --optimizer group (bo, greedy, random) over --subjects simulated subjects; the report has J, EG, TE
 per trial and group, the pre/post change of TE and EG beside the paper's, the recommended λ
@@ -70,7 +71,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
-        "--sim", default=None, metavar="NAME", help="closed-loop simulator (default: knee-fsm)"
+        "--sim",
+        default=None,
+        metavar="NAME",
+        help="closed-loop simulator (default: the declared default simulator, see --list-sims)",
     )
     mode.add_argument(
         "--dataset",
@@ -165,7 +169,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     ff = p.add_argument_group(
-        "ask/tell training (--sim force-field without POLICY: the paper's 21-trial protocol)"
+        "ask/tell training (--sim NAME without POLICY, a simulator with a training protocol)"
     )
     ff.add_argument(
         "--optimizer",
@@ -181,11 +185,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _list_sims(as_json: bool) -> int:
-    from replay.simulators import make, registered
+    from replay.simulators import default_name, make, registered
 
     rows = []
+    default = default_name()
     for info in registered():
         row = info.to_dict()
+        row["default"] = info.name == default
         row["options"] = make(info.name).describe().get("options", {})
         row["gates"] = _gate_names(info.name)
         rows.append(row)
@@ -195,7 +201,8 @@ def _list_sims(as_json: bool) -> int:
     width = max((len(r["name"]) for r in rows), default=4)
     for r in rows:
         paper = f"  (papers/{r['paper']})" if r["paper"] else ""
-        print(f"{r['name']:<{width}}  {r['description']}{paper}")
+        mark = "  [default]" if r["default"] else ""
+        print(f"{r['name']:<{width}}  {r['description']}{paper}{mark}")
         print(
             f"{'':<{width}}  state {len(r['state'])}, action {len(r['action'])}; gates: "
             f"{', '.join(r['gates'])}"
@@ -298,16 +305,19 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def _ask_tell(args: argparse.Namespace) -> int:
-    """``--sim force-field`` without a policy: the training protocol with ask/tell optimisers."""
+    """A simulator with a training protocol (a ``train`` method: ``gait replay --sim NAME``
+    without a policy) run with ask/tell optimisers."""
+    from gaitdata import registry
     from gaitdata.errors import ConfigError
     from replay.simulators import make
 
+    known = registry.names("optimizers")
     names = [n.strip() for n in (args.optimizer or "bo,greedy").split(",") if n.strip()]
-    bad = [n for n in names if n not in ("bo", "greedy", "random")]
+    bad = [n for n in names if n not in known]
     problems = []
     if bad or not names or len(set(names)) != len(names):
         problems.append(
-            f"--optimizer {args.optimizer!r}: expected distinct names among bo, greedy, random"
+            f"--optimizer {args.optimizer!r}: expected distinct names among {', '.join(known)}"
         )
     if args.subjects < 1:
         problems.append(f"--subjects must be at least 1, got {args.subjects}")
@@ -338,9 +348,10 @@ def _ask_tell(args: argparse.Namespace) -> int:
             doc["files"] = {k: str(v) for k, v in paths.items()}
         print_json(doc)
     else:
-        from replay.systems.force_field.report import markdown
+        from gaitdata import registry
 
-        for line in markdown(doc["summary"]):
+        markdown = registry.hook(sim.spec.name, "summary_markdown")
+        for line in markdown(doc["summary"]) if markdown is not None else []:
             print(line)
         for g in doc["gates"]:
             print(f"gate {g['name']}: {'passed' if g['passed'] else 'FAILED'}")
@@ -358,13 +369,14 @@ def _ask_tell(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     if args.list_sims:
         return _list_sims(args.json)
-    if args.policy is None and args.sim == "force-field":
+    if args.policy is None and args.sim is not None and _has_protocol(args.sim):
         return _ask_tell(args)
     if args.optimizer is not None:
         from gaitdata.errors import ConfigError
 
         raise ConfigError(
-            "--optimizer goes with --sim force-field and no POLICY (the ask/tell protocol)"
+            "--optimizer goes with --sim NAME of a simulator with a training protocol and no "
+            "POLICY (the ask/tell protocol)"
         )
     _check(args)
     from replay.logged import OpenLoopReport, open_loop
@@ -377,9 +389,9 @@ def run(args: argparse.Namespace) -> int:
             args.policy, args.dataset, mode=args.mode, tuples_config=args.tuples_config
         )
     else:
-        from replay.simulators import get
+        from replay.simulators import default_name, get
 
-        name = args.sim or "knee-fsm"
+        name = args.sim or default_name()
         info = get(name)
         cfg: dict[str, Any] = {}
         if args.sim_config is not None:
@@ -420,6 +432,13 @@ def run(args: argparse.Namespace) -> int:
     if paths:
         print("report: " + ", ".join(str(p) for p in paths.values()), file=out)
     return 0 if report.passed else 1
+
+
+def _has_protocol(name: str) -> bool:
+    """Whether simulator ``name`` runs a training protocol of its own (a ``train`` method)."""
+    from replay.simulators import get
+
+    return callable(getattr(get(name).factory, "train", None))
 
 
 def _subject_arg(text: str) -> tuple[int | tuple[int, int] | None, str | None]:

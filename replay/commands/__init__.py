@@ -1,0 +1,2 @@
+"""``gait simulate``, ``gait replay`` and ``gait demo``: the commands of the replay layer
+(entry points of group ``gaitdata.commands``; :mod:`gaitdata.cli` finds them there)."""
