@@ -247,11 +247,17 @@ def _target_of(cls: type[Any]) -> str:
 
 def register(cls: type[L]) -> type[L]:
     """Class decorator: make ``cls`` loadable by :func:`load` and, when no declared entry point
-    names it already, known to ``gait fit`` under its ``cli_name`` (or class name)."""
+    names it already, known to ``gait fit`` under its ``cli_name`` (its class name when that is
+    taken by another learner, or when it has none)."""
     REGISTRY[cls.__name__] = cls
-    declared = {e.target for e in registry.entries(KIND).values() if e.distribution is not None}
-    if _target_of(cls) not in declared:
-        registry.register(KIND, cls.cli_name or cls.__name__, obj=cls, replace=True)
+    found = registry.entries(KIND)
+    if _target_of(cls) in {e.target for e in found.values() if e.distribution is not None}:
+        return cls  # declared as an entry point already
+    name = cls.cli_name or cls.__name__
+    taken = found.get(name)
+    if taken is not None and not (taken.distribution is None and taken.load() is cls):
+        name = cls.__name__  # a subclass inheriting a taken cli_name does not shadow it
+    registry.register(KIND, name, obj=cls, replace=True)
     return cls
 
 

@@ -111,6 +111,7 @@ class Forgetful(learners.QuadraticPolicyIteration):
 
 def test_check_learner_names_the_learner_and_the_failed_check(tmp_path: Path) -> None:
     learners.register(Forgetful)
+    assert learners.cli_learner("pi") is learners.QuadraticPolicyIteration  # not shadowed
     try:
         with pytest.raises(AssertionError, match=r"check_learner\(Forgetful\): round_trip"):
             learners.check_learner(Forgetful, checks=["save_load"], tmp_dir=tmp_path)
