@@ -51,7 +51,12 @@ from numpy.typing import NDArray
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_knee_sweep import sweep
 
-from gaitdata.knee import (
+from gaitdata.tuples import TupleSet
+from learners import PhasedPolicy, QuadraticPolicyIteration
+from replay.systems.knee_fsm.behaviour import BehaviourPolicy, explore_sessions
+from replay.systems.knee_fsm.demo import DURATION_POLICY, MODEL_POLICY
+from replay.systems.knee_fsm.physics import KneeFSMBatch
+from replay.systems.knee_fsm.problem import (
     IMPEDANCE_PARAMS,
     NOMINAL_IMPEDANCE,
     PHASES,
@@ -59,11 +64,6 @@ from gaitdata.knee import (
     STATE_NAMES,
     action_bounds,
 )
-from gaitdata.tuples import TupleSet
-from learners import PhasedPolicy, QuadraticPolicyIteration
-from replay.systems.knee_fsm.behaviour import BehaviourPolicy, explore_sessions
-from replay.systems.knee_fsm.demo import DURATION_POLICY, MODEL_POLICY
-from replay.systems.knee_fsm.physics import KneeFSMBatch
 
 Array = NDArray[np.float64]
 SPAN = SAFE_RANGE[:, 1] - SAFE_RANGE[:, 0]

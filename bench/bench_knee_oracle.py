@@ -41,10 +41,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.knee import NOMINAL_IMPEDANCE, SAFE_RANGE, all_action_bounds
 from replay.simulated import seed_children
 from replay.systems.knee_fsm.physics import KneeFSMBatch, SimConfig
-from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.problem import (
+    KNEE_FSM,
+    NOMINAL_IMPEDANCE,
+    SAFE_RANGE,
+    all_action_bounds,
+)
 
 Array = NDArray[np.float64]
 TOL = np.asarray(KNEE_FSM.tolerance, dtype=np.float64)

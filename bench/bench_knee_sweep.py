@@ -29,9 +29,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
-from gaitdata.knee import PHASES
 from replay.simulated import validate
 from replay.systems.knee_fsm.demo import PAPER_FINAL_PEAK_ERROR_DEG, PAPER_INITIAL_PEAK_ERROR_DEG
+from replay.systems.knee_fsm.problem import PHASES
 
 DEFAULT_SEED = 4242
 UNSEEN_FIRST_ID = 100

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 from gaitdata.tuples import TupleSet
 from learners import PhasedPolicy, QuadraticPolicyIteration
+from replay.systems.knee_fsm.problem import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 
 
 def knee_tuples(n: int, seed: int, noise: float) -> TupleSet:

@@ -29,6 +29,7 @@ The mapping file is a contract shared by the tests, the recipes in ``datasets/``
     [fsm]                           # a logged controller state: which code is which FSM phase
     feature = "observation.fsm_state"       # a mapped feature (or feature.dim)
     codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }   # "none": no phase
+    # any names, any number of phases: codes = { 0 = "stance", 1 = "swing" }
 
 A dimension is ``{ topic, field, key?, unit?, scale?, offset?, interp?, dtype? }``. ``interp``
 is ``linear`` (default for float features), ``hold`` (default for int64 / bool features) or
@@ -60,7 +61,7 @@ __all__ = [
     "DTYPES",
     "EVENT_FEATURE_PREFIX",
     "EVENT_KINDS",
-    "FSM_PHASES",
+    "FSM_NONE",
     "INTERPS",
     "TIME_SCALE",
     "TIME_UNITS",
@@ -91,8 +92,8 @@ _TOP_KEYS = (
     "fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events", "fsm"
 )
 _FSM_KEYS = ("feature", "codes")
-FSM_PHASES: tuple[str, ...] = ("STF", "STE", "SWF", "SWE")
-"""The FSM phase names a ``[fsm] codes`` entry may take (``"none"``: a code outside the cycle)."""
+FSM_NONE = "none"
+"""The ``[fsm] codes`` name of a logged state that is no phase of the cycle (idle, fault)."""
 _DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
 _TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
 _EVENT_KEYS = ("topic", "field", "kind")
@@ -200,8 +201,10 @@ class FeatureSpec:
 class FsmSpec:
     """The ``[fsm]`` section: the feature holding a logged controller state and its codes.
 
-    ``codes`` maps each logged integer code to ``"STF"``, ``"STE"``, ``"SWF"``, ``"SWE"`` or
-    ``"none"`` (a state outside the four phases: standing, idle, fault).
+    ``codes`` maps each logged integer code to a phase name — any names, as many phases as the
+    controller has (``{0 = "stance", 1 = "swing"}``; several codes may share a name) — or
+    ``"none"`` (a state outside the cycle: standing, idle, fault). The phases' order is the order
+    of their codes.
     """
 
     feature: str
@@ -677,13 +680,13 @@ def _check_events(d: dict[str, Any], bad: _Bad) -> list[EventSpec]:
 
 
 def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -> FsmSpec | None:
-    """``[fsm] feature = "...", codes = { 1 = "STF", ... }``: every code an integer, every name
-    a phase or ``"none"``, each of the four phases named at least once."""
+    """``[fsm] feature = "...", codes = { 0 = "stance", 1 = "swing" }``: every code an integer,
+    every name a non-empty string (a phase, or ``"none"``), at least one phase."""
     if "fsm" not in d:
         return None
     t = d["fsm"]
     if not isinstance(t, dict):
-        bad(("fsm",), f'expected a table {{ feature = "...", codes = {{ 1 = "STF", ... }} }}, '
+        bad(("fsm",), f'expected a table {{ feature = "...", codes = {{ 0 = "stance", ... }} }}, '
             f"got {_type_name(t)}")
         return None
     ok = True
@@ -708,11 +711,10 @@ def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -
     codes_in = t.get("codes")
     codes: list[tuple[int, str]] = []
     if not isinstance(codes_in, dict) or not codes_in:
-        bad(("fsm", "codes"), 'missing or empty; e.g. codes = { 1 = "STF", 2 = "STE", '
-            '3 = "SWF", 4 = "SWE" }')
+        bad(("fsm", "codes"), 'missing or empty; e.g. codes = { 0 = "stance", 1 = "swing", '
+            '9 = "none" }')
         ok = False
     else:
-        allowed = (*FSM_PHASES, "none")
         for k, v in codes_in.items():
             try:
                 code = int(k.strip())
@@ -720,16 +722,15 @@ def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -
                 bad(("fsm", "codes", k), "a code must be an integer (the logged state value)")
                 ok = False
                 continue
-            if not isinstance(v, str) or v not in allowed:
-                bad(("fsm", "codes", k), _one_of(v, allowed))
+            if not isinstance(v, str) or not v.strip() or v != v.strip() or "." in v:
+                bad(("fsm", "codes", k), f"expected a phase name (a non-empty string without "
+                    f'dots or surrounding spaces) or "{FSM_NONE}", got {_show(v)}')
                 ok = False
                 continue
             codes.append((code, v))
-        named = {v for _, v in codes}
-        missing = [p for p in FSM_PHASES if p not in named]
-        if ok and missing:
-            bad(("fsm", "codes"), f"names no code for {', '.join(missing)}; each of "
-                f"{', '.join(FSM_PHASES)} needs one")
+        if ok and all(v == FSM_NONE for _, v in codes):
+            bad(("fsm", "codes"), f'names no phase (every code is "{FSM_NONE}"); name at least '
+                "one phase")
             ok = False
     if not ok:
         return None

@@ -23,7 +23,6 @@ scales as ``x_scale`` / ``u_scale`` (files without these keys load as before).
 
 from __future__ import annotations
 
-import itertools
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,7 +37,17 @@ from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.lerobot import dataset_sha256
 from gaitdata.util import atomic_write
 
-__all__ = ["TupleSet", "TuplesConfig", "extract", "tuples_from_cycles"]
+__all__ = [
+    "TupleSet",
+    "TuplesConfig",
+    "action_windows",
+    "as_config",
+    "extract",
+    "infer_problem",
+    "normalize_tuples",
+    "tuple_problems",
+    "tuples_provenance",
+]
 
 _META_KEY = b"gaitdata.tuples"
 _FORMAT_VERSION = 1
@@ -286,6 +295,10 @@ class TuplesConfig:
         normalize = true                        # scale to [-1, 1]
         normalize_scope = "phase"               # "phase" (one scale per phase) or "global"
         target = "winter"                       # or a CSV path of a normalised cycle
+        problem = "knee-fsm"                    # the system whose tuples (default: inferred)
+
+    ``problem``: the registered problem whose ``tuples`` hook builds the tuples (see
+    :func:`extract`); the other keys are the segmentation's and that hook's.
 
     Normalisation: per dimension, scale = max |value| over the set (x and x_next share the state
     scale), computed per phase (default: each phase has its own learner) or over all phases; a
@@ -303,6 +316,7 @@ class TuplesConfig:
     normalize: bool = False
     normalize_scope: str = "phase"
     target: str = "winter"
+    problem: str | None = None
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str = "tuples config") -> TuplesConfig:
@@ -316,7 +330,9 @@ class TuplesConfig:
             if k not in known
         ]
         kw: dict[str, Any] = {}
-        for k in ("knee", "contact", "events", "fsm", "action", "target", "normalize_scope"):
+        for k in (
+            "knee", "contact", "events", "fsm", "action", "target", "normalize_scope", "problem"
+        ):
             if k in d:
                 if not isinstance(d[k], str) or not d[k]:
                     problems.append(f"{where}: {k} must be a non-empty string, got {d[k]!r}")
@@ -373,12 +389,18 @@ class TuplesConfig:
         return cls.from_dict(data, str(p))
 
     def as_dict(self) -> dict[str, Any]:
+        """The keys as a dict (``problem`` only when set)."""
         from dataclasses import asdict
 
-        return asdict(self)
+        d = asdict(self)
+        if d.get("problem") is None:
+            d.pop("problem", None)
+        return d
 
 
-def _windows(cyc: Any, action_cols: list[str], average: int) -> list[tuple[int, int, int, bool]]:
+def action_windows(
+    cyc: Any, action_cols: list[str], average: int
+) -> list[tuple[int, int, int, bool]]:
     """Windows of one episode's cycle rows: (first row, last row incl., first cycle, split).
 
     ``split`` is True when the window ended only because it reached ``average`` cycles.
@@ -415,101 +437,15 @@ def _windows(cyc: Any, action_cols: list[str], average: int) -> list[tuple[int, 
     return out
 
 
-def tuples_from_cycles(
-    cycles: Any,
-    *,
-    average: int = 7,
-    normalize: bool = False,
-    normalize_scope: str = "phase",
-    provenance: dict[str, Any] | None = None,
-    action_units: list[str | None] | None = None,
-) -> TupleSet:
-    """Knee-problem tuples from a cycle table (:func:`gaitdata.gait.segment` columns).
-
-    For consecutive windows W_i, W_{i+1} of one episode (W_{i+1} starting at the cycle right after
-    W_i's last), per phase P: x = mean over W_i of [P.peak_error_rad, P.duration_error],
-    x' = the same over W_{i+1}, u = action(W_{i+1}) − action(W_i) on P's three impedance parameters
-    (zero when W_i ended only because it reached ``average`` cycles). ``cycle_start`` is W_i's first
-    cycle, ``cycle_end`` W_{i+1}'s last (inclusive). Rows whose x or x' is not finite are dropped.
-    """
-    from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES
-
-    problems = []
-    need = [f"{p}.{s}" for p in PHASES for s in STATE_NAMES] + ["action_changed"]
-    action_cols = [f"action.{p}.{q}" for p in PHASES for q in IMPEDANCE_PARAMS]
-    missing = [c for c in need + action_cols if len(cycles) and c not in cycles.columns]
-    if missing:
-        problems.append(
-            f"cycle table: missing columns {missing[:6]}{'…' if len(missing) > 6 else ''}; "
-            "the tuples "
-            "need the knee angle (knee=) and the 12 impedance parameters (action=, names "
-            "gaitdata.knee.ACTION_NAMES)"
-        )
-    if normalize_scope not in ("phase", "global"):
-        problems.append(f"normalize_scope: expected 'phase' or 'global', got {normalize_scope!r}")
-    if problems:
-        raise ConfigError(problems)
-    xs: list[list[float]] = []
-    us: list[list[float]] = []
-    xn: list[list[float]] = []
-    phase: list[str] = []
-    epis: list[int] = []
-    c0: list[int] = []
-    c1: list[int] = []
-    if len(cycles):
-        for ep, cyc in cycles.groupby("episode", sort=True):
-            cyc = cyc.sort_values("cycle").reset_index(drop=True)
-            wins = _windows(cyc, action_cols, average)
-            for (a0, a1, _, split), (b0, b1, _, _) in itertools.pairwise(wins):
-                if int(cyc["cycle"][b0]) != int(cyc["cycle"][a1]) + 1:
-                    continue  # an excluded cycle (or a gap) between the windows
-                for p in PHASES:
-                    scols = [f"{p}.{s}" for s in STATE_NAMES]
-                    acols = [f"action.{p}.{q}" for q in IMPEDANCE_PARAMS]
-                    with np.errstate(all="ignore"):
-                        x = np.nanmean(cyc.loc[a0:a1, scols].to_numpy(dtype=np.float64), axis=0)
-                        x2 = np.nanmean(cyc.loc[b0:b1, scols].to_numpy(dtype=np.float64), axis=0)
-                    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(x2))):
-                        continue
-                    du = cyc.loc[b0, acols].to_numpy(dtype=np.float64) - cyc.loc[
-                        a0, acols
-                    ].to_numpy(dtype=np.float64)
-                    if split:
-                        du = np.zeros(len(acols))
-                    xs.append(x.tolist())
-                    xn.append(x2.tolist())
-                    us.append(du.tolist())
-                    phase.append(p)
-                    epis.append(int(str(ep)))
-                    c0.append(int(cyc["cycle"][a0]))
-                    c1.append(int(cyc["cycle"][b1]))
-    dx, du_ = len(STATE_NAMES), len(IMPEDANCE_PARAMS)
-    ts = TupleSet(
-        x=np.asarray(xs, dtype=np.float64).reshape(-1, dx),
-        u=np.asarray(us, dtype=np.float64).reshape(-1, du_),
-        x_next=np.asarray(xn, dtype=np.float64).reshape(-1, dx),
-        state_names=list(STATE_NAMES),
-        action_names=list(IMPEDANCE_PARAMS),
-        phase=np.asarray(phase, dtype=str),
-        episode=np.asarray(epis, dtype=np.int64),
-        cycle_start=np.asarray(c0, dtype=np.int64),
-        cycle_end=np.asarray(c1, dtype=np.int64),
-        provenance=dict(provenance or {}),
-        state_units=["rad", "1"],  # computed here: peak error in rad, duration as a fraction
-        action_units=action_units,
-    )
-    if normalize:
-        _normalize_in_place(ts, normalize_scope)
-    return ts
-
-
 def _scale_of(*arrays: NDArray[np.float64]) -> NDArray[np.float64]:
     stacked = np.concatenate([np.abs(a) for a in arrays], axis=0)
     sc = stacked.max(axis=0) if stacked.shape[0] else np.ones(stacked.shape[1])
     return np.where(sc > 0, sc, 1.0)
 
 
-def _normalize_in_place(ts: TupleSet, scope: str) -> None:
+def normalize_tuples(ts: TupleSet, scope: str = "phase") -> None:
+    """Normalise ``ts`` in place: per dimension, scale = max |value| (x and x_next share the state
+    scale) per phase (``scope="phase"``) or over all tuples (``"global"``); a zero scale is 1."""
     if scope == "global":
         ts.x_scale = _scale_of(ts.x, ts.x_next)
         ts.u_scale = _scale_of(ts.u)
@@ -526,73 +462,90 @@ def _normalize_in_place(ts: TupleSet, scope: str) -> None:
         ts.u[m] /= usc
 
 
+def tuples_provenance(ds: Any, cfg: TuplesConfig, cycles: Any) -> dict[str, Any]:
+    """Provenance of tuples built from ``ds``: dataset path and hash, the config, the cycle table's
+    event source and size, the toolkit version."""
+    from gaitdata.util import VERSION
+
+    return {
+        "dataset": str(Path(ds.root).resolve()),
+        "dataset_sha256": dataset_sha256(ds.root),
+        "config": cfg.as_dict(),
+        "event_source": cycles.attrs.get("event_source", ""),
+        "cycles": len(cycles),
+        "gaitdata_version": VERSION,
+    }
+
+
+def as_config(config: TuplesConfig | dict[str, Any] | str | Path | None) -> TuplesConfig:
+    """A :class:`TuplesConfig` from itself, a dict of its keys, a TOML path or ``None``."""
+    if config is None:
+        return TuplesConfig()
+    if isinstance(config, TuplesConfig):
+        return config
+    if isinstance(config, dict):
+        return TuplesConfig.from_dict(config)
+    return TuplesConfig.from_toml(config)
+
+
+def tuple_problems() -> list[str]:
+    """The registered problems that build tuples (a hook ``<problem>.tuples``)."""
+    from gaitdata import registry
+
+    hooks = registry.names("hooks")
+    return [name for name in registry.names("problems") if f"{name}.tuples" in hooks]
+
+
+def infer_problem(ds: Any, action: str) -> str | None:
+    """The one tuple-building problem whose setting (or action) names are the dimension names of
+    ``ds``'s feature ``action``, or ``None``."""
+    from gaitdata.problems import get_problem
+
+    names = ds.dim_names(action) if action in ds.features else None
+    if not names:
+        return None
+    found = []
+    for name in tuple_problems():
+        spec = get_problem(name)
+        own = spec.setting_names if spec.action_mode == "increment" else spec.action_names
+        if list(own) == list(names):
+            found.append(name)
+    return found[0] if len(found) == 1 else None
+
+
 def extract(
     ds: Any,
     config: TuplesConfig | dict[str, Any] | str | Path | None = None,
     *,
     cycles: Any = None,
+    problem: str | None = None,
 ) -> TupleSet:
     """Tuples (x, u, x') of every phase from a :class:`gaitdata.lerobot.Dataset`.
 
     ``config``: a :class:`TuplesConfig`, a dict of its keys, a TOML path, or ``None`` (defaults).
-    Segments the dataset (:func:`gaitdata.gait.segment`), then :func:`tuples_from_cycles`;
-    ``cycles``: the cycle table when the caller already segmented ``ds`` with this config.
-    Provenance: dataset path and hash, the config, the event source, the toolkit version.
+    ``problem`` (else the config's ``problem``, else the one registered problem whose setting names
+    are the dimension names of the config's action feature): the system whose hook
+    ``<problem>.tuples`` — ``(ds, cfg: TuplesConfig, *, cycles) -> TupleSet`` — segments ``ds``
+    (:func:`gaitdata.gait.segment` with ``problem=``) and builds its tuples from the cycle table
+    (e.g. a knee's per-phase [peak error, duration error] windows; provenance
+    :func:`tuples_provenance`). ``cycles``: the cycle table when the caller already segmented
+    ``ds`` with this config and problem.
     """
-    from gaitdata.gait import segment
-    from gaitdata.gait.targets import load_target_cycle, target_points_from_cycle
-    from gaitdata.knee import target_points
-    from gaitdata.util import VERSION
+    from gaitdata import registry
 
-    if config is None:
-        cfg = TuplesConfig()
-    elif isinstance(config, TuplesConfig):
-        cfg = config
-    elif isinstance(config, dict):
-        cfg = TuplesConfig.from_dict(config)
-    else:
-        cfg = TuplesConfig.from_toml(config)
-    if cfg.target == "winter":
-        tgt = target_points()
-    else:
-        tgt = target_points_from_cycle(*load_target_cycle(cfg.target))
-    if cfg.action not in ds.features:
+    cfg = as_config(config)
+    name = problem or cfg.problem or infer_problem(ds, cfg.action)
+    known = ", ".join(tuple_problems()) or "none registered"
+    if name is None:
         raise ConfigError(
-            f"{ds.root}: no action feature {cfg.action!r}; features: {list(ds.features)}; set "
-            "`action` in the tuples config to the 12 impedance parameters"
+            f"{ds.root}: which system's tuples? give problem=NAME (`gait tuples --problem NAME`, "
+            f"or problem = \"NAME\" in the tuples config); problems with tuples: {known}"
         )
-    cyc = cycles if cycles is not None else segment(
-        ds,
-        contact=cfg.contact,
-        threshold=cfg.threshold,
-        knee=cfg.knee,
-        fsm=cfg.fsm,
-        action=cfg.action,
-        events=cfg.events,
-        sign=cfg.sign,
-        target=tgt,
-    )
-    prov = {
-        "dataset": str(Path(ds.root).resolve()),
-        "dataset_sha256": dataset_sha256(ds.root),
-        "config": cfg.as_dict(),
-        "event_source": cyc.attrs.get("event_source", ""),
-        "cycles": len(cyc),
-        "gaitdata_version": VERSION,
-    }
-    from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
-
-    declared = ds.units(cfg.action)
-    names = ds.dim_names(cfg.action)
-    action_units: list[str | None] | None = None
-    if declared is not None and names is not None:
-        by_name = dict(zip(names, declared, strict=True))
-        action_units = [by_name.get(f"{PHASES[0]}.{q}") for q in IMPEDANCE_PARAMS]
-    return tuples_from_cycles(
-        cyc,
-        average=cfg.average,
-        normalize=cfg.normalize,
-        normalize_scope=cfg.normalize_scope,
-        provenance=prov,
-        action_units=action_units,
-    )
+    build = registry.hook(name, "tuples")
+    if build is None:
+        raise ConfigError(
+            f"{ds.root}: problem {name!r} registers no tuples hook ({name}.tuples in the "
+            f"gaitdata.hooks entry points); problems with tuples: {known}"
+        )
+    ts: TupleSet = build(ds, cfg, cycles=cycles)
+    return ts

@@ -5,12 +5,12 @@ policy maps that phase's state ``[peak_error_rad, duration_error]`` to that phas
 increments ``[ΔK, ΔB, Δθe]``. :class:`PhasedPolicy` fits a clone of a base learner per phase and
 exposes the concatenation: ``predict(x)`` with ``x`` (P·dx,) or (B, P·dx), phase-major (for the
 knee: ``[STF.peak_error_rad, STF.duration_error, STE.peak_error_rad, …]``, (8,)), returns (P·du,)
-or (B, P·du), phase-major (for the knee: :data:`gaitdata.knee.ACTION_NAMES` order, (12,)), in
-physical SI units within each phase's bounds.
+or (B, P·du), phase-major (for the knee: its 12 impedance parameters, ``STF.stiffness_nm_per_rad``
+…), in physical SI units within each phase's bounds.
 
 Safe-range projection (optional, ``safe_range``): with a table phase -> (du, 2) physical bounds
-on the *settings* the increments are added to (for the knee the impedance in force,
-:data:`gaitdata.knee.SAFE_RANGE`), ``predict(x, settings=s)`` solves each phase's eq. (17) over
+on the *settings* the increments are added to (for the knee the impedance in force inside the
+problem spec's ``safe_range``), ``predict(x, settings=s)`` solves each phase's eq. (17) over
 the box ``[max(u₋, lo − s), min(u₊, hi − s)]``, so the updates never leave the safe range (a
 setting already outside it is moved back by at most one bounded step). Without ``settings``
 ``predict`` is the plain policy. The projection is part of the artifact's config.
@@ -20,14 +20,18 @@ base learner's parameters that differ in that phase (e.g. ``{"SWF": {"Ru": (0.1,
 cheaper stiffness and damping step in swing flexion); each phase's clone is ``base.clone(**row)``,
 validated by the base learner, and the table is part of the artifact's config.
 
+Phase order: ``phases`` when given; else the phases of the problem the tuples were extracted for
+(``provenance["problem"]``, a registered :class:`~gaitdata.problems.ProblemSpec`) when every
+phase of the tuples is one of them; else the tuples' own order.
+
 Per-phase action bounds, first match wins: ``action_bounds[phase]``; the base learner's own
-``action_bounds``; Table I (:func:`gaitdata.knee.action_bounds`) when the tuples' action names are
-the knee's :data:`gaitdata.knee.IMPEDANCE_PARAMS` and the phase is a knee phase; otherwise none.
+``action_bounds``; the rows ``"<phase>.<action name>"`` of that problem's per-update
+``action_bounds`` (for the knee Table I) when it names every action of the phase; otherwise none.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -35,8 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES
-from gaitdata.knee import action_bounds as knee_bounds
+from gaitdata.problems import ProblemSpec, get_problem, problem_names
 from learners.base import (
     REGISTRY,
     Invalid,
@@ -141,8 +144,8 @@ class PhasedPolicy(Learner):
     {parameter: value} overrides of ``base``'s configuration in that phase (module docstring);
     ``safe_range`` optional mapping phase -> (du, 2) setting bounds (the projection); ``phases``
     the order of the concatenation
-    (default: the knee's :data:`PHASES` order when every phase is a knee phase, else order of
-    first appearance).
+    (default: the order of the tuples' problem's phases when every phase is one of them, else
+    order of first appearance; module docstring).
 
     Fitted: ``policies_`` dict phase -> fitted learner; ``phases_``; ``state_names_`` /
     ``action_names_`` phase-major (``"STF.peak_error_rad"``…); ``data_hash_``.
@@ -224,11 +227,13 @@ class PhasedPolicy(Learner):
                     f"PhasedPolicy: no tuples for phase(s) {', '.join(missing)}; the tuples have "
                     f"{', '.join(repr(p) for p in present)}"
                 )
-        elif all(p in PHASES for p in present):
-            order = [p for p in PHASES if p in present]
         else:
-            order = present
-        knee_actions = list(ts.action_names) == list(IMPEDANCE_PARAMS)
+            spec = tuples_problem(ts)
+            if spec is not None and spec.phases and all(p in spec.phases for p in present):
+                order = [p for p in spec.phases if p in present]
+            else:
+                order = present
+        spec = tuples_problem(ts)
         own = self.base.get_params().get("action_bounds")
         policies: dict[str, Learner] = {}
         unknown = sorted(set(self.phase_params or {}) - set(order))
@@ -242,8 +247,10 @@ class PhasedPolicy(Learner):
             if "action_bounds" in self.base.params:
                 if self.action_bounds is not None and phase in self.action_bounds:
                     overrides["action_bounds"] = self.action_bounds[phase]
-                elif own is None and knee_actions and phase in PHASES:
-                    overrides["action_bounds"] = knee_bounds(phase)
+                elif own is None and spec is not None:
+                    box = phase_rows(spec.action_names, spec.action_bounds, phase, ts.action_names)
+                    if box is not None:
+                        overrides["action_bounds"] = box
             policies[phase] = self.base.clone(**overrides).fit(ts.select(phase))
         self.policies_ = policies
         self.phases_ = order
@@ -410,14 +417,63 @@ def _phase_action_bounds(pol: Learner, du: int) -> Array:
     return np.asarray(b, dtype=np.float64)
 
 
+def tuples_problem(ts: Any) -> ProblemSpec | None:
+    """The registered problem the tuples were extracted for (``provenance["problem"]``), or
+    ``None`` when they name none or it is not registered."""
+    name = (getattr(ts, "provenance", None) or {}).get("problem")
+    if not isinstance(name, str) or name not in problem_names():
+        return None
+    return get_problem(name)
+
+
+def phase_rows(
+    names: Sequence[str], table: NDArray[np.float64] | None, phase: str, dims: Sequence[str]
+) -> NDArray[np.float64] | None:
+    """The rows ``"<phase>.<dim>"`` of ``table`` (one row per name of ``names``) for each of
+    ``dims``, shape (len(dims), …), a copy; ``None`` when ``table`` is None or a name is missing."""
+    if table is None:
+        return None
+    where = {n: i for i, n in enumerate(names)}
+    rows = [where.get(f"{phase}.{d}") for d in dims]
+    if any(r is None for r in rows):
+        return None
+    return np.asarray(table, dtype=np.float64)[[r for r in rows if r is not None]].copy()
+
+
+def problem_safe_range(
+    name: str, ts: Any, where: str
+) -> dict[str, NDArray[np.float64]]:
+    """Per phase of ``ts`` the safe range (du, 2) of the settings its actions change, from the
+    problem ``name``: a registered problem, or the one whose name starts with ``name + "-"``."""
+    known = problem_names()
+    matches = [name] if name in known else [p for p in known if p.startswith(name + "-")]
+    if len(matches) != 1:
+        raise ConfigError(
+            f"{where}: config safe_range must be a problem's name (one of {', '.join(known)}) or "
+            f"a per-phase table of (m, 2) setting bounds, got {name!r}"
+        )
+    spec = get_problem(matches[0])
+    out: dict[str, NDArray[np.float64]] = {}
+    for phase in [p for p in ts.phases if p]:
+        box = phase_rows(spec.setting_names, spec.safe_range, phase, ts.action_names)
+        if box is None:
+            raise ConfigError(
+                f"{where}: config safe_range {name!r}: problem {spec.name!r} has no safe range "
+                f"for phase {phase!r} and actions {', '.join(ts.action_names)}"
+            )
+        out[phase] = box
+    return out
+
+
 def from_config(cls: type[Learner], config: Mapping[str, Any], data: Any) -> Learner:
     """The learner ``gait fit`` builds for ``cls`` from a TOML ``config`` and the loaded ``data``.
 
     A learner with ``phase_wise = True`` (e.g. quadratic policy iteration) fitted on tuples that
     carry FSM phases becomes a :class:`PhasedPolicy` over it — one policy per phase, saved as one
     artifact; its ``action_bounds`` may then be a table of per-phase (m, 2) arrays (default per
-    phase: Table I when the action names are the knee's). ``safe_range`` (phased only): a per-phase
-    table of (m, 2) setting bounds, or ``"knee"`` for :data:`gaitdata.knee.SAFE_RANGE`: the
+    phase: the tuples' problem's bounds, e.g. Table I for the knee). ``safe_range`` (phased only): a
+    per-phase table of (m, 2) setting bounds, or a problem's name (``"knee-fsm"``, or a prefix
+    before its dash such as ``"knee"``) for that problem spec's ``safe_range``: the
     :class:`PhasedPolicy` safe-range projection. ``phase_params`` (phased only): a table phase ->
     {parameter: value} of per-phase overrides (e.g. ``[phase_params.SWF] Ru = [0.1, 0.1, 1.0]``).
     Every other learner: its own
@@ -433,15 +489,8 @@ def from_config(cls: type[Learner], config: Mapping[str, Any], data: Any) -> Lea
     bounds = config.get("action_bounds")
     safe = config.get("safe_range")
     per_phase = config.get("phase_params")
-    if safe == "knee":
-        from gaitdata.knee import SAFE_RANGE
-
-        safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
-    elif isinstance(safe, str):
-        raise ConfigError(
-            f"gait fit {name}: config safe_range must be \"knee\" or a per-phase table of (m, 2) "
-            f"setting bounds, got {safe!r}"
-        )
+    if isinstance(safe, str):
+        safe = problem_safe_range(safe, ts, f"gait fit {name}")
     if not [p for p in ts.phases if p]:
         if isinstance(bounds, Mapping) or safe is not None or per_phase is not None:
             raise ConfigError(

@@ -1,12 +1,13 @@
 """replay: validate a learned policy before it goes onto a device.
 
 - :func:`validate` — closed loop in a registered simulator (:mod:`replay.simulators`: ``register``,
-  ``registered``; built in ``knee-fsm``), with the safety gates of :mod:`replay.gates` drawn from
+  ``registered``; the built-ins live in :mod:`replay.systems`), with the safety gates of
+  :mod:`replay.gates` drawn from
   the simulator's problem spec plus its own, returning a :class:`ValidationReport`;
 - :func:`open_loop` — the policy's action on every logged state of a dataset against the logged
   action, returning an :class:`OpenLoopReport`;
 - :func:`write_report` — report.json + report.md + PNG plots for either report;
-- :func:`run_demo` — the whole loop of ``gait demo``; :mod:`replay.demos` the demo registry.
+- :mod:`replay.demos` the demo registry (each system's ``gait demo``).
 
 The functions live in :mod:`replay.simulated` (closed loop) and :mod:`replay.logged` (open loop);
 the rest is imported lazily (PEP 562) so ``import replay`` stays light.
@@ -30,10 +31,8 @@ if TYPE_CHECKING:
         gate_names,
     )
     from replay.report import write_report
-    from replay.systems.knee_fsm.demo import DemoResult, run_demo
 
 __all__ = [
-    "DemoResult",
     "GateConfig",
     "GateResult",
     "OpenLoopReport",
@@ -45,7 +44,6 @@ __all__ = [
     "gate_names",
     "open_loop",
     "open_loop_arrays",
-    "run_demo",
     "validate",
     "write_report",
 ]
@@ -58,8 +56,6 @@ _LAZY: dict[str, str] = {
     "evaluate_gates": "replay.gates",
     "gate_names": "replay.gates",
     "write_report": "replay.report",
-    "DemoResult": "replay.systems.knee_fsm.demo",
-    "run_demo": "replay.systems.knee_fsm.demo",
 }
 
 

@@ -333,6 +333,15 @@ def _box_violations(
 # ------------------------------------------------------------------------------------- gates
 
 
+def _gate_note(problem: str, gate: str) -> str:
+    """The suffix of ``gate``'s description a system registers (``"gate.<name>"`` of its hook
+    ``<problem>.report_captions``, e.g. the paper's table the bounds come from), else ``""``."""
+    from gaitdata import registry
+
+    own = registry.hook(problem, "report_captions")
+    return str(dict(own or {}).get(f"gate.{gate}", ""))
+
+
 def gate_action_bounds(traj: Trajectories, spec: ProblemSpec) -> GateResult:
     """Every action ``actions[e, k]`` inside the per-update box ``spec.action_bounds``."""
     assert spec.action_bounds is not None
@@ -345,7 +354,7 @@ def gate_action_bounds(traj: Trajectories, spec: ProblemSpec) -> GateResult:
         name="action_bounds",
         passed=not viol,
         description="each update's action inside the per-update bounds"
-        + (" (Table I)" if spec.name == "knee-fsm" else ""),
+        + _gate_note(spec.name, "action_bounds"),
         violations=viol,
         metrics={
             "max_fraction_of_bound": float(frac.max()) if frac.size else 0.0,

@@ -2,15 +2,16 @@
 
 Two ways a policy acts, two modes:
 
-- ``"cycle"`` — the per-phase knee policy (papers/offline-policy-iteration-knee-prosthesis.txt):
-  the dataset is segmented into gait cycles and turned into per-update tuples with
-  :func:`gaitdata.tuples.extract` (physical units); each window's state is the phase-major (8,)
-  vector of per-phase [peak_error_rad, duration_error], the logged action the (12,) impedance change
-  applied after it (``ACTION_NAMES`` order). A window is used when all four phases have a tuple.
+- ``"cycle"`` — a per-update policy of a system that acts once per window of gait cycles (e.g. the
+  per-phase knee policy of papers/offline-policy-iteration-knee-prosthesis.txt): the system's hook
+  ``<problem>.open_loop_cycles`` — ``(ds, tuples_config) -> OpenLoopCycles``-like object with
+  ``x`` (n, dx), ``u`` (n, du), ``action_names``, ``phase_dims`` and ``config`` — segments the
+  dataset and returns each window's state and the logged action applied after it.
 - ``"frame"`` — a per-frame policy (behaviour cloning, GMR): state = a feature of every frame
   (``observation.state``), logged action = the ``action`` feature of the same frame.
 
-``"auto"`` picks ``"cycle"`` when the dataset's action feature is the 12 knee impedance parameters.
+``"auto"`` picks ``"cycle"`` when the dataset's action names are the setting names of the one
+registered problem with an ``open_loop_cycles`` hook (and it is the problem given, if one is).
 
 Metrics per action dimension (and per phase: for ``"cycle"`` the dimensions of that phase, for
 ``"frame"`` the frames in each logged FSM phase when an ``observation.fsm_phase`` feature exists),
@@ -18,7 +19,8 @@ with error = predicted − logged: MAE, RMSE, max |error|, bias (mean error), n.
 action gives zero error in every metric (tested as a property).
 
 Gates of the open-loop report: ``finite`` (every predicted action finite) and, when the action
-dimensions are the knee impedance parameters, ``action_bounds`` (every prediction inside Table I).
+dimensions are a registered problem's actions with per-update bounds, ``action_bounds`` (every
+prediction inside them).
 """
 
 from __future__ import annotations
@@ -33,28 +35,44 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.errors import ConfigError, DatasetFormatError
-from gaitdata.knee import ACTION_NAMES, PHASE_STATE, PHASES
+from gaitdata.errors import ConfigError
 from gaitdata.lerobot import dataset_sha256
 from gaitdata.problems import ProblemSpec
 from gaitdata.tuples import TuplesConfig
 from gaitdata.util import VERSION
 from replay.gates import GateResult, Violation, verdict_lines
 from replay.simulated import resolve_policy
-from replay.systems.knee_fsm.problem import KNEE_FSM, RECIPE_TUPLES
 
 __all__ = [
     "OpenLoopReport",
     "action_metrics",
     "dataset_sha256",
-    "knee_cycle_arrays",
     "open_loop",
     "open_loop_arrays",
+    "problem_for_actions",
     "support_report",
 ]
 
-DEFAULT_KNEE_TUPLES: dict[str, Any] = {**RECIPE_TUPLES, "normalize": False}
-"""Tuple extraction for the knee recipe (datasets/knee-fsm-sim/mapping.toml), physical units."""
+
+def problem_for_actions(names: Sequence[str], hook: str | None = None) -> ProblemSpec | None:
+    """The one registered problem whose action names are ``names`` (with ``hook``: whose setting
+    names are, among the problems registering ``<problem>.<hook>``), or ``None``."""
+    from gaitdata import registry
+    from gaitdata.problems import get_problem, problem_names
+
+    found = []
+    hooks = registry.names("hooks") if hook is not None else []
+    for name in problem_names():
+        if hook is not None and f"{name}.{hook}" not in hooks:
+            continue
+        try:
+            spec = get_problem(name)
+        except ConfigError:
+            continue
+        own = spec.action_names if hook is None else spec.setting_names
+        if list(own) == list(names):
+            found.append(spec)
+    return found[0] if len(found) == 1 else None
 
 
 @dataclass
@@ -201,8 +219,8 @@ def open_loop_arrays(
 
     ``phase`` (N,) labels rows (per-phase metrics over rows); ``phase_dims`` maps a phase to the
     action dimensions it owns (per-phase metrics over those dimensions, the per-phase knee policy).
-    ``spec``: the problem whose per-update action bounds are gated (default: the knee's when the
-    action names are its impedance parameters; none otherwise).
+    ``spec``: the problem whose per-update action bounds are gated (default: the one registered
+    problem whose action names are ``action_names``, :func:`problem_for_actions`; none otherwise).
     """
     t0 = time.perf_counter()
     x = np.asarray(x, dtype=np.float64)
@@ -229,8 +247,8 @@ def open_loop_arrays(
                 n: action_metrics(pred[rows, j], u[rows, j]) for j, n in enumerate(names)
             }
     gates = [_gate_finite(pred, names)]
-    if spec is None and names == list(ACTION_NAMES):
-        spec = KNEE_FSM
+    if spec is None:
+        spec = problem_for_actions(names)
     if spec is not None and spec.action_bounds is not None and names == spec.action_names:
         gates.append(_gate_bounds(pred, spec))
     return OpenLoopReport(
@@ -341,45 +359,10 @@ def _gate_bounds(pred: NDArray[np.float64], spec: ProblemSpec) -> GateResult:
     )
 
 
-def knee_cycle_arrays(tuples: Any) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[Any]]:
-    """Per-window (8,) states and (12,) logged actions from a per-phase knee :class:`TupleSet`.
-
-    Rows of the same window (episode, cycle_start, cycle_end) across the four phases are joined;
-    windows missing a phase are dropped. Returns ``(x8 (n, 8), u12 (n, 12), keys (n, 3))`` in
-    physical units (the tuple set is denormalised first).
-    """
-    x, u, _ = tuples.denormalize()
-    if x.shape[1] != 2 or u.shape[1] != 3:
-        raise DatasetFormatError(
-            f"tuples: per-phase knee tuples need 2 states and 3 actions per phase, got "
-            f"{x.shape[1]} and {u.shape[1]}; is this the knee impedance problem?"
-        )
-    rows: dict[tuple[int, int, int], dict[str, int]] = {}
-    for i, (p, e, a, b) in enumerate(
-        zip(
-            tuples.phase.tolist(),
-            tuples.episode.tolist(),
-            tuples.cycle_start.tolist(),
-            tuples.cycle_end.tolist(),
-            strict=True,
-        )
-    ):
-        rows.setdefault((int(e), int(a), int(b)), {})[str(p)] = i
-    keys = [k for k, v in rows.items() if all(p in v for p in PHASES)]
-    x8 = np.empty((len(keys), 8))
-    u12 = np.empty((len(keys), 12))
-    for r, k in enumerate(keys):
-        for pi, p in enumerate(PHASES):
-            i = rows[k][p]
-            x8[r, 2 * pi : 2 * pi + 2] = x[i]
-            u12[r, 3 * pi : 3 * pi + 3] = u[i]
-    return x8, u12, np.asarray(keys, dtype=np.int64).reshape(-1, 3)
-
-
-def _tuples_config(cfg: Any) -> TuplesConfig:
-    """A :class:`TuplesConfig` from ``None`` (the knee recipe's), a dict, a TOML path or itself."""
+def _tuples_config(cfg: Any) -> TuplesConfig | None:
+    """A :class:`TuplesConfig` from a dict, a TOML path or itself; ``None`` (the system's own)."""
     if cfg is None:
-        return TuplesConfig.from_dict(dict(DEFAULT_KNEE_TUPLES))
+        return None
     if isinstance(cfg, str | Path):
         return TuplesConfig.from_toml(Path(cfg))
     if isinstance(cfg, dict):
@@ -411,9 +394,20 @@ def _open_dataset(dataset: Any) -> tuple[Any, dict[str, Any]]:
     return ds, info
 
 
-def _is_knee_action(ds: Any, action: str) -> bool:
+def _cycle_problem(ds: Any, action: str, problem: str | None, mode: str) -> str | None:
+    """The problem whose ``open_loop_cycles`` hook replays ``ds`` per update: for ``mode`` "cycle"
+    ``problem`` when it has the hook; for "auto" the problem (given, else any registered one)
+    with the hook whose setting names are the action feature's dimension names."""
+    from gaitdata import registry
+
+    if mode == "cycle" and problem is not None:
+        return problem if registry.hook(problem, "open_loop_cycles") is not None else None
     ft = ds.features.get(action)
-    return ft is not None and list(ft.get("names") or []) == list(ACTION_NAMES)
+    names = list(ft.get("names") or []) if ft is not None else []
+    spec = problem_for_actions(names, hook="open_loop_cycles") if names else None
+    if spec is None or (problem is not None and spec.name != problem):
+        return None
+    return spec.name
 
 
 def open_loop(
@@ -425,13 +419,17 @@ def open_loop(
     state: str = "observation.state",
     action: str = "action",
     episodes: Sequence[int] | None = None,
+    problem: str | None = None,
 ) -> OpenLoopReport:
     """Replay ``policy`` on every logged state of ``dataset`` (a path or an open Dataset).
 
     ``mode``: ``"cycle"`` (per-phase knee policy on per-update tuples), ``"frame"`` (per-frame
     policy on ``state`` vs ``action``) or ``"auto"``. ``tuples_config``: for ``"cycle"``, a
-    ``gaitdata.tuples.TuplesConfig``, a dict of its keys or a TOML path (default: the knee recipe's
-    features, physical units). ``episodes``: restrict frame mode to these episodes.
+    ``gaitdata.tuples.TuplesConfig``, a dict of its keys or a TOML path (default: the system's
+    own, physical units). ``episodes``: restrict frame mode to these episodes. ``problem``: the
+    registered problem whose hook ``open_loop_cycles`` builds the windows of ``"cycle"`` mode (and
+    whose phases name the logged FSM codes in ``"frame"`` mode); default: found from the action
+    names (see the module docstring).
     """
     t0 = time.perf_counter()
     if mode not in ("auto", "cycle", "frame"):
@@ -443,31 +441,32 @@ def open_loop(
             f"open_loop: dataset {ds_info['path']} has no feature {action!r}; features are "
             + ", ".join(sorted(ds.features))
         )
+    cycle_problem = _cycle_problem(ds, action, problem, mode)
     if mode == "auto":
-        mode = "cycle" if _is_knee_action(ds, action) else "frame"
+        mode = "cycle" if cycle_problem is not None else "frame"
     config: dict[str, Any] = {"mode": mode, "state": state, "action": action}
     if mode == "cycle":
-        from gaitdata.tuples import extract
+        from gaitdata import registry
+        from gaitdata.problems import get_problem
 
-        cfg = _tuples_config(tuples_config)
-        tup = extract(ds, cfg)
-        x8, u12, _keys = knee_cycle_arrays(tup)
-        if x8.shape[0] == 0:
-            raise DatasetFormatError(
-                f"{ds_info['path']}: no complete per-update windows (all four phases) to replay; "
-                "check the tuples config (knee, contact, fsm, action features)"
+        if cycle_problem is None:
+            raise ConfigError(
+                f"open_loop: mode 'cycle' needs a problem with an open_loop_cycles hook "
+                f"(problem={problem!r}); give problem=NAME or use mode 'frame'"
             )
+        windows = registry.hook(cycle_problem, "open_loop_cycles")(
+            ds, _tuples_config(tuples_config)
+        )
         rep = open_loop_arrays(
             pol,
-            x8,
-            u12,
-            list(ACTION_NAMES),
+            windows.x,
+            windows.u,
+            list(windows.action_names),
             mode="cycle",
-            phase_dims={p: [3 * i, 3 * i + 1, 3 * i + 2] for i, p in enumerate(PHASES)},
+            phase_dims=windows.phase_dims,
+            spec=get_problem(cycle_problem),
         )
-        config["tuples"] = _cfg_dict(cfg)
-        config["windows"] = int(x8.shape[0])
-        config["window_keys"] = "episode, cycle_start, cycle_end"
+        config.update(windows.config)
     else:
         if state not in ds.features:
             raise ConfigError(
@@ -491,8 +490,11 @@ def open_loop(
         if "observation.fsm_phase" in ds.features:
             codes = np.asarray(ds.to_numpy("observation.fsm_phase", episodes=eps)).reshape(-1)
             labels = ds.features["observation.fsm_phase"].get("labels")
-            inv = (dict(enumerate(labels)) if isinstance(labels, list)
-                   else {v: k for k, v in PHASE_STATE.items()})
+            if not isinstance(labels, list) and problem is not None:
+                from gaitdata.problems import get_problem
+
+                labels = list(get_problem(problem).phases) or None
+            inv = dict(enumerate(labels)) if isinstance(labels, list) else {}
             phase = np.asarray([inv.get(int(c), str(int(c))) for c in codes])
         rep = open_loop_arrays(pol, x, u, names, phase=phase, mode="frame")
         rep.support = support_report(pol, x, rep.predicted, rep.logged, names)
@@ -501,7 +503,3 @@ def open_loop(
     rep.config = config
     rep.elapsed_s = time.perf_counter() - t0
     return rep
-
-
-def _cfg_dict(cfg: TuplesConfig) -> dict[str, Any]:
-    return cfg.as_dict()

@@ -26,12 +26,21 @@ from typing import Any
 
 import numpy as np
 
-from gaitdata.knee import ACTION_NAMES
 from gaitdata.problems import Dim
 from gaitdata.util import atomic_write
-from replay.systems.knee_fsm.problem import KNEE_FSM
 
-__all__ = ["markdown", "write_report"]
+__all__ = ["markdown", "report_captions", "write_report"]
+
+
+def report_captions(problem: str) -> dict[str, str]:
+    """The captions a system registers for its report (hook ``<problem>.report_captions``, a dict):
+    by plot role (``"state"``, ``"settings"``, or a plot's stem), ``"gate.<name>"`` a suffix of
+    that gate's description, ``"action_bound"`` the name of the per-update bound; ``{}`` when the
+    system registers none."""
+    from gaitdata import registry
+
+    own = registry.hook(problem, "report_captions")
+    return {str(k): str(v) for k, v in dict(own or {}).items()}
 
 
 def _subjects_text(cfg: dict[str, Any]) -> str:
@@ -176,14 +185,16 @@ def _md_closed(report: Any, plots: dict[str, str]) -> str:
         lines += ["## Plots", ""]
         state_stem = report.simulator.plot_names.get("state", "state")
         settings_stem = report.simulator.plot_names.get("settings", "settings")
+        own = report_captions(spec.name)
         captions = {
-            state_stem: "The state over the updates, tolerance band shaded, deadline dotted"
-            + (" (paper Fig. 4)." if spec.name == "knee-fsm" else "."),
-            settings_stem: "The settings in force over the updates, safe range dashed"
-            + (" (paper Fig. 5)." if spec.name == "knee-fsm" else "."),
-            "knee": "Knee angle over the gait cycle before and after tuning, with the normative "
-            "curve and the target points (paper Fig. 3).",
+            k: v for k, v in own.items() if k not in ("state", "settings") and "." not in k
         }
+        captions[state_stem] = own.get(
+            "state", "The state over the updates, tolerance band shaded, deadline dotted."
+        )
+        captions[settings_stem] = own.get(
+            "settings", "The settings in force over the updates, safe range dashed."
+        )
         for k, name in plots.items():
             lines += [f"![{k}]({name})", "", f"*{captions.get(k, k)}*", ""]
     lines += _md_provenance(report)
@@ -422,11 +433,15 @@ def _plot_actions(report: Any, path: Path) -> None:
     grid = fig.add_gridspec(nrows, ncols)
     ax_bar = fig.add_subplot(grid[0, :])
     # actions differ in units and size by orders of magnitude: show errors relative to a scale,
-    # the Table I per-update bound for the knee impedance increments, else the logged action's SD
-    if list(names) == list(ACTION_NAMES):
-        assert KNEE_FSM.action_bounds is not None
-        scale = np.abs(KNEE_FSM.action_bounds).max(axis=1)
-        ylabel = "error / Table I per-update bound"
+    # the problem's per-update bound when the actions are a registered problem's, else the logged
+    # action's SD
+    from replay.logged import problem_for_actions
+
+    spec = problem_for_actions(list(names))
+    if spec is not None and spec.action_bounds is not None:
+        scale = np.abs(spec.action_bounds).max(axis=1)
+        bound = report_captions(spec.name).get("action_bound", "per-update bound")
+        ylabel = f"error / {bound}"
     else:
         sd = np.nanstd(report.logged, axis=0)
         scale = np.where(sd > 0, sd, 1.0)

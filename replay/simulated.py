@@ -278,7 +278,7 @@ def _check_int(name: str, v: Any, lo: int) -> list[str]:
 
 def validate(
     policy: Any,
-    sim: str | Simulator = "knee-fsm",
+    sim: str | Simulator,
     *,
     episodes: int = 3,
     updates: int | None = None,

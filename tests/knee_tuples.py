@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 from gaitdata.tuples import TupleSet
+from replay.systems.knee_fsm.problem import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 
 
 def knee_tuples(seed: int = 0) -> TupleSet:
@@ -29,4 +29,5 @@ def knee_tuples(seed: int = 0) -> TupleSet:
     return TupleSet(
         x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
         state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS), phase=np.asarray(ph),
+        provenance={"problem": "knee-fsm"},  # phase order and Table I bounds from the spec
     )

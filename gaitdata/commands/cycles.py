@@ -5,12 +5,18 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-HELP = "segment a dataset into gait cycles (events, FSM phases, control points, errors)"
+HELP = "segment a dataset into gait cycles (events, FSM phases, a system's per-cycle metrics)"
 DESCRIPTION = """\
 Segment every episode of a dataset into gait cycles (heel strike to heel strike) and print, per
 episode, each cycle's heel-strike and toe-off times in seconds from the episode start, its
-duration and stance fraction (with --json: every column of the cycle table, i.e. also the
-per-phase control points, peak and duration errors and the action in force).
+duration and stance fraction (with --json: every column of the cycle table, i.e. also each FSM
+phase's start and share of the cycle, by the phase names of the mapping's [fsm] codes, and the
+action in force).
+
+--problem NAME adds what that system knows (`gait replay --list-sims` lists the systems): its
+phases name the FSM codes 0, 1, ... when the mapping declares none, its hooks add FSM phases from
+the kinematics when no state is logged and its per-cycle metrics (e.g. --problem knee-fsm: the
+per-phase control points and the peak and duration errors against Winter's target points).
 
 Events come from logged events (--events, or the dataset's `heel_strike` events when present,
 or `heel_strike_left` / `heel_strike_right`), else from a contact signal (--contact, a load /
@@ -27,6 +33,7 @@ cycle (0-100 %), with Winter's normative knee curve (or --target CSV) overlaid.
 examples:
   gait cycles data/knee
   gait cycles data/knee --contact observation.state.load_z --threshold 0.1 --json
+  gait cycles data/knee --problem knee-fsm --json
   gait cycles data/knee --plot knee.png --feature observation.state.knee_angle
 """
 
@@ -78,8 +85,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="FEATURE",
         default=None,
         help="logged FSM state feature; its codes are the mapping's [fsm] codes when the "
-        "dataset was ingested with one (default: the [fsm] feature), else STF=0, STE=1, SWF=2, "
-        "SWE=3; a value that is no code is refused",
+        "dataset was ingested with one (default: the [fsm] feature), else the --problem's phases "
+        "0, 1, ..., else each code names its own phase; a value that is no code is refused",
+    )
+    p.add_argument(
+        "--problem",
+        metavar="NAME",
+        default=None,
+        help="a registered problem whose phases, FSM-from-kinematics and per-cycle metrics to "
+        "use (e.g. knee-fsm); default none: cycles, durations and FSM phases only",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", default=None, help="write a mean ± SD cycle plot")
@@ -208,6 +222,7 @@ def run(args: argparse.Namespace) -> int:
         events=args.events,
         sign=sign,
         gyro=args.gyro,
+        problem=args.problem,
     )
     plotted = None
     if args.plot:

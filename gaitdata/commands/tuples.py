@@ -7,11 +7,13 @@ from typing import Any
 
 HELP = "build per-phase transition tuples (x, u, x') from a dataset's gait cycles"
 DESCRIPTION = """\
-Build the (x, u, x') transition tuples of the knee-prosthesis problem: windows of consecutive gait
-cycles under one constant action (at most `average`, default 7), x = the mean per-phase state
-[peak_error_rad, duration_error] of a window, u = the change of that phase's impedance parameters
-before the next window, x' = the next window's mean state. Writes one parquet file (TupleSet) and
-prints the tuples per phase and the mean |x|.
+Build the (x, u, x') transition tuples of a system (--problem NAME, or `problem` in the config;
+default: the one registered problem whose setting names are the dataset's action names), by the
+tuples hook that system registers. For the knee prosthesis (--problem knee-fsm): windows of
+consecutive gait cycles under one constant action (at most `average`, default 7), x = the mean
+per-phase state [peak_error_rad, duration_error] of a window, u = the change of that phase's
+impedance parameters before the next window, x' = the next window's mean state. Writes one parquet
+file (TupleSet) and prints the tuples per phase and the mean |x|.
 
 tuples.toml (every key optional):
   knee = "observation.state.knee_angle"
@@ -22,9 +24,10 @@ tuples.toml (every key optional):
   normalize = true
   normalize_scope = "phase"              # or "global"
   target = "winter"                      # or a CSV path of a normalised cycle
+  problem = "knee-fsm"                   # or --problem
 
 example:
-  gait tuples data/knee --config tuples.toml --out tuples.parquet
+  gait tuples data/knee --problem knee-fsm --config tuples.toml --out tuples.parquet
 """
 
 
@@ -34,6 +37,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--config", metavar="TOML", default=None, help="tuples config TOML (optional: defaults)"
     )
     p.add_argument("--out", metavar="FILE.parquet", required=True, help="where to write the tuples")
+    p.add_argument(
+        "--problem",
+        metavar="NAME",
+        default=None,
+        help="the registered problem whose tuples to build (e.g. knee-fsm); default: the config's "
+        "problem, else the one whose setting names are the dataset's action names",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -46,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = TuplesConfig.from_toml(args.config) if args.config else TuplesConfig()
     ds = Dataset.open(args.dataset)
-    ts = extract(ds, cfg)
+    ts = extract(ds, cfg, problem=args.problem)
     path = ts.save(args.out)
     x, _, _ = ts.denormalize()
     per_phase: dict[str, dict[str, Any]] = {}
@@ -77,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {ph}: {d['tuples']} tuples; mean |x|: {mx}")
     if len(ts) == 0:
         print(
-            "  no tuples: need consecutive windows of cycles with known control points and the "
-            "12 impedance parameters (check --config knee/action)"
+            "  no tuples: need consecutive windows of cycles with the system's per-cycle state and "
+            "a logged action (check --config and --problem)"
         )
     return 0

@@ -6,17 +6,19 @@ Pure numpy cores on arrays (times in s from an episode's first frame, angles in 
   logged flags or times, a gyroscope or the knee angle; :func:`compare_events`;
 - :mod:`.phase` the adaptive-oscillator gait phase of papers/rl-aan-gait-training-adhdp eq. (2)–(3)
   (causal :class:`AdaptiveOscillatorPool` and batch), the linear heel-strike phase;
-- :mod:`.fsm` STF/STE/SWF/SWE codes; :mod:`.cycles` the cycle table; :mod:`.normalize` time
-  normalisation; :mod:`.targets` target points, ΔP/ΔD, eq. (4)–(6) of the ADHDP paper;
-- :mod:`.synthetic` a knee-prosthesis session with known control points (tests, demos).
+- :mod:`.fsm` a controller's logged state codes as named phases (any number, any names);
+  :mod:`.cycles` the cycle table (a system adds its metrics through a hook); :mod:`.normalize`
+  time normalisation; :mod:`.targets` normative curves, the per-cycle state from a reference and
+  the stage cost of eq. (5)–(6) of the ADHDP paper.
 
-Dataset wrappers (:mod:`.segment`): :func:`segment` (the cycle table of every episode),
-:func:`episode_events`, :func:`logged_events`, :func:`cycle_curves`.
+Dataset wrappers (:mod:`.dataset`): :func:`segment` (the cycle table of every episode, with a
+problem's hooks when ``problem=`` names one), :func:`episode_events`, :func:`logged_events`,
+:func:`cycle_curves`.
 """
 
 from __future__ import annotations
 
-from gaitdata.gait.cycles import BOUNDARY_FRAMES, cycle_table
+from gaitdata.gait.cycles import BOUNDARY_FRAMES, CycleMetrics, CycleWindow, cycle_table
 from gaitdata.gait.dataset import cycle_curves, episode_events, find_dim, logged_events, segment
 from gaitdata.gait.events import (
     EventMatch,
@@ -29,7 +31,7 @@ from gaitdata.gait.events import (
     events_from_knee,
     events_from_times,
 )
-from gaitdata.gait.fsm import fsm_from_codes, fsm_phases
+from gaitdata.gait.fsm import default_codes, fsm_from_codes, phase_order
 from gaitdata.gait.normalize import normalize_cycle, normalize_cycles
 from gaitdata.gait.phase import (
     AdaptiveOscillatorBank,
@@ -39,28 +41,30 @@ from gaitdata.gait.phase import (
     wrap_to_pi,
 )
 from gaitdata.gait.targets import (
-    control_point_errors,
+    NORMATIVE_TOE_OFF_FRAC,
     cycle_state,
     cycle_states,
     load_target_cycle,
-    orthosis_target,
+    normative_knee_curve,
     stage_cost,
-    target_points_from_cycle,
 )
 
 __all__ = [
     "BOUNDARY_FRAMES",
+    "NORMATIVE_TOE_OFF_FRAC",
     "AdaptiveOscillatorBank",
     "AdaptiveOscillatorPool",
+    "CycleMetrics",
+    "CycleWindow",
     "EventMatch",
     "GaitEvents",
     "compare_events",
     "contact_sign",
-    "control_point_errors",
     "cycle_curves",
     "cycle_state",
     "cycle_states",
     "cycle_table",
+    "default_codes",
     "detect_contact_events",
     "episode_events",
     "events_from_flags",
@@ -69,16 +73,15 @@ __all__ = [
     "events_from_times",
     "find_dim",
     "fsm_from_codes",
-    "fsm_phases",
     "linear_phase",
     "load_target_cycle",
     "logged_events",
     "normalize_cycle",
     "normalize_cycles",
-    "orthosis_target",
+    "normative_knee_curve",
     "oscillator_phase",
+    "phase_order",
     "segment",
     "stage_cost",
-    "target_points_from_cycle",
     "wrap_to_pi",
 ]

@@ -4,10 +4,12 @@ Columns (times in s from the episode's first frame, frames are episode-local ind
 
     episode, cycle, start_frame, end_frame (exclusive), start_s, end_s, heel_strike_s, toe_off_s,
     duration_s, stance_fraction,
-    per phase P in PHASES: P.peak_rad, P.peak_t_frac, P.peak_error_rad (ΔP), P.duration_error (ΔD),
-    action.<name> for each action dimension (the value in force), action_changed (bool).
+    per FSM phase P (any names, in the controller's order): P.start_s (the first frame in P, NaN
+    when the cycle has none), P.fraction (the fraction of the cycle's frames in P),
+    action.<name> for each action dimension (the value in force), action_changed (bool),
+    and the columns a system's metrics add (a :data:`CycleMetrics` function, e.g. the hook
+    ``<problem>.cycle_metrics`` that :func:`gaitdata.gait.segment` loads for ``problem=``).
 
-ΔP / ΔD are actual − target (papers/offline-policy-iteration-knee-prosthesis.txt, Fig. 1c).
 The action in force is its value 2 frames after the cycle's first frame; it *changed inside* the
 cycle when it differs between two frames j−1, j with start+2 < j < end−2 (a change within ±2 frames
 of a cycle boundary belongs to the boundary).
@@ -16,19 +18,46 @@ of a cycle boundary belongs to the boundary).
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
-from gaitdata.knee import NORMATIVE_TOE_OFF_FRAC, PHASES, control_points, target_points
-
-__all__ = ["BOUNDARY_FRAMES", "cycle_table"]
+__all__ = ["BOUNDARY_FRAMES", "CycleMetrics", "CycleWindow", "cycle_table"]
 
 BOUNDARY_FRAMES = 2
 """A change of the action within this many frames of a cycle start counts as at the boundary."""
+
+
+@dataclass(frozen=True)
+class CycleWindow:
+    """One cycle's signals, handed to a system's :data:`CycleMetrics`.
+
+    ``t_frac`` (m,): the cycle's frames (``start_frame`` … ``end_frame − 1``) as fractions of the
+    cycle from its heel strike; ``knee_rad`` (m,) the knee angle there (rad) or ``None``;
+    ``phase`` (m,) indices into ``phases`` (-1: none) or ``None`` (no FSM known);
+    ``stance_fraction`` (toe off − heel strike) / duration, NaN without a toe off; ``target``:
+    whatever the caller passed as the system's target (``None``: the system's default).
+    """
+
+    fps: float
+    start_frame: int
+    end_frame: int
+    heel_strike_s: float
+    duration_s: float
+    stance_fraction: float
+    t_frac: NDArray[np.float64]
+    knee_rad: NDArray[np.float64] | None
+    phase: NDArray[np.int64] | None
+    phases: tuple[str, ...]
+    target: Any = None
+
+
+CycleMetrics = Callable[[CycleWindow], Mapping[str, float]]
+"""A system's per-cycle metrics: the columns it adds to a cycle's row (e.g. per-phase errors)."""
 
 
 def cycle_table(
@@ -39,24 +68,26 @@ def cycle_table(
     *,
     knee_rad: ArrayLike | None = None,
     fsm: ArrayLike | None = None,
+    phases: Sequence[str] = (),
     action: ArrayLike | None = None,
     action_names: Sequence[str] = (),
-    target: ArrayLike | None = None,
+    target: Any = None,
+    metrics: CycleMetrics | None = None,
     episode: int = 0,
 ) -> pd.DataFrame:
     """Cycle table of one episode from arrays (see the module docstring for the columns).
 
     ``heel_strike_s`` / ``toe_off_s`` event times in s; ``knee_rad`` (n_frames,) knee flexion, rad;
-    ``fsm`` (n_frames,) FSM codes (STF=0 … SWE=3, -1 unknown) or ``None`` (phases from the curve);
-    ``action`` (n_frames, k) with ``action_names`` (k,); ``target`` (4, 2) target points, default
-    :func:`gaitdata.knee.target_points`.
+    ``fsm`` (n_frames,) phase indices into ``phases`` (-1 none) or ``None``; ``action``
+    (n_frames, k) with ``action_names`` (k,); ``metrics``: a system's per-cycle columns, called
+    with each cycle's :class:`CycleWindow` (``target`` is passed on to it).
     """
     hs = np.sort(np.asarray(heel_strike_s, dtype=np.float64).ravel())
     to = np.sort(np.asarray(toe_off_s if toe_off_s is not None else [], dtype=np.float64).ravel())
     q = None if knee_rad is None else np.asarray(knee_rad, dtype=np.float64)
     ph = None if fsm is None else np.asarray(fsm, dtype=np.int64)
     act = None if action is None else np.asarray(action, dtype=np.float64).reshape(n_frames, -1)
-    tgt = target_points() if target is None else np.asarray(target, dtype=np.float64)
+    names = tuple(str(p) for p in phases)
     rows: list[dict[str, Any]] = []
     for c, (a_s, b_s) in enumerate(itertools.pairwise(hs)):
         start = int(np.ceil(a_s * fps - 1e-9))
@@ -78,21 +109,31 @@ def cycle_table(
             "duration_s": float(dur),
             "stance_fraction": (to_s - a_s) / dur,
         }
-        if q is not None:
+        if ph is not None:
+            seg_ph = ph[start:end]
+            for k, p in enumerate(names):
+                where = np.flatnonzero(seg_ph == k)
+                row[f"{p}.start_s"] = float((start + where[0]) / fps) if where.size else np.nan
+                row[f"{p}.fraction"] = float(where.size / (end - start))
+        if metrics is not None:
             frames = np.arange(start, end)
-            tf = (frames / fps - a_s) / dur
-            toe = (
-                row["stance_fraction"]
-                if np.isfinite(row["stance_fraction"])
-                else NORMATIVE_TOE_OFF_FRAC
+            row.update(
+                metrics(
+                    CycleWindow(
+                        fps=float(fps),
+                        start_frame=start,
+                        end_frame=end,
+                        heel_strike_s=float(a_s),
+                        duration_s=float(dur),
+                        stance_fraction=float(row["stance_fraction"]),
+                        t_frac=(frames / fps - a_s) / dur,
+                        knee_rad=None if q is None else q[start:end],
+                        phase=None if ph is None else ph[start:end],
+                        phases=names,
+                        target=target,
+                    )
+                )
             )
-            pts = control_points(tf, q[start:end], toe, None if ph is None else ph[start:end])
-            err = pts - tgt
-            for k, p in enumerate(PHASES):
-                row[f"{p}.peak_rad"] = pts[k, 0]
-                row[f"{p}.peak_t_frac"] = pts[k, 1]
-                row[f"{p}.peak_error_rad"] = err[k, 0]
-                row[f"{p}.duration_error"] = err[k, 1]
         if act is not None:
             i_force = min(start + BOUNDARY_FRAMES, end - 1)
             for j, name in enumerate(action_names):

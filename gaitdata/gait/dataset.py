@@ -28,6 +28,7 @@ else a :class:`ConfigError` gives the reason.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,7 +36,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.gait.cycles import cycle_table
+from gaitdata.gait.cycles import CycleMetrics, cycle_table
 from gaitdata.gait.events import (
     GaitEvents,
     detect_contact_events,
@@ -44,8 +45,7 @@ from gaitdata.gait.events import (
     events_from_knee,
     events_from_times,
 )
-from gaitdata.gait.fsm import fsm_from_codes, fsm_phases
-from gaitdata.knee import ACTION_NAMES
+from gaitdata.gait.fsm import default_codes, fsm_from_codes
 
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
@@ -60,6 +60,7 @@ __all__ = [
     "finite_range",
     "fsm_feature",
     "logged_events",
+    "problem_hooks",
     "regular_strides",
     "segment",
     "sparse_events_reason",
@@ -156,7 +157,7 @@ def episode_events(
 def fsm_feature(ds: Dataset, fsm: str | None) -> tuple[str | None, dict[int, str] | None]:
     """The FSM-state feature to use and its codes: ``fsm`` (or, when ``None``, the feature of
     the mapping's ``[fsm]`` section the dataset was ingested with), with the mapping's codes when
-    it names that feature, else ``None`` (the default codes STF=0 … SWE=3)."""
+    it names that feature, else ``None`` (:func:`gaitdata.gait.fsm.fsm_from_codes`' default)."""
     mapping = ds.meta.get("mapping")
     spec = mapping.get("fsm") if isinstance(mapping, dict) else None
     if not isinstance(spec, dict) or not isinstance(spec.get("feature"), str):
@@ -238,6 +239,7 @@ def segment(
     sign: float | str = "auto",
     target: Any = None,
     gyro: str | None = None,
+    problem: str | None = None,
 ) -> pd.DataFrame:
     """The cycle table of every episode (columns: :mod:`gaitdata.gait.cycles`).
 
@@ -247,12 +249,22 @@ def segment(
     ``load``/``force``/``grf``, else the knee fallback. ``knee`` defaults to a dimension
     whose name contains ``knee`` and ``angle``. ``threshold``: a fraction (0–1) of body weight or
     range, or an absolute level in the signal's units. ``action`` a vector feature (default
-    ``"action"`` when present); its dimension names label the ``action.*`` columns. ``target``:
-    (4, 2) target points (default Winter's, :func:`gaitdata.knee.target_points`).
+    ``"action"`` when present); its dimension names label the ``action.*`` columns.
+
+    ``problem``: a registered problem (``gaitdata.problems``) whose system knowledge to use — its
+    phases are the FSM codes 0, 1, … when the mapping declares none; its setting (or action) names
+    label an action feature without dimension names of the same size; and the hooks it registers
+    (:func:`problem_hooks`) add per-frame phases from the kinematics when no FSM state is logged
+    (``<problem>.fsm_phases``) and per-cycle metrics (``<problem>.cycle_metrics``, which receives
+    ``target``, e.g. a knee's (4, 2) target points). Without ``problem`` the table has the generic
+    columns: cycle boundaries, durations, the stance fraction and the phases by name.
     """
     if knee is None:
         knee = find_dim(ds, "knee", "angle")
     fsm, code_map = fsm_feature(ds, fsm)
+    spec_phases, spec_names, frame_phases, metrics = problem_hooks(problem)
+    if code_map is None and spec_phases:
+        code_map = default_codes(spec_phases)
     asked_events = events is not None
     contact_dim = contact or find_dim(ds, "load") or find_dim(ds, "force") or find_dim(ds, "grf")
     if contact is None and events is None and gyro is None:
@@ -263,13 +275,9 @@ def segment(
     notes: list[str] = []
     if action is None and "action" in ds.features:
         action = "action"
-    names = (
-        _dim_names(ds, action)
-        if action is not None and action in ds.features
-        else list(ACTION_NAMES)
-    )
-    if len(names) == len(ACTION_NAMES) and all(n.isdigit() for n in names):
-        names = list(ACTION_NAMES)  # an unnamed 12-vector: the impedance parameters, phase-major
+    names = _dim_names(ds, action) if action is not None and action in ds.features else []
+    if spec_names and len(names) == len(spec_names) and all(n.isdigit() for n in names):
+        names = list(spec_names)  # an unnamed vector of the problem's size: the problem's names
     tables = []
     for ep in range(ds.num_episodes):
         ev = episode_events(
@@ -296,14 +304,18 @@ def segment(
             else np.asarray(ds.to_numpy(knee, episodes=[ep]), dtype=np.float64).reshape(-1)
         )
         codes = None
+        phases: tuple[str, ...] = ()
         if fsm is not None:
-            codes = fsm_from_codes(
+            codes, phases = fsm_from_codes(
                 np.asarray(ds.to_numpy(fsm, episodes=[ep])).reshape(-1),
                 f"{ds.root}: FSM feature {fsm} (episode {ep})",
                 code_map,
             )
-        elif q is not None and ev.toe_off_s.size:
-            codes = fsm_phases(q, ds.fps, ev.heel_strike_s, ev.toe_off_s)
+        elif frame_phases is not None and q is not None and ev.toe_off_s.size:
+            codes = np.asarray(
+                frame_phases(q, ds.fps, ev.heel_strike_s, ev.toe_off_s), dtype=np.int64
+            )
+            phases = spec_phases
         act = None
         if action is not None:
             act = np.asarray(ds.to_numpy(action, episodes=[ep]), dtype=np.float64).reshape(n, -1)
@@ -315,9 +327,11 @@ def segment(
                 ev.toe_off_s,
                 knee_rad=q,
                 fsm=codes,
+                phases=phases,
                 action=act,
                 action_names=names[: act.shape[1]] if act is not None else (),
                 target=target,
+                metrics=metrics,
                 episode=ep,
             )
         )
@@ -331,6 +345,32 @@ def segment(
     out.attrs["event_source"] = "+".join(sorted(used))
     out.attrs["event_notes"] = notes
     return out
+
+
+def problem_hooks(
+    problem: str | None,
+) -> tuple[tuple[str, ...], list[str], Callable[..., Any] | None, CycleMetrics | None]:
+    """What :func:`segment` takes from a registered problem: ``(phases, names of the logged action
+    vector, the fsm_phases hook, the cycle_metrics hook)``; empty / ``None`` without a problem.
+
+    The logged action vector holds the settings in force for a problem whose actions are increments
+    (its setting names), else the actions (its action names). Hooks: ``<problem>.fsm_phases``
+    ``(knee_rad (n,), fps, heel_strike_s, toe_off_s) -> (n,)`` indices into the problem's phases
+    (-1 none); ``<problem>.cycle_metrics`` a :data:`gaitdata.gait.cycles.CycleMetrics`.
+    """
+    if problem is None:
+        return (), [], None, None
+    from gaitdata import registry
+    from gaitdata.problems import get_problem
+
+    spec = get_problem(problem)
+    names = spec.setting_names if spec.action_mode == "increment" else spec.action_names
+    return (
+        tuple(spec.phases),
+        list(names),
+        registry.hook(problem, "fsm_phases"),
+        registry.hook(problem, "cycle_metrics"),
+    )
 
 
 def _checked_logged(

@@ -1,12 +1,13 @@
-"""Target trajectories and per-cycle errors.
+"""Target trajectories and per-cycle errors against them.
 
-- Knee prosthesis (papers/offline-policy-iteration-knee-prosthesis.txt, Fig. 1c, eq. 3): per FSM
-  phase the peak error ΔP (rad) and duration error ΔD (fraction of the cycle) are the vertical and
-  horizontal distances between the control point and the target point; here always
-  *actual − target*.
-- Ankle orthosis (papers/rl-aan-gait-training-adhdp.txt): the target swing trajectory of eq. (4),
-  the per-cycle state S = [e_φ, e_p, e_rms] of eq. (5) and the stage cost of eq. (6).
+- Normative curves as data: Winter's knee flexion over the stride (:func:`normative_knee_curve`),
+  the able-bodied toe-off fraction :data:`NORMATIVE_TOE_OFF_FRAC`, a target cycle from a name or a
+  CSV (:func:`load_target_cycle`);
+- a per-cycle state from a reference trajectory, S = [e_φ, e_p, e_rms]
+  (papers/rl-aan-gait-training-adhdp.txt eq. 5, :func:`cycle_state`), and the quadratic stage cost
+  of eq. (6) (:func:`stage_cost`).
 
+A system's own targets (a knee's control points, an orthosis's target swing) live with the system.
 Cycle time is a fraction of the cycle (0 … 1) throughout.
 """
 
@@ -19,19 +20,50 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import NORMATIVE_TOE_OFF_FRAC, control_points, normative_knee_curve
 
 __all__ = [
-    "control_point_errors",
+    "NORMATIVE_TOE_OFF_FRAC",
     "cycle_state",
     "cycle_states",
     "load_target_cycle",
-    "orthosis_target",
+    "normative_knee_curve",
     "stage_cost",
-    "target_points_from_cycle",
 ]
 
 FloatArray = NDArray[np.float64]
+
+
+def normative_knee_curve(
+    cadence: str = "natural",
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Winter's normative knee flexion over the stride (embedded table, 2 % steps).
+
+    Returns ``(t_frac, knee_rad_mean, knee_rad_sd)``, each of shape (51,): time as a fraction of the
+    cycle from heel strike (0…1), knee flexion in rad (flexion positive).
+    """
+    import csv
+    from importlib import resources
+
+    rows = []
+    text = resources.files("gaitdata").joinpath("data/winter_joint_angles.csv").read_text()
+    lines = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
+    for rec in csv.DictReader(lines):
+        if rec["cadence"] == cadence:
+            rows.append(
+                (
+                    float(rec["percent_stride"]),
+                    float(rec["knee_deg_mean"]),
+                    float(rec["knee_deg_sd"]),
+                )
+            )
+    if not rows:
+        raise KeyError(f"unknown cadence {cadence!r}: expected slow, natural or fast")
+    arr = np.asarray(rows, dtype=np.float64)
+    return arr[:, 0] / 100.0, np.deg2rad(arr[:, 1]), np.deg2rad(arr[:, 2])
+
+
+NORMATIVE_TOE_OFF_FRAC = 0.60
+"""Toe off at 60 % of the stride in able-bodied walking (Winter), the stance/swing boundary."""
 
 
 def load_target_cycle(spec: str | Path) -> tuple[FloatArray, FloatArray]:
@@ -76,68 +108,6 @@ def load_target_cycle(spec: str | Path) -> tuple[FloatArray, FloatArray]:
     if np.any(np.diff(t) <= 0):
         raise ConfigError(f"target {p}: cycle time must increase strictly")
     return t, arr[:, 1]
-
-
-def target_points_from_cycle(
-    t_frac: ArrayLike,
-    values: ArrayLike,
-    toe_off_frac: float = NORMATIVE_TOE_OFF_FRAC,
-    n: int = 1001,
-) -> FloatArray:
-    """Target points (4, 2) — per phase (angle rad, time fraction) — of a normalised cycle.
-
-    The cycle is resampled to ``n`` points (linear interpolation, periodic) and passed to
-    :func:`gaitdata.knee.control_points` (the same rule as :func:`gaitdata.knee.target_points`).
-    """
-    t = np.asarray(t_frac, dtype=np.float64)
-    q = np.asarray(values, dtype=np.float64)
-    tf = np.linspace(0.0, 1.0, n, endpoint=False)
-    return control_points(tf, np.interp(tf, t, q, period=1.0), toe_off_frac)
-
-
-def control_point_errors(points: ArrayLike, target: ArrayLike) -> FloatArray:
-    """(4, 2) errors per phase: column 0 ΔP = angle − target angle (rad), column 1 ΔD = time −
-    target time (fraction of the cycle). Inputs (4, 2) as from :func:`gaitdata.knee.control_points`.
-    """
-    return np.asarray(points, dtype=np.float64) - np.asarray(target, dtype=np.float64)
-
-
-def orthosis_target(
-    t_frac: ArrayLike,
-    natural: ArrayLike,
-    *,
-    toe_off_frac: float = NORMATIVE_TOE_OFF_FRAC,
-    k_frac: float = 0.3,
-    sigma: float = 0.06,
-    amplitude: float | None = None,
-    phi_mu: float | None = None,
-) -> FloatArray:
-    """Target swing trajectory of eq. (4): θ_sr(φ) = θ(φ) + K·exp(−(φ − φ_μ)² / (2σ²)).
-
-    ``t_frac`` (m,) cycle phase as a fraction (the paper's φ_a / 2π); ``natural`` (m,) the natural
-    pattern θ(φ); φ_μ the phase of the swing maximum (``t >= toe_off_frac``) of ``natural`` unless
-    given; K = ``k_frac`` × |swing peak − stance peak| of ``natural`` (30 % in the paper) unless
-    ``amplitude`` is given; ``sigma`` in cycle fraction (the paper's σ = 6, in percent, is 0.06).
-    Returns θ_sr (m,).
-    """
-    t = np.asarray(t_frac, dtype=np.float64)
-    q = np.asarray(natural, dtype=np.float64)
-    if not sigma > 0:
-        raise ConfigError(
-            f"sigma: expected a positive width (fraction of the cycle), got {sigma!r}"
-        )
-    swing = t >= toe_off_frac
-    if not swing.any() or swing.all():
-        raise ConfigError(
-            f"toe_off_frac {toe_off_frac}: the cycle needs samples in stance and swing"
-        )
-    if phi_mu is None:
-        phi_mu = float(t[swing][np.argmax(q[swing])])
-    if amplitude is None:
-        # the paper adds dorsiflexion (Fig. 2c): K > 0 whichever peak is the larger (for an
-        # ankle curve the stance peak is, and a signed difference would lower the swing peak)
-        amplitude = k_frac * abs(float(np.max(q[swing]) - np.max(q[~swing])))
-    return q + amplitude * np.exp(-((t - phi_mu) ** 2) / (2.0 * sigma**2))
 
 
 def cycle_state(

@@ -45,7 +45,7 @@ _TOE_OFF = 0.6
 
 
 def _episode(rng: np.random.Generator, period_s: float, strides: int, fps: int) -> dict[str, Any]:
-    from gaitdata.knee import normative_knee_curve
+    from gaitdata.gait.targets import normative_knee_curve
 
     t_frac, knee, _ = normative_knee_curve("natural")
     periods = period_s * (1.0 + 0.03 * rng.standard_normal(strides))

@@ -171,7 +171,7 @@ def test_compare_events_counts_and_error() -> None:
 
 
 def test_knee_fallback_on_winter_cycles() -> None:
-    from gaitdata.knee import normative_knee_curve
+    from gaitdata.gait.targets import normative_knee_curve
 
     tf, q, _ = normative_knee_curve()
     n_cyc, per = 8, 110

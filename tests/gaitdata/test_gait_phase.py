@@ -10,7 +10,7 @@ import pytest
 
 from gaitdata.errors import ConfigError
 from gaitdata.gait import AdaptiveOscillatorPool, linear_phase, oscillator_phase, wrap_to_pi
-from gaitdata.knee import normative_knee_curve
+from gaitdata.gait.targets import normative_knee_curve
 
 FPS = 100
 

@@ -273,7 +273,7 @@ def test_to_dict_round_trips(fps: int, dims: list[str], dtype: str, gap: float |
 
 
 def test_dotted_dimension_names_like_the_knee_action_names(tmp_path: Path) -> None:
-    from gaitdata.knee import ACTION_NAMES
+    from replay.systems.knee_fsm.problem import ACTION_NAMES
 
     dims = "\n".join(
         f'"{n}" = {{ topic = "/impedance", field = "data[{i}]", interp = "hold" }}'

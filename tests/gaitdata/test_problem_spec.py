@@ -9,9 +9,14 @@ import numpy as np
 import pytest
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, NOMINAL_IMPEDANCE, SAFE_RANGE, all_action_bounds
 from gaitdata.problems import Dim, ProblemSpec, SignalRange
-from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.problem import (
+    ACTION_NAMES,
+    KNEE_FSM,
+    NOMINAL_IMPEDANCE,
+    SAFE_RANGE,
+    all_action_bounds,
+)
 
 DEG = math.pi / 180
 

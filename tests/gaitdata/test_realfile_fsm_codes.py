@@ -1,6 +1,7 @@
 """A controller that logs its FSM state as 1-4 (a ROS 2 MCAP bag written with rosbags): the
 mapping's ``[fsm] codes`` give the right phases to ``gait cycles`` and ``gait tuples``; without
-them the codes are refused instead of shifting every phase by one."""
+them the knee problem's codes (0-3) refuse them instead of shifting every phase by one. And a
+two-state stance/swing controller (any names) ingests and segments."""
 
 from __future__ import annotations
 
@@ -14,10 +15,10 @@ from realfiles import std, write_ros2_mcap, write_toml
 from gaitdata.errors import MappingError
 from gaitdata.gait.dataset import fsm_feature
 from gaitdata.gait.fsm import fsm_from_codes
-from gaitdata.gait.synthetic import synthetic_knee_session
-from gaitdata.knee import PHASES
 from gaitdata.lerobot import Dataset
 from gaitdata.mapping import Mapping
+from replay.systems.knee_fsm.problem import PHASES
+from replay.systems.knee_fsm.synthetic import synthetic_knee_session
 
 T0 = 1_700_000_000_000_000_000
 
@@ -61,7 +62,7 @@ def test_fsm_codes_from_the_mapping_give_the_designed_phases(tmp_path: Path, run
     m = write_toml(tmp_path / "m.toml", MAPPING + CODES)
     assert run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")[0] == 0
     status, out, err = run_gait("cycles", tmp_path / "ds", "--contact",
-                                "observation.state.load_z", "--json")
+                                "observation.state.load_z", "--json", "--problem", "knee-fsm")
     assert status == 0, err
     doc = json.loads(out)
     cycles = doc["episodes"][0]["cycles"]
@@ -79,11 +80,14 @@ def test_fsm_codes_from_the_mapping_give_the_designed_phases(tmp_path: Path, run
     feat, codes = fsm_feature(ds, None)
     assert feat == "observation.fsm_state" and codes == {0: "none", 1: "STF", 2: "STE",
                                                          3: "SWF", 4: "SWE"}
-    phases = fsm_from_codes(np.asarray(ds.to_numpy(feat, episodes=[0])).reshape(-1), feat, codes)
+    phases, names = fsm_from_codes(
+        np.asarray(ds.to_numpy(feat, episodes=[0])).reshape(-1), feat, codes
+    )
+    assert names == PHASES
     np.testing.assert_array_equal(phases, s.fsm[: phases.size])
     # gait tuples reads the same codes (no error, phases named)
     status, out, err = run_gait("tuples", tmp_path / "ds", "--out", tmp_path / "t.parquet",
-                                "--json")
+                                "--json", "--problem", "knee-fsm")
     assert status in (0, 2), err
     assert "not FSM codes" not in err
 
@@ -93,7 +97,7 @@ def test_unmatched_fsm_codes_are_refused(tmp_path: Path, run_gait) -> None:  # t
     m = write_toml(tmp_path / "m.toml", MAPPING)
     assert run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")[0] == 0
     status, out, err = run_gait("cycles", tmp_path / "ds", "--fsm", "observation.fsm_state",
-                                "--contact", "observation.state.load_z")
+                                "--contact", "observation.state.load_z", "--problem", "knee-fsm")
     assert status == 2 and out == ""
     assert "logged value(s) 4 are not FSM codes" in err and "[fsm]" in err
     assert len(err.strip().splitlines()) == 1
@@ -103,11 +107,14 @@ def test_fsm_section_is_validated() -> None:
     base = {"fps": 100, "features": {"s": {"q": {"topic": "/a", "field": "data"}}}}
     with pytest.raises(MappingError) as e:
         Mapping.from_dict({**base, "fsm": {"feature": "nope", "codes": {"1": "STF", "x": "SW",
-                                                                       "3": "SWF"}}})
+                                                                       "3": "", "4": "a.b"}}})
     text = str(e.value)
     assert "fsm.feature" in text and "fsm.codes.x" in text
-    with pytest.raises(MappingError, match="names no code for STE, SWE"):
-        Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {"1": "STF", "3": "SWF"}}})
+    assert "fsm.codes.3" in text and "fsm.codes.4" in text and "fsm.codes.1" not in text
+    with pytest.raises(MappingError, match="names no phase"):
+        Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {"0": "none"}}})
+    two = Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {"1": "STF", "3": "SWF"}}})
+    assert two.fsm is not None and two.fsm.as_dict() == {1: "STF", 3: "SWF"}
     m = Mapping.from_dict({**base, "fsm": {"feature": "s", "codes": {
         "1": "STF", "2": "STE", "3": "SWF", "4": "SWE"}}})
     assert m.fsm is not None and m.fsm.as_dict()[4] == "SWE"
@@ -124,3 +131,59 @@ codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE" }
     status, _, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")
     assert status == 2 and not (tmp_path / "ds").exists()
     assert "logs 0, which [fsm] codes does not name" in err
+
+
+TWO_PHASE = """
+[fsm]
+feature = "observation.fsm_state"
+codes = { 0 = "stance", 1 = "swing", 9 = "none" }
+"""
+
+
+def _two_phase_bag(tmp: Path) -> tuple[Path, object]:
+    """A stance/swing controller's log: state 0 from heel strike to toe off, 1 in swing, 9 idle
+    before the first heel strike."""
+    s = synthetic_knee_session(8, seed=4)
+    t = T0 + np.arange(s.knee_rad.size, dtype=np.int64) * 10_000_000  # 100 Hz
+    f64, i32 = std.types["std_msgs/msg/Float64"], std.types["std_msgs/msg/Int32"]
+    state = np.full(s.knee_rad.size, 9)
+    for a, to, b in zip(s.hs_frames[:-1], s.to_frames, s.hs_frames[1:], strict=True):
+        state[a:to], state[to:b] = 0, 1
+    state[s.hs_frames[-1]:] = 0
+    bag = write_ros2_mcap(
+        tmp / "two",
+        {
+            "/knee": ("std_msgs/msg/Float64", [(int(a), f64(data=float(v)))
+                                              for a, v in zip(t, s.knee_rad, strict=True)]),
+            "/load": ("std_msgs/msg/Float64", [(int(a), f64(data=float(v)))
+                                              for a, v in zip(t, s.load_n, strict=True)]),
+            "/fsm": ("std_msgs/msg/Int32", [(int(a), i32(data=int(v)))
+                                           for a, v in zip(t, state, strict=True)]),
+        },
+    )
+    return bag, s
+
+
+def test_a_two_phase_fsm_with_any_names_ingests_and_segments(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    bag, s = _two_phase_bag(tmp_path)
+    m = write_toml(tmp_path / "m.toml", MAPPING + TWO_PHASE)
+    status, _, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")
+    assert status == 0, err
+    status, out, err = run_gait("cycles", tmp_path / "ds", "--contact",
+                                "observation.state.load_z", "--json")
+    assert status == 0, err
+    doc = json.loads(out)
+    cycles = doc["episodes"][0]["cycles"]
+    assert len(cycles) == len(s.to_frames)  # every designed stride, none lost or merged
+    for c in cycles:
+        # the phase columns carry the mapping's names, and nothing of any system
+        assert {"stance.start_s", "stance.fraction", "swing.start_s", "swing.fraction"} <= set(c)
+        assert not any(k.startswith(("STF", "STE", "SWF", "SWE")) for k in c)
+        # stance starts at the (detected) heel strike, swing at the logged toe off
+        assert abs(c["stance.start_s"] - c["heel_strike_s"]) <= 0.015
+        assert abs(c["swing.start_s"] - c["toe_off_s"]) <= 0.015
+        assert c["stance.fraction"] + c["swing.fraction"] == pytest.approx(1.0)
+        assert c["stance.fraction"] == pytest.approx(c["stance_fraction"], abs=0.03)
+    ds = Dataset.open(tmp_path / "ds")
+    feat, codes = fsm_feature(ds, None)
+    assert feat == "observation.fsm_state" and codes == {0: "stance", 1: "swing", 9: "none"}

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from realfiles import std, write_ros2_mcap, write_toml
 
-from gaitdata.gait.synthetic import synthetic_knee_session
+from replay.systems.knee_fsm.synthetic import synthetic_knee_session
 
 T0 = 1_700_000_000_000_000_000
 REPO = Path(__file__).resolve().parents[2]

@@ -10,8 +10,8 @@ import pytest
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 from gaitdata.tuples import TupleSet
+from replay.systems.knee_fsm.problem import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, action_bounds
 
 Array = NDArray[np.float64]
 
@@ -84,6 +84,7 @@ def make_knee_tuples(seed: int, n_per_phase: int = 40, noise: float = 1e-3) -> T
         x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
         state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS),
         phase=np.asarray(ph), episode=np.zeros(len(ph), dtype=np.int64),
+        provenance={"problem": "knee-fsm"},  # phase order and Table I bounds from the spec
     )
 
 

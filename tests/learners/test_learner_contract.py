@@ -19,7 +19,7 @@ from knee_tuples import knee_tuples
 
 import learners
 from gaitdata.errors import ConfigError, GaitDataError, NotFittedError, PolicyFormatError
-from gaitdata.knee import ACTION_NAMES, PHASES, action_bounds
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASES, action_bounds
 
 
 def _arrays(seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

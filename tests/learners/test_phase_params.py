@@ -28,7 +28,7 @@ def test_the_override_reaches_only_its_phase_and_equals_a_separate_fit() -> None
     for p in ("STF", "STE", "SWE"):
         assert pol.policies_[p].get_params()["Ru"] is None
     # known answer: the SWF policy is the one fitted alone with that configuration
-    from gaitdata.knee import action_bounds
+    from replay.systems.knee_fsm.problem import action_bounds
 
     alone = learners.QuadraticPolicyIteration(
         gamma=0.9, Ru=RU_SWF, action_bounds=action_bounds("SWF")

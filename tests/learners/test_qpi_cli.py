@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 import learners
-from gaitdata.knee import ACTION_NAMES, PHASES
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASES
 
 
 def _tuples(tmp_path: Path, knee_tuples: Callable[..., Any]) -> Path:
@@ -126,7 +126,7 @@ def test_per_phase_normalised_tuples_give_the_same_policy(
         xt[m], xnt[m], ut[m] = phys.x[m] / xs[p], phys.x_next[m] / xs[p], phys.u[m] / us[p]
     norm = TupleSet(x=xt, u=ut, x_next=xnt, state_names=phys.state_names,
                     action_names=phys.action_names, phase=phys.phase,
-                    phase_x_scale=xs, phase_u_scale=us)
+                    phase_x_scale=xs, phase_u_scale=us, provenance=dict(phys.provenance))
     norm = TupleSet.load(norm.save(tmp_path / "n.parquet"))
     a = learners.PhasedPolicy().fit(phys)
     b = learners.PhasedPolicy().fit(norm)
@@ -138,7 +138,7 @@ def test_per_phase_normalised_tuples_give_the_same_policy(
 def test_fit_pi_safe_range_knee_goes_into_the_artifact(
     tmp_path: Path, knee_tuples: Callable[..., Any], run_gait: Callable[..., Any]
 ) -> None:
-    from gaitdata.knee import SAFE_RANGE
+    from replay.systems.knee_fsm.problem import SAFE_RANGE
 
     data = _tuples(tmp_path, knee_tuples)
     cfg = tmp_path / "pi.toml"
@@ -149,9 +149,17 @@ def test_fit_pi_safe_range_knee_goes_into_the_artifact(
     np.testing.assert_allclose(np.asarray(doc["config"]["safe_range"]["SWE"]), SAFE_RANGE[9:12])
     pol = learners.load(tmp_path / "p")
     assert isinstance(pol, learners.PhasedPolicy) and pol.uses_settings
-    cfg.write_text('safe_range = "hip"\n')
+    cfg.write_text('safe_range = "knee-fsm"\n')  # the problem's full name: the same ranges
+    status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "r", "--config", cfg)
+    assert status == 0, err
+    doc = json.loads((tmp_path / "r" / "policy.json").read_text())
+    np.testing.assert_allclose(np.asarray(doc["config"]["safe_range"]["SWE"]), SAFE_RANGE[9:12])
+    cfg.write_text('safe_range = "hip"\n')  # a problem without these phases' settings
     status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "q", "--config", cfg)
-    assert status == 2 and 'safe_range must be "knee" or a per-phase table' in err
+    assert status == 2 and "problem 'hip-lift' has no safe range for phase 'STF'" in err
+    cfg.write_text('safe_range = "nope"\n')
+    status, _, err = run_gait("fit", "pi", data, "--out", tmp_path / "q", "--config", cfg)
+    assert status == 2 and "safe_range must be a problem's name" in err
 
 
 def test_fit_pi_phase_params_table_goes_into_the_artifact(

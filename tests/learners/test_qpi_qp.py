@@ -107,8 +107,8 @@ def test_fitted_bounded_policy_is_the_minimiser_of_its_q_over_the_box(
 
 
 def test_knee_policy_respects_table_i_in_physical_units(knee_tuples: Callable[..., Any]) -> None:
-    from gaitdata.knee import PHASES, action_bounds
     from learners import PhasedPolicy
+    from replay.systems.knee_fsm.problem import PHASES, action_bounds
 
     ts = knee_tuples(0)
     pol = PhasedPolicy().fit(ts)

@@ -13,9 +13,9 @@ from knee_tuples import knee_tuples
 
 import learners
 from gaitdata.errors import ConfigError
-from gaitdata.knee import PHASES, SAFE_RANGE, action_bounds
 from learners import BoxQP
 from learners.qpi import box_qp_rows
+from replay.systems.knee_fsm.problem import PHASES, SAFE_RANGE, action_bounds
 
 SAFE = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
 

@@ -13,7 +13,6 @@ from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS, all_action_bounds
 from replay.gates import (
     GateConfig,
     GateResult,
@@ -22,7 +21,12 @@ from replay.gates import (
     evaluate_gates,
     gate_names,
 )
-from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.problem import (
+    ACTION_NAMES,
+    KNEE_FSM,
+    TABLE_I_BOUNDS,
+    all_action_bounds,
+)
 from replay.systems.knee_fsm.simulator import TorqueLimitGate
 
 DEG = math.pi / 180

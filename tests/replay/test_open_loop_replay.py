@@ -14,10 +14,8 @@ from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, IMPEDANCE_PARAMS, PHASES, STATE_NAMES
 from gaitdata.lerobot import DatasetWriter, Feature
-from gaitdata.tuples import TupleSet
-from replay.logged import action_metrics, knee_cycle_arrays, open_loop, open_loop_arrays
+from replay.logged import action_metrics, open_loop, open_loop_arrays
 from replay.report import write_report
 
 
@@ -88,67 +86,6 @@ def test_constant_offset_is_the_bias_per_dimension_and_per_phase() -> None:
     assert rep.per_phase["SWF"]["b"]["n"] == 25
 
 
-def _knee_tuples(n_windows: int, seed: int = 0, missing: bool = False) -> TupleSet:
-    rng = np.random.default_rng(seed)
-    rows = []
-    for w in range(n_windows):
-        for p in PHASES:
-            if missing and w == 0 and p == "SWE":
-                continue
-            rows.append((p, w // 3, 7 * w, 7 * w + 7))
-    n = len(rows)
-    return TupleSet(
-        x=rng.normal(scale=0.03, size=(n, 2)),
-        u=rng.normal(scale=0.01, size=(n, 3)),
-        x_next=rng.normal(scale=0.03, size=(n, 2)),
-        state_names=list(STATE_NAMES),
-        action_names=list(IMPEDANCE_PARAMS),
-        phase=np.array([r[0] for r in rows]),
-        episode=np.array([r[1] for r in rows]),
-        cycle_start=np.array([r[2] for r in rows]),
-        cycle_end=np.array([r[3] for r in rows]),
-    )
-
-
-def test_knee_cycle_arrays_joins_phases_phase_major() -> None:
-    ts = _knee_tuples(4, missing=True)
-    x8, u12, keys = knee_cycle_arrays(ts)
-    assert x8.shape == (3, 8) and u12.shape == (3, 12)  # window 0 lacks SWE: dropped
-    assert keys[0].tolist() == [0, 7, 14]
-    r = np.flatnonzero((ts.phase == "SWF") & (ts.cycle_start == 7))[0]
-    np.testing.assert_array_equal(x8[0, 4:6], ts.x[r])
-    np.testing.assert_array_equal(u12[0, 6:9], ts.u[r])
-
-
-def test_knee_cycle_arrays_denormalises() -> None:
-    ts = _knee_tuples(2)
-    x_phys, u_phys, _ = ts.denormalize()
-    ts.x_scale, ts.u_scale = np.array([0.1, 0.05]), np.array([2.0, 0.5, 0.02])
-    ts.x, ts.u = x_phys / ts.x_scale, u_phys / ts.u_scale
-    x8, u12, _ = knee_cycle_arrays(ts)
-    np.testing.assert_allclose(x8[0, :2], x_phys[0])
-    np.testing.assert_allclose(u12[0, :3], u_phys[0])
-
-
-def test_per_phase_knee_policy_zero_error_and_bounds_gate() -> None:
-    x8, u12, _ = knee_cycle_arrays(_knee_tuples(5))
-    u12 = u12 * 1e-3  # well inside Table I
-    dims = {p: [3 * i, 3 * i + 1, 3 * i + 2] for i, p in enumerate(PHASES)}
-    rep = open_loop_arrays(
-        Lookup(x8, u12), x8, u12, list(ACTION_NAMES), phase_dims=dims, mode="cycle"
-    )
-    assert rep.passed and [g.name for g in rep.gates] == ["finite", "action_bounds"]
-    assert all(m["max_abs_error"] == 0.0 for m in rep.metrics.values())
-    assert list(rep.per_phase["STE"]) == list(ACTION_NAMES[3:6])
-    big = np.zeros(12)
-    big[ACTION_NAMES.index("SWF.stiffness_nm_per_rad")] = 5.0  # far beyond 0.01 N·m/deg
-    bad = open_loop_arrays(
-        Offset(Lookup(x8, u12), big), x8, u12, list(ACTION_NAMES), phase_dims=dims, mode="cycle"
-    )
-    assert [g.name for g in bad.failed_gates] == ["action_bounds"]
-    assert {v.what for v in bad.gates[1].violations} == {"SWF.stiffness_nm_per_rad"}
-
-
 def test_shape_mismatch_is_a_config_error() -> None:
     class Wrong:
         def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -190,7 +127,7 @@ def test_frame_mode_on_a_dataset_with_report(tmp_path: Path) -> None:
     rep = open_loop(Offset(Lookup(x, u), np.array([0.1])), tmp_path / "ds")
     assert rep.mode == "frame" and rep.n_samples == 80
     assert rep.metrics["knee_torque_nm"]["bias"] == pytest.approx(0.1)
-    assert set(rep.per_phase) == set(PHASES)
+    assert set(rep.per_phase) == {"0", "1", "2", "3"}  # no problem: the codes name the phases
     assert rep.dataset["sha256"] and len(rep.dataset["sha256"]) == 64
     paths = write_report(rep, tmp_path / "rep")
     d = json.loads(paths["json"].read_text())
@@ -198,3 +135,12 @@ def test_frame_mode_on_a_dataset_with_report(tmp_path: Path) -> None:
     assert d["dataset"]["sha256"] == rep.dataset["sha256"] and "gates" in d
     assert paths["actions"].read_bytes()[:4] == b"\x89PNG"
     assert "knee_torque_nm" in paths["markdown"].read_text()
+
+
+def test_frame_mode_names_the_phases_by_the_problem(tmp_path: Path) -> None:
+    x, u = _frame_dataset(tmp_path / "ds")
+    rep = open_loop(Lookup(x, u), tmp_path / "ds", problem="knee-fsm")
+    assert rep.mode == "frame"  # the action is no knee impedance vector: no cycle mode
+    assert list(rep.per_phase) == ["STF", "STE", "SWF", "SWE"]
+    with pytest.raises(ConfigError, match="open_loop_cycles"):
+        open_loop(Lookup(x, u), tmp_path / "ds", mode="cycle", problem="force-field")

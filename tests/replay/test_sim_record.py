@@ -12,8 +12,8 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, PHASES, TABLE_I_BOUNDS
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASES, TABLE_I_BOUNDS
 from replay.systems.knee_fsm.record import LATENCY_NS, RecordSummary, record_sessions
 
 REPO = Path(__file__).resolve().parents[2]
@@ -237,7 +237,7 @@ def test_ingested_cycles_reproduce_the_simulator_errors(tmp_path: Path) -> None:
     s = record_sessions(tmp_path / "q.mcap", **kw)  # type: ignore[arg-type]
     sim = KneeFSMBatch(1, seed=3, config=cfg, subjects=[0])
     ds = gaitdata.ingest([s.path], mapping=RECIPE, out=tmp_path / "ds", progress=False)
-    cyc = segment(ds)
+    cyc = segment(ds, problem="knee-fsm")
     cols = [f"action.{n}" for n in ACTION_NAMES]
     errs = [f"{p}.{q}" for p in PHASES for q in ("peak_error_rad", "duration_error")]
     for k, imp in enumerate(s.impedance[0]):

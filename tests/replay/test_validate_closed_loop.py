@@ -19,13 +19,18 @@ import pytest
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES, PHASES, TABLE_I_BOUNDS, all_action_bounds
 from gaitdata.problems import ProblemSpec
 from replay.report import write_report
 from replay.simulated import ValidationReport, artifact_sha256, validate
 from replay.simulator import Simulator, UpdateResult
 from replay.simulators import register, unregister
-from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.problem import (
+    ACTION_NAMES,
+    KNEE_FSM,
+    PHASES,
+    TABLE_I_BOUNDS,
+    all_action_bounds,
+)
 from replay.systems.knee_fsm.simulator import TorqueLimitGate
 
 DEG = math.pi / 180

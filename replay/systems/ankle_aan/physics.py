@@ -54,7 +54,8 @@ from numpy.typing import NDArray
 
 from gaitdata.ankle import ANKLE_RANGE_RAD, impedance_torque, normative_ankle_curve, stride_cost
 from gaitdata.errors import ConfigError
-from gaitdata.gait import AdaptiveOscillatorBank, cycle_state, orthosis_target
+from gaitdata.gait import AdaptiveOscillatorBank, cycle_state
+from replay.systems.ankle_aan.targets import orthosis_target
 
 __all__ = [
     "GRID",

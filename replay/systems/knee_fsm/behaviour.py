@@ -16,14 +16,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import all_action_bounds
 from replay.systems.knee_fsm.physics import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.problem import all_action_bounds
 
 __all__ = ["BehaviourPolicy", "collect_tuples", "explore_sessions", "step_bounds"]
 
 
 def step_bounds() -> NDArray[np.float64]:
-    """Table I per-update bounds as (12, 2) SI, phase-major (:data:`gaitdata.knee.ACTION_NAMES`)."""
+    """Table I per-update bounds as (12, 2) SI, phase-major (:data:`.problem.ACTION_NAMES`)."""
     return all_action_bounds()
 
 

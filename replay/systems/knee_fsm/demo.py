@@ -59,6 +59,9 @@ __all__ = [
 
 _ENTRIES = ("recording", "dataset", "tuples.parquet", "policy", "report")
 
+KNEE = "knee-fsm"
+"""The problem (and simulator) this demo runs."""
+
 DEMO_TUPLES: dict[str, Any] = dict(RECIPE_TUPLES)
 """Tuple extraction for the recipe's features: :data:`.problem.RECIPE_TUPLES`."""
 
@@ -184,7 +187,7 @@ def paper_like_initial(
 def recipe_path() -> Path:
     """The knee-fsm-sim mapping: the repository's ``datasets/knee-fsm-sim/mapping.toml`` when
     running from a clone, else the copy shipped inside the package (``gaitdata/data``)."""
-    repo = Path(__file__).resolve().parents[1] / "datasets" / "knee-fsm-sim" / "mapping.toml"
+    repo = Path(__file__).resolve().parents[3] / "datasets" / "knee-fsm-sim" / "mapping.toml"
     if repo.is_file():
         return repo
     from importlib import resources
@@ -290,6 +293,7 @@ def run_demo(
         knee=DEMO_TUPLES["knee"],
         fsm=DEMO_TUPLES["fsm"],
         action=DEMO_TUPLES["action"],
+        problem=KNEE,
     )
     stage(3, "segment", t0, f"{len(cyc)} gait cycles")
 
@@ -297,15 +301,16 @@ def run_demo(
     t0 = time.perf_counter()
     from gaitdata.tuples import extract
 
-    tup = extract(ds, dict(DEMO_TUPLES), cycles=cyc)  # the table of stage 3, same options
+    # the table of stage 3, same options
+    tup = extract(ds, dict(DEMO_TUPLES), cycles=cyc, problem=KNEE)
     paths["tuples"] = tup.save(out / "tuples.parquet")
     per_phase = ", ".join(f"{p} {int((tup.phase == p).sum())}" for p in tup.phases)
     stage(4, "tuples", t0, f"{len(tup)} tuples ({per_phase}) -> {paths['tuples']}")
 
     # 5 fit
     t0 = time.perf_counter()
-    from gaitdata.knee import PHASES, SAFE_RANGE
     from learners import PhasedPolicy, QuadraticPolicyIteration
+    from replay.systems.knee_fsm.problem import PHASES, SAFE_RANGE
 
     safe = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)} if project else None
     design = POLICIES[policy]
@@ -444,7 +449,7 @@ def _bag_sources(bag: Path) -> list[Path]:
 def _min_distance_to_logged(initial: Any, ds: Any) -> float | None:
     """Smallest distance from an initial set to any impedance logged in the training data:
     the max |difference| over the 12 parameters relative to the safe range's width."""
-    from gaitdata.knee import SAFE_RANGE
+    from replay.systems.knee_fsm.problem import SAFE_RANGE
 
     logged = np.unique(np.asarray(ds.to_numpy(DEMO_TUPLES["action"]), dtype=np.float64), axis=0)
     width = SAFE_RANGE[:, 1] - SAFE_RANGE[:, 0]

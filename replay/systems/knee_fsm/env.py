@@ -5,7 +5,7 @@ as in the paper's online experiment); the observation is the per-phase state x =
 averaged over those cycles, phase-major (8,) float32: peak error in rad, duration error as a
 fraction of the cycle. The action is the 12 impedance increments as fractions of their Table I
 bounds: ``Box(-1, 1, (12,))`` (the normalised space RL libraries expect), applied as
-``u = a · bound`` with ``bound`` = the Table I magnitude (:func:`gaitdata.knee.action_bounds`,
+``u = a · bound`` with ``bound`` = the Table I magnitude (:func:`.problem.action_bounds`,
 symmetric, phase-major, SI); actions outside [−1, 1] are clipped. ``info["increment"]`` is the
 SI increment applied.
 
@@ -31,9 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import PHASES
 from replay.systems.knee_fsm.behaviour import step_bounds
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig, SimResult
+from replay.systems.knee_fsm.problem import PHASES
 
 __all__ = ["RU", "RX", "STATE_SCALE", "KneeFSM", "cost_u"]
 

@@ -65,8 +65,8 @@ and offset ±2°, load ×0.85–1.15, swing drive ×0.9–1.1. *Per-cycle variab
 cycle duration (sd 1.5 %), load (3 %), thigh amplitude (2 %), stance fraction (0.5 % of cycle).
 
 *Observation* per cycle (eq. 3): control points from the FSM phase labels (max in STF and SWF, min
-in STE and SWE, :func:`gaitdata.knee.control_points` semantics), errors against
-:func:`gaitdata.knee.target_points`: peak error (rad) and duration error (fraction of the cycle).
+in STE and SWE, :func:`.targets.control_points` semantics), errors against
+:func:`.targets.target_points`: peak error (rad) and duration error (fraction of the cycle).
 
 Calibration (measured, see tests/replay/test_sim_physics.py): :data:`NOMINAL_IMPEDANCE` (stance
 K 3.5 N·m/deg, swing K 0.45–0.7 N·m/deg) gives the average subject control points within 0.4° and
@@ -96,14 +96,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import (
+from replay.systems.knee_fsm.problem import (
     ACTION_NAMES,
     NOMINAL_IMPEDANCE,
     SAFE_RANGE,
     impedance_from_deg,
     impedance_to_deg,
-    target_points,
 )
+from replay.systems.knee_fsm.targets import target_points
 
 __all__ = [
     "NOMINAL_IMPEDANCE",
@@ -218,7 +218,7 @@ class SimTrace:
     load_n: NDArray[np.float64]
     """(n,) vertical load on the prosthesis, N, positive when loaded (0 in swing)."""
     fsm_state: NDArray[np.int64]
-    """(n,) :data:`gaitdata.knee.PHASE_STATE` codes."""
+    """(n,) :data:`.problem.PHASE_STATE` codes."""
     torque_nm: NDArray[np.float64]
     """(n,) applied knee torque (after clipping), N·m, positive resisting flexion."""
     heel_strike_s: NDArray[np.float64]

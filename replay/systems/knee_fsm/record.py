@@ -17,9 +17,9 @@ time = header stamp + 0.2 ms, a transport latency):
 - ``/load_cell`` geometry_msgs/WrenchStamped at 1 kHz: wrench.force.z = −(vertical load) in N
   (compression negative, as a pylon load cell reads it), the other components 0;
 - ``/impedance`` std_msgs/Float64MultiArray: the 12 parameters in
-  :data:`gaitdata.knee.ACTION_NAMES` order, SI, at the session start, at every update, and
+  :data:`.problem.ACTION_NAMES` order, SI, at the session start, at every update, and
   re-published at 10 Hz (so that a long hold is not mistaken for a recording gap);
-- ``/fsm/state`` std_msgs/Int32: :data:`gaitdata.knee.PHASE_STATE` code at every transition and at
+- ``/fsm/state`` std_msgs/Int32: :data:`.problem.PHASE_STATE` code at every transition and at
   50 Hz.
 
 Output: ``fmt="mcap"`` or ``"db3"`` with a path ending in ``.mcap`` / ``.db3`` writes a bare

@@ -22,13 +22,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import PHASES, normative_knee_curve, target_points
+from gaitdata.gait.targets import normative_knee_curve
 from gaitdata.problems import ProblemSpec
 from gaitdata.util import atomic_write
 from replay.gates import GateResult, Trajectories, Violation
 from replay.simulator import Simulator, UpdateResult
 from replay.systems.knee_fsm.physics import KneeFSMBatch, SimConfig
-from replay.systems.knee_fsm.problem import KNEE_FSM
+from replay.systems.knee_fsm.problem import KNEE_FSM, PHASES
+from replay.systems.knee_fsm.targets import target_points
 
 __all__ = ["KneeFSMSimulator", "TorqueLimitGate"]
 

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gaitdata.knee import ACTION_NAMES, PHASE_STATE, target_points
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASE_STATE
+from replay.systems.knee_fsm.targets import target_points
 
 __all__ = ["SyntheticKneeSession", "synthetic_knee_session", "write_synthetic_knee_dataset"]
 

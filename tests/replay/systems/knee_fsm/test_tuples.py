@@ -1,5 +1,6 @@
-"""Tuples (x, u, x') from gait cycles: known answers on a synthetic dataset with designed control
-points and action blocks; normalisation, the TOML config, the parquet round trip, `gait tuples`."""
+"""The knee's tuples (x, u, x') from gait cycles (hook ``knee-fsm.tuples`` behind
+``gaitdata.tuples.extract``): known answers on a synthetic dataset with designed control points and
+action blocks; normalisation, the TOML config, the parquet round trip, `gait tuples`."""
 
 from __future__ import annotations
 
@@ -10,10 +11,11 @@ import numpy as np
 import pytest
 
 from gaitdata.errors import ConfigError
-from gaitdata.gait.synthetic import synthetic_knee_session, write_synthetic_knee_dataset
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, STATE_NAMES, target_points
 from gaitdata.lerobot import Dataset
 from gaitdata.tuples import TuplesConfig, TupleSet, extract
+from replay.systems.knee_fsm.problem import IMPEDANCE_PARAMS, PHASES, STATE_NAMES
+from replay.systems.knee_fsm.synthetic import synthetic_knee_session, write_synthetic_knee_dataset
+from replay.systems.knee_fsm.targets import target_points
 
 CFG = {
     "knee": "observation.state.knee_angle",
@@ -140,7 +142,21 @@ def test_config_from_toml_reports_every_problem(tmp_path: Path) -> None:
 def test_missing_action_feature_is_a_clear_error(knee_ds) -> None:  # type: ignore[no-untyped-def]
     ds, _ = knee_ds
     with pytest.raises(ConfigError, match="no action feature 'impedance'"):
+        extract(ds, {**CFG, "action": "impedance"}, problem="knee-fsm")
+    # without a problem (none given, none inferable from the action names) the error says how
+    with pytest.raises(ConfigError, match=r"which system's tuples\?.*problems with tuples: "):
         extract(ds, {**CFG, "action": "impedance"})
+    with pytest.raises(ConfigError, match="registers no tuples hook"):
+        extract(ds, CFG, problem="force-field")
+
+
+def test_the_problem_is_inferred_named_or_configured(knee_ds) -> None:  # type: ignore[no-untyped-def]
+    ds, _ = knee_ds
+    ref = extract(ds, CFG)  # inferred: the action names are the knee's impedance parameters
+    assert ref.provenance["problem"] == "knee-fsm" and "problem" not in ref.provenance["config"]
+    for ts in (extract(ds, CFG, problem="knee-fsm"), extract(ds, {**CFG, "problem": "knee-fsm"})):
+        np.testing.assert_array_equal(ts.x, ref.x)
+        np.testing.assert_array_equal(ts.u, ref.u)
 
 
 def test_gait_tuples_command(knee_ds, run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -170,7 +186,8 @@ def test_falisse_cycles_as_the_target(knee_ds, gait_data_dir: Path, tmp_path: Pa
     cycles, 100 points from heel strike, OpenSim sign: flexion negative, degrees)."""
     import scipy.io as sio
 
-    from gaitdata.gait import load_target_cycle, target_points_from_cycle
+    from gaitdata.gait import load_target_cycle
+    from replay.systems.knee_fsm.targets import target_points_from_cycle
 
     m = sio.loadmat(gait_data_dir / "falisse3dpredictsim_ExperimentalData.mat",
                     squeeze_me=True, struct_as_record=False)

@@ -16,10 +16,10 @@ class Zero:
 
 
 def test_same_subject_with_the_same_start_walks_the_same_way() -> None:
-    start = validate(Zero(), episodes=1, updates=1, seed=3).trajectories.settings[0, 0]
+    start = validate(Zero(), "knee-fsm", episodes=1, updates=1, seed=3).trajectories.settings[0, 0]
     init = np.tile(start, (2, 1))
-    same = validate(Zero(), episodes=2, updates=2, seed=3, initial=init, subjects=[4, 4])
-    other = validate(Zero(), episodes=2, updates=2, seed=3, initial=init)
+    same = validate(Zero(), "knee-fsm", episodes=2, updates=2, seed=3, initial=init, subjects=[4, 4])
+    other = validate(Zero(), "knee-fsm", episodes=2, updates=2, seed=3, initial=init)
     assert same.config["subjects"] == [4, 4] and other.config["subjects"] == [0, 1]
     e_same, e_other = same.trajectories.state, other.trajectories.state
     # one person, one impedance set: the two episodes differ only by cycle-to-cycle variability
@@ -29,4 +29,4 @@ def test_same_subject_with_the_same_start_walks_the_same_way() -> None:
 @pytest.mark.parametrize("bad", [[0], [0, -1], [0, 1.5]])
 def test_bad_subjects_are_refused(bad: list[int]) -> None:
     with pytest.raises(ConfigError, match="subjects must list 2"):
-        validate(Zero(), episodes=2, updates=1, seed=0, subjects=bad)
+        validate(Zero(), "knee-fsm", episodes=2, updates=1, seed=0, subjects=bad)

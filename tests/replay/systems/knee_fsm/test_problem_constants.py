@@ -6,7 +6,8 @@ import math
 
 import numpy as np
 
-from gaitdata import knee
+from replay.systems.knee_fsm import problem as knee
+from replay.systems.knee_fsm import targets
 
 
 def test_table_i_in_si_units() -> None:
@@ -20,7 +21,7 @@ def test_table_i_in_si_units() -> None:
 
 
 def test_winter_target_points_known_answer() -> None:
-    tp = knee.target_points()
+    tp = targets.target_points()
     deg = np.rad2deg(tp[:, 0])
     # Winter, natural cadence: stance peak 21.67° at 14 %, stance minimum 7.72° at 40 %,
     # swing peak 64.86° at 72 %, swing-extension minimum ≈ 0.5° near 98 %
@@ -34,7 +35,7 @@ def test_control_points_follow_logged_phase() -> None:
     t = np.linspace(0, 1, 100, endpoint=False)
     q = np.sin(2 * np.pi * t)
     phase = (t * 4).astype(np.int64)  # four equal phases
-    cp = knee.control_points(t, q, 0.6, phase=phase)
+    cp = targets.control_points(t, q, 0.6, phase=phase)
     assert cp[0, 1] == t[24]  # max of the first quarter at its end
     assert cp[1, 0] == q[49]  # min of the second quarter at its end
     assert np.isclose(cp[3, 0], -1.0, atol=1e-2)

@@ -11,10 +11,16 @@ import pytest
 
 import learners
 from gaitdata.errors import ConfigError
-from gaitdata.knee import IMPEDANCE_PARAMS, PHASES, SAFE_RANGE, STATE_NAMES, action_bounds
 from gaitdata.tuples import TupleSet
 from replay.report import write_report
 from replay.simulated import validate
+from replay.systems.knee_fsm.problem import (
+    IMPEDANCE_PARAMS,
+    PHASES,
+    SAFE_RANGE,
+    STATE_NAMES,
+    action_bounds,
+)
 from replay.systems.knee_fsm.record import record_sessions
 
 SAFE = {p: SAFE_RANGE[3 * i : 3 * i + 3] for i, p in enumerate(PHASES)}
@@ -38,10 +44,10 @@ class PushUp:
 
 def test_a_settings_aware_policy_is_fed_the_impedance_in_force() -> None:
     init = np.tile(SAFE_RANGE.mean(axis=1), (2, 1))
-    plain = validate(PushUp(False), initial=init, updates=3, hold_updates=3, seed=11)
+    plain = validate(PushUp(False), "knee-fsm", initial=init, updates=3, hold_updates=3, seed=11)
     assert not plain.gate("safe_range").passed
     aware = PushUp(True)
-    rep = validate(aware, initial=init, updates=3, hold_updates=3, seed=11)
+    rep = validate(aware, "knee-fsm", initial=init, updates=3, hold_updates=3, seed=11)
     assert rep.gate("safe_range").passed
     # the loop's own settings were handed to the policy, update by update
     t = rep.trajectories
@@ -71,13 +77,14 @@ def _tuples(seed: int = 0) -> TupleSet:
     return TupleSet(
         x=np.vstack(xs), u=np.vstack(us), x_next=np.vstack(xns),
         state_names=list(STATE_NAMES), action_names=list(IMPEDANCE_PARAMS), phase=np.asarray(ph),
+        provenance={"problem": "knee-fsm"},
     )
 
 
 def test_report_has_per_episode_passed_initial_error_and_the_projection(tmp_path: Path) -> None:
     pol = learners.PhasedPolicy(safe_range=SAFE).fit(_tuples())
     art = pol.save(tmp_path / "policy")
-    rep = validate(art, episodes=3, updates=2, hold_updates=1, seed=12, spread=1.0)
+    rep = validate(art, "knee-fsm", episodes=3, updates=2, hold_updates=1, seed=12, spread=1.0)
     assert rep.gate("safe_range").passed  # from the whole range, never past a limit
     files = write_report(rep, tmp_path / "report")
     d = json.loads(Path(files["json"]).read_text())

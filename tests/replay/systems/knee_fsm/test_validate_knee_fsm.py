@@ -18,11 +18,11 @@ import pytest
 from numpy.typing import NDArray
 
 import learners
-from gaitdata.knee import ACTION_NAMES, TABLE_I_BOUNDS
 from learners.base import Learner
 from replay.gates import gate_names
 from replay.simulated import artifact_sha256, validate
 from replay.simulators import make
+from replay.systems.knee_fsm.problem import ACTION_NAMES, TABLE_I_BOUNDS
 
 SWF_K = ACTION_NAMES.index("SWF.stiffness_nm_per_rad")
 

@@ -9,9 +9,9 @@ import pytest
 from gymnasium.spaces import Box
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import PHASES, action_bounds
 from replay.systems.knee_fsm.env import KneeFSM, cost_u
 from replay.systems.knee_fsm.physics import NOMINAL_IMPEDANCE, SAFE_RANGE, SimConfig
+from replay.systems.knee_fsm.problem import PHASES, action_bounds
 
 DEG = math.pi / 180.0
 

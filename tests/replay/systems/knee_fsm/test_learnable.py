@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 
-from gaitdata.knee import PHASES, action_bounds
 from learners import QuadraticPolicyIteration
 from replay.systems.knee_fsm.behaviour import collect_tuples
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch
+from replay.systems.knee_fsm.problem import PHASES, action_bounds
 
 DEG = math.pi / 180.0
 

@@ -15,10 +15,10 @@ import pytest
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import ACTION_NAMES
 from gaitdata.tuples import TupleSet
-from replay.logged import knee_cycle_arrays, open_loop
+from replay.logged import open_loop
 from replay.systems.knee_fsm.demo import DemoResult, recipe_path, run_demo
+from replay.systems.knee_fsm.problem import ACTION_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +107,7 @@ def test_recipe_is_found_and_packaged_copy_matches() -> None:
     from importlib import resources
 
     shipped = resources.files("gaitdata").joinpath("data/knee-fsm-sim.toml")
-    repo = Path(__file__).resolve().parents[2] / "datasets" / "knee-fsm-sim" / "mapping.toml"
+    repo = Path(__file__).resolve().parents[4] / "datasets" / "knee-fsm-sim" / "mapping.toml"
     assert shipped.read_text() == repo.read_text(), "refresh gaitdata/data/knee-fsm-sim.toml"
 
 
@@ -129,9 +129,9 @@ def test_open_loop_on_the_demo_dataset(demo: tuple[DemoResult, Path, list[str]])
     # replaying the logged action on the same windows gives exactly zero error
     from gaitdata.lerobot import Dataset
     from gaitdata.tuples import extract
-    from replay.logged import DEFAULT_KNEE_TUPLES
+    from replay.systems.knee_fsm.tuples import DEFAULT_KNEE_TUPLES, cycle_arrays
 
-    x8, u12, _ = knee_cycle_arrays(extract(Dataset.open(out / "dataset"), DEFAULT_KNEE_TUPLES))
+    x8, u12, _ = cycle_arrays(extract(Dataset.open(out / "dataset"), DEFAULT_KNEE_TUPLES))
     zero = open_loop(_LoggedReplay(x8, u12), out / "dataset")
     assert zero.n_samples == rep.n_samples == len(x8)
     assert all(m["max_abs_error"] == 0.0 for m in zero.metrics.values())

@@ -10,16 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gaitdata.errors import ConfigError
-from gaitdata.knee import (
-    ACTION_NAMES,
-    PHASE_STATE,
-    PHASES,
-    TABLE_I_BOUNDS,
-    control_points,
-    normative_knee_curve,
-    target_points,
-)
+from gaitdata.gait.targets import normative_knee_curve
 from replay.systems.knee_fsm.physics import NOMINAL_IMPEDANCE, SAFE_RANGE, KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASE_STATE, PHASES, TABLE_I_BOUNDS
+from replay.systems.knee_fsm.targets import control_points, target_points
 
 DEG = math.pi / 180.0
 QUIET = SimConfig(noise=0.0, subject_spread=0.0)  # the average subject, identical cycles
