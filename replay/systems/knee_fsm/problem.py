@@ -1,5 +1,14 @@
 """The knee-prosthesis tuning problem (papers/offline-policy-iteration-knee-prosthesis.txt) as data.
 
+The knee's constants, in SI units (once ``gaitdata.knee``): the four FSM phases :data:`PHASES`
+(Sec. II: stance flexion, stance extension, swing flexion, swing extension) and their logged codes
+:data:`PHASE_STATE`; per phase the impedance I = [K, B, θe] (eq. 1, :data:`IMPEDANCE_PARAMS`; K in
+N·m/rad, B in N·m·s/rad, θe in rad) with the torque law T = K(θ − θe) + Bω (eq. 2); per phase the
+state x = [ΔP, ΔD] (eq. 3, :data:`STATE_NAMES`: peak error in rad, duration error as a fraction of
+the gait cycle, the paper's ±2 % is 0.02); per phase the action u = ΔI (eq. 4), bounded per update
+by Table I (:data:`TABLE_I_BOUNDS`, converted from degrees); the simulated device's nominal
+impedance and safe range.
+
 Every knee number the gates, the validation and the report use comes from :data:`KNEE_FSM`:
 
 - state (8,): per phase [peak error (rad, shown in °), duration error (fraction of the cycle, shown

@@ -18,7 +18,9 @@ class Zero:
 def test_same_subject_with_the_same_start_walks_the_same_way() -> None:
     start = validate(Zero(), "knee-fsm", episodes=1, updates=1, seed=3).trajectories.settings[0, 0]
     init = np.tile(start, (2, 1))
-    same = validate(Zero(), "knee-fsm", episodes=2, updates=2, seed=3, initial=init, subjects=[4, 4])
+    same = validate(
+        Zero(), "knee-fsm", episodes=2, updates=2, seed=3, initial=init, subjects=[4, 4]
+    )
     other = validate(Zero(), "knee-fsm", episodes=2, updates=2, seed=3, initial=init)
     assert same.config["subjects"] == [4, 4] and other.config["subjects"] == [0, 1]
     e_same, e_other = same.trajectories.state, other.trajectories.state
