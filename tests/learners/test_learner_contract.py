@@ -19,9 +19,9 @@ from knee_tuples import knee_tuples
 import learners
 from gaitdata import registry
 from gaitdata.errors import ConfigError, GaitDataError, PolicyFormatError
-from gaitdata.knee import ACTION_NAMES, PHASES, action_bounds
 from learners.base import ExampleData, Learner, learner_classes, unregister
 from learners.check import learner_checks
+from replay.systems.knee_fsm.problem import ACTION_NAMES, PHASES, action_bounds
 
 CLASSES = learner_classes()
 NAMES = sorted(CLASSES)

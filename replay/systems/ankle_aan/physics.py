@@ -55,13 +55,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.gait import AdaptiveOscillatorBank, cycle_state, orthosis_target
+from gaitdata.gait import AdaptiveOscillatorBank, cycle_state
 from replay.systems.ankle_aan.problem import (
     ANKLE_RANGE_RAD,
     DEADBAND_RAD,
     TAU_MAX_NM,
     stride_cost,
 )
+from replay.systems.ankle_aan.targets import orthosis_target
 
 __all__ = [
     "GRID",
