@@ -33,13 +33,16 @@ from typing import Any
 from gaitdata.errors import ConfigError
 
 __all__ = [
+    "DEFAULT",
     "GROUP_PREFIX",
     "KINDS",
     "Entry",
+    "default_name",
     "entries",
     "get",
     "hook",
     "load",
+    "named",
     "names",
     "register",
     "unregister",
@@ -149,6 +152,25 @@ def entries(kind: str) -> dict[str, Entry]:
     out = dict(sorted(_discover(kind).items()))
     out.update(_runtime[kind])
     return out
+
+
+DEFAULT = "default"
+"""An entry of this name is an alias: it names (by the same target) the default of its kind."""
+
+
+def named(kind: str) -> dict[str, Entry]:
+    """:func:`entries` without the :data:`DEFAULT` alias."""
+    return {n: e for n, e in entries(kind).items() if n != DEFAULT}
+
+
+def default_name(kind: str) -> str | None:
+    """The entry the :data:`DEFAULT` alias of ``kind`` names (the first with its target); without
+    an alias, the only entry there is; ``None`` when neither decides."""
+    alias = entries(kind).get(DEFAULT)
+    others = named(kind)
+    if alias is not None:
+        return next((n for n, e in others.items() if e.target == alias.target), None)
+    return next(iter(others)) if len(others) == 1 else None
 
 
 def names(kind: str) -> list[str]:

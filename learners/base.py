@@ -41,6 +41,7 @@ from numpy.typing import NDArray
 from gaitdata import registry
 from gaitdata.errors import ConfigError, DatasetFormatError, NotFittedError, PolicyFormatError
 from gaitdata.frames import Frames
+from gaitdata.options import refuse, unknown_keys
 from gaitdata.trials import TrialSet
 from gaitdata.tuples import TupleSet
 from gaitdata.util import VERSION, to_jsonable
@@ -640,11 +641,5 @@ def _artifact_names() -> set[str]:
 
 def check_keys(who: str, given: Sequence[str], allowed: Sequence[str]) -> None:
     """:class:`ConfigError` listing every key of ``given`` not in ``allowed``."""
-    unknown = [k for k in given if k not in allowed]
-    if unknown:
-        raise ConfigError(
-            [
-                f"{who}: unknown config key {k!r}; expected one of {', '.join(allowed)}"
-                for k in unknown
-            ]
-        )
+    refuse(unknown_keys(who, given, allowed, noun="config key", expected="expected one of",
+                        order=False))

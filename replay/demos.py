@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 KIND = "demos"
-DEFAULT = "default"
+DEFAULT = registry.DEFAULT
 """The alias entry naming the default demo."""
 
 DemoRun = Callable[..., int]
@@ -118,7 +118,7 @@ def register_demo(
 
 
 def _entries() -> dict[str, registry.Entry]:
-    return {n: e for n, e in registry.entries(KIND).items() if n != DEFAULT}
+    return registry.named(KIND)
 
 
 def registered_demos() -> list[DemoInfo]:
@@ -129,18 +129,13 @@ def registered_demos() -> list[DemoInfo]:
 def default_name() -> str:
     """The demo the ``default`` entry names (the first with its target); without one, the only
     demo there is. ConfigError otherwise."""
-    alias = registry.entries(KIND).get(DEFAULT)
-    others = _entries()
-    if alias is not None:
-        same = [n for n, e in others.items() if e.target == alias.target]
-        if same:
-            return same[0]
-    elif len(others) == 1:
-        return next(iter(others))
-    raise ConfigError(
-        f"gait demo: no default demo is declared (an entry point `default` in group "
-        f"gaitdata.{KIND}); name one of {', '.join(others) or 'none'}"
-    )
+    name = registry.default_name(KIND)
+    if name is None:
+        raise ConfigError(
+            f"gait demo: no default demo is declared (an entry point `default` in group "
+            f"gaitdata.{KIND}); name one of {', '.join(_entries()) or 'none'}"
+        )
+    return name
 
 
 def get_demo(name: str | None) -> DemoInfo:

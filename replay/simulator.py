@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
+from gaitdata.options import options_from
 from gaitdata.problems import ProblemSpec
 from replay.gates import Gate, Trajectories
 
@@ -128,17 +129,9 @@ class Simulator(abc.ABC):
     """File stems of the generic plots (a system may keep its historical names)."""
 
     def __init__(self, config: Mapping[str, Any] | None = None) -> None:
-        given = dict(config or {})
-        unknown = sorted(set(given) - set(self.options))
-        if unknown:
-            allowed = ", ".join(sorted(self.options)) or "none"
-            raise ConfigError(
-                [
-                    f"simulator {self.spec.name}: unknown option {k!r}; options are {allowed}"
-                    for k in unknown
-                ]
-            )
-        self.config: dict[str, Any] = {**self.options, **given}
+        self.config: dict[str, Any] = options_from(
+            f"simulator {self.spec.name}", dict(config or {}), self.options
+        )
 
     @property
     def name(self) -> str:

@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 KIND = "simulators"
-DEFAULT = "default"
+DEFAULT = registry.DEFAULT
 """The alias entry naming the default simulator."""
 
 
@@ -119,7 +119,7 @@ def unregister(name: str) -> None:
 
 
 def _entries() -> dict[str, registry.Entry]:
-    return {n: e for n, e in registry.entries(KIND).items() if n != DEFAULT}
+    return registry.named(KIND)
 
 
 def names() -> list[str]:
@@ -135,19 +135,13 @@ def registered() -> list[SimulatorInfo]:
 def default_name() -> str:
     """The simulator the ``default`` entry names (the first simulator with its target); without
     one, the only simulator there is. ConfigError otherwise."""
-    found = registry.entries(KIND)
-    alias = found.get(DEFAULT)
-    others = _entries()
-    if alias is not None:
-        same = [n for n, e in others.items() if e.target == alias.target]
-        if same:
-            return same[0]
-    elif len(others) == 1:
-        return next(iter(others))
-    raise ConfigError(
-        "no default simulator is declared (an entry point `default` in group "
-        f"gaitdata.{KIND} naming one of {', '.join(others) or 'none'}); pass --sim NAME"
-    )
+    name = registry.default_name(KIND)
+    if name is None:
+        raise ConfigError(
+            "no default simulator is declared (an entry point `default` in group "
+            f"gaitdata.{KIND} naming one of {', '.join(_entries()) or 'none'}); pass --sim NAME"
+        )
+    return name
 
 
 def get(name: str) -> SimulatorInfo:

@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
 from gaitdata.gait import AdaptiveOscillatorBank, cycle_state
+from gaitdata.options import refuse, unknown_keys
 from replay.systems.ankle_aan.problem import (
     ANKLE_RANGE_RAD,
     DEADBAND_RAD,
@@ -220,12 +221,8 @@ class AnkleSimConfig:
     def from_mapping(cls, values: Mapping[str, Any]) -> AnkleSimConfig:
         """A config from ``{name: value}`` (TOML / ``--set``); unknown keys are errors."""
         known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise ConfigError(
-                [f"ankle-aan: unknown option {k!r}; expected one of {', '.join(known)}"
-                 for k in unknown]
-            )
+        refuse(unknown_keys("ankle-aan", sorted(values), known, expected="expected one of",
+                            order=False))
         clean: dict[str, Any] = {}
         for k, v in values.items():
             default = getattr(cls, k)

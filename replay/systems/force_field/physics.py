@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
+from gaitdata.options import refuse, unknown_keys
 from replay.systems.force_field.problem import GUIDE_POINTS_M, LAMBDA_RANGE, RADIUS_M
 
 __all__ = [
@@ -129,10 +130,8 @@ class ForceFieldConfig:
     def from_mapping(cls, values: dict[str, Any]) -> ForceFieldConfig:
         """A config from a mapping (``--sim-config`` / ``--set``); unknown keys are an error."""
         known = {f.name: f for f in fields(cls)}
-        unknown = sorted(set(values) - set(known))
-        if unknown:
-            raise ConfigError([f"force-field: unknown setting {k!r}; expected one of "
-                               f"{', '.join(known)}" for k in unknown])
+        refuse(unknown_keys("force-field", sorted(values), known, noun="setting",
+                            expected="expected one of", order=False))
         clean: dict[str, Any] = {}
         for k, v in values.items():
             clean[k] = tuple(float(x) for x in v) if isinstance(v, list | tuple) else float(v)

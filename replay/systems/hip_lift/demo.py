@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitdata.errors import ConfigError
+from gaitdata.options import int_problems, refuse, unknown_keys
 from replay.demo_folder import prepare_demo_folder
 
 __all__ = ["HipLiftDemoResult", "hip_lift_demo", "recipe_path", "run_hip_lift_demo"]
@@ -182,16 +183,10 @@ def hip_lift_demo(
 
     own = {k: v for k, v in options.items() if k in _DEMO_OPTIONS}
     rest = {k: v for k, v in options.items() if k not in _DEMO_OPTIONS}
-    unknown = sorted(set(rest) - set(HipLiftSimulator.options))
-    problems = [f"gait demo hip-lift: unknown option {k!r}; options are "
-                f"{', '.join(sorted(_DEMO_OPTIONS))} and the hip-lift simulator's "
-                "(`gait replay --list-sims --json`)" for k in unknown]
-    for k, lo in _DEMO_OPTIONS.items():
-        v = own.get(k)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
-            problems.append(f"gait demo hip-lift: {k} must be an integer >= {lo}, got {v!r}")
-    if problems:
-        raise ConfigError(problems)
+    who = "gait demo hip-lift"
+    refuse(unknown_keys(who, rest, HipLiftSimulator.options,
+                        hint=f" (and the demo's own: {', '.join(sorted(_DEMO_OPTIONS))})")
+           + int_problems(who, own, _DEMO_OPTIONS))
     kw: dict[str, Any] = {k: int(v) for k, v in own.items()}
     if quick:
         kw.setdefault("sessions", 3)

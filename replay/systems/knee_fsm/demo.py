@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from gaitdata.errors import ConfigError
+from gaitdata.options import int_problems, refuse, unknown_keys
 from replay.demo_folder import prepare_demo_folder
 from replay.systems.knee_fsm.problem import RECIPE_TUPLES
 
@@ -466,34 +467,15 @@ def knee_demo(
     ``quick`` records
     shorter sessions."""
     allowed = {"episodes", "sessions", "session_updates", "updates", "hold_updates", "policy"}
-    unknown = sorted(set(options) - allowed)
-    if unknown:
-        raise ConfigError(
-            [
-                f"gait demo knee-fsm: unknown option {k!r}; options are "
-                f"{', '.join(sorted(allowed))}"
-                for k in unknown
-            ]
-        )
+    refuse(unknown_keys("gait demo knee-fsm", options, allowed))
     problems = []
     pol = options.get("policy", "model")
     if pol not in POLICIES:
         problems.append(
             f"gait demo knee-fsm: policy must be one of {', '.join(sorted(POLICIES))}, got {pol!r}"
         )
-    ints = (
-        ("episodes", 1),
-        ("sessions", 1),
-        ("session_updates", 2),
-        ("updates", 1),
-        ("hold_updates", 0),
-    )
-    for k, lo in ints:
-        v = options.get(k)
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < lo):
-            problems.append(f"gait demo knee-fsm: {k} must be an integer >= {lo}, got {v!r}")
-    if problems:
-        raise ConfigError(problems)
+    ints = {"episodes": 1, "sessions": 1, "session_updates": 2, "updates": 1, "hold_updates": 0}
+    refuse(problems + int_problems("gait demo knee-fsm", options, ints))
     kw = {k: int(v) for k, v in options.items() if k != "policy"}
     if quick:
         kw.setdefault("session_updates", 12)

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from gaitdata.options import int_problems, refuse, unknown_keys
 from gaitdata.util import atomic_write
 from replay.systems.transtibial.model import OBSERVATION_SETS, observation_indices
 from replay.systems.transtibial.ppo import PPOConfig
@@ -228,17 +229,10 @@ def il_vs_rl_demo(out: Path, *, seed: int, quick: bool, options: dict[str, Any],
     ``ppo_timesteps`` override the full (or ``--quick``) sizes. Exit status 0."""
     from dataclasses import replace
 
-    from gaitdata.errors import ConfigError
 
-    unknown = sorted(set(options) - set(_OPTIONS))
-    bad = [k for k in set(options) & set(_OPTIONS)
-           if isinstance(options[k], bool) or not isinstance(options[k], int) or options[k] < 1]
-    if unknown or bad:
-        raise ConfigError(
-            [f"gait demo il-vs-rl: unknown option {k!r}; options are {', '.join(_OPTIONS)}"
-             for k in unknown]
-            + [f"gait demo il-vs-rl: {k} must be an integer >= 1, got {options[k]!r}"
-               for k in sorted(bad)])
+    who = "gait demo il-vs-rl"
+    refuse(unknown_keys(who, options, _OPTIONS)
+           + int_problems(who, options, dict.fromkeys(sorted(_OPTIONS), 1)))
     cfg = ComparisonConfig.quick_config(seed) if quick else ComparisonConfig(seed=seed)
     sizes: dict[str, Any] = {_OPTIONS[k]: int(v) for k, v in options.items()
                              if k != "ppo_timesteps"}
