@@ -9,13 +9,10 @@ from typing import Any
 HELP = "simulate data-collection sessions of a registered simulator and write them as a ROS bag"
 DESCRIPTION = """\
 Walk a simulated subject through N data-collection sessions and write ONE recording. Simulators
-that record are marked in `gait replay --list-sims`. knee-fsm
-(replay.systems.knee_fsm.physics.KneeFSMBatch: 1-DOF
-knee, 4-phase FSM impedance control) runs an exploratory behaviour policy (impedance updates within
-the Table I step bounds, each held for C cycles and applied at a heel strike) and writes
-/knee/joint_states (JointState, >= 500 Hz), /load_cell (WrenchStamped, 1 kHz), /impedance
-(Float64MultiArray, the 12 parameters), /fsm/state (Int32). Sessions follow each other with a 5 s
-silence; datasets/knee-fsm-sim/mapping.toml ingests them as one episode each.
+that record are marked in `gait replay --list-sims`; each system's recorder
+(replay/systems/<name>/record.py) runs its own data-collection protocol and documents the topics
+it writes, and the system's recipe in datasets/ ingests them (sessions follow each other with a
+silence, so each becomes one episode). For example, with the knee prosthesis:
 
   gait simulate knee-fsm --sessions 2 --out sessions.mcap --format mcap
   gait simulate knee-fsm --sessions 1 --out session.bag --format bag --seed 3 --updates 10
@@ -41,13 +38,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the sessions (default 0)")
     p.add_argument(
-        "--updates", type=int, default=None, help="updates per session (knee-fsm default 35)"
+        "--updates", type=int, default=None,
+        help="updates per session (default: the simulator's own)",
     )
     p.add_argument(
         "--cycles-per-update",
         type=int,
         default=None,
-        help="gait cycles each update is held for (knee-fsm default 7, the paper's averaging)",
+        help="gait cycles each update is held for (default: the simulator's own)",
     )
     p.add_argument("--subject", type=int, default=0, help="simulated subject id (default 0)")
     p.add_argument(

@@ -12,30 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from numpy.typing import NDArray
+from replay_policies import Lookup, Offset
 
 from gaitdata.errors import ConfigError
 from gaitdata.lerobot import DatasetWriter, Feature
 from replay.logged import action_metrics, open_loop, open_loop_arrays
 from replay.report import write_report
-
-
-class Lookup:
-    """A policy that returns the logged action of a logged state (exact replay)."""
-
-    def __init__(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> None:
-        self.table = {row.tobytes(): a for row, a in zip(np.ascontiguousarray(x), u, strict=True)}
-
-    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.stack([self.table[r.tobytes()] for r in np.ascontiguousarray(x)])
-
-
-class Offset:
-    def __init__(self, base: Any, delta: NDArray[np.float64]) -> None:
-        self.base, self.delta = base, delta
-
-    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        out: NDArray[np.float64] = self.base.predict(x) + self.delta
-        return out
 
 
 @settings(max_examples=40, deadline=None)

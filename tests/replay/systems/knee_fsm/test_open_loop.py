@@ -3,34 +3,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-from numpy.typing import NDArray
+from replay_policies import Lookup, Offset
 
 from gaitdata.tuples import TupleSet
 from replay.logged import open_loop_arrays
 from replay.systems.knee_fsm.problem import ACTION_NAMES, IMPEDANCE_PARAMS, PHASES, STATE_NAMES
 from replay.systems.knee_fsm.tuples import cycle_arrays
-
-
-class Lookup:
-    """A policy that returns the logged action of a logged state (exact replay)."""
-
-    def __init__(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> None:
-        self.table = {row.tobytes(): a for row, a in zip(np.ascontiguousarray(x), u, strict=True)}
-
-    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        return np.stack([self.table[r.tobytes()] for r in np.ascontiguousarray(x)])
-
-
-class Offset:
-    def __init__(self, base: Any, delta: NDArray[np.float64]) -> None:
-        self.base, self.delta = base, delta
-
-    def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        out: NDArray[np.float64] = self.base.predict(x) + self.delta
-        return out
 
 
 def _knee_tuples(n_windows: int, seed: int = 0, missing: bool = False) -> TupleSet:
