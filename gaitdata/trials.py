@@ -72,7 +72,16 @@ class TrialSet:
         self.param_units = list(self.param_units) or [None] * len(self.param_names)
         self.outcome_units = list(self.outcome_units) or [None] * len(self.outcome_names)
         for name in ("subject", "trial"):
-            arr = np.asarray(getattr(self, name), dtype=np.int64).reshape(-1)
+            try:
+                arr = np.asarray(getattr(self, name), dtype=np.int64).reshape(-1)
+            except (TypeError, ValueError):
+                given = np.asarray(getattr(self, name), dtype=object).reshape(-1)
+                problems.append(
+                    f"trials: {name} must be whole numbers (one id per row), got "
+                    f"{', '.join(repr(v) for v in given[:3])}{', …' if given.size > 3 else ''}; "
+                    f"number the {name}s 0, 1, 2, …"
+                )
+                arr = np.zeros(n, dtype=np.int64)
             if arr.size == 0:
                 arr = np.zeros(n, dtype=np.int64) if name == "subject" else np.arange(n)
             if arr.shape != (n,):

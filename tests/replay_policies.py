@@ -1,4 +1,4 @@
-"""Policies for replay tests: the logged action itself (exact replay) and a constant offset of it."""
+"""Policies for replay tests: the logged action itself (exact replay), and a constant offset."""
 
 from __future__ import annotations
 

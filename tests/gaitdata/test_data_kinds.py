@@ -102,6 +102,19 @@ def test_trial_file_without_param_columns_is_refused(tmp_path: Path) -> None:
         TrialSet.load(p)
 
 
+def test_trial_file_with_text_subject_ids_is_one_line_not_a_traceback(
+    run_gait, tmp_path: Path  # type: ignore[no-untyped-def]
+) -> None:
+    p = tmp_path / "trials.csv"
+    p.write_text("subject,trial,param.lambda,outcome.J\np07,0,0.1,1.0\np07,1,0.5,2.0\n")
+    with pytest.raises(DatasetFormatError, match=r"subject must be whole numbers.*'p07'"):
+        TrialSet.load(p)
+    status, _, err = run_gait("fit", "gp", p, "--out", tmp_path / "gp")
+    assert status == 2 and "Traceback" not in err
+    assert err.count("\n") == 1 and "subject must be whole numbers" in err
+    assert not (tmp_path / "gp").exists()
+
+
 def test_gait_fit_refuses_data_of_the_wrong_kind(example, run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     status, _, err = run_gait("fit", "pi", example.root, "--out", tmp_path / "p")
     assert status == 2 and "dataset directory" in err and "gait tuples" in err
