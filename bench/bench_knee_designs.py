@@ -1,7 +1,7 @@
 """Policy designs for the knee, one change at a time, each through the 30 + 30-episode sweep.
 
 Tuples straight from the simulator (no bag:
-:class:`replay.systems.knee_fsm.behaviour.BehaviourPolicy` sessions as the
+:class:`replay.systems.knee_fsm.protocol.BehaviourPolicy` sessions as the
 demo records them, ``--per-subject`` sessions of ``--updates`` updates × 7 cycles per person of
 ``--subjects``), one fit per design, then ``bench_knee_sweep.sweep`` (the training subject 0 and
 unseen ids 100…129, ``--spread 1.0``, 10 + 30 updates) at each seed. Every design keeps the
@@ -53,7 +53,6 @@ from bench_knee_sweep import sweep
 
 from gaitdata.tuples import TupleSet
 from learners import PhasedPolicy, QuadraticPolicyIteration
-from replay.systems.knee_fsm.behaviour import BehaviourPolicy, explore_sessions
 from replay.systems.knee_fsm.demo import DURATION_POLICY, MODEL_POLICY
 from replay.systems.knee_fsm.physics import KneeFSMBatch
 from replay.systems.knee_fsm.problem import (
@@ -64,6 +63,7 @@ from replay.systems.knee_fsm.problem import (
     STATE_NAMES,
     action_bounds,
 )
+from replay.systems.knee_fsm.protocol import BehaviourPolicy, explore_sessions
 
 Array = NDArray[np.float64]
 SPAN = SAFE_RANGE[:, 1] - SAFE_RANGE[:, 0]

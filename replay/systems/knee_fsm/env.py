@@ -31,9 +31,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from replay.systems.knee_fsm.behaviour import step_bounds
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig, SimResult
 from replay.systems.knee_fsm.problem import PHASES
+from replay.systems.knee_fsm.protocol import step_bounds
 
 __all__ = ["RU", "RX", "STATE_SCALE", "KneeFSM", "cost_u"]
 

@@ -56,8 +56,8 @@ from replay.bags import (
     verify_first,
     write_payload,
 )
-from replay.systems.knee_fsm.behaviour import BehaviourPolicy
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch, SimConfig
+from replay.systems.knee_fsm.protocol import BehaviourPolicy
 
 __all__ = ["FORMATS", "RecordSummary", "record_sessions"]
 

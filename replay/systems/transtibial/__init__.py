@@ -7,9 +7,11 @@ papers/il-vs-rl-transtibial-prosthesis-mujoco.txt. Pieces:
   (:data:`CONDITIONS`), the observation sets ``full`` / ``reduced`` / ``minimal``
   (:data:`OBSERVATION_SETS`, our 17 / 11 / 10 for the paper's 36 / 22 / 16);
 - :mod:`.expert` — the SIMBICON-style expert controller built here;
-- :class:`Walker` — physics + expert body + the externally driven right ankle, fall predicate;
+- :class:`Walker` (:mod:`.physics`) — MuJoCo physics + expert body + the externally driven right
+  ankle, fall predicate;
 - :class:`TranstibialEnv` — the gymnasium Env (reward eq. 1) for PPO and ``check_env``;
-- :func:`rollout` — batched closed-loop roll-outs; :func:`compare` — the paper's MAE metrics;
+- :func:`rollout` (:mod:`.protocol`) — batched closed-loop roll-outs; :func:`compare` — the
+  paper's MAE metrics;
 - :func:`record_demonstrations` — expert roll-outs as a LeRobot dataset;
 - :func:`train_ppo` — the stable-baselines3 PPO comparator;
 - :func:`run_il_vs_rl` — ``gait demo il-vs-rl``.
@@ -34,10 +36,10 @@ from replay.systems.transtibial.model import (
 if TYPE_CHECKING:
     from replay.systems.transtibial.demo import ComparisonConfig, run_il_vs_rl
     from replay.systems.transtibial.env import TranstibialEnv
+    from replay.systems.transtibial.physics import Walker, WalkerConfig
     from replay.systems.transtibial.ppo import PPOConfig, train_ppo
+    from replay.systems.transtibial.protocol import Episode, compare, cycle_profiles, rollout
     from replay.systems.transtibial.record import record_demonstrations
-    from replay.systems.transtibial.runner import Episode, compare, cycle_profiles, rollout
-    from replay.systems.transtibial.walker import Walker, WalkerConfig
 
 __all__ = [
     "CONDITIONS",
@@ -62,8 +64,8 @@ __all__ = [
 _LAZY = {
     "ComparisonConfig": "demo", "run_il_vs_rl": "demo",
     "record_demonstrations": "record", "TranstibialEnv": "env", "PPOConfig": "ppo",
-    "train_ppo": "ppo", "Episode": "runner", "compare": "runner", "cycle_profiles": "runner",
-    "rollout": "runner", "Walker": "walker", "WalkerConfig": "walker",
+    "train_ppo": "ppo", "Episode": "protocol", "compare": "protocol", "cycle_profiles": "protocol",
+    "rollout": "protocol", "Walker": "physics", "WalkerConfig": "physics",
 }
 
 

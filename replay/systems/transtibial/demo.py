@@ -15,7 +15,7 @@ For each limb condition ("original", "prosthesis"):
    the Env for ``ppo.timesteps`` steps; both then drive the right ankle on the evaluation seeds
    from the same initial states as the expert.
 
-Metrics (:func:`.runner.compare`): ankle-angle and ankle-torque MAE of the
+Metrics (:func:`.protocol.compare`): ankle-angle and ankle-torque MAE of the
 mean time-normalised cycle against the expert's, and the mean number of steps before a fall (at
 most ``max_steps``). Writes ``comparison.json`` (the issue's fixed shape), ``run.json`` (the
 protocol, budgets, per-episode steps, wall time) and the plots of Figs. 6–8.
@@ -36,7 +36,7 @@ from gaitdata.options import int_problems, refuse, unknown_keys
 from gaitdata.util import atomic_write
 from replay.systems.transtibial.model import OBSERVATION_SETS, observation_indices
 from replay.systems.transtibial.ppo import PPOConfig
-from replay.systems.transtibial.runner import Episode, compare, cycle_profiles
+from replay.systems.transtibial.protocol import Episode, compare, cycle_profiles
 
 __all__ = ["ComparisonConfig", "il_vs_rl_demo", "run_il_vs_rl"]
 
@@ -102,13 +102,13 @@ def run_il_vs_rl(out: str | Path, config: ComparisonConfig,
     from gaitdata.frames import Frames
     from gaitdata.lerobot import Dataset
     from replay.systems.transtibial.ppo import train_ppo
+    from replay.systems.transtibial.protocol import rollout
     from replay.systems.transtibial.record import (
         ACTION_FEATURE,
         STATE_FEATURE,
         record_demonstrations,
         write_episodes,
     )
-    from replay.systems.transtibial.runner import rollout
 
     t_start = time.perf_counter()
     torch.set_num_threads(1)

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
 from replay.systems.transtibial.model import ANKLE_GEAR_NM, OBSERVATION_LIMITS, observation_indices
-from replay.systems.transtibial.walker import Walker, WalkerConfig
+from replay.systems.transtibial.physics import Walker, WalkerConfig
 
 __all__ = ["FALL_REWARD", "STEP_REWARD", "TranstibialEnv"]
 

@@ -30,8 +30,8 @@ import numpy as np
 from gaitdata.lerobot import DatasetWriter, Feature
 from replay.systems.transtibial.expert import FSM_STATES
 from replay.systems.transtibial.model import OBSERVATION_NAMES, OBSERVATION_UNITS
-from replay.systems.transtibial.runner import Episode
-from replay.systems.transtibial.walker import Walker, WalkerConfig
+from replay.systems.transtibial.physics import Walker, WalkerConfig
+from replay.systems.transtibial.protocol import Episode
 
 __all__ = [
     "ACTION_FEATURE",
@@ -90,7 +90,7 @@ def record_demonstrations(
 
 def write_episodes(out: str | Path, episodes: Sequence[Episode], *, condition: str, task: str,
                    meta: dict[str, Any]) -> Path:
-    """Write roll-outs (:class:`.runner.Episode`) as a LeRobot dataset
+    """Write roll-outs (:class:`.protocol.Episode`) as a LeRobot dataset
     with the features of the module docstring: ``action`` is each state's expert label,
     ``observation.applied_torque`` what was applied (the expert's, a noisy one, or a learned
     policy's when the expert relabels a clone's roll-outs, DAgger). ``meta`` goes into the

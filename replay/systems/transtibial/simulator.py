@@ -36,7 +36,7 @@ class TranstibialBatch:
     """E walkers stepping together; ``run(torque (E, 1))`` is one control step."""
 
     def __init__(self, n_episodes: int, seed: int, condition: str) -> None:
-        from replay.systems.transtibial.walker import Walker, WalkerConfig
+        from replay.systems.transtibial.physics import Walker, WalkerConfig
 
         self.walkers = [Walker(WalkerConfig(condition=condition)) for _ in range(n_episodes)]
         self.obs = np.stack([w.reset(np.random.default_rng([seed, e]))

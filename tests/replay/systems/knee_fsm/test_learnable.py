@@ -14,9 +14,9 @@ import math
 import numpy as np
 
 from learners import QuadraticPolicyIteration
-from replay.systems.knee_fsm.behaviour import collect_tuples
 from replay.systems.knee_fsm.physics import SAFE_RANGE, KneeFSMBatch
 from replay.systems.knee_fsm.problem import PHASES, action_bounds
+from replay.systems.knee_fsm.protocol import collect_tuples
 
 DEG = math.pi / 180.0
 

@@ -19,14 +19,14 @@ from replay.systems.transtibial.model import (
     load_model,
     observation_indices,
 )
-from replay.systems.transtibial.runner import (
+from replay.systems.transtibial.physics import Walker, WalkerConfig
+from replay.systems.transtibial.protocol import (
     Episode,
     compare,
     cycle_profiles,
     heel_strikes,
     rollout,
 )
-from replay.systems.transtibial.walker import Walker, WalkerConfig
 
 
 @pytest.mark.parametrize("obs_set", sorted(OBSERVATION_SETS))

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from replay.systems.transtibial.model import observation_indices
-from replay.systems.transtibial.walker import Walker, WalkerConfig
+from replay.systems.transtibial.physics import Walker, WalkerConfig
 
 __all__ = [
     "AnklePolicy",
