@@ -1,9 +1,11 @@
 """replay: validate a learned policy before it goes onto a device.
 
+- :class:`Simulator` (:mod:`replay.simulator`) — the contract every simulator implements;
+  :func:`check_simulator` checks one (:mod:`replay.check`);
 - :func:`validate` — closed loop in a registered simulator (:mod:`replay.simulators`: ``register``,
   ``registered``; the built-ins live in :mod:`replay.systems`), with the safety gates of
-  :mod:`replay.gates` drawn from
-  the simulator's problem spec plus its own, returning a :class:`ValidationReport`;
+  :mod:`replay.gates` drawn from the simulator's problem spec plus its own, returning a
+  :class:`ValidationReport`;
 - :func:`open_loop` — the policy's action on every logged state of a dataset against the logged
   action, returning an :class:`OpenLoopReport`;
 - :func:`write_report` — report.json + report.md + PNG plots for either report;
@@ -33,12 +35,16 @@ if TYPE_CHECKING:
     from replay.logged import OpenLoopReport, open_loop, open_loop_arrays
     from replay.report import write_report
     from replay.simulated import ValidationReport, artifact_sha256, validate
+    from replay.simulator import BatchRunner, Simulator, UpdateResult
 
 __all__ = [
+    "BatchRunner",
     "GateConfig",
     "GateResult",
     "OpenLoopReport",
+    "Simulator",
     "Trajectories",
+    "UpdateResult",
     "ValidationReport",
     "Violation",
     "artifact_sha256",
@@ -59,6 +65,9 @@ _LAZY: dict[str, str] = {
     "artifact_sha256": "replay.simulated",
     "validate": "replay.simulated",
     "check_simulator": "replay.check",
+    "BatchRunner": "replay.simulator",
+    "Simulator": "replay.simulator",
+    "UpdateResult": "replay.simulator",
     "GateConfig": "replay.gates",
     "GateResult": "replay.gates",
     "Trajectories": "replay.gates",
