@@ -132,17 +132,21 @@ def _check_kind(kind: str) -> None:
 
 
 def _discover(kind: str) -> dict[str, Entry]:
-    """The entry points of group ``gaitdata.<kind>`` of every installed distribution (cached)."""
+    """The entry points of group ``gaitdata.<kind>`` of every installed distribution: every kind is
+    read in the one scan of the installed metadata that the first call makes (then cached)."""
     with _lock:
-        if kind not in _declared:
-            found: dict[str, Entry] = {}
-            for ep in importlib.metadata.entry_points(group=GROUP_PREFIX + kind):
-                dist = getattr(ep, "dist", None)
-                dist_name = dist.metadata["Name"] if dist is not None else None
-                if ep.name in found:  # the same name declared twice: the first found wins
-                    continue
-                found[ep.name] = Entry(kind, ep.name, ep.value.split("[", 1)[0].strip(), dist_name)
-            _declared[kind] = found
+        if not _declared:
+            _declared.update({k: {} for k in KINDS})
+            installed = importlib.metadata.entry_points()
+            for group in KINDS:
+                found = _declared[group]
+                for ep in installed.select(group=GROUP_PREFIX + group):
+                    if ep.name in found:  # the same name declared twice: the first found wins
+                        continue
+                    dist = getattr(ep, "dist", None)
+                    dist_name = dist.metadata["Name"] if dist is not None else None
+                    target = ep.value.split("[", 1)[0].strip()
+                    found[ep.name] = Entry(group, ep.name, target, dist_name)
         return _declared[kind]
 
 

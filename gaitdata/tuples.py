@@ -499,18 +499,11 @@ def tuple_problems() -> list[str]:
 def infer_problem(ds: Any, action: str) -> str | None:
     """The one tuple-building problem whose setting (or action) names are the dimension names of
     ``ds``'s feature ``action``, or ``None``."""
-    from gaitdata.problems import get_problem
+    from gaitdata.problems import problem_by_names
 
     names = ds.dim_names(action) if action in ds.features else None
-    if not names:
-        return None
-    found = []
-    for name in tuple_problems():
-        spec = get_problem(name)
-        own = spec.setting_names if spec.action_mode == "increment" else spec.action_names
-        if list(own) == list(names):
-            found.append(name)
-    return found[0] if len(found) == 1 else None
+    spec = problem_by_names(list(names), hook="tuples") if names else None
+    return None if spec is None else spec.name
 
 
 def extract(

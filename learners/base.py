@@ -218,7 +218,6 @@ KIND = "learners"
 """The registry kind (:mod:`gaitdata.registry`) of learners: entry name = the ``gait fit`` name."""
 
 
-
 class _ByArtifactName(dict[str, "type[Learner]"]):
     """Run-time registrations by class name; a missing name is looked up in the registry's
     ``learners`` entries (so ``REGISTRY[name]`` finds every learner an artifact can name)."""

@@ -57,22 +57,9 @@ __all__ = [
 def problem_for_actions(names: Sequence[str], hook: str | None = None) -> ProblemSpec | None:
     """The one registered problem whose action names are ``names`` (with ``hook``: whose setting
     names are, among the problems registering ``<problem>.<hook>``), or ``None``."""
-    from gaitdata import registry
-    from gaitdata.problems import get_problem, problem_names
+    from gaitdata.problems import problem_by_names
 
-    found = []
-    hooks = registry.names("hooks") if hook is not None else []
-    for name in problem_names():
-        if hook is not None and f"{name}.{hook}" not in hooks:
-            continue
-        try:
-            spec = get_problem(name)
-        except ConfigError:
-            continue
-        own = spec.action_names if hook is None else spec.setting_names
-        if list(own) == list(names):
-            found.append(spec)
-    return found[0] if len(found) == 1 else None
+    return problem_by_names(list(names), hook=hook, settings=hook is not None)
 
 
 @dataclass

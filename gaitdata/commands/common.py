@@ -8,7 +8,15 @@ from typing import Any
 
 from gaitdata.util import to_jsonable
 
-__all__ = ["merge", "parse_sets", "print_json", "read_toml", "to_jsonable", "warn"]
+__all__ = [
+    "merge",
+    "parse_sets",
+    "print_entries",
+    "print_json",
+    "read_toml",
+    "to_jsonable",
+    "warn",
+]
 
 
 def print_json(obj: Any) -> None:
@@ -85,3 +93,15 @@ def merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
         else:
             out[k] = v
     return out
+
+
+def print_entries(rows: list[dict[str, Any]], more: Any = None) -> None:
+    """One line per registry entry: ``name  description  (papers/…)  [default]``; ``more(row,
+    width)``: the extra lines under it."""
+    width = max((len(r["name"]) for r in rows), default=4)
+    for r in rows:
+        paper = f"  (papers/{r['paper']})" if r.get("paper") else ""
+        mark = "  [default]" if r.get("default") else ""
+        print(f"{r['name']:<{width}}  {r['description']}{paper}{mark}")
+        if more is not None:
+            print(more(r, width))

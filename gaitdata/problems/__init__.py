@@ -12,7 +12,15 @@ from __future__ import annotations
 from gaitdata.errors import ConfigError
 from gaitdata.problems.spec import Dim, ProblemSpec, SignalRange, dims
 
-__all__ = ["Dim", "ProblemSpec", "SignalRange", "dims", "get_problem", "problem_names"]
+__all__ = [
+    "Dim",
+    "ProblemSpec",
+    "SignalRange",
+    "dims",
+    "get_problem",
+    "problem_by_names",
+    "problem_names",
+]
 
 
 def problem_names() -> list[str]:
@@ -32,3 +40,29 @@ def get_problem(name: str) -> ProblemSpec:
             f"problem {name!r}: the entry point names a {type(spec).__name__}, not a ProblemSpec"
         )
     return spec
+
+
+def problem_by_names(
+    names: list[str], *, hook: str | None = None, settings: bool | None = None
+) -> ProblemSpec | None:
+    """The one registered problem whose names are ``names``, or ``None`` (none, or several).
+
+    ``hook``: only problems that register ``<problem>.<hook>``. ``settings``: compare the setting
+    names (True), the action names (False), or — ``None`` — the setting names of an increment
+    problem and the action names of an absolute one. A problem whose entry cannot be loaded is
+    passed over."""
+    from gaitdata import registry
+
+    hooks = registry.names("hooks") if hook is not None else []
+    found = []
+    for name in problem_names():
+        if hook is not None and f"{name}.{hook}" not in hooks:
+            continue
+        try:
+            spec = get_problem(name)
+        except ConfigError:
+            continue
+        use = spec.action_mode == "increment" if settings is None else settings
+        if list(spec.setting_names if use else spec.action_names) == list(names):
+            found.append(spec)
+    return found[0] if len(found) == 1 else None

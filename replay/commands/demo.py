@@ -100,9 +100,7 @@ def _list(demos: list[Any], default_name: Any, as_json: bool, print_json: Any) -
     if as_json:
         print_json({"demos": rows})
         return 0
-    width = max((len(r["name"]) for r in rows), default=4)
-    for r in rows:
-        paper = f"  (papers/{r['paper']})" if r["paper"] else ""
-        mark = "  [default]" if r["default"] else ""
-        print(f"{r['name']:<{width}}  {r['description']}{paper}{mark}")
+    from gaitdata.commands.common import print_entries
+
+    print_entries(rows)
     return 0

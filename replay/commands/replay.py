@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gaitdata.commands.common import merge, parse_sets, print_json, read_toml
+from gaitdata.commands.common import merge, parse_sets, print_entries, print_json, read_toml
 
 HELP = "validate a policy: closed loop in a simulator with safety gates, or open loop on a dataset"
 DESCRIPTION = """\
@@ -198,15 +198,10 @@ def _list_sims(as_json: bool) -> int:
     if as_json:
         print_json({"simulators": rows})
         return 0
-    width = max((len(r["name"]) for r in rows), default=4)
-    for r in rows:
-        paper = f"  (papers/{r['paper']})" if r["paper"] else ""
-        mark = "  [default]" if r["default"] else ""
-        print(f"{r['name']:<{width}}  {r['description']}{paper}{mark}")
-        print(
-            f"{'':<{width}}  state {len(r['state'])}, action {len(r['action'])}; gates: "
-            f"{', '.join(r['gates'])}"
-        )
+    print_entries(rows, lambda r, width: (
+        f"{'':<{width}}  state {len(r['state'])}, action {len(r['action'])}; gates: "
+        f"{', '.join(r['gates'])}"
+    ))
     return 0
 
 
