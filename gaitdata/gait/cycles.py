@@ -2,7 +2,8 @@
 
 Columns (times in s from the episode's first frame, frames are episode-local indices):
 
-    episode, cycle, start_frame, end_frame (exclusive), start_s, end_s, heel_strike_s, toe_off_s,
+    episode, side (of the events: left / right / None), cycle, start_frame, end_frame
+    (exclusive), start_s, end_s, heel_strike_s, toe_off_s,
     duration_s, stance_fraction,
     per FSM phase P (any names, in the controller's order): P.start_s (the first frame in P, NaN
     when the cycle has none), P.fraction (the fraction of the cycle's frames in P),
@@ -74,13 +75,15 @@ def cycle_table(
     target: Any = None,
     metrics: CycleMetrics | None = None,
     episode: int = 0,
+    side: str | None = None,
 ) -> pd.DataFrame:
     """Cycle table of one episode from arrays (see the module docstring for the columns).
 
     ``heel_strike_s`` / ``toe_off_s`` event times in s; ``knee_rad`` (n_frames,) knee flexion, rad;
     ``fsm`` (n_frames,) phase indices into ``phases`` (-1 none) or ``None``; ``action``
     (n_frames, k) with ``action_names`` (k,); ``metrics``: a system's per-cycle columns, called
-    with each cycle's :class:`CycleWindow` (``target`` is passed on to it).
+    with each cycle's :class:`CycleWindow` (``target`` is passed on to it); ``side`` the side of
+    the events (``"left"`` / ``"right"`` / ``None``), the ``side`` column.
     """
     hs = np.sort(np.asarray(heel_strike_s, dtype=np.float64).ravel())
     to = np.sort(np.asarray(toe_off_s if toe_off_s is not None else [], dtype=np.float64).ravel())
@@ -99,6 +102,7 @@ def cycle_table(
         to_s = float(inside[0]) if inside.size else float("nan")
         row: dict[str, Any] = {
             "episode": int(episode),
+            "side": side,
             "cycle": c,
             "start_frame": start,
             "end_frame": end,

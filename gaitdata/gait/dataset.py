@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from gaitdata.errors import ConfigError
+from gaitdata.errors import ConfigError, GaitDataError
 from gaitdata.gait.cycles import CycleMetrics, cycle_table
 from gaitdata.gait.events import (
     GaitEvents,
@@ -46,6 +46,15 @@ from gaitdata.gait.events import (
     events_from_times,
 )
 from gaitdata.gait.fsm import default_codes, fsm_from_codes
+from gaitdata.gait.sides import (
+    SIDES,
+    event_names,
+    other_side,
+    pick_for_side,
+    side_of,
+    strip_side,
+    with_side,
+)
 
 if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
@@ -56,6 +65,7 @@ __all__ = [
     "MIN_EVENT_FRACTION",
     "cycle_curves",
     "default_events",
+    "default_events_by_side",
     "episode_events",
     "finite_range",
     "fsm_feature",
@@ -73,7 +83,6 @@ MIN_EVENT_FRACTION = 0.75
 """Logged heel strikes fewer than this fraction of the strides a contact signal shows: sparse."""
 MAX_CYCLE_S = 2.5
 """A median logged cycle longer than this (s) is no walking stride: events are missing."""
-SIDES = ("left", "right")
 
 
 def _dim_names(ds: Dataset, name: str) -> list[str]:
@@ -240,37 +249,81 @@ def segment(
     target: Any = None,
     gyro: str | None = None,
     problem: str | None = None,
+    speed_m_s: float | None = None,
+    heel: str | None = None,
 ) -> pd.DataFrame:
-    """The cycle table of every episode (columns: :mod:`gaitdata.gait.cycles`).
+    """The cycle table of every episode and side (columns: :mod:`gaitdata.gait.cycles` and
+    :data:`gaitdata.gait.spatiotemporal.SPATIOTEMPORAL_COLUMNS`).
 
     ``contact``/``knee``/``fsm``/``events``: feature names (``feature.dim`` for one dimension).
     ``gyro``: a sagittal gyroscope rate for the kinematic fallback. Without any event source,
-    ``events="heel_strike"`` is used when logged, else a feature dimension named like
-    ``load``/``force``/``grf``, else the knee fallback. ``knee`` defaults to a dimension
-    whose name contains ``knee`` and ``angle``. ``threshold``: a fraction (0–1) of body weight or
-    range, or an absolute level in the signal's units. ``action`` a vector feature (default
-    ``"action"`` when present); its dimension names label the ``action.*`` columns.
+    ``events="heel_strike"`` is used when logged, else the side-specific heel strikes of *both*
+    sides (``heel_strike_left`` / ``heel_strike_right``, any side spelling of
+    :mod:`gaitdata.gait.sides`), else a feature dimension named like ``load``/``force``/``grf``,
+    else the knee fallback (per side when both knees exist). ``knee`` defaults to the dimension
+    named like ``knee`` and ``angle`` *of the events' side* (never the other side's; a side-less
+    event source with knees of both sides has none unless a metric needs one, which is then
+    refused naming the candidates). ``threshold``: a fraction (0–1) of body weight or range, or an
+    absolute level in the signal's units. ``action`` a vector feature (default ``"action"`` when
+    present); its dimension names label the ``action.*`` columns.
 
     ``problem``: a registered problem (``gaitdata.problems``) whose system knowledge to use — its
     phases are the FSM codes 0, 1, … when the mapping declares none; its setting (or action) names
     label an action feature without dimension names of the same size; and the hooks it registers
     (:func:`problem_hooks`) add per-frame phases from the kinematics when no FSM state is logged
     (``<problem>.fsm_phases``) and per-cycle metrics (``<problem>.cycle_metrics``, which receives
-    ``target``, e.g. a knee's (4, 2) target points). Without ``problem`` the table has the generic
-    columns: cycle boundaries, durations, the stance fraction and the phases by name.
+    ``target``, e.g. a knee's (4, 2) target points). A problem's metrics are computed on one side:
+    with events of both sides, name one (``events=`` or a sided ``knee=``).
+
+    Spatiotemporal columns use the other side's events where they exist, ``speed_m_s`` (default
+    the episode metadata ``treadmill_speed_m_s`` / ``speed_m_s``) or ``heel`` (a heel marker's
+    position along the walking direction in m, ``feature.dim`` of one side; the other side's by
+    swapping the side word). Cycles that look like standing are left out and cycles that look like
+    steps are flagged (:mod:`gaitdata.gait.checks`); ``attrs["event_notes"]`` say so.
+    ``attrs["knee_by_side"]`` maps each side to the knee angle its metrics used.
     """
-    if knee is None:
-        knee = find_dim(ds, "knee", "angle")
     fsm, code_map = fsm_feature(ds, fsm)
     spec_phases, spec_names, frame_phases, metrics = problem_hooks(problem)
     if code_map is None and spec_phases:
         code_map = default_codes(spec_phases)
     asked_events = events is not None
     contact_dim = contact or find_dim(ds, "load") or find_dim(ds, "force") or find_dim(ds, "grf")
-    if contact is None and events is None and gyro is None:
-        events = default_events(ds, knee)
-        if events is None:
-            contact = contact_dim
+    knee_side = side_of(ds, knee)
+    runs: list[tuple[str | None, str | None, str | None, str | None]]  # side, events, contact, gyro
+    if events is not None:
+        runs = [(side_of(ds, events), events, None, None)]
+    elif contact is not None:
+        runs = [(side_of(ds, contact), None, contact, None)]
+    elif gyro is not None:
+        runs = [(side_of(ds, gyro), None, None, gyro)]
+    else:
+        found = default_events_by_side(ds)
+        if knee is not None and knee_side is not None and knee_side in found:
+            found = {knee_side: found[knee_side]}
+        if len(found) > 1 and (problem is not None):
+            listed = ", ".join(f"{v} ({k})" for k, v in found.items())
+            raise ConfigError(
+                f"{ds.root}: --problem {problem}'s per-cycle metrics need one side; logged "
+                f"events of both sides: {listed}; pass --events with one of them (or --knee "
+                "with that side's knee angle)"
+            )
+        if found:
+            runs = [(sd, name, None, None) for sd, name in found.items()]
+        elif contact_dim is not None:
+            runs = [(side_of(ds, contact_dim), None, contact_dim, None)]
+        elif knee is not None:
+            runs = [(knee_side, None, None, None)]
+        else:
+            knees = {
+                sd: k
+                for sd in SIDES
+                if (k := pick_for_side(ds, ("knee", "angle"), sd, "the knee fallback")) is not None
+                and side_of(ds, k) == sd
+            }
+            if len(knees) > 1 and problem is None:
+                runs = [(sd, None, None, None) for sd in knees]
+            else:
+                runs = [(None, None, None, None)]
     used: set[str] = set()
     notes: list[str] = []
     if action is None and "action" in ds.features:
@@ -278,73 +331,256 @@ def segment(
     names = _dim_names(ds, action) if action is not None and action in ds.features else []
     if spec_names and len(names) == len(spec_names) and all(n.isdigit() for n in names):
         names = list(spec_names)  # an unnamed vector of the problem's size: the problem's names
-    tables = []
-    for ep in range(ds.num_episodes):
-        ev = episode_events(
-            ds,
-            ep,
-            contact=contact,
-            events=events,
-            knee=knee,
-            threshold=threshold,
-            sign=sign,
-            gyro=gyro,
-        )
-        source = "logged" if events else "contact" if contact else "gyro" if gyro else "knee"
-        if events is not None:
-            ev, source = _checked_logged(
-                ds, ep, ev, events, asked_events, contact_dim, threshold, sign, notes
+    needs_knee = problem is not None
+    knee_by_side: dict[str, str | None] = {}
+    events_by: dict[tuple[int, str | None], GaitEvents] = {}
+    tables: list[pd.DataFrame] = []
+    for run_side, run_events, run_contact, run_gyro in runs:
+        run_knee = _run_knee(ds, knee, knee_side, run_side, run_events is None
+                             and run_contact is None and run_gyro is None, needs_knee)
+        knee_by_side[str(run_side)] = run_knee
+        run_tables = []
+        for ep in range(ds.num_episodes):
+            ev = episode_events(
+                ds,
+                ep,
+                contact=run_contact,
+                events=run_events,
+                knee=run_knee,
+                threshold=threshold,
+                sign=sign,
+                gyro=run_gyro,
             )
-        used.add(source)
-        lo, hi = ds.episode_bounds(ep)
-        n = hi - lo
-        q = (
-            None
-            if knee is None
-            else np.asarray(ds.to_numpy(knee, episodes=[ep]), dtype=np.float64).reshape(-1)
-        )
-        codes = None
-        phases: tuple[str, ...] = ()
-        if fsm is not None:
-            codes, phases = fsm_from_codes(
-                np.asarray(ds.to_numpy(fsm, episodes=[ep])).reshape(-1),
-                f"{ds.root}: FSM feature {fsm} (episode {ep})",
-                code_map,
+            source = (
+                "logged" if run_events else "contact" if run_contact else "gyro" if run_gyro
+                else "knee"
             )
-        elif frame_phases is not None and q is not None and ev.toe_off_s.size:
-            codes = np.asarray(
-                frame_phases(q, ds.fps, ev.heel_strike_s, ev.toe_off_s), dtype=np.int64
+            if run_events is not None:
+                ev, source = _checked_logged(
+                    ds, ep, ev, run_events, asked_events, contact_dim, threshold, sign, notes
+                )
+            used.add(source)
+            events_by[(ep, run_side)] = ev
+            run_tables.append(
+                _episode_table(ds, ep, ev, run_side, run_knee, fsm, code_map, frame_phases,
+                               spec_phases, action, names, target, metrics)
             )
-            phases = spec_phases
-        act = None
-        if action is not None:
-            act = np.asarray(ds.to_numpy(action, episodes=[ep]), dtype=np.float64).reshape(n, -1)
-        tables.append(
-            cycle_table(
-                ds.fps,
-                n,
-                ev.heel_strike_s,
-                ev.toe_off_s,
-                knee_rad=q,
-                fsm=codes,
-                phases=phases,
-                action=act,
-                action_names=names[: act.shape[1]] if act is not None else (),
-                target=target,
-                metrics=metrics,
-                episode=ep,
-            )
-        )
-    out = (
-        pd.concat([t for t in tables if len(t)], ignore_index=True)
-        if any(len(t) for t in tables)
-        else pd.DataFrame()
-    )
+        run_tables = _plausible(ds, run_tables, run_side, run_knee, notes)
+        tables += run_tables
+    tables = [
+        _with_spatiotemporal(ds, t, events_by, runs, speed_m_s, heel) for t in tables if len(t)
+    ]
+    out = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
     if not used:
         used.add("logged" if events else "contact" if contact else "gyro" if gyro else "knee")
     out.attrs["event_source"] = "+".join(sorted(used))
     out.attrs["event_notes"] = notes
+    out.attrs["knee_by_side"] = knee_by_side
     return out
+
+
+def default_events_by_side(ds: Dataset) -> dict[str | None, str]:
+    """The logged heel-strike events plain segmentation uses, by side: ``{None or its mapped
+    side: "heel_strike"}`` when logged, else every side's ``heel_strike_<side>`` (any spelling:
+    ``_l``, ``left_``…), else ``{}``."""
+    if not ds.num_episodes:
+        return {}
+    if logged_events(ds, 0, "heel_strike") is not None:
+        return {side_of(ds, "heel_strike"): "heel_strike"}
+    found: dict[str | None, str] = {}
+    for name in event_names(ds):
+        sd = side_of(ds, name)
+        if sd is not None and strip_side(name) == "heel_strike" and sd not in found:
+            found[sd] = name
+    return {sd: found[sd] for sd in SIDES if sd in found}
+
+
+def _run_knee(
+    ds: Dataset,
+    knee: str | None,
+    knee_side: str | None,
+    run_side: str | None,
+    fallback: bool,
+    needed: bool,
+) -> str | None:
+    """The knee angle for one side's cycles: the given one (refused when it is the other side's),
+    else that side's; a side-less source with knees of both sides gets none unless needed."""
+    if knee is not None:
+        if run_side is not None and knee_side is not None and knee_side != run_side:
+            raise ConfigError(
+                f"{ds.root}: --knee {knee} is the {knee_side} knee but the events are the "
+                f"{run_side} side's; name the {run_side} knee, or the {knee_side} side's events"
+            )
+        return knee
+    what = "the knee fallback" if fallback else "the per-cycle knee metrics"
+    try:
+        return pick_for_side(ds, ("knee", "angle"), run_side, what)
+    except ConfigError:
+        if needed or fallback:
+            raise
+        return None
+
+
+def _episode_table(
+    ds: Dataset,
+    ep: int,
+    ev: GaitEvents,
+    side: str | None,
+    knee: str | None,
+    fsm: str | None,
+    code_map: dict[int, str] | None,
+    frame_phases: Callable[..., Any] | None,
+    spec_phases: tuple[str, ...],
+    action: str | None,
+    names: list[str],
+    target: Any,
+    metrics: CycleMetrics | None,
+) -> pd.DataFrame:
+    """One episode's cycle table for one side's events."""
+    lo, hi = ds.episode_bounds(ep)
+    n = hi - lo
+    q = (
+        None
+        if knee is None
+        else np.asarray(ds.to_numpy(knee, episodes=[ep]), dtype=np.float64).reshape(-1)
+    )
+    codes = None
+    phases: tuple[str, ...] = ()
+    if fsm is not None:
+        codes, phases = fsm_from_codes(
+            np.asarray(ds.to_numpy(fsm, episodes=[ep])).reshape(-1),
+            f"{ds.root}: FSM feature {fsm} (episode {ep})",
+            code_map,
+        )
+    elif frame_phases is not None and q is not None and ev.toe_off_s.size:
+        codes = np.asarray(
+            frame_phases(q, ds.fps, ev.heel_strike_s, ev.toe_off_s), dtype=np.int64
+        )
+        phases = spec_phases
+    act = None
+    if action is not None:
+        act = np.asarray(ds.to_numpy(action, episodes=[ep]), dtype=np.float64).reshape(n, -1)
+    return cycle_table(
+        ds.fps,
+        n,
+        ev.heel_strike_s,
+        ev.toe_off_s,
+        knee_rad=q,
+        fsm=codes,
+        phases=phases,
+        action=act,
+        action_names=names[: act.shape[1]] if act is not None else (),
+        target=target,
+        metrics=metrics,
+        episode=ep,
+        side=side,
+    )
+
+
+def _plausible(
+    ds: Dataset,
+    tables: list[pd.DataFrame],
+    side: str | None,
+    knee: str | None,
+    notes: list[str],
+) -> list[pd.DataFrame]:
+    """One side's episode tables without the cycles that look like standing, with a note for
+    those and for cycles that look like steps (:mod:`gaitdata.gait.checks`)."""
+    from gaitdata.gait.checks import standing_cycles, steps_reason
+
+    label = f"{side} side" if side is not None else "cycles"
+    out = []
+    for t in tables:
+        if not len(t):
+            out.append(t)
+            continue
+        mask = standing_cycles(t["duration_s"], t["stance_fraction"])
+        if mask.any():
+            ep = int(t["episode"].iloc[0])
+            d_bad = t["duration_s"].to_numpy(dtype=np.float64)[mask]
+            s_bad = t["stance_fraction"].to_numpy(dtype=np.float64)[mask]
+            listed = ", ".join(
+                f"{d:.2g} s with "
+                + (f"{100 * st:.0f} % stance" if np.isfinite(st) else "no toe off")
+                for d, st in zip(d_bad, s_bad, strict=True)
+            )
+            notes.append(
+                f"{ds.root}: episode {ep} ({label}): left out {int(mask.sum())} cycle(s) that "
+                f"look like standing, not walking ({listed}); check the event source "
+                "(a standing period, or a sensor that is not on the foot)"
+            )
+            t = t[~mask].reset_index(drop=True)
+        out.append(t)
+    kept = [t for t in out if len(t)]
+    if not kept:
+        return out
+    dur = np.concatenate([t["duration_s"].to_numpy(dtype=np.float64) for t in kept])
+    curves = None
+    if knee is not None:
+        curves = np.concatenate([cycle_curves(ds, t, knee, 51) for t in kept])
+    why = steps_reason(dur, curves, knee or "the joint angle")
+    if why is not None:
+        notes.append(
+            f"{ds.root}: {label}: the cycles look like steps, not strides ({why}); cycle "
+            "boundaries must be contacts of one foot: split the event stream by its side label "
+            "(split_by in the mapping) and use --events NAME_left / NAME_right"
+        )
+    return out
+
+
+def _with_spatiotemporal(
+    ds: Dataset,
+    table: pd.DataFrame,
+    events_by: dict[tuple[int, str | None], GaitEvents],
+    runs: list[tuple[str | None, str | None, str | None, str | None]],
+    speed_m_s: float | None,
+    heel: str | None,
+) -> pd.DataFrame:
+    """``table`` (one episode, one side) with the spatiotemporal columns."""
+    from gaitdata.gait.spatiotemporal import add_spatiotemporal
+
+    ep = int(table["episode"].iloc[0])
+    raw_side = table["side"].iloc[0]
+    side = None if raw_side is None or raw_side != raw_side else str(raw_side)
+    other = other_side(side)
+    oev = events_by.get((ep, other)) if other is not None else None
+    if oev is None and other is not None:
+        name = next((r[1] for r in runs if r[0] == side and r[1] is not None), None)
+        if name is not None:
+            ohs = logged_events(ds, ep, with_side(name, other))
+            if ohs is not None:
+                to_name = with_side(name.replace("heel_strike", "toe_off"), other)
+                oto = logged_events(ds, ep, to_name)
+                oev = events_from_times(ohs, oto if oto is not None else [])
+    meta = ds.episode_metadata(ep)
+    speed = speed_m_s
+    if speed is None:
+        for key in ("treadmill_speed_m_s", "speed_m_s"):
+            v = meta.get(key)
+            if isinstance(v, int | float) and np.isfinite(v) and v > 0:
+                speed = float(v)
+                break
+    pos = opos = None
+    if heel is not None and speed is None:
+        hside = side_of(ds, heel)
+        mine = heel if hside in (None, side) or side is None else with_side(heel, side)
+        pos = np.asarray(ds.to_numpy(mine, episodes=[ep]), dtype=np.float64).reshape(-1)
+        if other is not None and side_of(ds, heel) is not None:
+            try:
+                opos = np.asarray(
+                    ds.to_numpy(with_side(mine, other), episodes=[ep]), dtype=np.float64
+                ).reshape(-1)
+            except (KeyError, ValueError, GaitDataError):
+                opos = None
+    return add_spatiotemporal(
+        table,
+        oev.heel_strike_s if oev is not None else None,
+        oev.toe_off_s if oev is not None else None,
+        speed_m_s=speed,
+        position_m=pos,
+        other_position_m=opos,
+        fps=ds.fps,
+    )
 
 
 def problem_hooks(
