@@ -105,9 +105,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--target",
-        metavar="CSV",
+        metavar="FILE",
         default=None,
-        help="normalised target cycle for the plot (default: Winter's knee curve)",
+        help="normative target over the cycle: a CSV or JSON with mean and SD (or lower / "
+        "upper) per percent of cycle, any joint and side, units declared; or winter, "
+        "winter-slow, winter-fast (default: Winter's curve of the feature's joint)",
+    )
+    p.add_argument(
+        "--target-curve",
+        metavar="NAME",
+        default=None,
+        help="the target's curve to use when several fit the feature",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=None,
+        metavar="M_S",
+        help="treadmill belt speed in m/s, for step / stride length (default: the episode "
+        "metadata treadmill_speed_m_s or speed_m_s)",
+    )
+    p.add_argument(
+        "--heel",
+        metavar="FEATURE",
+        default=None,
+        help="a heel marker's position along the walking direction (m) of one side, "
+        "feature.dim; the other side's by its side word: overground step / stride length",
     )
     p.add_argument(
         "--points",
@@ -133,8 +156,66 @@ def _unit_of(ds: Any, name: str) -> str | None:
     return None
 
 
-def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int) -> int:
-    """Mean ± SD of ``feature`` over the normalised cycles, written atomically; returns #cycles."""
+def _side_feature(ds: Any, feature: str, side: str | None) -> str | None:
+    """``feature`` for one side's cycles: itself when it has that side (or none), else the same
+    name with the side word swapped when the dataset has it, else ``None`` (never the other
+    side's signal)."""
+    from gaitdata.gait.sides import dataset_dims, side_of, with_side
+
+    fside = side_of(ds, feature)
+    if side is None or fside is None or fside == side:
+        return feature
+    swapped = with_side(feature, side)
+    return swapped if swapped in dataset_dims(ds) or swapped in ds.features else None
+
+
+def _targets(
+    ds: Any, cyc: Any, args: argparse.Namespace, n: int
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Per side: the feature measured against the target, its normalised cycles and the band
+    (converted to its unit); and the ``target`` object of ``--json``. Adds the ``target.*``
+    columns (:data:`gaitdata.gait.bands.BAND_ERROR_COLUMNS`) to ``cyc`` in place."""
+    import numpy as np
+
+    from gaitdata.gait import cycle_curves
+    from gaitdata.gait.bands import band_errors, band_for, convert_band, load_bands
+
+    knees = cyc.attrs.get("knee_by_side", {}) if len(cyc) else {}
+    sides = [None if s is None or s != s else str(s) for s in cyc["side"].unique()] if len(
+        cyc) else []
+    per_side: dict[str, Any] = {}
+    info: dict[str, Any] = {}
+    bands = None
+    spec = args.target
+    for side in sides:
+        key = str(side)
+        base = args.feature or args.knee or knees.get(key)
+        if base is None:
+            continue
+        feature = _side_feature(ds, base, side)
+        if feature is None:
+            continue
+        rows = (cyc["side"].isna() if side is None else cyc["side"] == side).to_numpy()
+        sub = cyc[rows]
+        curves = cycle_curves(ds, sub, feature, n)
+        band = None
+        want = spec or ("winter" if any(j in feature.lower() for j in ("hip", "knee", "ankle"))
+                        else None)
+        if want is not None:
+            bands = bands if bands is not None else load_bands(want)
+            band = convert_band(band_for(bands, feature, args.target_curve),
+                                _unit_of(ds, feature), feature)
+            errs = band_errors(curves, band, sub["stance_fraction"].to_numpy(dtype=np.float64))
+            for col, v in errs.items():
+                cyc.loc[rows, f"target.{col}"] = v
+            info[key] = {"feature": feature, "unit": _unit_of(ds, feature), **band.describe()}
+        per_side[key] = (feature, curves, band)
+    return per_side, info
+
+
+def _plot(ds: Any, per_side: dict[str, Any], path: str, n: int) -> int:
+    """Mean ± SD of each side's feature over the normalised cycles, with the target's band,
+    written atomically; returns the number of cycles drawn."""
 
     import matplotlib
 
@@ -143,24 +224,36 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
     import numpy as np
 
     from gaitdata.errors import ConfigError
-    from gaitdata.gait import cycle_curves
-    from gaitdata.gait.targets import load_target_cycle
+    from gaitdata.gait.sides import strip_side
 
-    arr = cycle_curves(ds, cyc, feature, n) if len(cyc) else np.zeros((0, n))
-    if arr.shape[0] == 0:
+    drawn = {k: v for k, v in per_side.items() if v[1].shape[0]}
+    if not drawn:
         raise ConfigError(f"{ds.root}: no complete gait cycle to plot")
     pct = np.linspace(0.0, 100.0, n)
-    mean, sd = np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.fill_between(pct, mean - sd, mean + sd, alpha=0.3, label="± SD")
-    ax.plot(pct, mean, label=f"mean of {arr.shape[0]} cycles")
-    if target is not None or "knee" in feature.lower():
-        tt, tv = load_target_cycle(target or "winter")
-        ax.plot(100.0 * tt, tv, "k--", label="target" if target else "Winter (normative)")
+    total = 0
+    units = set()
+    shown_bands: set[str] = set()
+    for side, (feature, arr, band) in drawn.items():
+        label = feature if side == "None" else f"{side}: {feature}"
+        mean, sd = np.nanmean(arr, axis=0), np.nanstd(arr, axis=0)
+        ax.fill_between(pct, mean - sd, mean + sd, alpha=0.25)
+        ax.plot(pct, mean, label=f"{label} (mean ± SD of {arr.shape[0]} cycles)")
+        total += int(arr.shape[0])
+        units.add(_unit_of(ds, feature))
+        if band is not None and band.name not in shown_bands:
+            shown_bands.add(band.name)
+            m, lo, hi = band.on_grid(n)
+            if lo is not None and hi is not None:
+                ax.fill_between(pct, lo, hi, color="0.6", alpha=0.3,
+                                label=f"target band: {band.name}")
+            ax.plot(pct, m, "k--", label=f"target: {band.name}")
     ax.set_xlabel("gait cycle (%)")
-    unit = _unit_of(ds, feature)
-    ax.set_ylabel(f"{feature} ({unit})" if unit else feature)
-    ax.legend()
+    names = sorted({v[0] for v in drawn.values()})
+    unit = units.pop() if len(units) == 1 else None
+    ylab = names[0] if len(names) == 1 else strip_side(names[0].rsplit(".", 1)[-1])
+    ax.set_ylabel(f"{ylab} ({unit})" if unit else ylab)
+    ax.legend(fontsize="small")
     fig.tight_layout()
     from gaitdata.util import atomic_write
 
@@ -168,7 +261,7 @@ def _plot(ds: Any, cyc: Any, feature: str, path: str, target: str | None, n: int
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100), suffix=".png")
     finally:
         plt.close(fig)
-    return int(arr.shape[0])
+    return total
 
 
 def _check_signal_options(ds: Any, args: argparse.Namespace) -> None:
@@ -205,13 +298,17 @@ def _check_signal_options(ds: Any, args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from gaitdata.commands._common import print_json
+    from gaitdata.commands._common import print_json, warn
     from gaitdata.errors import ConfigError
-    from gaitdata.gait import find_dim, segment
+    from gaitdata.gait import segment
+    from gaitdata.gait.spatiotemporal import side_summary
     from gaitdata.lerobot import Dataset
 
     ds = Dataset.open(args.dataset)
     _check_signal_options(ds, args)
+    speed = args.speed
+    if speed is not None and not (np.isfinite(speed) and speed > 0):
+        raise ConfigError(f"--speed {speed}: expected a belt speed > 0 in m/s")
     sign: float | str = args.sign if args.sign == "auto" else float(args.sign)
     cyc = segment(
         ds,
@@ -223,13 +320,26 @@ def run(args: argparse.Namespace) -> int:
         sign=sign,
         gyro=args.gyro,
         problem=args.problem,
+        speed_m_s=speed,
+        heel=args.heel,
     )
+    notes = list(cyc.attrs.get("event_notes", []))
+    explicit = args.plot or args.target or args.feature
+    try:
+        per_side, target_info = _targets(ds, cyc, args, args.points)
+    except ConfigError as err:
+        if explicit:
+            raise
+        per_side, target_info = {}, {}
+        notes.append(f"no errors against Winter's curve: {err.problems[0]}")
     plotted = None
     if args.plot:
-        feature = args.feature or args.knee or find_dim(ds, "knee", "angle")
-        if feature is None:
-            raise ConfigError("--plot: no knee angle found; name the feature with --feature")
-        plotted = _plot(ds, cyc, feature, args.plot, args.target, args.points)
+        if not per_side:
+            raise ConfigError(
+                f"{ds.root}: --plot: no knee angle found for the cycles' side; name the "
+                "feature with --feature"
+            )
+        plotted = _plot(ds, per_side, args.plot, args.points)
     keys = [
         "cycle",
         "start_frame",
@@ -247,17 +357,15 @@ def run(args: argparse.Namespace) -> int:
                 "episode": ep,
                 "n_cycles": len(rows),
                 "cycles": [
-                    {k: r[k] for k in (rows.columns if args.json else keys)}
+                    {k: r[k] for k in (rows.columns if args.json else [*keys, "side"])}
                     for r in rows.to_dict("records")
                 ],
             }
         )
     source = cyc.attrs.get("event_source", "")
-    if cyc.attrs.get("event_notes"):
-        from gaitdata.commands._common import warn
-
-        for note in cyc.attrs["event_notes"]:
-            warn("cycles", note)
+    for note in notes:
+        warn("cycles", note)
+    summ = side_summary(cyc)
     if args.json:
         print_json(
             {
@@ -267,6 +375,10 @@ def run(args: argparse.Namespace) -> int:
                 "n_cycles": len(cyc),
                 "episodes": episodes,
                 "plot": args.plot,
+                "warnings": notes,
+                "sides": summ["sides"],
+                "symmetry_index_pct": summ["symmetry_index_pct"],
+                "target": target_info,
             }
         )
         return 0
@@ -275,8 +387,6 @@ def run(args: argparse.Namespace) -> int:
         f"(events: {source}, {ds.fps} fps)"
     )
     if len(cyc) == 0:
-        from gaitdata.commands._common import warn
-
         warn(
             "cycles",
             f"{ds.root}: no complete gait cycle found (events: {source or 'none'}); check the "
@@ -285,14 +395,39 @@ def run(args: argparse.Namespace) -> int:
     for e in episodes:
         print(f"episode {e['episode']}: {e['n_cycles']} cycles")
         if e["cycles"]:
-            print("  cycle  heel_strike_s  toe_off_s  duration_s  stance_%")
+            print("  side   cycle  heel_strike_s  toe_off_s  duration_s  stance_%")
         for c in e["cycles"]:
             st = c.get("stance_fraction", float("nan"))
             pct = 100 * st if np.isfinite(st) else float("nan")
+            side = c.get("side") or "-"
             print(
-                f"  {int(c['cycle']):5d}  {c['heel_strike_s']:13.3f}  {c['toe_off_s']:9.3f}  "
-                f"{c['duration_s']:10.3f}  {pct:8.1f}"
+                f"  {side:5s}  {int(c['cycle']):5d}  {c['heel_strike_s']:13.3f}  "
+                f"{c['toe_off_s']:9.3f}  {c['duration_s']:10.3f}  {pct:8.1f}"
             )
+    _print_summary(summ, target_info)
     if args.plot:
         print(f"plot: {args.plot} ({plotted} cycles)")
     return 0
+
+
+def _print_summary(summ: dict[str, Any], target_info: dict[str, Any]) -> None:
+    """Per side the mean ± SD of the spatiotemporal parameters, symmetry, the target used."""
+    shown = ("stride_time_s", "cadence_steps_per_min", "stance_fraction", "step_time_s",
+             "double_support_fraction", "stride_length_m", "speed_m_s")
+    for side, cols in summ["sides"].items():
+        parts = []
+        for col in shown:
+            st = cols.get(col, {})
+            if st.get("mean") is None:
+                continue
+            sd = f" ± {st['sd']:.3g}" if st.get("sd") is not None else ""
+            parts.append(f"{col} {st['mean']:.3g}{sd}")
+        if parts:
+            print(f"{side} (mean ± SD of {cols['n_cycles']} cycles): " + ", ".join(parts))
+    if summ["symmetry_index_pct"]:
+        si = ", ".join(f"{k} {v:+.1f} %" for k, v in summ["symmetry_index_pct"].items())
+        print(f"symmetry index (L − R) / mean: {si}")
+    for side, t in target_info.items():
+        where = "" if side == "None" else f"{side}: "
+        note = f"; {t['note']}" if t.get("note") else ""
+        print(f"target: {where}{t['feature']} against {t['name']} ({t['source']}){note}")

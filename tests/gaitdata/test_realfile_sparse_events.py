@@ -56,7 +56,7 @@ def test_sparse_logged_events_give_way_to_the_contact_signal(tmp_path: Path, run
     status, out, err = run_gait("cycles", tmp_path / "ds", "--json")
     assert status == 0, err
     doc = json.loads(out)
-    assert set(doc) == {"dataset", "fps", "event_source", "n_cycles", "episodes", "plot"}
+    assert set(doc) >= {"dataset", "fps", "event_source", "n_cycles", "episodes", "plot"}
     assert doc["event_source"] == "contact"
     assert doc["n_cycles"] == len(s.hs_frames) - 1  # every stride, not a few 3-stride "cycles"
     durations = [c["duration_s"] for c in doc["episodes"][0]["cycles"]]
@@ -88,8 +88,9 @@ def test_side_specific_c3d_events_found_by_plain_cycles(  # type: ignore[no-unty
     assert status == 0, err
     doc = json.loads(out)
     assert doc["event_source"] == "logged"
-    # 11 left foot strikes (the default knee angle is the left one): 10 cycles between them
-    assert doc["n_cycles"] == 10
+    # 11 left and 11 right foot strikes: 10 cycles between them on each side
+    assert doc["n_cycles"] == 20
+    assert sorted(c["side"] for c in doc["episodes"][0]["cycles"]) == ["left"] * 10 + ["right"] * 10
     assert all(np.isfinite(c["toe_off_s"]) for c in doc["episodes"][0]["cycles"])
 
 
