@@ -128,7 +128,7 @@ def dataset_dims(ds: Dataset) -> list[str]:
         size = 1
         for s in shape:
             size *= int(s)
-        if isinstance(names, list) and len(names) == size and size > 1:
+        if isinstance(names, list) and len(names) == size:
             out += [f"{feat}.{d}" for d in names]
         elif size == 1:
             out.append(feat)
