@@ -51,7 +51,7 @@ def _knee(hs: np.ndarray, t: np.ndarray, peak_rad: float) -> np.ndarray:
 
 
 def _write(root: Path, events: dict[str, Any], knees: dict[str, np.ndarray],
-           meta: dict[str, Any] | None = None) -> Path:
+           meta: dict[str, Any] | None = None, mapping: dict[str, Any] | None = None) -> Path:
     names = list(knees)
     data = np.column_stack([knees[k] for k in names]).astype(np.float64)
     write_dataset(
@@ -59,8 +59,10 @@ def _write(root: Path, events: dict[str, Any], knees: dict[str, np.ndarray],
         [({"observation.state": data}, "walk",
           {"events": {k: [float(x) for x in v] for k, v in events.items()}, **(meta or {})})],
         fps=FPS,
-        features={"observation.state": Feature("float64", (len(names),), names,
-                                               {"unit": ["rad"] * len(names)})},
+        features={"observation.state": Feature(
+            "float64", (len(names),), names,
+            {"unit": ["m" if n.endswith("_m") else "rad" for n in names]})},
+        gaitdata_meta={"mapping": mapping} if mapping else None,
     )
     return root
 
@@ -149,6 +151,23 @@ def test_both_sides_spatiotemporal_known_answers(tmp_path: Path, run_gait) -> No
     assert status == 0 and "symmetry index" in text and "right (mean ± SD of 9 cycles)" in text
 
 
+def test_heel_markers_give_overground_lengths(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    ev = _events()
+    t = np.arange(int(12.5 * FPS)) / FPS
+    signals = {"knee_angle_left_rad": _knee(ev["heel_strike_left"], t, 0.9),
+               "heel_x_left_m": 1.2 * t, "heel_x_right_m": 1.2 * t - 0.3}
+    ds = _write(tmp_path / "ds", ev, signals)
+    status, out, err = run_gait("cycles", ds, "--heel", "observation.state.heel_x_left_m",
+                                "--json")
+    assert status == 0, err
+    rows = json.loads(out)["episodes"][0]["cycles"]
+    assert {r["side"] for r in rows} == {"left", "right"}
+    for r in rows:
+        assert r["stride_length_m"] == pytest.approx(1.2 * r["stride_time_s"], abs=1e-9)
+        assert r["speed_m_s"] == pytest.approx(1.2)
+        assert r["step_length_m"] == pytest.approx(0.3, abs=1e-9)
+
+
 def test_right_events_use_the_right_knee(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     ds, (ev, t, knees) = _two_knees(tmp_path)
     status, out, err = run_gait("cycles", ds, "--events", "heel_strike_right",
@@ -186,6 +205,24 @@ def test_sideless_events_with_two_knees_refuse_the_metric(tmp_path: Path, run_ga
     assert status == 0, err
     doc = json.loads(out)
     assert doc["n_cycles"] == 9 and doc["target"] == {}
+
+
+def test_side_declared_by_the_mapping(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    ev = _events()
+    t = np.arange(int(12.5 * FPS)) / FPS
+    knees = {"knee_angle_left_rad": _knee(ev["heel_strike_left"], t, 0.9),
+             "knee_angle_right_rad": _knee(ev["heel_strike_right"], t, 0.5)}
+    mapping = {"events": {"heel_strike": {"topic": "/ic", "field": "t", "side": "right"}}}
+    ds = _write(tmp_path / "ds", {"heel_strike": ev["heel_strike_right"]}, knees,
+                mapping=mapping)
+    status, out, err = run_gait("cycles", ds, "--problem", "knee-fsm", "--json")
+    assert status == 0, err
+    rows = json.loads(out)["episodes"][0]["cycles"]
+    assert {r["side"] for r in rows} == {"right"}
+    hs = ev["heel_strike_right"]
+    for k, r in enumerate(rows):
+        sel = (t >= hs[k]) & (t < hs[k + 1])
+        assert r["SWF.peak_rad"] == pytest.approx(knees["knee_angle_right_rad"][sel].max())
 
 
 def test_alternating_contacts_are_flagged_as_steps(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
