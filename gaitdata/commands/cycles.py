@@ -7,11 +7,21 @@ from typing import Any
 
 HELP = "segment a dataset into gait cycles (events, FSM phases, a system's per-cycle metrics)"
 DESCRIPTION = """\
-Segment every episode of a dataset into gait cycles (heel strike to heel strike) and print, per
-episode, each cycle's heel-strike and toe-off times in seconds from the episode start, its
-duration and stance fraction (with --json: every column of the cycle table, i.e. also each FSM
-phase's start and share of the cycle, by the phase names of the mapping's [fsm] codes, and the
-action in force).
+Segment every episode of a dataset into gait cycles (heel strike to the next heel strike of the
+same foot) and print, per episode and side, each cycle's heel-strike and toe-off times in seconds
+from the episode start, its duration and stance fraction, then per side the mean ± SD of stride
+time, cadence, stance fraction, step time, double support (and stride length / speed with --speed
+or --heel) and their symmetry indices (with --json: every column of the cycle table, i.e. also
+each FSM phase's start and share of the cycle, by the phase names of the mapping's [fsm] codes,
+the action in force, the spatiotemporal and target.* columns; and the keys warnings, sides,
+symmetry_index_pct and target).
+
+Sides: an event or a feature has the side its mapping declares, else the one its name says
+(left / right / _l / _r), else none. Events of both sides (heel_strike_left / heel_strike_right)
+are both segmented; each side's metrics use that side's knee, never the other one's; a metric that
+needs a side the events do not give is refused naming the candidates. Cycles that look like
+standing (longer than 2.5 s or > 90 % stance) are left out and cycles that look like steps (half a
+stride: contacts alternating between the feet) are flagged, with a warning (also in --json).
 
 --problem NAME adds what that system knows (`gait replay --list-sims` lists the systems): its
 phases name the FSM codes 0, 1, ... when the mapping declares none, its hooks add FSM phases from
@@ -27,14 +37,20 @@ contact signal, with a warning (`event_source` in --json says which was used); w
 signal can replace them, the command refuses (exit 2). One dimension of a vector
 feature is named `feature.dim`, e.g. observation.state.load_z.
 
---plot draws the mean ± SD of a feature (--feature, default the knee angle) over the normalised
-cycle (0-100 %), with Winter's normative knee curve (or --target CSV) overlaid.
+Targets: each cycle of a joint angle (--feature, default the side's knee angle) is measured
+against a normative band (--target: Winter's curve of that joint by default, or a CSV / JSON with
+mean and SD or lower / upper per percent of cycle); the target's declared unit is converted
+(deg <-> rad) or refused; target.* columns give the RMS error over the cycle, stance and swing, the
+mean error and the fraction outside the band, and --json's target says which target was used.
+--plot draws each side's mean ± SD over the normalised cycle (0-100 %) with the target's band.
 
 examples:
   gait cycles data/knee
   gait cycles data/knee --contact observation.state.load_z --threshold 0.1 --json
   gait cycles data/knee --problem knee-fsm --json
   gait cycles data/knee --plot knee.png --feature observation.state.knee_angle
+  gait cycles data/lab --events heel_strike_right --target normative.json --json
+  gait cycles data/lab --speed 1.2 --plot hip.png --feature observation.state.hip_angle_left_rad
 """
 
 
@@ -379,6 +395,10 @@ def run(args: argparse.Namespace) -> int:
                 "sides": summ["sides"],
                 "symmetry_index_pct": summ["symmetry_index_pct"],
                 "target": target_info,
+                "problem_target": (
+                    f"{args.problem}'s own target (its per-phase metrics; --target does not "
+                    "change them)" if args.problem else None
+                ),
             }
         )
         return 0

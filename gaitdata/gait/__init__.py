@@ -11,6 +11,12 @@ Pure numpy cores on arrays (times in s from an episode's first frame, angles in 
   time normalisation; :mod:`.targets` normative curves, the per-cycle state from a reference and
   the stage cost of eq. (5)–(6) of the ADHDP paper.
 
+Sides and gait parameters: :mod:`.sides` the side of an event or a feature (mapping, else its
+name) and same-side look-ups; :mod:`.spatiotemporal` stride / step time, cadence, stance / swing,
+double support, step / stride length and speed per cycle and side, symmetry indices;
+:mod:`.checks` steps taken as strides, standing taken as a cycle; :mod:`.bands` normative bands
+(Winter's hip / knee / ankle mean ± SD, CSV / JSON targets) with unit checks and per-cycle errors.
+
 Dataset wrappers (:mod:`.dataset`): :func:`segment` (the cycle table of every episode, with a
 problem's hooks when ``problem=`` names one), :func:`episode_events`, :func:`logged_events`,
 :func:`cycle_curves`.
@@ -18,6 +24,8 @@ problem's hooks when ``problem=`` names one), :func:`episode_events`, :func:`log
 
 from __future__ import annotations
 
+from gaitdata.gait.bands import TargetBand, band_errors, band_for, convert_band, load_bands
+from gaitdata.gait.checks import standing_cycles, steps_reason
 from gaitdata.gait.cycles import BOUNDARY_FRAMES, CycleMetrics, CycleWindow, cycle_table
 from gaitdata.gait.dataset import cycle_curves, episode_events, find_dim, logged_events, segment
 from gaitdata.gait.events import (
@@ -40,6 +48,8 @@ from gaitdata.gait.phase import (
     oscillator_phase,
     wrap_to_pi,
 )
+from gaitdata.gait.sides import SIDES, pick_for_side, side_of, side_of_name
+from gaitdata.gait.spatiotemporal import add_spatiotemporal, side_summary, symmetry_index
 from gaitdata.gait.targets import (
     NORMATIVE_TOE_OFF_FRAC,
     cycle_state,
@@ -52,14 +62,20 @@ from gaitdata.gait.targets import (
 __all__ = [
     "BOUNDARY_FRAMES",
     "NORMATIVE_TOE_OFF_FRAC",
+    "SIDES",
     "AdaptiveOscillatorBank",
     "AdaptiveOscillatorPool",
     "CycleMetrics",
     "CycleWindow",
     "EventMatch",
     "GaitEvents",
+    "TargetBand",
+    "add_spatiotemporal",
+    "band_errors",
+    "band_for",
     "compare_events",
     "contact_sign",
+    "convert_band",
     "cycle_curves",
     "cycle_state",
     "cycle_states",
@@ -74,6 +90,7 @@ __all__ = [
     "find_dim",
     "fsm_from_codes",
     "linear_phase",
+    "load_bands",
     "load_target_cycle",
     "logged_events",
     "normalize_cycle",
@@ -81,7 +98,14 @@ __all__ = [
     "normative_knee_curve",
     "oscillator_phase",
     "phase_order",
+    "pick_for_side",
     "segment",
+    "side_of",
+    "side_of_name",
+    "side_summary",
     "stage_cost",
+    "standing_cycles",
+    "steps_reason",
+    "symmetry_index",
     "wrap_to_pi",
 ]
