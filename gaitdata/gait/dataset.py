@@ -48,6 +48,7 @@ from gaitdata.gait.events import (
 from gaitdata.gait.fsm import default_codes, fsm_from_codes
 from gaitdata.gait.sides import (
     SIDES,
+    dataset_dims,
     event_names,
     other_side,
     pick_for_side,
@@ -516,9 +517,13 @@ def _plausible(
         return out
     dur = np.concatenate([t["duration_s"].to_numpy(dtype=np.float64) for t in kept])
     curves = None
-    if knee is not None:
-        curves = np.concatenate([cycle_curves(ds, t, knee, 51) for t in kept])
-    why = steps_reason(dur, curves, knee or "the joint angle")
+    probe = knee
+    if probe is None:  # side-less events, knees of both sides: either knee shows alternation
+        probe = next((d for d in dataset_dims(ds) if "knee" in d.lower() and "angle" in d.lower()),
+                     None)
+    if probe is not None:
+        curves = np.concatenate([cycle_curves(ds, t, probe, 51) for t in kept])
+    why = steps_reason(dur, curves, probe or "the joint angle")
     if why is not None:
         notes.append(
             f"{ds.root}: {label}: the cycles look like steps, not strides ({why}); cycle "
