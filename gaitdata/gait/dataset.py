@@ -257,7 +257,9 @@ def segment(
     :data:`gaitdata.gait.spatiotemporal.SPATIOTEMPORAL_COLUMNS`).
 
     ``contact``/``knee``/``fsm``/``events``: feature names (``feature.dim`` for one dimension).
-    ``gyro``: a sagittal gyroscope rate for the kinematic fallback. Without any event source,
+    ``gyro``: a sagittal gyroscope rate for the kinematic fallback. A ``contact`` or ``gyro``
+    signal of one side (``…_left``) brings the other side's (``…_right``) along, unless a side is
+    fixed by ``knee`` or ``problem``. Without any event source,
     ``events="heel_strike"`` is used when logged, else the side-specific heel strikes of *both*
     sides (``heel_strike_left`` / ``heel_strike_right``, any side spelling of
     :mod:`gaitdata.gait.sides`), else a feature dimension named like ``load``/``force``/``grf``,
@@ -294,9 +296,9 @@ def segment(
     if events is not None:
         runs = [(side_of(ds, events), events, None, None)]
     elif contact is not None:
-        runs = [(side_of(ds, contact), None, contact, None)]
+        runs = [(sd, None, name, None) for sd, name in _both_sides(ds, contact, knee_side, problem)]
     elif gyro is not None:
-        runs = [(side_of(ds, gyro), None, None, gyro)]
+        runs = [(sd, None, None, name) for sd, name in _both_sides(ds, gyro, knee_side, problem)]
     else:
         found = default_events_by_side(ds)
         if knee is not None and knee_side is not None and knee_side in found:
@@ -378,6 +380,22 @@ def segment(
     out.attrs["event_notes"] = notes
     out.attrs["knee_by_side"] = knee_by_side
     return out
+
+
+def _both_sides(
+    ds: Dataset, signal: str, knee_side: str | None, problem: str | None
+) -> list[tuple[str | None, str]]:
+    """``signal`` with its side, and the other side's signal of the same name (side word
+    swapped) when the dataset has it, no side is fixed by ``--knee`` and no problem needs one."""
+    side = side_of(ds, signal)
+    out: list[tuple[str | None, str]] = [(side, signal)]
+    other = other_side(side)
+    if other is None or knee_side is not None or problem is not None:
+        return out
+    twin = with_side(signal, other)
+    if twin != signal and (twin in ds.features or twin in dataset_dims(ds)):
+        out.append((other, twin))
+    return sorted(out, key=lambda r: SIDES.index(str(r[0])))
 
 
 def default_events_by_side(ds: Dataset) -> dict[str | None, str]:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -336,3 +337,32 @@ def test_c3d_both_sides_stride_times_from_the_logged_events(  # type: ignore[no-
         assert "converted from deg to rad" in tgt["note"] and tgt["band"] is True
     si = 100 * (means["left"] - means["right"]) / (0.5 * (means["left"] + means["right"]))
     assert doc["symmetry_index_pct"]["step_time_s"] == pytest.approx(si, abs=1e-3)  # float32 times
+
+
+def test_gaitmap_both_feet_from_one_gyro_option(gait_data_dir: Path, tmp_path: Path) -> None:
+    """Two foot IMUs (gaitmap's sample): ``gyro=`` of the left foot brings the right foot's along;
+    each foot's cycles vs its motion-capture initial contacts (stride = pre_ic → ic, samples at
+    204.8 Hz); the pause between the walking bouts is no cycle."""
+    from gaitdata.gait import segment
+    from gaitdata.pipeline import ingest
+
+    ds = ingest([gait_data_dir / "gaitmap_imu_sample.csv"],
+                mapping=REPO / "datasets" / "gaitmap-imu" / "mapping.toml", out=tmp_path / "gm",
+                progress=False)
+    cyc = segment(ds, gyro="observation.imu_left.gyr_y")
+    assert set(cyc["side"]) == {"left", "right"}
+    assert cyc["duration_s"].max() < 2.5
+    assert all("look like standing" in n for n in cyc.attrs["event_notes"])
+    ann = pd.read_csv(gait_data_dir / "gaitmap_stride_events_sample.csv")
+    for foot in ("left", "right"):
+        ref = ann[ann.foot == foot]
+        a, b = ref.pre_ic.to_numpy() / 204.8, ref.ic.to_numpy() / 204.8
+        mine = cyc[cyc.side == foot]
+        hs, dur = mine.heel_strike_s.to_numpy(), mine.stride_time_s.to_numpy()
+        k = np.abs(hs[None, :] - a[:, None]).argmin(axis=1)
+        hs_err, dur_err = np.abs(hs[k] - a), np.abs(dur[k] - (b - a))
+        matched = (hs_err < 0.05) & (dur_err < 0.05)
+        # measured: left 26 of 28, right 28 of 29; median stride-time error 0.006 / 0.005 s
+        assert matched.sum() >= ref.shape[0] - 2, (foot, matched.sum(), ref.shape[0])
+        assert float(np.median(dur_err)) < 0.01, foot
+        assert np.isfinite(mine.step_time_s).mean() > 0.9  # the other foot's contacts are used
