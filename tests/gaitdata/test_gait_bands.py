@@ -143,3 +143,19 @@ def test_band_errors_and_conversion_units() -> None:
     assert errs["rms_error"][0] == pytest.approx(0.0, abs=1e-12)
     assert errs["rms_error"][1] == pytest.approx(1.0) and errs["outside_band_fraction"][1] == 1.0
     assert np.isnan(errs["stance_rms_error"][1]) and errs["outside_band_fraction"][0] == 0.0
+
+
+def test_legacy_two_column_target_still_works(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    """The CSV `--target` took before bands (cycle time, value in SI units): a mean curve."""
+    ds = _dataset(tmp_path / "ds", 0.02)
+    csv = tmp_path / "old.csv"
+    csv.write_text("t,value\n" + "".join(f"{p / 100},{np.deg2rad(_curve_deg(np.array(p)))}\n"
+                                         for p in PCT))
+    status, out, err = run_gait("cycles", ds, "--target", csv, "--json")
+    assert status == 0, err
+    doc = json.loads(out)
+    info = doc["target"]["right"]
+    assert info["band"] is False and info["note"] == "the target declares no unit: taken as rad"
+    for r in doc["episodes"][0]["cycles"]:
+        assert r["target.rms_error"] == pytest.approx(0.02, abs=1e-3)
+        assert r["target.outside_band_fraction"] is None  # no band, no fraction outside it

@@ -366,3 +366,25 @@ def test_gaitmap_both_feet_from_one_gyro_option(gait_data_dir: Path, tmp_path: P
         assert matched.sum() >= ref.shape[0] - 2, (foot, matched.sum(), ref.shape[0])
         assert float(np.median(dur_err)) < 0.01, foot
         assert np.isfinite(mine.step_time_s).mean() > 0.9  # the other foot's contacts are used
+
+
+@given(
+    st.lists(st.floats(0.8, 1.6), min_size=2, max_size=8),
+    st.floats(0.35, 0.65),
+    st.floats(0.55, 0.7),
+)
+def test_spatiotemporal_identities(strides: list[float], opp: float, stance: float) -> None:
+    """Per cycle: this side's step + the other side's step = the stride, cadence · stride = 120,
+    stance + swing = 1, whatever the stride times and the other foot's timing."""
+    from gaitdata.gait import add_spatiotemporal, cycle_table
+
+    hs = np.r_[0.0, np.cumsum(strides)] + 0.5
+    d = np.diff(hs)
+    other = hs[:-1] + opp * d
+    to = hs[:-1] + stance * d
+    cyc = add_spatiotemporal(cycle_table(FPS, int((hs[-1] + 1) * FPS), hs, to, side="left"),
+                             other, other[:-1] + (stance - 0.5) * d[1:] if d.size > 1 else [])
+    np.testing.assert_allclose(cyc.step_time_s + cyc.opposite_foot_contact * cyc.stride_time_s,
+                               cyc.stride_time_s, atol=1e-9)
+    np.testing.assert_allclose(cyc.cadence_steps_per_min * cyc.stride_time_s, 120.0)
+    np.testing.assert_allclose(cyc.stance_fraction + cyc.swing_fraction, 1.0)
