@@ -61,6 +61,7 @@ if TYPE_CHECKING:
     from gaitdata.lerobot import Dataset
 
 __all__ = [
+    "CONTACT_NAMES",
     "MAX_CYCLE_S",
     "MAX_DURATION_RATIO",
     "MIN_EVENT_FRACTION",
@@ -75,6 +76,7 @@ __all__ = [
     "regular_strides",
     "segment",
     "sparse_events_reason",
+    "toe_off_name",
 ]
 
 G = 9.81
@@ -103,6 +105,25 @@ def finite_range(sig: NDArray[np.float64]) -> float | None:
     if f.size == 0:
         return None
     return float(np.percentile(f, 98.0) - np.percentile(f, 2.0))
+
+
+CONTACT_NAMES = {
+    "heel_strike": ("toe_off",),
+    "initial_contact": ("terminal_contact", "final_contact", "toe_off"),
+    "foot_strike": ("foot_off", "toe_off"),
+}
+"""Names of a contact event (side words aside) and of its end-of-contact events, tried in
+order: ``initial_contact_left`` pairs with ``terminal_contact_left`` (or ``final_contact_left``)."""
+
+
+def toe_off_name(ds: Dataset, ep: int, name: str) -> str:
+    """The logged end-of-contact events that pair with contact events ``name`` (see
+    :data:`CONTACT_NAMES`): the first that episode ``ep`` has, else the first candidate."""
+    for base, ends in CONTACT_NAMES.items():
+        if base in name:
+            cands = [name.replace(base, end) for end in ends]
+            return next((c for c in cands if logged_events(ds, ep, c) is not None), cands[0])
+    return name.replace("heel_strike", "toe_off")
 
 
 def logged_events(ds: Dataset, ep: int, name: str = "heel_strike") -> NDArray[np.float64] | None:
@@ -137,7 +158,7 @@ def episode_events(
                 f"{ds.root}: episode {ep} has no logged events {events!r} (neither "
                 f"metadata events nor a feature 'events.{events}'); check `gait info`"
             )
-        to_name = toe_off_events or events.replace("heel_strike", "toe_off")
+        to_name = toe_off_events or toe_off_name(ds, ep, events)
         to = logged_events(ds, ep, to_name) if to_name != events else None
         return events_from_times(hs, to if to is not None else [])
     if contact is not None:
@@ -399,19 +420,24 @@ def _both_sides(
 
 
 def default_events_by_side(ds: Dataset) -> dict[str | None, str]:
-    """The logged heel-strike events plain segmentation uses, by side: ``{None or its mapped
+    """The logged contact events plain segmentation uses, by side: ``{None or its mapped
     side: "heel_strike"}`` when logged, else every side's ``heel_strike_<side>`` (any spelling:
-    ``_l``, ``left_``…), else ``{}``."""
+    ``_l``, ``left_``…), else the same for ``initial_contact`` then ``foot_strike``
+    (:data:`CONTACT_NAMES`), else ``{}``."""
     if not ds.num_episodes:
         return {}
-    if logged_events(ds, 0, "heel_strike") is not None:
-        return {side_of(ds, "heel_strike"): "heel_strike"}
-    found: dict[str | None, str] = {}
-    for name in event_names(ds):
-        sd = side_of(ds, name)
-        if sd is not None and strip_side(name) == "heel_strike" and sd not in found:
-            found[sd] = name
-    return {sd: found[sd] for sd in SIDES if sd in found}
+    for base in CONTACT_NAMES:
+        if logged_events(ds, 0, base) is not None:
+            return {side_of(ds, base): base}
+    for base in CONTACT_NAMES:
+        found: dict[str | None, str] = {}
+        for name in event_names(ds):
+            sd = side_of(ds, name)
+            if sd is not None and strip_side(name) == base and sd not in found:
+                found[sd] = name
+        if found:
+            return {sd: found[sd] for sd in SIDES if sd in found}
+    return {}
 
 
 def _run_knee(
@@ -572,8 +598,7 @@ def _with_spatiotemporal(
         if name is not None:
             ohs = logged_events(ds, ep, with_side(name, other))
             if ohs is not None:
-                to_name = with_side(name.replace("heel_strike", "toe_off"), other)
-                oto = logged_events(ds, ep, to_name)
+                oto = logged_events(ds, ep, toe_off_name(ds, ep, with_side(name, other)))
                 oev = events_from_times(ohs, oto if oto is not None else [])
     meta = ds.episode_metadata(ep)
     speed = speed_m_s

@@ -388,3 +388,25 @@ def test_spatiotemporal_identities(strides: list[float], opp: float, stance: flo
                                cyc.stride_time_s, atol=1e-9)
     np.testing.assert_allclose(cyc.cadence_steps_per_min * cyc.stride_time_s, 120.0)
     np.testing.assert_allclose(cyc.stance_fraction + cyc.swing_fraction, 1.0)
+
+
+def test_initial_contact_names_with_short_side_words(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    """Events named as IMU pipelines name them: initial / terminal contact, side ``_l`` / ``_r``."""
+    ev = _events()
+    renamed = {
+        "initial_contact_l": ev["heel_strike_left"], "terminal_contact_l": ev["toe_off_left"],
+        "initial_contact_r": ev["heel_strike_right"], "terminal_contact_r": ev["toe_off_right"],
+    }  # fmt: skip
+    t = np.arange(int(12.5 * FPS)) / FPS
+    ds = _write(tmp_path / "ds", renamed, {"knee_angle_l_rad": _knee(ev["heel_strike_left"], t,
+                                                                      0.9)})
+    status, out, err = run_gait("cycles", ds, "--json")
+    assert status == 0, err
+    doc = json.loads(out)
+    for side in ("left", "right"):
+        rows = [r for r in doc["episodes"][0]["cycles"] if r["side"] == side]
+        assert len(rows) == 9
+        np.testing.assert_allclose([r["stance_fraction"] for r in rows], STANCE[side])
+        assert all(np.isfinite(r["double_support_fraction"]) for r in rows[1:])
+    assert doc["target"]["left"]["feature"] == "observation.state.knee_angle_l_rad"
+    assert "right" not in doc["target"]  # no right knee: nothing measured on the right side
