@@ -20,7 +20,8 @@ action gives zero error in every metric (tested as a property).
 
 Gates of the open-loop report: ``finite`` (every predicted action finite) and, when the action
 dimensions are a registered problem's actions with per-update bounds, ``action_bounds`` (every
-prediction inside them).
+prediction inside them); an open-loop-only problem (no simulator, e.g. ``real-gait``) adds its own
+through the hook ``<problem>.open_loop_gates`` (:func:`problem_gates`).
 """
 
 from __future__ import annotations
@@ -50,6 +51,7 @@ __all__ = [
     "open_loop",
     "open_loop_arrays",
     "problem_for_actions",
+    "problem_gates",
     "support_report",
 ]
 
@@ -238,6 +240,7 @@ def open_loop_arrays(
         spec = problem_for_actions(names)
     if spec is not None and spec.action_bounds is not None and names == spec.action_names:
         gates.append(_gate_bounds(pred, spec))
+    gates.extend(problem_gates(spec, pred, u, names))
     return OpenLoopReport(
         mode=mode,
         action_names=names,
@@ -295,6 +298,20 @@ def support_report(pol: Any, x: NDArray[np.float64], pred: NDArray[np.float64],
         "metrics_outside": {n: action_metrics(pred[out, j], logged[out, j])
                             for j, n in enumerate(names)},
     }
+
+
+def problem_gates(spec: ProblemSpec | None, pred: NDArray[np.float64],
+                  logged: NDArray[np.float64], names: list[str]) -> list[GateResult]:
+    """The gates an open-loop-only problem declares on held-out data: its hook
+    ``<problem>.open_loop_gates`` — ``(spec, predicted (N, m), logged (N, m), action names) ->
+    list[GateResult]`` (e.g. a prediction-error and a range gate) — when ``spec`` registers one
+    and ``names`` are its actions; none otherwise."""
+    if spec is None or names != spec.action_names:
+        return []
+    from gaitdata import registry
+
+    hook = registry.hook(spec.name, "open_loop_gates")
+    return [] if hook is None else list(hook(spec, pred, logged, names))
 
 
 def _gate_finite(pred: NDArray[np.float64], names: list[str]) -> GateResult:
