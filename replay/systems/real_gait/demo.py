@@ -4,7 +4,7 @@ the learners did not see (no simulator).
 Stages, everything under ``out``::
 
     1 ingest     the Vicon C3D trial (datasets/real-gait/) -> a LeRobot dataset with
-                 c3d-mapping.toml (angles, moments, events per side)
+                 mapping.toml (angles, moments, events per side)
     2 cycles     lab A: that trial's cycles per side (the side's own heel strikes and features);
                  lab B: the 11 OpenSim cycles of the MATLAB file (mat-cycles.toml); each lab's
                  cycles written as a held-out dataset (one episode per cycle) in the real-gait
@@ -125,7 +125,7 @@ def run_real_gait_demo(out_dir: str | Path = "demo-real-gait", *, seed: int = 0,
 
     t0 = time.perf_counter()
     c3d = src / "gaitalytics_treadmill_events.c3d"
-    ds = ingest([c3d], mapping=src / "c3d-mapping.toml", out=out / "dataset" / "c3d",
+    ds = ingest([c3d], mapping=src / "mapping.toml", out=out / "dataset" / "c3d",
                 progress=False)
     stage(1, "ingest", t0, f"{c3d.name}: {ds.num_episodes} episode, {ds.num_frames} frames")
 

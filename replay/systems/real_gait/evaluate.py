@@ -6,9 +6,9 @@ test-on-the-other, for three predictors of the same side's signals.
   the expert's ankle torque): ankle moment (N·m/kg) from the hip, knee and ankle angles and
   velocities of the same side, frame by frame.
 - ``gmr``: Gaussian mixture regression over gait phase (:class:`learners.gmr.GMR`,
-  papers/therapist-taught-gmm-gmr-foot-drop.txt, Sec. II-B, Eqs. 3–5: GMM of ξ = [phase, angles],
-  conditioned on the phase for the mean and covariance): hip, knee, ankle angles (rad) with their
-  variance per phase.
+  papers/therapist-taught-gmm-gmr-foot-drop.txt, Sec. II-B: a GMM of ξ = [phase, angles],
+  conditioned on the phase for the conditional expectation and covariance): hip, knee, ankle
+  angles (rad) with their variance per phase.
 - ``phase_mean``: a reference, not a learner — the training cycles' mean ankle moment at the same
   phase (2 % bins, linear interpolation). A BC that does not beat it has learnt nothing the phase
   alone does not give.

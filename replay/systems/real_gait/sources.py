@@ -7,7 +7,7 @@ angles (rad; hip and knee flexion, ankle dorsiflexion positive), their velocitie
 ankle moment (N·m/kg, plantarflexor positive — Winter's convention).
 
 - Lab A, :func:`c3d_cycles`: the Vicon Plug-in-Gait treadmill trial, ingested with
-  ``c3d-mapping.toml`` (``gait ingest``); cycles per side from that side's foot strikes (the event
+  ``mapping.toml`` (``gait ingest``); cycles per side from that side's foot strikes (the event
   names carry the side: ``heel_strike_left`` / ``heel_strike_right``); velocities are central
   differences of the angles at the 100 Hz frame rate (``numpy.gradient`` over the whole trial).
 - Lab B, :func:`mat_cycles`: the 11 OpenSim right-leg cycles of the MATLAB file (100 samples from
@@ -74,7 +74,7 @@ class Cycle:
 def data_dir() -> Path:
     """``datasets/real-gait`` of this checkout (the copied files and their mappings)."""
     d = Path(__file__).resolve().parents[3] / "datasets" / "real-gait"
-    if not (d / "c3d-mapping.toml").is_file():
+    if not (d / "mapping.toml").is_file():
         raise ConfigError(
             f"gait demo real-gait: {d} with the copied recordings is missing; run from a "
             "gaitdata checkout (the files are in its datasets/ folder)"
@@ -84,7 +84,7 @@ def data_dir() -> Path:
 
 def c3d_cycles(dataset: Any, lab: str = "lab A") -> list[Cycle]:
     """Per-side cycles of an ingested C3D trial (an open :class:`gaitdata.lerobot.Dataset` from
-    ``c3d-mapping.toml``): every pair of consecutive heel strikes of a side gives one cycle of that
+    ``mapping.toml``): every pair of consecutive heel strikes of a side gives one cycle of that
     side's angles, velocities and ankle moment. Left cycles first, then right."""
     names = list(dataset.features["observation.state"]["names"])
     mnames = list(dataset.features["observation.moments"]["names"])
@@ -101,7 +101,7 @@ def c3d_cycles(dataset: Any, lab: str = "lab A") -> list[Cycle]:
             if strikes is None:
                 raise DatasetFormatError(
                     f"{dataset.root}: episode {ep} has no heel_strike_{side} events; ingest the "
-                    "C3D with datasets/real-gait/c3d-mapping.toml"
+                    "C3D with datasets/real-gait/mapping.toml"
                 )
             cols = [names.index(f"{j}_angle_{side}_rad") for j in JOINTS]
             mcol = mnames.index(f"ankle_moment_{side}_nm_per_kg")
