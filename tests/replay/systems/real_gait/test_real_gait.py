@@ -153,3 +153,34 @@ def test_gait_replay_on_a_held_out_dataset(quick: tuple[int, Path],
                                                  "ankle_moment_range"]
     assert rep["metrics"] == doc["replay"]["lab A -> lab B"]["metrics"]
     assert set(rep["per_phase"]) == {f"{10 * b}-{10 * b + 10} %" for b in range(10)}
+
+
+def test_c3d_cycles_take_each_sides_own_strikes_and_features(quick: tuple[int, Path]) -> None:
+    """Known answer read with ezc3d directly: every cycle of a side runs between that side's
+    consecutive foot strikes and carries that side's ankle moment (N·mm/kg / 1000)."""
+    import ezc3d
+
+    from gaitdata.lerobot import Dataset
+    from replay.systems.real_gait.sources import c3d_cycles
+
+    _, out = quick
+    cycles = c3d_cycles(Dataset.open(out / "dataset" / "c3d"))
+    c = ezc3d.c3d(str(DATA / "gaitalytics_treadmill_events.c3d"))
+    p = c["parameters"]
+    first = int(c["header"]["points"]["first_frame"])
+    times = np.asarray(p["EVENT"]["TIMES"]["value"], dtype=np.float64)
+    labels = list(p["POINT"]["LABELS"]["value"])
+    for side in ("Left", "Right"):
+        strikes = sorted(
+            round(times[0, i] * 6000 + times[1, i] * 100) - first
+            for i, (ctx, lab) in enumerate(zip(p["EVENT"]["CONTEXTS"]["value"],
+                                               p["EVENT"]["LABELS"]["value"], strict=True))
+            if ctx == side and lab == "Foot Strike")
+        moment = c["data"]["points"][0, labels.index(f"{side[0]}AnkleMoment"), :] / 1000.0
+        knee = np.radians(c["data"]["points"][0, labels.index(f"{side[0]}KneeAngles"), :])
+        mine = [cy for cy in cycles if cy.side == side.lower()]
+        assert len(mine) == len(strikes) - 1
+        for cy, a, b in zip(mine, strikes[:-1], strikes[1:], strict=True):
+            assert cy.n == b - a
+            assert np.allclose(cy.ankle_moment_nm_per_kg, moment[a:b], atol=1e-6)
+            assert np.allclose(cy.angles_rad[:, 1], knee[a:b], atol=1e-6)
