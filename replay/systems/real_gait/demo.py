@@ -1,5 +1,7 @@
-"""``gait demo real-gait``: learning from real gait-lab recordings, validated open loop on cycles
-the learners did not see (no simulator).
+"""``gait demo real-gait``: learn from two gait labs' recordings, test open loop on unseen cycles.
+
+BC of the ankle moment and GMR of the angles over gait phase, validated on cycles the learners did
+not see (no simulator).
 
 Stages, everything under ``out``::
 
