@@ -101,10 +101,26 @@ def _loco(cycles: Sequence[Cycle], folds: int | None) -> tuple[list[list[Cycle]]
             [[cycles[i]] for i in held])
 
 
+def _side(h: Held, side: str) -> Held:
+    keep = [i for i, c in enumerate(h.cycles) if c.side == side]
+    return Held(*([getattr(h, f)[i] for i in keep]
+                  for f in ("cycles", "bc", "ref", "gmr_mean", "gmr_sd")))
+
+
 def _evaluation(h: Held, *, seed: int, n_boot: int) -> dict[str, Any]:
-    return {"mae": mae_summary(h, seed=seed, n_boot=n_boot),
-            "gmr_coverage_2sd": coverage_summary(h, seed=seed, n_boot=n_boot),
-            "held_out_cycles": [c.name for c in h.cycles]}
+    """MAE and ±2σ coverage on the held-out cycles; with both sides held out, also per side."""
+    doc: dict[str, Any] = {"mae": mae_summary(h, seed=seed, n_boot=n_boot),
+                           "gmr_coverage_2sd": coverage_summary(h, seed=seed, n_boot=n_boot),
+                           "held_out_cycles": [c.name for c in h.cycles]}
+    sides = sorted({c.side for c in h.cycles})
+    if len(sides) > 1:
+        doc["by_side"] = {}
+        for side in sides:
+            sub = _side(h, side)
+            doc["by_side"][side] = {"mae": mae_summary(sub, seed=seed, n_boot=n_boot),
+                                    "gmr_coverage_2sd": coverage_summary(sub, seed=seed,
+                                                                         n_boot=n_boot)}
+    return doc
 
 
 def run_real_gait_demo(out_dir: str | Path = "demo-real-gait", *, seed: int = 0,

@@ -149,6 +149,14 @@ def write_markdown(doc: dict[str, Any], short: bool = False) -> list[str]:
                 f"| {lab} | {name} | {_ci(e['inside_1sd'], 100.0)} % | "
                 f"{e['rms_mean_difference'] * s:.3g}{u} | {e['own_sd_mean'] * s:.3g}{u} | "
                 f"{e['winter_sd_mean'] * s:.3g}{u} | {gsd} |")
+    lines += ["", "## Per side (lab A holds both legs' cycles)", ""]
+    for k, ev in sets.items():
+        for side, sub in ev.get("by_side", {}).items():
+            m = sub["mae"]
+            lines.append(f"- {k}, {side} cycles: BC {_ci(m['bc'][ACTION_NAME]['mae'])} N·m/kg, "
+                         f"phase mean {_ci(m['phase_mean'][ACTION_NAME]['mae'])} N·m/kg; GMR "
+                         + ", ".join(f"{n.split('_')[0]} {_ci(m['gmr'][n]['mae'], 180 / math.pi)}°"
+                                     for n in ANGLE_NAMES))
     lines += ["", "## Per phase (10 % bins), held-out MAE", ""]
     for k, ev in sets.items():
         lines.append(f"- {k}, BC ankle moment: " + "; ".join(

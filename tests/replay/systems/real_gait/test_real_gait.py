@@ -134,6 +134,9 @@ def test_quick_demo_report(quick: tuple[int, Path]) -> None:
     # the cross-lab held-out set is every cycle of the other lab, sample for sample
     assert doc["cross_lab"]["lab A -> lab B"]["mae"]["bc"]["ankle_moment_nm_per_kg"]["mae"][
         "n_samples"] == 11 * 100
+    by_side = doc["cross_lab"]["lab B -> lab A"]["by_side"]
+    assert by_side["left"]["mae"]["bc"]["ankle_moment_nm_per_kg"]["mae"]["n_cycles"] == 10
+    assert "by_side" not in doc["cross_lab"]["lab A -> lab B"]  # lab B: right cycles only
     for f in doc["figures"].values():
         assert Path(f).stat().st_size > 10_000
     assert doc["replay"]["lab A -> lab B"]["n_samples"] == 1100
