@@ -20,7 +20,7 @@ action gives zero error in every metric (tested as a property).
 
 Gates of the open-loop report: ``finite`` (every predicted action finite) and, when the action
 dimensions are a registered problem's actions with per-update bounds, ``action_bounds`` (every
-prediction inside them); an open-loop-only problem (no simulator, e.g. ``real-gait``) adds its own
+prediction inside them); an open-loop-only problem (no simulator) adds its own
 through the hook ``<problem>.open_loop_gates`` (:func:`problem_gates`).
 """
 

@@ -180,7 +180,11 @@ class WinterBands:
 
 def winter_bands(path: Path) -> WinterBands:
     """Read the sheets "Joint Angles Natural Cadence" and "Joint Moment Natural Cadence"."""
-    import openpyxl
+    try:
+        import openpyxl
+    except ImportError as err:  # pragma: no cover - openpyxl is in the lab extra
+        raise ImportError("reading Winter's table needs openpyxl: pip install 'gaitdata[lab]'"
+                          ) from err
 
     wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
     try:
