@@ -187,3 +187,43 @@ def test_c3d_cycles_take_each_sides_own_strikes_and_features(quick: tuple[int, P
             assert cy.n == b - a
             assert np.allclose(cy.ankle_moment_nm_per_kg, moment[a:b], atol=1e-6)
             assert np.allclose(cy.angles_rad[:, 1], knee[a:b], atol=1e-6)
+
+
+def test_cross_lab_reference_recomputed_from_the_raw_files(quick: tuple[int, Path]) -> None:
+    """report.json's lab A -> lab B phase-mean MAE, recomputed here: lab A's ankle moments binned
+    per 2 % of the cycle, interpolated at lab B's phases, against the MAT file read by scipy."""
+    from scipy.io import loadmat
+
+    from gaitdata.lerobot import Dataset
+    from replay.systems.real_gait.sources import c3d_cycles
+
+    _, out = quick
+    doc = json.loads((out / "report" / "report.json").read_text())
+    a = c3d_cycles(Dataset.open(out / "dataset" / "c3d"))
+    ph = np.concatenate([c.phase for c in a])
+    y = np.concatenate([c.ankle_moment_nm_per_kg for c in a])
+    means = [y[(ph >= b / 50) & (ph < (b + 1) / 50)].mean() for b in range(50)]
+    tq = loadmat(MAT, squeeze_me=True, struct_as_record=False)["ExperimentalData"].Torques
+    meas = -tq.subject1.all[:, 10, :] / 62.0                   # (100, 11), plantarflexor +
+    pred = np.interp(np.arange(100) / 100, (np.arange(50) + 0.5) / 50, means, period=1.0)
+    want = float(np.mean(np.abs(pred[:, None] - meas)))
+    got = doc["cross_lab"]["lab A -> lab B"]["mae"]["phase_mean"]["ankle_moment_nm_per_kg"]
+    assert got["mae"]["value"] == pytest.approx(want, rel=1e-6)
+
+
+def test_coverage_of_an_exact_gaussian_band_is_nominal() -> None:
+    from replay.systems.real_gait.evaluate import Held, coverage_summary
+    from replay.systems.real_gait.sources import Cycle
+
+    rng = np.random.default_rng(3)
+    n, k = 200, 40
+    cycles = [Cycle("lab", "right", i, np.arange(n) / n, rng.standard_normal((n, 3)),
+                    np.zeros((n, 3)), np.zeros(n)) for i in range(k)]
+    h = Held(cycles, [np.zeros(n)] * k, [np.zeros(n)] * k, [np.zeros((n, 3))] * k,
+             [np.ones((n, 3))] * k)
+    cov = coverage_summary(h, seed=0, n_boot=500)
+    se = math.sqrt(0.9545 * 0.0455 / (n * k))                  # independent samples
+    for c in cov.values():
+        lo, hi = c["ci95"]
+        assert abs(c["value"] - 0.9545) < 4 * se               # fails with p ~ 6e-5
+        assert lo <= c["value"] <= hi and 2 * se < hi - lo < 8 * se
