@@ -227,3 +227,14 @@ def test_coverage_of_an_exact_gaussian_band_is_nominal() -> None:
         lo, hi = c["ci95"]
         assert abs(c["value"] - 0.9545) < 4 * se               # fails with p ~ 6e-5
         assert lo <= c["value"] <= hi and 2 * se < hi - lo < 8 * se
+
+
+def test_the_recipe_bc_toml_is_the_demos_configuration() -> None:
+    import tomllib
+
+    from replay.systems.real_gait.evaluate import BC_CONFIG
+
+    cfg = tomllib.loads((DATA / "bc.toml").read_text(encoding="utf-8"))
+    frames = cfg.pop("frames")
+    assert cfg.pop("seed") == 0 and frames == {"x": ["observation.state"], "y": ["action"]}
+    assert {**cfg, "hidden_sizes": tuple(cfg["hidden_sizes"])} == BC_CONFIG
