@@ -24,7 +24,10 @@ trial's engagement), and adds motor noise (Ornstein–Uhlenbeck force, σ(skill)
 of trajectory error. Engagement e(λ) peaks at the subject's challenge point λ_c and falls as
 assistance rises (λ below λ_c: slacking, width w_slack) and, more slowly, when the field is too
 weak to help (λ above λ_c: frustration, width 1.5·w_slack); it varies from trial to trial
-(log-normal, ``engagement_noise``). Motor learning: after every trial
+(log-normal, ``engagement_noise``). ``lambda_dependence`` α ∈ [0, 1] mixes the curve with its
+own mean over λ ∈ [0.1, 1]: g ← α·g(λ) + (1 − α)·ḡ; the default α = 1 is the inverted U above,
+α = 0 the *control population* (same subjects, same mean engagement, none of it depending on λ,
+so no choice of λ trains better than another). Motor learning: after every trial
 skill ← skill + η·e·(1 − skill), so engaged practice improves control (less noise, stiffer
 correction, less wasted work). The force sensor reads F_h with noise; the smoothed force
 f̂_h (moving average over ``smooth_s``) enters the engagement estimate, as in the paper.
@@ -100,6 +103,7 @@ class ForceFieldConfig:
     beta_j_per_m: float = 100.0
     engagement_floor: float = 0.25
     engagement_noise: float = 0.12
+    lambda_dependence: float = 1.0
     skill_range: tuple[float, float] = (0.2, 0.5)
     challenge_range: tuple[float, float] = (0.3, 0.85)
     slack_width_range: tuple[float, float] = (0.15, 0.3)
@@ -121,6 +125,9 @@ class ForceFieldConfig:
         if not 0.5 <= self.stribeck_exponent <= 1.0:
             problems.append("force-field: stribeck_exponent must be in [0.5, 1] (sec. 2.3), got "
                             f"{self.stribeck_exponent!r}")
+        if self.lambda_dependence > 1.0:
+            problems.append("force-field: lambda_dependence must be in [0, 1] (1: the inverted U, "
+                            f"0: engagement independent of λ), got {self.lambda_dependence!r}")
         if self.stiction_n < self.coulomb_n:
             problems.append("force-field: stiction_n must be >= coulomb_n")
         if problems:
@@ -282,7 +289,19 @@ class ForceFieldBatch:
         lam_c = np.minimum(lam, 10.0)
         width = np.where(lam_c < s.challenge, s.slack_width, 1.5 * s.slack_width)
         g = np.exp(-0.5 * ((lam_c - s.challenge) / width) ** 2)
+        alpha = cfg.lambda_dependence
+        if alpha < 1.0:  # the control population: the subject's mean over λ, mixed in
+            g = alpha * g + (1.0 - alpha) * self._mean_curve()
         out: NDArray[np.float64] = cfg.engagement_floor + (1 - cfg.engagement_floor) * g
+        return out
+
+    def _mean_curve(self) -> NDArray[np.float64]:
+        """Each subject's inverted-U g(λ) averaged over λ ∈ [0.1, 1] (101 points), (E,)."""
+        s = self.subjects
+        grid = np.linspace(LAMBDA_RANGE[0], LAMBDA_RANGE[1], 101)[None, :]
+        c, w = s.challenge[:, None], s.slack_width[:, None]
+        width = np.where(grid < c, w, 1.5 * w)
+        out: NDArray[np.float64] = np.exp(-0.5 * ((grid - c) / width) ** 2).mean(axis=1)
         return out
 
     def run_trial(self, lam: NDArray[np.float64] | None, *, learn: bool = True,

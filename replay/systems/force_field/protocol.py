@@ -5,7 +5,9 @@ papers/bayesian-optimization-aan-upper-limb.txt, Fig. 6: a transparent session b
 J = EG − β·TE (BO: 6 quasi-random + 15 GP/PI trials; greedy: eq. 21 from the first trial; random),
 then a transparent session after training (TR2). Every group trains the *same* simulated
 population (twins: same subject parameters, same noise seed), so groups differ only in their
-optimiser. Pre/post changes are of the TR1/TR2 means.
+optimiser. Pre/post changes are of the TR1/TR2 means. :func:`run_groups` runs groups of
+*different* subjects instead (the paper's design: two groups of 10 people; ``gait demo
+force-field``).
 
 After training, each subject's true optimum λ* is the maximiser of the expected J (noise
 averaged over ``grid_repeats`` trials per point, learning frozen at the subject's post-training
@@ -17,7 +19,7 @@ within the measurement.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +34,7 @@ from replay.systems.force_field.physics import (
     Subjects,
 )
 
-__all__ = ["GroupResult", "ProtocolConfig", "make_optimizer", "run_protocol"]
+__all__ = ["GroupResult", "ProtocolConfig", "make_optimizer", "run_groups", "run_protocol"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,7 @@ class ProtocolConfig:
     transparent_trials: int = 3
     grid_points: int = 19
     grid_repeats: int = 24
+    true_optimum: bool = True
     acquisition: str = "pi"
     xi: float = 0.0
     incumbent: str = "observed"
@@ -121,15 +124,43 @@ def run_protocol(
     All groups (one per optimiser name, each training a twin of ``subjects``) run in one batch in
     lock step. ``progress(k)`` is called after training trial k. Deterministic for ``seed``.
     """
-    proto = proto or ProtocolConfig()
     if not optimizers or len(set(optimizers)) != len(optimizers):
         raise ConfigError(f"force-field: optimizers must be distinct names, got {optimizers}")
-    n, g = len(subjects), len(optimizers)
-    batch = subjects.take(np.tile(np.arange(n), g))
+    return run_groups([(name, name, subjects) for name in optimizers], seed=seed, config=config,
+                      proto=proto, progress=progress)
+
+
+def _concat(parts: Sequence[Subjects]) -> Subjects:
+    return Subjects(*(np.concatenate([getattr(p, k) for p in parts])
+                      for k in ("skill", "challenge", "slack_width", "learning_rate", "ids")))
+
+
+def run_groups(
+    groups: Sequence[tuple[str, str, Subjects]],
+    *,
+    seed: int,
+    config: ForceFieldConfig | None = None,
+    proto: ProtocolConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+    familiarisation: int = 0,
+) -> dict[str, GroupResult]:
+    """The protocol for ``groups`` = [(label, optimiser name, subjects)…], all in one batch in
+    lock step (each row its own subject and optimiser; groups may hold the same or different
+    people), after ``familiarisation`` transparent trials (practice, not analysed; the paper's
+    FR). With ``proto.true_optimum`` off the expected-J grid is skipped (``true_opt`` and
+    ``regret`` NaN). Deterministic for ``seed``; returns label -> :class:`GroupResult`."""
+    proto = proto or ProtocolConfig()
+    labels = [g[0] for g in groups]
+    if not groups or len(set(labels)) != len(labels):
+        raise ConfigError(f"force-field: group labels must be distinct, got {labels}")
+    sizes = [len(g[2]) for g in groups]
+    batch = _concat([g[2] for g in groups])
     sim = ForceFieldBatch(batch, seed=seed, config=config)
     opts = [make_optimizer(name, int(seed * 7919 + i) % 2**32, proto)
-            for name in optimizers for i in subjects.ids]
-    e = n * g
+            for _, name, subj in groups for i in subj.ids]
+    e = len(batch)
+    for _ in range(familiarisation):
+        sim.run_trial(None)
     skill_pre = sim.subjects.skill.copy()
     pre = [sim.run_trial(None) for _ in range(proto.transparent_trials)]
     t = proto.n_training
@@ -147,22 +178,29 @@ def run_protocol(
     skill_post = sim.subjects.skill.copy()
     recommended = np.array([float(o.recommend()[0]) for o in opts])
     grid = np.linspace(LAMBDA_RANGE[0], LAMBDA_RANGE[1], proto.grid_points)
-    curve, curve_se = sim.expected_j(grid, n_rep=proto.grid_repeats, seed=seed)
-    at_rec = np.array([np.interp(recommended[i], grid, curve[i]) for i in range(e)])
+    if proto.true_optimum:
+        curve, curve_se = sim.expected_j(grid, n_rep=proto.grid_repeats, seed=seed)
+        at_rec = np.array([np.interp(recommended[i], grid, curve[i]) for i in range(e)])
+        true_opt = grid[np.argmax(curve, axis=1)]
+        regret = curve.max(axis=1) - at_rec
+    else:
+        curve = curve_se = np.full((e, grid.size), np.nan)
+        true_opt = regret = np.full(e, np.nan)
     pre_eg = np.mean([r.eg_j for r in pre], axis=0)
     pre_te = np.mean([r.te_m for r in pre], axis=0)
     post_eg = np.mean([r.eg_j for r in post], axis=0)
     post_te = np.mean([r.te_m for r in post], axis=0)
     out: dict[str, GroupResult] = {}
-    for gi, name in enumerate(optimizers):
-        sl = slice(gi * n, (gi + 1) * n)
-        out[name] = GroupResult(
-            optimizer=name, subject_ids=subjects.ids.copy(), lam=lam[sl], eg_j=eg[sl],
+    start = 0
+    for (label, name, subj), size in zip(groups, sizes, strict=True):
+        sl = slice(start, start + size)
+        start += size
+        out[label] = GroupResult(
+            optimizer=name, subject_ids=subj.ids.copy(), lam=lam[sl], eg_j=eg[sl],
             te_m=te[sl], j=jj[sl], engagement=en[sl], pre_eg_j=pre_eg[sl], pre_te_m=pre_te[sl],
             post_eg_j=post_eg[sl], post_te_m=post_te[sl], skill_pre=skill_pre[sl],
             skill_post=skill_post[sl], recommended=recommended[sl], grid=grid,
-            expected_j=curve[sl], expected_j_se=curve_se[sl],
-            true_opt=grid[np.argmax(curve[sl], axis=1)],
-            regret=curve[sl].max(axis=1) - at_rec[sl], states=[o.state() for o in opts[sl]],
+            expected_j=curve[sl], expected_j_se=curve_se[sl], true_opt=true_opt[sl],
+            regret=regret[sl], states=[o.state() for o in opts[sl]],
         )
     return out
