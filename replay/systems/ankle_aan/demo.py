@@ -7,8 +7,13 @@ papers/rl-aan-gait-training-adhdp.txt, Sec. IV, on the ``ankle-aan`` simulator:
 2 protocol  ``replay.validate`` runs B (3 min), T1–T3 (5 min each, the controller learning online
             stride by stride), P (3 min) for 8 simulated subjects with impaired dorsiflexion and
             the same subjects without motor learning (the control group), with the gates;
+            then the arms on the same subjects and protocol: fixed widths d = 2°, 10°, 20° and
+            training without assistance (``arms`` on);
 3 report    report.json (``summary``: subjects, lag_strides, tier_cap_hits, ep_B_mean,
-            ep_P_mean, p_ep, control_ep_B_mean, control_ep_P_mean), report.md, Fig. 3, Fig. 4;
+            ep_P_mean, p_ep, control_ep_B_mean, control_ep_P_mean, fall_response_strides,
+            climb_back_median_strides, erms_B_mean, erms_P_mean, p_erms, ephi_B_mean,
+            ephi_P_mean, p_ephi, arms: {adhdp, fixed_2deg, fixed_10deg, fixed_20deg,
+            unassisted}), report.md, Fig. 3, Fig. 4;
 4 pre-train the training strides as tuples with their cost (strides.parquet) and an ADHDP fitted
             offline from them (``gait fit adhdp``'s path), saved beside.
 """
@@ -54,7 +59,7 @@ def ankle_demo(
             f"gait demo ankle-aan: episodes must be an integer >= 1, got {episodes!r}")
     if not isinstance(record, bool):
         raise ConfigError(f"gait demo ankle-aan: record must be true or false, got {record!r}")
-    sim_opts = {**(QUICK if quick else {}), **opts}
+    sim_opts = {**(QUICK if quick else {}), "arms": True, **opts}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if record:

@@ -52,17 +52,36 @@ from replay.systems.ankle_aan.problem import (
 )
 
 __all__ = [
+    "ARM_WIDTHS_DEG",
+    "FixedWidth",
     "ProtocolResult",
     "TrialStats",
     "cross_correlation",
     "cross_correlation_lag",
     "cross_correlation_peak",
+    "run_arms",
     "run_protocol",
 ]
 
 Array = NDArray[np.float64]
 _DEG = 180.0 / math.pi
 MAX_LAG = 40
+ARM_WIDTHS_DEG: dict[str, float] = {"fixed_2deg": 2.0, "fixed_10deg": 10.0, "fixed_20deg": 20.0}
+"""The fixed-width arms (d in degrees; 20° = ρ, the widest field the controller may set)."""
+
+
+class FixedWidth:
+    """A controller that holds the field width at ``d_rad`` every stride (an arm of the study:
+    the same subjects and protocol as the learned controller, no learning in the controller)."""
+
+    is_fitted = True
+
+    def __init__(self, d_rad: float) -> None:
+        self.d_rad = float(d_rad)
+
+    def predict(self, state: Any) -> Array:
+        """d (rad), shape (1,), whatever the stride state."""
+        return np.array([self.d_rad])
 
 
 def cross_correlation(
@@ -224,6 +243,11 @@ class ProtocolResult:
     walks: dict[str, Walk] = field(default_factory=dict)
     zeta: tuple[float, ...] = (10.0, 20.0, 30.0)
     """The tier ceilings ζ_n of the policy's control-goal law (for the plots)."""
+    arm_name: str = "adhdp"
+    """The learning group's arm name in ``summary()["arms"]``."""
+    arms: dict[str, tuple[Array, Array]] = field(default_factory=dict)
+    """Other arms on the same subjects and protocol (:func:`run_arms`): name -> the subjects'
+    B and P means (N, 3) SI, as :meth:`means`."""
 
     # -- group metrics
     def means(self, trial: str, group: str = "learning") -> Array:
@@ -303,6 +327,35 @@ class ProtocolResult:
                 been_hi = been_hi or bool(at_hi[k])
         return out
 
+    def fall_response_table(self) -> list[dict[str, Any]]:
+        """Per learning subject and training trial, every *fall*: a stride k0 at which Ū_c drops
+        to ζ_1 (10) or below from ζ_2 (20) or above. ``strides`` counts from k0 to the first
+        stride k ≥ k0 whose d(k) (the actor's own width) is half-way from d(k0 − 1) to the
+        trial's median d over its strides at Ū_c ≤ ζ_1 (0: already there at k0); a fall whose d
+        never gets half-way before Ū_c rises again or the trial ends is left out. Rows:
+        ``trial``, ``subject``, ``stride``, ``strides``, ``d_start_deg``, ``d_floor_deg``. The
+        mirror of :meth:`climb_back_table` (the issue's "d reaches its floor within about 2
+        strides of a fall of Ū_c")."""
+        if len(self.zeta) < 2:
+            return []
+        lo, hi = self.zeta[0], self.zeta[1]
+        out: list[dict[str, Any]] = []
+        for t, i, uc, d in self._training_series():
+            at_lo = uc <= lo
+            if not np.any(at_lo):
+                continue
+            d_floor = float(np.median(d[at_lo]))
+            for k in range(1, uc.size):
+                if at_lo[k] and uc[k - 1] >= hi:
+                    half = d[k - 1] + 0.5 * (d_floor - d[k - 1])
+                    end = k + int(np.argmax(~at_lo[k:])) if not np.all(at_lo[k:]) else uc.size
+                    below = np.flatnonzero(d[k:end] <= half)
+                    if below.size:
+                        out.append({"trial": t, "subject": i, "stride": k,
+                                    "strides": int(below[0]), "d_start_deg": d[k - 1] * _DEG,
+                                    "d_floor_deg": d_floor * _DEG})
+        return out
+
     def lags(self) -> list[int]:
         """The lags (strides) of :meth:`lag_table` (levels), in trial then subject order."""
         return [int(row["lag"]) for row in self.lag_table()]
@@ -352,16 +405,92 @@ class ProtocolResult:
                 return None
             return float(np.mean(self.means(trial, "control")[:, 1]) * _DEG)
 
+        falls = [row["strides"] for row in self.fall_response_table()]
+        climbs = [row["strides"] for row in self.climb_back_table()]
+        b, p = self.means("B"), self.means("P")
+        pv = self.p_values()
+        arms = {self.arm_name: _arm_entry(b, p)}
+        for name, (ab, ap) in self.arms.items():
+            arms[name] = {**_arm_entry(ab, ap), **_versus(b, p, ab, ap)}
         return {
             "subjects": self.n_subjects,
             "lag_strides": float(np.median(lags)) if lags else None,
             "tier_cap_hits": self.tier_cap_hits(),
-            "ep_B_mean": float(np.mean(self.means("B")[:, 1]) * _DEG),
-            "ep_P_mean": float(np.mean(self.means("P")[:, 1]) * _DEG),
-            "p_ep": self.p_values()["e_p"],
+            "ep_B_mean": float(np.mean(b[:, 1]) * _DEG),
+            "ep_P_mean": float(np.mean(p[:, 1]) * _DEG),
+            "p_ep": pv["e_p"],
             "control_ep_B_mean": control("B"),
             "control_ep_P_mean": control("P"),
+            "fall_response_strides": float(np.median(falls)) if falls else None,
+            "climb_back_median_strides": float(np.median(climbs)) if climbs else None,
+            "erms_B_mean": float(np.mean(b[:, 2]) * _DEG),
+            "erms_P_mean": float(np.mean(p[:, 2]) * _DEG),
+            "p_erms": pv["e_rms"],
+            "ephi_B_mean": float(np.mean(b[:, 0]) * 100.0),
+            "ephi_P_mean": float(np.mean(p[:, 0]) * 100.0),
+            "p_ephi": pv["e_phi"],
+            "arms": arms,
         }
+
+
+def _arm_entry(b: Array, p: Array) -> dict[str, Any]:
+    """One arm's B / P means (e_p, e_rms in degrees, e_φ in % of the cycle), the rank-sum p of
+    B against P (the paper's test, as ``p_ep``) and the Wilcoxon signed-rank p of the subjects'
+    pairs (within subjects)."""
+    from scipy.stats import ranksums, wilcoxon
+
+    out: dict[str, Any] = {}
+    for j, (key, scale) in enumerate((("ephi", 100.0), ("ep", _DEG), ("erms", _DEG))):
+        out[f"{key}_B_mean"] = float(np.mean(b[:, j]) * scale)
+        out[f"{key}_P_mean"] = float(np.mean(p[:, j]) * scale)
+        out[f"p_{key}"] = float(ranksums(b[:, j], p[:, j]).pvalue)
+        diff = p[:, j] - b[:, j]
+        out[f"p_{key}_paired"] = (float(wilcoxon(b[:, j], p[:, j]).pvalue)
+                                  if b.shape[0] >= 2 and np.any(diff != 0) else None)
+    return out
+
+
+def _versus(b: Array, p: Array, ab: Array, ap: Array) -> dict[str, Any]:
+    """The learned controller against an arm, paired by subject: Wilcoxon signed-rank p of the
+    B → P changes (P − B) of e_p and e_rms, and the mean difference (arm − learned, degrees)."""
+    from scipy.stats import wilcoxon
+
+    out: dict[str, Any] = {}
+    for j, key in ((1, "ep"), (2, "erms")):
+        d_l, d_a = p[:, j] - b[:, j], ap[:, j] - ab[:, j]
+        diff = d_a - d_l
+        out[f"{key}_change_minus_learned_deg"] = float(np.mean(diff) * _DEG)
+        out[f"p_{key}_change_vs_learned"] = (float(wilcoxon(d_a, d_l).pvalue)
+                                              if diff.size >= 2 and np.any(diff != 0) else None)
+    return out
+
+
+def run_arms(
+    subjects: Sequence[int],
+    *,
+    seed: int,
+    config: AnkleSimConfig,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, tuple[Array, Array]]:
+    """The arms beside the learned controller, on the same subjects, noise streams and protocol
+    (no control group): every width of :data:`ARM_WIDTHS_DEG` held fixed in one batch, and
+    ``unassisted`` (the training trials transparent, the orthosis applying no torque). Returns
+    name -> (B means, P means), each (N, 3) SI."""
+    ids = [int(s) for s in subjects]
+    n = len(ids)
+    names = list(ARM_WIDTHS_DEG)
+    pols = [FixedWidth(math.radians(ARM_WIDTHS_DEG[a])) for a in names for _ in ids]
+    fixed = run_protocol(pols[0], n_subjects=n * len(names), seed=seed, config=config,
+                         subjects=ids * len(names), control=False, policies=pols,
+                         progress=progress)
+    out: dict[str, tuple[Array, Array]] = {}
+    b, p = fixed.means("B"), fixed.means("P")
+    for k, a in enumerate(names):
+        out[a] = (b[k * n:(k + 1) * n], p[k * n:(k + 1) * n])
+    free = run_protocol(FixedWidth(0.0), n_subjects=n, seed=seed, config=config, subjects=ids,
+                        control=False, assist_training=False, progress=progress)
+    out["unassisted"] = (free.means("B"), free.means("P"))
+    return out
 
 
 def _rows(states: Array, extra: Array | None = None) -> Array:
@@ -384,13 +513,18 @@ def run_protocol(
     control: bool = True,
     keep_walks: bool = False,
     progress: Callable[[str], None] | None = None,
+    policies: Sequence[Any] | None = None,
+    assist_training: bool = True,
 ) -> ProtocolResult:
     """Run B, T1…Tn, P for ``n_subjects`` learning subjects (+ the control group).
 
     ``policy``: a learner whose ``predict(S) -> d`` (rad) sets the width; an ADHDP additionally
     learns online (``config.online``). Each walker gets its own deep copy; an unfitted ADHDP is
     initialised (seeded) with the ankle state names and :data:`.problem.STATE_SCALE`.
-    ``keep_walks`` keeps the sample arrays (recording bags). Returns a :class:`ProtocolResult`.
+    ``keep_walks`` keeps the sample arrays (recording bags). ``policies`` (one per walker,
+    without a control group) gives each walker its own controller instead of copies of
+    ``policy``; ``assist_training`` off walks the training trials transparent (the
+    ``unassisted`` arm). Returns a :class:`ProtocolResult`.
     """
     cfg = config if config is not None else AnkleSimConfig()
     if n_subjects < 1:
@@ -405,13 +539,19 @@ def run_protocol(
         policy = copy.deepcopy(policy).initialize(
             list(STATE_NAMES), ACTION_NAMES[0], list(STATE_SCALE), state_units=list(STATE_UNITS),
             action_unit="rad")
-    policies = [copy.deepcopy(policy) for _ in range(n)]
-    for p in policies:
+    if policies is not None:
+        if control or len(policies) != n:
+            raise ConfigError(f"ankle-aan: policies must be one per walker ({n}) without a "
+                              f"control group, got {len(policies)}")
+        walkers = [copy.deepcopy(p) for p in policies]
+    else:
+        walkers = [copy.deepcopy(policy) for _ in range(n)]
+    for p in walkers:
         if cfg.online and hasattr(p, "reset_goal"):
             p.reset_goal()
     batch = AnkleAANBatch(n, seed=seed, config=cfg, subjects=walker_ids, motor_learning=groups,
                           streams=[0] * n)
-    ctl = _Controller(policies, cfg.online)
+    ctl = _Controller(walkers, cfg.online)
     trials = ["B"] + [f"T{j + 1}" for j in range(cfg.n_train)] + ["P"]
     strides: dict[str, list[Array]] = {}
     stats: list[TrialStats] = []
@@ -429,9 +569,10 @@ def run_protocol(
         if keep_walks:
             walks[f"ramp-{trial}"] = ramp
         say(f"trial {trial}")
-        if trial in ("B", "P"):
-            w = batch.walk(cfg.baseline_s if trial == "B" else cfg.post_s)
-            first = first_b if trial == "B" else first_p
+        if trial in ("B", "P") or not assist_training:
+            dur = {"B": cfg.baseline_s, "P": cfg.post_s}.get(trial, cfg.train_s)
+            w = batch.walk(dur)
+            first = {"B": first_b, "P": first_p}.get(trial, 0)
             if trial == "B":
                 natural = np.stack([natural_pattern(w.phase_rad[i], w.theta_rad[i], first)
                                     for i in range(n)])
@@ -472,4 +613,5 @@ def run_protocol(
     return ProtocolResult(
         n_subjects=n_subjects, subject_ids=ids, trials=trials, config=cfg, strides=strides,
         stats=stats, targets=targets, natural=natural, walks=walks, zeta=zeta,
+        arm_name="adhdp" if type(policy).__name__ == "ADHDP" else "policy",
     )

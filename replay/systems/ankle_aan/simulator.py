@@ -93,7 +93,9 @@ class PhaseLockedGate:
 
 class AnkleAANSimulator(Simulator):
     """The ``ankle-aan`` simulator (see the module docstring); options = the fields of
-    :class:`AnkleSimConfig` plus ``control`` (run the control group), ``strides_per_update``
+    :class:`AnkleSimConfig` plus ``control`` (run the control group), ``arms`` (also run the
+    fixed-width and unassisted arms on the same subjects: ``summary()["arms"]``),
+    ``strides_per_update``
     (the batched runner's) and ``record_dir`` (write bags there; "" for none)."""
 
     spec: ClassVar[ProblemSpec] = ANKLE_AAN
@@ -105,6 +107,7 @@ class AnkleAANSimulator(Simulator):
     options: ClassVar[dict[str, Any]] = {
         **AnkleSimConfig().as_dict(),
         "control": True,
+        "arms": False,
         "strides_per_update": 10,
         "record_dir": "",
     }
@@ -118,8 +121,10 @@ class AnkleAANSimulator(Simulator):
         spu = self.config["strides_per_update"]
         if isinstance(spu, bool) or not isinstance(spu, int) or spu < 1:
             raise ConfigError(f"ankle-aan: strides_per_update must be an integer >= 1, got {spu!r}")
-        if not isinstance(self.config["control"], bool):
-            raise ConfigError("ankle-aan: control must be true or false")
+        for key in ("control", "arms"):
+            if not isinstance(self.config[key], bool):
+                raise ConfigError(f"ankle-aan: {key} must be true or false, "
+                                  f"got {self.config[key]!r}")
 
     def make_env(self) -> Any:
         from replay.systems.ankle_aan.env import AnkleAAN
@@ -159,6 +164,10 @@ class AnkleAANSimulator(Simulator):
             res = run_protocol(policy, n_subjects=n, seed=seed, config=cfg, subjects=subjects,
                                control=bool(self.config["control"]), keep_walks=bool(record),
                                progress=step)
+            if self.config["arms"]:
+                from replay.systems.ankle_aan.protocol import run_arms
+
+                res.arms = run_arms(res.subject_ids, seed=seed, config=cfg)
         finally:
             bar.close()
         recorded = None
