@@ -328,14 +328,14 @@ class ProtocolResult:
         return out
 
     def fall_response_table(self) -> list[dict[str, Any]]:
-        """Per learning subject and training trial, every *fall*: a stride k0 at which Ū_c drops
-        to ζ_1 (10) or below from ζ_2 (20) or above. ``strides`` counts from k0 to the first
-        stride k ≥ k0 whose d(k) (the actor's own width) is half-way from d(k0 − 1) to the
-        trial's median d over its strides at Ū_c ≤ ζ_1 (0: already there at k0); a fall whose d
-        never gets half-way before Ū_c rises again or the trial ends is left out. Rows:
-        ``trial``, ``subject``, ``stride``, ``strides``, ``d_start_deg``, ``d_floor_deg``. The
-        mirror of :meth:`climb_back_table` (the issue's "d reaches its floor within about 2
-        strides of a fall of Ū_c")."""
+        """Per learning subject and training trial, every *fall*: a stride k0 at which Ū_c
+        reaches ζ_1 (10) or below after being at ζ_2 (20) or above (last there at stride k_hi).
+        ``strides`` counts from k0 to the first stride k ≥ k0 whose d(k) (the actor's own width)
+        is half-way from d(k_hi) to the trial's median d over its strides at Ū_c ≤ ζ_1 (0:
+        already there at k0); a fall whose d does not get half-way while Ū_c stays below ζ_2 is
+        left out. Rows: ``trial``, ``subject``, ``stride`` (k0), ``strides``, ``d_start_deg``,
+        ``d_floor_deg``. The mirror of :meth:`climb_back_table` (issue 26: "d reaches its floor
+        within about 2 strides of a fall of Ū_c")."""
         if len(self.zeta) < 2:
             return []
         lo, hi = self.zeta[0], self.zeta[1]
@@ -345,15 +345,20 @@ class ProtocolResult:
             if not np.any(at_lo):
                 continue
             d_floor = float(np.median(d[at_lo]))
-            for k in range(1, uc.size):
-                if at_lo[k] and uc[k - 1] >= hi:
-                    half = d[k - 1] + 0.5 * (d_floor - d[k - 1])
-                    end = k + int(np.argmax(~at_lo[k:])) if not np.all(at_lo[k:]) else uc.size
+            k_hi = -1
+            for k in range(uc.size):
+                if uc[k] >= hi:
+                    k_hi = k
+                elif at_lo[k] and k_hi >= 0:
+                    half = d[k_hi] + 0.5 * (d_floor - d[k_hi])
+                    back = np.flatnonzero(uc[k:] >= hi)
+                    end = k + int(back[0]) if back.size else uc.size
                     below = np.flatnonzero(d[k:end] <= half)
                     if below.size:
                         out.append({"trial": t, "subject": i, "stride": k,
-                                    "strides": int(below[0]), "d_start_deg": d[k - 1] * _DEG,
+                                    "strides": int(below[0]), "d_start_deg": d[k_hi] * _DEG,
                                     "d_floor_deg": d_floor * _DEG})
+                    k_hi = -1
         return out
 
     def lags(self) -> list[int]:

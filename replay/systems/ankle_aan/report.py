@@ -59,6 +59,9 @@ def extras(res: ProtocolResult) -> dict[str, Any]:
     climbs = res.climb_back_table()
     out["climb_back_strides"] = [row["strides"] for row in climbs]
     out["climb_back_distribution"] = _quartiles(out["climb_back_strides"])
+    falls = res.fall_response_table()
+    out["fall_response_strides"] = [row["strides"] for row in falls]
+    out["fall_response_distribution"] = _quartiles(out["fall_response_strides"])
     out["per_trial_mean_ep_deg"] = {
         t: float(np.mean(res.means(t)[:, 1]) * _DEG) for t in res.trials
     }
@@ -136,9 +139,37 @@ def markdown(res: ProtocolResult) -> list[str]:
         f"- tier ceilings held Ū_c on {s['tier_cap_hits']} strides",
         "- climb-back (strides from Ū_c regaining ζ_2 after a fall to ζ_1 until d is half-way "
         f"back to the trial's median d at ζ_2): {climb(ex['climb_back_distribution'])}",
+        "- fall response (strides from Ū_c reaching ζ_1 after ζ_2 until d is half-way down to "
+        "the trial's median d at Ū_c ≤ ζ_1): "
+        + (climb(ex["fall_response_distribution"]).replace("climb-backs", "falls")
+           if ex["fall_response_distribution"]["n"] else "n/a (Ū_c never fell to ζ_1)"),
         "- mean |e_p| per trial (deg): " + ", ".join(
             f"{t} {v:.2f}" for t, v in ex["per_trial_mean_ep_deg"].items()),
     ]
+    arms = s["arms"]
+    if len(arms) > 1:
+        lines += [
+            "",
+            "Arms on the same subjects, noise streams and protocol (B → P; p: rank-sum B vs P, "
+            "paired: signed-rank within subjects; vs learned: signed-rank of the subjects' P − B "
+            "change against the learned controller's):",
+            "",
+            "| arm | \\|e_p\\| B → P (deg) | p | paired | e_rms B → P (deg) | p | paired "
+            "| \\|e_φ\\| B → P (%) | p | Δ change vs learned e_p (deg) | p vs learned |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+
+        def f(v: float | None) -> str:
+            return "–" if v is None else f"{v:.3g}"
+
+        for name, a in arms.items():
+            lines.append(
+                f"| {name} | {a['ep_B_mean']:.2f} → {a['ep_P_mean']:.2f} | {f(a['p_ep'])} "
+                f"| {f(a['p_ep_paired'])} | {a['erms_B_mean']:.2f} → {a['erms_P_mean']:.2f} "
+                f"| {f(a['p_erms'])} | {f(a['p_erms_paired'])} | {a['ephi_B_mean']:.2f} → "
+                f"{a['ephi_P_mean']:.2f} | {f(a['p_ephi'])} "
+                f"| {f(a.get('ep_change_minus_learned_deg'))} "
+                f"| {f(a.get('p_ep_change_vs_learned'))} |")
     return lines
 
 

@@ -106,6 +106,7 @@ def run_study(
     cohorts = draw_cohorts(seed, n_cohorts, n_per_group)
     results: dict[str, list[dict[str, GroupResult]]] = {}
     challenge: dict[int, float] = {}
+    say = progress or (lambda _m: None)
     for pop, alpha in pops.items():
         pcfg = replace(cfg, lambda_dependence=float(alpha))
         groups = []
@@ -114,10 +115,12 @@ def run_study(
                 subj = Subjects.sample(len(ids[g]), seed, pcfg, ids=ids[g])
                 challenge.update(zip(subj.ids.tolist(), subj.challenge.tolist(), strict=True))
                 groups.append((f"{c}/{g}", g, subj))
-        say = progress or (lambda _m: None)
         say(f"population {pop}: {n_cohorts} cohorts × 2 groups × {n_per_group} people")
+        def tick(k: int, p: str = pop) -> None:
+            say(f"{p}: training trial {k + 1}")
+
         res = run_groups(groups, seed=seed, config=pcfg, proto=proto, familiarisation=1,
-                         progress=lambda k, p=pop: say(f"{p}: training trial {k + 1}"))
+                         progress=tick)
         results[pop] = [{g: res[f"{c}/{g}"] for g in GROUPS} for c in range(n_cohorts)]
     return StudyResult(seed=seed, n_per_group=n_per_group, cohorts=cohorts, results=results,
                        challenge=challenge)

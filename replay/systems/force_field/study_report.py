@@ -296,7 +296,7 @@ def cohort_plot(doc: Mapping[str, Any], path: Path) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     colours = {"bo": "tab:blue", "greedy": "tab:orange"}
     for ax, key in zip(axes, ("te_change_pct", "eg_change_pct"), strict=True):
-        for k, (pop, d) in enumerate(pops):
+        for k, (_pop, d) in enumerate(pops):
             for j, g in enumerate(GROUPS):
                 x = 2 * k + j
                 ys = [r[key][g] for r in d["cohorts"]]
