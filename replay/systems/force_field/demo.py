@@ -21,9 +21,10 @@ from gaitdata.errors import ConfigError
 
 __all__ = ["QUICK", "force_field_demo"]
 
-QUICK: dict[str, Any] = {"v_ref_m_s": 0.1, "n_initial": 3, "n_optimised": 3,
+QUICK: dict[str, Any] = {"v_ref_m_s": 0.1, "n_initial": 3, "n_optimised": 2,
                          "transparent_trials": 1, "grid_points": 5, "grid_repeats": 1}
-"""``--quick``: a 5× faster pace (6 s trials), 3 + 3 training trials, a coarse optimum grid."""
+"""``--quick``: a 5× faster pace (6 s trials), 3 + 2 training trials, a coarse optimum grid, the
+paper's two figures only (Fig. 7, 8) and cohorts.png."""
 
 _FULL: dict[str, Any] = {"grid_points": 10, "grid_repeats": 6}
 """The demo's optimum grid (the replay's default 19 × 24 would be 20 000 trials here)."""
@@ -81,7 +82,8 @@ def force_field_demo(
            "paper": "bayesian-optimization-aan-upper-limb.txt", "passed": passed,
            "gates": gates, "summary": summary}
     log(f"[2/3] figures -> {out}")
-    files = rep.plots(study.results["inverted_u"][0], out, n_initial=proto.n_initial)
+    files = rep.plots(study.results["inverted_u"][0], out, n_initial=proto.n_initial,
+                      paper_only=quick)
     study_report.cohort_plot(summary, out / "cohorts.png")
     text = json.dumps(to_jsonable(doc), indent=1, allow_nan=False)
     atomic_write(out / "report.json", lambda p: p.write_text(text + "\n"))

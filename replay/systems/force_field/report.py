@@ -165,8 +165,9 @@ def _save(fig: Any, path: Path) -> None:
 
 
 def plots(groups: Mapping[str, GroupResult], out_dir: Path, *, n_initial: int,
-          example: int = 0) -> dict[str, Path]:
-    """Write the figures (module docstring) into ``out_dir``; name -> path."""
+          example: int = 0, paper_only: bool = False) -> dict[str, Path]:
+    """Write the figures (module docstring) into ``out_dir``; name -> path. ``paper_only``:
+    Fig. 7 and 8 only (``gait demo force-field --quick``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -217,6 +218,8 @@ def plots(groups: Mapping[str, GroupResult], out_dir: Path, *, n_initial: int,
     files["fig8_training"] = out_dir / "fig8_training.png"
     _save(fig, files["fig8_training"])
     plt.close(fig)
+    if paper_only:
+        return files
     # recommended λ against the true optimum; regret
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
     for name in names:
