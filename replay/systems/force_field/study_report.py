@@ -4,7 +4,8 @@
 population (one study of the paper's size); ``cohorts`` every cohort of it (a list, ≥ 5 by
 default) and ``cohort_distribution`` their spread; ``pooled`` all cohorts together;
 ``control`` the same for the λ-independent population; ``cause`` the measures the BO-vs-greedy
-result is attributed with (docs/systems/force-field.md); ``paper`` the paper's numbers.
+result is attributed with (docs/systems/force-field.md); ``people`` one row per person, cohort
+and population; ``paper`` the paper's numbers.
 """
 
 from __future__ import annotations
@@ -153,8 +154,26 @@ def summary(study: StudyResult, *, meta: Mapping[str, Any], n_initial: int) -> d
     main = pops["inverted_u"]
     in_both = [int(i) for c in study.cohorts
                for i in set(c["bo"].tolist()) & set(c["greedy"].tolist())]
+    people = []
+    for pop, cohorts in study.results.items():
+        for c, res in enumerate(cohorts):
+            for g, r in res.items():
+                for i, sid in enumerate(r.subject_ids.tolist()):
+                    people.append({
+                        "population": pop, "cohort": c, "group": g, "subject": sid,
+                        "challenge": study.challenge[sid],
+                        "te_pre_mm": float(r.pre_te_m[i] * 1e3),
+                        "te_post_mm": float(r.post_te_m[i] * 1e3),
+                        "eg_pre_j": float(r.pre_eg_j[i]), "eg_post_j": float(r.post_eg_j[i]),
+                        "engagement_mean": float(r.engagement[i].mean()),
+                        "skill_gain": float(r.skill_post[i] - r.skill_pre[i]),
+                        "regret": _num(float(r.regret[i])),
+                        "true_opt": _num(float(r.true_opt[i])),
+                        "lambda": r.lam[i].tolist(),
+                    })
     doc: dict[str, Any] = {
         "protocol": dict(meta),
+        "people": people,
         "groups": main["groups"],
         "between_groups": main["between_groups"],
         "cohorts": main["cohorts"],
@@ -169,6 +188,10 @@ def summary(study: StudyResult, *, meta: Mapping[str, Any], n_initial: int) -> d
         doc["control"] = {k: v for k, v in ctl.items() if not k.startswith("_")}
         doc["control"]["population"] = "lambda_dependence = 0: engagement independent of λ"
     return doc
+
+
+def _num(x: float) -> float | None:
+    return x if np.isfinite(x) else None
 
 
 def _p(p: float | None) -> str:

@@ -65,7 +65,7 @@ def test_change_ci_brackets_the_change_and_is_a_point_without_spread() -> None:
     post = pre * rng.uniform(0.6, 0.8, 10)
     lo, hi = change_ci(pre, post, seed=0)
     est = 100 * (post.mean() - pre.mean()) / pre.mean()
-    assert lo < est < hi and -40 < lo and hi < -20
+    assert lo < est < hi and lo > -40 and hi < -20
 
 
 def test_gait_demo_force_field_quick(run_gait, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
