@@ -199,3 +199,49 @@ def test_climb_back_counts_strides_to_half_way_after_a_fall_to_zeta1() -> None:
     assert (row["trial"], row["subject"], row["stride"]) == ("T1", 0, k0)
     assert row["strides"] == 4 and row["d_start_deg"] == pytest.approx(1.0)
     assert row["d_ref_deg"] == pytest.approx(15.0)
+
+
+def test_fall_response_counts_strides_to_half_way_down_after_a_fall_to_zeta1() -> None:
+    from replay.systems.ankle_aan.protocol import ProtocolResult
+
+    # Ū_c holds 20 (d 15°), falls 20 → 10 at stride 30 for 10 strides (d 13, 9, 5, 3, then the
+    # floor 1), back to 20; a second fall at stride 60 for 3 strides with d held at 12°. The
+    # trial's median d at Ū_c ≤ 10 (13 strides) is 3°: half-way from 15° is 9°, reached one
+    # stride after the first fall; the second fall never gets there and is left out
+    uc = np.concatenate([np.full(30, 20.0), np.full(10, 10.0), np.full(20, 20.0),
+                         np.full(3, 10.0), np.full(10, 20.0)])
+    d = np.full(uc.size, 15.0)
+    d[30:40] = [13.0, 9.0, 5.0, 3.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    d[60:63] = 12.0
+    rows = np.full((uc.size, 13), np.nan)
+    rows[:, 5], rows[:, 8] = uc, np.radians(d)
+    res = ProtocolResult.__new__(ProtocolResult)
+    res.trials, res.n_subjects, res.zeta = ["B", "T1", "P"], 1, (10.0, 20.0, 30.0)
+    res.strides = {"B": [rows[:0]], "T1": [rows], "P": [rows[:0]]}
+    table = res.fall_response_table()
+    assert len(table) == 1
+    row = table[0]
+    assert (row["trial"], row["subject"], row["stride"], row["strides"]) == ("T1", 0, 30, 1)
+    assert row["d_start_deg"] == pytest.approx(15.0) and row["d_floor_deg"] == pytest.approx(3.0)
+
+
+def test_arms_hold_their_width_and_unassisted_applies_no_torque() -> None:
+    from replay.systems.ankle_aan.protocol import FixedWidth
+
+    cfg = AnkleSimConfig(baseline_s=16.0, train_s=20.0, post_s=16.0, ramp_s=8.0, analysis_s=8.0,
+                         n_train=1)
+    pols = [FixedWidth(math.radians(w)) for w in (2.0, 20.0)]
+    res = run_protocol(pols[0], n_subjects=2, seed=3, config=cfg, subjects=[5, 5],
+                       control=False, policies=pols)
+    d = [np.degrees(res.strides["T1"][i][:, 4]) for i in range(2)]
+    np.testing.assert_allclose(d[0], 2.0)
+    np.testing.assert_allclose(d[1], 20.0)
+    # the same person on the same stream: one B for both arms
+    np.testing.assert_array_equal(res.means("B")[0], res.means("B")[1])
+    free = run_protocol(FixedWidth(0.0), n_subjects=1, seed=3, config=cfg, subjects=[5],
+                        control=False, assist_training=False)
+    t1 = next(s for s in free.stats if s.name == "T1")
+    assert float(t1.max_torque_nm[0]) == 0.0
+    np.testing.assert_array_equal(free.means("B")[0], res.means("B")[0])
+    with pytest.raises(ConfigError, match="one per walker"):
+        run_protocol(pols[0], n_subjects=1, seed=3, config=cfg, policies=pols)

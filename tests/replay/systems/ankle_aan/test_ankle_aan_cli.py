@@ -7,12 +7,16 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import learners
 from replay.systems.ankle_aan.problem import STATE_NAMES, STATE_SCALE
 
 SUMMARY_KEYS = ["subjects", "lag_strides", "tier_cap_hits", "ep_B_mean", "ep_P_mean", "p_ep",
-                "control_ep_B_mean", "control_ep_P_mean"]
+                "control_ep_B_mean", "control_ep_P_mean", "fall_response_strides",
+                "climb_back_median_strides", "erms_B_mean", "erms_P_mean", "p_erms",
+                "ephi_B_mean", "ephi_P_mean", "p_ephi", "arms"]
+ARMS = ["adhdp", "fixed_2deg", "fixed_10deg", "fixed_20deg", "unassisted"]
 TINY = ["--set", "baseline_s=16", "--set", "train_s=24", "--set", "post_s=16", "--set",
         "ramp_s=8", "--set", "analysis_s=8", "--set", "n_train=1"]
 
@@ -33,6 +37,7 @@ def test_replay_runs_the_protocol_with_gates_and_report(run_gait, tmp_path: Path
     assert status == 0, err
     doc = json.loads((tmp_path / "rep" / "report.json").read_text())
     assert list(doc["summary"]) == SUMMARY_KEYS and doc["summary"]["subjects"] == 2
+    assert list(doc["summary"]["arms"]) == ["adhdp"]  # the other arms: `--set arms=true`
     # the diagnostics beyond the fixed summary: every lag with its r_peak, the climb-backs
     ex = doc["extras"]
     assert len(ex["lags_strides"]) == len(ex["lag_r_peak"]) == ex["lag_distribution"]["n"]
@@ -84,7 +89,18 @@ def test_demo_quick_runs_study_report_and_pretraining(run_gait, tmp_path: Path) 
                                 "episodes=1", *TINY)
     assert status == 0, err
     doc = json.loads((tmp_path / "report" / "report.json").read_text())
-    assert list(doc["summary"]) == SUMMARY_KEYS
+    s = doc["summary"]
+    assert list(s) == SUMMARY_KEYS and list(s["arms"]) == ARMS
+    # the learned arm is the summary's own group; every arm starts from the same B (same people,
+    # same noise streams: B is walked before any arm differs)
+    assert s["arms"]["adhdp"]["ep_P_mean"] == s["ep_P_mean"]
+    assert s["arms"]["adhdp"]["p_erms"] == s["p_erms"]
+    for name in ARMS:
+        arm = s["arms"][name]
+        assert arm["ep_B_mean"] == pytest.approx(s["ep_B_mean"], rel=1e-12)
+        assert {"ep_P_mean", "p_ep", "erms_B_mean", "erms_P_mean", "ephi_P_mean"} <= set(arm)
+        if name != "adhdp":
+            assert "p_ep_change_vs_learned" in arm
     assert (tmp_path / "strides.parquet").is_file()
     assert learners.load(tmp_path / "policies" / "adhdp-pretrained").is_fitted
     assert "[4/4] pre-train" in out
