@@ -93,8 +93,12 @@ QUICK = AnkleSimConfig(baseline_s=30.0, train_s=60.0, post_s=30.0, ramp_s=10.0, 
 def test_protocol_effect_comes_from_motor_learning_not_from_the_metrics() -> None:
     res = run_protocol(learners.ADHDP(), n_subjects=2, seed=0, config=QUICK)
     s = res.summary()
-    assert list(s) == ["subjects", "lag_strides", "tier_cap_hits", "ep_B_mean", "ep_P_mean",
-                       "p_ep", "control_ep_B_mean", "control_ep_P_mean"]
+    assert list(s)[:8] == ["subjects", "lag_strides", "tier_cap_hits", "ep_B_mean",
+                           "ep_P_mean", "p_ep", "control_ep_B_mean", "control_ep_P_mean"]
+    # issue 26's keys after the original eight; the learned arm is the summary's own group
+    assert list(s["arms"]) == ["adhdp"]  # the other arms only with arms=True (run_arms)
+    assert s["arms"]["adhdp"]["ep_P_mean"] == s["ep_P_mean"] and s["p_erms"] == pytest.approx(
+        s["arms"]["adhdp"]["p_erms"])
     b, p = res.means("B")[:, 1], res.means("P")[:, 1]
     cb, cp = res.means("B", "control")[:, 1], res.means("P", "control")[:, 1]
     # the same subjects and noise in B: identical baselines for both groups
