@@ -42,6 +42,11 @@ def _wilcoxon(a: NDArray[np.float64], b: NDArray[np.float64]) -> float | None:
     return float(wilcoxon(a, b).pvalue)
 
 
+def _num(x: float) -> float | None:
+    """``x``, or None when it is NaN (no true-optimum grid: ``true_optimum = false``)."""
+    return x if np.isfinite(x) else None
+
+
 def _slope(y: NDArray[np.float64]) -> float:
     x = np.arange(y.size, dtype=np.float64)
     return float(np.polyfit(x, y, 1)[0]) if y.size >= 2 else float("nan")
@@ -61,8 +66,9 @@ def _group_summary(g: GroupResult, n_initial: int) -> dict[str, Any]:
         "te_change_pct": ch["te"], "eg_change_pct": ch["eg"],
         "wilcoxon_p_te": _wilcoxon(g.pre_te_m, g.post_te_m),
         "wilcoxon_p_eg": _wilcoxon(g.pre_eg_j, g.post_eg_j),
-        "regret_mean": float(g.regret.mean()), "regret_median": float(np.median(g.regret)),
-        "lambda_error_mean": float(np.abs(g.recommended - g.true_opt).mean()),
+        "regret_mean": _num(float(g.regret.mean())),
+        "regret_median": _num(float(np.median(g.regret))),
+        "lambda_error_mean": _num(float(np.abs(g.recommended - g.true_opt).mean())),
         "true_curve_se_mean": (float(np.nanmean(g.expected_j_se))
                                if np.isfinite(g.expected_j_se).any() else None),
         "j_mean": float(g.j.mean()), "engagement_mean": float(g.engagement.mean()),
@@ -84,8 +90,8 @@ def summary(groups: Mapping[str, GroupResult], *, n_initial: int,
     for name, g in groups.items():
         for i, sid in enumerate(g.subject_ids):
             subjects.append({
-                "group": name, "subject": int(sid), "true_opt": float(g.true_opt[i]),
-                "recommended": float(g.recommended[i]), "regret": float(g.regret[i]),
+                "group": name, "subject": int(sid), "true_opt": _num(float(g.true_opt[i])),
+                "recommended": float(g.recommended[i]), "regret": _num(float(g.regret[i])),
                 "te_pre_mm": float(g.pre_te_m[i] * 1e3), "te_post_mm": float(g.post_te_m[i] * 1e3),
                 "eg_pre_j": float(g.pre_eg_j[i]), "eg_post_j": float(g.post_eg_j[i]),
                 "lambda": g.lam[i].tolist(), "j": g.j[i].tolist(),
@@ -127,7 +133,7 @@ def markdown(doc: Mapping[str, Any]) -> list[str]:
             f"| {pt} | {g['eg_pre_j']:.2f} ± {g['eg_pre_sd_j']:.2f} "
             f"| {g['eg_post_j']:.2f} ± {g['eg_post_sd_j']:.2f} | {g['eg_change_pct']:+.1f} % "
             f"| {pe} | {_fmt_p(g['wilcoxon_p_te'])} | {_fmt_p(g['wilcoxon_p_eg'])} "
-            f"| {g['regret_mean']:.3f} | {g['lambda_error_mean']:.3f} |"
+            f"| {_fmt_p(g['regret_mean'])} | {_fmt_p(g['lambda_error_mean'])} |"
         )
     se = [g["true_curve_se_mean"] for g in doc["groups"].values()
           if g["true_curve_se_mean"] is not None]
