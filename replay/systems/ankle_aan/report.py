@@ -170,6 +170,7 @@ def markdown(res: ProtocolResult) -> list[str]:
                 f"{a['ephi_P_mean']:.2f} | {f(a['p_ephi'])} "
                 f"| {f(a.get('ep_change_minus_learned_deg'))} "
                 f"| {f(a.get('p_ep_change_vs_learned'))} |")
+        lines.append("")
     return lines
 
 
