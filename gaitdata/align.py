@@ -38,7 +38,9 @@ Rules (the mapping contract, applied in this order, all in int64 nanoseconds):
 8. **Events** (``Recording.events``, int64 ns on the same clock): an event inside an episode's span
    sets the per-frame bool feature ``events.<name>`` at the nearest frame and its exact time, in
    seconds from the episode's first frame, goes into the episode metadata. Events outside every
-   episode are counted.
+   episode are counted; when *every* event of a name is outside every episode the time bases do
+   not match and alignment fails (:class:`~gaitdata.errors.MappingError` naming both ranges and
+   the ``[events]`` keys that fix it).
 
 Everything is vectorised (``np.searchsorted`` / ``np.interp``); the only Python loops run over
 series, epochs and episodes.
@@ -54,7 +56,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError
 from gaitdata.mapping import EVENT_FEATURE_PREFIX, DimSpec, Mapping, key_path
-from gaitdata.recording import FieldRef, Recording, Series
+from gaitdata.recording import EventSpec, FieldRef, Recording, Series
 
 __all__ = [
     "DEFAULT_REORDER_TOLERANCE_S",
@@ -513,26 +515,62 @@ def _align_epoch(
 
 
 def _place_events(recording: Recording, mapping: Mapping, result: Alignment) -> None:
-    """Per-frame event flags and exact event times (seconds from frame 0) for every episode."""
+    """Per-frame event flags and exact event times (seconds from frame 0) for every episode.
+
+    An event name whose every time falls outside every episode (while there are episodes) is a
+    time-base mismatch, not a detail: :class:`MappingError` names the event, both time ranges and
+    the mapping keys that fix it (``time_base``, ``offset_s``, ``unit``)."""
+    problems: list[str] = []
     for spec in mapping.events:
-        times = np.sort(np.asarray(recording.events.get(spec.name, ()), dtype=np.int64))
-        if spec.name not in recording.events:
-            result.warnings.append(
-                f"{recording.path}: the reader returned no times for event {spec.name!r}"
-            )
-        inside = np.zeros(times.size, dtype=bool)
-        for ep in result.episodes:
-            n = ep.n_frames
-            grid = frame_times(ep.start_ns, ep.end_ns, mapping.fps)[:n]
-            lo = np.searchsorted(times, ep.start_ns, side="left")
-            hi = np.searchsorted(times, ep.end_ns, side="right")
-            t_in = times[lo:hi]
-            inside[lo:hi] = True
-            flags = np.zeros(n, dtype=bool)
-            if t_in.size:
-                flags[_nearest_index(grid, t_in)] = True
-            ep.data[EVENT_FEATURE_PREFIX + spec.name] = flags
-            ep.events_s[spec.name] = ((t_in - ep.start_ns) / NS_PER_S).tolist()
-        outside = int(times.size - np.count_nonzero(inside))
-        if outside:
-            result.events_outside[spec.name] = outside
+        for name in spec.outputs:
+            times = np.sort(np.asarray(recording.events.get(name, ()), dtype=np.int64))
+            if name not in recording.events:
+                result.warnings.append(
+                    f"{recording.path}: the reader returned no times for event {name!r}"
+                )
+            inside = np.zeros(times.size, dtype=bool)
+            for ep in result.episodes:
+                n = ep.n_frames
+                grid = frame_times(ep.start_ns, ep.end_ns, mapping.fps)[:n]
+                lo = np.searchsorted(times, ep.start_ns, side="left")
+                hi = np.searchsorted(times, ep.end_ns, side="right")
+                t_in = times[lo:hi]
+                inside[lo:hi] = True
+                flags = np.zeros(n, dtype=bool)
+                if t_in.size:
+                    flags[_nearest_index(grid, t_in)] = True
+                ep.data[EVENT_FEATURE_PREFIX + name] = flags
+                ep.events_s[name] = ((t_in - ep.start_ns) / NS_PER_S).tolist()
+            outside = int(times.size - np.count_nonzero(inside))
+            if outside and outside == times.size and result.episodes:
+                problems.append(_all_outside(recording, spec, name, times, result.episodes))
+            elif outside:
+                result.events_outside[name] = outside
+    if problems:
+        raise MappingError(problems)
+
+
+def _all_outside(
+    recording: Recording,
+    spec: EventSpec,
+    name: str,
+    times: NDArray[np.int64],
+    episodes: list[AlignedEpisode],
+) -> str:
+    """The one-line error for an event whose every time lies outside every episode."""
+    lo = min(e.start_ns for e in episodes) / NS_PER_S
+    hi = max(e.end_ns for e in episodes) / NS_PER_S
+    t0, t1 = float(times[0]) / NS_PER_S, float(times[-1]) / NS_PER_S
+    key = key_path("events", spec.name)
+    if spec.kind == "time":
+        shift = lo - t0
+        fix = (f'set {key}.time_base ("column" | "start" | "unix"; now "{spec.time_base}"), '
+               f"{key}.offset_s (now {spec.offset_s:g}; {shift:+.6g} s would move the first "
+               f"event to the first frame) or {key}.unit to the time base the events are "
+               "stored in")
+    else:
+        fix = (f"check that {key} (a flag on {spec.topic}:{spec.field}) is logged on the same "
+               "clock as the mapped features")
+    return (f"{recording.path}: [events] {name}: all {times.size} event(s) lie outside every "
+            f"episode: events {t0:.6f} .. {t1:.6f} s, episodes {lo:.6f} .. {hi:.6f} s on the "
+            f"recording's time base; {fix}")

@@ -25,11 +25,22 @@ The mapping file is a contract shared by the tests, the recipes in ``datasets/``
 
     [events]                        # gait events: per-frame bool features + exact times
     heel_strike = { topic = "ControllerOutputs", field = "HS", kind = "flag" }   # kind: time | flag
+    # time events: what the stored times count from, a shift, and a split by a label beside them
+    toe_off = { topic = "Events", field = "TO", time_base = "start", offset_s = 0.0, unit = "s" }
+    contact = { topic = "", field = "ic_s", split_by = "foot",
+                labels = { L = "heel_strike_left", R = "heel_strike_right" } }
 
     [fsm]                           # a logged controller state: which code is which FSM phase
     feature = "observation.fsm_state"       # a mapped feature (or feature.dim)
     codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }   # "none": no phase
     # any names, any number of phases: codes = { 0 = "stance", 1 = "swing" }
+
+An event ``kind = "time"`` takes ``time_base`` = ``"column"`` (default: the file's own time
+base, the ``[time]`` column), ``"start"`` (times from the recording's first sample) or ``"unix"``
+(absolute Unix time; checked against the recording's clock), ``offset_s`` (added after) and
+``unit`` (default the ``[time]`` unit). ``split_by`` names a label field beside the event times;
+``labels`` maps each label to the event name it becomes (those names, not the entry's, become the
+features ``events.<name>``; a label mapped to ``"none"`` is dropped, an unmapped one is an error).
 
 A dimension is ``{ topic, field, key?, unit?, scale?, offset?, interp?, dtype? }``. ``interp``
 is ``linear`` (default for float features), ``hold`` (default for int64 / bool features) or
@@ -61,6 +72,7 @@ __all__ = [
     "DTYPES",
     "EVENT_FEATURE_PREFIX",
     "EVENT_KINDS",
+    "EVENT_TIME_BASES",
     "FSM_NONE",
     "INTERPS",
     "TIME_SCALE",
@@ -77,6 +89,8 @@ INTERPS: tuple[str, ...] = ("linear", "hold", "nearest")
 CLOCKS: tuple[str, ...] = ("header", "log")
 TIME_UNITS: tuple[str, ...] = ("s", "ms", "us", "ns")
 EVENT_KINDS: tuple[str, ...] = ("time", "flag")
+EVENT_TIME_BASES: tuple[str, ...] = ("column", "start", "unix")
+"""What a time event's stored times count from (see the module docstring)."""
 DEFAULT_COLUMNS: tuple[str, ...] = (
     "timestamp",
     "frame_index",
@@ -96,7 +110,9 @@ FSM_NONE = "none"
 """The ``[fsm] codes`` name of a logged state that is no phase of the cycle (idle, fault)."""
 _DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
 _TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
-_EVENT_KEYS = ("topic", "field", "kind")
+_EVENT_KEYS = (
+    "topic", "field", "kind", "time_base", "offset_s", "unit", "split_by", "labels"
+)
 _TIME_NAME_UNIT = re.compile(r"(?:^|_)(s|ms|us|ns)$", re.IGNORECASE)
 """A unit suffix of a time array's name: ``t_ms`` -> ms."""
 TIME_SCALE = {"s": 1, "ms": 1_000, "us": 1_000_000, "ns": 1_000_000_000}
@@ -303,7 +319,12 @@ class Mapping:
 
     def event_feature_names(self) -> list[str]:
         """The per-frame bool features the events become: ``events.<name>`` in mapping order."""
-        return [EVENT_FEATURE_PREFIX + e.name for e in self.events]
+        return [EVENT_FEATURE_PREFIX + n for n in self.event_names()]
+
+    def event_names(self) -> list[str]:
+        """Every event name the dataset gets, in mapping order (a split entry gives its labels'
+        names, see :attr:`~gaitdata.recording.EventSpec.outputs`)."""
+        return [n for e in self.events for n in e.outputs]
 
     def task_for(self, first_source: str | Path) -> str:
         """The task string: the mapping's ``task``, else the first source's file stem."""
@@ -342,15 +363,27 @@ class Mapping:
             if t.per_topic:
                 out["time"]["per_topic"] = dict(t.per_topic)
         if self.events:
-            out["events"] = {
-                e.name: {"topic": e.topic, "field": e.field, "kind": e.kind} for e in self.events
-            }
+            out["events"] = {e.name: _event_dict(e) for e in self.events}
         if self.fsm is not None:
             out["fsm"] = {
                 "feature": self.fsm.feature,
                 "codes": {str(c): name for c, name in self.fsm.codes},
             }
         return out
+
+
+def _event_dict(e: EventSpec) -> dict[str, Any]:
+    """One ``[events]`` entry as a plain dict (the time keys only for time events)."""
+    out: dict[str, Any] = {"topic": e.topic, "field": e.field, "kind": e.kind}
+    if e.kind == "time":
+        out["time_base"] = e.time_base
+        out["offset_s"] = e.offset_s
+        if e.unit is not None:
+            out["unit"] = e.unit
+    if e.split_by is not None:
+        out["split_by"] = e.split_by
+        out["labels"] = dict(e.labels)
+    return out
 
 
 # ---------------------------------------------------------------------- validation helpers
@@ -650,33 +683,100 @@ def _check_events(d: dict[str, Any], bad: _Bad) -> list[EventSpec]:
         return []
     out: list[EventSpec] = []
     for name, entry in ev.items():
-        p = ("events", name)
-        ok = True
-        if not _NAME.match(name):
-            bad(p, "an event name may use letters, digits, '_' and '-' only")
-            ok = False
-        if not isinstance(entry, dict):
-            bad(p, f"expected an inline table {{ topic, field, kind }}, got {_type_name(entry)}")
-            continue
-        for k in entry:
-            if k not in _EVENT_KEYS:
-                bad((*p, k), f"unknown key{_did_you_mean(k, _EVENT_KEYS)}; expected one of "
-                    f"{', '.join(_EVENT_KEYS)}")
-                ok = False
-        topic, fld, kind = entry.get("topic"), entry.get("field"), entry.get("kind", "time")
-        if not isinstance(topic, str):
-            bad((*p, "topic"), "missing or not a string")
-            ok = False
-        if not isinstance(fld, str) or not fld:
-            bad((*p, "field"), "missing or not a string")
-            ok = False
-        if not isinstance(kind, str) or kind not in EVENT_KINDS:
-            bad((*p, "kind"), _one_of(kind, EVENT_KINDS))
-            ok = False
-        if ok:
-            assert isinstance(topic, str) and isinstance(fld, str) and isinstance(kind, str)
-            out.append(EventSpec(name=name, topic=topic, field=fld, kind=kind))
+        spec = _check_event(name, entry, bad)
+        if spec is not None:
+            out.append(spec)
+    owner: dict[str, str] = {}
+    for spec in out:  # two entries (or labels) giving one event name would overwrite each other
+        for n in spec.outputs:
+            if n in owner:
+                bad(("events", spec.name), f"gives the event {_show(n)}, which events."
+                    f"{owner[n]} gives too; every event name must come from one entry")
+            else:
+                owner[n] = spec.name
     return out
+
+
+def _check_event(name: str, entry: object, bad: _Bad) -> EventSpec | None:
+    p = ("events", name)
+    ok = True
+    if not _NAME.match(name):
+        bad(p, "an event name may use letters, digits, '_' and '-' only")
+        ok = False
+    if not isinstance(entry, dict):
+        bad(p, f"expected an inline table {{ topic, field, kind }}, got {_type_name(entry)}")
+        return None
+    for k in entry:
+        if k not in _EVENT_KEYS:
+            bad((*p, k), f"unknown key{_did_you_mean(k, _EVENT_KEYS)}; expected one of "
+                f"{', '.join(_EVENT_KEYS)}")
+            ok = False
+    topic, fld, kind = entry.get("topic"), entry.get("field"), entry.get("kind", "time")
+    if not isinstance(topic, str):
+        bad((*p, "topic"), "missing or not a string")
+        ok = False
+    if not isinstance(fld, str) or not fld:
+        bad((*p, "field"), "missing or not a string")
+        ok = False
+    if not isinstance(kind, str) or kind not in EVENT_KINDS:
+        bad((*p, "kind"), _one_of(kind, EVENT_KINDS))
+        ok = False
+    base = entry.get("time_base", "column")
+    if not isinstance(base, str) or base not in EVENT_TIME_BASES:
+        bad((*p, "time_base"), _one_of(base, EVENT_TIME_BASES))
+        ok = False
+    offset = entry.get("offset_s", 0.0)
+    if not _finite_number(offset):
+        bad((*p, "offset_s"), f"{_show(offset)} is not a finite number of seconds")
+        ok = False
+    unit = entry.get("unit")
+    if unit is not None and (not isinstance(unit, str) or unit not in TIME_UNITS):
+        bad((*p, "unit"), _one_of(unit, TIME_UNITS))
+        ok = False
+    if kind == "flag":
+        for k in ("time_base", "offset_s", "unit"):
+            if k in entry:
+                bad((*p, k), 'applies to kind = "time" only; a flag\'s events are on the '
+                    "recording's clock already")
+                ok = False
+    split_by = entry.get("split_by")
+    labels: list[tuple[str, str]] = []
+    if split_by is not None:
+        if not isinstance(split_by, str) or not split_by:
+            bad((*p, "split_by"), f"expected the name of the label field, got {_show(split_by)}")
+            ok = False
+        if kind == "flag":
+            bad((*p, "split_by"), 'applies to kind = "time" events (times with a label beside '
+                "each); split a flag by mapping one flag field per event")
+            ok = False
+        lab = entry.get("labels")
+        if not isinstance(lab, dict) or not lab:
+            bad((*p, "labels"), 'missing or empty; split_by needs the event name of each label, '
+                'e.g. labels = { L = "heel_strike_left", R = "heel_strike_right" }')
+            ok = False
+        else:
+            for k, v in lab.items():
+                if not isinstance(v, str) or not _NAME.match(v):
+                    bad((*p, "labels", k), f"expected an event name (letters, digits, '_', '-') "
+                        f'or "{FSM_NONE}", got {_show(v)}')
+                    ok = False
+                else:
+                    labels.append((k.strip(), v))
+            if ok and all(v == FSM_NONE for _, v in labels):
+                bad((*p, "labels"), f'maps every label to "{FSM_NONE}"; name at least one event')
+                ok = False
+    elif "labels" in entry:
+        bad((*p, "labels"), 'needs split_by = "<label field>" (the field whose values are the '
+            "labels)")
+        ok = False
+    if not ok:
+        return None
+    assert isinstance(topic, str) and isinstance(fld, str) and isinstance(kind, str)
+    assert isinstance(base, str)
+    return EventSpec(
+        name=name, topic=topic, field=fld, kind=kind, time_base=base,
+        offset_s=float(offset), unit=unit, split_by=split_by, labels=tuple(labels),
+    )
 
 
 def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -> FsmSpec | None:

@@ -92,12 +92,33 @@ class EventSpec:
 
     ``kind="time"``: the source stores event times (C3D ``Right Foot Strike``);
     ``kind="flag"``: a logged per-sample flag whose rising edges (nonzero is true) are the events.
+
+    Time events only: ``time_base`` says what the stored times count from — ``"column"`` (the
+    file's own time base, the ``[time]`` column; the default), ``"start"`` (seconds from the
+    recording's first sample) or ``"unix"`` (absolute Unix time; the recording's time base must
+    be Unix time too) — and ``offset_s`` (seconds) is added after that. ``unit`` is the unit of
+    the stored times (s | ms | us | ns; default: the ``[time]`` unit). ``split_by`` names a label
+    field beside the times (one label per event: ``"L"``/``"R"``, ``1``/``2``) and ``labels`` maps
+    each label (as text) to the event name it becomes (``(("L", "heel_strike_left"), ...)``).
     """
 
     name: str
     topic: str
     field: str
     kind: str = "time"
+    time_base: str = "column"
+    offset_s: float = 0.0
+    unit: str | None = None
+    split_by: str | None = None
+    labels: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def outputs(self) -> list[str]:
+        """The event names this entry becomes: its ``labels``' names (in order, once each) when
+        it is split by a label field (a label named ``"none"`` is dropped), else ``[name]``."""
+        if self.split_by is None:
+            return [self.name]
+        return list(dict.fromkeys(n for _, n in self.labels if n != "none"))
 
 
 @dataclass
@@ -125,6 +146,8 @@ class Recording:
     """A file read into columns: one :class:`Series` per field, plus events and metadata.
 
     ``events`` maps an event name to its times in int64 ns on the recording's time base.
+    ``event_labels`` holds, for an event read with ``split_by``, the label of each of its times
+    (text, same order and length); the ingest pipeline splits such an event into its ``labels``.
     ``metadata`` holds what the file says about the session (subject mass_kg / height_m, device…).
     ``warnings`` lists what was skipped or repaired (one line each), for the ingest summary.
     """
@@ -133,6 +156,7 @@ class Recording:
     format: str
     series: dict[FieldRef, Series]
     events: dict[str, NDArray[np.int64]] = field(default_factory=dict)
+    event_labels: dict[str, NDArray[np.str_]] = field(default_factory=dict)
     metadata: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 __all__ = [
     "PathLike",
     "load_mapping",
+    "place_event_times",
     "process_file",
     "read_recording",
     "validate_sources",
@@ -93,9 +94,13 @@ def process_file(
         rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
         if ref not in mapped:
             del rec.series[ref]
+    rec.warnings.extend(place_event_times(rec, mapping))
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     with phase("align"):
-        result = align(rec, mapping)
+        try:
+            result = align(rec, mapping)
+        except MappingError as err:
+            raise MappingError(_annotate(err.problems, mapping)) from err
     spans = [(e.start_ns, e.end_ns) for e in result.episodes]
     unit_hints += interpolated_gaps(p, rec, mapping, spans)  # silent interpolation, said
     return FileResult(
@@ -107,6 +112,91 @@ def process_file(
         events_outside=result.events_outside,
         metadata=to_jsonable(rec.metadata),
     )
+
+
+_UNIX_MIN_S = 946_684_800
+"""2000-01-01T00:00:00Z: a time base that starts earlier is not Unix time (it counts from the
+start of the recording or from a device boot)."""
+
+
+def place_event_times(rec: Recording, mapping: Mapping) -> list[str]:
+    """Put every time event of ``rec`` on the recording's time base and split labelled ones.
+
+    Per ``[events]`` entry of ``kind = "time"`` (see :class:`~gaitdata.recording.EventSpec`):
+    ``time_base = "start"`` adds the recording's first sample time (the earliest first stamp of
+    the mapped series on the mapping's clock), ``"unix"`` checks that both the events and the
+    recording are on Unix time, then ``offset_s`` is added. An entry with ``split_by`` becomes one
+    event per ``labels`` name (its times where the label matches; ``"none"`` drops them).
+    Changes ``rec.events`` in place; returns notes for the ingest summary. Raises
+    :class:`MappingError` for a base that cannot fit and for labels the mapping does not name.
+    """
+    import numpy as np
+
+    problems: list[str] = []
+    notes: list[str] = []
+    firsts = [int(s.times(mapping.clock)[0]) for s in rec.series.values() if len(s.t_log_ns)]
+    start_ns = min(firsts) if firsts else 0
+    for spec in mapping.events:
+        key = key_path("events", spec.name)
+        if spec.kind != "time" or spec.name not in rec.events:
+            continue
+        t = np.asarray(rec.events[spec.name], dtype=np.int64)
+        labels = rec.event_labels.get(spec.name)
+        if spec.time_base == "start":
+            t = t + np.int64(start_ns)
+            if spec.offset_s == 0.0 and start_ns:
+                notes.append(f"{rec.path}: [events] {spec.name}: times counted from the "
+                             f"recording's start, {start_ns / 1e9:.6f} s on its time base "
+                             f"({key}.time_base = \"start\")")
+        elif spec.time_base == "unix":
+            if start_ns < _UNIX_MIN_S * 1_000_000_000:
+                problems.append(
+                    f"{rec.path}: [events] {spec.name}: {key}.time_base = \"unix\", but the "
+                    f"recording's time base starts at {start_ns / 1e9:.6f} s, not at a Unix time; "
+                    'use time_base = "start" if the events count from the recording\'s start, '
+                    "or offset_s"
+                )
+                continue
+            if t.size and int(t.min()) < _UNIX_MIN_S * 1_000_000_000:
+                problems.append(
+                    f"{rec.path}: [events] {spec.name}: {key}.time_base = \"unix\", but the "
+                    f"event times start at {t.min() / 1e9:.6f} s, not a Unix time; use "
+                    'time_base = "start" or "column"'
+                )
+                continue
+        if spec.offset_s:
+            t = t + np.int64(round(spec.offset_s * 1e9))
+        if spec.split_by is None:
+            rec.events[spec.name] = t
+            continue
+        del rec.events[spec.name]
+        if labels is None or len(labels) != len(t):
+            problems.append(
+                f"{rec.path}: [events] {spec.name}: the {rec.format} reader gave no label per "
+                f"event for split_by = {spec.split_by!r}; remove {key}.split_by and map one "
+                "event field per side"
+            )
+            continue
+        names = dict(spec.labels)
+        lab = np.asarray(labels).astype(str)
+        seen, counts = np.unique(lab, return_counts=True)
+        unknown = [f"{v!r} ({c}x)" for v, c in zip(seen.tolist(), counts.tolist(), strict=True)
+                   if v not in names]
+        if unknown:
+            have = ", ".join(f"{v!r} ({c}x)" for v, c in
+                             zip(seen.tolist(), counts.tolist(), strict=True))
+            problems.append(
+                f"{rec.path}: [events] {spec.name}: {spec.split_by} holds label(s) "
+                f"{', '.join(unknown)} that {key}.labels does not name (labels in the file: "
+                f'{have}); add each to labels (or map it to "none" to drop those events)'
+            )
+            continue
+        for out in spec.outputs:
+            sel = np.isin(lab, [k for k, v in names.items() if v == out])
+            rec.events[out] = np.sort(t[sel])
+    if problems:
+        raise MappingError(problems)
+    return notes
 
 
 def _unit_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
@@ -189,7 +279,8 @@ def _mapping_key_paths(
     if events:
         for ev in mapping.events:
             add(ev.topic, ev.field, key_path("events", ev.name))
-            where.setdefault(f"[events] {ev.name}", []).append(key_path("events", ev.name))
+            for name in dict.fromkeys([ev.name, *ev.outputs]):
+                where.setdefault(f"[events] {name}", []).append(key_path("events", ev.name))
     else:
         for feat in mapping.features.values():
             for dim in feat.dims:

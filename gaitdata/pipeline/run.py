@@ -261,12 +261,14 @@ def _features(mapping: Mapping) -> dict[str, Feature]:
         }
         feats[name] = Feature(dtype=spec.dtype, shape=spec.shape, names=spec.names, extra=extra)
     for ev in mapping.events:
-        feats[EVENT_FEATURE_PREFIX + ev.name] = Feature(
-            dtype="bool",
-            shape=(1,),
-            names=[ev.name],
-            extra={"event": ev.name, "source": f"{ev.topic}:{ev.field}", "kind": ev.kind},
-        )
+        for name in ev.outputs:
+            extra = {"event": name, "source": f"{ev.topic}:{ev.field}", "kind": ev.kind}
+            if ev.split_by is not None:
+                extra["split_by"] = ev.split_by
+                extra["labels"] = [k for k, v in ev.labels if v == name]
+            feats[EVENT_FEATURE_PREFIX + name] = Feature(
+                dtype="bool", shape=(1,), names=[name], extra=extra
+            )
     return feats
 
 

@@ -345,7 +345,14 @@ class C3DReader(NoSalvageReader):
         flag_plan: dict[str, tuple[str, int, int | None]] = {}
         for e in events:
             what = f"[events] {e.name}"
-            if e.kind == "time":
+            if e.split_by is not None:
+                names = sorted(file_events)
+                problems.add(
+                    f"{self.path}: {what}: split_by: C3D events carry their side in their name "
+                    f"already; map one entry per event instead (events: "
+                    f"{', '.join(names) if names else 'none'})"
+                )
+            elif e.kind == "time":
                 if e.topic != "events":
                     problems.add(
                         f'{self.path}: {what}: C3D events live in topic "events", got {e.topic!r}'

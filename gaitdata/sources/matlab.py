@@ -434,10 +434,21 @@ class MatReader(NoSalvageReader):
                 unit=units.get((a.struct, a.name)),
             )
         found: dict[str, NDArray[np.int64]] = {}
+        labels: dict[str, NDArray[np.str_]] = {}
         for e, a in zip(tevents, tplan, strict=True):
             v = np.asarray(a.loader(), dtype=np.float64).reshape(-1)
-            unit = time.unit if time is not None else guess_time_unit(a.name)
-            found[e.name] = np.sort(time_to_ns(v[np.isfinite(v)], unit, f"{self.path}: {a.where}"))
+            unit = e.unit or (time.unit if time is not None else guess_time_unit(a.name))
+            keep = np.isfinite(v)
+            t_ev = time_to_ns(v[keep], unit, f"{self.path}: {a.where}")
+            if e.split_by is None:
+                found[e.name] = np.sort(t_ev)
+                continue
+            lab = self._event_labels(e, a, v.size, problems)
+            if lab is not None:
+                order = np.argsort(t_ev, kind="stable")
+                found[e.name] = t_ev[order]
+                labels[e.name] = lab[keep][order]
+        problems.raise_mapping()
         for e, (_, a, idx, tdesc, ta, unit, n) in zip(events, eplan, strict=True):
             n_time = _Layout(ta, None).n if ta is not None else None
             t_flag = times(tdesc, ta, unit, n)
@@ -456,9 +467,42 @@ class MatReader(NoSalvageReader):
             format=self.format,
             series=series,
             events=found,
+            event_labels=labels,
             metadata={"mat_version": tree.version, **self._parameters()},
             warnings=warnings,
         )
+
+    def _event_labels(
+        self, e: EventSpec, times: MatArray, n: int, problems: Problems
+    ) -> NDArray[np.str_] | None:
+        """The ``split_by`` array beside a time event's vector: one label per event time (a cell
+        array of text, a char matrix of one row per event, or numbers), as text."""
+        assert e.split_by is not None
+        what = f"[events] {e.name}: split_by"
+        a = self._find(e.topic, e.split_by, problems, what)
+        if a is None:
+            return None
+        if a.cellstr is not None:
+            out = [c.strip() for c in a.cellstr]
+        elif a.text is not None and n == 1:
+            out = [a.text.strip()]
+        elif a.text is not None and len(a.text) == n:  # "LRLR": one character per event
+            out = list(a.text)
+        elif a.numeric:
+            vals = np.asarray(a.loader(), dtype=np.float64).reshape(-1)
+            out = [str(int(x)) if np.isfinite(x) and float(x).is_integer() else repr(float(x))
+                   for x in vals.tolist()]
+        else:
+            problems.add(f"{self.path}: {what}: {a.where} is {a.mclass} {_dims(a.shape)}; "
+                         "expected one label per event (text cells, characters or numbers)")
+            return None
+        if len(out) != n:
+            problems.add(
+                f"{self.path}: {what}: {a.where} holds {len(out)} label(s) for the {n} event "
+                f"time(s) of {times.where}; split_by needs one label per event"
+            )
+            return None
+        return np.asarray(out, dtype=np.str_)
 
     def _plan_event_times(self, events: list[EventSpec], problems: Problems) -> list[MatArray]:
         """``kind = "time"`` events: each a numeric vector (or scalar, or empty) of event times in

@@ -29,7 +29,10 @@ Time base (mapping ``[time]``, ``topic = ""``)::
 
 Without a ``[time]`` a column named like a time (``t``, ``time``, ``time_s``, ``timestamp`` ...)
 is used (unit from a ``_ms``/``_us``/``_ns`` suffix or a unit header, else seconds) and a warning
-says so. Events: ``kind = "flag"`` columns (nonzero is true) give their rising edges.
+says so. Events: ``kind = "flag"`` columns (nonzero is true) give their rising edges;
+``kind = "time"`` columns hold event times (empty / NaN cells: no event; unit ``[events] unit``,
+else the ``[time]`` unit, else s), and ``split_by = "<column>"`` reads the label of each event
+from that column (text or numbers) in the same row.
 Values keep the column dtype (int64, float64, bool); float text is parsed exactly (round trip).
 """
 
@@ -467,10 +470,12 @@ class TableReader(NoSalvageReader):
             if key is not None:
                 problems.add(f"{self.path}: {what}: 'key' is for JointState messages, not tables")
         for e in events:
-            if e.kind != "flag":
+            if e.split_by is None:
+                continue
+            if e.split_by not in frame.columns:
                 problems.add(
-                    f"{self.path}: [events] {e.name}: kind {e.kind!r}: a table logs flags; "
-                    'use kind = "flag" (rising edges, nonzero is true)'
+                    f"{self.path}: [events] {e.name}: split_by: no column {e.split_by!r} "
+                    f"(columns: {closest(e.split_by, [str(c) for c in frame.columns])})"
                 )
         problems.raise_mapping()
 
@@ -497,18 +502,44 @@ class TableReader(NoSalvageReader):
             )
             for ref in fields
         }
-        found = {e.name: rising_edges_ns(self._column(e.field), t_ns) for e in events}
+        found: dict[str, NDArray[np.int64]] = {}
+        labels: dict[str, NDArray[np.str_]] = {}
+        for e in events:
+            if e.kind == "flag":
+                found[e.name] = rising_edges_ns(self._column(e.field), t_ns)
+                continue
+            v = self._column(e.field).astype(np.float64)
+            keep = np.isfinite(v)  # rows without an event time (NaN / empty) carry no event
+            unit = e.unit or (time.unit if time is not None and time.field else "s")
+            found[e.name] = time_to_ns(v[keep], unit, f"{self.path}: [events] {e.name}")
+            if e.split_by is not None:
+                labels[e.name] = _label_text(self._load()[e.split_by].to_numpy()[keep])
         return Recording(
             path=self.path,
             format=self.format,
             series=series,
             events=found,
+            event_labels=labels,
             metadata={},
             warnings=warnings,
         )
 
     def close(self) -> None:
         self._frame = None
+
+
+def _label_text(values: NDArray[Any]) -> NDArray[np.str_]:
+    """Event labels as text, shape (E,): strings stripped, whole numbers without ``.0``
+    (``1.0`` -> ``"1"``, as a TOML key ``1`` reads), missing values ``""``."""
+    out = []
+    for v in values.tolist():
+        if isinstance(v, float):
+            out.append("" if not np.isfinite(v) else str(int(v)) if v.is_integer() else repr(v))
+        elif v is None:
+            out.append("")
+        else:
+            out.append(str(v).strip())
+    return np.asarray(out, dtype=np.str_)
 
 
 def open(path: Path, *, msg_dir: Path | None = None) -> TableReader:

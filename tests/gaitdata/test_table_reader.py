@@ -174,14 +174,17 @@ def test_all_mapping_problems_at_once(tmp_path: Path) -> None:
     df["note"] = "x"
     df.to_csv(p, index=False)
     refs = [FieldRef("", "knee_angl"), FieldRef("imu", "state"), FieldRef("", "note")]
-    events = [EventSpec("hs", "", "hs", "time"), EventSpec("hs2", "", "nope", "flag")]
+    events = [
+        EventSpec("hs", "", "hs", "time", split_by="side", labels=(("L", "hs_left"),)),
+        EventSpec("hs2", "", "nope", "flag"),
+    ]
     with pytest.raises(MappingError) as ei:
         open_reader(p).read(refs, time=TimeSpec("", "time_ms", "ms"), events=events)
     text = "\n".join(ei.value.problems)
     assert len(ei.value.problems) == 5, text
     assert "no column 'knee_angl'" in text and "knee_angle (rad)" in text
     assert "topic 'imu'" in text and "holds text" in text
-    assert "kind 'time'" in text and "no column 'nope'" in text
+    assert "split_by: no column 'side'" in text and "no column 'nope'" in text
     with pytest.raises(MappingError) as ei:
         open_reader(p).read([FieldRef("", "state")], time=TimeSpec("x", "tim", "ms"))
     assert len(ei.value.problems) == 2
