@@ -89,6 +89,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="the dataset folder to write")
     p.add_argument("--append", action="store_true",
                    help="add episodes to the dataset at DIR (created when absent)")
+    p.add_argument("--allow-duplicate", action="store_true",
+                   help="add a source whose content (sha256) the dataset already holds, or that "
+                   "is given twice (refused by default: its episodes would be there twice)")
     p.add_argument("--msg-dir", metavar="D", default=None,
                    help="folder of custom .msg/.idl message definitions")
     p.add_argument("--workers", type=int, default=1, metavar="N",
@@ -136,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         profile=args.profile,
         cluster=args.cluster,
         skip_bad=args.skip_bad,
+        allow_duplicate=args.allow_duplicate,
     )
     if args.json:
         print_json(summary.to_dict())

@@ -17,7 +17,7 @@ from gaitdata.mapping import DEFAULT_COLUMNS, EVENT_FEATURE_PREFIX, Mapping
 from gaitdata.pipeline.files import PathLike, load_mapping, validate_sources
 from gaitdata.pipeline.hashing import hash_sources
 from gaitdata.pipeline.local import process_files, write_files
-from gaitdata.pipeline.summary import IngestSummary
+from gaitdata.pipeline.summary import IngestSummary, SourceInfo
 from gaitdata.profiling import phase, profiling
 
 if TYPE_CHECKING:
@@ -39,6 +39,7 @@ def ingest_with_summary(
     profile: bool = False,
     cluster: str | Any | None = None,
     skip_bad: bool = False,
+    allow_duplicate: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     """Ingest ``sources`` into the dataset at ``out``; returns the opened dataset and the summary.
 
@@ -52,7 +53,8 @@ def ingest_with_summary(
     read, align and write the files on that dask cluster (:mod:`gaitdata.pipeline.cluster`;
     workers need the output folder on a shared file system; ``workers`` is then unused).
     ``skip_bad`` (with ``cluster``): leave a bad-input file out and list it in ``summary.skipped``
-    instead of failing.
+    instead of failing. ``allow_duplicate``: with ``append``, add a source whose content (sha256)
+    the dataset already holds (refused by default: its episodes would be in the dataset twice).
 
     Raises :class:`MappingError` / :class:`SourceError` / :class:`ConfigError` with one line per
     problem; nothing is written then, and an existing dataset is never damaged.
@@ -60,7 +62,7 @@ def ingest_with_summary(
     kwargs: dict[str, Any] = {
         "mapping": mapping, "out": out, "append": append, "msg_dir": msg_dir,
         "workers": workers, "salvage": salvage, "progress": progress,
-        "cluster": cluster, "skip_bad": skip_bad,
+        "cluster": cluster, "skip_bad": skip_bad, "allow_duplicate": allow_duplicate,
     }
     if not profile:
         return _ingest(sources, **kwargs)
@@ -82,6 +84,7 @@ def _ingest(
     progress: bool,
     cluster: str | Any | None,
     skip_bad: bool,
+    allow_duplicate: bool = False,
 ) -> tuple[Dataset, IngestSummary]:
     t_start = time.perf_counter()
     _warm_up_imports()
@@ -144,8 +147,14 @@ def _ingest(
             first = next(results)
             with phase("hash sources (wait)"):
                 infos = hashing.result()
+            if not allow_duplicate:
+                _refuse_duplicates(out_p, infos, exists)
         else:
             infos = unhashed
+            if exists and not allow_duplicate:  # the workers hash on the cluster: check first
+                with phase("hash sources (duplicates)"):
+                    _refuse_duplicates(out_p, hash_sources(unhashed, stop_hashing).result(),
+                                       exists)
         from gaitdata.lerobot import DatasetWriter
 
         gaitdata_meta: dict[str, Any] = {
@@ -215,6 +224,7 @@ def ingest(
     profile: bool = False,
     cluster: str | Any | None = None,
     skip_bad: bool = False,
+    allow_duplicate: bool = False,
 ) -> Dataset:
     """Ingest ``sources`` through ``mapping`` into the LeRobot v3.0 dataset at ``out``.
 
@@ -232,6 +242,7 @@ def ingest(
         profile=profile,
         cluster=cluster,
         skip_bad=skip_bad,
+        allow_duplicate=allow_duplicate,
     )
     with contextlib.suppress(AttributeError):  # a slotted Dataset: use ingest_with_summary
         ds.summary = summary  # type: ignore[attr-defined]
@@ -270,6 +281,41 @@ def _features(mapping: Mapping) -> dict[str, Feature]:
                 dtype="bool", shape=(1,), names=[name], extra=extra
             )
     return feats
+
+
+def _refuse_duplicates(out: Path, infos: Sequence[SourceInfo], exists: bool) -> None:
+    """A source whose content (sha256) the dataset at ``out`` holds already, or that repeats
+    another source of this ingest, would give the same episodes twice: :class:`SourceError`
+    naming both, unless the caller allows duplicates (``--allow-duplicate``)."""
+    import json
+
+    have: dict[str, str] = {}
+    if exists:
+        try:
+            meta = json.loads((out / "meta" / "gaitdata.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            meta = {}
+        for src in meta.get("sources", []) if isinstance(meta, dict) else []:
+            if isinstance(src, dict) and isinstance(src.get("sha256"), str):
+                have.setdefault(src["sha256"], f"{src.get('path')} in {out}")
+        eps = meta.get("episodes", {}) if isinstance(meta, dict) else {}
+        for i, ep in (eps.items() if isinstance(eps, dict) else ()):
+            if isinstance(ep, dict) and isinstance(ep.get("source_sha256"), str):
+                have.setdefault(ep["source_sha256"], f"{ep.get('source')} (episode {i} of {out})")
+    problems = []
+    for info in infos:
+        if not info.sha256:
+            continue
+        if info.sha256 in have:
+            problems.append(
+                f"{info.path}: the same content (sha256 {info.sha256[:12]}…) as {have[info.sha256]}"
+                "; its episodes would be in the dataset twice: leave it out, or pass "
+                "--allow-duplicate (allow_duplicate=True) to add them again"
+            )
+        else:
+            have[info.sha256] = f"{info.path} (also given in this ingest)"
+    if problems:
+        raise SourceError(problems)
 
 
 def _check_append_target(out: Path, mapping: Mapping, features: dict[str, Feature]) -> None:

@@ -239,3 +239,28 @@ def test_event_keys_round_trip() -> None:
     assert Mapping.from_dict(m.to_dict()) == m
     assert m.event_names() == ["hs_l", "hs_r"]
     assert m.event_feature_names() == ["events.hs_l", "events.hs_r"]
+
+
+# ----------------------------------------------------------------------------- --append twice
+def test_appending_the_same_source_twice_is_refused(run_gait: Any, tmp_path: Path) -> None:
+    src = _write_log(tmp_path / "walk.csv")
+    m = _mapping(tmp_path / "m.toml", ', time_base = "start"')
+    out = tmp_path / "ds"
+    assert _ingest(run_gait, src, m, out)[0] == 0
+    copy = tmp_path / "copy_of_walk.csv"
+    copy.write_bytes(src.read_bytes())  # another name, the same bytes
+    code, _, err = run_gait("ingest", str(copy), "--mapping", str(m), "--out", str(out),
+                            "--append", "--no-progress")
+    assert code == 2
+    (line,) = err.strip().splitlines()
+    assert line.startswith(f"gait ingest: error: {copy}: the same content (sha256 ")
+    assert f"as {src} in {out}" in line and "--allow-duplicate" in line
+    assert Dataset.open(out).num_episodes == 1  # the dataset is unchanged
+    code, _, err = run_gait("ingest", str(copy), "--mapping", str(m), "--out", str(out),
+                            "--append", "--allow-duplicate", "--no-progress")
+    assert code == 0, err
+    assert Dataset.open(out).num_episodes == 2
+    # two sources of one new ingest with the same content: the same refusal
+    code, _, err = run_gait("ingest", str(src), str(copy), "--mapping", str(m), "--out",
+                            str(tmp_path / "ds2"), "--no-progress")
+    assert code == 2 and "(also given in this ingest)" in err

@@ -349,7 +349,8 @@ def test_append_adds_episodes_and_a_failed_append_changes_nothing(
     bad = make_fake(tmp_path / "c.npz", extra={"fail": np.zeros(1)})
     with pytest.raises(SourceError):
         ingest(
-            [make_fake(tmp_path / "b.npz"), bad], mapping=m, out=out, append=True, progress=False
+            [make_fake(tmp_path / "b.npz", seed=1), bad], mapping=m, out=out, append=True,
+            progress=False,
         )
     assert snapshot(out) == before and leftovers(tmp_path) == []
     ds, summary = ingest_with_summary(
@@ -425,6 +426,7 @@ def test_cli_ingest_summary_and_json(
         "--out",
         tmp_path / "o",
         "--append",
+        "--allow-duplicate",  # the same file again, on purpose
         "--json",
     )
     assert status == 0, err
