@@ -31,6 +31,7 @@ __all__ = [
     "rising_edges_ns",
     "samples_to_ns",
     "time_to_ns",
+    "unix_time_unit",
 ]
 
 #: nanoseconds per unit of a ``[time] unit``
@@ -39,9 +40,15 @@ TIME_UNITS_NS: dict[str, int] = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_00
 _INDEX_RE = re.compile(r"^(?P<base>.*?)\[(?P<idx>\d+)\]$")
 _TIME_NAME_RE = re.compile(
     r"^(t|time|times|timestamp|timestamps|t_s|t_ms|t_us|t_ns|time_s|time_ms|time_us|time_ns)$"
-    r"|^(t|time)_.+|.+_(t|time)$",
+    r"|^(t|time)_.+|.+_(t|time)$"
+    # common exports: ROS CSV dumps (%time, field.header.stamp, rosbagTimestamp, Header), loggers
+    r"|^%?time$|^(field\.)?header(\.stamp)?$|^header_stamp$|^stamp$|^rosbag_?timestamp$"
+    r"|^time_?stamps?(_.+)?$|^(elapsed|elapsed_time|seconds|sec|secs|epoch|unix_?time)$"
+    r"|.+\.(time|stamp|timestamp)$",
     re.IGNORECASE,
 )
+_UNIX_S = (946_684_800.0, 4_102_444_800.0)
+"""2000-01-01 .. 2100-01-01 in Unix seconds: the range of a plausible Unix time stamp."""
 
 
 def parse_index(field: str) -> tuple[str, int | None]:
@@ -64,6 +71,20 @@ def guess_time_unit(name: str) -> str:
     """The unit a time name states (``time_ms`` -> ``"ms"``, ``t_us`` -> ``"us"``), else ``"s"``."""
     m = _UNIT_SUFFIX_RE.search(name)
     return m.group(1).lower() if m else "s"
+
+
+def unix_time_unit(values: NDArray[Any]) -> str | None:
+    """The unit (s | ms | us | ns) in which the median of ``values`` is a Unix time of this
+    century, or ``None`` when it is none of them (times from a start, sample counts)."""
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return None
+    mid = float(np.median(np.abs(v)))
+    for unit, per_s in (("s", 1.0), ("ms", 1e3), ("us", 1e6), ("ns", 1e9)):
+        if _UNIX_S[0] <= mid / per_s <= _UNIX_S[1]:
+            return unit
+    return None
 
 
 def time_to_ns(values: NDArray[Any], unit: str, where: str) -> NDArray[np.int64]:

@@ -67,6 +67,7 @@ from gaitdata.sources._lab_common import (
     rising_edges_ns,
     samples_to_ns,
     time_to_ns,
+    unix_time_unit,
 )
 
 __all__ = ["TableReader", "open"]
@@ -323,6 +324,10 @@ class TableReader(NoSalvageReader):
         return np.asarray(col.to_numpy(dtype=col.dtype.numpy_dtype))
 
     def _guess_time(self) -> tuple[str, str] | None:
+        """The first numeric column named like a time (``time``, ``t_ms``, ``Header``, ``%time``,
+        ``rosbagTimestamp``, ``header.stamp`` ...) and its unit: the header's, else the name's
+        suffix, else — for a name without one whose values are a Unix time in ms / us / ns (ROS
+        CSV dumps write ns) — that unit, else s."""
         assert self._header is not None
         for label in self._numeric():
             base = _UNIT_SUFFIX_RE.match(label)
@@ -331,6 +336,8 @@ class TableReader(NoSalvageReader):
                 unit = self._header.units.get(label)
                 if unit not in ("s", "ms", "us", "ns"):
                     unit = guess_time_unit(name)
+                    if unit == "s" and not name.lower().endswith("_s"):
+                        unit = unix_time_unit(self._column(label)) or unit
                 return label, unit
         return None
 

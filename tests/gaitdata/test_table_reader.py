@@ -295,3 +295,32 @@ def test_rows_of_bare_delimiters_are_skipped_with_a_warning(tmp_path: Path) -> N
     rec = open_reader(p).read([FieldRef("", "x")], time=TimeSpec("", "t"))
     np.testing.assert_array_equal(rec.series[FieldRef("", "x")].values, [1, 2])
     assert any("2 empty rows" in w for w in rec.warnings)
+
+
+# ----------------------------------------------------------------------------- time columns
+@pytest.mark.parametrize(("label", "scale", "unit"), [
+    ("Header", 10**9, "ns"),  # a logger's header stamp, Unix ns
+    ("%time", 10**9, "ns"),  # rostopic echo -p
+    ("rosbagTimestamp", 10**9, "ns"),  # rosbag_to_csv
+    ("field.header.stamp", 10**9, "ns"),
+    ("timestamp", 1000, "ms"),  # Unix ms
+    ("Time", 1, "s"),  # seconds from the start
+    ("elapsed", 1, "s"),
+])
+def test_common_time_columns_are_recognised(
+    tmp_path: Path, label: str, scale: int, unit: str
+) -> None:
+    if unit == "s":
+        t: np.ndarray[Any, Any] = np.arange(50) * 0.01  # seconds from the start, float
+    else:
+        t = 1_700_000_000 * scale + np.arange(50, dtype=np.int64) * (scale // 100)  # 10 ms
+    p = tmp_path / "log.csv"
+    pd.DataFrame({"knee": np.arange(50) * 0.5, label: t}).to_csv(p, index=False)
+    (s,) = open_reader(p).inspect().streams
+    assert f'[time] topic = "", field = {label!r}, unit = {unit!r}' in "\n".join(s.notes)
+    assert s.rate_hz == pytest.approx(100.0)
+    rec = open_reader(p).read([FieldRef("", "knee")])
+    expected = (np.arange(50, dtype=np.int64) * 10_000_000 if unit == "s"
+                else t * (10**9 // scale))  # known: the written stamps in ns
+    np.testing.assert_array_equal(rec.series[FieldRef("", "knee")].t_log_ns, expected)
+    assert f"using column {label!r} as time in {unit}" in "\n".join(rec.warnings)
