@@ -169,3 +169,20 @@ knee = { topic = "/joint_states", field = "position", key = "knee", unit = "rad"
     assert 'field = "position", key = "hip"' in hits[0]
     x = np.asarray(Dataset.open(tmp_path / "ds").to_numpy("observation.state"))
     np.testing.assert_allclose(x[:, 1], 0.5 + np.arange(x.shape[0]) * 0.001, atol=1e-6)
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_a_selector_matching_no_element_lists_the_elements(  # type: ignore[no-untyped-def]
+    tmp_path: Path, run_gait, fmt: str
+) -> None:
+    bag = _bag(tmp_path, fmt)
+    m = write_toml(tmp_path / "m.toml", SELECT.replace("child_frame_id=wheel_rf",
+                                                       "child_frame_id=base_footprint"))
+    status, _, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")
+    assert status == 2
+    (line,) = err.strip().splitlines()
+    assert "no element with child_frame_id = 'base_footprint' in any of the 550 messages of " \
+        "topic /tf; the elements there: 'base_link', 'odom', 'wheel_lf', 'wheel_rf'; select one" \
+        in line  # 250 base_link + 50 odom + 2 x 125 wheel messages = 550: every child frame written
+    assert "an index past the end" not in line
+    assert not (tmp_path / "ds").exists()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +13,20 @@ from numpy.typing import NDArray
 from gaitdata.recording import FieldRef, Series
 
 __all__ = ["Accumulator", "Piece"]
+
+
+def _no_element(path: Path, ref: FieldRef, n: int, ids: list[str]) -> str:
+    """A selector (``[child_frame_id=x]``) or ``key`` that matched no element in ``n`` messages,
+    listing the element identities the messages hold."""
+    shown = ", ".join(repr(i) for i in ids[:20]) + (f", ... ({len(ids)} in all)"
+                                                    if len(ids) > 20 else "")
+    if ref.key is not None:
+        return (f"{path}: {ref}: no message of topic {ref.topic} ({n} messages) names an element "
+                f"{ref.key!r}; the names there: {shown}; set key to one of them")
+    m = re.search(r"\[\s*([A-Za-z_][A-Za-z0-9_.]*)\s*=\s*([^\]]*?)\s*\]", ref.field)
+    what = f"{m.group(1)} = {m.group(2)!r}" if m else "the selected value"
+    return (f"{path}: {ref}: no element with {what} in any of the {n} messages of topic "
+            f"{ref.topic}; the elements there: {shown}; select one of them")
 
 
 @dataclass
@@ -37,17 +52,25 @@ class Accumulator:
             self.pieces.setdefault(ref, []).append(piece)
 
     def finish(
-        self, path: Path, refs: list[FieldRef], warnings: list[str]
+        self,
+        path: Path,
+        refs: list[FieldRef],
+        warnings: list[str],
+        elements: dict[FieldRef, set[str]] | None = None,
     ) -> tuple[dict[FieldRef, Series], list[str]]:
         """The series of ``refs`` (sorted by log time, stable) and the problems: a field no
-        message has. Messages lacking a field are a warning."""
+        message has (a selector or key matching no element lists the ``elements`` that exist).
+        Messages lacking a field are a warning."""
         series: dict[FieldRef, Series] = {}
         problems: list[str] = []
         for ref in refs:
             n = self.counts.get(ref.topic, 0)
             parts = self.pieces.pop(ref, [])
             if not parts:
-                if n:
+                ids = sorted((elements or {}).get(ref, ()))
+                if n and ids:
+                    problems.append(_no_element(path, ref, n, ids))
+                elif n:
                     hint = (
                         "; an index past the end of the array? `gait inspect` shows the array "
                         "lengths"

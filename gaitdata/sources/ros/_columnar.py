@@ -53,6 +53,11 @@ def columnar(
             canon = ".".join(name + "".join(f"[{i}]" for i in idx) for name, idx in tokens[r])
             if r in sels:
                 leaf[r] = selected_leaf(layout, sels[r], same)
+                ids = ctx.elements.setdefault(r, set())
+                i = 0
+                while (k := sels[r].key_at(i)) in layout.strings and len(ids) < _MAX_IDS:
+                    ids.update(layout.strings[k][2])
+                    i += 1
                 continue
             if r.key is None:
                 watch += identifying(layout, r, canon)
@@ -65,6 +70,8 @@ def columnar(
                 - sum(len(f"[{i}]") for i in tokens[r][-1][1])
             ]
             names = layout.strings.get(ctx.keylists.get(r, parent + "name"))
+            if names is not None and len(ids := ctx.elements.setdefault(r, set())) < _MAX_IDS:
+                ids.update(names[2])
             if names is None or r.key not in names[2]:
                 leaf[r] = None
                 continue
@@ -99,6 +106,10 @@ def columnar(
         if rows.size * 1000 < n and remaining.size > n // 2:
             break  # layouts vary message by message: columnar decoding does not pay
     return remaining
+
+
+_MAX_IDS = 64
+"""Element identities kept per field for the "none matches" message."""
 
 
 def selected_leaf(layout: Layout, sel: Selector, same: list[tuple[int, int]]) -> str | None:

@@ -34,6 +34,9 @@ class Context:
     idents: dict[tuple[str, str, str], set[str]] = field(default_factory=dict)
     #: key ref -> path of its string list
     keylists: dict[FieldRef, str] = field(default_factory=dict)
+    #: selector / key ref -> the element identities the messages hold (child_frame_id values,
+    #: joint names), to list them when none matches
+    elements: dict[FieldRef, set[str]] = field(default_factory=dict)
 
     def typestore(self, backend: Backend, wire: str) -> tuple[Any, dict[str, str]]:
         """The typestore of ``wire``'s topics and, per topic, why its definition does not parse."""

@@ -20,11 +20,15 @@ from gaitdata.sources.ros._select import (
     IDENTIFYING,
     KEY_LISTS,
     element_prefixes,
+    identities,
     parse_selector,
     select,
 )
 
 __all__ = ["per_message"]
+
+_MAX_IDS = 64
+"""Element identities kept per field for the "none matches" message."""
 
 
 def per_message(
@@ -80,8 +84,11 @@ def per_message(
             try:
                 if r in sels:
                     v = select(msg, sels[r])
-                    if v is None:
-                        continue  # no element matches: no sample from this message
+                    if v is None:  # no element matches: no sample from this message
+                        ids = ctx.elements.setdefault(r, set())
+                        if len(ids) < _MAX_IDS:
+                            ids.update(identities(msg, sels[r]))
+                        continue
                 elif r.key is None:
                     v = get(msg, tokens[r])
                 else:
@@ -89,6 +96,8 @@ def per_message(
                     lst = ctx.keylists.get(r)
                     names = list(get(msg, parse_path(lst) if lst is not None
                                      else [*tokens[r][:-1], ("name", [])]))
+                    if r.key not in names and len(ctx.elements.get(r, ())) < _MAX_IDS:
+                        ctx.elements.setdefault(r, set()).update(str(x) for x in names)
                     v = arr[names.index(r.key)]
             except (AttributeError, KeyError, IndexError, TypeError, ValueError):
                 continue

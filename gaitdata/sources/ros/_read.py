@@ -70,6 +70,7 @@ def read(
     by_topic = {t: [r for r in refs if r.topic == t and r not in expanded] for t in topics}
     exp_topic = {t: [r for r in expanded if r.topic == t] for t in topics}
     ctx.idents = {}
+    ctx.elements = {}
     acc = Accumulator()
     exp = Accumulator()
     for topic, c in timed("read: raw bytes", _raw.batches(backend, topics)):
@@ -84,9 +85,9 @@ def read(
         )
     with phase("read: sort"):
         series, problems = acc.finish(
-            ctx.path, [r for r in refs if r not in expanded], warnings
+            ctx.path, [r for r in refs if r not in expanded], warnings, ctx.elements
         )
-        more, problems2 = exp.finish(ctx.path, expanded, warnings)
+        more, problems2 = exp.finish(ctx.path, expanded, warnings, ctx.elements)
     series.update(more)
     problems += problems2
     if problems:

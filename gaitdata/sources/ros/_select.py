@@ -29,6 +29,7 @@ __all__ = [
     "check_selector",
     "duration_ns",
     "element_prefixes",
+    "identities",
     "key_list_path",
     "parse_selector",
     "select",
@@ -151,6 +152,14 @@ def select(msg: Any, sel: Selector) -> Any:
         if str(_attr(elem, sel.key)) == sel.value:
             return _attr(elem, sel.rest) if sel.rest else elem
     return None
+
+
+def identities(msg: Any, sel: Selector) -> list[str]:
+    """The identifying strings (``sel.key``) of every element of ``sel.array`` in one message."""
+    try:
+        return [str(_attr(elem, sel.key)) for elem in _attr(msg, sel.array)]
+    except (AttributeError, KeyError, IndexError, TypeError, ValueError):
+        return []
 
 
 FLAT_INDEX = re.compile(r"^((?:.*\.)?)([A-Za-z_][A-Za-z0-9_]*)\[(\d+)\]$")
