@@ -3,7 +3,8 @@
 Rules (the mapping contract, applied in this order, all in int64 nanoseconds):
 
 1. **Clock.** Each series uses ``Series.times(mapping.clock)``: the header stamp where the message
-   has one, else the log time (``clock = "log"`` always uses log time). A series whose header
+   has one, else the log time (``clock = "log"`` always uses log time), with a warning per topic
+   that has none (TF keeps its stamps inside the ``transforms`` array). A series whose header
    stamps are all zero (never set by the driver) uses its log time, with a warning.
 2. **Clock jumps.** A timestamp that is more than the *reorder tolerance* earlier than the one
    before it (in the order the file delivers the samples) is a backwards clock jump (a controller
@@ -361,6 +362,7 @@ def align(recording: Recording, mapping: Mapping) -> Alignment:
         times[ref] = t
     on_header = {ref for ref, s in series.items() if times[ref] is s.t_header_ns}
     mixed_clocks = 0 < len(on_header) < len(series)
+    result.warnings.extend(_header_fallbacks(recording, mapping, series))
     epoch_of, n_jumps = _epochs_of(series, times, tol_ns)
     if n_jumps:
         result.warnings.append(
@@ -409,6 +411,36 @@ def align(recording: Recording, mapping: Mapping) -> Alignment:
         _align_epoch(e, prepared, mapping, recording, gap_ns, result, mixed_clocks)
     _place_events(recording, mapping, result)
     return result
+
+
+_HEADER_FORMATS = ("ros1", "ros2", "mcap")
+"""Formats whose messages may carry a header stamp (the others have one clock)."""
+
+
+def _header_fallbacks(
+    recording: Recording, mapping: Mapping, series: dict[FieldRef, Series]
+) -> list[str]:
+    """With ``clock = "header"``: one line per topic whose mapped fields have no top-level
+    header stamp, so that their log time is used — said, not silent (a TF message's stamps sit
+    inside its ``transforms`` array, one per element, and are not the message's clock)."""
+    if mapping.clock != "header" or recording.format not in _HEADER_FORMATS:
+        return []
+    by_topic: dict[str, list[FieldRef]] = {}
+    for ref, s in series.items():
+        if s.t_header_ns is None:
+            by_topic.setdefault(ref.topic, []).append(ref)
+    out = []
+    for topic, refs in by_topic.items():
+        inside = [r.field.split("[", 1)[0] for r in refs if "[" in r.field]
+        where = (f" (stamps inside an array, such as {inside[0]}[].header.stamp, are per "
+                 "element, not the message's)" if inside else "")
+        out.append(
+            f"{recording.path}: {topic}: clock = \"header\", but its messages have no "
+            f"top-level header stamp{where}: its log time is used for "
+            f"{', '.join(r.field for r in refs[:3])}{' ...' if len(refs) > 3 else ''}; set "
+            'clock = "log" to use the log time throughout'
+        )
+    return out
 
 
 def _align_epoch(

@@ -186,3 +186,23 @@ def test_a_selector_matching_no_element_lists_the_elements(  # type: ignore[no-u
         in line  # 250 base_link + 50 odom + 2 x 125 wheel messages = 550: every child frame written
     assert "an index past the end" not in line
     assert not (tmp_path / "ds").exists()
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_header_clock_on_tf_says_the_log_time_is_used(  # type: ignore[no-untyped-def]
+    tmp_path: Path, run_gait, fmt: str
+) -> None:
+    bag = _bag(tmp_path, fmt)
+    m = write_toml(tmp_path / "m.toml", SELECT.replace('clock = "log"', 'clock = "header"'))
+    status, out, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds", "--json")
+    assert status == 0, err
+    warnings = json.loads(out)["warnings"]
+    (line,) = [w for w in warnings if "top-level header stamp" in w]
+    assert '/tf: clock = "header", but its messages have no top-level header stamp (stamps ' \
+        "inside an array, such as transforms[].header.stamp, are per element" in line
+    assert 'set clock = "log"' in line
+    # with clock = "log" (the mapping says what it uses) there is nothing to say
+    m = write_toml(tmp_path / "m2.toml", SELECT)
+    status, out, err = run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds2", "--json")
+    assert status == 0, err
+    assert not [w for w in json.loads(out)["warnings"] if "top-level header stamp" in w]
