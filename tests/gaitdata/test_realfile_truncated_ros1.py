@@ -107,6 +107,55 @@ def test_bag_cut_in_its_index_loses_nothing(tmp_path: Path, run_gait) -> None:  
     assert "no message was lost (only the index was cut off)" in warn[0]
 
 
+def test_bag_whose_only_chunk_is_complete_lost_no_data(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    """The issue's case: one chunk, cut in the index records after it. Every message is
+    recovered; the missing bytes are index, not recording (no "≈ s of recording")."""
+    f64 = std1.types["std_msgs/msg/Float64"]
+    from rosbags.rosbag1 import Writer
+
+    full = tmp_path / "one-chunk.bag"
+    w = Writer(full)
+    w.chunk_threshold = 1 << 24  # everything in one chunk
+    with w:
+        c = w.add_connection("/x", "std_msgs/msg/Float64", typestore=std1)
+        for i in range(N):
+            w.write(c, T0 + i * 10_000_000, std1.serialize_ros1(f64(data=float(i)),
+                                                                "std_msgs/msg/Float64"))
+    data = full.read_bytes()
+    assert data.count(b"op=\x05") == 1  # independently: one chunk record in the file
+    at = data.index(b"op=\x04") + 8  # inside the first index record after the chunk
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[:at])
+    m = write_toml(tmp_path / "m.toml", MAPPING)
+    status, out, err = run_gait("ingest", cut, "--mapping", m, "--out", tmp_path / "ds",
+                                "--salvage", "--json")
+    assert status == 0, err
+    (warn,) = [w for w in json.loads(out)["warnings"] if "salvaged" in w]
+    assert f"salvaged {N} messages" in warn
+    assert "every message was recovered: all 1 chunk(s) the bag header lists are complete" in warn
+    assert "only index bytes" in warn and "≈" not in warn and "s of recording" not in warn
+    x = np.asarray(Dataset.open(tmp_path / "ds").to_numpy("observation.state")).reshape(-1)
+    np.testing.assert_array_equal(x, np.arange(N, dtype=np.float32))
+
+
+def test_bag_cut_between_chunks_counts_the_missing_chunks(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
+    full = _bag(tmp_path)
+    data = full.read_bytes()
+    starts = [mt.start() for mt in re.finditer(b"op=\x05", data)]
+    at = max(s for s in starts if s < len(data) * 0.5)  # cut inside a chunk record's header
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[:at])
+    kept_chunks = sum(1 for s in starts if s < at)  # the chunks before it are complete
+    m = write_toml(tmp_path / "m.toml", MAPPING)
+    status, out, err = run_gait("ingest", cut, "--mapping", m, "--out", tmp_path / "ds",
+                                "--salvage", "--json")
+    assert status == 0, err
+    (warn,) = [w for w in json.loads(out)["warnings"] if "salvaged" in w]
+    assert f"from {kept_chunks} complete chunk(s)" in warn
+    assert (f"in {len(starts) - kept_chunks} of the {len(starts)} chunk(s) the bag header "
+            "lists") in warn
+
+
 def test_salvage_on_a_format_that_cannot_salvage_says_so(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     mat = tmp_path / "log.mat"
     scipy.io.savemat(mat, {"Log": {"t": np.arange(100.0).reshape(-1, 1) / 100,

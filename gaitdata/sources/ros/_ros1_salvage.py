@@ -156,7 +156,10 @@ class Salvaged:
     ``lost``/``lost_span``: messages (and their time span) of a cut-off chunk, as far as they
     could be decoded; ``lost_bytes``: the recording bytes lost before the index (``None`` when
     unknown: a bag that was never closed does not say where its index would have been);
-    ``index_only``: the cut fell inside the index, every message was kept.
+    ``index_only``: the cut fell inside the index, every message was kept. ``chunk_count``: the
+    chunks the bag header lists (written when the bag is closed; ``None`` when it was never
+    closed): when every one of them was kept, the bytes missing before the index are the index
+    records that follow each chunk, not data.
     """
 
     chunks: int = 0
@@ -168,6 +171,7 @@ class Salvaged:
     index_only: bool = False
     cut_chunk: bool = False
     kept_bytes: int = 0  # bytes of the complete chunk records (for a lost-duration estimate)
+    chunk_count: int | None = None
 
 
 def _scan_chunk(raw: bytes, out: Salvaged, keep: bool) -> list[int]:
@@ -211,6 +215,8 @@ def salvage_ros1(path: Path) -> Salvaged:
         op = hdr.get("op", b"\0")[:1]
         if op == bytes([_OP_HEADER]) and len(hdr.get("index_pos", b"")) == 8:
             (index_pos,) = struct.unpack("<Q", hdr["index_pos"])
+            if index_pos and len(hdr.get("chunk_count", b"")) == 4:
+                (out.chunk_count,) = _U32.unpack(hdr["chunk_count"])
         elif op == bytes([_OP_CONN]) and ok and len(hdr.get("conn", b"")) == 4:
             try:
                 inner = _fields(data)
@@ -270,8 +276,14 @@ def salvaged_backend(path: Path, why: str | None) -> Backend:
     kept_t = [t for _c, t, _r in s.messages]
     first, last = min(kept_t), max(kept_t)
     kept = f"{len(s.messages)} messages, t = {first / 1e9:.3f} to {last / 1e9:.3f} s"
+    every_chunk = (s.chunk_count is not None and not s.cut_chunk
+                   and s.chunks >= s.chunk_count)
     if s.index_only:
         lost = "no message was lost (only the index was cut off)"
+    elif every_chunk:
+        lost = (f"every message was recovered: all {s.chunk_count} chunk(s) the bag header "
+                f"lists are complete; no recorded data was lost, only index bytes "
+                f"({s.lost_bytes} byte(s) of the per-chunk index records and the index)")
     else:
         parts = []
         if s.lost:
@@ -287,7 +299,11 @@ def salvaged_backend(path: Path, why: str | None) -> Backend:
             if s.kept_bytes and last > first:  # at the data rate of what was kept
                 lost_s = s.lost_bytes / s.kept_bytes * (last - first) / 1e9
                 est = f" (≈ {lost_s:.1f} s of recording)"
-            parts.append(f"{s.lost_bytes} bytes of recorded chunks{est}")
+            of = (f" in {s.chunk_count - s.chunks} of the {s.chunk_count} chunk(s) the bag "
+                  "header lists" if s.chunk_count is not None and s.chunk_count > s.chunks
+                  else "")
+            parts.append(f"{s.lost_bytes} bytes of recorded chunks and their index "
+                         f"records{of}{est}")
         else:
             parts.append("the bag was never closed: how long it went on is unknown")
         lost = "lost " + "; ".join(parts)
