@@ -82,6 +82,35 @@ _RATE_NAMES = {"fs", "sample_rate", "sampling_rate", "srate", "rate", "rate_hz",
 _UNIT_FIELD_RE = re.compile(r"^(?P<name>.+?)_?(unit|units|Unit|Units)$")
 _MAX_LISTED_COLUMNS = 64
 _MAX_PARAMETER_VALUES = 16
+_MAX_PARAMETERS = 1000
+"""Episode-metadata entries (scalars, short vectors, text) kept from one MAT file."""
+
+
+def _struct_parts(path: str) -> list[str]:
+    """``"trials[2].Sensors"`` -> ``["trials[2]", "Sensors"]``; ``""`` -> ``[]``."""
+    return [p for p in path.split(".") if p]
+
+
+def _common_struct(topics: list[str]) -> str:
+    """The deepest struct path enclosing every one of ``topics`` (``""``: the top level)."""
+    parts = [_struct_parts(t) for t in topics]
+    common: list[str] = []
+    for level in zip(*parts, strict=False):
+        if len(set(level)) != 1:
+            break
+        common.append(level[0])
+    return ".".join(common)
+
+
+def _parent(path: str) -> str:
+    """The struct path above ``path`` (``""`` for a top-level struct)."""
+    return path.rsplit(".", 1)[0] if "." in path else ""
+
+
+def _ancestors(path: str) -> set[str]:
+    """The struct paths above ``path``, the top level ``""`` included (not ``path`` itself)."""
+    parts = _struct_parts(path)
+    return {".".join(parts[:k]) for k in range(len(parts))}
 
 
 def _q(s: str) -> str:
@@ -458,6 +487,15 @@ class MatReader(NoSalvageReader):
                     f"{self.path}: [events] {e.name}: {a.where} is already true at the first "
                     "sample; counted as an event there"
                 )
+        scope = [f.topic for f in fields] + [e.topic for e in (*tevents, *events)]
+        params_meta = self._parameters(scope)
+        params_note = params_meta.get("parameters_truncated")
+        if params_note:
+            warnings.append(
+                f"{self.path}: episode metadata: kept {params_note['kept']} of "
+                f"{params_note['of']} scalars / short vectors / texts (the first ones in file "
+                "order; see parameters_truncated)"
+            )
         if time is not None and time.field:
             warnings += self._own_clock_warnings(plan, time)
             warnings += self._period_notes(time.topic, time.field, time.unit)
@@ -468,7 +506,7 @@ class MatReader(NoSalvageReader):
             series=series,
             events=found,
             event_labels=labels,
-            metadata={"mat_version": tree.version, **self._parameters()},
+            metadata={"mat_version": tree.version, **params_meta},
             warnings=warnings,
         )
 
@@ -535,19 +573,41 @@ class MatReader(NoSalvageReader):
             out.append(a)
         return out
 
-    def _parameters(self) -> dict[str, Any]:
-        """Scalars, short vectors (≤ 16 values) and text of the file, for the episode metadata:
-        ``{"parameters": {"ControllerOutputs.dt": 0.002, ...}, "text": {"subject_id": "TF03"}}``.
+    def _parameters(self, topics: list[str] | None = None) -> dict[str, Any]:
+        """Scalars, short vectors (≤ 16 values) and text of the episode's own struct, for the
+        episode metadata: ``{"parameters": {"ControllerOutputs.dt": 0.002, ...}, "text":
+        {"subject_id": "TF03"}}``.
+
+        The episode's struct (:meth:`_episode_scope`) is the struct enclosing every mapped
+        ``topics`` that has siblings of its kind — other trials (``Trial2`` beside ``Trial1``,
+        ``trials[2]`` beside ``trials[0]``); the whole file when there are none. Its arrays and
+        those of its sub-structs are taken, and of the structs above it only their own leaves
+        (file-level values such as a subject mass) — never another trial's. At most
+        :data:`_MAX_PARAMETERS` entries; when there are more, ``"parameters_truncated"`` says
+        how many were kept of how many.
         """
+        root = self._episode_scope(topics or [])
+        above = _ancestors(root)
         params: dict[str, Any] = {}
         text: dict[str, str] = {}
-        for arrays in self.tree.structs.values():
+        total = 0
+        for struct, arrays in self.tree.structs.items():
+            inside = root == "" or struct == root or struct.startswith(root + ".") or \
+                struct.startswith(root + "[")
+            if not inside and struct not in above:
+                continue
             for a in arrays:
-                if len(params) + len(text) >= 200:
-                    break
+                is_text = a.text is not None
+                if not is_text and not (
+                    a.numeric and 0 < int(np.prod(a.shape)) <= _MAX_PARAMETER_VALUES
+                ):
+                    continue
+                total += 1
+                if len(params) + len(text) >= _MAX_PARAMETERS:
+                    continue
                 if a.text is not None:
                     text[a.where] = a.text
-                elif a.numeric and 0 < int(np.prod(a.shape)) <= _MAX_PARAMETER_VALUES:
+                else:
                     v = np.asarray(a.loader()).reshape(-1)
                     params[a.where] = v[0].item() if v.size == 1 else v.tolist()
         out: dict[str, Any] = {}
@@ -555,6 +615,37 @@ class MatReader(NoSalvageReader):
             out["parameters"] = params
         if text:
             out["text"] = text
+        if root:
+            out["parameters_scope"] = root
+        if total > len(params) + len(text):
+            out["parameters_truncated"] = {"kept": len(params) + len(text), "of": total}
+        return out
+
+    def _episode_scope(self, topics: list[str]) -> str:
+        """The struct of one trial that holds every mapped topic, ``""`` (the whole file) when
+        no struct on their common path has a sibling of its kind: from the innermost outwards,
+        the first struct whose parent holds another struct with (at least half) the same
+        names, or another element of the same struct array."""
+        parts = _struct_parts(_common_struct(topics))
+        structs = self.tree.structs
+        for k in range(len(parts), 0, -1):
+            me = ".".join(parts[:k])
+            parent = ".".join(parts[: k - 1])
+            siblings = [s for s in structs if s != me and _parent(s) == parent]
+            mine = self._names(me)
+            for sib in siblings:
+                if parse_index(sib)[0] == parse_index(me)[0] != me:
+                    return me  # trials[2] beside trials[0]
+                other = self._names(sib)
+                if mine and other and len(mine & other) * 2 >= len(mine | other):
+                    return me
+        return ""
+
+    def _names(self, struct: str) -> set[str]:
+        """The leaf and sub-struct names of ``struct`` (indexes stripped): what a trial has."""
+        out = {a.name for a in self.tree.structs.get(struct, [])}
+        out |= {parse_index(s.rsplit(".", 1)[-1])[0] for s in self.tree.structs
+                if _parent(s) == struct and s != struct}
         return out
 
     def _all_fields(self, time: TimeSpec | None) -> list[FieldRef]:
