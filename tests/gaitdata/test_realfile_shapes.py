@@ -146,3 +146,27 @@ heel_strike = { topic = "Log", field = "HS_times", kind = "time" }
     assert list(np.flatnonzero(flags)) == [41, 152, 263, 370]
     status, out, _ = run_gait("cycles", tmp_path / "ds", "--events", "heel_strike", "--json")
     assert status == 0 and json.loads(out)["n_cycles"] == 3
+
+
+@pytest.mark.parametrize(("fmt", "moveit"), [("ros1", False), ("mcap", True)])
+def test_inspect_ranges_cover_every_point_and_list_the_joint_names(  # type: ignore[no-untyped-def]
+    tmp_path: Path, run_gait, fmt: str, moveit: bool
+) -> None:
+    """50 points x 2 joints x 12 plans: min/max of positions over every point of every sampled
+    plan, against the values written (the knee sine's extremes come late in a plan, well past
+    the first elements); the joint names a key picks from are listed with their arrays."""
+    bag = _bag(tmp_path, fmt, moveit)
+    status, out, err = run_gait("inspect", bag, "--json")
+    assert status == 0, err
+    (s,) = json.loads(out)["streams"]
+    pre = "joint_trajectory." if moveit else ""
+    t = (np.arange(12)[:, None] * 0.5 + np.arange(50)[None, :] * 0.01).ravel()
+    written = np.concatenate([knee(t), ankle(t)])
+    lo, hi = s["ranges"][f"{pre}points[i].positions[i]"]
+    assert lo == pytest.approx(written.min(), abs=1e-9)
+    assert hi == pytest.approx(written.max(), abs=1e-9)
+    assert "min/max over the first 12 messages; every element of each array" in s["notes"]
+    (keys,) = [n for n in s["notes"] if n.startswith(f"{pre}joint_names keys ")]
+    assert keys == (f"{pre}joint_names keys ['knee', 'ankle'] select elements of "
+                    f"{pre}points[*].positions, {pre}points[*].velocities: e.g. field = "
+                    f'"{pre}points[*].positions", key = "knee"')

@@ -23,7 +23,7 @@ from gaitdata.sources.ros._frames import RawFrames
 from gaitdata.sources.ros._layout import Layout, LayoutError, walk
 from gaitdata.sources.ros._msg import json_leaves
 from gaitdata.sources.ros._raw import Collected
-from gaitdata.sources.ros._select import key_list_path
+from gaitdata.sources.ros._select import KEY_LISTS, key_list_path
 from gaitdata.sources.ros._types import has_header, list_fields
 
 __all__ = ["inspect"]
@@ -117,26 +117,33 @@ def _array_notes(layout: Layout, info: StreamInfo) -> None:
 
 
 def _key_notes(layout: Layout, info: StreamInfo) -> None:
-    """``name`` lists and the numeric arrays beside them, which a ``key`` selects elements of."""
+    """String lists a ``key`` picks from (``name``, ``joint_names``, ``names``: every name) and
+    the numeric arrays whose elements they name — beside them (``position``) or inside an array
+    of messages beside them (a trajectory's ``points[*].positions``)."""
     for spath, (_s, _e, values) in layout.strings.items():
-        if not spath.endswith("name") or spath.rsplit(".", 1)[-1] != "name":
+        last = spath.rsplit(".", 1)[-1]
+        if last not in KEY_LISTS or not values:
             continue
-        parent = spath[: -len("name")]
-        arrays = sorted(
-            {
-                leaf.split("[", 1)[0][len(parent) :]
-                for leaf in layout.leaves
-                if leaf.startswith(parent)
-                and "[" in leaf[len(parent) :]
-                and "." not in leaf[len(parent) :]
-            }
+        parent = spath[: -len(last)]
+        flat: set[str] = set()
+        nested: set[str] = set()
+        for leaf in layout.leaves:
+            rest = leaf[len(parent):] if leaf.startswith(parent) else ""
+            if not rest.endswith("]") or "[" not in rest:
+                continue
+            array = rest[: rest.rindex("[")]
+            if "." not in array and "[" not in array:
+                flat.add(array)
+            elif re.fullmatch(r"[A-Za-z_]\w*\[\d+\]\.[A-Za-z_]\w*", array):
+                nested.add(re.sub(r"\[\d+\]", "[*]", array))
+        arrays = sorted(flat) + sorted(nested)
+        if not arrays:
+            continue
+        shown = ", ".join(parent + a for a in arrays)
+        info.notes.append(
+            f"{spath} keys {values} select elements of {shown}: "
+            f'e.g. field = "{parent}{arrays[0]}", key = "{values[0]}"'
         )
-        if arrays and values:
-            info.notes.append(
-                f"{spath} keys {values} select elements of "
-                f"{', '.join(parent + a for a in arrays)}: "
-                f'e.g. field = "{parent}{arrays[0]}", key = "{values[0]}"'
-            )
 
 
 def _skew_note(ts: Any, msgtype: str, wire: str, c: Collected, info: StreamInfo) -> None:
@@ -163,12 +170,31 @@ def _skew_note(ts: Any, msgtype: str, wire: str, c: Collected, info: StreamInfo)
         )
 
 
+_MAX_RANGE_LEAVES = 4096
+"""Numeric leaves whose ranges ``inspect`` measures per topic (every element of the arrays of a
+trajectory of a few hundred points)."""
+_MAX_LAYOUTS_SAMPLED = 16
+"""Distinct message sizes whose layouts give the leaves (arrays of varying length)."""
+
+
 def _sample_ranges(
     ctx: Context, backend: Backend, name: str, layout: Layout, c: Collected, info: StreamInfo
 ) -> None:
-    """(min, max) of every numeric leaf over the sampled first messages (for the units)."""
-    leaves = [lf for lf in layout.leaves if not lf.startswith("header.stamp")]
-    leaves = leaves[: _limits.MAX_ALL_INDEX]
+    """(min, max) of every numeric leaf over the sampled first messages (for the units): every
+    element of every array, of every sampled message (the leaves of one message of each
+    distinct size), and per array (``points[i].positions[i]``) over all its elements."""
+    seen: dict[str, None] = dict.fromkeys(layout.leaves)
+    sizes: dict[int, int] = {}
+    for k, raw in enumerate(c.raws):
+        sizes.setdefault(len(raw), k)
+    for k in list(sizes.values())[1:_MAX_LAYOUTS_SAMPLED]:
+        try:
+            seen.update(dict.fromkeys(ctx.layout(backend, name, c.raws[k]).leaves))
+        except SourceError:
+            continue
+    leaves = [lf for lf in seen if not lf.startswith("header.stamp")]
+    capped = len(leaves) > _MAX_RANGE_LEAVES
+    leaves = leaves[:_MAX_RANGE_LEAVES]
     if not leaves:
         return
     sample = RawFrames.from_raws(c.t_log_ns[: len(c.raws)], c.raws)
@@ -176,15 +202,19 @@ def _sample_ranges(
         pieces = decode(ctx, backend, name, [FieldRef(name, lf) for lf in leaves], sample)
     except SourceError:
         return
+    per_leaf = set(leaves[: _limits.MAX_ALL_INDEX])  # keep --json short: arrays as [i]
     for ref, piece in pieces.items():
         v = np.asarray(piece.values)
         f = v[np.isfinite(v)] if v.dtype.kind == "f" else v
         if f.size and v.dtype.kind in "fiub":
             lo, hi = float(f.min()), float(f.max())
-            info.ranges[ref.field] = (lo, hi)
+            if ref.field in per_leaf:
+                info.ranges[ref.field] = (lo, hi)
             shown = re.sub(r"\[\d+\]", "[i]", ref.field)  # as `fields` lists arrays
             if shown != ref.field:
                 a, b = info.ranges.get(shown, (lo, hi))
                 info.ranges[shown] = (min(a, lo), max(b, hi))
     if info.ranges:
-        info.notes.append(f"min/max over the first {len(c.raws)} messages")
+        cover = (f"; only the first {_MAX_RANGE_LEAVES} numeric leaves (later array elements "
+                 "are not covered)" if capped else "; every element of each array")
+        info.notes.append(f"min/max over the first {len(c.raws)} messages{cover}")
