@@ -30,6 +30,10 @@ The mapping file is a contract shared by the tests, the recipes in ``datasets/``
     contact = { topic = "", field = "ic_s", split_by = "foot",
                 labels = { L = "heel_strike_left", R = "heel_strike_right" } }
 
+    [episode]                       # one episode from several files of one trial
+    files = { plates = "{stem}_forces.csv" }  # beside each source; {stem}: its name sans suffix
+    # then address their fields with topic = "@plates:<topic>" ("@plates:" for a table)
+
     [fsm]                           # a logged controller state: which code is which FSM phase
     feature = "observation.fsm_state"       # a mapped feature (or feature.dim)
     codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }   # "none": no phase
@@ -73,6 +77,7 @@ __all__ = [
     "EVENT_FEATURE_PREFIX",
     "EVENT_KINDS",
     "EVENT_TIME_BASES",
+    "FILE_PREFIX",
     "FSM_NONE",
     "INTERPS",
     "TIME_SCALE",
@@ -82,6 +87,7 @@ __all__ = [
     "FsmSpec",
     "Mapping",
     "key_path",
+    "split_file_topic",
 ]
 
 DTYPES: tuple[str, ...] = ("float32", "float64", "int64", "bool")
@@ -103,15 +109,18 @@ EVENT_FEATURE_PREFIX = "events."
 """Each declared event ``name`` becomes the per-frame bool feature ``events.<name>``."""
 
 _TOP_KEYS = (
-    "fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events", "fsm"
+    "fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events", "fsm",
+    "episode",
 )
+FILE_PREFIX = "@"
+"""``topic = "@<name>:<topic>"`` addresses a topic of the ``[episode] files`` entry ``name``."""
 _FSM_KEYS = ("feature", "codes")
 FSM_NONE = "none"
 """The ``[fsm] codes`` name of a logged state that is no phase of the cycle (idle, fault)."""
 _DIM_KEYS = ("topic", "field", "key", "unit", "scale", "offset", "interp", "dtype")
 _TIME_KEYS = ("topic", "field", "unit", "rate_hz", "per_topic")
 _EVENT_KEYS = (
-    "topic", "field", "kind", "time_base", "offset_s", "unit", "split_by", "labels"
+    "topic", "field", "kind", "time_base", "offset_s", "unit", "rate_hz", "split_by", "labels"
 )
 _TIME_NAME_UNIT = re.compile(r"(?:^|_)(s|ms|us|ns)$", re.IGNORECASE)
 """A unit suffix of a time array's name: ``t_ms`` -> ms."""
@@ -119,6 +128,15 @@ TIME_SCALE = {"s": 1, "ms": 1_000, "us": 1_000_000, "ns": 1_000_000_000}
 """How many of each time unit make one second."""
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 _NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_-]*$")
+
+
+def split_file_topic(topic: str) -> tuple[str | None, str]:
+    """``"@plates:/imu"`` -> ``("plates", "/imu")``; a topic of the source itself -> ``(None,
+    topic)``. See ``[episode] files``."""
+    if topic.startswith(FILE_PREFIX) and ":" in topic:
+        name, rest = topic[len(FILE_PREFIX):].split(":", 1)
+        return name, rest
+    return None, topic
 
 
 def _key_path(*parts: str) -> str:
@@ -244,6 +262,8 @@ class Mapping:
     time: TimeSpec | None = None
     events: tuple[EventSpec, ...] = ()
     fsm: FsmSpec | None = None
+    episode_files: tuple[tuple[str, str], ...] = ()
+    """``[episode] files``: (name, file pattern) of the other files of each source's trial."""
     source: str | None = field(default=None, compare=False)
 
     # ------------------------------------------------------------------ construction
@@ -291,6 +311,7 @@ class Mapping:
         time = _check_time(d, bad)
         events = _check_events(d, bad)
         fsm = _check_fsm(d, features, bad)
+        files = _check_episode(d, features, events, bad)
 
         if problems:
             raise MappingError(problems)
@@ -305,6 +326,7 @@ class Mapping:
             time=time,
             events=tuple(events),
             fsm=fsm,
+            episode_files=files,
             source=source,
         )
 
@@ -325,6 +347,13 @@ class Mapping:
         """Every event name the dataset gets, in mapping order (a split entry gives its labels'
         names, see :attr:`~gaitdata.recording.EventSpec.outputs`)."""
         return [n for e in self.events for n in e.outputs]
+
+    def companion_paths(self, source: str | Path) -> dict[str, Path]:
+        """The ``[episode] files`` of one source: name -> path (beside the source, ``{stem}``
+        replaced by the source's file name without its suffix)."""
+        p = Path(source)
+        return {name: p.parent / pattern.replace("{stem}", p.stem)
+                for name, pattern in self.episode_files}
 
     def task_for(self, first_source: str | Path) -> str:
         """The task string: the mapping's ``task``, else the first source's file stem."""
@@ -364,6 +393,8 @@ class Mapping:
                 out["time"]["per_topic"] = dict(t.per_topic)
         if self.events:
             out["events"] = {e.name: _event_dict(e) for e in self.events}
+        if self.episode_files:
+            out["episode"] = {"files": dict(self.episode_files)}
         if self.fsm is not None:
             out["fsm"] = {
                 "feature": self.fsm.feature,
@@ -380,6 +411,8 @@ def _event_dict(e: EventSpec) -> dict[str, Any]:
         out["offset_s"] = e.offset_s
         if e.unit is not None:
             out["unit"] = e.unit
+    if e.rate_hz is not None:
+        out["rate_hz"] = e.rate_hz
     if e.split_by is not None:
         out["split_by"] = e.split_by
         out["labels"] = dict(e.labels)
@@ -733,8 +766,16 @@ def _check_event(name: str, entry: object, bad: _Bad) -> EventSpec | None:
     if unit is not None and (not isinstance(unit, str) or unit not in TIME_UNITS):
         bad((*p, "unit"), _one_of(unit, TIME_UNITS))
         ok = False
+    rate = entry.get("rate_hz")
+    if rate is not None and (not _finite_number(rate) or float(rate) <= 0.0):
+        bad((*p, "rate_hz"), f"{_show(rate)} is not a positive sample rate in Hz (the stored "
+            "times are sample numbers at this rate)")
+        ok = False
+    if rate is not None and unit is not None:
+        bad((*p, "unit"), "goes without rate_hz: times are either in a unit or sample numbers")
+        ok = False
     if kind == "flag":
-        for k in ("time_base", "offset_s", "unit"):
+        for k in ("time_base", "offset_s", "unit", "rate_hz"):
             if k in entry:
                 bad((*p, k), 'applies to kind = "time" only; a flag\'s events are on the '
                     "recording's clock already")
@@ -776,7 +817,58 @@ def _check_event(name: str, entry: object, bad: _Bad) -> EventSpec | None:
     return EventSpec(
         name=name, topic=topic, field=fld, kind=kind, time_base=base,
         offset_s=float(offset), unit=unit, split_by=split_by, labels=tuple(labels),
+        rate_hz=float(rate) if rate is not None else None,
     )
+
+
+def _check_episode(
+    d: dict[str, Any], features: dict[str, FeatureSpec], events: list[EventSpec], bad: _Bad
+) -> tuple[tuple[str, str], ...]:
+    """``[episode] files = { name = "pattern" }`` and every ``topic = "@name:..."`` naming one."""
+    files: list[tuple[str, str]] = []
+    t = d.get("episode")
+    if t is not None:
+        if not isinstance(t, dict):
+            bad(("episode",), f'expected a table with files = {{ name = "<file>" }}, got '
+                f"{_type_name(t)}")
+        else:
+            for k in t:
+                if k != "files":
+                    bad(("episode", k), f"unknown key{_did_you_mean(k, ('files',))}; expected "
+                        "files")
+            fs = t.get("files")
+            if not isinstance(fs, dict) or not fs:
+                bad(("episode", "files"), 'missing or empty; e.g. files = { plates = '
+                    '"{stem}_forces.csv" } (beside each source; {stem}: its name sans suffix)')
+            else:
+                for name, pattern in fs.items():
+                    if not _NAME.match(name):
+                        bad(("episode", "files", name), "a name may use letters, digits, '_' "
+                            "and '-' only")
+                    elif not isinstance(pattern, str) or not pattern.strip():
+                        bad(("episode", "files", name), f"expected a file name (pattern), got "
+                            f"{_show(pattern)}")
+                    elif "{" in pattern.replace("{stem}", "") or "}" in pattern.replace(
+                            "{stem}", ""):
+                        bad(("episode", "files", name), f"{_show(pattern)}: the only "
+                            "placeholder is {stem} (the source's file name without suffix)")
+                    else:
+                        files.append((name, pattern))
+    names = {n for n, _ in files}
+    uses: list[tuple[tuple[str, ...], str]] = [
+        (("features", f.name, dim.name, "topic"), dim.ref.topic)
+        for f in features.values() for dim in f.dims
+    ]
+    uses += [(("events", e.name, "topic"), e.topic) for e in events]
+    for path, topic in uses:
+        if not topic.startswith(FILE_PREFIX):
+            continue
+        name, _ = split_file_topic(topic)
+        if name is None or name not in names:
+            have = ", ".join(sorted(names)) or "none declared"
+            bad(path, f'{_show(topic)} names no [episode] files entry ("@<name>:<topic>"; '
+                f"files: {have})")
+    return tuple(files)
 
 
 def _check_fsm(d: dict[str, Any], features: dict[str, FeatureSpec], bad: _Bad) -> FsmSpec | None:

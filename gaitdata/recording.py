@@ -97,7 +97,8 @@ class EventSpec:
     file's own time base, the ``[time]`` column; the default), ``"start"`` (seconds from the
     recording's first sample) or ``"unix"`` (absolute Unix time; the recording's time base must
     be Unix time too) — and ``offset_s`` (seconds) is added after that. ``unit`` is the unit of
-    the stored times (s | ms | us | ns; default: the ``[time]`` unit). ``split_by`` names a label
+    the stored times (s | ms | us | ns; default: the ``[time]`` unit), or ``rate_hz``: the stored
+    times are sample numbers at that rate (time = number / rate). ``split_by`` names a label
     field beside the times (one label per event: ``"L"``/``"R"``, ``1``/``2``) and ``labels`` maps
     each label (as text) to the event name it becomes (``(("L", "heel_strike_left"), ...)``).
     """
@@ -111,6 +112,7 @@ class EventSpec:
     unit: str | None = None
     split_by: str | None = None
     labels: tuple[tuple[str, str], ...] = ()
+    rate_hz: float | None = None
 
     @property
     def outputs(self) -> list[str]:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from gaitdata.align import AlignedEpisode, align, flag_edges
 from gaitdata.errors import GaitDataError, MappingError, SourceError
 from gaitdata.mapping import Mapping, key_path
+from gaitdata.pipeline.groups import FileGroup, file_groups
 from gaitdata.pipeline.summary import FileResult, SourceInfo
 from gaitdata.plausibility import implausible_units, interpolated_gaps
 from gaitdata.profiling import phase
@@ -68,32 +69,20 @@ def read_recording(
 def process_file(
     path: PathLike, mapping: Mapping, *, msg_dir: PathLike | None = None, salvage: bool = False
 ) -> FileResult:
-    """Read the mapped fields of one source and align them: a pure function of (path, mapping)."""
+    """Read the mapped fields of one source (and of its ``[episode] files``) and align them: a
+    pure function of (path, mapping)."""
     p = Path(path)
-    fields, reader_events, own_flags = _requests(p, mapping)
-    try:
-        with phase("read"):
-            reader = open_reader(p, msg_dir=msg_dir)
-            try:
-                rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
-            finally:
-                reader.close()
-    except GaitDataError as err:
-        annotated = type(err)(_annotate(err.problems, mapping))
-        annotated.exit_code = err.exit_code
-        raise annotated from err
-    except Exception as err:  # a reader failing on a file it accepted: still one line for the user
-        raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    rec: Recording | None = None
+    for group in file_groups(p, mapping):
+        part = _read_group(group, mapping, msg_dir=msg_dir, salvage=salvage)
+        if rec is None:
+            rec = part
+        else:
+            _merge(rec, part, group)
+    assert rec is not None
     bad_units = implausible_units(p, rec, mapping, reader_module(p))
     if bad_units:  # a unit that cannot be right: refuse rather than write wrong numbers
         raise MappingError(bad_units)
-    mapped = set(mapping.field_refs())
-    for ev in own_flags:
-        ref = FieldRef(ev.topic, ev.field)
-        s = rec.series[ref]
-        rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
-        if ref not in mapped:
-            del rec.series[ref]
     rec.warnings.extend(place_event_times(rec, mapping))
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     with phase("align"):
@@ -112,6 +101,48 @@ def process_file(
         events_outside=result.events_outside,
         metadata=to_jsonable(rec.metadata),
     )
+
+
+def _read_group(
+    group: FileGroup, mapping: Mapping, *, msg_dir: PathLike | None, salvage: bool
+) -> Recording:
+    """Read one file of a trial: its fields and events (topics without the ``@name:`` prefix)."""
+    p = group.path
+    fields, reader_events, own_flags = _requests(p, group.fields, group.events)
+    try:
+        with phase("read"):
+            reader = open_reader(p, msg_dir=msg_dir)
+            try:
+                rec = reader.read(fields, time=group.time(mapping), events=reader_events,
+                                  salvage=salvage)
+            finally:
+                reader.close()
+    except GaitDataError as err:
+        annotated = type(err)(_annotate(err.problems, mapping))
+        annotated.exit_code = err.exit_code
+        raise annotated from err
+    except Exception as err:  # a reader failing on a file it accepted: still one line for the user
+        raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    mapped = set(group.fields)
+    for ev in own_flags:
+        ref = FieldRef(ev.topic, ev.field)
+        s = rec.series[ref]
+        rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
+        if ref not in mapped:
+            del rec.series[ref]
+    return rec
+
+
+def _merge(rec: Recording, part: Recording, group: FileGroup) -> None:
+    """Add one ``[episode] files`` recording to the source's: its series under their mapped
+    ``@name:topic`` references, its events, warnings and (under ``files``) its path."""
+    for ref, series in part.series.items():
+        rec.series[group.mapped(ref)] = series
+    rec.events.update(part.events)
+    rec.event_labels.update(part.event_labels)
+    rec.warnings.extend(part.warnings)
+    files = rec.metadata.setdefault("files", {})
+    files[group.name or ""] = {"path": str(group.path), "format": part.format}
 
 
 _UNIX_MIN_S = 946_684_800
@@ -245,16 +276,15 @@ def _rate_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
 
 
 def _requests(
-    path: Path, mapping: Mapping
+    path: Path, fields: list[FieldRef], events: list[EventSpec]
 ) -> tuple[list[FieldRef], list[EventSpec], list[EventSpec]]:
-    """What to ask the reader for: (fields, events it converts, flag events converted here).
+    """What to ask the reader of ``path`` for: (fields, events it converts, flag events converted
+    here).
 
     ROS messages carry no event table, so a ``kind = "flag"`` event on a ROS recording is read as
     one more field and its rising edges are found here, on the mapping's clock. The other readers
     convert their own events (see :class:`~gaitdata.recording.EventSpec`).
     """
-    fields = mapping.field_refs()
-    events = list(mapping.events)
     if reader_module(path) != "ros":
         return fields, events, []
     own = [e for e in events if e.kind == "flag"]
@@ -337,9 +367,10 @@ def validate_sources(
             source_problems.extend(err.problems)
             continue
         try:
+            groups = file_groups(p, mapping)
             validate = getattr(reader, "validate", None)
             if validate is not None:
-                fields, events, _ = _requests(p, mapping)
+                fields, events, _ = _requests(p, groups[0].fields, groups[0].events)
                 validate(fields, time=mapping.time, events=events)
             fmt = getattr(reader, "format", fmt)
         except MappingError as err:
@@ -350,12 +381,48 @@ def validate_sources(
             continue
         finally:
             reader.close()
+        for group in groups[1:]:
+            _validate_companion(group, mapping, msg_dir, source_problems, mapping_problems)
         infos.append(SourceInfo(path=str(p), format=fmt, sha256="", size_bytes=0))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
     if mapping_problems:
         raise MappingError(mapping_problems)
     return infos
+
+
+def _validate_companion(
+    group: FileGroup,
+    mapping: Mapping,
+    msg_dir: PathLike | None,
+    source_problems: list[str],
+    mapping_problems: list[str],
+) -> None:
+    """Check one ``[episode] files`` file of a source: it exists and its reader accepts the
+    fields and events the mapping takes from it."""
+    if not group.path.exists():
+        source_problems.append(
+            f"{group.path}: no such file, the [episode] files entry {group.name!r} of "
+            f"{group.source} ({key_path('episode', 'files', group.name or '')}); every source "
+            "needs its own"
+        )
+        return
+    try:
+        reader = open_reader(group.path, msg_dir=msg_dir)
+    except GaitDataError as err:
+        source_problems.extend(err.problems)
+        return
+    try:
+        validate = getattr(reader, "validate", None)
+        if validate is not None:
+            fields, events, _ = _requests(group.path, group.fields, group.events)
+            validate(fields, time=group.time(mapping), events=events)
+    except MappingError as err:
+        mapping_problems.extend(_annotate(err.problems, mapping))
+    except GaitDataError as err:
+        source_problems.extend(_annotate(err.problems, mapping))
+    finally:
+        reader.close()
 
 
 def _episode_metadata(

@@ -468,7 +468,8 @@ class MatReader(NoSalvageReader):
             v = np.asarray(a.loader(), dtype=np.float64).reshape(-1)
             unit = e.unit or (time.unit if time is not None else guess_time_unit(a.name))
             keep = np.isfinite(v)
-            t_ev = time_to_ns(v[keep], unit, f"{self.path}: {a.where}")
+            t_ev = (samples_to_ns(v[keep], e.rate_hz) if e.rate_hz is not None
+                    else time_to_ns(v[keep], unit, f"{self.path}: {a.where}"))
             if e.split_by is None:
                 found[e.name] = np.sort(t_ev)
                 continue

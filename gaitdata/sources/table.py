@@ -31,8 +31,9 @@ Without a ``[time]`` a column named like a time (``t``, ``time``, ``time_s``, ``
 is used (unit from a ``_ms``/``_us``/``_ns`` suffix or a unit header, else seconds) and a warning
 says so. Events: ``kind = "flag"`` columns (nonzero is true) give their rising edges;
 ``kind = "time"`` columns hold event times (empty / NaN cells: no event; unit ``[events] unit``,
-else the ``[time]`` unit, else s), and ``split_by = "<column>"`` reads the label of each event
-from that column (text or numbers) in the same row.
+else the ``[time]`` unit, else s; or sample numbers with ``[events] rate_hz``), and
+``split_by = "<column>"`` reads the label of each event from that column (text or numbers) in
+the same row.
 Values keep the column dtype (int64, float64, bool); float text is parsed exactly (round trip).
 """
 
@@ -517,8 +518,11 @@ class TableReader(NoSalvageReader):
                 continue
             v = self._column(e.field).astype(np.float64)
             keep = np.isfinite(v)  # rows without an event time (NaN / empty) carry no event
-            unit = e.unit or (time.unit if time is not None and time.field else "s")
-            found[e.name] = time_to_ns(v[keep], unit, f"{self.path}: [events] {e.name}")
+            unit = e.unit or (time.unit if time is not None else "s")
+            found[e.name] = (
+                samples_to_ns(v[keep], e.rate_hz) if e.rate_hz is not None
+                else time_to_ns(v[keep], unit, f"{self.path}: [events] {e.name}")
+            )
             if e.split_by is not None:
                 labels[e.name] = _label_text(self._load()[e.split_by].to_numpy()[keep])
         return Recording(
