@@ -23,6 +23,7 @@ from gaitdata.align import AlignedEpisode, align, flag_edges
 from gaitdata.errors import GaitDataError, MappingError, SourceError
 from gaitdata.mapping import Mapping, key_path
 from gaitdata.pipeline.groups import FileGroup, file_groups
+from gaitdata.pipeline.hashing import sha256_path
 from gaitdata.pipeline.summary import FileResult, SourceInfo
 from gaitdata.plausibility import implausible_units, interpolated_gaps
 from gaitdata.profiling import phase
@@ -142,7 +143,9 @@ def _merge(rec: Recording, part: Recording, group: FileGroup) -> None:
     rec.event_labels.update(part.event_labels)
     rec.warnings.extend(part.warnings)
     files = rec.metadata.setdefault("files", {})
-    files[group.name or ""] = {"path": str(group.path), "format": part.format}
+    sha, size = sha256_path(group.path)
+    files[group.name or ""] = {"path": str(group.path), "format": part.format, "sha256": sha,
+                               "size_bytes": size}
 
 
 _UNIX_MIN_S = 946_684_800

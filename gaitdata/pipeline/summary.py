@@ -95,8 +95,10 @@ class IngestSummary:
                 f"dataset now holds {self.total_episodes} episode(s), {self.total_frames} frame(s)"
             )
         for f in self.files:
+            extra = "".join(f" + {k}: {v}" for k, v in f.get("with", {}).items())
             out.append(
-                f"  {f['path']} [{f['format']}]: {f['episodes']} episode(s), {f['frames']} frame(s)"
+                f"  {f['path']}{extra} [{f['format']}]: {f['episodes']} episode(s), "
+                f"{f['frames']} frame(s)"
             )
         if self.dropped:
             total = sum(d["duration_s"] for d in self.dropped)
@@ -143,6 +145,8 @@ def account_file(
             "size_bytes": info.size_bytes,
             "episodes": len(res.episodes),
             "frames": frames,
+            **({"with": {k: v["path"] for k, v in res.metadata["files"].items()}}
+               if isinstance(res.metadata.get("files"), dict) else {}),
         }
     )
     summary.episodes += len(res.episodes)

@@ -62,6 +62,10 @@ def test_imu_and_contact_files_become_one_episode(
     meta = ds.episode_metadata(0)
     strides = gait_data_dir / "gaitmap_stride_events_sample.csv"
     assert meta["files"]["strides"]["path"] == str(strides)
+    import hashlib
+
+    assert meta["files"]["strides"]["sha256"] == hashlib.sha256(strides.read_bytes()).hexdigest()
+    assert f"gaitmap_imu_sample.csv + strides: {strides} [csv]" in stdout
     ev = meta["events"]
     for side in ("left", "right"):
         np.testing.assert_allclose(ev[f"initial_contact_{side}"],
