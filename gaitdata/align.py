@@ -597,7 +597,7 @@ def _all_outside(
     if spec.kind == "time":
         shift = lo - t0
         fix = (f'set {key}.time_base ("column" | "start" | "unix"; now "{spec.time_base}"), '
-               f"{key}.offset_s (now {spec.offset_s:g}; {shift:+.6g} s would move the first "
+               f"{key}.offset_s (now {spec.offset_s:g}; {shift:+.6f} s would move the first "
                f"event to the first frame) or {key}.unit to the time base the events are "
                "stored in")
     else:
