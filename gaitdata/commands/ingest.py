@@ -33,6 +33,14 @@ example mapping (mapping.toml):
 
   [events]                          # per-frame bool features events.<name> + exact times
   heel_strike = { topic = "/fsm", field = "heel_strike", kind = "flag" }
+  # time events (MATLAB, tables, C3D): what the stored times count from, and a side label:
+  # contact = { topic = "", field = "ic_s", time_base = "start", offset_s = 0.0,
+  #             split_by = "foot", labels = { L = "heel_strike_left", R = "heel_strike_right" } }
+  # time_base: "column" (default; the [time] clock) | "start" (from the first sample) | "unix";
+  # unit = "ms" or rate_hz = <Hz> (sample numbers); every event outside every episode: exit 2
+
+  # [episode]                       # the other files of one trial, beside each source
+  # files = { plates = "{stem}_forces.csv" }   # then topic = "@plates:" (a table) ...
 
   [fsm]                             # the controller's own state codes (default STF=0 … SWE=3)
   feature = "observation.state_fsm"
@@ -56,10 +64,11 @@ sample); points[*].positions expands a trajectory (JointTrajectory, moveit Robot
 one sample per point at the message stamp + its time_from_start. MATLAB tables and timetables are
 topics whose columns are fields.
 
-refused (exit 2) rather than written wrong: a joint angle declared rad / deg that turns more than
-once (degrees declared rad), a [time] unit that puts the sample rate 10x or more away from fps
-when another unit fits, a truncated bag without --salvage (with it: every complete chunk is kept
-and what was lost is said).
+refused (exit 2) rather than written wrong: a source already in the --append dataset (same sha256;
+--allow-duplicate adds it again), events that all fall outside the recording, a joint angle
+declared rad / deg that turns more than once (degrees declared rad), a [time] unit that puts the
+sample rate 10x or more away from fps when another unit fits, a truncated bag without --salvage
+(with it: every complete chunk is kept and what was lost is said).
 
 examples:
   gait ingest session_*.mcap --mapping datasets/knee/mapping.toml --out data/knee
