@@ -264,3 +264,34 @@ def test_appending_the_same_source_twice_is_refused(run_gait: Any, tmp_path: Pat
     code, _, err = run_gait("ingest", str(src), str(copy), "--mapping", str(m), "--out",
                             str(tmp_path / "ds2"), "--no-progress")
     assert code == 2 and "(also given in this ingest)" in err
+
+
+def test_mat_log_on_unix_time_with_events_from_its_start(tmp_path: Path) -> None:
+    """The issue's case in a MATLAB log: the [time] array is Unix time, the event vector counts
+    seconds from the start. Without time_base: one error naming the key; with it: the times."""
+    from labfactory import write_mat_v5
+
+    from gaitdata.pipeline import ingest_with_summary
+
+    t = T0_UNIX_S + np.arange(N_ROWS) / RATE_HZ
+    path = write_mat_v5(tmp_path / "log.mat", {
+        "log": {"t": t, "knee": np.sin(np.arange(N_ROWS) / 20.0), "hs": np.array(LEFT_S)},
+    })
+
+    def mapping(extra: dict[str, Any]) -> Mapping:
+        return Mapping.from_dict({
+            "fps": 100, "time": {"topic": "log", "field": "t", "unit": "s"},
+            "features": {"x": {"knee": {"topic": "log", "field": "knee"}}},
+            "events": {"hs": {"topic": "log", "field": "hs", **extra}},
+        })
+
+    with pytest.raises(MappingError) as info:
+        ingest_with_summary([path], mapping=mapping({}), out=tmp_path / "a", progress=False)
+    (line,) = info.value.problems
+    assert "[events] hs: all 5 event(s) lie outside every episode" in line
+    assert "set events.hs.time_base" in line
+    assert not (tmp_path / "a").exists()
+    ingest_with_summary([path], mapping=mapping({"time_base": "start"}), out=tmp_path / "b",
+                        progress=False)
+    ev = Dataset.open(tmp_path / "b").episode_metadata(0)["events"]
+    np.testing.assert_allclose(ev["hs"], LEFT_S, atol=1e-6)
