@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitdata.errors import MappingError
 from gaitdata.lerobot import Dataset
@@ -295,3 +297,38 @@ def test_mat_log_on_unix_time_with_events_from_its_start(tmp_path: Path) -> None
                         progress=False)
     ev = Dataset.open(tmp_path / "b").episode_metadata(0)["events"]
     np.testing.assert_allclose(ev["hs"], LEFT_S, atol=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 10**12), st.sampled_from(["L", "R", "x"])), max_size=40),
+    st.integers(-10**9, 10**9),
+    st.integers(0, 10**12),
+)
+def test_split_partitions_the_stream_and_bases_shift_it(
+    events: list[tuple[int, str]], offset_ns: int, start_ns: int
+) -> None:
+    """Property: the split events are the stream's times (each once, sorted) with the label's
+    name, shifted by the recording's start ("start") and offset_s; "x" -> "none" is dropped."""
+    from gaitdata.pipeline.files import place_event_times
+    from gaitdata.recording import Recording, Series
+
+    m = Mapping.from_dict({
+        "fps": 100, "features": {"f": {"a": {"topic": "", "field": "a"}}},
+        "events": {"ic": {"topic": "", "field": "ic", "time_base": "start",
+                          "offset_s": offset_ns / 1e9, "split_by": "side",
+                          "labels": {"L": "left", "R": "right", "x": "none"}}},
+    })
+    t = np.array([e[0] for e in events], dtype=np.int64)
+    rec = Recording(
+        path=Path("r.csv"), format="csv",
+        series={next(iter(m.field_refs())): Series(
+            t_log_ns=np.array([start_ns, start_ns + 10], dtype=np.int64), values=np.zeros(2))},
+        events={"ic": t}, event_labels={"ic": np.array([e[1] for e in events], dtype=np.str_)},
+    )
+    place_event_times(rec, m)
+    shift = start_ns + round(offset_ns / 1e9 * 1e9)
+    for side, name in (("L", "left"), ("R", "right")):
+        want = sorted(ti + shift for ti, s in events if s == side)
+        assert rec.events[name].tolist() == want
+    assert "ic" not in rec.events
