@@ -39,8 +39,8 @@ Rules (the mapping contract, applied in this order, all in int64 nanoseconds):
 8. **Events** (``Recording.events``, int64 ns on the same clock): an event inside an episode's span
    sets the per-frame bool feature ``events.<name>`` at the nearest frame and its exact time, in
    seconds from the episode's first frame, goes into the episode metadata. Events outside every
-   episode are counted; when *every* event of a name is outside every episode the time bases do
-   not match and alignment fails (:class:`~gaitdata.errors.MappingError` naming both ranges and
+   episode are counted; when *every* time event of a name is outside every episode the time bases
+   do not match and alignment fails (:class:`~gaitdata.errors.MappingError` naming both ranges and
    the ``[events]`` keys that fix it).
 
 Everything is vectorised (``np.searchsorted`` / ``np.interp``); the only Python loops run over
@@ -549,9 +549,11 @@ def _align_epoch(
 def _place_events(recording: Recording, mapping: Mapping, result: Alignment) -> None:
     """Per-frame event flags and exact event times (seconds from frame 0) for every episode.
 
-    An event name whose every time falls outside every episode (while there are episodes) is a
-    time-base mismatch, not a detail: :class:`MappingError` names the event, both time ranges and
-    the mapping keys that fix it (``time_base``, ``offset_s``, ``unit``)."""
+    A time event (``kind = "time"``: stored times, maybe on another clock) whose every time falls
+    outside every episode (while there are episodes) is a time-base mismatch, not a detail:
+    :class:`MappingError` names the event, both time ranges and the mapping keys that fix it
+    (``time_base``, ``offset_s``, ``unit``). Flags are edges of a mapped signal, on its clock:
+    those outside are counted (a warning)."""
     problems: list[str] = []
     for spec in mapping.events:
         for name in spec.outputs:
@@ -574,7 +576,7 @@ def _place_events(recording: Recording, mapping: Mapping, result: Alignment) -> 
                 ep.data[EVENT_FEATURE_PREFIX + name] = flags
                 ep.events_s[name] = ((t_in - ep.start_ns) / NS_PER_S).tolist()
             outside = int(times.size - np.count_nonzero(inside))
-            if outside and outside == times.size and result.episodes:
+            if outside and outside == times.size and result.episodes and spec.kind == "time":
                 problems.append(_all_outside(recording, spec, name, times, result.episodes))
             elif outside:
                 result.events_outside[name] = outside
@@ -594,15 +596,9 @@ def _all_outside(
     hi = max(e.end_ns for e in episodes) / NS_PER_S
     t0, t1 = float(times[0]) / NS_PER_S, float(times[-1]) / NS_PER_S
     key = key_path("events", spec.name)
-    if spec.kind == "time":
-        shift = lo - t0
-        fix = (f'set {key}.time_base ("column" | "start" | "unix"; now "{spec.time_base}"), '
-               f"{key}.offset_s (now {spec.offset_s:g}; {shift:+.6f} s would move the first "
-               f"event to the first frame) or {key}.unit to the time base the events are "
-               "stored in")
-    else:
-        fix = (f"check that {key} (a flag on {spec.topic}:{spec.field}) is logged on the same "
-               "clock as the mapped features")
+    fix = (f'set {key}.time_base ("column" | "start" | "unix"; now "{spec.time_base}"), '
+           f"{key}.offset_s (now {spec.offset_s:g}; {lo - t0:+.6f} s would move the first event "
+           f"to the first frame) or {key}.unit to the time base the events are stored in")
     return (f"{recording.path}: [events] {name}: all {times.size} event(s) lie outside every "
             f"episode: events {t0:.6f} .. {t1:.6f} s, episodes {lo:.6f} .. {hi:.6f} s on the "
             f"recording's time base; {fix}")
