@@ -409,7 +409,14 @@ class TableReader(NoSalvageReader):
         for dt, cols in by_dtype.items():
             notes.append(f"{dt}: {', '.join(cols)}")
         if text:
-            notes.append(f"text columns (not mappable): {', '.join(text)}")
+            def values(c: str) -> str:
+                seen = sorted(map(str, frame[c].dropna().unique()))
+                return ", ".join(seen[:6]) + (f", ... ({len(seen)} values)" if len(seen) > 6
+                                              else "")
+
+            frame_text = ", ".join(f"{c} ({values(c)})" for c in text)
+            notes.append(f"text columns (not features; labels for an event's split_by = "
+                         f'"<column>"): {frame_text}')
         rate = start = end = None
         guess = self._guess_time()
         if guess is not None:

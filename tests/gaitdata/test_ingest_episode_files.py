@@ -78,6 +78,13 @@ def test_imu_and_contact_files_become_one_episode(
     assert 0.9 < float(np.median(stride_s)) < 1.3
 
 
+def test_inspect_shows_the_label_column_and_its_values(gait_data_dir: Path, run_gait: Any) -> None:
+    code, out, err = run_gait("inspect", gait_data_dir / "gaitmap_stride_events_sample.csv")
+    assert code == 0, err
+    assert ("text columns (not features; labels for an event's split_by = \"<column>\"): "
+            "foot (left, right)") in out
+
+
 def test_a_missing_trial_file_is_named_with_its_key(
     gait_data_dir: Path, tmp_path: Path, run_gait: Any
 ) -> None:
