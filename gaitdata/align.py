@@ -3,7 +3,8 @@
 Rules (the mapping contract, applied in this order, all in int64 nanoseconds):
 
 1. **Clock.** Each series uses ``Series.times(mapping.clock)``: the header stamp where the message
-   has one, else the log time (``clock = "log"`` always uses log time). A series whose header
+   has one, else the log time (``clock = "log"`` always uses log time), with a warning per topic
+   that has none (TF keeps its stamps inside the ``transforms`` array). A series whose header
    stamps are all zero (never set by the driver) uses its log time, with a warning.
 2. **Clock jumps.** A timestamp that is more than the *reorder tolerance* earlier than the one
    before it (in the order the file delivers the samples) is a backwards clock jump (a controller
@@ -38,7 +39,9 @@ Rules (the mapping contract, applied in this order, all in int64 nanoseconds):
 8. **Events** (``Recording.events``, int64 ns on the same clock): an event inside an episode's span
    sets the per-frame bool feature ``events.<name>`` at the nearest frame and its exact time, in
    seconds from the episode's first frame, goes into the episode metadata. Events outside every
-   episode are counted.
+   episode are counted; when *every* time event of a name is outside every episode the time bases
+   do not match and alignment fails (:class:`~gaitdata.errors.MappingError` naming both ranges and
+   the ``[events]`` keys that fix it).
 
 Everything is vectorised (``np.searchsorted`` / ``np.interp``); the only Python loops run over
 series, epochs and episodes.
@@ -54,7 +57,7 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import MappingError
 from gaitdata.mapping import EVENT_FEATURE_PREFIX, DimSpec, Mapping, key_path
-from gaitdata.recording import FieldRef, Recording, Series
+from gaitdata.recording import EventSpec, FieldRef, Recording, Series
 
 __all__ = [
     "DEFAULT_REORDER_TOLERANCE_S",
@@ -359,6 +362,7 @@ def align(recording: Recording, mapping: Mapping) -> Alignment:
         times[ref] = t
     on_header = {ref for ref, s in series.items() if times[ref] is s.t_header_ns}
     mixed_clocks = 0 < len(on_header) < len(series)
+    result.warnings.extend(_header_fallbacks(recording, mapping, series))
     epoch_of, n_jumps = _epochs_of(series, times, tol_ns)
     if n_jumps:
         result.warnings.append(
@@ -407,6 +411,36 @@ def align(recording: Recording, mapping: Mapping) -> Alignment:
         _align_epoch(e, prepared, mapping, recording, gap_ns, result, mixed_clocks)
     _place_events(recording, mapping, result)
     return result
+
+
+_HEADER_FORMATS = ("ros1", "ros2", "mcap")
+"""Formats whose messages may carry a header stamp (the others have one clock)."""
+
+
+def _header_fallbacks(
+    recording: Recording, mapping: Mapping, series: dict[FieldRef, Series]
+) -> list[str]:
+    """With ``clock = "header"``: one line per topic whose mapped fields have no top-level
+    header stamp, so that their log time is used — said, not silent (a TF message's stamps sit
+    inside its ``transforms`` array, one per element, and are not the message's clock)."""
+    if mapping.clock != "header" or recording.format not in _HEADER_FORMATS:
+        return []
+    by_topic: dict[str, list[FieldRef]] = {}
+    for ref, s in series.items():
+        if s.t_header_ns is None:
+            by_topic.setdefault(ref.topic, []).append(ref)
+    out = []
+    for topic, refs in by_topic.items():
+        inside = [r.field.split("[", 1)[0] for r in refs if "[" in r.field]
+        where = (f" (stamps inside an array, such as {inside[0]}[].header.stamp, are per "
+                 "element, not the message's)" if inside else "")
+        out.append(
+            f"{recording.path}: {topic}: clock = \"header\", but its messages have no "
+            f"top-level header stamp{where}: its log time is used for "
+            f"{', '.join(r.field for r in refs[:3])}{' ...' if len(refs) > 3 else ''}; set "
+            'clock = "log" to use the log time throughout'
+        )
+    return out
 
 
 def _align_epoch(
@@ -513,26 +547,58 @@ def _align_epoch(
 
 
 def _place_events(recording: Recording, mapping: Mapping, result: Alignment) -> None:
-    """Per-frame event flags and exact event times (seconds from frame 0) for every episode."""
+    """Per-frame event flags and exact event times (seconds from frame 0) for every episode.
+
+    A time event (``kind = "time"``: stored times, maybe on another clock) whose every time falls
+    outside every episode (while there are episodes) is a time-base mismatch, not a detail:
+    :class:`MappingError` names the event, both time ranges and the mapping keys that fix it
+    (``time_base``, ``offset_s``, ``unit``). Flags are edges of a mapped signal, on its clock:
+    those outside are counted (a warning)."""
+    problems: list[str] = []
     for spec in mapping.events:
-        times = np.sort(np.asarray(recording.events.get(spec.name, ()), dtype=np.int64))
-        if spec.name not in recording.events:
-            result.warnings.append(
-                f"{recording.path}: the reader returned no times for event {spec.name!r}"
-            )
-        inside = np.zeros(times.size, dtype=bool)
-        for ep in result.episodes:
-            n = ep.n_frames
-            grid = frame_times(ep.start_ns, ep.end_ns, mapping.fps)[:n]
-            lo = np.searchsorted(times, ep.start_ns, side="left")
-            hi = np.searchsorted(times, ep.end_ns, side="right")
-            t_in = times[lo:hi]
-            inside[lo:hi] = True
-            flags = np.zeros(n, dtype=bool)
-            if t_in.size:
-                flags[_nearest_index(grid, t_in)] = True
-            ep.data[EVENT_FEATURE_PREFIX + spec.name] = flags
-            ep.events_s[spec.name] = ((t_in - ep.start_ns) / NS_PER_S).tolist()
-        outside = int(times.size - np.count_nonzero(inside))
-        if outside:
-            result.events_outside[spec.name] = outside
+        for name in spec.outputs:
+            times = np.sort(np.asarray(recording.events.get(name, ()), dtype=np.int64))
+            if name not in recording.events:
+                result.warnings.append(
+                    f"{recording.path}: the reader returned no times for event {name!r}"
+                )
+            inside = np.zeros(times.size, dtype=bool)
+            for ep in result.episodes:
+                n = ep.n_frames
+                grid = frame_times(ep.start_ns, ep.end_ns, mapping.fps)[:n]
+                lo = np.searchsorted(times, ep.start_ns, side="left")
+                hi = np.searchsorted(times, ep.end_ns, side="right")
+                t_in = times[lo:hi]
+                inside[lo:hi] = True
+                flags = np.zeros(n, dtype=bool)
+                if t_in.size:
+                    flags[_nearest_index(grid, t_in)] = True
+                ep.data[EVENT_FEATURE_PREFIX + name] = flags
+                ep.events_s[name] = ((t_in - ep.start_ns) / NS_PER_S).tolist()
+            outside = int(times.size - np.count_nonzero(inside))
+            if outside and outside == times.size and result.episodes and spec.kind == "time":
+                problems.append(_all_outside(recording, spec, name, times, result.episodes))
+            elif outside:
+                result.events_outside[name] = outside
+    if problems:
+        raise MappingError(problems)
+
+
+def _all_outside(
+    recording: Recording,
+    spec: EventSpec,
+    name: str,
+    times: NDArray[np.int64],
+    episodes: list[AlignedEpisode],
+) -> str:
+    """The one-line error for an event whose every time lies outside every episode."""
+    lo = min(e.start_ns for e in episodes) / NS_PER_S
+    hi = max(e.end_ns for e in episodes) / NS_PER_S
+    t0, t1 = float(times[0]) / NS_PER_S, float(times[-1]) / NS_PER_S
+    key = key_path("events", spec.name)
+    fix = (f'set {key}.time_base ("column" | "start" | "unix"; now "{spec.time_base}"), '
+           f"{key}.offset_s (now {spec.offset_s:g}; {lo - t0:+.6f} s would move the first event "
+           f"to the first frame) or {key}.unit to the time base the events are stored in")
+    return (f"{recording.path}: [events] {name}: all {times.size} event(s) lie outside every "
+            f"episode: events {t0:.6f} .. {t1:.6f} s, episodes {lo:.6f} .. {hi:.6f} s on the "
+            f"recording's time base; {fix}")

@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 from gaitdata.align import AlignedEpisode, align, flag_edges
 from gaitdata.errors import GaitDataError, MappingError, SourceError
 from gaitdata.mapping import Mapping, key_path
+from gaitdata.pipeline.groups import FileGroup, file_groups
+from gaitdata.pipeline.hashing import sha256_path
 from gaitdata.pipeline.summary import FileResult, SourceInfo
 from gaitdata.plausibility import implausible_units, interpolated_gaps
 from gaitdata.profiling import phase
@@ -35,6 +37,7 @@ if TYPE_CHECKING:
 __all__ = [
     "PathLike",
     "load_mapping",
+    "place_event_times",
     "process_file",
     "read_recording",
     "validate_sources",
@@ -67,35 +70,27 @@ def read_recording(
 def process_file(
     path: PathLike, mapping: Mapping, *, msg_dir: PathLike | None = None, salvage: bool = False
 ) -> FileResult:
-    """Read the mapped fields of one source and align them: a pure function of (path, mapping)."""
+    """Read the mapped fields of one source (and of its ``[episode] files``) and align them: a
+    pure function of (path, mapping)."""
     p = Path(path)
-    fields, reader_events, own_flags = _requests(p, mapping)
-    try:
-        with phase("read"):
-            reader = open_reader(p, msg_dir=msg_dir)
-            try:
-                rec = reader.read(fields, time=mapping.time, events=reader_events, salvage=salvage)
-            finally:
-                reader.close()
-    except GaitDataError as err:
-        annotated = type(err)(_annotate(err.problems, mapping))
-        annotated.exit_code = err.exit_code
-        raise annotated from err
-    except Exception as err:  # a reader failing on a file it accepted: still one line for the user
-        raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    rec: Recording | None = None
+    for group in file_groups(p, mapping):
+        part = _read_group(group, mapping, msg_dir=msg_dir, salvage=salvage)
+        if rec is None:
+            rec = part
+        else:
+            _merge(rec, part, group)
+    assert rec is not None
     bad_units = implausible_units(p, rec, mapping, reader_module(p))
     if bad_units:  # a unit that cannot be right: refuse rather than write wrong numbers
         raise MappingError(bad_units)
-    mapped = set(mapping.field_refs())
-    for ev in own_flags:
-        ref = FieldRef(ev.topic, ev.field)
-        s = rec.series[ref]
-        rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
-        if ref not in mapped:
-            del rec.series[ref]
+    rec.warnings.extend(place_event_times(rec, mapping))
     unit_hints = [*_unit_hints(p, rec, mapping), *_rate_hints(p, rec, mapping)]
     with phase("align"):
-        result = align(rec, mapping)
+        try:
+            result = align(rec, mapping)
+        except MappingError as err:
+            raise MappingError(_annotate(err.problems, mapping)) from err
     spans = [(e.start_ns, e.end_ns) for e in result.episodes]
     unit_hints += interpolated_gaps(p, rec, mapping, spans)  # silent interpolation, said
     return FileResult(
@@ -107,6 +102,135 @@ def process_file(
         events_outside=result.events_outside,
         metadata=to_jsonable(rec.metadata),
     )
+
+
+def _read_group(
+    group: FileGroup, mapping: Mapping, *, msg_dir: PathLike | None, salvage: bool
+) -> Recording:
+    """Read one file of a trial: its fields and events (topics without the ``@name:`` prefix)."""
+    p = group.path
+    fields, reader_events, own_flags = _requests(p, group.fields, group.events)
+    try:
+        with phase("read"):
+            reader = open_reader(p, msg_dir=msg_dir)
+            try:
+                rec = reader.read(fields, time=group.time(mapping), events=reader_events,
+                                  salvage=salvage)
+            finally:
+                reader.close()
+    except GaitDataError as err:
+        annotated = type(err)(_annotate(err.problems, mapping))
+        annotated.exit_code = err.exit_code
+        raise annotated from err
+    except Exception as err:  # a reader failing on a file it accepted: still one line for the user
+        raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
+    mapped = set(group.fields)
+    for ev in own_flags:
+        ref = FieldRef(ev.topic, ev.field)
+        s = rec.series[ref]
+        rec.events[ev.name] = flag_edges(s.times(mapping.clock), s.values)
+        if ref not in mapped:
+            del rec.series[ref]
+    return rec
+
+
+def _merge(rec: Recording, part: Recording, group: FileGroup) -> None:
+    """Add one ``[episode] files`` recording to the source's: its series under their mapped
+    ``@name:topic`` references, its events, warnings and (under ``files``) its path."""
+    for ref, series in part.series.items():
+        rec.series[group.mapped(ref)] = series
+    rec.events.update(part.events)
+    rec.event_labels.update(part.event_labels)
+    rec.warnings.extend(part.warnings)
+    files = rec.metadata.setdefault("files", {})
+    sha, size = sha256_path(group.path)
+    files[group.name or ""] = {"path": str(group.path), "format": part.format, "sha256": sha,
+                               "size_bytes": size}
+
+
+_UNIX_MIN_S = 946_684_800
+"""2000-01-01T00:00:00Z: a time base that starts earlier is not Unix time (it counts from the
+start of the recording or from a device boot)."""
+
+
+def place_event_times(rec: Recording, mapping: Mapping) -> list[str]:
+    """Put every time event of ``rec`` on the recording's time base and split labelled ones.
+
+    Per ``[events]`` entry of ``kind = "time"`` (see :class:`~gaitdata.recording.EventSpec`):
+    ``time_base = "start"`` adds the recording's first sample time (the earliest first stamp of
+    the mapped series on the mapping's clock), ``"unix"`` checks that both the events and the
+    recording are on Unix time, then ``offset_s`` is added. An entry with ``split_by`` becomes one
+    event per ``labels`` name (its times where the label matches; ``"none"`` drops them).
+    Changes ``rec.events`` in place; returns notes for the ingest summary. Raises
+    :class:`MappingError` for a base that cannot fit and for labels the mapping does not name.
+    """
+    import numpy as np
+
+    problems: list[str] = []
+    notes: list[str] = []
+    firsts = [int(s.times(mapping.clock)[0]) for s in rec.series.values() if len(s.t_log_ns)]
+    start_ns = min(firsts) if firsts else 0
+    for spec in mapping.events:
+        key = key_path("events", spec.name)
+        if spec.kind != "time" or spec.name not in rec.events:
+            continue
+        t = np.asarray(rec.events[spec.name], dtype=np.int64)
+        labels = rec.event_labels.get(spec.name)
+        if spec.time_base == "start":
+            t = t + np.int64(start_ns)
+            if spec.offset_s == 0.0 and start_ns:
+                notes.append(f"{rec.path}: [events] {spec.name}: times counted from the "
+                             f"recording's start, {start_ns / 1e9:.6f} s on its time base "
+                             f"({key}.time_base = \"start\")")
+        elif spec.time_base == "unix":
+            if start_ns < _UNIX_MIN_S * 1_000_000_000:
+                problems.append(
+                    f"{rec.path}: [events] {spec.name}: {key}.time_base = \"unix\", but the "
+                    f"recording's time base starts at {start_ns / 1e9:.6f} s, not at a Unix time; "
+                    'use time_base = "start" if the events count from the recording\'s start, '
+                    "or offset_s"
+                )
+                continue
+            if t.size and int(t.min()) < _UNIX_MIN_S * 1_000_000_000:
+                problems.append(
+                    f"{rec.path}: [events] {spec.name}: {key}.time_base = \"unix\", but the "
+                    f"event times start at {t.min() / 1e9:.6f} s, not a Unix time; use "
+                    'time_base = "start" or "column"'
+                )
+                continue
+        if spec.offset_s:
+            t = t + np.int64(round(spec.offset_s * 1e9))
+        if spec.split_by is None:
+            rec.events[spec.name] = t
+            continue
+        del rec.events[spec.name]
+        if labels is None or len(labels) != len(t):
+            problems.append(
+                f"{rec.path}: [events] {spec.name}: the {rec.format} reader gave no label per "
+                f"event for split_by = {spec.split_by!r}; remove {key}.split_by and map one "
+                "event field per side"
+            )
+            continue
+        names = dict(spec.labels)
+        lab = np.asarray(labels).astype(str)
+        seen, counts = np.unique(lab, return_counts=True)
+        unknown = [f"{v!r} ({c}x)" for v, c in zip(seen.tolist(), counts.tolist(), strict=True)
+                   if v not in names]
+        if unknown:
+            have = ", ".join(f"{v!r} ({c}x)" for v, c in
+                             zip(seen.tolist(), counts.tolist(), strict=True))
+            problems.append(
+                f"{rec.path}: [events] {spec.name}: {spec.split_by} holds label(s) "
+                f"{', '.join(unknown)} that {key}.labels does not name (labels in the file: "
+                f'{have}); add each to labels (or map it to "none" to drop those events)'
+            )
+            continue
+        for out in spec.outputs:
+            sel = np.isin(lab, [k for k, v in names.items() if v == out])
+            rec.events[out] = np.sort(t[sel])
+    if problems:
+        raise MappingError(problems)
+    return notes
 
 
 def _unit_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
@@ -155,16 +279,15 @@ def _rate_hints(path: Path, rec: Recording, mapping: Mapping) -> list[str]:
 
 
 def _requests(
-    path: Path, mapping: Mapping
+    path: Path, fields: list[FieldRef], events: list[EventSpec]
 ) -> tuple[list[FieldRef], list[EventSpec], list[EventSpec]]:
-    """What to ask the reader for: (fields, events it converts, flag events converted here).
+    """What to ask the reader of ``path`` for: (fields, events it converts, flag events converted
+    here).
 
     ROS messages carry no event table, so a ``kind = "flag"`` event on a ROS recording is read as
     one more field and its rising edges are found here, on the mapping's clock. The other readers
     convert their own events (see :class:`~gaitdata.recording.EventSpec`).
     """
-    fields = mapping.field_refs()
-    events = list(mapping.events)
     if reader_module(path) != "ros":
         return fields, events, []
     own = [e for e in events if e.kind == "flag"]
@@ -189,7 +312,8 @@ def _mapping_key_paths(
     if events:
         for ev in mapping.events:
             add(ev.topic, ev.field, key_path("events", ev.name))
-            where.setdefault(f"[events] {ev.name}", []).append(key_path("events", ev.name))
+            for name in dict.fromkeys([ev.name, *ev.outputs]):
+                where.setdefault(f"[events] {name}", []).append(key_path("events", ev.name))
     else:
         for feat in mapping.features.values():
             for dim in feat.dims:
@@ -246,9 +370,10 @@ def validate_sources(
             source_problems.extend(err.problems)
             continue
         try:
+            groups = file_groups(p, mapping)
             validate = getattr(reader, "validate", None)
             if validate is not None:
-                fields, events, _ = _requests(p, mapping)
+                fields, events, _ = _requests(p, groups[0].fields, groups[0].events)
                 validate(fields, time=mapping.time, events=events)
             fmt = getattr(reader, "format", fmt)
         except MappingError as err:
@@ -259,12 +384,48 @@ def validate_sources(
             continue
         finally:
             reader.close()
+        for group in groups[1:]:
+            _validate_companion(group, mapping, msg_dir, source_problems, mapping_problems)
         infos.append(SourceInfo(path=str(p), format=fmt, sha256="", size_bytes=0))
     if source_problems:
         raise SourceError(source_problems + mapping_problems)
     if mapping_problems:
         raise MappingError(mapping_problems)
     return infos
+
+
+def _validate_companion(
+    group: FileGroup,
+    mapping: Mapping,
+    msg_dir: PathLike | None,
+    source_problems: list[str],
+    mapping_problems: list[str],
+) -> None:
+    """Check one ``[episode] files`` file of a source: it exists and its reader accepts the
+    fields and events the mapping takes from it."""
+    if not group.path.exists():
+        source_problems.append(
+            f"{group.path}: no such file, the [episode] files entry {group.name!r} of "
+            f"{group.source} ({key_path('episode', 'files', group.name or '')}); every source "
+            "needs its own"
+        )
+        return
+    try:
+        reader = open_reader(group.path, msg_dir=msg_dir)
+    except GaitDataError as err:
+        source_problems.extend(err.problems)
+        return
+    try:
+        validate = getattr(reader, "validate", None)
+        if validate is not None:
+            fields, events, _ = _requests(group.path, group.fields, group.events)
+            validate(fields, time=group.time(mapping), events=events)
+    except MappingError as err:
+        mapping_problems.extend(_annotate(err.problems, mapping))
+    except GaitDataError as err:
+        source_problems.extend(_annotate(err.problems, mapping))
+    finally:
+        reader.close()
 
 
 def _episode_metadata(

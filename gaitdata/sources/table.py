@@ -29,7 +29,11 @@ Time base (mapping ``[time]``, ``topic = ""``)::
 
 Without a ``[time]`` a column named like a time (``t``, ``time``, ``time_s``, ``timestamp`` ...)
 is used (unit from a ``_ms``/``_us``/``_ns`` suffix or a unit header, else seconds) and a warning
-says so. Events: ``kind = "flag"`` columns (nonzero is true) give their rising edges.
+says so. Events: ``kind = "flag"`` columns (nonzero is true) give their rising edges;
+``kind = "time"`` columns hold event times (empty / NaN cells: no event; unit ``[events] unit``,
+else the ``[time]`` unit, else s; or sample numbers with ``[events] rate_hz``), and
+``split_by = "<column>"`` reads the label of each event from that column (text or numbers) in
+the same row.
 Values keep the column dtype (int64, float64, bool); float text is parsed exactly (round trip).
 """
 
@@ -64,6 +68,7 @@ from gaitdata.sources._lab_common import (
     rising_edges_ns,
     samples_to_ns,
     time_to_ns,
+    unix_time_unit,
 )
 
 __all__ = ["TableReader", "open"]
@@ -320,6 +325,10 @@ class TableReader(NoSalvageReader):
         return np.asarray(col.to_numpy(dtype=col.dtype.numpy_dtype))
 
     def _guess_time(self) -> tuple[str, str] | None:
+        """The first numeric column named like a time (``time``, ``t_ms``, ``Header``, ``%time``,
+        ``rosbagTimestamp``, ``header.stamp`` ...) and its unit: the header's, else the name's
+        suffix, else — for a name without one whose values are a Unix time in ms / us / ns (ROS
+        CSV dumps write ns) — that unit, else s."""
         assert self._header is not None
         for label in self._numeric():
             base = _UNIT_SUFFIX_RE.match(label)
@@ -328,6 +337,8 @@ class TableReader(NoSalvageReader):
                 unit = self._header.units.get(label)
                 if unit not in ("s", "ms", "us", "ns"):
                     unit = guess_time_unit(name)
+                    if unit == "s" and not name.lower().endswith("_s"):
+                        unit = unix_time_unit(self._column(label)) or unit
                 return label, unit
         return None
 
@@ -398,7 +409,14 @@ class TableReader(NoSalvageReader):
         for dt, cols in by_dtype.items():
             notes.append(f"{dt}: {', '.join(cols)}")
         if text:
-            notes.append(f"text columns (not mappable): {', '.join(text)}")
+            def values(c: str) -> str:
+                seen = sorted(map(str, frame[c].dropna().unique()))
+                return ", ".join(seen[:6]) + (f", ... ({len(seen)} values)" if len(seen) > 6
+                                              else "")
+
+            frame_text = ", ".join(f"{c} ({values(c)})" for c in text)
+            notes.append(f"text columns (not features; labels for an event's split_by = "
+                         f'"<column>"): {frame_text}')
         rate = start = end = None
         guess = self._guess_time()
         if guess is not None:
@@ -467,10 +485,12 @@ class TableReader(NoSalvageReader):
             if key is not None:
                 problems.add(f"{self.path}: {what}: 'key' is for JointState messages, not tables")
         for e in events:
-            if e.kind != "flag":
+            if e.split_by is None:
+                continue
+            if e.split_by not in frame.columns:
                 problems.add(
-                    f"{self.path}: [events] {e.name}: kind {e.kind!r}: a table logs flags; "
-                    'use kind = "flag" (rising edges, nonzero is true)'
+                    f"{self.path}: [events] {e.name}: split_by: no column {e.split_by!r} "
+                    f"(columns: {closest(e.split_by, [str(c) for c in frame.columns])})"
                 )
         problems.raise_mapping()
 
@@ -497,18 +517,47 @@ class TableReader(NoSalvageReader):
             )
             for ref in fields
         }
-        found = {e.name: rising_edges_ns(self._column(e.field), t_ns) for e in events}
+        found: dict[str, NDArray[np.int64]] = {}
+        labels: dict[str, NDArray[np.str_]] = {}
+        for e in events:
+            if e.kind == "flag":
+                found[e.name] = rising_edges_ns(self._column(e.field), t_ns)
+                continue
+            v = self._column(e.field).astype(np.float64)
+            keep = np.isfinite(v)  # rows without an event time (NaN / empty) carry no event
+            unit = e.unit or (time.unit if time is not None else "s")
+            found[e.name] = (
+                samples_to_ns(v[keep], e.rate_hz) if e.rate_hz is not None
+                else time_to_ns(v[keep], unit, f"{self.path}: [events] {e.name}")
+            )
+            if e.split_by is not None:
+                labels[e.name] = _label_text(self._load()[e.split_by].to_numpy()[keep])
         return Recording(
             path=self.path,
             format=self.format,
             series=series,
             events=found,
+            event_labels=labels,
             metadata={},
             warnings=warnings,
         )
 
     def close(self) -> None:
         self._frame = None
+
+
+def _label_text(values: NDArray[Any]) -> NDArray[np.str_]:
+    """Event labels as text, shape (E,): strings stripped, whole numbers without ``.0``
+    (``1.0`` -> ``"1"``, as a TOML key ``1`` reads), missing values ``""``."""
+    out = []
+    for v in values.tolist():
+        if isinstance(v, float):
+            out.append("" if not np.isfinite(v) else str(int(v)) if v.is_integer() else repr(v))
+        elif v is None:
+            out.append("")
+        else:
+            out.append(str(v).strip())
+    return np.asarray(out, dtype=np.str_)
 
 
 def open(path: Path, *, msg_dir: Path | None = None) -> TableReader:
