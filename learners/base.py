@@ -604,9 +604,17 @@ class Learner(abc.ABC):
 
 
 def load(path: str | Path) -> Learner:
-    """Load an artifact written by :meth:`Learner.save`; :class:`PolicyFormatError` otherwise."""
+    """Load an artifact written by :meth:`Learner.save`; :class:`PolicyFormatError` otherwise.
+
+    An export folder (``export.json``, written by ``gait export``) loads as the exported code
+    (the C built and called through ctypes, or the ONNX graph): the registry hook
+    ``export.load`` (:func:`learners.export.load_export`).
+    """
     from learners.artifact import POLICY_FILE, read_artifact
 
+    exported = _load_export(Path(path))
+    if exported is not None:
+        return exported
     doc, arrays = read_artifact(path)
     name = doc.get("learner")
     cls = learner_by_artifact_name(str(name))
@@ -626,6 +634,23 @@ def load(path: str | Path) -> Learner:
             f"{Path(path) / POLICY_FILE}: cannot restore {name} ({type(err).__name__}: {err}); "
             "damaged artifact"
         ) from err
+
+
+def _load_export(path: Path) -> Learner | None:
+    """The export folder at ``path`` as a policy, or ``None`` when ``path`` is not one."""
+    if not (path / "export.json").is_file():
+        return None
+    loader = registry.hook("export", "load")
+    if loader is None:
+        raise PolicyFormatError(
+            f"{path}: an export folder (export.json), but no export loader is installed "
+            "(registry hook export.load); install gaitdata with its learners"
+        )
+    obj = loader(path)
+    if not isinstance(obj, Learner):
+        raise PolicyFormatError(f"{path}: the export loader returned a {type(obj).__name__}, "
+                                "not a policy")
+    return obj
 
 
 def _artifact_names() -> set[str]:
