@@ -136,8 +136,9 @@ def envelope_from_problem(spec: ProblemSpec | None, n_out: int) -> Envelope:
     elif spec.nominal is not None and same:
         safe = np.asarray(spec.nominal, dtype=np.float64).copy()
     else:
-        mid_s = 0.5 * (s_lo + s_hi)
-        mid_b = 0.5 * (lo + hi)
+        with np.errstate(invalid="ignore"):
+            mid_s = 0.5 * (s_lo + s_hi)
+            mid_b = 0.5 * (lo + hi)
         safe = np.where(np.isfinite(mid_s), mid_s, np.where(np.isfinite(mid_b), mid_b, 0.0))
     return Envelope(spec.action_mode, lo, hi, rate, s_lo, s_hi, safe, spec.name)
 
