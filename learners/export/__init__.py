@@ -37,6 +37,7 @@ __all__ = [
     "ExportModel",
     "ExportResult",
     "ExportedPolicy",
+    "Footprint",
     "apply_envelope",
     "elf_sizes",
     "envelope_from_problem",
