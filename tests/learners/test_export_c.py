@@ -4,6 +4,7 @@ test vectors, matches ``predict`` through the compiled library, and enforces its
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 import math
 import subprocess
@@ -35,7 +36,9 @@ torch.set_num_threads(1)
 ISSUE_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2"]
 
 
+@functools.cache
 def _fit(cls: type[learners.Learner]) -> tuple[learners.Learner, np.ndarray]:
+    """The learner fitted on its own example data (seed 0), and its example states; once."""
     ex = cls.example_data(0)
     return cls(**ex.params).fit(ex.data), np.asarray(ex.states, dtype=np.float64)
 
@@ -73,7 +76,7 @@ def test_the_flags_are_the_issue_s() -> None:
                                   "BehaviourCloning", "ADHDP"])
 def test_export_compiles_runs_vectors_and_matches_predict(name: str, tmp_path: Path) -> None:
     pol, states = _fit(getattr(learners, name))
-    out = export_policy(pol, tmp_path / "d", states=states, measure=False,
+    out = export_policy(pol, tmp_path / "d", states=states, measure=False, check=False,
                         covariance=name == "GMR").folder
     files = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert files == ["README.md", "export.json", "gait_policy.c", "gait_policy.h",
@@ -105,7 +108,8 @@ def test_export_compiles_runs_vectors_and_matches_predict(name: str, tmp_path: P
 @pytest.mark.parametrize("name", ["PhasedPolicy", "GMR", "BehaviourCloning", "ADHDP"])
 def test_float_export_within_1e_5(name: str, tmp_path: Path) -> None:
     pol, states = _fit(getattr(learners, name))
-    out = export_policy(pol, tmp_path / "f", states=states, real="float", measure=False).folder
+    out = export_policy(pol, tmp_path / "f", states=states, real="float", measure=False,
+                        check=False).folder
     assert "typedef float gait_policy_real;" in (out / "gait_policy.h").read_text()
     assert _build_and_run(out, 1e-5)
     x = states + 0.01
