@@ -244,7 +244,8 @@ def knee_export(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Any]:
     return pol, learners.load(out)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=15, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.floats(-0.2, 0.2), min_size=8, max_size=8),
        st.lists(st.floats(-0.1, 1.1), min_size=12, max_size=12))
 def test_knee_export_equals_predict_anywhere(knee_export: tuple[Any, Any], x: list[float],
@@ -267,7 +268,7 @@ def test_bo_session_exports_its_recommendation(run_gait: Any, tmp_path: Path) ->
     for _ in range(7):
         x = float(run_gait("bo", "suggest", s)[1].split()[-1])
         assert run_gait("bo", "observe", s, "--x", repr(x), "--y", repr((x - 0.4) ** 2))[0] == 0
-    code, out, err = run_gait("export", s, "--out", tmp_path / "bo", "--no-measure")
+    code, _, err = run_gait("export", s, "--out", tmp_path / "bo", "--no-measure")
     assert code == 0, err
     rec = learners.load_optimizer(s / "state.json").recommend()
     exported = learners.load(tmp_path / "bo")

@@ -58,7 +58,7 @@ def test_onnx_equals_predict(fitted: dict[str, Any], name: str, real: str,
 
 
 def test_onnx_graph_carries_the_action_bounds(fitted: dict[str, Any], tmp_path: Path) -> None:
-    pol, states = fitted["BehaviourCloning"]
+    pol, _ = fitted["BehaviourCloning"]
     x = np.random.default_rng(4).uniform(-1, 1, (40, 3))
     raw = pol.predict(x)
     lo, hi = np.quantile(raw, 0.25, axis=0), np.quantile(raw, 0.75, axis=0)

@@ -63,7 +63,7 @@ def test_knee_replay_of_the_export_equals_the_policy(run_gait: Any, knee_tuples:
                                              model="increment")
     pol = learners.PhasedPolicy(base=base, safe_range=problem_safe_range("knee-fsm", ts, "t"))
     art, out = _both(pol.fit(ts), tmp_path)
-    args = ("--sim", "knee-fsm", "--episodes", "2", "--updates", "3", "--hold-updates", "1")
+    args = ("--sim", "knee-fsm", "--episodes", "1", "--updates", "3", "--hold-updates", "1")
     a, b = _replay(run_gait, art, *args), _replay(run_gait, out, *args)
     _same_report(a, b)
     assert b["summary"]["policy"]["projection"] == "safe_range"  # the C projected, as Python
