@@ -49,6 +49,7 @@ def _run(args: list[str], where: Path) -> None:
 
 def compile_object(folder: Path, name: str, out_dir: Path, extra: tuple[str, ...] = ()) -> Path:
     """``NAME.c`` of ``folder`` compiled to ``out_dir/NAME.o`` (with ``-fstack-usage``)."""
+    folder, out_dir = folder.resolve(), out_dir.resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     obj = out_dir / f"{name}.o"
     _run([_cc(), *CFLAGS, *extra, "-fstack-usage", "-c", str(folder / f"{name}.c"), "-o",
@@ -71,6 +72,7 @@ def _cache_dir(folder: Path) -> Path:
 def compile_library(folder: Path, name: str) -> Path:
     """``NAME.c`` of ``folder`` as a shared library, cached by the source's hash in
     ``folder/.build`` (or the temporary directory when the folder is read-only)."""
+    folder = folder.resolve()
     src = folder / f"{name}.c"
     hdr = folder / f"{name}.h"
     if not src.is_file() or not hdr.is_file():
@@ -91,6 +93,7 @@ def compile_library(folder: Path, name: str) -> Path:
 def run_test_program(folder: Path, name: str, tolerance: float) -> str:
     """Build ``NAME_test.c`` with ``NAME.c`` (the issue's flags) in a temporary directory and run
     it; its one output line. :class:`ConfigError` when it fails (error above ``tolerance``)."""
+    folder = folder.resolve()
     with tempfile.TemporaryDirectory(prefix="gait-export-test-") as tmp:
         exe = Path(tmp) / f"{name}_test"
         _run([_cc(), *CFLAGS, "-I", str(folder), str(folder / f"{name}.c"),
