@@ -167,6 +167,21 @@ class ExportedPolicy(Learner):
 
 
 def load_export(folder: str | Path) -> ExportedPolicy:
-    """The export folder (``export.json`` + the C files or the ONNX file) as a policy."""
+    """The export folder (``export.json`` + the C files or the ONNX file) as a policy; every file
+    the manifest lists must have its recorded sha256 (:class:`PolicyFormatError` otherwise: what
+    is replayed is what was exported)."""
+    from gaitdata.util import file_sha256
+
     path = Path(folder)
-    return ExportedPolicy(path, read_manifest(path))
+    doc = read_manifest(path)
+    files = doc.get("files")
+    if not isinstance(files, dict) or not files:
+        raise PolicyFormatError(f"{path / MANIFEST}: no \"files\" list; re-run gait export")
+    for name, digest in files.items():
+        f = path / str(name)
+        if not f.is_file():
+            raise PolicyFormatError(f"{f}: missing (listed in {MANIFEST}); re-run gait export")
+        if file_sha256(f) != digest:
+            raise PolicyFormatError(f"{f}: sha256 does not match {MANIFEST}; the exported code "
+                                    "was modified after export — re-run gait export")
+    return ExportedPolicy(path, doc)

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import learners
+from gaitdata.errors import PolicyFormatError
 from gaitdata.problems import get_problem
 from learners.export import (
     CFLAGS,
@@ -310,3 +311,12 @@ def test_cli_refuses_bad_input(run_gait: Any, tmp_path: Path) -> None:
     code, _, err = run_gait("export", art, "--out", tmp_path / "busy", "--no-measure")
     assert code == 2 and "refusing to overwrite" in err
     assert (tmp_path / "busy" / "keep.txt").read_text() == "x"
+
+
+def test_a_modified_export_is_refused(tmp_path: Path) -> None:
+    pol, states = _fit(learners.ADHDP)
+    out = export_policy(pol, tmp_path / "m", states=states, measure=False, check=False).folder
+    src = out / "gait_policy.c"
+    src.write_text(src.read_text().replace("(real)60", "(real)61"))
+    with pytest.raises(PolicyFormatError, match="modified after export"):
+        learners.load(out)
