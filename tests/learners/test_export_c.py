@@ -320,3 +320,30 @@ def test_a_modified_export_is_refused(tmp_path: Path) -> None:
     src.write_text(src.read_text().replace("(real)60", "(real)61"))
     with pytest.raises(PolicyFormatError, match="modified after export"):
         learners.load(out)
+
+
+@pytest.mark.parametrize("name", ["QuadraticPolicyIteration", "PhasedPolicy", "GMR",
+                                  "BehaviourCloning", "ADHDP"])
+def test_every_learner_s_export_clamps_and_flags_non_finite(name: str, tmp_path: Path) -> None:
+    """Action bounds at the 20 % / 80 % quantiles of the policy's own outputs: the C output is
+    predict clipped to them (flagged exactly where clipping changed it); a NaN state gives the
+    safe output with the flag."""
+    pol, states = _fit(getattr(learners, name))
+    rng = np.random.default_rng(8)
+    x = states[rng.integers(0, len(states), 40)] * rng.uniform(0.5, 1.5, (40, states.shape[1]))
+    raw = np.atleast_2d(pol.predict(x))
+    lo, hi = np.quantile(raw, 0.2, axis=0), np.quantile(raw, 0.8, axis=0)
+    inf = np.full(lo.size, np.inf)
+    env = Envelope("absolute", lo, hi, inf, -inf, inf.copy(), 0.5 * (lo + hi))
+    out = export_policy(pol, tmp_path / "c", envelope=env, measure=False, check=False).folder
+    exported = learners.load(out)
+    got = exported.predict(x)
+    np.testing.assert_allclose(got, np.clip(raw, lo, hi), rtol=1e-12,
+                               atol=1e-12 * float(np.abs(raw).max()))
+    clipped = np.any((raw < lo) | (raw > hi), axis=1)
+    assert clipped.any() and not clipped.all()
+    np.testing.assert_array_equal((exported.flags_ & FLAG_ACTION_BOUND) > 0, clipped)
+    bad = x[:3].copy()
+    bad[0, 0], bad[1, -1], bad[2, 0] = math.nan, math.inf, -math.inf
+    np.testing.assert_array_equal(exported.predict(bad), np.tile(0.5 * (lo + hi), (3, 1)))
+    np.testing.assert_array_equal(exported.flags_, [FLAG_INPUT_NONFINITE] * 3)
