@@ -121,8 +121,10 @@ class ExportedPolicy(Learner):
 
     @property
     def uses_settings(self) -> bool:
-        """``predict`` takes ``settings=`` (the settings in force) for its safe-range projection."""
-        return bool(self.manifest.get("uses_settings", False))
+        """``predict`` takes ``settings=`` (the settings in force): for the policy's safe-range
+        projection, or for the safe-range clamp of an increment problem's envelope (so a replay
+        feeds them, as ``NAME_step`` has them on the device)."""
+        return bool(self.manifest.get("feeds_settings", self.manifest.get("uses_settings")))
 
     def new_tier_law(self) -> Any:
         """The exported ADHDP's tier law (eq. 10–11), fresh; ConfigError for other learners."""

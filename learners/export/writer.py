@@ -85,6 +85,12 @@ def test_inputs(m: ExportModel, n: int, seed: int) -> tuple[Array, Array | None]
     return x, settings
 
 
+def _clamps_settings(env: Envelope) -> bool:
+    """The envelope's safe-range clamp needs the settings in force (an increment problem)."""
+    finite = np.isfinite(env.safe_low) | np.isfinite(env.safe_high)
+    return env.mode == "increment" and bool(np.any(finite))
+
+
 def _identifier(name: str) -> str:
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]{0,40}", name):
         raise ConfigError(f"gait export: --name {name!r} must be a C identifier "
@@ -248,6 +254,9 @@ def export_policy(
             "sha256": m.sha256, "toolkit_version": VERSION, "problem": m.problem,
             "n_in": m.n_in, "n_out": m.n_out, "state_names": m.state_names,
             "action_names": m.action_names, "uses_settings": m.uses_settings,
+            # the settings in force reach the C in replay too when its clamps need them (an
+            # increment problem's safe range), so replay runs what NAME_step does on the device
+            "feeds_settings": m.uses_settings or _clamps_settings(m.envelope),
             "envelope": m.envelope.to_dict(), "extra": m.extra,
             "test_vectors": {"n": int(x.shape[0]), "seed": seed},
         }

@@ -347,3 +347,25 @@ def test_every_learner_s_export_clamps_and_flags_non_finite(name: str, tmp_path:
     bad[0, 0], bad[1, -1], bad[2, 0] = math.nan, math.inf, -math.inf
     np.testing.assert_array_equal(exported.predict(bad), np.tile(0.5 * (lo + hi), (3, 1)))
     np.testing.assert_array_equal(exported.flags_, [FLAG_INPUT_NONFINITE] * 3)
+
+
+def test_increment_safe_range_clamp_is_fed_the_settings(knee_tuples: Any,
+                                                        tmp_path: Path) -> None:
+    """A knee policy WITHOUT the safe-range projection, exported with knee-fsm's envelope: the
+    export asks for the settings in force (replay feeds them, as step has them), and with the
+    settings at the safe range's edge its updates stop there; Python's would leave it."""
+    pol = learners.PhasedPolicy(base=learners.QuadraticPolicyIteration(gamma=0.8))
+    pol.fit(knee_tuples(0, n_per_phase=24))
+    assert not pol.uses_settings
+    exported = learners.load(export_policy(pol, tmp_path / "n", measure=False).folder)
+    assert exported.uses_settings
+    box = get_problem("knee-fsm").safe_range
+    assert box is not None
+    x = np.full(8, 0.15)
+    raw = pol.predict(x)
+    s = np.where(raw > 0, box[:, 1], box[:, 0])  # at the edge the update pushes against
+    got = exported.predict(x, settings=s)
+    assert np.any(raw != 0)
+    np.testing.assert_allclose(got, np.zeros(12), atol=1e-12)
+    assert exported.flags_[0] & FLAG_SAFE_RANGE
+    np.testing.assert_allclose(exported.predict(x), raw, rtol=1e-12, atol=1e-15)
