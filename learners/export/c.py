@@ -568,8 +568,8 @@ void {name}_predict_batch(long n, const real *x, const real *settings, real *u, 
 {{
     long r;
     for (r = 0; r < n; ++r) {{
-        unsigned f = {name}_predict(x + r * N_IN, settings != 0 ? settings + r * N_OUT : 0,
-                                    u + r * N_OUT);
+        unsigned f = {name}_predict(x != 0 ? x + r * N_IN : x,
+                                    settings != 0 ? settings + r * N_OUT : 0, u + r * N_OUT);
         if (flags != 0) flags[r] = f;
     }}
 }}
