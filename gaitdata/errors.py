@@ -11,6 +11,7 @@ from collections.abc import Iterable
 
 __all__ = [
     "ConfigError",
+    "CoverageError",
     "DatasetFormatError",
     "GaitDataError",
     "MappingError",
@@ -48,6 +49,10 @@ class DatasetFormatError(GaitDataError):
 
 class ConfigError(GaitDataError, ValueError):
     """A configuration value (learner parameter, CLI option, TOML config) is out of range."""
+
+
+class CoverageError(GaitDataError):
+    """Logged data do not cover the actions of the policy to evaluate off-policy (exit 2)."""
 
 
 class NotFittedError(GaitDataError, AttributeError):
