@@ -8,8 +8,9 @@ Three estimators (Voloshin et al. 2021 review the family):
 
 - **FQE**, fitted-Q evaluation (Le, Voloshin & Yue 2019, Alg. 3):
   ``Q_{k+1} = argmin_Q Σ (Q(s_t, a_t) − c_t − γ E_{a'~π(s_{t+1})} Q_k(s_{t+1}, a'))²``
-  over the logged transitions, here with a linear function class ``Q(s, a) = φ(s, a)ᵀ w`` and a ridge penalty, so every iteration is one weighted
-  least-squares solve; iterated to a fixed point (``‖w_{k+1} − w_k‖ ≤ tol·(1 + ‖w_k‖)``).
+  over the logged transitions, here with a linear function class ``Q(s, a) = φ(s, a)ᵀ w`` and a
+  ridge penalty, so every iteration is one weighted least-squares solve;
+  iterated to a fixed point (``‖w_{k+1} − w_k‖ ≤ tol·(1 + ‖w_k‖)``).
   ``J_FQE = mean_i E_{a~π(s_{i,0})} Q(s_{i,0}, a)``: a stationary (infinite-horizon) value, equal
   to the horizon-``H`` estimand up to ``γ^H`` times the value (choose γ with ``γ^H`` small).
   Expectations over the target's actions: exact for a tabular target, else the mean over
