@@ -163,6 +163,7 @@ def _md_closed(report: Any, plots: dict[str, str]) -> str:
     ]
     if not report.passed:
         lines += ["## What failed", "", *_md_failures(report), ""]
+    lines += _md_statistics(report.statistics())
     conv = report.updates_to_converge()
     head = " | ".join(f"{d.name} ({d.shown_unit})" for d in spec.state)
     lines += [
@@ -199,6 +200,78 @@ def _md_closed(report: Any, plots: dict[str, str]) -> str:
             lines += [f"![{k}]({name})", "", f"*{captions.get(k, k)}*", ""]
     lines += _md_provenance(report)
     return "\n".join(lines) + "\n"
+
+
+def _num(v: Any, fmt: str = ".4g") -> str:
+    return "n/a" if v is None else format(v, fmt)
+
+
+def _md_statistics(st: dict[str, Any]) -> list[str]:
+    """Pass rates with intervals, the requirement trace and the per-episode metric intervals."""
+    rates = st["pass_rates"]
+    iv0 = rates["overall"]["interval"]
+    level = f"{100 * iv0['confidence']:g} %"
+    lines = [
+        "## Pass rates",
+        "",
+        f"Episodes passing, with the {level} {iv0['method']} interval of the rate.",
+        "",
+        f"| gate | passed | rate | {level} interval |",
+        "|---|---|---|---|",
+    ]
+    rows = [("**overall**", rates["overall"]), *((f"`{k}`", v) for k, v in rates["gates"].items())]
+    for name, r in rows:
+        iv = r["interval"]
+        lines.append(
+            f"| {name} | {r['passed']} / {r['episodes']} | {r['rate']:.3f} | "
+            f"[{iv['low']:.3f}, {iv['high']:.3f}] |"
+        )
+    lines += [
+        "",
+        "## Requirement trace",
+        "",
+        "Each gate as a requirement: its limit and where it comes from, the worst value measured "
+        "over every episode, the margin to the limit (negative: breached) and where it occurred.",
+        "",
+        "| requirement | result | limit | source | worst (what) | margin | episode | update |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for q in st["requirements"]:
+        u = q.get("unit")
+        unit = "" if u in (None, "1", "") else (u if u == "°" else f" {u}")
+        worst = (
+            f"{_num(q['worst_value'])}{unit} ({q['what']})" if q["worst_value"] is not None
+            else "n/a"
+        )
+        margin = "n/a" if q["margin"] is None else f"{q['margin']:+.4g}{unit}"
+        if q.get("margin_fraction") is not None:
+            margin += f" ({100 * q['margin_fraction']:+.1f} %)"
+        lines.append(
+            f"| `{q['name']}` | {'pass' if q['passed'] else '**FAIL**'} | "
+            f"{q['limit'].replace('|', chr(92) + '|')} | "
+            f"{q['source']} | {worst} | {margin} | {_num(q['episode'], 'd')} | "
+            f"{_num(q['update'], 'd')} |"
+        )
+    meth = st["metric_intervals_method"]
+    lines += [
+        "",
+        "## Per-episode metrics",
+        "",
+        f"Mean over episodes with its {level} percentile-bootstrap interval ({meth['resamples']} "
+        f"resamples of the episodes, seed {meth['seed']}); margin fractions are the margin to "
+        "the gate's limit over the limit's scale (see `requirements` in report.json).",
+        "",
+        f"| metric | unit | mean | {level} interval | episodes |",
+        "|---|---|---|---|---|",
+    ]
+    for name, m in st["metric_intervals"].items():
+        iv = m["mean"]
+        lines.append(
+            f"| `{name}` | {m['unit']} | {_num(iv['estimate'])} | "
+            f"[{_num(iv['low'])}, {_num(iv['high'])}] | {m['episodes_measured']} |"
+        )
+    lines.append("")
+    return lines
 
 
 def _md_open(report: Any, plots: dict[str, str]) -> str:

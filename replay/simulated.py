@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -132,7 +132,9 @@ class ValidationReport:
     the simulator that ran (its report hooks add plots and fields). ``config``: everything needed to
     rerun (episodes, updates, spread, subjects, gates, simulator options); ``seeds``; ``policy``
     (path, sha256, learner); ``toolkit_version``; ``elapsed_s``; ``dataset``: provenance of the
-    training data when known (set by the demo).
+    training data when known (set by the demo). ``confidence`` / ``interval_method``: the level and
+    the method (``clopper-pearson`` or ``wilson``) of the pass-rate intervals
+    (:meth:`statistics`).
     """
 
     passed: bool
@@ -147,6 +149,9 @@ class ValidationReport:
     elapsed_s: float = 0.0
     kind: str = "closed_loop"
     dataset: dict[str, Any] | None = None
+    confidence: float = 0.95
+    interval_method: str = "clopper-pearson"
+    _stats: dict[str, Any] | None = field(default=None, init=False, repr=False)
 
     @property
     def failed_gates(self) -> list[GateResult]:
@@ -171,6 +176,15 @@ class ValidationReport:
         if self.spec.tolerance is None:
             return np.full(self.trajectories.n_episodes, -1, dtype=np.int64)
         return convergence_updates(self.trajectories.state, np.asarray(self.spec.tolerance))
+
+    def statistics(self) -> dict[str, Any]:
+        """Pass rates with intervals, bootstrap intervals of the per-episode metrics and the
+        requirement trace (:func:`replay.validation.report_statistics`; computed once)."""
+        if self._stats is None:
+            from replay.validation import report_statistics
+
+            self._stats = report_statistics(self, self.confidence, self.interval_method)
+        return self._stats
 
     def summary(self) -> dict[str, Any] | None:
         """The simulator's ``summary`` object for scripts (``None`` when it has none)."""
@@ -223,6 +237,7 @@ class ValidationReport:
                 "phases": list(spec.phases),
             },
             "summary": self.summary(),
+            **self.statistics(),
             **({} if extras is None else {"extras": extras}),
             "episodes": episodes,
         }
@@ -240,6 +255,13 @@ class ValidationReport:
             f"{t.n_episodes} episodes x {t.n_updates} updates "
             f"({cfg['sim']['cycles_per_update']} cycles each)",
             self.gates,
+        )
+        overall = self.statistics()["pass_rates"]["overall"]
+        iv = overall["interval"]
+        lines.append(
+            f"  pass rate {overall['passed']}/{overall['episodes']} = {overall['rate']:.3f}, "
+            f"{100 * iv['confidence']:g} % interval [{iv['low']:.3f}, {iv['high']:.3f}] "
+            f"({iv['method']})"
         )
         conv = self.updates_to_converge()
         ok = self.episode_passed()
