@@ -87,7 +87,9 @@ def wilson(k: int, n: int, confidence: float = 0.95) -> Interval:
     den = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return Interval(p, max(0.0, centre - half), min(1.0, centre + half), confidence, "wilson")
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return Interval(p, lo, hi, confidence, "wilson")
 
 
 def rate_interval(k: int, n: int, confidence: float = 0.95,

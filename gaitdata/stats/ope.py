@@ -4,6 +4,9 @@ The estimand (per episode, from its logged initial state, over its logged horizo
 
     J(π) = E_π [ Σ_{t=0}^{H−1} γ^t c_t ]
 
+FQE estimates the stationary value (``H = ∞``, as d3rlpy's FQE); the two agree up to ``γ^H`` times
+the value, reported as ``gamma_pow_horizon``: choose γ with it small.
+
 Three estimators (Voloshin et al. 2021 review the family):
 
 - **FQE**, fitted-Q evaluation (Le, Voloshin & Yue 2019, Alg. 3):
@@ -385,8 +388,9 @@ class OPEResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "estimand": "expected discounted cost from the logged initial states over the logged "
-                        "horizon",
+            "estimand": "expected discounted cost from the logged initial states (FQE: "
+                        "stationary, infinite horizon; PDIS / DR: over the logged horizon; equal "
+                        "up to gamma**horizon times the value)",
             "fqe": self.fqe.to_dict(),
             "pdis": None if self.pdis is None else self.pdis.to_dict(),
             "dr": None if self.dr is None else self.dr.to_dict(),
@@ -524,7 +528,8 @@ def evaluate_policy(
         features=features,
         iterations=iters,
         behaviour=label,
-        details={"bootstrap_replicates": n_boot, "seed": seed, "ridge": ridge,
+        details={"gamma_pow_horizon": float(gamma ** int(np.max(data.step_index()) + 1)),
+                 "bootstrap_replicates": n_boot, "seed": seed, "ridge": ridge,
                  "target_action_samples": 1 if target.deterministic else n_samples},
     )
 

@@ -49,12 +49,25 @@ per trial and group, the pre/post change of TE and EG beside the paper's, the re
 against each subject's true optimum (regret) and the GP posterior plots. Options by --set, e.g.
 --set incumbent=posterior_mean, --set beta_j_per_m=200, --set transparent_trials=5.
 
+Statistics (closed loop): every report carries the pass rate per gate and overall with a
+--confidence interval (Clopper–Pearson; --interval wilson), seeded bootstrap intervals of every
+per-episode metric and the requirement trace (each gate's limit, its source, the worst value, the
+margin and the episode). Two claims (docs/validation.md):
+  --target-rate P     episodes in batches (--batch) until Wald's SPRT of P against P + --indifference
+                      decides pass / fail, or --max-episodes are used (undecided); exit 0 only
+                      for pass; error levels 1 − --confidence both ways
+  --compare BASE CAND both policies on the same people, seeds and initial settings: paired
+                      differences per gate and metric with intervals, McNemar / Wilcoxon tests,
+                      non-inferiority at --margin; exit 0 when the candidate is not worse
+
 examples:
   gait replay --list-sims
   gait replay --sim force-field --optimizer bo,greedy --subjects 20 --report out/ff
   gait replay policies/knee-pi --sim knee-fsm --episodes 20 --spread 1.0 --report out/replay
   gait replay policies/knee-pi --dataset data/knee-heldout --json
   gait replay policies/knee-pi --sim knee-fsm --episodes 400 --spread 1.0 --cluster local:2
+  gait replay policies/knee-pi --target-rate 0.8 --max-episodes 200
+  gait replay --compare policies/knee-paper policies/knee-pi --episodes 30 --margin 0.05
 """
 
 _FIRST_VIOLATIONS = 3
@@ -182,6 +195,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--subjects", type=int, default=20, metavar="N",
         help="simulated subjects per group (default 20)",
     )
+    _add_validation_arguments(p)
 
 
 def _list_sims(as_json: bool) -> int:
@@ -373,6 +387,8 @@ def run(args: argparse.Namespace) -> int:
             "--optimizer goes with --sim NAME of a simulator with a training protocol and no "
             "POLICY (the ask/tell protocol)"
         )
+    if args.compare is not None or args.target_rate is not None:
+        return _claim(args)
     _check(args)
     from replay.logged import OpenLoopReport, open_loop
     from replay.report import write_report
@@ -408,6 +424,8 @@ def run(args: argparse.Namespace) -> int:
             cluster=args.cluster,
             progress=args.cluster is not None and not args.json,
         )
+    if isinstance(report, ValidationReport):
+        report.confidence, report.interval_method = args.confidence, args.interval
     paths = write_report(report, args.report) if args.report is not None else {}
     out = sys.stderr if args.json else sys.stdout
     if args.json:
@@ -458,3 +476,237 @@ def _subjects(subject: int | tuple[int, int] | None, episodes: int) -> list[int]
     if isinstance(subject, tuple):
         return list(range(subject[0], subject[1] + 1))
     return [subject] * episodes
+
+
+# ------------------------------------------------------------------------ statistics and claims
+
+
+def _add_validation_arguments(p: argparse.ArgumentParser) -> None:
+    """Interval options and the two claims (``--target-rate``, ``--compare``)."""
+    g = p.add_argument_group("statistics and claims (closed loop; docs/validation.md)")
+    g.add_argument(
+        "--confidence", type=float, default=0.95, metavar="C",
+        help="level of every interval; with --target-rate the SPRT's error levels are 1 − C "
+        "(default 0.95)",
+    )
+    g.add_argument(
+        "--interval", choices=("clopper-pearson", "wilson"), default="clopper-pearson",
+        help="pass-rate interval (default clopper-pearson, exact)",
+    )
+    g.add_argument(
+        "--target-rate", type=float, default=None, metavar="P",
+        help="sequential claim: run batches of episodes until the pass rate is decided against P",
+    )
+    g.add_argument(
+        "--indifference", type=float, default=0.1, metavar="D",
+        help="with --target-rate: the SPRT tests P against P + D (default 0.1)",
+    )
+    g.add_argument(
+        "--max-episodes", type=int, default=200, metavar="N",
+        help="with --target-rate: episode budget, then `undecided` (default 200)",
+    )
+    g.add_argument(
+        "--batch", type=int, default=10, metavar="B",
+        help="with --target-rate: episodes per batch, one look per batch (default 10)",
+    )
+    g.add_argument(
+        "--compare", nargs=2, default=None, metavar=("BASELINE", "CANDIDATE"),
+        help="paired comparison of two policy artifacts on the same episodes (--episodes of them)",
+    )
+    g.add_argument(
+        "--margin", type=float, default=0.05, metavar="M",
+        help="with --compare: non-inferiority margin on the overall pass rate (default 0.05)",
+    )
+
+
+def _claim_problems(args: argparse.Namespace) -> list[str]:
+    problems = []
+    if args.compare is not None and args.target_rate is not None:
+        problems.append("--compare and --target-rate are two claims; give one")
+    if args.compare is not None and args.policy is not None:
+        problems.append(
+            f"--compare takes both policies (BASELINE CANDIDATE); drop POLICY {args.policy}"
+        )
+    if args.dataset is not None:
+        problems.append("--compare and --target-rate run closed loop; they do not go with "
+                        "--dataset")
+    if not 0 < args.confidence < 1:
+        problems.append(f"--confidence must be in (0, 1), got {args.confidence:g}")
+    if args.compare is not None:
+        for path in args.compare:
+            if not Path(path).exists():
+                problems.append(f"{path}: policy artifact not found (--compare)")
+        if not args.margin >= 0:
+            problems.append(f"--margin must be >= 0, got {args.margin:g}")
+    else:
+        if not 0 < args.target_rate < 1:
+            problems.append(f"--target-rate must be in (0, 1), got {args.target_rate:g}")
+        elif not (args.indifference > 0 and args.target_rate + args.indifference < 1):
+            problems.append(
+                f"--indifference must be > 0 with --target-rate + --indifference < 1, got "
+                f"{args.indifference:g}"
+            )
+        if args.max_episodes < 1 or args.batch < 1:
+            problems.append("--max-episodes and --batch must be at least 1")
+        if args.confidence <= 0.5:
+            problems.append("--confidence must be above 0.5 with --target-rate (errors 1 − C)")
+        if args.subject is not None and "-" in str(args.subject):
+            problems.append(
+                "--target-rate walks new people batch by batch; --subject takes one id here"
+            )
+    return problems
+
+
+def _closed_loop_setup(args: argparse.Namespace) -> tuple[str, Any, dict[str, Any]]:
+    """(simulator name, GateConfig, simulator options) from --sim, --sim-config, --set."""
+    from replay.simulators import default_name, get
+
+    name = args.sim or default_name()
+    info = get(name)
+    cfg: dict[str, Any] = {}
+    if args.sim_config is not None:
+        cfg = read_toml(args.sim_config, "simulator config")
+    cfg = merge(cfg, parse_sets(args.sets))
+    gates_table = cfg.pop("gates", {})
+    gates = gate_config(info.spec, gates_table if isinstance(gates_table, dict) else {})
+    return name, gates, cfg
+
+
+def _claim(args: argparse.Namespace) -> int:
+    """``--target-rate`` or ``--compare``: run, print, write the report; exit 0 / 1."""
+    from gaitdata.errors import ConfigError
+
+    problems = _claim_problems(args)
+    if not problems:
+        saved = args.policy
+        args.policy = args.compare[0] if args.compare is not None else args.policy
+        try:
+            _check(args)
+        except ConfigError as err:
+            problems += err.problems
+        args.policy = saved if args.compare is not None else args.policy
+    if problems:
+        raise ConfigError(problems)
+    doc = _compare(args) if args.compare is not None else _sequential(args)
+    ok = bool(doc["not_worse"]) if args.compare is not None else doc["decision"] == "pass"
+    paths = _write_claim(doc, args.report) if args.report is not None else {}
+    if args.json:
+        if paths:
+            doc["files"] = {k: str(v) for k, v in paths.items()}
+        print_json(doc)
+    else:
+        for line in _claim_lines(doc):
+            print(line)
+        if paths:
+            print("report: " + ", ".join(str(p) for p in paths.values()))
+    if not ok:
+        what = doc.get("verdict") or f"decision {doc['decision']}"
+        print(f"gait replay: {what}", file=sys.stderr)
+    return 0 if ok else 1
+
+
+def _validate_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    name, gates, cfg = _closed_loop_setup(args)
+    return {
+        "sim": name,
+        "updates": args.updates,
+        "hold_updates": args.hold_updates,
+        "gates": gates,
+        "spread": args.spread,
+        "sim_config": cfg,
+        "cluster": args.cluster,
+    }
+
+
+def _sequential(args: argparse.Namespace) -> dict[str, Any]:
+    from gaitdata.stats import SPRT
+    from replay.simulated import validate
+    from replay.validation import sequential_claim
+
+    kw = _validate_kwargs(args)
+    alpha = 1.0 - args.confidence
+    sprt = SPRT(args.target_rate, args.indifference, alpha, alpha, args.max_episodes)
+
+    def run_batch(b: int, start: int, size: int) -> Any:
+        subjects = ([int(args.subject)] * size if args.subject is not None
+                    else list(range(start, start + size)))
+        return validate(args.policy, episodes=size, seed=args.seed + b, subjects=subjects, **kw)
+
+    doc = sequential_claim(run_batch, sprt, args.batch, confidence=args.confidence,
+                           method=args.interval)
+    return {"kind": "sequential_claim", "policy": str(args.policy), "sim": kw["sim"],
+            "target_rate": args.target_rate, **doc}
+
+
+def _compare(args: argparse.Namespace) -> dict[str, Any]:
+    from replay.simulated import validate
+    from replay.validation import paired_comparison
+
+    kw = _validate_kwargs(args)
+    subjects = _subjects(args.subject, args.episodes)
+    reps = [validate(path, episodes=args.episodes, seed=args.seed, subjects=subjects, **kw)
+            for path in args.compare]
+    doc = paired_comparison(reps[0], reps[1], margin=args.margin, confidence=args.confidence,
+                            seed=args.seed)
+    doc["sim"] = kw["sim"]
+    return doc
+
+
+def _claim_lines(doc: dict[str, Any]) -> list[str]:
+    """The human summary of a claim (also the body of its report.md)."""
+    if doc["kind"] == "sequential_claim":
+        iv = doc["interval"]
+        d = doc["design"]
+        return [
+            f"sequential claim on {doc['sim']}: pass rate > {doc['target_rate']:g}? -> "
+            f"{doc['decision'].upper()}",
+            f"  {doc['passed']} of {doc['episodes']} episodes passed every gate; rate "
+            f"{iv['estimate']:.3f}, {100 * iv['confidence']:g} % {iv['method']} interval "
+            f"[{iv['low']:.3f}, {iv['high']:.3f}] (fixed-sample interval at the stop)",
+            f"  {d['test']}: H0 rate {d['h0_rate']:g} vs H1 rate {d['h1_rate']:g}, "
+            f"{doc['errors']}; batches of {doc['batch_size']}, at most {d['max_episodes']} "
+            "episodes",
+            *(f"  batch {b['batch']}: episodes {b['first_episode']}-"
+              f"{b['first_episode'] + b['episodes'] - 1}, seed {b['seed']}, "
+              f"{b['passed']}/{b['episodes']} passed" for b in doc["batches"]),
+        ]
+    o = doc["overall"]
+    lines = [
+        f"paired comparison on {doc['sim']}: {doc['episodes']} episodes, same people, seeds and "
+        f"initial settings ({'yes' if doc['same_initial_settings'] else 'NO'})",
+        f"  baseline {doc['baseline'].get('path')}, candidate {doc['candidate'].get('path')}",
+        f"  {doc['verdict']}",
+        "  per gate: candidate − baseline pass rate [interval], McNemar exact p",
+    ]
+    rows = [("overall", o), *doc["gates"].items()]
+    for name, g in rows:
+        d = g["difference"]
+        lines.append(
+            f"    {name:<22} {g['baseline_rate']:.3f} -> {g['candidate_rate']:.3f}: "
+            f"{d['estimate']:+.3f} [{d['low']:+.3f}, {d['high']:+.3f}], p = {g['p_value']:.3g}"
+        )
+    lines.append("  per metric: candidate − baseline mean [interval], Wilcoxon signed-rank p")
+    for name, m in doc["metrics"].items():
+        d = m["difference"]
+        lines.append(
+            f"    {name:<32} {m['baseline_mean']:.4g} -> {m['candidate_mean']:.4g} {m['unit']}: "
+            f"{d['estimate']:+.4g} [{d['low']:+.4g}, {d['high']:+.4g}], p = {m['p_value']:.3g}"
+        )
+    return lines
+
+
+def _write_claim(doc: dict[str, Any], out_dir: Path) -> dict[str, Path]:
+    import json
+
+    from gaitdata.util import atomic_write, to_jsonable
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out_dir / "report.json", "markdown": out_dir / "report.md"}
+    text = json.dumps(to_jsonable(doc), indent=2, allow_nan=False) + "\n"
+    title = ("# Sequential pass-rate claim" if doc["kind"] == "sequential_claim"
+             else "# Paired comparison")
+    md = "\n".join([title, "", "```text", *_claim_lines(doc), "```", "",
+                    "Everything, per batch / gate / metric: `report.json`.", ""])
+    atomic_write(paths["json"], lambda p: p.write_text(text, encoding="utf-8"))
+    atomic_write(paths["markdown"], lambda p: p.write_text(md, encoding="utf-8"))
+    return paths

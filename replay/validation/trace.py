@@ -187,9 +187,10 @@ def _one(g: GateResult, traj: Trajectories, spec: ProblemSpec, sim_gate: Gate | 
             scale = max(abs(limit), 1e-12)
             if rng.low is not None and rng.high is not None:
                 scale = rng.high - rng.low
-            pw = _pick(margin / scale, arr, np.full_like(arr, limit), margin, [d], [name], 0)
+            c = arr.shape[2]  # per-cycle signals (E, U+1, C): every cycle the same dim
+            pw = _pick(margin / scale, arr, np.full_like(arr, limit), margin, [d] * c,
+                       [name] * c, 0)
             if pw is not None:
-                pw.k = pw.k  # the update index: signals are (E, U+1, C), k is the update
                 cands.append(pw)
         if cands:
             w = min(cands, key=lambda c: float(np.nanmin(c.frac)))
@@ -264,7 +265,7 @@ def _sim_gate(gate: Gate, g: GateResult, traj: Trajectories) -> tuple[_Worst | N
     unit = {"nm": "N·m", "rad": "rad", "n": "N", "m": "m", "s": "s"}.get(unit, unit)
     margin = float(lim) - arr
     w = _pick(margin / max(abs(float(lim)), 1e-12), arr, np.full_like(arr, float(lim)), margin,
-              None, [sig], 0)
+              None, [sig] * arr.shape[2], 0)
     return w, f"{sig} ≤ {float(lim):g} {unit}".rstrip(), unit
 
 
