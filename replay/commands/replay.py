@@ -53,9 +53,9 @@ Statistics (closed loop): every report carries the pass rate per gate and overal
 --confidence interval (Clopper–Pearson; --interval wilson), seeded bootstrap intervals of every
 per-episode metric and the requirement trace (each gate's limit, its source, the worst value, the
 margin and the episode). Two claims (docs/validation.md):
-  --target-rate P     episodes in batches (--batch) until Wald's SPRT of P against P + --indifference
-                      decides pass / fail, or --max-episodes are used (undecided); exit 0 only
-                      for pass; error levels 1 − --confidence both ways
+  --target-rate P     episodes in batches (--batch) until Wald's SPRT of P against
+                      P + --indifference decides pass / fail, or --max-episodes are used
+                      (undecided); exit 0 only for pass; error levels 1 − --confidence both ways
   --compare BASE CAND both policies on the same people, seeds and initial settings: paired
                       differences per gate and metric with intervals, McNemar / Wilcoxon tests,
                       non-inferiority at --margin; exit 0 when the candidate is not worse

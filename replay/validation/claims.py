@@ -80,7 +80,7 @@ def paired_comparison(base: Any, cand: Any, *, margin: float = 0.05, confidence:
         )
     same_start = bool(np.array_equal(base.trajectories.settings[:, 0],
                                      cand.trajectories.settings[:, 0]))
-    kw = {"confidence": confidence, "n_boot": n_boot, "seed": seed}
+    kw: dict[str, Any] = {"confidence": confidence, "n_boot": n_boot, "seed": seed}
     overall = paired_rate(np.asarray(base.episode_passed(), float),
                           np.asarray(cand.episode_passed(), float), margin=margin, **kw)
 

@@ -5,8 +5,8 @@ per-episode metric, and the requirement trace.
   Clopper–Pearson (default) or Wilson interval at ``confidence``
   (:func:`gaitdata.stats.rate_interval`);
 - per-episode metrics: the episode's updates to converge (episodes that never converge left out
-  of its mean, counted beside it), its final ``|state|`` per state dimension (display units), and its
-  margin fraction per gate (:mod:`replay.validation.trace`); each with the seeded
+  of its mean, counted beside it), its final ``|state|`` per state dimension (display units), and
+  its margin fraction per gate (:mod:`replay.validation.trace`); each with the seeded
   percentile-bootstrap interval of its mean over episodes (``default_rng(seed)``, 2000 resamples).
 """
 
@@ -40,10 +40,11 @@ def pass_rates(report: Any, confidence: float = 0.95,
 
 def report_requirements(report: Any) -> list[Requirement]:
     """The requirement trace of a :class:`~replay.simulated.ValidationReport`."""
-    from replay.report import report_captions
+    from gaitdata import registry
 
-    own = report_captions(report.spec.name)
-    notes = {k.split(".", 1)[1]: v for k, v in own.items() if k.startswith("gate.")}
+    own = dict(registry.hook(report.spec.name, "report_captions") or {})
+    notes = {str(k).split(".", 1)[1]: str(v) for k, v in own.items()
+             if str(k).startswith("gate.")}
     sim_gates = report.simulator.gates(dict(report.config.get("gates", {}).get("sim") or {}))
     return requirement_trace(report.trajectories, report.spec, report.gates, sim_gates,
                              report.config.get("gates"), notes)

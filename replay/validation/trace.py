@@ -86,9 +86,9 @@ def _pick(frac: Array, value: Array, limit: Array, margin: Array, dims: Sequence
     per_ep = np.where(np.isinf(per_ep), np.nan, per_ep)
     if not np.isfinite(f).any():
         return None
-    e, k, j = np.unravel_index(int(np.argmin(f)), f.shape)
+    e, k, j = (int(i) for i in np.unravel_index(int(np.argmin(f)), f.shape))
     d = None if dims is None else dims[j]
-    return _Worst(per_ep, int(e), int(k) + update_offset, names[j], float(value[e, k, j]),
+    return _Worst(per_ep, e, k + update_offset, names[j], float(value[e, k, j]),
                   float(limit[e, k, j]), float(margin[e, k, j]), d)
 
 
@@ -176,7 +176,7 @@ def _one(g: GateResult, traj: Trajectories, spec: ProblemSpec, sim_gate: Gate | 
                                for d, v in zip(spec.setting_dims, lim, strict=True))
     elif g.name in {r.gate for r in spec.signal_ranges}:
         rng = spec.signal_range(g.name)
-        d = rng.dim
+        rd = rng.dim
         cands = []
         for side, name, limit in (("low", rng.signals[0], rng.low), ("high", rng.signals[1],
                                                                      rng.high)):
@@ -188,14 +188,14 @@ def _one(g: GateResult, traj: Trajectories, spec: ProblemSpec, sim_gate: Gate | 
             if rng.low is not None and rng.high is not None:
                 scale = rng.high - rng.low
             c = arr.shape[2]  # per-cycle signals (E, U+1, C): every cycle the same dim
-            pw = _pick(margin / scale, arr, np.full_like(arr, limit), margin, [d] * c,
+            pw = _pick(margin / scale, arr, np.full_like(arr, limit), margin, [rd] * c,
                        [name] * c, 0)
             if pw is not None:
                 cands.append(pw)
         if cands:
             w = min(cands, key=lambda c: float(np.nanmin(c.frac)))
             w.frac = np.nanmin(np.stack([c.frac for c in cands]), axis=0)
-            w.dim = d
+            w.dim = rd
         limit_text = rng.describe()
     elif g.name == "convergence" and spec.tolerance is not None:
         first = convergence_updates(traj.state, np.asarray(spec.tolerance)).astype(np.float64)
