@@ -1,0 +1,96 @@
+"""Off-policy evaluation of a policy artifact on a logged LeRobot dataset (``gait evaluate``).
+
+The dataset's frames become :class:`gaitdata.stats.Transitions`: ``observation.state`` (or
+``--state``) the state, ``action`` the logged action, the cost of each frame from a cost column
+(``--cost``) or the negated LeRobot ``next.reward`` (the problem's stage cost written as a reward,
+e.g. the ankle's eq. 6), ``next.done`` (when present) the terminal flags, and — when the logging
+policy is known — its log-density of the logged action in ``action.logging_log_prob``. The policy
+is the artifact's ``predict`` as the mean action, with a Gaussian width ``target_std`` (SI, per
+action) for importance sampling; width 0 evaluates the deterministic policy by FQE alone.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gaitdata.errors import ConfigError
+from gaitdata.stats import GaussianPolicy, OPEResult, Transitions, evaluate_policy
+
+__all__ = ["LOGGING_LOG_PROB", "evaluate_logged", "transitions_from_dataset"]
+
+LOGGING_LOG_PROB = "action.logging_log_prob"
+"""Frame column: log μ(a_t | s_t) of the logging policy (when known)."""
+
+
+def transitions_from_dataset(path: str | Path, *, state: str = "observation.state",
+                             action: str = "action",
+                             cost: str | None = None) -> tuple[Transitions, dict[str, Any]]:
+    """The dataset's frames as transitions, and what was read (feature names, cost source)."""
+    from gaitdata.lerobot import Dataset
+
+    ds = Dataset.open(path)
+    feats = ds.features
+    problems = []
+    for name, what in ((state, "--state"), (action, "--action")):
+        if name not in feats:
+            problems.append(f"{path}: no feature {name!r} ({what}); it has {', '.join(feats)}")
+    if cost is not None and cost not in feats:
+        problems.append(f"{path}: no cost column {cost!r} (--cost)")
+    if cost is None and "next.reward" not in feats:
+        problems.append(
+            f"{path}: no cost: the dataset has no next.reward; name a per-frame cost column "
+            "with --cost"
+        )
+    if problems:
+        raise ConfigError(problems)
+    obs = ds.to_numpy(state).astype(np.float64).reshape(ds.num_frames, -1)
+    act = ds.to_numpy(action).astype(np.float64).reshape(ds.num_frames, -1)
+    if cost is not None:
+        c = ds.to_numpy(cost).astype(np.float64).reshape(-1)
+        source = f"column {cost}"
+    else:
+        c = -ds.to_numpy("next.reward").astype(np.float64).reshape(-1)
+        source = "−next.reward"
+    ep = ds.to_numpy("episode_index").reshape(-1)
+    done = ds.to_numpy("next.done").reshape(-1).astype(bool) if "next.done" in feats else None
+    logp = (ds.to_numpy(LOGGING_LOG_PROB).astype(np.float64).reshape(-1)
+            if LOGGING_LOG_PROB in feats else None)
+    data = Transitions(obs, act, c, ep, done, logp)
+    info = {"path": str(path), "state": state, "action": action, "cost": source,
+            "logging_policy_logged": logp is not None,
+            "action_names": ds.dim_names(action), "state_names": ds.dim_names(state)}
+    return data, info
+
+
+def evaluate_logged(policy: Any, dataset: str | Path, *, gamma: float, target_std: float = 0.0,
+                    state: str = "observation.state", action: str = "action",
+                    cost: str | None = None, n_boot: int = 200, confidence: float = 0.95,
+                    seed: int = 0, min_overlap: float = 0.9) -> dict[str, Any]:
+    """FQE / PDIS / DR of ``policy`` (an artifact path or an object with ``predict``) on
+    ``dataset``; the result as a JSON-ready dict (see :class:`gaitdata.stats.OPEResult`)."""
+    from replay.simulated import resolve_policy
+
+    pol, info = resolve_policy(policy)
+    data, read = transitions_from_dataset(dataset, state=state, action=action, cost=cost)
+    if not target_std >= 0:
+        raise ConfigError(f"--target-std must be >= 0, got {target_std!r}")
+
+    def mean(x: np.ndarray) -> np.ndarray:
+        out = np.asarray(pol.predict(x), dtype=np.float64).reshape(len(x), -1)
+        if out.shape[1] != data.act.shape[1]:
+            raise ConfigError(
+                f"policy returns {out.shape[1]} action dims, the dataset's {action} has "
+                f"{data.act.shape[1]}"
+            )
+        return out
+
+    target = GaussianPolicy(mean, float(target_std))
+    res: OPEResult = evaluate_policy(
+        data, target, gamma=gamma, behaviour="estimate" if target_std > 0 else None,
+        n_boot=n_boot, confidence=confidence, seed=seed, min_overlap=min_overlap,
+    )
+    return {"kind": "off_policy_evaluation", "policy": info, "dataset": read,
+            "target_std": target_std, **res.to_dict()}
