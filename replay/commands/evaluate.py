@@ -1,4 +1,4 @@
-"""``gait evaluate``: a policy's expected cost estimated from logged data (off-policy evaluation)."""
+"""``gait evaluate``: a policy's expected cost from logged data (off-policy evaluation)."""
 
 from __future__ import annotations
 
