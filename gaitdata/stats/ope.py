@@ -12,8 +12,10 @@ Three estimators (Voloshin et al. 2021 review the family):
 - **FQE**, fitted-Q evaluation (Le, Voloshin & Yue 2019, Alg. 3):
   ``Q_{k+1} = argmin_Q Σ (Q(s_t, a_t) − c_t − γ E_{a'~π(s_{t+1})} Q_k(s_{t+1}, a'))²``
   over the logged transitions, here with a linear function class ``Q(s, a) = φ(s, a)ᵀ w`` and a
-  ridge penalty, so every iteration is one weighted least-squares solve;
-  iterated to a fixed point (``‖w_{k+1} − w_k‖ ≤ tol·(1 + ‖w_k‖)``).
+  ridge penalty (``ridge`` per frame), so every iteration is one weighted least-squares solve,
+  ``w ← M c + γ M Φ̄' w``; its fixed point is solved for directly (LSTD-Q), and the spectral
+  radius of ``γ M Φ̄'`` is reported (below 1: the FQE iteration contracts to it; above, the
+  iteration would diverge — the estimate is then not to be trusted).
   ``J_FQE = mean_i E_{a~π(s_{i,0})} Q(s_{i,0}, a)``: a stationary (infinite-horizon) value, equal
   to the horizon-``H`` estimand up to ``γ^H`` times the value (choose γ with ``γ^H`` small).
   Expectations over the target's actions: exact for a tabular target, else the mean over
@@ -319,22 +321,22 @@ def _prepare(data: Transitions, target: Policy, behaviour: Policy | None, feats:
                      data.cost, log_rho, int(ep.max()) + 1)
 
 
-def _fit(prep: _Prepared, weights: Array, gamma: float, ridge: float, tol: float,
-         max_iter: int) -> tuple[Array, int]:
-    """FQE with per-frame weights (bootstrap counts): w of the linear Q and the iterations."""
+def _fit(prep: _Prepared, weights: Array, gamma: float, ridge: float) -> tuple[Array, float]:
+    """FQE with per-frame weights (bootstrap counts): the fixed point ``w`` of the iteration
+    ``w ← M c + γ M Φ̄' w`` (``M`` the ridge least-squares operator), solved directly, and the
+    spectral radius of ``γ M Φ̄'`` (below 1: the FQE iteration contracts to that point)."""
     wt = weights * prep.has_next
     a = prep.phi.T @ (prep.phi * wt[:, None])
     p = a.shape[0]
-    m = np.linalg.solve(a + ridge * np.eye(p), (prep.phi * wt[:, None]).T)  # (p, N)
+    m = np.linalg.solve(a + ridge * max(float(wt.sum()), 1.0) * np.eye(p),
+                        (prep.phi * wt[:, None]).T)  # (p, N)
     mc = m @ prep.cost
-    mn = m @ prep.phi_next  # (p, p)
-    w = np.zeros(p)
-    for it in range(1, max_iter + 1):
-        new = mc + gamma * (mn @ w)
-        if np.linalg.norm(new - w) <= tol * (1.0 + np.linalg.norm(w)):
-            return new, it
-        w = new
-    return w, max_iter
+    mn = gamma * (m @ prep.phi_next)  # (p, p)
+    try:
+        w = np.linalg.solve(np.eye(p) - mn, mc)
+    except np.linalg.LinAlgError:
+        w = np.linalg.lstsq(np.eye(p) - mn, mc, rcond=None)[0]
+    return w, float(np.max(np.abs(np.linalg.eigvals(mn))))
 
 
 def _estimates(prep: _Prepared, w: Array, gamma: float,
@@ -382,7 +384,7 @@ class OPEResult:
     n_frames: int
     gamma: float
     features: str
-    iterations: int
+    contraction: float
     behaviour: str
     details: dict[str, Any] = field(default_factory=dict)
 
@@ -400,7 +402,7 @@ class OPEResult:
             "frames": self.n_frames,
             "gamma": self.gamma,
             "features": self.features,
-            "fqe_iterations": self.iterations,
+            "fqe_contraction": self.contraction,
             "behaviour_policy": self.behaviour,
             **self.details,
         }
@@ -432,12 +434,11 @@ def estimate_behaviour(data: Transitions, kind: str = "poly2",
 
 def fqe(data: Transitions, target: Policy, *, gamma: float, features: str = "poly2",
         n_states: int | None = None, n_actions: int | None = None, ridge: float = 1e-6,
-        n_samples: int = 16, seed: int = 0, tol: float = 1e-10,
-        max_iter: int = 10_000) -> float:
+        n_samples: int = 16, seed: int = 0) -> float:
     """The FQE estimate of J(π) alone (no interval)."""
     feats = _features(data, features, n_states, n_actions)
     prep = _prepare(data, target, None, feats, n_samples, np.random.default_rng(seed))
-    w, _ = _fit(prep, np.ones(len(data.obs)), gamma, ridge, tol, max_iter)
+    w, _ = _fit(prep, np.ones(len(data.obs)), gamma, ridge)
     return _estimates(prep, w, gamma, np.ones(prep.n_ep))[0]
 
 
@@ -456,8 +457,6 @@ def evaluate_policy(
     confidence: float = 0.95,
     seed: int = 0,
     min_overlap: float = 0.9,
-    tol: float = 1e-10,
-    max_iter: int = 10_000,
 ) -> OPEResult:
     """FQE, PDIS and DR estimates of J(π) with percentile-bootstrap intervals over episodes.
 
@@ -493,14 +492,14 @@ def evaluate_policy(
         )
     prep = _prepare(data, target, beh, feats, n_samples, rng)
     n = len(data.obs)
-    w, iters = _fit(prep, np.ones(n), gamma, ridge, tol, max_iter)
+    w, radius = _fit(prep, np.ones(n), gamma, ridge)
     point = _estimates(prep, w, gamma, np.ones(prep.n_ep))
     boot = np.empty((n_boot, 3))
     brng = np.random.default_rng(seed + 1)
     for b in range(n_boot):
         counts = np.bincount(brng.integers(0, prep.n_ep, prep.n_ep),
                              minlength=prep.n_ep).astype(np.float64)
-        wb, _ = _fit(prep, counts[prep.ep], gamma, ridge, tol, max_iter)
+        wb, _ = _fit(prep, counts[prep.ep], gamma, ridge)
         boot[b] = _estimates(prep, wb, gamma, counts)
     a = 1.0 - confidence
     q = np.quantile(boot, [a / 2, 1 - a / 2], axis=0)
@@ -526,7 +525,7 @@ def evaluate_policy(
         n_frames=n,
         gamma=float(gamma),
         features=features,
-        iterations=iters,
+        contraction=radius,
         behaviour=label,
         details={"gamma_pow_horizon": float(gamma ** int(np.max(data.step_index()) + 1)),
                  "bootstrap_replicates": n_boot, "seed": seed, "ridge": ridge,

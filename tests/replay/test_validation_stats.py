@@ -186,7 +186,7 @@ def test_fqe_equals_the_closed_form_value_of_a_small_discrete_mdp() -> None:
     starts = data.obs[data.starts, 0]
     truth = _closed_form(starts, None)  # V = (I − γ P_π)⁻¹ c_π at the logged initial states
     got = fqe(data, TabularPolicy(PI), gamma=GAMMA, features="onehot", n_states=3, n_actions=2,
-              tol=1e-14, ridge=1e-13)
+              ridge=1e-15)
     assert got == pytest.approx(truth, rel=1e-9)
 
 
