@@ -1,4 +1,4 @@
-"""Benchmark and validation of off-policy evaluation (gaitdata.stats.ope) on the ankle-aan simulator.
+"""Validation of off-policy evaluation (gaitdata.stats.ope) on the ankle-aan simulator; vs d3rlpy.
 
 The system: the assist-as-needed ankle orthosis of papers/rl-aan-gait-training-adhdp.txt; a step
 is a stride, the state S = [e_φ, e_p, e_rms] (eq. 5), the action the force-field width d (rad,
@@ -77,7 +77,8 @@ class _Controller:
             lp = 0.0
         else:
             d = float(self.rng.normal(self.mean, self.sd))
-            lp = -0.5 * ((d - self.mean) / self.sd) ** 2 - math.log(self.sd * math.sqrt(2 * math.pi))
+            z = (d - self.mean) / self.sd
+            lp = -0.5 * z * z - math.log(self.sd * math.sqrt(2 * math.pi))
         d = min(max(d, D_MIN), D_MAX)
         self.d[i].append(d)
         self.logp[i].append(lp)

@@ -332,10 +332,11 @@ def _fit(prep: _Prepared, weights: Array, gamma: float, ridge: float) -> tuple[A
                         (prep.phi * wt[:, None]).T)  # (p, N)
     mc = m @ prep.cost
     mn = gamma * (m @ prep.phi_next)  # (p, p)
+    w: Array
     try:
         w = np.linalg.solve(np.eye(p) - mn, mc)
     except np.linalg.LinAlgError:
-        w = np.linalg.lstsq(np.eye(p) - mn, mc, rcond=None)[0]
+        w = np.asarray(np.linalg.lstsq(np.eye(p) - mn, mc, rcond=None)[0], dtype=np.float64)
     return w, float(np.max(np.abs(np.linalg.eigvals(mn))))
 
 
