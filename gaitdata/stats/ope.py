@@ -334,7 +334,7 @@ def _fit(prep: _Prepared, weights: Array, gamma: float, ridge: float) -> tuple[A
     mn = gamma * (m @ prep.phi_next)  # (p, p)
     w: Array
     try:
-        w = np.linalg.solve(np.eye(p) - mn, mc)
+        w = np.asarray(np.linalg.solve(np.eye(p) - mn, mc), dtype=np.float64)
     except np.linalg.LinAlgError:
         w = np.asarray(np.linalg.lstsq(np.eye(p) - mn, mc, rcond=None)[0], dtype=np.float64)
     return w, float(np.max(np.abs(np.linalg.eigvals(mn))))
