@@ -72,7 +72,7 @@ def knee_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_report_has_rates_metric_intervals_and_trace(knee_policy: Path, run_gait,
                                                      tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    status, out, err = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--episodes", 4,
+    status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--episodes", 4,
                                 "--interval", "wilson", "--json")
     doc = json.loads(out)
     assert status == (0 if doc["passed"] else 1)
@@ -96,7 +96,7 @@ def test_report_has_rates_metric_intervals_and_trace(knee_policy: Path, run_gait
 
 def test_target_rate_decides_with_interval_and_episode_count(knee_policy: Path, run_gait,
                                                              tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    status, out, err = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--target-rate",
+    status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--target-rate",
                                 0.5, "--indifference", 0.3, "--max-episodes", 6, "--batch", 3,
                                 "--json", "--report", tmp_path)
     doc = json.loads(out)
