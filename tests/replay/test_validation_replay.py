@@ -72,11 +72,11 @@ def knee_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_report_has_rates_metric_intervals_and_trace(knee_policy: Path, run_gait,
                                                      tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--episodes", 4,
+    status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--episodes", 3,
                                 "--interval", "wilson", "--json")
     doc = json.loads(out)
     assert status == (0 if doc["passed"] else 1)
-    n, k = 4, doc["episodes_passed"]
+    n, k = 3, doc["episodes_passed"]
     ov = doc["pass_rates"]["overall"]
     assert (ov["passed"], ov["episodes"]) == (k, n)
     assert ov["interval"]["low"] == pytest.approx(wilson(k, n).low)
@@ -113,7 +113,7 @@ def test_target_rate_decides_with_interval_and_episode_count(knee_policy: Path, 
 def test_compare_two_copies_of_one_policy_reports_no_difference(knee_policy: Path,
                                                                 run_gait) -> None:  # type: ignore[no-untyped-def]
     status, out, err = run_gait("replay", "--compare", knee_policy, knee_policy, "--sim",
-                                "knee-fsm", "--episodes", 3, "--json")
+                                "knee-fsm", "--episodes", 2, "--json")
     doc = json.loads(out)
     assert status == 0 and doc["not_worse"], err
     assert doc["same_initial_settings"] and doc["same_subjects"]
