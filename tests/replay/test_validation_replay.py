@@ -19,6 +19,7 @@ from replay.systems.knee_fsm.problem import KNEE_FSM, TABLE_I_BOUNDS
 from replay.validation import requirement_trace
 
 E, U, C = 3, 4, 2
+SHORT = ("--updates", "2", "--hold-updates", "1")  # short runs: the statistics, not the tuning
 
 
 def _crafted() -> Trajectories:
@@ -73,7 +74,7 @@ def knee_policy(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_report_has_rates_metric_intervals_and_trace(knee_policy: Path, run_gait,
                                                      tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--episodes", 3,
-                                "--interval", "wilson", "--json")
+                                "--interval", "wilson", "--json", *SHORT)
     doc = json.loads(out)
     assert status == (0 if doc["passed"] else 1)
     n, k = 3, doc["episodes_passed"]
@@ -88,7 +89,7 @@ def test_report_has_rates_metric_intervals_and_trace(knee_policy: Path, run_gait
     m = doc["metric_intervals"]["final_abs_STF.peak_error_rad"]
     vals = np.array(m["values"])
     assert m["mean"]["low"] <= vals.mean() <= m["mean"]["high"]
-    rep = validate(knee_policy, "knee-fsm", episodes=2)
+    rep = validate(knee_policy, "knee-fsm", episodes=2, updates=2, hold_updates=1)
     md = markdown(rep)  # the report.md text, without the plots
     for head in ("## Pass rates", "## Requirement trace", "## Per-episode metrics"):
         assert head in md
@@ -98,7 +99,7 @@ def test_target_rate_decides_with_interval_and_episode_count(knee_policy: Path, 
                                                              tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     status, out, _ = run_gait("replay", knee_policy, "--sim", "knee-fsm", "--target-rate",
                                 0.5, "--indifference", 0.3, "--max-episodes", 6, "--batch", 3,
-                                "--json", "--report", tmp_path)
+                                "--json", "--report", tmp_path, *SHORT)
     doc = json.loads(out)
     assert doc["decision"] in ("pass", "fail", "undecided")
     assert status == (0 if doc["decision"] == "pass" else 1)
@@ -113,7 +114,7 @@ def test_target_rate_decides_with_interval_and_episode_count(knee_policy: Path, 
 def test_compare_two_copies_of_one_policy_reports_no_difference(knee_policy: Path,
                                                                 run_gait) -> None:  # type: ignore[no-untyped-def]
     status, out, err = run_gait("replay", "--compare", knee_policy, knee_policy, "--sim",
-                                "knee-fsm", "--episodes", 2, "--json")
+                                "knee-fsm", "--episodes", 2, "--json", *SHORT)
     doc = json.loads(out)
     assert status == 0 and doc["not_worse"], err
     assert doc["same_initial_settings"] and doc["same_subjects"]
