@@ -14,7 +14,9 @@ DESCRIPTION = """\
 Off-policy evaluation: how would POLICY do on the people in DATASET, from the logs alone?
 
 The estimand is the expected discounted cost (--gamma) from the logged initial states: the
-cost per frame is --cost COLUMN, or the negated next.reward. Fitted-Q evaluation (a linear
+cost per frame is --cost COLUMN, else the negated next.reward, else the stage cost of the
+next state from the problem whose action names the dataset's action has (hook stage_cost; the
+ankle's eq. 6). Fitted-Q evaluation (a linear
 quadratic-feature Q fitted to its fixed point) estimates it for the policy's action
 (predict(state)); with --target-std S > 0 the policy is Gaussian of width S around it (SI units
 of the action) and per-decision importance sampling and the doubly robust estimator come beside

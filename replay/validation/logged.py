@@ -1,12 +1,15 @@
 """Off-policy evaluation of a policy artifact on a logged LeRobot dataset (``gait evaluate``).
 
 The dataset's frames become :class:`gaitdata.stats.Transitions`: ``observation.state`` (or
-``--state``) the state, ``action`` the logged action, the cost of each frame from a cost column
-(``--cost``) or the negated LeRobot ``next.reward`` (the problem's stage cost written as a reward,
-e.g. the ankle's eq. 6), ``next.done`` (when present) the terminal flags, and — when the logging
-policy is known — its log-density of the logged action in ``action.logging_log_prob``. The policy
-is the artifact's ``predict`` as the mean action, with a Gaussian width ``target_std`` (SI, per
-action) for importance sampling; width 0 evaluates the deterministic policy by FQE alone.
+``--state``) the state, ``action`` the logged action, ``next.done`` (when present) the terminal
+flags, and — when the logging policy is known — its log-density of the logged action in
+``action.logging_log_prob``. The cost of each frame: a cost column (``--cost``), else the negated
+LeRobot ``next.reward``, else the problem's own stage cost of the next logged state — the hook
+``<problem>.stage_cost`` (SI states (..., n) -> cost) of the registered problem whose action names
+are the dataset's (the ankle's eq. 6, ``stride_cost``), leaving out each episode's last frame,
+whose next state is not logged. The policy is the artifact's ``predict`` as the mean action, with a
+Gaussian width ``target_std`` (SI, per action) for importance sampling; width 0 evaluates the
+deterministic policy by FQE alone.
 """
 
 from __future__ import annotations
@@ -39,26 +42,47 @@ def transitions_from_dataset(path: str | Path, *, state: str = "observation.stat
             problems.append(f"{path}: no feature {name!r} ({what}); it has {', '.join(feats)}")
     if cost is not None and cost not in feats:
         problems.append(f"{path}: no cost column {cost!r} (--cost)")
-    if cost is None and "next.reward" not in feats:
-        problems.append(
-            f"{path}: no cost: the dataset has no next.reward; name a per-frame cost column "
-            "with --cost"
-        )
+    hook = None
+    problem = None
+    if cost is None and "next.reward" not in feats and action in feats:
+        from gaitdata import registry
+        from gaitdata.problems import problem_by_names
+
+        spec = problem_by_names(list(ds.dim_names(action) or []), hook="stage_cost",
+                                settings=False)
+        if spec is not None:
+            problem = spec.name
+            hook = registry.hook(spec.name, "stage_cost")
+        if hook is None:
+            problems.append(
+                f"{path}: no cost: the dataset has no next.reward and no registered problem with "
+                f"a stage_cost hook has its action names; name a per-frame cost column with --cost"
+            )
     if problems:
         raise ConfigError(problems)
     obs = ds.to_numpy(state).astype(np.float64).reshape(ds.num_frames, -1)
     act = ds.to_numpy(action).astype(np.float64).reshape(ds.num_frames, -1)
-    if cost is not None:
-        c = ds.to_numpy(cost).astype(np.float64).reshape(-1)
-        source = f"column {cost}"
-    else:
-        c = -ds.to_numpy("next.reward").astype(np.float64).reshape(-1)
-        source = "−next.reward"
     ep = ds.to_numpy("episode_index").reshape(-1)
     done = ds.to_numpy("next.done").reshape(-1).astype(bool) if "next.done" in feats else None
     logp = (ds.to_numpy(LOGGING_LOG_PROB).astype(np.float64).reshape(-1)
             if LOGGING_LOG_PROB in feats else None)
-    data = Transitions(obs, act, c, ep, done, logp)
+    keep = np.ones(len(obs), dtype=bool)
+    if cost is not None:
+        c = ds.to_numpy(cost).astype(np.float64).reshape(-1)
+        source = f"column {cost}"
+    elif hook is None:
+        c = -ds.to_numpy("next.reward").astype(np.float64).reshape(-1)
+        source = "−next.reward"
+    else:
+        nxt = np.append(obs[1:], obs[-1:], axis=0)
+        c = np.asarray(hook(nxt), dtype=np.float64).reshape(-1)
+        keep = np.append(ep[1:] == ep[:-1], False)  # the last frame's next state is not logged
+        source = f"problem {problem} stage_cost of the next state"
+    if not keep.any():
+        raise ConfigError(f"{path}: every episode has one frame; no transition to evaluate")
+    data = Transitions(obs[keep], act[keep], c[keep], ep[keep],
+                       None if done is None else done[keep],
+                       None if logp is None else logp[keep])
     info = {"path": str(path), "state": state, "action": action, "cost": source,
             "logging_policy_logged": logp is not None,
             "action_names": ds.dim_names(action), "state_names": ds.dim_names(state)}

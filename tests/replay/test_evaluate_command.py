@@ -107,3 +107,26 @@ def test_evaluate_exits_2_when_the_logs_do_not_cover_the_policy(
     assert "support overlap" in err and "%" in err and "Traceback" not in err
     status, _, err = run_gait("evaluate", policy, root, "--gamma", 2, "--boot", 0)
     assert status == 2 and "--gamma" in err and "--boot" in err
+
+
+def test_cost_from_the_problem_stage_cost_hook(tmp_path: Path) -> None:
+    """A dataset with the ankle problem's action names and no cost column: the cost of each frame
+    is the problem's eq. 6 stage cost of the next logged state (the last frame is left out)."""
+    from replay.systems.ankle_aan.problem import ACTION_NAMES, STATE_NAMES, stride_cost
+    from replay.validation.logged import transitions_from_dataset
+
+    rng = np.random.default_rng(0)
+    feats = {
+        "observation.state": Feature("float64", (3,), list(STATE_NAMES)),
+        "action": Feature("float64", (1,), list(ACTION_NAMES)),
+    }
+    states = [rng.normal(0, 0.02, (5, 3)), rng.normal(0, 0.02, (4, 3))]
+    with DatasetWriter(tmp_path / "a", fps=1, features=feats, robot_type="toy") as w:
+        for s in states:
+            w.add_episode({"observation.state": s, "action": rng.uniform(0, 0.3, (len(s), 1))},
+                          task="walk")
+    data, info = transitions_from_dataset(tmp_path / "a")
+    assert "ankle-aan" in info["cost"]
+    want = np.concatenate([stride_cost(s[1:]) for s in states])
+    assert data.cost == pytest.approx(want)
+    assert len(data.obs) == 4 + 3 and data.n_episodes == 2
