@@ -12,7 +12,8 @@ person walks the ramp-up and a baseline in transparent mode, gets the eq. 4 targ
 - Ground truth: each policy in closed loop on the *same* people with the same simulator seed (so
   the same baseline walks and initial state), the discounted cost Σ_{t<H} γ^t r_{t+1} per person,
   averaged over the people of a replicate; its Monte-Carlo standard error is reported.
-- Estimates: FQE (poly2 features), PDIS and DR with 95 % percentile-bootstrap intervals over the
+- Estimates: FQE (poly2 features), PDIS and DR (and the self-normalised variants WPDIS, WDR) with
+  95 % percentile-bootstrap intervals over the
   episodes of each replicate (:func:`gaitdata.stats.evaluate_policy`, 200 resamples, seed 0).
 - Measured: coverage of the true value by each estimator's interval over replicates × policies
   (with the Clopper–Pearson interval of the coverage), Spearman rank correlation of each
@@ -200,7 +201,7 @@ def main() -> None:
             row: dict[str, Any] = {"replicate": r, "width_deg": wd, "truth": float(tv.mean()),
                                    "truth_se": float(tv.std(ddof=1) / math.sqrt(len(tv))),
                                    "overlap": res.overlap, "ess": res.ess_fraction}
-            for key in ("fqe", "pdis", "dr"):
+            for key in ("fqe", "pdis", "dr", "wpdis", "wdr"):
                 iv = getattr(res, key)
                 row[key] = [iv.estimate, iv.low, iv.high]
             rows.append(row)
@@ -210,7 +211,7 @@ def main() -> None:
           "mean interval width | Spearman with truth, all people | mean Spearman per replicate |")
     print("|---|---|---|---|---|---|")
     full = transitions(logged, np.arange(n))
-    full_est: dict[str, list[float]] = {"fqe": [], "pdis": [], "dr": []}
+    full_est: dict[str, list[float]] = {"fqe": [], "pdis": [], "dr": [], "wpdis": [], "wdr": []}
     for wd in WIDTHS_DEG:
         target = GaussianPolicy(lambda x, m=wd * DEG: np.full((len(x), 1), m), SIGMA_T,
                                 D_MIN, D_MAX)
@@ -219,7 +220,7 @@ def main() -> None:
         for key in full_est:
             full_est[key].append(getattr(res, key).estimate)
     truths = [float(truth[wd].mean()) for wd in WIDTHS_DEG]
-    for key in ("fqe", "pdis", "dr"):
+    for key in ("fqe", "pdis", "dr", "wpdis", "wdr"):
         hits = sum(row[key][1] <= row["truth"] <= row[key][2] for row in rows)
         cov = clopper_pearson(hits, len(rows))
         bias = np.mean([row[key][0] - row["truth"] for row in rows])
@@ -233,12 +234,13 @@ def main() -> None:
                         "spearman_per_replicate": per}
         print(f"| {key.upper()} | {hits}/{len(rows)} = {cov.estimate:.2f} [{cov.low:.2f}, "
               f"{cov.high:.2f}] | {bias:+.3g} | {width:.3g} | {rho:+.2f} | {np.mean(per):+.2f} |")
-    print("\n| width | true value (all people, ± MC s.e.) | FQE | PDIS | DR |")
-    print("|---|---|---|---|---|")
+    print("\n| width | true value (all people, ± MC s.e.) | FQE | PDIS | DR | WPDIS | WDR |")
+    print("|---|---|---|---|---|---|---|")
     for k, wd in enumerate(WIDTHS_DEG):
         tv = truth[wd]
         print(f"| {wd:g}° | {tv.mean():.4g} ± {tv.std(ddof=1) / math.sqrt(n):.2g} | "
-              f"{full_est['fqe'][k]:.4g} | {full_est['pdis'][k]:.4g} | {full_est['dr'][k]:.4g} |")
+              f"{full_est['fqe'][k]:.4g} | {full_est['pdis'][k]:.4g} | {full_est['dr'][k]:.4g} | "
+              f"{full_est['wpdis'][k]:.4g} | {full_est['wdr'][k]:.4g} |")
     summary["all_people"] = {"truth": truths, **full_est}
     # --- our FQE vs d3rlpy's on the deterministic width 8°
     target = GaussianPolicy(lambda x: np.full((len(x), 1), D0), 0.0)

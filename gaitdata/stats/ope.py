@@ -29,6 +29,9 @@ Three estimators (Voloshin et al. 2021 review the family):
 - **DR**, doubly robust (Jiang & Li 2016, eq. 6; Thomas & Brunskill 2016):
   ``J = mean_i Σ_t γ^t [ w_{i,t} (c_{i,t} − Q̂(s_t, a_t)) + w_{i,t−1} V̂(s_t) ]``, ``w_{i,−1} = 1``,
   ``V̂(s) = E_{a~π(s)} Q̂(s, a)`` from the FQE fit.
+- Named variants **WPDIS** / **WDR**: the same with self-normalised per-decision weights
+  ``w_{i,t} / mean_j w_{j,t}`` (Precup et al. 2000's weighted IS; Thomas & Brunskill 2016's WDR):
+  biased for finite data, consistent, with far smaller variance when the weights are heavy-tailed.
 
 IS and DR need the logging policy μ: known (its log-density per logged action) or estimated
 (:func:`estimate_behaviour`: a linear-Gaussian ``a | s`` fitted by least squares, or the empirical
@@ -341,21 +344,19 @@ def _fit(prep: _Prepared, weights: Array, gamma: float, ridge: float) -> tuple[A
 
 
 def _estimates(prep: _Prepared, w: Array, gamma: float,
-               ep_weight: Array) -> tuple[float, float, float]:
-    """(FQE, PDIS, DR) as means over episodes weighted by ``ep_weight`` (E,)."""
+               ep_weight: Array) -> tuple[float, float, float, float, float]:
+    """(FQE, PDIS, DR, WPDIS, WDR) as means over episodes weighted by ``ep_weight`` (E,)."""
     first = prep.t == 0
     v_pi = prep.phi_pi @ w
     fqe_ep = np.zeros(prep.n_ep)
     fqe_ep[prep.ep[first]] = v_pi[first]
     tot = ep_weight.sum()
     fqe_v = float(ep_weight @ fqe_ep / tot)
+    nan = float("nan")
     if prep.log_rho is None:
-        return fqe_v, float("nan"), float("nan")
-    cum = np.zeros(len(prep.t))
+        return fqe_v, nan, nan, nan, nan
     # cumulative log weights per episode (frames are contiguous per episode)
     cs = np.cumsum(prep.log_rho)
-    base = np.zeros(prep.n_ep)
-    np.maximum.at(base, prep.ep, 0.0)
     starts = np.flatnonzero(first)
     offset = np.repeat(cs[starts] - prep.log_rho[starts], np.diff(np.append(starts, len(cs))))
     cum = cs - offset
@@ -366,7 +367,19 @@ def _estimates(prep: _Prepared, w: Array, gamma: float,
     pdis_ep = np.bincount(prep.ep, disc * wt * prep.cost, minlength=prep.n_ep)
     dr_ep = np.bincount(prep.ep, disc * (wt * (prep.cost - q) + wt_prev * v_pi),
                         minlength=prep.n_ep)
-    return fqe_v, float(ep_weight @ pdis_ep / tot), float(ep_weight @ dr_ep / tot)
+    # self-normalised per-decision weights: w_{i,t} over their (episode-weighted) mean at step t
+    fw = ep_weight[prep.ep]
+    n_t = int(prep.t.max()) + 1
+    mean_t = np.bincount(prep.t, fw * wt, minlength=n_t) / np.maximum(
+        np.bincount(prep.t, fw, minlength=n_t), 1e-300)
+    mean_prev = np.append(1.0, mean_t[:-1])
+    nt = wt / np.maximum(mean_t[prep.t], 1e-300)
+    nt_prev = wt_prev / np.maximum(mean_prev[prep.t], 1e-300)
+    wpdis_ep = np.bincount(prep.ep, disc * nt * prep.cost, minlength=prep.n_ep)
+    wdr_ep = np.bincount(prep.ep, disc * (nt * (prep.cost - q) + nt_prev * v_pi),
+                         minlength=prep.n_ep)
+    return (fqe_v, float(ep_weight @ pdis_ep / tot), float(ep_weight @ dr_ep / tot),
+            float(ep_weight @ wpdis_ep / tot), float(ep_weight @ wdr_ep / tot))
 
 
 @dataclass
@@ -387,6 +400,8 @@ class OPEResult:
     features: str
     contraction: float
     behaviour: str
+    wpdis: Interval | None = None
+    wdr: Interval | None = None
     details: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -397,6 +412,8 @@ class OPEResult:
             "fqe": self.fqe.to_dict(),
             "pdis": None if self.pdis is None else self.pdis.to_dict(),
             "dr": None if self.dr is None else self.dr.to_dict(),
+            "wpdis": None if self.wpdis is None else self.wpdis.to_dict(),
+            "wdr": None if self.wdr is None else self.wdr.to_dict(),
             "support_overlap": self.overlap,
             "ess_fraction": self.ess_fraction,
             "episodes": self.n_episodes,
@@ -495,7 +512,7 @@ def evaluate_policy(
     n = len(data.obs)
     w, radius = _fit(prep, np.ones(n), gamma, ridge)
     point = _estimates(prep, w, gamma, np.ones(prep.n_ep))
-    boot = np.empty((n_boot, 3))
+    boot = np.empty((n_boot, 5))
     brng = np.random.default_rng(seed + 1)
     for b in range(n_boot):
         counts = np.bincount(brng.integers(0, prep.n_ep, prep.n_ep),
@@ -520,6 +537,8 @@ def evaluate_policy(
         fqe=iv(0, "FQE"),
         pdis=iv(1, "PDIS") if has_is else None,
         dr=iv(2, "DR") if has_is else None,
+        wpdis=iv(3, "WPDIS") if has_is else None,
+        wdr=iv(4, "WDR") if has_is else None,
         overlap=overlap,
         ess_fraction=ess,
         n_episodes=prep.n_ep,

@@ -90,7 +90,8 @@ def _lines(doc: dict[str, Any]) -> list[str]:
         f"  support overlap {100 * doc['support_overlap']:.1f} %; logging policy "
         f"{doc['behaviour_policy']}",
     ]
-    for key, name in (("fqe", "FQE"), ("pdis", "per-decision IS"), ("dr", "doubly robust")):
+    for key, name in (("fqe", "FQE"), ("pdis", "per-decision IS"), ("dr", "doubly robust"),
+                      ("wpdis", "weighted PDIS"), ("wdr", "weighted DR")):
         iv = doc.get(key)
         if iv is None:
             out.append(f"  {name:<16} n/a (needs --target-std > 0)")

@@ -203,6 +203,7 @@ def test_pdis_and_dr_cover_the_finite_horizon_value() -> None:
     assert r.dr.high - r.dr.low < r.pdis.high - r.pdis.low  # DR has the smaller variance
     assert r.overlap == 1.0 and 0 < (r.ess_fraction or 0) <= 1
     assert r.fqe.low <= truth <= r.fqe.high
+    assert r.wdr is not None and r.wdr.low <= truth <= r.wdr.high
     est = evaluate_policy(data, TabularPolicy(PI), gamma=g, features="onehot", n_boot=50)
     assert est.behaviour.startswith("estimated") and est.dr is not None
     assert est.dr.low <= truth <= est.dr.high
