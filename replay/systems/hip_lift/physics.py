@@ -22,6 +22,10 @@ swing-foot geometry and toe clearance (:mod:`.walker`) at the record rate
    ``m ÿ + b ẏ + k y = T`` (a cooperative participant: ``k`` is how much the patient resists
    being lifted, not a musculoskeletal model).
 
+Steps 4–6 run in :mod:`.loop`: a numba kernel over episodes × steps where numba is installed
+(the ``fast`` extra), else one numpy loop over steps; both give the same trajectories (tested to
+1e-9 against the path before the kernel, ``tests/hip_lift_today.py``).
+
 Per swing (each foot, every cycle): minimum toe clearance in mid swing (10–90 % of the swing:
 the clearance is ~0 at toe off and heel strike by definition), maximum toe clearance in swing.
 Per cycle: peak rope force, peak robot lift-axis speed, all-finite.
@@ -37,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from replay.systems.hip_lift.robot import FusedLoop, RobotParams, forward, jacobian
+from replay.systems.hip_lift.loop import BACKENDS, RECORDED, LoopInputs, RopeLift, run_loop
+from replay.systems.hip_lift.robot import RobotParams, forward, jacobian
 from replay.systems.hip_lift.therapist import lift_profile, profile
 from replay.systems.hip_lift.walker import Subjects, hip_height, leg_tables, toe_and_support
 
@@ -206,7 +211,11 @@ TRACE: dict[str, str] = {
 
 
 class HipLiftBatch:
-    """E simulated patient + robot pairs; subjects from the cohort seed, noise from ``seed``."""
+    """E simulated patient + robot pairs; subjects from the cohort seed, noise from ``seed``.
+
+    ``backend``: the control loop's implementation (:mod:`.loop`): ``"auto"`` (compiled where
+    numba is installed), ``"numba"`` or ``"numpy"``; all give the same trajectories.
+    """
 
     def __init__(
         self,
@@ -215,12 +224,17 @@ class HipLiftBatch:
         seed: int = 0,
         config: HipLiftConfig | None = None,
         subjects: Sequence[int] | None = None,
+        backend: str = "auto",
     ) -> None:
         if n < 1:
             raise ConfigError(f"hip-lift: n_episodes={n}: expected >= 1")
         self.n = int(n)
         self.config = config if config is not None else HipLiftConfig()
         self.seed = int(seed)
+        if backend not in BACKENDS:
+            raise ConfigError(
+                f"hip-lift: backend {backend!r}: expected one of {', '.join(BACKENDS)}")
+        self.backend = backend
         ids = [0] * self.n if subjects is None else [int(s) for s in subjects]
         if len(ids) != self.n:
             raise ConfigError(f"hip-lift: {len(ids)} subjects for {self.n} episodes")
@@ -264,28 +278,13 @@ class HipLiftBatch:
         return _simulate(self, mode, policy, n_cyc, rng)
 
 
-class RopePatient:
+class RopePatient(RopeLift):
     """The rope and the patient's hip lift for E episodes (module doc, items 4 and 6)."""
 
     def __init__(self, c: HipLiftConfig, n: int) -> None:
+        super().__init__(c.rope_stiffness_n_per_m, c.rope_damping_ns_per_m, c.lift_mass_kg,
+                         c.lift_damping_ns_per_m, c.lift_stiffness_n_per_m, n)
         self.c = c
-        self.y = np.zeros(n)
-        self.dy = np.zeros(n)
-
-    def rope(self, x_lift: Array, v_lift: Array) -> Array:
-        """Rope tension (E,) N for the robot's lift-axis displacement and velocity."""
-        c = self.c
-        stretch = x_lift - self.y
-        t = c.rope_stiffness_n_per_m * stretch + c.rope_damping_ns_per_m * (v_lift - self.dy)
-        out: Array = np.maximum(0.0, t) * (stretch > 0.0)
-        return out
-
-    def step(self, rope: Array, dt: float) -> None:
-        """Advance ``m ÿ + b ẏ + k y = T`` by one step (semi-implicit Euler)."""
-        c = self.c
-        acc = (rope - c.lift_damping_ns_per_m * self.dy - c.lift_stiffness_n_per_m * self.y)
-        self.dy = self.dy + dt * acc / c.lift_mass_kg
-        self.y = self.y + dt * self.dy
 
 
 def gait_kinematics(
@@ -307,23 +306,29 @@ def gait_kinematics(
     t = np.arange(n_steps) * dt
     idx = np.stack([np.minimum(np.searchsorted(hs[i], t, side="right") - 1, n_cyc)
                     for i in range(e)])  # (E, n): cycle index per step
-    rows = np.arange(e)[:, None]
-    t0 = hs[rows, idx]
-    period = hs[rows, idx + 1] - t0
-    s_a = np.clip((t[None, :] - t0) / period, 0.0, 1.0 - 1e-12)
+    # per-row lookups by flat index (np.take: the same values as hs[rows, idx], several times
+    # faster than two-dimensional fancy indexing)
+    width = hs.shape[1]
+    flat = idx + (np.arange(e) * width)[:, None]
+    t0 = hs.ravel().take(flat)
+    period = hs.ravel().take(flat + 1) - t0
     rec_every = round(c.control_hz / c.record_hz)
     g = slice(0, None, rec_every)  # geometry on the record grid only
-    idx_g, s_a, rows_g = idx[:, g], s_a[:, g], rows
+    flat_g = flat[:, g]
+    s_a = np.clip((t[None, g] - t0[:, g]) / period[:, g], 0.0, 1.0 - 1e-12)
     hh, sf = sub.height_m[:, None], sub.stance_fraction[:, None]
     # gait-to-gait variability: per leg and cycle, joint excursion factors and the cord's drop
     f = 1.0 + c.kinematic_sd * c.noise * rng.standard_normal((2, 3, e, n_cyc + 2))
     drop = sub.drop_rad[:, None] + np.deg2rad(c.drop_sd_deg) * c.noise * rng.standard_normal(
         (e, n_cyc + 2))
     s_s = np.mod(s_a + 0.5, 1.0)
-    idx_s = idx_g + (s_a >= 0.5)  # the sound leg's own cycle (it starts half a cycle later)
-    sc_a = (f[0, 0][rows_g, idx_g], f[0, 1][rows_g, idx_g], f[0, 2][rows_g, idx_g])
-    sc_s = (f[1, 0][rows_g, idx_s], f[1, 1][rows_g, idx_s], f[1, 2][rows_g, idx_s])
-    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop[rows_g, idx_g], sc_a)
+    flat_s = flat_g + (s_a >= 0.5)  # the sound leg's own cycle (it starts half a cycle later)
+    sc_a = (f[0, 0].ravel().take(flat_g), f[0, 1].ravel().take(flat_g),
+            f[0, 2].ravel().take(flat_g))
+    sc_s = (f[1, 0].ravel().take(flat_s), f[1, 1].ravel().take(flat_s),
+            f[1, 2].ravel().take(flat_s))
+    drop_a = drop.ravel().take(flat_g)
+    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop_a, sc_a)
     tx_s, ty_s, sup_s, st_s = toe_and_support(tab, s_s, hh, sf, None, sc_s)
     y_hip = hip_height(sup_a, st_a, sup_s, st_s)
     cam_every = round(c.control_hz / c.camera_hz) // rec_every
@@ -368,7 +373,6 @@ def _simulate(
     cam_idx = np.arange(n_steps) // cam_every  # the latest camera frame at each control step
     rp = c.robot
     th = np.tile(np.asarray(HOME_JOINTS_RAD), (e, 1))
-    dth = np.zeros((e, 2))
     home = forward(rp, th)[0]
     # the lift-axis target per step (absolute, robot base frame) and the hand's force terms
     target = np.full((e, n_steps), home[1])
@@ -388,57 +392,35 @@ def _simulate(
         amp = c.therapist_lift_m * np.clip(
             1.0 + prof.amplitude_sd * c.noise * rng.standard_normal((e, n_cyc + 2)), 0.2, None)
         shift = prof.timing_sd * c.noise * rng.standard_normal((e, n_cyc + 2))
-        rows = np.arange(e)[:, None]
         ci = kin["cycle"].astype(np.int64)
-        prev = np.maximum(ci - 1, 0)
-        t_prev = np.where(ci > 0, hs[rows, ci] - hs[rows, prev], sub.cycle_s[:, None])
+        width = hs.shape[1]  # == amp.shape[1] == shift.shape[1]
+        off = (np.arange(e) * width)[:, None]
+        f_ci, f_prev = ci + off, np.maximum(ci - 1, 0) + off
+        first = ci == 0
+        t_prev = np.where(first, sub.cycle_s[:, None], kin["t0"] - hs.ravel().take(f_prev))
         s_perc = (kin["t"][None, :] - kin["t0"]) / t_prev
-        amp_prev = np.where(ci > 0, amp[rows, prev], 0.0)
-        r, dr = lift_profile(prof, s_perc, t_prev, sub.stance_fraction[:, None], amp[rows, ci],
-                             shift[rows, ci], amp_prev, shift[rows, prev])
+        amp_prev = np.where(first, 0.0, amp.ravel().take(f_prev))
+        r, dr = lift_profile(prof, s_perc, t_prev, sub.stance_fraction[:, None],
+                             amp.ravel().take(f_ci), shift.ravel().take(f_ci), amp_prev,
+                             shift.ravel().take(f_prev))
         over = r > c.lift_limit_m
         r = np.minimum(r, c.lift_limit_m)
         dr = np.where(over, 0.0, dr)
         target = home[1] + r
     k_lift = c.stiffness_demonstration if mode == "demonstration" else c.stiffness_imitation
-    m_d = np.array([c.mass_d, c.mass_d])
-    b_d = np.array([c.hold_damping, c.damping_d])
-    k_d = np.array([c.hold_stiffness, k_lift])
-    arm = FusedLoop(rp, rp.scaled(c.nominal_fraction), th, m_d, b_d, k_d, float(home[0]), dt)
-    pat = RopePatient(c, e)
-    n_rec = (n_steps + rec_every - 1) // rec_every
-    rec = {k: np.zeros((e, n_rec)) for k in ("robot_x_m", "robot_y_m", "joint1_rad", "joint2_rad",
-                                             "joint1_rad_s", "joint2_rad_s", "rope_force_n",
-                                             "hand_force_n", "hip_lift_m")}
-    k_hand, b_hand = prof.hand_stiffness_n_per_m, prof.hand_damping_ns_per_m
-    demo = mode == "demonstration"
-    zeros = np.zeros(e)
-    k_pat = c.lift_stiffness_n_per_m
-    home_y = float(home[1])
-    for k in range(n_steps):
-        ex, ey, _, v_lift = arm.ee()
-        x_lift = ey - home_y
-        if demo:
-            hand = (k_hand * (r[:, k] - x_lift) + b_hand * (dr[:, k] - v_lift)
-                    + k_pat * r[:, k] + c.damping_d * dr[:, k])
-        else:
-            hand = zeros
-        rope = pat.rope(x_lift, v_lift)
-        if k % rec_every == 0:
-            i = k // rec_every
-            for name, val in (("robot_x_m", ex), ("robot_y_m", ey),
-                              ("joint1_rad", arm.t1), ("joint2_rad", arm.t2),
-                              ("joint1_rad_s", arm.w1), ("joint2_rad_s", arm.w2),
-                              ("rope_force_n", rope), ("hand_force_n", hand),
-                              ("hip_lift_m", pat.y)):
-                rec[name][:, i] = val
-        arm.step(hand - rope, target[:, k], v_target[:, k])
-        pat.step(rope, dt)
-    y = pat.y
-    th = np.stack([arm.t1, arm.t2], axis=1)
-    dth = np.stack([arm.w1, arm.w2], axis=1)
-    finite = np.ones(e, dtype=bool)
-    finite &= np.isfinite(th).all(axis=1) & np.isfinite(dth).all(axis=1) & np.isfinite(y)
+    li = LoopInputs(
+        true=rp, nominal=rp.scaled(c.nominal_fraction), th0=th, target=target,
+        v_target=v_target, r=r, dr=dr, demo=mode == "demonstration",
+        m_d=np.array([c.mass_d, c.mass_d]), b_d=np.array([c.hold_damping, c.damping_d]),
+        k_d=np.array([c.hold_stiffness, k_lift]), x_hold=float(home[0]), home_y=float(home[1]),
+        k_rope=c.rope_stiffness_n_per_m, c_rope=c.rope_damping_ns_per_m, m_pat=c.lift_mass_kg,
+        b_pat=c.lift_damping_ns_per_m, k_pat=c.lift_stiffness_n_per_m,
+        k_hand=prof.hand_stiffness_n_per_m, b_hand=prof.hand_damping_ns_per_m, b_ff=c.damping_d,
+        dt=dt, rec_every=rec_every,
+    )
+    rec_arr, final = run_loop(li, b.backend)
+    rec = dict(zip(RECORDED, rec_arr, strict=True))
+    finite: NDArray[np.bool_] = np.asarray(np.isfinite(final).all(axis=1))
     sel = np.arange(0, n_steps, rec_every)
     trace = dict(rec)
     trace["t_s"] = np.broadcast_to(kin["t"][sel], (e, sel.size)).copy()

@@ -203,10 +203,12 @@ class FusedLoop:
         self.x_hold = x_d_hold
         self.dt = dt
         self.prev: tuple[Array, ...] | None = None
-        self.consts = [self._consts(true), self._consts(nominal)]
+        self.consts = [self.consts_of(true), self.consts_of(nominal)]
 
     @staticmethod
-    def _consts(p: RobotParams) -> tuple[float, float, float, float]:
+    def consts_of(p: RobotParams) -> tuple[float, float, float, float]:
+        """(a, m22, h, rotor2) of the mass matrix: M11 = a + 2 h cos θ2, M12 = m22 + h cos θ2,
+        M22 = m22 + rotor2 (kg·m²)."""
         lc1, lc2 = 0.5 * p.l1, 0.5 * p.l2
         i1, i2 = p.m1 * p.l1**2 / 12.0, p.m2 * p.l2**2 / 12.0
         m22 = i2 + p.m2 * lc2**2

@@ -68,15 +68,22 @@ def profile(skill: str) -> TherapistProfile:
 
 
 def _bump(s: Array, on: Array, pk: Array, off: Array) -> tuple[Array, Array]:
-    """Asymmetric raised cosine (value, d/ds) at phase ``s``; 0 outside [on, off]."""
-    up = (s >= on) & (s < pk)
-    down = (s >= pk) & (s < off)
-    a = np.where(up, (s - on) / np.maximum(pk - on, 1e-9), 0.0)
-    b = np.where(down, (s - pk) / np.maximum(off - pk, 1e-9), 0.0)
-    val = np.where(up, 0.5 * (1.0 - np.cos(np.pi * a)), 0.0)
-    val = np.where(down, 0.5 * (1.0 + np.cos(np.pi * b)), val)
-    dval = np.where(up, 0.5 * np.pi * np.sin(np.pi * a) / np.maximum(pk - on, 1e-9), 0.0)
-    dval = np.where(down, -0.5 * np.pi * np.sin(np.pi * b) / np.maximum(off - pk, 1e-9), dval)
+    """Asymmetric raised cosine (value, d/ds) at phase ``s``; 0 outside [on, off].
+
+    The cosines are evaluated only where the bump is non-zero (the rise and the fall are
+    disjoint), so the cost follows the lift's share of the cycle.
+    """
+    s, on, pk, off = np.broadcast_arrays(s, on, pk, off)
+    val = np.zeros(s.shape)
+    dval = np.zeros(s.shape)
+    rise = np.maximum(pk - on, 1e-9)
+    fall = np.maximum(off - pk, 1e-9)
+    for part, start, width, sign in (((s >= on) & (s < pk), on, rise, -1.0),
+                                     ((s >= pk) & (s < off), pk, fall, 1.0)):
+        w = width[part]
+        x = np.pi * ((s[part] - start[part]) / w)
+        val[part] = 0.5 * (1.0 + sign * np.cos(x))
+        dval[part] = -sign * 0.5 * np.pi * np.sin(x) / w
     return val, dval
 
 

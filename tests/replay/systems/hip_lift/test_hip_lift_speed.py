@@ -1,0 +1,112 @@
+"""The fast hip-lift path gives today's trajectories: every backend against the verbatim old path.
+
+``hip_lift_today.simulate_today`` is the simulator as it was before the compiled loop (numpy over
+episodes, one Python loop over control steps, 2-D fancy indexing, the old therapist profile);
+the new path (flat lookups, the masked therapist bump, :func:`run_loop` with the numba kernel or
+the numpy loop) must reproduce every traced signal and every metric to 1e-9 at the same seed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hip_lift_today import simulate_today
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gaitdata.errors import ConfigError
+from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig
+from replay.systems.hip_lift.loop import (
+    BACKENDS,
+    LoopInputs,
+    compiled_available,
+    loop_compiled,
+    loop_numpy,
+)
+from replay.systems.hip_lift.physics import HipLiftRun
+from replay.systems.hip_lift.robot import RobotParams, forward
+
+TOL = 1e-9
+
+
+def _policy(states: np.ndarray) -> np.ndarray:
+    """A smooth imitation policy (patient state -> x_r, m) that moves the robot within range."""
+    home_y = float(forward(RobotParams(), np.array([[-0.6, 1.9]]))[0, 1])
+    return np.asarray(home_y + 0.04 + 0.3 * np.tanh(states[:, 0]) + 0.02 * states[:, 1])
+
+
+def _rng(seed: int, mode: str) -> np.random.Generator:
+    # the generator HipLiftBatch.run draws for the first run of ``mode``
+    modes = ("unassisted", "demonstration", "imitation")
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(modes.index(mode), 0)))
+
+
+def _assert_same(new: HipLiftRun, old: HipLiftRun) -> None:
+    assert set(new.trace) == set(old.trace)
+    for k in old.trace:
+        np.testing.assert_allclose(new.trace[k], old.trace[k], rtol=0, atol=TOL, err_msg=k)
+    for foot in ("affected", "sound"):
+        np.testing.assert_allclose(new.min_clearance_m[foot], old.min_clearance_m[foot],
+                                   rtol=0, atol=TOL)
+        np.testing.assert_allclose(new.max_clearance_m[foot], old.max_clearance_m[foot],
+                                   rtol=0, atol=TOL)
+        np.testing.assert_array_equal(new.toe_off_s[foot], old.toe_off_s[foot])
+    np.testing.assert_allclose(new.peak_rope_force_n, old.peak_rope_force_n, rtol=0, atol=TOL)
+    np.testing.assert_allclose(new.peak_robot_speed_m_s, old.peak_robot_speed_m_s,
+                               rtol=0, atol=TOL)
+    np.testing.assert_array_equal(new.finite, old.finite)
+    np.testing.assert_array_equal(new.heel_strike_s, old.heel_strike_s)
+
+
+def test_the_compiled_kernel_is_installed() -> None:
+    # the ``fast`` extra is part of ``all``: the equality tests below run the kernel, not a skip
+    assert compiled_available()
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize(("mode", "skill"), [("unassisted", "experienced"),
+                                             ("demonstration", "experienced"),
+                                             ("demonstration", "inexperienced"),
+                                             ("imitation", "experienced")])
+def test_trajectories_equal_todays_path(backend: str, mode: str, skill: str) -> None:
+    cfg = HipLiftConfig(cycles=3, therapist_skill=skill)
+    policy = _policy if mode == "imitation" else None
+    new = HipLiftBatch(4, seed=7, config=cfg, subjects=[0, 1, 2, 3], backend=backend).run(
+        mode, policy)
+    ref_batch = HipLiftBatch(4, seed=7, config=cfg, subjects=[0, 1, 2, 3])
+    old = simulate_today(ref_batch, mode, policy, 3, _rng(7, mode))
+    _assert_same(new, old)
+    # the runs are not trivial: the robot moved and the rope pulled
+    assert np.ptp(old.trace["robot_y_m"]) > 1e-3 or mode == "unassisted"
+    assert np.all(old.finite)
+
+
+@settings(max_examples=6)
+@given(seed=st.integers(0, 2**31 - 1), k_lift=st.sampled_from([0.0, 311.29, 911.29]),
+       demo=st.booleans())
+def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, demo: bool) -> None:
+    rng = np.random.default_rng(seed)
+    e, n = 3, 400
+    p = RobotParams()
+    th0 = np.array([-0.6, 1.9]) + 0.05 * rng.standard_normal((e, 2))
+    home = forward(p, th0)
+    r = np.clip(0.05 * np.sin(np.linspace(0, 6, n))[None, :] + 0.01 * rng.standard_normal((e, n)),
+                0.0, None)
+    li = LoopInputs(
+        true=p, nominal=p.scaled(float(rng.uniform(0.5, 1.2))), th0=th0,
+        target=home[:, 1:2] + rng.uniform(0.0, 0.1, (e, n)), v_target=rng.normal(0, 0.1, (e, n)),
+        r=r, dr=np.gradient(r, axis=1) * 500.0, demo=demo,
+        m_d=np.array([4.94, 4.94]), b_d=np.array([300.0, 80.52]), k_d=np.array([3000.0, k_lift]),
+        x_hold=float(home[0, 0]), home_y=float(home[0, 1]), k_rope=4000.0, c_rope=20.0,
+        m_pat=2.0, b_pat=25.0, k_pat=80.0, k_hand=1500.0, b_hand=40.0, b_ff=80.52, dt=2e-3,
+        rec_every=int(rng.integers(1, 6)),
+    )
+    rec_np, fin_np = loop_numpy(li)
+    rec_nb, fin_nb = loop_compiled(li)
+    np.testing.assert_allclose(rec_nb, rec_np, rtol=0, atol=TOL)
+    np.testing.assert_allclose(fin_nb, fin_np, rtol=0, atol=TOL)
+
+
+def test_an_unknown_backend_is_one_config_error() -> None:
+    with pytest.raises(ConfigError, match="backend 'cuda': expected one of " + ", ".join(BACKENDS)):
+        HipLiftBatch(1, backend="cuda")
