@@ -26,24 +26,74 @@ from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
 from replay.systems.hip_lift.robot import FusedLoop, RobotParams
+from replay.systems.hip_lift.therapist import TherapistProfile, lift_profile
 
 __all__ = [
     "BACKENDS",
     "RECORDED",
     "LoopInputs",
     "RopeLift",
+    "TherapistInputs",
     "compiled_available",
     "loop_compiled",
     "loop_numpy",
     "run_loop",
+    "therapist_targets",
 ]
 
 Array = NDArray[np.float64]
 BACKENDS: tuple[str, ...] = ("auto", "numba", "numpy")
 RECORDED: tuple[str, ...] = ("robot_x_m", "robot_y_m", "joint1_rad", "joint2_rad",
                              "joint1_rad_s", "joint2_rad_s", "rope_force_n", "hand_force_n",
-                             "hip_lift_m")
-"""The signals recorded by the loop, in the order of the (9, E, n_rec) output."""
+                             "hip_lift_m", "lift_speed_m_s", "robot_target_m")
+"""The signals recorded by the loop, in the order of the (11, E, n_rec) output (``lift_speed_m_s``:
+the end effector's lift-axis velocity ẋ_lift, m/s; ``robot_target_m``: the lift-axis target)."""
+
+
+@dataclass(frozen=True)
+class TherapistInputs:
+    """The simulated therapist of a demonstration: the per-cycle draws from which the target lift
+    r, ṙ is computed at every control step (:func:`therapist_targets`).
+
+    ``cycle`` (E, n) the affected leg's cycle index per control step, ``t_s`` (n,) the step
+    times; per episode and cycle (E, W): ``heel_strike_s``, ``amplitude_m``, ``shift`` (timing
+    offset, fraction of the cycle); per episode (E,): ``cycle_s`` (the nominal cycle, the
+    perceived period of the first cycle), ``stance_fraction``; ``lift_limit_m`` the robot's
+    travel above home (the target is clamped there, ṙ = 0 while clamped).
+    """
+
+    profile: TherapistProfile
+    cycle: NDArray[np.int64]
+    t_s: Array
+    heel_strike_s: Array
+    amplitude_m: Array
+    shift: Array
+    cycle_s: Array
+    stance_fraction: Array
+    lift_limit_m: float
+
+
+def therapist_targets(th: TherapistInputs) -> tuple[Array, Array]:
+    """(r, ṙ) (E, n): the therapist's target lift (m) and its rate (m/s) at every control step.
+
+    Perceived phase = time since the last affected heel strike / the previous cycle's duration;
+    the previous cycle's lift is included where it runs past heel strike (:mod:`.therapist`).
+    """
+    ci = th.cycle
+    e, width = th.heel_strike_s.shape
+    off = (np.arange(e) * width)[:, None]
+    f_ci, f_prev = ci + off, np.maximum(ci - 1, 0) + off
+    first = ci == 0
+    hs = th.heel_strike_s.ravel()
+    t0 = hs.take(f_ci)
+    t_prev = np.where(first, th.cycle_s[:, None], t0 - hs.take(f_prev))
+    s_perc = (th.t_s[None, :] - t0) / t_prev
+    amp_prev = np.where(first, 0.0, th.amplitude_m.ravel().take(f_prev))
+    r, dr = lift_profile(th.profile, s_perc, t_prev, th.stance_fraction[:, None],
+                         th.amplitude_m.ravel().take(f_ci), th.shift.ravel().take(f_ci),
+                         amp_prev, th.shift.ravel().take(f_prev))
+    over = r > th.lift_limit_m
+    return np.minimum(r, th.lift_limit_m), np.where(over, 0.0, dr)
 
 
 @dataclass(frozen=True)
@@ -51,8 +101,9 @@ class LoopInputs:
     """Everything one run of the loop needs (SI).
 
     ``th0`` (E, 2) initial joint angles (rad, at rest); ``target`` / ``v_target`` (E, n) the
-    lift-axis target x_d (m, robot base frame) and ẋ_d (m/s) per control step; ``r`` / ``dr``
-    (E, n) the therapist's target lift (m) and its rate (m/s), used when ``demo``; impedance
+    lift-axis target x_d (m, robot base frame) and ẋ_d (m/s) per control step, or ``therapist``
+    (a demonstration: the target is home + the therapist's r, ẋ_d = 0, and the hand pushes);
+    impedance
     ``m_d``, ``b_d``, ``k_d`` (2,) per Cartesian axis [hold, lift]; ``x_hold`` / ``home_y`` the
     home position of the end effector (m); rope ``k_rope`` (N/m), ``c_rope`` (N·s/m); patient
     ``m_pat`` (kg), ``b_pat`` (N·s/m), ``k_pat`` (N/m); hand ``k_hand``, ``b_hand`` and its
@@ -62,11 +113,9 @@ class LoopInputs:
     true: RobotParams
     nominal: RobotParams
     th0: Array
-    target: Array
-    v_target: Array
-    r: Array
-    dr: Array
-    demo: bool
+    target: Array | None
+    v_target: Array | None
+    therapist: TherapistInputs | None
     m_d: Array
     b_d: Array
     k_d: Array
@@ -82,6 +131,7 @@ class LoopInputs:
     b_ff: float
     dt: float
     rec_every: int
+    n_steps: int
 
 
 class RopeLift:
@@ -107,23 +157,36 @@ class RopeLift:
         self.y = self.y + dt * self.dy
 
 
+def _targets(li: LoopInputs) -> tuple[Array, Array, Array, Array]:
+    """(target, v_target, r, dr), each (E, n), of a run (r = dr = 0 without a therapist)."""
+    e, n = li.th0.shape[0], li.n_steps
+    if li.therapist is not None:
+        r, dr = therapist_targets(li.therapist)
+        return li.home_y + r, np.zeros((e, n)), r, dr
+    if li.target is None or li.v_target is None:
+        raise ConfigError("hip-lift loop: a target (and its rate) or a therapist is needed")
+    zeros = np.zeros((e, n))
+    return li.target, li.v_target, zeros, zeros
+
+
 def loop_numpy(li: LoopInputs) -> tuple[Array, Array]:
-    """The loop in numpy over episodes: (recorded (9, E, n_rec), final state (E, 5)).
+    """The loop in numpy over episodes: (recorded (11, E, n_rec), final state (E, 5)).
 
     Final state columns: θ1, θ2 (rad), θ̇1, θ̇2 (rad/s), y_lift (m).
     """
-    e, n_steps = li.target.shape
+    e, n_steps = li.th0.shape[0], li.n_steps
+    target, v_target, r, dr = _targets(li)
+    demo = li.therapist is not None
     rec_every = li.rec_every
     arm = FusedLoop(li.true, li.nominal, li.th0, li.m_d, li.b_d, li.k_d, li.x_hold, li.dt)
     pat = RopeLift(li.k_rope, li.c_rope, li.m_pat, li.b_pat, li.k_pat, e)
     n_rec = (n_steps + rec_every - 1) // rec_every
     rec = np.zeros((len(RECORDED), e, n_rec))
     zeros = np.zeros(e)
-    r, dr = li.r, li.dr
     for k in range(n_steps):
         ex, ey, _, v_lift = arm.ee()
         x_lift = ey - li.home_y
-        if li.demo:
+        if demo:
             hand = (li.k_hand * (r[:, k] - x_lift) + li.b_hand * (dr[:, k] - v_lift)
                     + li.k_pat * r[:, k] + li.b_ff * dr[:, k])
         else:
@@ -131,9 +194,10 @@ def loop_numpy(li: LoopInputs) -> tuple[Array, Array]:
         rope = pat.rope(x_lift, v_lift)
         if k % rec_every == 0:
             i = k // rec_every
-            for j, val in enumerate((ex, ey, arm.t1, arm.t2, arm.w1, arm.w2, rope, hand, pat.y)):
+            for j, val in enumerate((ex, ey, arm.t1, arm.t2, arm.w1, arm.w2, rope, hand, pat.y,
+                                     v_lift, target[:, k])):
                 rec[j, :, i] = val
-        arm.step(hand - rope, li.target[:, k], li.v_target[:, k])
+        arm.step(hand - rope, target[:, k], v_target[:, k])
         pat.step(rope, li.dt)
     final = np.stack([arm.t1, arm.t2, arm.w1, arm.w2, pat.y], axis=1)
     return rec, final
@@ -147,14 +211,29 @@ def _params(li: LoopInputs) -> Array:
         p.l1, p.l2, *cp, *cq, p.viscous1, p.viscous2, p.coulomb1, p.coulomb2,
         li.m_d[0], li.m_d[1], li.b_d[0], li.b_d[1], li.k_d[0], li.k_d[1], li.x_hold, li.home_y,
         li.k_rope, li.c_rope, li.m_pat, li.b_pat, li.k_pat, li.k_hand, li.b_hand, li.b_ff,
-        li.dt, float(li.demo), float(li.rec_every),
+        li.dt, float(li.therapist is not None), float(li.rec_every), *_therapist_params(li),
     ], dtype=np.float64)
 
 
-def _kernel(par: Array, th0: Array, target: Array, v_target: Array, r: Array, dr: Array,
-            rec: Array, final: Array) -> None:  # pragma: no cover - run compiled by numba
-    """Scalar form of :func:`loop_numpy` (same operations in the same order), one episode at a
-    time; fills ``rec`` (9, E, n_rec) and ``final`` (E, 5)."""
+def _therapist_params(li: LoopInputs) -> tuple[float, float, float, float]:
+    th = li.therapist
+    if th is None:
+        return 0.0, 0.0, 0.0, 0.0
+    p = th.profile
+    return (p.onset_before_toe_off, p.peak_in_swing, p.release_after_heel_strike,
+            th.lift_limit_m)
+
+
+def _kernel(par: Array, th0: Array, target: Array, v_target: Array, cyc: NDArray[np.int64],
+            t_s: Array, hs: Array, amp: Array, shift: Array, subj: Array, rec: Array,
+            final: Array) -> None:  # pragma: no cover - run compiled by numba
+    """Scalar form of :func:`loop_numpy` and :func:`therapist_targets` (same operations in the
+    same order), one episode at a time; fills ``rec`` (11, E, n_rec) and ``final`` (E, 5).
+
+    Demonstration (``par[31]``): the therapist's target from ``cyc`` (E, n), ``t_s`` (n,), the
+    per-cycle ``hs``, ``amp``, ``shift`` (E, W) and ``subj`` (E, 2) = [cycle_s, stance_fraction];
+    otherwise the given ``target`` / ``v_target`` (E, n).
+    """
     l1, l2 = par[0], par[1]
     a_p, m22c_p, hb_p, r2_p = par[2], par[3], par[4], par[5]
     a_q, m22c_q, hb_q, r2_q = par[6], par[7], par[8], par[9]
@@ -165,7 +244,9 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, r: Array, dr
     k_hand, b_hand, b_ff, dt = par[27], par[28], par[29], par[30]
     demo = par[31] != 0.0
     rec_every = int(par[32])
-    n_ep, n_steps = target.shape
+    onset, peak, release, lift_limit = par[33], par[34], par[35], par[36]
+    n_ep, n_steps = th0.shape[0], t_s.shape[0]
+    half_pi = 0.5 * math.pi
     for e in range(n_ep):
         t1, t2 = th0[e, 0], th0[e, 1]
         w1 = 0.0
@@ -184,10 +265,54 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, r: Array, dr
             vx = j11 * w1 + j12 * w2
             vy = j21 * w1 + j22 * w2
             x_lift = yy - home_y
-            if demo:
-                hand = (k_hand * (r[e, k] - x_lift) + b_hand * (dr[e, k] - vy)
-                        + k_pat * r[e, k] + b_ff * dr[e, k])
+            if demo:  # therapist_targets + lift_profile + _bump, per step
+                cc = cyc[e, k]
+                t0 = hs[e, cc]
+                if cc == 0:
+                    pc = 0
+                    t_prev = subj[e, 0]
+                    amp_prev = 0.0
+                else:
+                    pc = cc - 1
+                    t_prev = t0 - hs[e, pc]
+                    amp_prev = amp[e, pc]
+                s_now = (t_s[k] - t0) / t_prev
+                sf = subj[e, 1]
+                on = sf - onset
+                pk = sf + peak * (1.0 - sf)
+                off = 1.0 + release
+                v1 = d1 = v0 = d0 = 0.0
+                for j in range(2):  # this cycle's lift, then the previous one's tail
+                    sh = shift[e, cc] if j == 0 else shift[e, pc]
+                    sj = s_now if j == 0 else s_now + 1.0
+                    b_on, b_pk, b_off = on + sh, pk + sh, off + sh
+                    vj = dj = 0.0
+                    if sj >= b_on and sj < b_pk:
+                        w = max(b_pk - b_on, 1e-9)
+                        xx = math.pi * ((sj - b_on) / w)
+                        vj = 0.5 * (1.0 + -1.0 * math.cos(xx))
+                        dj = half_pi * math.sin(xx) / w
+                    elif sj >= b_pk and sj < b_off:
+                        w = max(b_off - b_pk, 1e-9)
+                        xx = math.pi * ((sj - b_pk) / w)
+                        vj = 0.5 * (1.0 + 1.0 * math.cos(xx))
+                        dj = -half_pi * math.sin(xx) / w
+                    if j == 0:
+                        v1, d1 = vj, dj
+                    else:
+                        v0, d0 = vj, dj
+                r_k = amp[e, cc] * v1 + amp_prev * v0
+                dr_k = (amp[e, cc] * d1 + amp_prev * d0) / t_prev
+                if r_k > lift_limit:
+                    r_k = lift_limit
+                    dr_k = 0.0
+                tgt = home_y + r_k
+                v_tgt = 0.0
+                hand = (k_hand * (r_k - x_lift) + b_hand * (dr_k - vy)
+                        + k_pat * r_k + b_ff * dr_k)
             else:
+                tgt = target[e, k]
+                v_tgt = v_target[e, k]
                 hand = 0.0
             stretch = x_lift - y
             tt = k_rope * stretch + c_rope * (vy - dy)
@@ -203,6 +328,8 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, r: Array, dr
                 rec[6, e, i] = rope
                 rec[7, e, i] = hand
                 rec[8, e, i] = y
+                rec[9, e, i] = vy
+                rec[10, e, i] = tgt
             # controller (eq. 7), as FusedLoop.step
             f_lift = hand - rope
             c2, s2 = math.cos(t2), math.sin(t2)
@@ -210,7 +337,7 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, r: Array, dr
             bx = -l1 * c1 * w1 * w1 - l2 * c12 * w12 * w12
             by = -l1 * s1 * w1 * w1 - l2 * s12 * w12 * w12
             ax = -(bd0 * vx + kd0 * (x - x_hold)) / md0
-            ay = -(bd1 * (vy - v_target[e, k]) + kd1 * (yy - target[e, k]) - f_lift) / md1
+            ay = -(bd1 * (vy - v_tgt) + kd1 * (yy - tgt) - f_lift) / md1
             det = j11 * j22 - j12 * j21
             ux, uy = ax - bx, ay - by
             q1 = (j22 * ux - j12 * uy) / det
@@ -280,15 +407,27 @@ def loop_compiled(li: LoopInputs) -> tuple[Array, Array]:
     if fn is None:
         raise ConfigError("hip-lift: backend 'numba' needs numba: pip install 'gaitdata[fast]' "
                           "(or use backend 'numpy')")
-    e, n_steps = li.target.shape
+    e, n_steps = li.th0.shape[0], li.n_steps
     n_rec = (n_steps + li.rec_every - 1) // li.rec_every
     rec = np.zeros((len(RECORDED), e, n_rec))
     final = np.zeros((e, 5))
     c = np.ascontiguousarray
-    r = c(li.r) if li.demo else np.zeros((1, 1))
-    dr = c(li.dr) if li.demo else np.zeros((1, 1))
-    fn(_params(li), c(li.th0, dtype=np.float64), c(li.target, dtype=np.float64),
-       c(li.v_target, dtype=np.float64), r, dr, rec, final)
+    none2, none_i = np.zeros((1, 1)), np.zeros((1, 1), dtype=np.int64)
+    th = li.therapist
+    if th is not None:
+        cyc, t_s = c(th.cycle, dtype=np.int64), c(th.t_s, dtype=np.float64)
+        hs, amp = c(th.heel_strike_s, dtype=np.float64), c(th.amplitude_m, dtype=np.float64)
+        shift = c(th.shift, dtype=np.float64)
+        subj = c(np.stack([th.cycle_s, th.stance_fraction], axis=1), dtype=np.float64)
+        target = v_target = none2
+    else:
+        if li.target is None or li.v_target is None:
+            raise ConfigError("hip-lift loop: a target (and its rate) or a therapist is needed")
+        cyc, hs, amp, shift, subj = none_i, none2, none2, none2, none2
+        t_s = np.zeros(n_steps)
+        target, v_target = c(li.target, dtype=np.float64), c(li.v_target, dtype=np.float64)
+    fn(_params(li), c(li.th0, dtype=np.float64), target, v_target, cyc, t_s, hs, amp, shift,
+       subj, rec, final)
     return rec, final
 
 

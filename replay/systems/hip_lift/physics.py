@@ -41,9 +41,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from replay.systems.hip_lift.loop import BACKENDS, RECORDED, LoopInputs, RopeLift, run_loop
-from replay.systems.hip_lift.robot import RobotParams, forward, jacobian
-from replay.systems.hip_lift.therapist import lift_profile, profile
+from replay.systems.hip_lift.loop import (
+    BACKENDS,
+    RECORDED,
+    LoopInputs,
+    RopeLift,
+    TherapistInputs,
+    run_loop,
+)
+from replay.systems.hip_lift.robot import RobotParams, forward
+from replay.systems.hip_lift.therapist import profile
 from replay.systems.hip_lift.walker import Subjects, hip_height, leg_tables, toe_and_support
 
 __all__ = [
@@ -374,16 +381,17 @@ def _simulate(
     rp = c.robot
     th = np.tile(np.asarray(HOME_JOINTS_RAD), (e, 1))
     home = forward(rp, th)[0]
-    # the lift-axis target per step (absolute, robot base frame) and the hand's force terms
-    target = np.full((e, n_steps), home[1])
-    v_target = np.zeros((e, n_steps))
-    r = dr = np.zeros((e, n_steps))
+    # the lift-axis target per step (absolute, robot base frame), or the therapist's draws
+    target: Array | None = None
+    v_target: Array | None = None
+    therapist = None
     prof = profile(c.therapist_skill)
     if mode == "imitation" and policy is not None:
         f = state.shape[1]
         xr = np.asarray(policy(state.reshape(e * f, 2)), dtype=np.float64).reshape(e, f)
         xr = np.clip(xr, home[1], home[1] + c.lift_limit_m)
         target = xr[:, cam_idx]
+        v_target = np.zeros((e, n_steps))
         if c.velocity_feedforward:  # ẋ_d: backward difference of the held targets
             vd = np.zeros_like(xr)
             vd[:, 1:] = np.diff(xr, axis=1) * c.camera_hz
@@ -392,34 +400,27 @@ def _simulate(
         amp = c.therapist_lift_m * np.clip(
             1.0 + prof.amplitude_sd * c.noise * rng.standard_normal((e, n_cyc + 2)), 0.2, None)
         shift = prof.timing_sd * c.noise * rng.standard_normal((e, n_cyc + 2))
-        ci = kin["cycle"].astype(np.int64)
-        width = hs.shape[1]  # == amp.shape[1] == shift.shape[1]
-        off = (np.arange(e) * width)[:, None]
-        f_ci, f_prev = ci + off, np.maximum(ci - 1, 0) + off
-        first = ci == 0
-        t_prev = np.where(first, sub.cycle_s[:, None], kin["t0"] - hs.ravel().take(f_prev))
-        s_perc = (kin["t"][None, :] - kin["t0"]) / t_prev
-        amp_prev = np.where(first, 0.0, amp.ravel().take(f_prev))
-        r, dr = lift_profile(prof, s_perc, t_prev, sub.stance_fraction[:, None],
-                             amp.ravel().take(f_ci), shift.ravel().take(f_ci), amp_prev,
-                             shift.ravel().take(f_prev))
-        over = r > c.lift_limit_m
-        r = np.minimum(r, c.lift_limit_m)
-        dr = np.where(over, 0.0, dr)
-        target = home[1] + r
+        therapist = TherapistInputs(
+            profile=prof, cycle=kin["cycle"].astype(np.int64), t_s=kin["t"], heel_strike_s=hs,
+            amplitude_m=amp, shift=shift, cycle_s=sub.cycle_s,
+            stance_fraction=sub.stance_fraction, lift_limit_m=c.lift_limit_m)
+    else:
+        target = np.full((e, n_steps), home[1])
+        v_target = np.zeros((e, n_steps))
     k_lift = c.stiffness_demonstration if mode == "demonstration" else c.stiffness_imitation
     li = LoopInputs(
         true=rp, nominal=rp.scaled(c.nominal_fraction), th0=th, target=target,
-        v_target=v_target, r=r, dr=dr, demo=mode == "demonstration",
+        v_target=v_target, therapist=therapist,
         m_d=np.array([c.mass_d, c.mass_d]), b_d=np.array([c.hold_damping, c.damping_d]),
         k_d=np.array([c.hold_stiffness, k_lift]), x_hold=float(home[0]), home_y=float(home[1]),
         k_rope=c.rope_stiffness_n_per_m, c_rope=c.rope_damping_ns_per_m, m_pat=c.lift_mass_kg,
         b_pat=c.lift_damping_ns_per_m, k_pat=c.lift_stiffness_n_per_m,
         k_hand=prof.hand_stiffness_n_per_m, b_hand=prof.hand_damping_ns_per_m, b_ff=c.damping_d,
-        dt=dt, rec_every=rec_every,
+        dt=dt, rec_every=rec_every, n_steps=n_steps,
     )
     rec_arr, final = run_loop(li, b.backend)
     rec = dict(zip(RECORDED, rec_arr, strict=True))
+    lift_speed = rec.pop("lift_speed_m_s")
     finite: NDArray[np.bool_] = np.asarray(np.isfinite(final).all(axis=1))
     sel = np.arange(0, n_steps, rec_every)
     trace = dict(rec)
@@ -428,7 +429,6 @@ def _simulate(
     trace["toe_sound_x_m"] = kin["toe_s_x"]
     trace["toe_affected_y_m"] = kin["toe_a_y0"] + kin["swing_a"] * rec["hip_lift_m"]
     trace["toe_sound_y_m"] = kin["toe_s_y0"] + kin["swing_s"] * rec["hip_lift_m"]
-    trace["robot_target_m"] = target[:, sel]
     trace["force_sensor_n"] = rec["hand_force_n"] - rec["rope_force_n"]
     trace["phase_affected"] = kin["phase"]
     trace["camera_t_s"] = np.broadcast_to(kin["t"][sel][cam], (e, int(cam.sum()))).copy()
@@ -436,17 +436,34 @@ def _simulate(
     trace["camera_toe_sound_x_m"] = xs_cam
     trace["camera_state_dx_m"] = state[:, :, 0]
     trace["camera_state_v_m_s"] = state[:, :, 1]
-    return _metrics(b, mode, trace, hs[:, : n_cyc + 1], n_cyc, finite)
+    return _metrics(b, mode, trace, hs[:, : n_cyc + 1], n_cyc, finite, lift_speed)
+
+
+def _segments(ufunc: np.ufunc, vals: Array, t: Array, lo: Array, hi: Array,
+              empty: float) -> Array:
+    """``ufunc`` reduced over the samples of each row with ``lo <= t < hi`` (E, C); ``empty``
+    where a window holds no sample. ``vals`` (E, n) on the sorted grid ``t`` (n,); ``lo``, ``hi``
+    (E, C) the windows of each row (same samples as masking ``(t >= lo) & (t < hi)``)."""
+    e, n = vals.shape
+    off = (np.arange(e) * n)[:, None]
+    starts = (np.searchsorted(t, lo, side="left") + off).ravel()
+    ends = (np.searchsorted(t, hi, side="left") + off).ravel()
+    idx = np.empty(2 * starts.size, dtype=np.intp)
+    idx[0::2], idx[1::2] = starts, ends
+    ext = np.append(vals.ravel(), empty)  # a window may end at the last sample
+    out: Array = ufunc.reduceat(ext, idx)[0::2]
+    out[ends <= starts] = empty
+    return out.reshape(lo.shape)
 
 
 def _metrics(
     b: HipLiftBatch, mode: str, trace: dict[str, Array], hs: Array, n_cyc: int,
-    finite_all: NDArray[np.bool_],
+    finite_all: NDArray[np.bool_], lift_speed: Array,
 ) -> HipLiftRun:
-    """Per-swing clearance and per-cycle peaks from the recorded trace."""
+    """Per-swing clearance and per-cycle peaks from the recorded trace (``lift_speed`` (E, n):
+    the end effector's lift-axis velocity at the record steps, m/s)."""
     sub = b.subjects
     t = trace["t_s"][0]
-    e = b.n
     sf = sub.stance_fraction[:, None]
     period = np.diff(hs, axis=1)  # (E, C)
     mins: dict[str, Array] = {}
@@ -460,22 +477,15 @@ def _metrics(
         toe_off[foot] = lo
         w_lo = lo + MID_SWING[0] * (hi - lo)
         w_hi = lo + MID_SWING[1] * (hi - lo)
-        val = trace[key][:, None, :]  # (E, 1, n)
-        tt = t[None, None, :]
-        in_mid = (tt >= w_lo[:, :, None]) & (tt < w_hi[:, :, None])
-        in_sw = (tt >= lo[:, :, None]) & (tt < hi[:, :, None])
-        mins[foot] = np.where(in_mid, val, np.inf).min(axis=2)
-        maxs[foot] = np.where(in_sw, val, -np.inf).max(axis=2)
-    in_cyc = (t[None, None, :] >= hs[:, :-1, None]) & (t[None, None, :] < hs[:, 1:, None])
-    rope = np.where(in_cyc, trace["rope_force_n"][:, None, :], -np.inf).max(axis=2)
-    rp = b.config.robot
-    th = np.stack([trace["joint1_rad"], trace["joint2_rad"]], axis=2).reshape(-1, 2)
-    dth = np.stack([trace["joint1_rad_s"], trace["joint2_rad_s"]], axis=2).reshape(-1, 2)
-    j, _ = jacobian(rp, th, dth)
-    speed = np.abs(np.einsum("ej,ej->e", j[:, 1, :], dth)).reshape(e, -1)
-    spd = np.where(in_cyc, speed[:, None, :], -np.inf).max(axis=2)
-    fin_rec = np.all(np.isfinite(np.stack([trace[k] for k in TRACE], axis=0)), axis=0)  # (E, n)
-    fin = ~np.any(in_cyc & ~fin_rec[:, None, :], axis=2) & finite_all[:, None]
+        mins[foot] = _segments(np.minimum, trace[key], t, w_lo, w_hi, np.inf)
+        maxs[foot] = _segments(np.maximum, trace[key], t, lo, hi, -np.inf)
+    c_lo, c_hi = hs[:, :-1], hs[:, 1:]
+    rope = _segments(np.maximum, trace["rope_force_n"], t, c_lo, c_hi, -np.inf)
+    spd = _segments(np.maximum, np.abs(lift_speed), t, c_lo, c_hi, -np.inf)
+    bad = np.zeros(lift_speed.shape)
+    for k in TRACE:
+        bad += ~np.isfinite(trace[k])
+    fin = (_segments(np.maximum, bad, t, c_lo, c_hi, 0.0) == 0.0) & finite_all[:, None]
     for foot in mins:
         fin &= np.isfinite(mins[foot]) & np.isfinite(maxs[foot])
     return HipLiftRun(

@@ -18,13 +18,16 @@ from gaitdata.errors import ConfigError
 from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig
 from replay.systems.hip_lift.loop import (
     BACKENDS,
+    RECORDED,
     LoopInputs,
+    TherapistInputs,
     compiled_available,
     loop_compiled,
     loop_numpy,
 )
 from replay.systems.hip_lift.physics import HipLiftRun
 from replay.systems.hip_lift.robot import RobotParams, forward
+from replay.systems.hip_lift.therapist import profile
 
 TOL = 1e-9
 
@@ -81,30 +84,46 @@ def test_trajectories_equal_todays_path(backend: str, mode: str, skill: str) -> 
     assert np.all(old.finite)
 
 
-@settings(max_examples=6)
+def _therapist(rng: np.random.Generator, e: int, n: int, dt: float,
+               skill: str) -> TherapistInputs:
+    cyc = 1.0 + 0.1 * rng.random(e)
+    hs = np.concatenate([np.zeros((e, 1)), np.cumsum(cyc[:, None] * (1 + 0.02 * rng.standard_normal(
+        (e, 5))), axis=1)], axis=1)
+    t = np.arange(n) * dt
+    ci = np.stack([np.minimum(np.searchsorted(hs[i], t, side="right") - 1, 4) for i in range(e)])
+    return TherapistInputs(
+        profile=profile(skill), cycle=ci, t_s=t, heel_strike_s=hs,
+        amplitude_m=0.065 * (1 + 0.5 * rng.standard_normal((e, 6))),
+        shift=0.03 * rng.standard_normal((e, 6)), cycle_s=cyc,
+        stance_fraction=rng.uniform(0.6, 0.63, e), lift_limit_m=float(rng.uniform(0.05, 0.15)))
+
+
+@settings(max_examples=8)
 @given(seed=st.integers(0, 2**31 - 1), k_lift=st.sampled_from([0.0, 311.29, 911.29]),
-       demo=st.booleans())
-def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, demo: bool) -> None:
+       demo=st.booleans(), skill=st.sampled_from(["experienced", "inexperienced"]))
+def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, demo: bool,
+                                                   skill: str) -> None:
     rng = np.random.default_rng(seed)
-    e, n = 3, 400
+    e, n, dt = 3, 1500, 2e-3
     p = RobotParams()
     th0 = np.array([-0.6, 1.9]) + 0.05 * rng.standard_normal((e, 2))
     home = forward(p, th0)
-    r = np.clip(0.05 * np.sin(np.linspace(0, 6, n))[None, :] + 0.01 * rng.standard_normal((e, n)),
-                0.0, None)
     li = LoopInputs(
         true=p, nominal=p.scaled(float(rng.uniform(0.5, 1.2))), th0=th0,
-        target=home[:, 1:2] + rng.uniform(0.0, 0.1, (e, n)), v_target=rng.normal(0, 0.1, (e, n)),
-        r=r, dr=np.gradient(r, axis=1) * 500.0, demo=demo,
+        target=None if demo else home[:, 1:2] + rng.uniform(0.0, 0.1, (e, n)),
+        v_target=None if demo else rng.normal(0, 0.1, (e, n)),
+        therapist=_therapist(rng, e, n, dt, skill) if demo else None,
         m_d=np.array([4.94, 4.94]), b_d=np.array([300.0, 80.52]), k_d=np.array([3000.0, k_lift]),
         x_hold=float(home[0, 0]), home_y=float(home[0, 1]), k_rope=4000.0, c_rope=20.0,
-        m_pat=2.0, b_pat=25.0, k_pat=80.0, k_hand=1500.0, b_hand=40.0, b_ff=80.52, dt=2e-3,
-        rec_every=int(rng.integers(1, 6)),
+        m_pat=2.0, b_pat=25.0, k_pat=80.0, k_hand=1500.0, b_hand=40.0, b_ff=80.52, dt=dt,
+        rec_every=int(rng.integers(1, 6)), n_steps=n,
     )
     rec_np, fin_np = loop_numpy(li)
     rec_nb, fin_nb = loop_compiled(li)
     np.testing.assert_allclose(rec_nb, rec_np, rtol=0, atol=TOL)
     np.testing.assert_allclose(fin_nb, fin_np, rtol=0, atol=TOL)
+    if demo:  # the therapist lifted, and the clamp at the travel limit is exercised or not
+        assert np.ptp(rec_np[RECORDED.index("robot_target_m")]) > 1e-3
 
 
 def test_an_unknown_backend_is_one_config_error() -> None:
