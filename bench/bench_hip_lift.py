@@ -3,12 +3,12 @@
 The anchor is DESIGN.md's simulator target (≥ 5,000 simulated gait cycles/s on one core,
 vectorised). ``old`` is the path before the compiled loop, kept verbatim in
 ``tests/hip_lift_today.py`` (numpy over episodes, one Python loop over the 500 Hz control steps);
-``new`` is ``HipLiftBatch.run`` (the numba kernel of :mod:`replay.systems.hip_lift.loop`, after
-one warm-up run that compiles or loads it from the disk cache; the compile time is printed once).
-``numpy`` is the new path with the pure-numpy fallback loop. Runs are paired and interleaved
-(old, new, numpy, old, ...) on one thread, timed in CPU seconds; the table shows medians of
-``--repeats`` runs and the ratio new / old of the medians. Same seed, same trajectories (``tests/replay/systems/hip_lift/
-test_hip_lift_speed.py``).
+``new`` is ``HipLiftBatch.run`` (the numba kernel of :mod:`replay.systems.hip_lift.loop`, after one
+warm-up run that compiles or loads it from the disk cache; the compile time is printed once).
+``numpy`` is the new path with the pure-numpy fallback loop. Runs are paired and interleaved (old,
+new, numpy, old, ...) on one thread, timed in CPU seconds; the table shows medians of ``--repeats``
+runs and the ratio new / old of the medians. Same seed, same trajectories
+(``tests/replay/systems/hip_lift/ test_hip_lift_speed.py``).
 
     .venv/bin/python bench/bench_hip_lift.py [--cycles 5] [--episodes 10 100 1000] [--repeats 5]
 """

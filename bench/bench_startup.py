@@ -1,13 +1,13 @@
 """Benchmark: wall time of short `gait` commands as whole processes, against a bare interpreter.
 
 Each command runs as a new process (what a user or a script looping over files pays): ``gait
---help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at
-100 Hz), ``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data
-(segbot_arm__grab_2015.bag), ``gait bo suggest`` on a session with 8 observations (the Gaussian-process step). The baseline is ``python -c pass`` of
-the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...); the table
-shows medians of ``--repeats`` runs and the difference to the baseline against the budget of
-0.25 s (issue 31). ``--before DIR``: also run the same commands with DIR/.venv (another checkout,
-e.g. the main branch) in the same interleaving, and print the ratio before / now of the
+--help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at 100 Hz),
+``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data (segbot_arm__grab_2015.bag), ``gait bo
+suggest`` on a session with 8 observations (the Gaussian-process step). The baseline is ``python -c
+pass`` of the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...);
+the table shows medians of ``--repeats`` runs and the difference to the baseline against the budget
+of 0.25 s (issue 31). ``--before DIR``: also run the same commands with DIR/.venv (another
+checkout, e.g. the main branch) in the same interleaving, and print the ratio before / now of the
 differences.
 
     .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
