@@ -5,10 +5,10 @@ Each command runs as a new process (what a user or a script looping over files p
 ``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data (segbot_arm__grab_2015.bag), ``gait bo
 suggest`` on a session with 8 observations (the Gaussian-process step). The baseline is ``python -c
 pass`` of the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...);
-the table shows medians of ``--repeats`` runs and the difference to the baseline against the budget
-of 0.25 s (issue 31). ``--before DIR``: also run the same commands with DIR/.venv (another
-checkout, e.g. the main branch) in the same interleaving, and print the ratio before / now of the
-differences.
+the table shows medians of ``--repeats`` runs (wall time and the child's CPU time) and the
+difference to the baseline against the budget of 0.25 s (issue 31). ``--before DIR``: also run the
+same commands with DIR/.venv (another checkout, e.g. the main branch) in the same interleaving, and
+print the ratio before / now of the differences.
 
     .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
 """
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -61,13 +62,16 @@ def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
     }
 
 
-def _run(cmd: list[str]) -> float:
+def _run(cmd: list[str]) -> tuple[float, float]:
+    """(wall s, CPU s = user + system of the child) of one run."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True)
     dt = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)}: exit {p.returncode}: {p.stderr.decode()[-400:]}")
-    return dt
+    return dt, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def main() -> None:
@@ -82,28 +86,36 @@ def main() -> None:
         pythons["before"] = args.before / ".venv" / "bin" / "python"
     with tempfile.TemporaryDirectory() as d:
         cmds = _setup(Path(d), now)
-        base: list[float] = []
-        times: dict[tuple[str, str], list[float]] = {}
+        base: list[tuple[float, float]] = []
+        times: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for _ in range(args.repeats):
             for label, argv in cmds.items():
                 for which, py in pythons.items():
                     base.append(_run([str(now), "-c", "pass"]))
                     times.setdefault((which, label), []).append(_run([*_gait(py), *argv]))
-        b = statistics.median(base)
-    print(f"python -c pass: {b * 1000:.0f} ms (median of {len(base)})")
-    head = f"{'command':<18}{'now ms':>8}{'now - pass':>12}{'budget':>8}"
+
+    def med(runs: list[tuple[float, float]], i: int) -> float:
+        return statistics.median(r[i] for r in runs)
+
+    bw, bc = med(base, 0), med(base, 1)
+    print(f"python -c pass: {bw * 1000:.0f} ms wall, {bc * 1000:.0f} ms CPU (median of "
+          f"{len(base)}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print("differences to python -c pass, ms (wall: what a user waits on this machine now; CPU:"
+          " user + system, the same on an idle core)")
+    head = f"{'command':<18}{'wall':>7}{'CPU':>7}{'budget':>8}"
     if "before" in pythons:
-        head += f"{'before ms':>11}{'before - pass':>15}{'ratio':>7}"
+        head += f"{'before wall':>13}{'before CPU':>12}{'CPU ratio':>11}"
     print(head)
     for label in cmds:
-        t = statistics.median(times[("now", label)])
-        line = f"{label:<18}{t * 1000:>8.0f}{(t - b) * 1000:>10.0f}ms"
-        line += f"{'ok' if t - b <= BUDGET_S else 'OVER':>8}"
+        now_w = med(times[("now", label)], 0) - bw
+        now_c = med(times[("now", label)], 1) - bc
+        line = f"{label:<18}{now_w * 1000:>7.0f}{now_c * 1000:>7.0f}"
+        line += f"{'ok' if now_c <= BUDGET_S else 'OVER':>8}"
         if "before" in pythons:
-            tb = statistics.median(times[("before", label)])
-            line += f"{tb * 1000:>11.0f}{(tb - b) * 1000:>13.0f}ms{(tb - b) / (t - b):>6.1f}×"
+            bef_w = med(times[("before", label)], 0) - bw
+            bef_c = med(times[("before", label)], 1) - bc
+            line += f"{bef_w * 1000:>13.0f}{bef_c * 1000:>12.0f}{bef_c / now_c:>10.2f}×"
         print(line, flush=True)
-
 
 if __name__ == "__main__":
     main()

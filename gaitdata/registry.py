@@ -138,18 +138,13 @@ def _discover(kind: str) -> dict[str, Entry]:
         if not _declared:
             _declared.update({k: {} for k in KINDS})
             installed = importlib.metadata.entry_points()
-            # one metadata read per distribution, not per entry point (parsing METADATA is the
-            # slow part of the scan: ~4 ms each, and the project declares ~50 entries)
-            dist_names: dict[int, str | None] = {}
             for group in KINDS:
                 found = _declared[group]
                 for ep in installed.select(group=GROUP_PREFIX + group):
                     if ep.name in found:  # the same name declared twice: the first found wins
                         continue
                     dist = getattr(ep, "dist", None)
-                    if id(dist) not in dist_names:
-                        dist_names[id(dist)] = dist.metadata["Name"] if dist is not None else None
-                    dist_name = dist_names[id(dist)]
+                    dist_name = dist.metadata["Name"] if dist is not None else None
                     target = ep.value.split("[", 1)[0].strip()
                     found[ep.name] = Entry(group, ep.name, target, dist_name)
         return _declared[kind]

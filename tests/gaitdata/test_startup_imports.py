@@ -40,6 +40,6 @@ def test_gait_help_loads_every_command_module_and_no_heavy_module() -> None:
 def test_the_registry_names_the_declaring_distribution() -> None:
     from gaitdata import registry
 
-    # one metadata read per distribution serves all of its entries
+    # the scan names the distribution that declared each entry
     for kind, name in (("commands", "info"), ("simulators", "hip-lift"), ("learners", "gmr")):
         assert registry.get(kind, name).distribution == "gaitdata"
