@@ -30,6 +30,7 @@ from replay.systems.hip_lift.robot import RobotParams, forward
 from replay.systems.hip_lift.therapist import profile
 
 TOL = 1e-9
+_TODAY: dict[tuple[str, str], HipLiftRun] = {}
 
 
 def _policy(states: np.ndarray) -> np.ndarray:
@@ -76,8 +77,10 @@ def test_trajectories_equal_todays_path(backend: str, mode: str, skill: str) -> 
     policy = _policy if mode == "imitation" else None
     new = HipLiftBatch(4, seed=7, config=cfg, subjects=[0, 1, 2, 3], backend=backend).run(
         mode, policy)
-    ref_batch = HipLiftBatch(4, seed=7, config=cfg, subjects=[0, 1, 2, 3])
-    old = simulate_today(ref_batch, mode, policy, 3, _rng(7, mode))
+    if (mode, skill) not in _TODAY:  # the slow old path once per case, for both backends
+        ref_batch = HipLiftBatch(4, seed=7, config=cfg, subjects=[0, 1, 2, 3])
+        _TODAY[mode, skill] = simulate_today(ref_batch, mode, policy, 3, _rng(7, mode))
+    old = _TODAY[mode, skill]
     _assert_same(new, old)
     # the runs are not trivial: the robot moved and the rope pulled
     assert np.ptp(old.trace["robot_y_m"]) > 1e-3 or mode == "unassisted"
