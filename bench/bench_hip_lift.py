@@ -59,7 +59,7 @@ def main() -> None:
         t_compile = _time(lambda: HipLiftBatch(2, config=HipLiftConfig(cycles=1)).run("unassisted"))
         print(f"first run incl. compiling or loading the kernel: {t_compile:.2f} s")
         print(f"{'mode':<14}{'episodes':>9}{'old c/s':>10}{'new c/s':>10}{'numpy c/s':>11}"
-              f"{'new/old':>9}{'new/target':>12}")
+              f"{'new/old':>9}{'new/target':>12}   range over the repeats (c/s)")
         for mode in MODES:
             pol = _policy if mode == "imitation" else None
             for e in args.episodes:
@@ -79,10 +79,13 @@ def main() -> None:
                         times["new" if be == "numba" else "numpy"].append(
                             _time(lambda: b.run(mode, pol)))  # noqa: B023
                 rate = {k: e * args.cycles / statistics.median(v) for k, v in times.items()}
+                span = {k: (e * args.cycles / max(v), e * args.cycles / min(v))
+                        for k, v in times.items()}
                 print(f"{mode:<14}{e:>9}{rate['old']:>10.0f}{rate['new']:>10.0f}"
                       f"{rate['numpy']:>11.0f}{rate['new'] / rate['old']:>8.1f}×"
-                      f"{rate['new'] / TARGET:>11.2f}×", flush=True)
-
+                      f"{rate['new'] / TARGET:>11.2f}×   new {span['new'][0]:.0f}–"
+                      f"{span['new'][1]:.0f}, old {span['old'][0]:.0f}–{span['old'][1]:.0f}",
+                      flush=True)
 
 if __name__ == "__main__":
     main()

@@ -156,12 +156,13 @@ def main() -> None:
     print(f"{datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.node()}, {cpu}, {os.cpu_count()} "
           f"cores, load average {os.getloadavg()[0]:.1f}; CPU time of one thread, median of "
           f"{args.rounds} interleaved rounds")
-    print(f"{'simulator':<36}{'unit':<15}{'rate':>10}{'vs 5,000':>10}")
+    print(f"{'simulator':<36}{'unit':<15}{'rate':>10}{'vs 5,000':>10}   range (slowest–fastest)")
     rate: dict[str, float] = {}
     for k, (unit, work, _) in rows.items():
         rate[k] = work / statistics.median(times[k])
         vs = f"{rate[k] / TARGET:.2f}×" if unit in ("gait cycles/s", "strides/s") else ""
-        print(f"{k:<36}{unit:<15}{rate[k]:>10,.0f}{vs:>10}")
+        lo, hi = work / max(times[k]), work / min(times[k])
+        print(f"{k:<36}{unit:<15}{rate[k]:>10,.0f}{vs:>10}   {lo:,.0f}–{hi:,.0f}")
     tt, wk = rate["transtibial (1 env)"], rate["gymnasium Walker2d-v5 (1 env)"]
     print(f"transtibial / Walker2d-v5: {tt / wk:.2f}×")
 
