@@ -28,7 +28,7 @@ from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig
 from replay.systems.hip_lift.physics import MODES
 from replay.systems.hip_lift.robot import RobotParams, forward
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tests"))  # after the package
 from hip_lift_today import simulate_today
 
 TARGET = 5000.0
