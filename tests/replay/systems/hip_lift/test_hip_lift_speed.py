@@ -132,3 +132,23 @@ def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, dem
 def test_an_unknown_backend_is_one_config_error() -> None:
     with pytest.raises(ConfigError, match="backend 'cuda': expected one of " + ", ".join(BACKENDS)):
         HipLiftBatch(1, backend="cuda")
+
+
+def test_without_numba_auto_runs_the_numpy_loop_and_numba_says_what_to_install() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nsys.modules['numba'] = None  # as if the fast extra were not installed\n"
+        "from gaitdata.errors import ConfigError\n"
+        "from replay.systems.hip_lift import HipLiftBatch, HipLiftConfig\n"
+        "from replay.systems.hip_lift.loop import compiled_available\n"
+        "assert not compiled_available()\n"
+        "run = HipLiftBatch(2, config=HipLiftConfig(cycles=1)).run('unassisted')\n"
+        "assert run.finite.all()\n"
+        "b = HipLiftBatch(2, config=HipLiftConfig(cycles=1), backend='numba')\n"
+        "try:\n    b.run('unassisted')\n"
+        "except ConfigError as err:\n    print(err.problems[0])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "needs numba: pip install 'gaitdata[fast]'" in out.stdout
