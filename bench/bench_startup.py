@@ -1,0 +1,121 @@
+"""Benchmark: wall time of short `gait` commands as whole processes, against a bare interpreter.
+
+Each command runs as a new process (what a user or a script looping over files pays): ``gait
+--help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at 100 Hz),
+``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data (segbot_arm__grab_2015.bag), ``gait bo
+suggest`` on a session with 8 observations (the Gaussian-process step). The baseline is ``python -c
+pass`` of the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...);
+the table shows medians of ``--repeats`` runs (wall time and the child's CPU time) and the
+difference to the baseline against the budget of 0.25 s (issue 31). ``--before DIR``: also run the
+same commands with DIR/.venv (another checkout, e.g. the main branch) in the same interleaving, and
+print the ratio before / now of the differences.
+
+    .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BUDGET_S = 0.25
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _shared_data() -> Path:
+    env = os.environ.get("GAITDATA_SHARED_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+def _gait(venv_python: Path) -> list[str]:
+    return [str(venv_python), "-c", "import sys; from gaitdata.cli import main; "
+            "sys.exit(main())"]
+
+
+def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
+    """Inputs in ``tmp`` and the argument lists of the commands (after ``gait``)."""
+    ds = tmp / "ds"
+    subprocess.run([str(python), "-c", "import sys; from gaitdata.lerobot import "
+                    "write_example_dataset; write_example_dataset(sys.argv[1])", str(ds)],
+                   check=True)
+    session = tmp / "bo"
+    gait = _gait(python)
+    subprocess.run([*gait, "bo", "init", str(session), "--bounds", "0.1", "1.0"], check=True,
+                   capture_output=True)
+    for i in range(8):
+        x = 0.1 + 0.11 * i
+        subprocess.run([*gait, "bo", "observe", str(session), "--x", f"{x:.3f}", "--y",
+                        f"{(x - 0.55) ** 2:.5f}"], check=True, capture_output=True)
+    bag = _shared_data() / "bags" / "segbot_arm__grab_2015.bag"
+    return {
+        "gait --help": ["--help"],
+        "gait info": ["info", str(ds)],
+        "gait inspect": ["inspect", str(bag)],
+        "gait bo suggest": ["bo", "suggest", str(session)],
+    }
+
+
+def _run(cmd: list[str]) -> tuple[float, float]:
+    """(wall s, CPU s = user + system of the child) of one run."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True)
+    dt = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if p.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)}: exit {p.returncode}: {p.stderr.decode()[-400:]}")
+    return dt, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=9)
+    ap.add_argument("--before", type=Path, default=None,
+                    help="another checkout whose .venv runs the same commands (e.g. /work/main)")
+    args = ap.parse_args()
+    now = Path(sys.executable)
+    pythons = {"now": now}
+    if args.before is not None:
+        pythons["before"] = args.before / ".venv" / "bin" / "python"
+    with tempfile.TemporaryDirectory() as d:
+        cmds = _setup(Path(d), now)
+        base: list[tuple[float, float]] = []
+        times: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        for _ in range(args.repeats):
+            for label, argv in cmds.items():
+                for which, py in pythons.items():
+                    base.append(_run([str(now), "-c", "pass"]))
+                    times.setdefault((which, label), []).append(_run([*_gait(py), *argv]))
+
+    def med(runs: list[tuple[float, float]], i: int) -> float:
+        return statistics.median(r[i] for r in runs)
+
+    bw, bc = med(base, 0), med(base, 1)
+    print(f"python -c pass: {bw * 1000:.0f} ms wall, {bc * 1000:.0f} ms CPU (median of "
+          f"{len(base)}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print("differences to python -c pass, ms (wall: what a user waits on this machine now; CPU:"
+          " user + system, the same on an idle core)")
+    head = f"{'command':<18}{'wall':>7}{'CPU':>7}{'budget':>8}"
+    if "before" in pythons:
+        head += f"{'before wall':>13}{'before CPU':>12}{'CPU ratio':>11}"
+    print(head)
+    for label in cmds:
+        now_w = med(times[("now", label)], 0) - bw
+        now_c = med(times[("now", label)], 1) - bc
+        line = f"{label:<18}{now_w * 1000:>7.0f}{now_c * 1000:>7.0f}"
+        line += f"{'ok' if now_c <= BUDGET_S else 'OVER':>8}"
+        if "before" in pythons:
+            bef_w = med(times[("before", label)], 0) - bw
+            bef_c = med(times[("before", label)], 1) - bc
+            line += f"{bef_w * 1000:>13.0f}{bef_c * 1000:>12.0f}{bef_c / now_c:>10.2f}×"
+        print(line, flush=True)
+
+if __name__ == "__main__":
+    main()
