@@ -296,3 +296,42 @@ def test_gaitmap_recipe_dataset_gyro_events(gait_data_dir: Path, tmp_path: Path)
     ref = ic[ic.foot == "right"].ic.to_numpy() / 204.8
     m = compare_events(cyc.heel_strike_s.to_numpy(), ref, tolerance_s=0.05)
     assert m.n_matched >= ref.size - 2 and m.mean_abs_error_s < 0.01, m.as_dict()
+
+
+def _chatter_stance() -> np.ndarray:
+    """One stance, hand-built at 100 Hz (body weight 1000 -> on 100, off 80): 0 to frame 50, ramp
+    +50 per frame to a 500 plateau, from frame 150 four 5-frame blocks chattering between 90 and
+    110 (below the on level, above the off level), then a ramp of −11 per frame from 110 to 0."""
+    f = np.zeros(300)
+    f[50:61] = 50.0 * np.arange(11)
+    f[61:150] = 500.0
+    f[150:170] = np.repeat([90.0, 110.0, 90.0, 110.0], 5)
+    f[170:181] = 110.0 - 11.0 * np.arange(11)
+    return f
+
+
+def test_contact_chatter_near_threshold_is_one_stance_by_hysteresis() -> None:
+    f = _chatter_stance()
+    ev = detect_contact_events(f, FPS, body_weight=1000.0, onset_frac=None)
+    assert ev.info["on_level"] == 100.0 and ev.info["off_level"] == 80.0  # 0 + 0.8 · 100
+    # one stance: on at f[52] = 100 exactly; off between f[172] = 88 and f[173] = 77 through 80
+    np.testing.assert_allclose(ev.heel_strike_s, [52.0 / FPS], atol=1e-12)
+    np.testing.assert_allclose(ev.toe_off_s, [(172.0 + 8.0 / 11.0) / FPS], atol=1e-12)
+    # the default timing level: 5 % of 1000 above the swing minimum 0 -> 50, between f[175] = 55
+    # and f[176] = 44 (a detector without hysteresis ends the stance at frame 150, 0.25 s early)
+    ev5 = detect_contact_events(f, FPS, body_weight=1000.0)
+    np.testing.assert_allclose(ev5.toe_off_s, [(175.0 + 5.0 / 11.0) / FPS], atol=1e-12)
+    np.testing.assert_allclose(ev5.heel_strike_s, [51.0 / FPS], atol=1e-12)  # 50 at f[51]
+    # hysteresis 1.0 (off = on): the chatter now ends the stance at the first dip
+    ev1 = detect_contact_events(f, FPS, body_weight=1000.0, onset_frac=None, hysteresis=1.0)
+    assert ev1.info["off_level"] == 100.0
+    np.testing.assert_allclose(ev1.toe_off_s[0], (149.0 + 400.0 / 410.0) / FPS, atol=1e-12)
+
+
+def test_hysteresis_state_known_answer() -> None:
+    from gaitdata.gait.events import hysteresis_state
+
+    x = np.array([5.0, 9.0, 10.0, 9.0, 8.5, 8.0, 9.5, 10.5, 7.0])
+    got = hysteresis_state(x, on_level=10.0, off_level=8.0)
+    np.testing.assert_array_equal(got, [0, 0, 1, 1, 1, 0, 0, 1, 0])
+    np.testing.assert_array_equal(hysteresis_state(np.array([9.0, 10.0]), 10.0, 8.0), [-1, 1])

@@ -75,3 +75,46 @@ def test_uc_stays_in_zero_to_ceiling_and_moves_by_the_rates(costs: list[float]) 
         if not (s.raised or s.lowered):
             assert s.uc == min(prev, law.zeta[s.tier - 1])
         prev = s.uc
+
+
+def test_raise_and_lower_both_hold_and_the_lowering_wins() -> None:
+    """Eq. 10 with both branches true: tier 3's 30-stride mean and tier 2's 10-stride mean are
+    below their η^u while the 5-stride mean is above η^d. Hand-computed: 30 strides of cost 0 give
+    Ū_c = 21 (strides 5–9 tier 1: 1..5; from 10 tier 2: 6..20, capped at ζ_2 = 20 on 25–29; stride
+    30 tier 3: 21); then cost 160: means 32 (5), 16 (10), 5.33 (30) -> tier 3, lower by β^d."""
+    law = TierLaw()
+    uc = law.run([0.0] * 30)
+    assert uc[-1] == 21.0 and law.tier == 3 and law.cap_hits == 5
+    s = law.step(160.0)
+    assert (s.tier, s.raised, s.lowered, s.capped) == (3, False, True, False)
+    assert s.uc == 19.0  # 21 − β^d; a raise winning would give 22, ignoring both 21
+    # still both: means (160)/5 = 32 > 30, 16 <= 20, 160/31... (30-window) = 5.33 <= 10
+    s = law.step(0.0)
+    assert (s.tier, s.lowered, s.uc) == (3, True, 17.0)
+    # the 160 leaves the 5-stride window after 5 strides: raising again from 13
+    law.run([0.0] * 2)
+    s = law.step(0.0)
+    assert (s.lowered, s.raised, s.uc) == (True, False, 11.0)
+    s = law.step(0.0)
+    assert (s.lowered, s.raised, s.tier, s.uc) == (False, True, 3, 12.0)
+
+
+def test_lowering_uses_its_own_window_and_threshold() -> None:
+    """m^d and η^d are the lowering's own (not tier 1's): with m^d = 2, η^d = 50, a cost pair
+    averaging exactly η^d does not lower (strict >), one just above does."""
+    law = TierLaw(m_down=2, eta_down=50.0, uc0=8.0, m_up=(5,), eta_up=(0.0,), zeta=(10.0,))
+    assert law.step(50.0).uc == 8.0  # window of 2 not yet full
+    s = law.step(50.0)
+    assert (s.lowered, s.uc) == (False, 8.0)  # mean 50 is not > 50
+    s = law.step(50.5)
+    assert (s.lowered, s.uc) == (True, 6.0)  # mean 50.25 > 50 -> − β^d
+    assert law.config()["m_down"] == 2 and law.state()["n_strides"] == 3
+
+
+def test_raise_threshold_is_inclusive_and_rate_is_beta_up() -> None:
+    law = TierLaw(beta_up=0.5, m_up=(2,), eta_up=(30.0,), zeta=(10.0,), m_down=2, eta_down=40.0)
+    law.step(30.0)
+    s = law.step(30.0)  # mean exactly η^u: raises (≤)
+    assert (s.raised, s.uc, s.tier) == (True, 0.5, 1)
+    s = law.step(30.1)  # mean 30.05 > η^u: holds
+    assert (s.raised, s.lowered, s.uc) == (False, False, 0.5)

@@ -1,0 +1,164 @@
+"""``make mutate``: mutmut over the modules that decide numbers or verdicts, each module's mutants
+run against its own fast unit tests only; writes the score per module and the surviving mutants.
+
+Each group runs in a scratch copy of the project under ``.cache/mutate/<group>/`` (sources, tests
+and a ``setup.cfg`` naming that group's module and tests), so the worktree is never touched and a
+group's run can be repeated alone: ``python tests/mutation/run.py gates tiers``. mutmut itself lives
+in ``.cache/mutmut-env`` (a venv that sees the project venv's packages through a ``.pth`` line, but
+not the editable install: the mutated copy must be the one imported).
+
+Output: ``.cache/mutate/results.json`` (every group's counts and survivors) and the generated part
+of ``docs/mutation.md`` between the ``<!-- mutate:begin -->`` / ``<!-- mutate:end -->`` markers.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+CACHE = REPO / ".cache"
+MUTMUT_ENV = CACHE / "mutmut-env"
+MUTMUT_VERSION = "3.8.1"
+WORK = CACHE / "mutate"
+RESULTS = WORK / "results.json"
+DOC = REPO / "docs" / "mutation.md"
+BEGIN, END = "<!-- mutate:begin -->", "<!-- mutate:end -->"
+
+# group -> (module mutated, its own fast unit tests)
+GROUPS: dict[str, tuple[str, list[str]]] = {
+    "gates": ("replay/gates.py", ["tests/replay/test_gates_crafted.py",
+                                  "tests/replay/test_gates_both_sides.py"]),
+    "tiers": ("learners/tiers.py", ["tests/learners/test_tiers.py"]),
+    "events": ("gaitdata/gait/events.py", ["tests/gaitdata/test_gait_events.py"]),
+    "decode": ("gaitdata/sources/ros/_decode.py", ["tests/gaitdata/test_ros_reader.py"]),
+    "stats": ("gaitdata/lerobot/_stats.py", ["tests/gaitdata/test_lerobot_roundtrip.py"]),
+    "bo": ("learners/bo.py", ["tests/learners/test_bo.py"]),
+    "projection": ("learners/qp.py", ["tests/learners/test_safe_range_projection.py",
+                                     "tests/learners/test_qpi_qp.py"]),
+    "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py"]),
+}
+COPY = ["gaitdata", "learners", "replay", "tests", "pyproject.toml"]
+
+
+def ensure_env() -> Path:
+    """The mutmut venv (created on first use); returns its python."""
+    py = MUTMUT_ENV / "bin" / "python"
+    if not py.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(MUTMUT_ENV)], check=True)
+        subprocess.run([str(py), "-m", "pip", "install", "-q", f"mutmut=={MUTMUT_VERSION}"],
+                       check=True)
+    site = MUTMUT_ENV / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    project_site = REPO / ".venv" / "lib" / site.name / "site-packages"
+    (site / "site-packages" / "gaitdata_project.pth").write_text(f"{project_site}\n")
+    return py
+
+
+def prepare(group: str) -> Path:
+    module, tests = GROUPS[group]
+    d = WORK / group
+    if d.exists():
+        shutil.rmtree(d)
+    d.mkdir(parents=True)
+    for name in COPY:
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, d / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        else:
+            shutil.copy2(src, d / name)
+    lines = "\n    ".join(tests)
+    (d / "setup.cfg").write_text(
+        "[mutmut]\n"
+        f"source_paths = {module}\n"
+        f"also_copy =\n    gaitdata\n    learners\n    replay\n    tests\n"
+        f"pytest_add_cli_args = -p no:cacheprovider -p no:xdist -x -q\n"
+        f"pytest_add_cli_args_test_selection =\n    {lines}\n"
+    )
+    return d
+
+
+def run_group(py: Path, group: str, children: int) -> dict[str, object]:
+    d = prepare(group)
+    env = dict(os.environ, GAITDATA_SHARED_DATA=str(REPO.parent / "shared" / "data"),
+               OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONHASHSEED="0")
+    env.pop("PYTHONPATH", None)
+    t0 = time.time()
+    log = d / "mutmut.log"
+    with log.open("w") as fh:
+        subprocess.run(["nice", "-n", "10", str(py), "-m", "mutmut", "run",
+                        "--max-children", str(children)], cwd=d, env=env, stdout=fh,
+                       stderr=subprocess.STDOUT, check=False)
+    out = subprocess.run([str(py), "-m", "mutmut", "results", "--all", "true"], cwd=d, env=env,
+                         capture_output=True, text=True, check=False).stdout
+    status: dict[str, str] = {}
+    for line in out.splitlines():
+        m = re.match(r"\s*(\S+):\s*(\w[\w ]*)$", line)
+        if m:
+            status[m.group(1)] = m.group(2).strip()
+    survivors = sorted(k for k, v in status.items() if v == "survived")
+    killed = sum(v == "killed" for v in status.values())
+    diffs = {}
+    for name in survivors:
+        diffs[name] = subprocess.run([str(py), "-m", "mutmut", "show", name], cwd=d, env=env,
+                                     capture_output=True, text=True, check=False).stdout
+    counts: dict[str, int] = {}
+    for v in status.values():
+        counts[v] = counts.get(v, 0) + 1
+    return {"module": GROUPS[group][0], "tests": GROUPS[group][1], "counts": counts,
+            "killed": killed, "total": len(status), "survivors": diffs,
+            "seconds": round(time.time() - t0)}
+
+
+def render(results: dict[str, dict[str, object]]) -> str:
+    rows = ["| module | mutants | killed | survived | other | score |", "|---|---|---|---|---|---|"]
+    for r in results.values():
+        counts: dict[str, int] = r["counts"]  # type: ignore[assignment]
+        total, killed = int(r["total"]), int(r["killed"])  # type: ignore[call-overload]
+        surv = counts.get("survived", 0)
+        other = total - killed - surv
+        judged = killed + surv
+        score = f"{100 * killed / judged:.1f} %" if judged else "n/a"
+        rows.append(f"| `{r['module']}` | {total} | {killed} | {surv} | {other} | {score} |")
+    parts = ["\n".join(rows), ""]
+    for r in results.values():
+        surv: dict[str, str] = r["survivors"]  # type: ignore[no-redef]
+        if not surv:
+            continue
+        parts.append(f"#### Survivors in `{r['module']}`\n")
+        for name, diff in surv.items():
+            body = "\n".join(ln for ln in diff.splitlines() if ln.startswith(("-", "+", "@")))
+            parts.append(f"- `{name}`\n\n```diff\n{body}\n```\n")
+    return "\n".join(parts)
+
+
+def main(argv: list[str]) -> int:
+    groups = argv or list(GROUPS)
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        print(f"mutate: unknown group(s) {', '.join(unknown)}; groups: {', '.join(GROUPS)}")
+        return 2
+    py = ensure_env()
+    results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    for g in groups:
+        print(f"mutate: {g} ({GROUPS[g][0]}) ...", flush=True)
+        results[g] = run_group(py, g, int(os.environ.get("MUTATE_CHILDREN", "2")))
+        r = results[g]
+        print(f"mutate: {g}: {r['killed']}/{r['total']} killed, {len(r['survivors'])} survived "
+              f"({r['seconds']} s)", flush=True)
+        RESULTS.write_text(json.dumps(results, indent=1))
+    text = DOC.read_text() if DOC.exists() else f"# Mutation testing\n\n{BEGIN}\n{END}\n"
+    pre, _, rest = text.partition(BEGIN)
+    _, _, post = rest.partition(END)
+    ordered = {g: results[g] for g in GROUPS if g in results}
+    DOC.write_text(f"{pre}{BEGIN}\n{render(ordered)}\n{END}{post}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
