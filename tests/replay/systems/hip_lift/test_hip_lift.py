@@ -176,7 +176,13 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
                                 "--updates", 2, "--hold-updates", 1, "--seed", 5,
                                 "--report", rep, "--json")
     doc = json.loads(out)
-    assert status == (0 if doc["passed"] else 1), err
+    # at this size (3 sessions x 4 cycles of demonstrations, seed 2; the docs' 0 / 50 scuffs is
+    # 5 x 10) one of the imitation's 8 swings scuffs (-2.8 mm): exit 1, no_scuffing alone fails
+    assert status == 1 and doc["passed"] is False, err
+    assert [g["name"] for g in doc["gates"] if not g["passed"]] == ["no_scuffing"]
+    (scuff,) = next(g for g in doc["gates"] if g["name"] == "no_scuffing")["violations"]
+    assert scuff["what"] == "min_toe_clearance_affected_m" and scuff["value"] <= 0.0
+    assert "no_scuffing" in err
     s = doc["summary"]
     assert set(s) == {"swings", "scuff_fraction", "max_clearance_mm"}
     assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation"}
@@ -198,7 +204,11 @@ def test_demo_writes_the_summary_of_the_issue(tmp_path: Path, run_gait) -> None:
         "demo", "hip-lift", "--out", out, "--set", "sessions=2", "--set", "cycles=3",
         "--set", "samples_per_cycle=200", "--set", "n_components=4")
     doc = json.loads((out / "report" / "report.json").read_text())
-    assert status == (0 if doc["passed"] else 1), err
+    # the docs' claim: the imitation clears every swing (the unassisted walk scuffs in every one)
+    assert status == 0 and doc["passed"] is True, err
+    assert all(g["passed"] and g["n_violations"] == 0 for g in doc["gates"])
+    assert doc["summary"]["scuff_fraction"]["imitation"] == 0.0
+    assert doc["summary"]["scuff_fraction"]["unassisted"] == 1.0
     s = doc["summary"]
     assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm"] and s["swings"] == 6
     assert list(s["scuff_fraction"]) == ["unassisted", "demonstration", "imitation"]

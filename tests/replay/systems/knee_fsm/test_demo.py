@@ -46,7 +46,7 @@ def test_demo_runs_every_stage_and_writes_the_report(
     assert list(res.timings_s) == stages
     for i, name in enumerate(stages, 1):
         assert any(line.startswith(f"[{i}/7] {name}") and line.endswith(" s)") for line in lines)
-    assert res.status == (0 if res.report.passed else 1)
+    assert res.status == 0
     # the paper's result at small size: the fitted policy passes every gate from unseen starts
     assert res.report.passed, "\n".join(res.report.summary_lines())
     for k in ("json", "markdown", "errors", "impedance", "knee"):
