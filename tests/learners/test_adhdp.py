@@ -265,13 +265,23 @@ def test_the_windup_guard_lets_the_actor_back_in(edge: str, goal: str) -> None:
 
 
 def test_windup_margin_zero_reproduces_the_unguarded_learner() -> None:
-    # known answer: the learner before the guard existed (same seed, same toy subject, 400 strides)
-    # and the goal timing of then ("updated": the actor aimed at Ū_c(k+1))
-    m = _online(learners.ADHDP(seed=0, windup_margin=0.0, goal_timing="updated"), 400)
-    assert float(np.sum(m.history_["d"])) == pytest.approx(75.42751150534632, rel=1e-12)
-    assert float(m.actor_["b2"][0]) == pytest.approx(0.23310695903614684, rel=1e-12)
-    assert float(np.sum(m.actor_["W1"])) == pytest.approx(-0.053404275067852, rel=1e-12)
-    assert sum(m.history_["held"]) == 0.0
+    # property (was three floats pinned from an earlier run): the guard acts only by holding the
+    # actor, so on a toy run (same seed, same subject, the goal timing of then, "updated") whose
+    # actor stays inside the band, the guarded and the unguarded (margin 0) learner take
+    # identical strides; margin 0 never holds. The holding itself: the two tests above; the
+    # unguarded update against numeric gradients: test_critic_and_actor_steps_follow_...
+    runs = {mg: _online(learners.ADHDP(seed=0, windup_margin=mg, goal_timing="updated"), 400)
+            for mg in (0.0, math.radians(0.5))}
+    off, on = runs[0.0], runs[math.radians(0.5)]
+    assert sum(off.history_["held"]) == 0.0 and sum(on.history_["held"]) == 0.0
+    for key in ("d", "uc", "td_error", "value"):
+        np.testing.assert_array_equal(off.history_[key], on.history_[key])
+    for name in ("critic_", "actor_"):
+        for key, v in getattr(off, name).items():
+            np.testing.assert_array_equal(getattr(on, name)[key], v)
+    d = np.asarray(off.history_["d"])
+    assert len(d) == 400 and np.ptp(d) > math.radians(1.0)  # the actor did move
+    assert max(off.history_["uc"]) > 0.0  # and the goal with it
 
 
 def test_windup_margin_is_checked_against_the_band() -> None:
