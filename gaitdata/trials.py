@@ -159,7 +159,13 @@ class TrialSet:
             meta = json.loads(raw)
 
         def col(name: str) -> Array:
-            return np.asarray(table.column(name).to_numpy(), dtype=np.float64)
+            try:
+                return np.asarray(table.column(name).to_numpy(), dtype=np.float64)
+            except (ValueError, TypeError) as err:
+                raise DatasetFormatError(
+                    f"{p}: column {name} must hold numbers, it holds "
+                    f"{table.schema.field(name).type} ({err}); fix the value or leave it empty"
+                ) from err
 
         return cls(
             params=np.column_stack([col(f"param.{n}") for n in pn]),

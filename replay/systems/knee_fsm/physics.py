@@ -169,6 +169,8 @@ class SimConfig:
             problems.append("SimConfig.noise and subject_spread: expected >= 0")
         if not self.max_cycle_s >= 1.2:
             problems.append(f"SimConfig.max_cycle_s={self.max_cycle_s}: expected >= 1.2 s")
+        if self.cadence not in ("slow", "natural", "fast"):
+            problems.append(f"SimConfig.cadence={self.cadence!r}: expected slow, natural or fast")
         if problems:
             raise ConfigError(problems)
 
