@@ -9,11 +9,15 @@ Everything that talks to a reader (:mod:`gaitdata.sources`) is here:
     write_file_episodes  one source's episodes into a DatasetWriter (the dataset's own or, on a
                          cluster, a worker's part writer)
 
-A reader's problem about a mapped field is suffixed with the mapping file and key path.
+A reader's problem about a mapped field is suffixed with the mapping file and key path. A reader
+exception that is not a :class:`GaitDataError` (a reader bug on a file it accepted) reaches the
+user as one ``SourceError`` line; with ``GAITDATA_RAISE_READER_CRASHES=1`` in the environment it
+propagates with its own type instead, so a fuzzer tells a crash from a clean refusal.
 """
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,10 +33,13 @@ from gaitdata.recording import EventSpec, FieldRef, Recording
 from gaitdata.sources import open_reader, reader_module
 from gaitdata.util import to_jsonable
 
+RAISE_READER_CRASHES = "GAITDATA_RAISE_READER_CRASHES"
+
 if TYPE_CHECKING:
     from gaitdata.lerobot import DatasetWriter
 
 __all__ = [
+    "RAISE_READER_CRASHES",
     "PathLike",
     "load_mapping",
     "process_file",
@@ -82,6 +89,8 @@ def process_file(
         annotated.exit_code = err.exit_code
         raise annotated from err
     except Exception as err:  # a reader failing on a file it accepted: still one line for the user
+        if os.environ.get(RAISE_READER_CRASHES) == "1":  # fuzzers / debugging: the real type
+            raise
         raise SourceError(f"{p}: could not be read ({type(err).__name__}: {err})") from err
     bad_units = implausible_units(p, rec, mapping, reader_module(p))
     if bad_units:  # a unit that cannot be right: refuse rather than write wrong numbers

@@ -1,21 +1,38 @@
-"""Fuzzing harness: byte-mutated real-format recordings (a ROS 1 bag and a ROS 2 MCAP bag written
-with rosbags, a MATLAB v5 file written with scipy, a C3D trial written with ezc3d) and mutated
-mapping TOML, through ``gait ingest``. Every run must end in exit 0 or 2 — never a traceback (an
-exception escaping the CLI fails the test) — and never leave a half-written output: after exit 2
-there is no dataset and no staging folder; after exit 0 the dataset opens and validates.
+"""Fuzzing harness: damaged real-format recordings and structurally mutated mappings through
+``gait ingest``.
 
-Deterministic (``derandomize``) and modest in size so the suite stays fast; raise
-``GAITDATA_FUZZ_EXAMPLES`` (and set ``GAITDATA_FUZZ_RANDOM=1`` for new inputs each run) to fuzz
-longer locally.
+Inputs: a ROS 1 bag, a ROS 2 MCAP bag and a ROS 2 sqlite3 bag folder (its ``.db3`` and its
+``metadata.yaml`` damaged separately), all written with rosbags; a MATLAB v5 file (scipy); a C3D
+trial (ezc3d); a CSV table. Damage: truncation, bit flips, spliced junk. Mappings: parsed, then a
+key deleted or renamed, a value replaced by one of another type or another value, a table
+dropped — and re-serialised (plus the old text splices).
+
+Every run must end in exit 0 or 2 — never a traceback; a reader exception that is not a
+``GaitDataError`` fails the fuzzer by its own type (``GAITDATA_RAISE_READER_CRASHES=1`` lets it
+through the pipeline's one-line wrapper) — and never leave a half-written output: after exit 2
+the output folder is empty (no dataset, no staging folder); after exit 0 the dataset validates
+and its values are compared with an independent read: exact analytic values for an intact
+recording under a mutated mapping (every feature whose entry survived), and for a damaged
+recording every frame inside the envelope of the values rosbags / Python's csv module read from
+the same damaged file (a decoder that garbles numbers lands outside it).
+
+Deterministic (``derandomize``) and small in CI (≤ 30 s); ``make fuzz`` runs many more examples
+with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import csv
 import io
+import math
 import os
 import tempfile
+import tomllib
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -26,9 +43,10 @@ from realfiles import std, std1, write_ros1, write_ros2_mcap
 
 from gaitdata.cli import main
 from gaitdata.lerobot import Dataset
+from gaitdata.pipeline.files import RAISE_READER_CRASHES
 
 T0 = 1_700_000_000_000_000_000
-EXAMPLES = int(os.environ.get("GAITDATA_FUZZ_EXAMPLES", "15"))
+EXAMPLES = int(os.environ.get("GAITDATA_FUZZ_EXAMPLES", "6"))
 RANDOM = os.environ.get("GAITDATA_FUZZ_RANDOM", "") == "1"  # explore new inputs each run
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=not RANDOM,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -78,14 +96,40 @@ def _ros_topics(ts: object, ros1: bool) -> dict:  # type: ignore[type-arg]
     }
 
 
+CSV_MAPPING = """fps = 100
+[time]
+topic = ""
+field = "t"
+[features."observation.state"]
+knee_angle = { topic = "", field = "knee", unit = "rad" }
+load = { topic = "", field = "load", unit = "N" }
+"""
+
+
+def _write_ros2_sqlite(path: Path, topics: dict) -> Path:  # type: ignore[type-arg]
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conns = {n: w.add_connection(n, t, typestore=std) for n, (t, _) in topics.items()}
+        rows = sorted(((t, n, m) for n, (_, ms) in topics.items() for t, m in ms),
+                      key=lambda r: r[0])
+        for t, n, m in rows:
+            w.write(conns[n], t, std.serialize_cdr(m, topics[n][0]))
+    return path
+
+
+# name -> (files {relative path: bytes}, the path given to ingest, mapping, how to read it back)
+Original = tuple[dict[str, bytes], str, str, str]
+
+
 @pytest.fixture(scope="module")
-def originals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[bytes, str, str]]:
-    """name -> (file bytes, file suffix, mapping text)."""
+def originals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Original]:
     import ezc3d
 
     d = tmp_path_factory.mktemp("fuzz-src")
     bag1 = write_ros1(d / "a.bag", _ros_topics(std1, True), chunk_threshold=2048)
     mcap = next(write_ros2_mcap(d / "b", _ros_topics(std, False)).glob("*.mcap"))
+    sq = _write_ros2_sqlite(d / "s", _ros_topics(std, False))
     t = np.arange(300) / 100.0
     scipy.io.savemat(d / "c.mat", {"Log": {
         "t": t.reshape(-1, 1), "knee": np.sin(t).reshape(-1, 1), "K": np.ones((300, 3)),
@@ -101,40 +145,147 @@ def originals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[bytes
     c["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fz1",)
     c["data"]["analogs"] = np.linspace(0, 700, 800).reshape(1, 1, 800)
     c.write(str(d / "d.c3d"))
+    rows = "".join(f"{i / 100:.2f},{0.5 * math.sin(i / 20)!r},{2.0 * i!r}\n" for i in range(300))
     return {
-        "ros1": (bag1.read_bytes(), ".bag", ROS_MAPPING),
-        "mcap": (mcap.read_bytes(), ".mcap", ROS_MAPPING),
-        "mat": ((d / "c.mat").read_bytes(), ".mat", MAT_MAPPING),
-        "c3d": ((d / "d.c3d").read_bytes(), ".c3d", C3D_MAPPING),
+        "ros1": ({"rec.bag": bag1.read_bytes()}, "rec.bag", ROS_MAPPING, "ros"),
+        "mcap": ({"rec.mcap": mcap.read_bytes()}, "rec.mcap", ROS_MAPPING, "ros"),
+        "sqlite3": ({f"bag/{p.name}": p.read_bytes() for p in sq.iterdir()}, "bag", ROS_MAPPING,
+                    "ros"),
+        "mat": ({"rec.mat": (d / "c.mat").read_bytes()}, "rec.mat", MAT_MAPPING, "mat"),
+        "c3d": ({"rec.c3d": (d / "d.c3d").read_bytes()}, "rec.c3d", C3D_MAPPING, "c3d"),
+        "csv": ({"rec.csv": f"t,knee,load\n{rows}".encode()}, "rec.csv", CSV_MAPPING, "csv"),
     }
 
 
-def _ingest(data: bytes, suffix: str, mapping: str, salvage: bool) -> None:
-    """One ``gait ingest`` run; asserts exit 0/2, one-line errors, nothing half-written."""
+# ------------------------------------------------------------------ independent reads
+
+
+def _read_ros(path: Path) -> dict[str, np.ndarray] | None:
+    """/knee position of joint "knee" and /load data as rosbags reads them (None: it cannot)."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list[tuple[int, float]]] = {"knee_angle": [], "load": []}
+    try:
+        with AnyReader([path], default_typestore=std) as r:
+            for conn, t, raw in r.messages():
+                msg = r.deserialize(raw, conn.msgtype)
+                if conn.topic == "/knee":
+                    out["knee_angle"].append((t, float(msg.position[list(msg.name).index("knee")])))
+                elif conn.topic == "/load":
+                    out["load"].append((t, float(msg.data)))
+    except Exception:  # the reference reader gave up on the damage: nothing to compare with
+        return None
+    return {k: np.array([v for _, v in sorted(rows)]) for k, rows in out.items()}
+
+
+def _read_csv(path: Path) -> dict[str, np.ndarray] | None:
+    """The rows of the damaged CSV whose three cells are finite numbers, by Python's csv."""
+    rows = []
+    try:
+        with path.open(newline="", encoding="utf-8", errors="replace") as fh:
+            for rec in csv.reader(fh):
+                try:
+                    vals = [float(x) for x in rec]
+                except ValueError:
+                    continue
+                if len(vals) == 3 and all(math.isfinite(v) for v in vals):
+                    rows.append(vals)
+    except csv.Error:
+        return None
+    if not rows:
+        return None
+    arr = np.array(sorted(rows))
+    return {"knee_angle": arr[:, 1], "load": arr[:, 2]}
+
+
+def _read_mat(path: Path) -> dict[str, np.ndarray] | None:
+    try:
+        log = scipy.io.loadmat(path, simplify_cells=True)["Log"]
+        return {"knee_angle": np.asarray(log["knee"], dtype=np.float64).ravel()}
+    except Exception:  # scipy cannot read the damage: nothing to compare with
+        return None
+
+
+READERS: dict[str, Callable[[Path], dict[str, np.ndarray] | None]] = {
+    "ros": _read_ros, "csv": _read_csv, "mat": _read_mat}
+
+
+def _inside_envelope(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Per value: between two time-consecutive reference values (or equal to one), to float32."""
+    if ref.size == 1:
+        lo = hi = ref
+    else:
+        lo, hi = np.minimum(ref[:-1], ref[1:]), np.maximum(ref[:-1], ref[1:])
+    tol = 1e-6 * np.maximum(1.0, np.abs(values))[:, None]
+    v = values[:, None]
+    return np.asarray(((v >= lo - tol) & (v <= hi + tol)).any(axis=1))
+
+
+def _dims(ds: Dataset) -> dict[str, np.ndarray]:
+    """Every scalar column of the dataset by its dimension name."""
+    out = {}
+    for feat in ds.features:
+        names = ds.dim_names(feat)
+        if not names:
+            continue
+        arr = ds.to_numpy(feat).reshape(ds.num_frames, -1)
+        for j, n in enumerate(names):
+            out[n] = arr[:, j].astype(np.float64)
+    return out
+
+
+# ------------------------------------------------------------------ one run
+
+
+def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
+            check: Callable[[Dataset, Path], None] | None = None) -> int:
+    """One ``gait ingest`` run; asserts exit 0/2, one-line errors, nothing half-written, and
+    (exit 0) ``check(dataset, source path)``. A non-GaitDataError from a reader escapes here."""
     with tempfile.TemporaryDirectory(prefix="gaitdata-fuzz-") as tmp:
         root = Path(tmp)
-        src = root / f"rec{suffix}"
-        src.write_bytes(data)
+        for rel, data in files.items():
+            (root / rel).parent.mkdir(parents=True, exist_ok=True)
+            (root / rel).write_bytes(data)
+        src = root / entry
         m = root / "m.toml"
         m.write_text(mapping, encoding="utf-8")
+        (root / "out").mkdir()
         out = root / "out" / "ds"
         args = ["ingest", str(src), "--mapping", str(m), "--out", str(out), "--no-progress"]
         if salvage:
             args.append("--salvage")
         err = io.StringIO()
-        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        with (contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()),
+              mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"})):
             status = main(args)  # an exception other than exit 0/2 escapes here: a failure
         text = err.getvalue()
         assert status in (0, 2), text
         assert "Traceback" not in text
-        litter = [p.name for p in (root / "out").glob(".*")] if (root / "out").exists() else []
-        assert not litter, litter
         if status == 2:
-            assert not out.exists()
+            assert list((root / "out").iterdir()) == [], "exit 2 left output behind"
             assert text.strip() and all(line.startswith("gait ingest: error: ")
                                         for line in text.strip().splitlines())
         else:
-            Dataset.open(out)  # validates every LeRobot rule; raises on a half-written dataset
+            assert [p.name for p in (root / "out").iterdir()] == ["ds"]  # no staging litter
+            ds = Dataset.open(out)  # validates every LeRobot rule; raises on a half-written one
+            if check is not None:
+                check(ds, src)
+        return status
+
+
+def _envelope_check(reader: str) -> Callable[[Dataset, Path], None]:
+    def check(ds: Dataset, src: Path) -> None:
+        ref = READERS[reader](src)
+        if ref is None:
+            return
+        got = _dims(ds)
+        for name, r in ref.items():
+            if name not in got or r.size == 0:
+                continue
+            ok = _inside_envelope(got[name], r)
+            assert ok.all(), (f"{name}: {int((~ok).sum())} frame(s) outside what the reference "
+                              f"reader read, e.g. {got[name][~ok][:3]}")
+    return check
 
 
 _mutation = st.one_of(
@@ -157,17 +308,149 @@ def _mutate(data: bytes, how: tuple[str, float, bytes]) -> bytes:
     return data[:at] + junk + data[at + len(junk):]
 
 
-@pytest.mark.parametrize("kind", ["ros1", "mcap", "mat", "c3d"])
+TARGETS = {  # which file of each input the damage hits
+    "ros1": ["rec.bag"], "mcap": ["rec.mcap"], "sqlite3": ["bag/s.db3", "bag/metadata.yaml"],
+    "mat": ["rec.mat"], "c3d": ["rec.c3d"], "csv": ["rec.csv"],
+}
+
+
+@pytest.mark.parametrize("kind", list(TARGETS))
 def test_mutated_recordings_exit_0_or_2(originals, kind: str) -> None:  # type: ignore[no-untyped-def]
-    data, suffix, mapping = originals[kind]
-    _ingest(data, suffix, mapping, salvage=False)  # the intact file ingests
+    files, entry, mapping, reader = originals[kind]
+    assert set(TARGETS[kind]) <= set(files), sorted(files)
+    check = _envelope_check(reader) if reader in READERS else None
+    assert _ingest(files, entry, mapping, salvage=False, check=check) == 0  # the intact file
 
     @FUZZ
-    @given(how=_mutation, salvage=st.booleans())
-    def run(how: tuple[str, float, bytes], salvage: bool) -> None:
-        _ingest(_mutate(data, how), suffix, mapping, salvage)
+    @given(how=_mutation, salvage=st.booleans(), target=st.sampled_from(TARGETS[kind]))
+    def run(how: tuple[str, float, bytes], salvage: bool, target: str) -> None:
+        damaged = dict(files)
+        damaged[target] = _mutate(files[target], how)
+        _ingest(damaged, entry, mapping, salvage, check)
 
     run()
+
+
+# ------------------------------------------------------------------ mappings: structure
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        return "inf" if v == math.inf else "-inf" if v == -math.inf else repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(type(v))
+
+
+def _toml_key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "_-" for c in k) else _toml_value(k)
+
+
+def dump_toml(doc: dict[str, Any]) -> str:
+    """A mapping's shape back to TOML: top-level values, then tables whose values are scalars or
+    inline tables, and their sub-tables."""
+    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in doc.items()
+             if not isinstance(v, dict)]
+    for k, v in doc.items():
+        if not isinstance(v, dict):
+            continue
+        subs = {kk: vv for kk, vv in v.items() if isinstance(vv, dict)
+                and any(isinstance(x, dict) for x in vv.values())}
+        lines.append(f"[{_toml_key(k)}]")
+        lines += [f"{_toml_key(kk)} = {_toml_value(vv)}" for kk, vv in v.items() if kk not in subs]
+        for kk, vv in subs.items():
+            lines.append(f"[{_toml_key(k)}.{_toml_key(kk)}]")
+            lines += [f"{_toml_key(a)} = {_toml_value(b)}" for a, b in vv.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _paths(doc: Any, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    out = []
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out.append((*prefix, k))
+            out += _paths(v, (*prefix, k))
+    return out
+
+
+_OTHER_VALUES: list[Any] = [
+    0, -1, 1, 100, 1.5, -0.0, math.nan, math.inf, "", "x", "/knee", "knee", "rad", "deg",
+    "position", "data", "flag", True, False, [], [1, 2], ["a"], {}, {"topic": "/knee"},
+    {"topic": "/load", "field": "data"}, {"topic": "", "field": "knee"}]
+_OTHER_KEYS = ["fps", "topic", "field", "key", "unit", "scale", "offset", "interp", "dtype",
+               "kind", "time", "events", "features", "nosuch", "observation.state", ""]
+
+_edit = st.tuples(st.sampled_from(["delete", "rename", "retype"]), st.integers(0, 10_000),
+                  st.sampled_from(_OTHER_KEYS), st.integers(0, len(_OTHER_VALUES) - 1))
+
+
+def _apply_edit(doc: dict[str, Any], edit: tuple[str, int, str, int]) -> tuple[str, ...]:
+    """One structural edit at a path chosen by index; returns the path touched."""
+    op, pick, new_key, value_i = edit
+    paths = _paths(doc)
+    if not paths:
+        return ()
+    path = paths[pick % len(paths)]
+    parent = doc
+    for k in path[:-1]:
+        parent = parent[k]
+    key = path[-1]
+    if op == "delete":
+        del parent[key]
+    elif op == "rename":
+        parent[new_key if new_key != key else key + "x"] = parent.pop(key)
+    else:
+        parent[key] = _OTHER_VALUES[value_i]
+    return path
+
+
+def _truth(n: int) -> dict[str, np.ndarray]:
+    """The analytic values of the intact CSV / MCAP on the 100 Hz grid from the first sample."""
+    i = np.arange(n, dtype=np.float64)
+    return {"knee_angle": 0.5 * np.sin(i / 20), "load": 2.0 * i}
+
+
+@FUZZ
+@given(kind=st.sampled_from(["csv", "mcap"]), edits=st.lists(_edit, min_size=1, max_size=3))
+def test_structurally_mutated_mappings(originals, kind: str, edits) -> None:  # type: ignore[no-untyped-def]
+    files, entry, mapping, _ = originals[kind]
+    original = tomllib.loads(mapping)
+    doc = tomllib.loads(mapping)
+    touched = [_apply_edit(doc, e) for e in edits]
+    try:
+        text = dump_toml(doc)
+        tomllib.loads(text)
+    except (TypeError, tomllib.TOMLDecodeError):  # e.g. an empty table name: not TOML at all
+        return
+    state = original["features"]["observation.state"]
+
+    def check(ds: Dataset, src: Path) -> None:
+        # compared where nothing that decides the values changed: fps, the time table, the
+        # events (they may cut episodes) and the dim's own entry
+        if any(doc.get(k) != original.get(k) for k in ("fps", "time", "events")):
+            return
+        got = _dims(ds)
+        feats = doc.get("features")
+        for name, entry_ in state.items():
+            still = isinstance(feats, dict) and any(
+                isinstance(f, dict) and f.get(name) == entry_ for f in feats.values())
+            if not still or name not in got:
+                continue
+            want = _truth(ds.num_frames)[name]
+            np.testing.assert_allclose(got[name], want, rtol=1e-6, atol=1e-6,
+                                       err_msg=f"{name} after edits at {touched}")
+
+    _ingest(files, entry, text, salvage=False, check=check)
 
 
 _TOML_BITS = st.sampled_from([
@@ -182,9 +465,9 @@ _TOML_BITS = st.sampled_from([
 @given(cuts=st.lists(st.tuples(st.floats(0.0, 1.0), st.integers(0, 6),
                                st.lists(_TOML_BITS, max_size=4)), min_size=1, max_size=4))
 def test_mutated_mapping_toml_exit_0_or_2(originals, cuts) -> None:  # type: ignore[no-untyped-def]
-    data, suffix, mapping = originals["mcap"]
+    files, entry, mapping, _ = originals["mcap"]
     text = mapping
     for at_frac, drop, bits in cuts:
         at = int(at_frac * len(text))
         text = text[:at] + "".join(bits) + text[at + drop:]
-    _ingest(data, suffix, text, salvage=False)
+    _ingest(files, entry, text, salvage=False)

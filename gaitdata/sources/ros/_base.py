@@ -50,7 +50,8 @@ def fail(path: Path, what: str, err: BaseException | None = None) -> SourceError
     if err is None:
         detail = ""
     else:
-        detail = f": {err}" if str(err) else f": {type(err).__name__} in the file's records"
+        text = " ".join(str(err).split())  # one line: a YAML error spans several
+        detail = f": {text}" if text else f": {type(err).__name__} in the file's records"
     return SourceError(f"{path}: {what}{detail}")
 
 
