@@ -11,7 +11,7 @@ LEROBOT_LOCK := requirements/lerobot.txt
 LINT_PATHS := gaitdata learners replay tests bench requirements
 PYTEST := -m pytest -n 2 --dist loadfile -q
 
-.PHONY: demo test lint bench install lock test-latest clean
+.PHONY: demo test lint bench install lock test-latest clean mutate fuzz
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -76,6 +76,19 @@ test-latest:
 	$(LATEST)/bin/ruff check $(LINT_PATHS)
 	$(LATEST)/bin/mypy
 	@echo "test-latest: the suite and lint pass on the newest releases (changes listed above)"
+
+# Mutation testing (not part of .ci/run, nor of `make test`): mutmut in its own environment
+# (.cache/mutmut-env, created on first use) over the modules that decide numbers or verdicts, each
+# module's mutants against its own fast unit tests, niced; writes the score per module and the
+# survivors to docs/mutation.md. One group: `make mutate GROUPS="gates tiers"`.
+mutate: $(STAMP)
+	$(BIN)/python tests/mutation/run.py $(GROUPS)
+
+# The fuzzer at length (not part of .ci/run): many more examples than CI's, new inputs each run.
+FUZZ_EXAMPLES ?= 300
+fuzz: $(STAMP)
+	GAITDATA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) GAITDATA_FUZZ_RANDOM=1 nice -n 10 \
+	    $(BIN)/python -m pytest -q -p no:cacheprovider tests/gaitdata/test_fuzz_real_files.py
 
 clean:
 	rm -rf $(VENV) .cache demo-output

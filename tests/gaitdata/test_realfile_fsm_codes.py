@@ -27,6 +27,8 @@ def _bag(tmp: Path) -> tuple[Path, object]:
     s = synthetic_knee_session(8, seed=3)
     t = T0 + np.arange(s.knee_rad.size, dtype=np.int64) * 10_000_000  # 100 Hz
     f64, i32 = std.types["std_msgs/msg/Float64"], std.types["std_msgs/msg/Int32"]
+    f64a = std.types["std_msgs/msg/Float64MultiArray"]
+    layout = std.types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0)
     logged = np.where(s.fsm >= 0, s.fsm + 1, 0)  # the controller's own codes: 1-4, 0 idle
     bag = write_ros2_mcap(
         tmp / "session",
@@ -37,6 +39,9 @@ def _bag(tmp: Path) -> tuple[Path, object]:
                                               for a, v in zip(t, s.load_n, strict=True)]),
             "/fsm": ("std_msgs/msg/Int32", [(int(a), i32(data=int(v)))
                                            for a, v in zip(t, logged, strict=True)]),
+            "/impedance": ("std_msgs/msg/Float64MultiArray", [
+                (int(a), f64a(layout=layout, data=np.asarray(row, dtype=np.float64)))
+                for a, row in zip(t, s.action, strict=True)]),
         },
     )
     return bag, s
@@ -50,6 +55,20 @@ load_z = { topic = "/load", field = "data", unit = "N" }
 [features."observation.fsm_state"]
 state = { topic = "/fsm", field = "data", dtype = "int64" }
 """
+ACTION = """[features.action]
+"STF.stiffness_nm_per_rad" = { topic = "/impedance", field = "data[0]" }
+"STF.damping_nms_per_rad" = { topic = "/impedance", field = "data[1]" }
+"STF.equilibrium_rad" = { topic = "/impedance", field = "data[2]" }
+"STE.stiffness_nm_per_rad" = { topic = "/impedance", field = "data[3]" }
+"STE.damping_nms_per_rad" = { topic = "/impedance", field = "data[4]" }
+"STE.equilibrium_rad" = { topic = "/impedance", field = "data[5]" }
+"SWF.stiffness_nm_per_rad" = { topic = "/impedance", field = "data[6]" }
+"SWF.damping_nms_per_rad" = { topic = "/impedance", field = "data[7]" }
+"SWF.equilibrium_rad" = { topic = "/impedance", field = "data[8]" }
+"SWE.stiffness_nm_per_rad" = { topic = "/impedance", field = "data[9]" }
+"SWE.damping_nms_per_rad" = { topic = "/impedance", field = "data[10]" }
+"SWE.equilibrium_rad" = { topic = "/impedance", field = "data[11]" }
+"""
 CODES = """
 [fsm]
 feature = "observation.fsm_state"
@@ -59,7 +78,7 @@ codes = { 1 = "STF", 2 = "STE", 3 = "SWF", 4 = "SWE", 0 = "none" }
 
 def test_fsm_codes_from_the_mapping_give_the_designed_phases(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
     bag, s = _bag(tmp_path)
-    m = write_toml(tmp_path / "m.toml", MAPPING + CODES)
+    m = write_toml(tmp_path / "m.toml", MAPPING + ACTION + CODES)
     assert run_gait("ingest", bag, "--mapping", m, "--out", tmp_path / "ds")[0] == 0
     status, out, err = run_gait("cycles", tmp_path / "ds", "--contact",
                                 "observation.state.load_z", "--json", "--problem", "knee-fsm")
@@ -88,8 +107,12 @@ def test_fsm_codes_from_the_mapping_give_the_designed_phases(tmp_path: Path, run
     # gait tuples reads the same codes (no error, phases named)
     status, out, err = run_gait("tuples", tmp_path / "ds", "--out", tmp_path / "t.parquet",
                                 "--json", "--problem", "knee-fsm")
-    assert status in (0, 2), err
-    assert "not FSM codes" not in err
+    assert status == 0, err
+    tdoc = json.loads(out)
+    # the same cycles as gait cycles found, every designed phase present, one tuple each (one
+    # impedance block of 5 cycles gives one (x, u, x') per phase)
+    assert tdoc["cycles"] == len(cycles) and list(tdoc["phases"]) == list(PHASES)
+    assert all(p["tuples"] == 1 for p in tdoc["phases"].values()) and tdoc["tuples"] == 4
 
 
 def test_unmatched_fsm_codes_are_refused(tmp_path: Path, run_gait) -> None:  # type: ignore[no-untyped-def]
