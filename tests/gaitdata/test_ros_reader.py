@@ -524,7 +524,8 @@ def test_ros1_bag_of_many_chunks(
     ],
 )
 def test_damaged_bytes_never_crash(tmp_path: Path, fmt: str, compression: str | None) -> None:
-    """Random byte damage anywhere: a clean result or a SourceError/MappingError, never a crash."""
+    """Random byte damage anywhere: a SourceError/MappingError naming the file, or a clean read
+    whose values are the written ones or what an independent reader decodes — never a crash."""
     import random
 
     name = "d.bag" if fmt == "ros1" else "d"
@@ -540,12 +541,51 @@ def test_damaged_bytes_never_crash(tmp_path: Path, fmt: str, compression: str | 
         data[at : at + width] = bytes(rng.randrange(256) for _ in data[at : at + width])
         target.write_bytes(bytes(data))
         try:
-            open_reader(bag).read(refs)
-            outcomes["ok"] += 1
+            rec = open_reader(bag).read(refs)
         except (SourceError, MappingError) as err:
             assert all(str(bag) in p or str(target) in p for p in err.problems)
             outcomes["error"] += 1
+            continue
+        # a clean read of a damaged file: every value is the analytic one, or (damage inside a
+        # payload: the file says another number) the one rosbags decodes at the same time
+        outcomes["ok"] += 1
+        independent: dict[str, dict[int, float]] | None = None
+        for ref, (key, field) in zip(refs, [("wrench", "wrench.force.z"),
+                                            ("joint", "position[0]")], strict=True):
+            ser = rec.series[ref]
+            want = signal(key, field, (ser.t_log_ns - T0_NS) * 1e-9)
+            off = np.flatnonzero(ser.values != want)
+            if off.size == 0:
+                continue
+            independent = independent or _rosbags_values(bag)
+            assert independent is not None, (
+                f"{ref}: {off.size} value(s) differ from the written ones and rosbags cannot "
+                "read the damaged file to confirm them")
+            theirs = independent[ref.topic]
+            for i in off:
+                t = int(ser.t_log_ns[i])
+                assert t in theirs and (theirs[t] == ser.values[i] or (
+                    np.isnan(theirs[t]) and np.isnan(ser.values[i]))), (ref, t, ser.values[i])
     assert sum(outcomes.values()) == 12
+
+
+def _rosbags_values(bag: Path) -> dict[str, dict[int, float]] | None:
+    """Log time -> load force z and knee position, as rosbags decodes the (damaged) bag."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out: dict[str, dict[int, float]] = {LOAD: {}, JS: {}}
+    try:
+        with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
+            for conn, t, raw in r.messages():
+                if conn.topic not in out:
+                    continue
+                msg = r.deserialize(raw, conn.msgtype)
+                out[conn.topic][t] = (float(msg.wrench.force.z) if conn.topic == LOAD
+                                      else float(msg.position[list(msg.name).index("knee")]))
+    except Exception:  # rosbags gives up on this damage
+        return None
+    return out
 
 
 @pytest.mark.parametrize("compression", ["none", "lz4", "zstd"])
