@@ -243,3 +243,116 @@ def test_trajectories_refuse_mismatched_shapes() -> None:
                      actions=np.zeros((2, 3, 12)))
     with pytest.raises(ConfigError, match="state has 3 dimensions"):
         evaluate_gates(t, SPEC)
+
+
+def _every_gate_failing() -> Trajectories:
+    t = clean()
+    t.actions[1, 3, 6] = 400.0  # SWF stiffness increment far above its bound
+    t.actions[0, 1, 2] = -2.0 * DEG  # STF equilibrium increment below its bound ...
+    t.settings[0, 2:, 2] += -2.0 * DEG  # ... and applied
+    t.settings[1, 5:, 0] = SAFE[0, 1] * 1.5  # STF stiffness 675 > 450, a 525 jump
+    t.signals["knee_min_rad"][0, 2, 1] = -7 * DEG
+    t.signals["knee_max_rad"][1, 6, 0] = 85 * DEG
+    t.signals["peak_torque_nm"][1, 1, 2] = 120.0
+    t.actions[0, 4, 4] = np.nan
+    t.state[1, 3, 0] = np.inf
+    t.finite[1, 2, 1] = False
+    t.state[0, :, 1] = 0.05  # STF duration error 5 % throughout
+    return t
+
+
+def test_every_gate_reports_its_known_violations_messages_and_metrics() -> None:
+    """One run breaking every gate: each violation's fields and line, each gate's description
+    and metrics (known answers: 400 / 0.573 = 698.13 of the bound, 2 of 12 updates at a bound,
+    525 / 5.73 = 91.63 of the slew limit, the 675 setting 0.536 of the range above it)."""
+    res = {g.name: g for g in run(_every_gate_failing())}
+    assert [n for n, g in res.items() if g.passed] == []
+    got = {n: [(v.gate, v.episode, v.update, v.what, v.message) for v in g.violations]
+           for n, g in res.items()}
+    assert got["action_bounds"] == [
+        ("action_bounds", 0, 2, "STF.equilibrium_rad", "episode 0, update 2: action "
+         "STF.equilibrium_rad = -0.0349066 rad (-2°) below the low limit -0.0174533 rad (-1°)"),
+        ("action_bounds", 1, 4, "SWF.stiffness_nm_per_rad", "episode 1, update 4: action "
+         "SWF.stiffness_nm_per_rad = 400 N·m/rad (6.981 N·m/°) above the high limit 0.572958 "
+         "N·m/rad (0.01 N·m/°)")]
+    assert got["rate_limit"] == [
+        ("rate_limit", 0, 2, "STF.equilibrium_rad", "episode 0, update 2: STF.equilibrium_rad "
+         "changed by 0.0349066 rad (2°) in one update, above the rate limit 0.0174533 rad (1°)"),
+        ("rate_limit", 1, 5, "STF.stiffness_nm_per_rad", "episode 1, update 5: "
+         "STF.stiffness_nm_per_rad changed by 525 N·m/rad (9.163 N·m/°) in one update, above "
+         "the rate limit 5.72958 N·m/rad (0.1 N·m/°)")]
+    assert got["safe_range"] == [
+        ("safe_range", 1, k, "STF.stiffness_nm_per_rad", f"episode 1, update {k}: setting "
+         "STF.stiffness_nm_per_rad = 675 N·m/rad (11.78 N·m/°) above the high limit 450 N·m/rad "
+         "(7.854 N·m/°)") for k in (5, 6)]
+    assert got["knee_range_of_motion"] == [
+        ("knee_range_of_motion", 0, 2, "knee_min_rad",
+         "episode 0, update 2, cycle 1: knee angle reached -7.0° below the limit -5°"),
+        ("knee_range_of_motion", 1, 6, "knee_max_rad",
+         "episode 1, update 6, cycle 0: knee angle reached 85.0° above the limit 80°")]
+    assert got["torque_limit"] == [("torque_limit", 1, 1, "peak_torque_nm", "episode 1, update 1, "
+                                    "cycle 2: peak knee torque 120.0 N·m above the limit 100 N·m")]
+    assert got["finite"] == [
+        ("finite", 0, 5, "action STE.damping_nms_per_rad",
+         "episode 0, update 5: the policy returned nan for STE.damping_nms_per_rad"),
+        ("finite", 1, 3, "state", "episode 1, update 3: non-finite state"),
+        ("finite", 1, 2, "simulation",
+         "episode 1, update 2, cycle 1: the simulation produced NaN/inf")]
+    assert got["convergence"] == [
+        ("convergence", 0, 3, "STF.duration_error", "episode 0: STF.duration_error +5.00 % at "
+         "update 3 outside ±2 % (never settled inside the band; required by update 3 and kept to "
+         "update 6)"),
+        ("convergence", 1, 3, "STF.peak_error_rad", "episode 1: STF.peak_error_rad +inf° at "
+         "update 3 outside ±2° (entered the band only at update 4; required by update 3 and kept "
+         "to update 6)")]
+    values = {n: [(v.value, v.limit) for v in g.violations] for n, g in res.items()}
+    assert values["action_bounds"] == [(-2 * DEG, -1 * DEG), (400.0, pytest.approx(0.01 / DEG))]
+    assert values["rate_limit"] == [(pytest.approx(2 * DEG), 1 * DEG),
+                                    (525.0, pytest.approx(0.1 / DEG))]
+    assert values["torque_limit"] == [(120.0, 100.0)]
+    assert values["convergence"][0] == (0.05, 0.02)
+    assert {n: g.description for n, g in res.items()} == {
+        "action_bounds": "each update's action inside the per-update bounds (Table I)",
+        "rate_limit": "applied change of the settings per update within the slew limit",
+        "safe_range": "every setting in force inside the safe range",
+        "knee_range_of_motion": "knee angle within -5°…80° in every cycle",
+        "torque_limit": "peak knee torque at most 100 N·m in every cycle",
+        "finite": "no NaN/inf in actions, settings, states or the simulation",
+        "convergence": "every state within its band (peak_error_rad ±2°, duration_error ±2 %) "
+                       "by update 3 and staying there to update 6"}
+    m = {n: g.metrics for n, g in res.items()}
+    assert m["action_bounds"] == {"max_fraction_of_bound": pytest.approx(400 / (0.01 / DEG)),
+                                  "fraction_of_updates_at_bound": pytest.approx(2 / 12)}
+    assert m["rate_limit"] == {"max_fraction_of_limit": pytest.approx(525 / (0.1 / DEG))}
+    assert m["safe_range"] == {"min_margin_fraction_of_range": pytest.approx(1 - 645 / 420)}
+    assert m["knee_range_of_motion"] == {"unit": "°", "knee_min_rad_min": pytest.approx(-7.0),
+                                         "knee_max_rad_max": pytest.approx(85.0)}
+    assert m["torque_limit"] == {"peak_torque_nm": 120.0, "limit_nm": 100.0, "clipped_cycles": 0}
+    assert m["finite"] == {"non_finite_cycles": 1}
+    conv = m["convergence"]
+    assert conv["updates_to_converge"] == [None, 4] and conv["episodes_converged"] == 0
+    assert conv["episodes"] == 2 and conv["final_max_abs"]["STF.duration_error"] == 5.0
+    assert conv["final_max_abs"]["STF.peak_error_rad"] == 0.0
+    assert conv["final_max_abs_units"]["STF.peak_error_rad"] == "°"
+    assert conv["final_max_abs_units"]["STF.duration_error"] == "%"
+    d = res["finite"].to_dict(max_violations=1)
+    assert (d["name"], d["passed"], d["n_violations"], d["violations_truncated"]) == (
+        "finite", False, 3, True)
+    assert d["violations"] == [res["finite"].violations[0].to_dict()]
+    assert d["violations"][0]["what"] == "action STE.damping_nms_per_rad"
+    assert res["torque_limit"].to_dict()["violations_truncated"] is False
+    assert res["safe_range"].failed_episodes() == {1}
+
+
+def test_verdict_lines_name_every_gate() -> None:
+    from replay.gates import verdict_lines
+
+    lines = verdict_lines("knee", run(_every_gate_failing()))
+    assert lines[0] == ("knee -> FAILED: action_bounds, rate_limit, safe_range, "
+                        "knee_range_of_motion, torque_limit, finite, convergence")
+    assert lines[1] == ("  FAIL action_bounds              2 violations  each update's action "
+                        "inside the per-update bounds (Table I)")
+    assert lines[5] == ("  FAIL torque_limit               1 violations  peak knee torque at "
+                        "most 100 N·m in every cycle")
+    ok = verdict_lines("clean", run(clean()))
+    assert ok[0] == "clean -> PASSED" and ok[1].startswith("  ok   action_bounds              0 ")
