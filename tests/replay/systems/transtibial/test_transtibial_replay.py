@@ -114,6 +114,18 @@ def test_gait_demo_il_vs_rl_quick_writes_the_fixed_shape(tmp_path: Path, run_gai
             assert list(r[who]) == ["angle_mae_deg", "torque_mae_nm", "steps_before_fall"]
             assert 1 <= r[who]["steps_before_fall"] <= doc["max_steps"]
             assert r[who]["angle_mae_deg"] is None or r[who]["angle_mae_deg"] >= 0.0
+        # the paper's ordering, in every row of the quick run: the clone tracks the expert
+        # better than PPO and walks at least as long; a PPO that fell before one full cycle
+        # has no error to compare (None), then the clone walked strictly longer
+        il, ppo = r["il"], r["ppo"]
+        where = (r["condition"], r["observation_set"])
+        assert il["angle_mae_deg"] is not None and il["torque_mae_nm"] is not None, where
+        assert il["steps_before_fall"] >= ppo["steps_before_fall"], where
+        if ppo["angle_mae_deg"] is None:
+            assert il["steps_before_fall"] > ppo["steps_before_fall"], where
+        else:
+            assert il["angle_mae_deg"] < ppo["angle_mae_deg"], where
+            assert il["torque_mae_nm"] < ppo["torque_mae_nm"], where
     run = json.loads((tmp_path / "d" / "run.json").read_text())
     assert run["config"]["ppo"]["timesteps"] == 512 and run["wall_time_s"] > 0
     assert run["config"]["demo_action_noise_nm"] == 10.0  # DART demonstrations, every row
