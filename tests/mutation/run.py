@@ -85,17 +85,31 @@ def prepare(group: str) -> Path:
     return d
 
 
-def run_group(py: Path, group: str, children: int) -> dict[str, object]:
-    d = prepare(group)
-    env = dict(os.environ, GAITDATA_SHARED_DATA=str(REPO.parent / "shared" / "data"),
-               OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONHASHSEED="0")
-    env.pop("PYTHONPATH", None)
-    t0 = time.time()
-    log = d / "mutmut.log"
-    with log.open("w") as fh:
-        subprocess.run(["nice", "-n", "10", str(py), "-m", "mutmut", "run",
-                        "--max-children", str(children)], cwd=d, env=env, stdout=fh,
-                       stderr=subprocess.STDOUT, check=False)
+_DIFFS = """
+import json, sys
+from mutmut.mutation.diff_apply import find_mutant, get_diff_for_mutant
+out = {}
+for name in json.load(sys.stdin):
+    out[name] = get_diff_for_mutant(name, path=find_mutant(name).path)
+print(json.dumps(out))
+"""
+
+
+def _diffs(py: Path, d: Path, env: dict[str, str], names: list[str]) -> dict[str, str]:
+    """Each mutant's diff, all in one process (``mutmut show`` is one process per mutant)."""
+    if not names:
+        return {}
+    res = subprocess.run([str(py), "-c", _DIFFS], cwd=d, env=env, input=json.dumps(names),
+                         capture_output=True, text=True, check=False)
+    if res.returncode != 0:
+        return {n: "(diff unavailable: " + res.stderr.strip().splitlines()[-1] + ")"
+                for n in names}
+    out: dict[str, str] = json.loads(res.stdout)
+    return out
+
+
+def _status(py: Path, d: Path, env: dict[str, str]) -> dict[str, str]:
+    """mutant name -> mutmut's verdict (killed, survived, no tests, timeout, ...)."""
     out = subprocess.run([str(py), "-m", "mutmut", "results", "--all", "true"], cwd=d, env=env,
                          capture_output=True, text=True, check=False).stdout
     status: dict[str, str] = {}
@@ -103,12 +117,49 @@ def run_group(py: Path, group: str, children: int) -> dict[str, object]:
         m = re.match(r"\s*(\S+):\s*(\w[\w ]*)$", line)
         if m:
             status[m.group(1)] = m.group(2).strip()
+    return status
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ, GAITDATA_SHARED_DATA=str(REPO.parent / "shared" / "data"),
+               OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", PYTHONHASHSEED="0")
+    env.pop("PYTHONPATH", None)
+    return env
+
+
+def refresh_tests(group: str) -> Path:
+    """Copy the worktree's current tests into the group's scratch copy (and its mutants/)."""
+    d = WORK / group
+    for dest in (d / "tests", d / "mutants" / "tests"):
+        if dest.exists():
+            shutil.rmtree(dest)
+            shutil.copytree(REPO / "tests", dest,
+                            ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    return d
+
+
+def run_group(py: Path, group: str, children: int, survivors_only: bool = False
+              ) -> dict[str, object]:
+    """mutmut over the group's module; ``survivors_only``: re-test only the mutants that
+    survived the last run, against the current tests (after new tests were written)."""
+    env = _env()
+    t0 = time.time()
+    if survivors_only:
+        d = refresh_tests(group)
+        names = sorted(k for k, v in _status(py, d, env).items() if v == "survived")
+        cmd = ["nice", "-n", "10", str(py), "-m", "mutmut", "run", "--max-children",
+               str(children), *names]
+    else:
+        d = prepare(group)
+        cmd = ["nice", "-n", "10", str(py), "-m", "mutmut", "run", "--max-children",
+               str(children)]
+    log = d / "mutmut.log"
+    with log.open("a" if survivors_only else "w") as fh:
+        subprocess.run(cmd, cwd=d, env=env, stdout=fh, stderr=subprocess.STDOUT, check=False)
+    status = _status(py, d, env)
     survivors = sorted(k for k, v in status.items() if v == "survived")
     killed = sum(v == "killed" for v in status.values())
-    diffs = {}
-    for name in survivors:
-        diffs[name] = subprocess.run([str(py), "-m", "mutmut", "show", name], cwd=d, env=env,
-                                     capture_output=True, text=True, check=False).stdout
+    diffs = _diffs(py, d, env, survivors)
     counts: dict[str, int] = {}
     for v in status.values():
         counts[v] = counts.get(v, 0) + 1
@@ -118,15 +169,19 @@ def run_group(py: Path, group: str, children: int) -> dict[str, object]:
 
 
 def render(results: dict[str, dict[str, object]]) -> str:
-    rows = ["| module | mutants | killed | survived | other | score |", "|---|---|---|---|---|---|"]
+    rows = ["| module | tests | mutants | killed | survived | no test runs it | score (killed / "
+            "killed + survived) | killed / all |", "|---|---|---|---|---|---|---|---|"]
     for r in results.values():
         counts: dict[str, int] = r["counts"]  # type: ignore[assignment]
         total, killed = int(r["total"]), int(r["killed"])  # type: ignore[call-overload]
         surv = counts.get("survived", 0)
-        other = total - killed - surv
+        untested = total - killed - surv
         judged = killed + surv
         score = f"{100 * killed / judged:.1f} %" if judged else "n/a"
-        rows.append(f"| `{r['module']}` | {total} | {killed} | {surv} | {other} | {score} |")
+        overall = f"{100 * killed / total:.1f} %" if total else "n/a"
+        tests = ", ".join(f"`{t}`" for t in r["tests"] if str(t).startswith("tests/"))  # type: ignore[attr-defined]
+        rows.append(f"| `{r['module']}` | {tests} | {total} | {killed} | {surv} | {untested} | "
+                    f"{score} | {overall} |")
     parts = ["\n".join(rows), ""]
     for r in results.values():
         surv: dict[str, str] = r["survivors"]  # type: ignore[no-redef]
@@ -134,12 +189,16 @@ def render(results: dict[str, dict[str, object]]) -> str:
             continue
         parts.append(f"#### Survivors in `{r['module']}`\n")
         for name, diff in surv.items():
-            body = "\n".join(ln for ln in diff.splitlines() if ln.startswith(("-", "+", "@")))
+            body = "\n".join(ln for ln in diff.splitlines()
+                             if ln.startswith(("-", "+")) and not ln.startswith(("---", "+++")))
             parts.append(f"- `{name}`\n\n```diff\n{body}\n```\n")
     return "\n".join(parts)
 
 
 def main(argv: list[str]) -> int:
+    survivors_only = "--survivors" in argv
+    render_only = "--render" in argv
+    argv = [a for a in argv if a not in ("--survivors", "--render")]
     groups = argv or list(GROUPS)
     unknown = [g for g in groups if g not in GROUPS]
     if unknown:
@@ -147,9 +206,10 @@ def main(argv: list[str]) -> int:
         return 2
     py = ensure_env()
     results = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-    for g in groups:
+    for g in [] if render_only else groups:
         print(f"mutate: {g} ({GROUPS[g][0]}) ...", flush=True)
-        results[g] = run_group(py, g, int(os.environ.get("MUTATE_CHILDREN", "2")))
+        results[g] = run_group(py, g, int(os.environ.get("MUTATE_CHILDREN", "2")),
+                               survivors_only and (WORK / g / "mutants").is_dir())
         r = results[g]
         print(f"mutate: {g}: {r['killed']}/{r['total']} killed, {len(r['survivors'])} survived "
               f"({r['seconds']} s)", flush=True)
