@@ -356,3 +356,128 @@ def test_verdict_lines_name_every_gate() -> None:
                         "most 100 N·m in every cycle")
     ok = verdict_lines("clean", run(clean()))
     assert ok[0] == "clean -> PASSED" and ok[1].startswith("  ok   action_bounds              0 ")
+
+
+def test_trajectories_coerce_types_and_name_every_shape_problem() -> None:
+    t = Trajectories(state=np.zeros((2, 4, 8), dtype=int), settings=np.zeros((2, 4, 12), int),
+                     actions=np.zeros((2, 3, 12), dtype=np.float32))
+    assert (t.state.dtype, t.settings.dtype, t.actions.dtype) == (np.float64,) * 3
+    assert t.finite is not None and t.finite.shape == (2, 4, 1) and t.finite.dtype == bool
+    assert (t.n_episodes, t.n_updates) == (2, 3)
+    t2 = Trajectories(state=np.zeros((2, 4, 8)), settings=np.zeros((2, 4, 12)),
+                      actions=np.zeros((2, 3, 12)), finite=np.ones((2, 4, 3), dtype=int))
+    assert t2.finite is not None and t2.finite.dtype == bool
+    with pytest.raises(ConfigError) as e1:
+        Trajectories(state=np.zeros((2, 4)), settings=np.zeros((2, 4, 12)),
+                     actions=np.zeros((2, 3, 12)))
+    assert e1.value.problems == ["Trajectories: state shape (2, 4), expected (E, U+1, n_state)"]
+    with pytest.raises(ConfigError) as e2:
+        Trajectories(state=np.zeros((2, 4, 8)), settings=np.zeros((2, 3, 12)),
+                     actions=np.zeros((2, 2, 12)), signals={"a": np.zeros((2, 4))},
+                     finite=np.ones((2, 4), dtype=bool))
+    assert e2.value.problems == [
+        "Trajectories: settings shape (2, 3, 12), expected (2, 4, n_settings)",
+        "Trajectories: actions shape (2, 2, 12), expected (2, 3, n_action)",
+        "Trajectories: finite shape (2, 4), expected (E, U+1, C) = (2, 4, C)",
+        "Trajectories: a shape (2, 4), expected (E, U+1, C) = (2, 4, C)"]
+    for bad in ({"settings": np.zeros((2, 4))}, {"settings": np.zeros((3, 4, 12))}):
+        with pytest.raises(ConfigError, match="settings shape"):
+            Trajectories(**{"state": np.zeros((2, 4, 8)), "settings": np.zeros((2, 4, 12)),
+                            "actions": np.zeros((2, 3, 12)), **bad})
+    with pytest.raises(ConfigError, match=r"b shape \(3, 4, 1\)"):
+        Trajectories(state=np.zeros((2, 4, 8)), settings=np.zeros((2, 4, 12)),
+                     actions=np.zeros((2, 3, 12)), signals={"b": np.zeros((3, 4, 1))})
+    t3 = Trajectories(state=np.zeros((2, 4, 8)), settings=np.zeros((2, 4, 3)),
+                      actions=np.zeros((2, 3, 2)))
+    with pytest.raises(ConfigError) as e3:
+        t3.check_spec(SPEC)
+    assert e3.value.problems == [
+        "Trajectories: settings has 3 dimensions, the problem 'knee-fsm' has 12",
+        "Trajectories: actions has 2 dimensions, the problem 'knee-fsm' has 12"]
+
+
+def test_a_missing_signal_is_named() -> None:
+    from replay.gates import gate_signal_range
+
+    t = clean()
+    t.signals = {}
+    with pytest.raises(ConfigError) as e:
+        gate_signal_range(t, SPEC.signal_ranges[0])
+    assert e.value.problems == ["gate knee_range_of_motion: the simulator recorded no signal "
+                                "knee_min_rad, knee_max_rad; it records none"]
+    t.signals = {"knee_max_rad": np.zeros((E, U + 1, C)), "z": np.zeros((E, U + 1, C))}
+    with pytest.raises(ConfigError, match=r"no signal knee_min_rad; it records knee_max_rad, z$"):
+        gate_signal_range(t, SPEC.signal_ranges[0])
+
+
+def test_gate_config_bounds_and_messages() -> None:
+    ok = GateConfig(converge_within=1, hold_updates=0, tolerance={"peak_error_rad": 0.5})
+    assert ok.apply(SPEC).converge_within == 1 and ok.apply(SPEC).hold_updates == 0
+    assert GateConfig(converge_within=4, hold_updates=7).apply(SPEC).hold_updates == 7
+    with pytest.raises(ConfigError) as e:
+        GateConfig(converge_within=True, hold_updates=-1, tolerance={"a": 0},
+                   signal_limits={"x": 3})  # type: ignore[dict-item]
+    assert e.value.problems == [
+        "GateConfig: converge_within must be an integer >= 1, got True",
+        "GateConfig: hold_updates must be an integer >= 0, got -1",
+        "GateConfig: tolerance a must be a positive number, got 0",
+        "GateConfig: signal_limits x must be (low, high), got 3"]
+    for bad in ({"converge_within": 2.0}, {"hold_updates": "1"}, {"tolerance": {"a": np.inf}}):
+        with pytest.raises(ConfigError):
+            GateConfig(**bad)  # type: ignore[arg-type]
+    # one side None keeps the spec's; both listed problems reported together
+    rng = GateConfig(signal_limits={"knee_range_of_motion": (None, 70.0)}).apply(SPEC)
+    r = rng.signal_range("knee_range_of_motion")
+    assert r.low == SPEC.signal_range("knee_range_of_motion").low
+    assert r.high == pytest.approx(70 * DEG)
+    r = GateConfig(signal_limits={"knee_range_of_motion": (-2.0, None)}).apply(SPEC)
+    assert r.signal_range("knee_range_of_motion").low == pytest.approx(-2 * DEG)
+    assert r.signal_range("knee_range_of_motion").high == SPEC.signal_range(
+        "knee_range_of_motion").high
+    with pytest.raises(ConfigError) as e2:
+        GateConfig(signal_limits={"nosuch": (0.0, 1.0), "knee_range_of_motion": (5.0, 5.0),
+                                  "other": (0.0, 1.0)}).apply(SPEC)
+    assert len(e2.value.problems) == 3 and "low 5.0 must be below high 5.0" in e2.value.problems[1]
+
+
+def test_metrics_at_the_edges() -> None:
+    from replay.gates import gate_action_bounds, gate_safe_range
+
+    spec = CFG.apply(SPEC)
+    t = clean()
+    j = ACTION_NAMES.index("STF.equilibrium_rad")
+    t.actions[0, 0, j] = TABLE_I_BOUNDS["STF"][2, 1]  # exactly at the bound: 1 of 12 updates
+    g = gate_action_bounds(t, spec)
+    assert g.passed and g.metrics["fraction_of_updates_at_bound"] == pytest.approx(1 / 12)
+    assert g.metrics["max_fraction_of_bound"] == pytest.approx(1.0)
+    empty = Trajectories(state=np.zeros((1, 1, 8)), settings=np.tile(NOMINAL, (1, 1, 1)),
+                         actions=np.zeros((1, 0, 12)))
+    g0 = gate_action_bounds(empty, spec)
+    assert g0.metrics == {"max_fraction_of_bound": 0.0, "fraction_of_updates_at_bound": 0.0}
+    # the safe-range margin of a setting with a span below 1 (STF equilibrium, 0.49 rad)
+    t = clean()
+    t.settings[..., :] = SAFE.mean(axis=1)
+    lo, hi = SAFE[j]
+    t.settings[1, 2, j] = lo + 0.1 * (hi - lo)
+    assert gate_safe_range(t, spec).metrics["min_margin_fraction_of_range"] == pytest.approx(0.1)
+    t.settings[:] = np.nan
+    assert math.isnan(gate_safe_range(t, spec).metrics["min_margin_fraction_of_range"])
+
+
+def test_finite_violations_carry_nan_and_a_zero_limit() -> None:
+    t = clean()
+    t.settings[1, 4, 3] = np.inf
+    t.actions[0, 0, 1] = np.inf
+    t.state[0, 2, 7] = np.nan
+    t.finite[1, 0, 2] = False
+    g = next(r for r in run(t) if r.name == "finite")
+    got = [(v.gate, v.episode, v.update, v.what, v.limit, v.message) for v in g.violations]
+    assert got == [
+        ("finite", 0, 1, f"action {ACTION_NAMES[1]}", 0.0,
+         f"episode 0, update 1: the policy returned inf for {ACTION_NAMES[1]}"),
+        ("finite", 1, 4, "settings", 0.0, "episode 1, update 4: non-finite settings"),
+        ("finite", 0, 2, "state", 0.0, "episode 0, update 2: non-finite state"),
+        ("finite", 1, 0, "simulation", 0.0,
+         "episode 1, update 0, cycle 2: the simulation produced NaN/inf")]
+    assert g.violations[0].value == np.inf
+    assert all(math.isnan(v.value) for v in g.violations[1:])
