@@ -118,3 +118,37 @@ def test_raise_threshold_is_inclusive_and_rate_is_beta_up() -> None:
     assert (s.raised, s.uc, s.tier) == (True, 0.5, 1)
     s = law.step(30.1)  # mean 30.05 > η^u: holds
     assert (s.raised, s.lowered, s.uc) == (False, False, 0.5)
+
+
+def test_every_setting_check_names_its_problem_and_its_edges() -> None:
+    with pytest.raises(ConfigError) as info:
+        TierLaw(m_up=(5, 10), m_down=0, zeta=(10.0, -1.0), beta_down=0.0, uc0=float("nan"))
+    assert info.value.problems == [
+        "TierLaw: m_up, eta_up and zeta must have one entry per tier (same length >= 1), got 2, "
+        "3, 2",
+        "TierLaw: windows m_up and m_down must be >= 1 stride",
+        "TierLaw: zeta must be finite ceilings >= 0, got [10.0, -1.0]",
+        "TierLaw: beta_up and beta_down must be > 0, got 1.0, 0.0",
+        "TierLaw: uc0 must be a finite value >= 0, got nan"]
+    # the edges that are allowed: windows of 1 stride, a ceiling of 0, small rates
+    law = TierLaw(m_up=(1,), eta_up=(5.0,), zeta=(0.0,), m_down=1, beta_up=0.5, beta_down=0.5)
+    assert law.step(0.0).uc == 0.0 and law.cap_hits == 1
+    for bad in ({"m_up": (0, 10, 30)}, {"m_down": 0}, {"zeta": (10.0, 20.0, float("inf"))},
+                {"beta_up": -1.0}, {"uc0": -0.5}):
+        with pytest.raises(ConfigError):
+            TierLaw(**bad)  # type: ignore[arg-type]
+
+
+def test_reset_state_and_the_kept_history() -> None:
+    law = TierLaw()
+    assert (law.tier, law.state()["tier"], law.n_strides, law.window) == (1, 1, 0, 30)
+    law.run([0.0] * 40)
+    assert law.tier == 3 and len(law.state()["costs"]) == 30  # the longest window only
+    other = TierLaw()
+    other.set_state({"uc": 4.0, "tier": 2, "n_strides": 3, "cap_hits": 1,
+                     "costs": list(range(40))})
+    assert (other.tier, other.uc, other.n_strides, other.cap_hits) == (2, 4.0, 3, 1)
+    assert other.state()["costs"] == [float(c) for c in range(10, 40)]
+    law.reset()
+    assert (law.tier, law.uc, law.n_strides, law.cap_hits, list(law.costs)) == (1, 0.0, 0, 0, [])
+    assert TierLaw(uc0=25.0).uc == 10.0  # Ū_c starts inside tier 1's ceiling (eq. 11)
