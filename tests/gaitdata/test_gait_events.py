@@ -335,3 +335,56 @@ def test_hysteresis_state_known_answer() -> None:
     got = hysteresis_state(x, on_level=10.0, off_level=8.0)
     np.testing.assert_array_equal(got, [0, 0, 1, 1, 1, 0, 0, 1, 0])
     np.testing.assert_array_equal(hysteresis_state(np.array([9.0, 10.0]), 10.0, 8.0), [-1, 1])
+
+
+def _pulses() -> np.ndarray:
+    """Rectangular loads of 500 on frames [10, 40), [45, 80) and [90, 100) (cut by the end)."""
+    f = np.zeros(100)
+    f[10:40] = f[45:80] = f[90:100] = 500.0
+    return f
+
+
+def test_merge_and_minimum_durations_at_their_edges() -> None:
+    """Known answers on rectangular pulses (on 50, off 40 with a body weight of 500): each rise
+    is crossed 0.1 frame after the last zero, each fall 0.92 frame after the last 500."""
+    kw: dict[str, float | None] = {"body_weight": 500.0, "onset_frac": None}
+    ev = detect_contact_events(_pulses(), FPS, min_swing_s=0.05, min_stance_s=0.3, **kw)
+    # a 5-frame swing is exactly min_swing_s: not merged; a 30-frame stance exactly
+    # min_stance_s: kept; the last, cut by the record's end, kept whatever its length, no toe off
+    np.testing.assert_allclose(ev.heel_strike_s, np.array([9.1, 44.1, 89.1]) / FPS, atol=1e-12)
+    np.testing.assert_allclose(ev.toe_off_s, np.array([39.92, 79.92]) / FPS, atol=1e-12)
+    merged = detect_contact_events(_pulses(), FPS, min_swing_s=0.051, min_stance_s=0.3, **kw)
+    np.testing.assert_allclose(merged.heel_strike_s, np.array([9.1, 89.1]) / FPS, atol=1e-12)
+    np.testing.assert_allclose(merged.toe_off_s, [79.92 / FPS], atol=1e-12)
+    short = detect_contact_events(_pulses(), FPS, min_swing_s=0.05, min_stance_s=0.31, **kw)
+    np.testing.assert_allclose(short.heel_strike_s, np.array([44.1, 89.1]) / FPS, atol=1e-12)
+    np.testing.assert_allclose(short.toe_off_s, [79.92 / FPS], atol=1e-12)
+    zero = detect_contact_events(_pulses(), FPS, min_swing_s=0.0, min_stance_s=0.0,
+                                 onset_frac=0.0, body_weight=500.0)
+    assert zero.heel_strike_s.size == 3 and zero.toe_off_s.size == 2
+
+
+def test_a_flat_signal_has_no_events_and_says_its_levels() -> None:
+    ev = detect_contact_events(np.full(200, 3.0), FPS)
+    assert ev.heel_strike_s.shape == (0,) and ev.toe_off_s.shape == (0,)
+    assert ev.source == "contact" and ev.info == {"baseline": 3.0, "scale": 0.0}
+
+
+def test_baseline_and_scale_are_the_documented_percentiles() -> None:
+    f = np.random.default_rng(5).gamma(2.0, 100.0, 500)
+    ev = detect_contact_events(f, FPS)
+    b = float(np.percentile(f, 2.0))
+    assert ev.info["baseline"] == b and ev.info["scale"] == float(np.percentile(f, 98.0)) - b
+    assert ev.info["on_level"] == pytest.approx(b + 0.1 * ev.info["scale"])
+    assert ev.info["off_level"] == pytest.approx(b + 0.08 * ev.info["scale"])
+
+
+@pytest.mark.parametrize("bad", [
+    {"threshold_frac": 0.0}, {"threshold_frac": 1.0}, {"hysteresis": 0.0}, {"hysteresis": 1.01},
+    {"body_weight": 0.0}, {"body_weight": float("inf")}, {"onset_frac": -0.01},
+    {"onset_frac": 1.0}, {"baseline_window_s": 0.0}, {"min_stance_s": -0.1},
+    {"min_swing_s": -0.1}, {"sign": 0.5}])
+def test_each_parameter_edge_is_refused(bad: dict[str, float]) -> None:
+    with pytest.raises(ConfigError) as info:
+        detect_contact_events(_pulses(), FPS, **bad)  # type: ignore[arg-type]
+    assert len(info.value.problems) == 1 and next(iter(bad)) in info.value.problems[0]
