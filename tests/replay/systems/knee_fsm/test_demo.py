@@ -158,8 +158,12 @@ def test_gait_replay_subject_range_walks_unseen_people(
         "replay", out / "policy", "--sim", "knee-fsm", "--subject", "100-102", "--episodes", "3",
         "--updates", "2", "--hold-updates", "0", "--spread", "1.0", "--json",
     )
-    assert status in (0, 1), err
     d = json.loads(stdout)
+    # 2 updates from spread-1.0 starts are too few to settle: exit 1, convergence alone fails
+    # (episodes 1 and 2 still ~3.3° off at the deadline); every safety gate passes
+    assert status == 1, err
+    assert [g["name"] for g in d["gates"] if not g["passed"]] == ["convergence"]
+    assert {v["episode"] for g in d["gates"] for v in g["violations"]} == {1, 2}
     assert [ep["subject"] for ep in d["episodes"]] == [100, 101, 102]
 
 
