@@ -168,9 +168,31 @@ def run_group(py: Path, group: str, children: int, survivors_only: bool = False
             "seconds": round(time.time() - t0)}
 
 
+_EQUIVALENT = re.compile(  # a changed line differing only in one of these argument forms
+    r"dtype=(np\.\w+|None|bool)|astype\((np\.\w+|None)|copy=(False|True|None)|"
+    r"strict=(True|False|None)|, (np\.(float64|int64)|None|bool)(?=\))")
+_RESHAPE = re.compile(r"reshape\(([^()]*?(?:\[[^\]]*\])?)(?:, )?[-+]?\d+\)")
+
+
+def _norm(line: str) -> str:
+    line = _RESHAPE.sub(lambda m: f"reshape({m.group(1)})", line)
+    return _EQUIVALENT.sub("", line).replace(", )", ")").replace(",)", ")").replace(" ", "")
+
+
+def presumed_equivalent(diff: str) -> bool:
+    """A survivor whose every change is a dtype / copy / strict / reshape argument: the arrays
+    there already have that dtype, the lengths are checked, -1 and -2 both mean "the rest"."""
+    minus = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    if not minus or len(minus) != len(plus):
+        return False
+    return all(_norm(a) == _norm(b) for a, b in zip(minus, plus, strict=True))
+
+
 def render(results: dict[str, dict[str, object]]) -> str:
-    rows = ["| module | tests | mutants | killed | survived | no test runs it | score (killed / "
-            "killed + survived) | killed / all |", "|---|---|---|---|---|---|---|---|"]
+    rows = ["| module | tests | mutants | killed | survived (of which presumed equivalent) | "
+            "no test runs it | score: killed / (killed + survived) | score without the presumed "
+            "equivalents | killed / all |", "|---|---|---|---|---|---|---|---|---|"]
     for r in results.values():
         counts: dict[str, int] = r["counts"]  # type: ignore[assignment]
         total, killed = int(r["total"]), int(r["killed"])  # type: ignore[call-overload]
@@ -179,9 +201,12 @@ def render(results: dict[str, dict[str, object]]) -> str:
         judged = killed + surv
         score = f"{100 * killed / judged:.1f} %" if judged else "n/a"
         overall = f"{100 * killed / total:.1f} %" if total else "n/a"
+        diffs: dict[str, str] = r["survivors"]  # type: ignore[assignment]
+        eq = sum(presumed_equivalent(x) for x in diffs.values())
+        net = f"{100 * killed / (judged - eq):.1f} %" if judged - eq else "n/a"
         tests = ", ".join(f"`{t}`" for t in r["tests"] if str(t).startswith("tests/"))  # type: ignore[attr-defined]
-        rows.append(f"| `{r['module']}` | {tests} | {total} | {killed} | {surv} | {untested} | "
-                    f"{score} | {overall} |")
+        rows.append(f"| `{r['module']}` | {tests} | {total} | {killed} | {surv} ({eq}) | "
+                    f"{untested} | {score} | {net} | {overall} |")
     parts = ["\n".join(rows), ""]
     for r in results.values():
         surv: dict[str, str] = r["survivors"]  # type: ignore[no-redef]
@@ -191,7 +216,9 @@ def render(results: dict[str, dict[str, object]]) -> str:
         for name, diff in surv.items():
             body = "\n".join(ln for ln in diff.splitlines()
                              if ln.startswith(("-", "+")) and not ln.startswith(("---", "+++")))
-            parts.append(f"- `{name}`\n\n```diff\n{body}\n```\n")
+            fate = " — presumed equivalent (dtype / copy / strict argument)" if (
+                presumed_equivalent(diff)) else ""
+            parts.append(f"- `{name}`{fate}\n\n```diff\n{body}\n```\n")
     return "\n".join(parts)
 
 
