@@ -27,7 +27,7 @@ CACHE = REPO / ".cache"
 MUTMUT_ENV = CACHE / "mutmut-env"
 MUTMUT_VERSION = "3.8.1"
 WORK = CACHE / "mutate"
-RESULTS = WORK / "results.json"
+RESULTS = Path(os.environ.get("MUTATE_RESULTS", str(WORK / "results.json")))
 DOC = REPO / "docs" / "mutation.md"
 BEGIN, END = "<!-- mutate:begin -->", "<!-- mutate:end -->"
 
@@ -205,7 +205,9 @@ def render(results: dict[str, dict[str, object]]) -> str:
         eq = sum(presumed_equivalent(x) for x in diffs.values())
         net = f"{100 * killed / (judged - eq):.1f} %" if judged - eq else "n/a"
         tests = ", ".join(f"`{t}`" for t in r["tests"] if str(t).startswith("tests/"))  # type: ignore[attr-defined]
-        rows.append(f"| `{r['module']}` | {tests} | {total} | {killed} | {surv} ({eq}) | "
+        note = (f" (partial run: {counts.get('not checked', 0)} not checked, "
+                f"{counts.get('timeout', 0)} timed out)" if r.get("partial") else "")
+        rows.append(f"| `{r['module']}`{note} | {tests} | {total} | {killed} | {surv} ({eq}) | "
                     f"{untested} | {score} | {net} | {overall} |")
     parts = ["\n".join(rows), ""]
     for r in results.values():
