@@ -46,7 +46,7 @@ def test_demo_runs_every_stage_and_writes_the_report(
     assert list(res.timings_s) == stages
     for i, name in enumerate(stages, 1):
         assert any(line.startswith(f"[{i}/7] {name}") and line.endswith(" s)") for line in lines)
-    assert res.status == (0 if res.report.passed else 1)
+    assert res.status == 0
     # the paper's result at small size: the fitted policy passes every gate from unseen starts
     assert res.report.passed, "\n".join(res.report.summary_lines())
     for k in ("json", "markdown", "errors", "impedance", "knee"):
@@ -158,8 +158,12 @@ def test_gait_replay_subject_range_walks_unseen_people(
         "replay", out / "policy", "--sim", "knee-fsm", "--subject", "100-102", "--episodes", "3",
         "--updates", "2", "--hold-updates", "0", "--spread", "1.0", "--json",
     )
-    assert status in (0, 1), err
     d = json.loads(stdout)
+    # 2 updates from spread-1.0 starts are too few to settle: exit 1, convergence alone fails
+    # (episodes 1 and 2 still ~3.3° off at the deadline); every safety gate passes
+    assert status == 1, err
+    assert [g["name"] for g in d["gates"] if not g["passed"]] == ["convergence"]
+    assert {v["episode"] for g in d["gates"] for v in g["violations"]} == {1, 2}
     assert [ep["subject"] for ep in d["episodes"]] == [100, 101, 102]
 
 
