@@ -5,6 +5,8 @@ The mapping file is a contract shared by the tests, the recipes in ``datasets/``
     fps = 100                       # output frame rate, integer Hz (required)
     task = "treadmill walking"      # default: the first source file's stem
     robot_type = "knee_prosthesis"  # default: none
+    license = "cc-by-4.0"           # optional: the dataset's licence (hub identifier), on its card
+    source_license = "CC BY 4.0"    # optional: the recordings' licence, as their provider states it
     clock = "header"                # "header" (header stamp where present, else log time) | "log"
     episode_gap_s = 0.5             # optional: a longer gap in any mapped topic splits the episode
 
@@ -110,7 +112,7 @@ EVENT_FEATURE_PREFIX = "events."
 
 _TOP_KEYS = (
     "fps", "task", "robot_type", "clock", "episode_gap_s", "features", "time", "events", "fsm",
-    "episode",
+    "episode", "license", "source_license",
 )
 FILE_PREFIX = "@"
 """``topic = "@<name>:<topic>"`` addresses a topic of the ``[episode] files`` entry ``name``."""
@@ -264,6 +266,10 @@ class Mapping:
     fsm: FsmSpec | None = None
     episode_files: tuple[tuple[str, str], ...] = ()
     """``[episode] files``: (name, file pattern) of the other files of each source's trial."""
+    license: str | None = None
+    """The dataset's licence (a hub licence identifier), written on the dataset card."""
+    source_license: str | None = None
+    """The source recordings' licence as their provider states it (on the dataset card)."""
     source: str | None = field(default=None, compare=False)
 
     # ------------------------------------------------------------------ construction
@@ -302,6 +308,8 @@ class Mapping:
         fps = _check_fps(d, bad)
         task = _opt_str(d, ("task",), bad, nonempty=True)
         robot_type = _opt_str(d, ("robot_type",), bad, nonempty=True)
+        license_ = _opt_str(d, ("license",), bad, nonempty=True)
+        source_license = _opt_str(d, ("source_license",), bad, nonempty=True)
         clock = d.get("clock", "header")
         if not isinstance(clock, str) or clock not in CLOCKS:
             bad(("clock",), _one_of(clock, CLOCKS))
@@ -327,6 +335,8 @@ class Mapping:
             events=tuple(events),
             fsm=fsm,
             episode_files=files,
+            license=license_,
+            source_license=source_license,
             source=source,
         )
 
@@ -368,6 +378,10 @@ class Mapping:
             out["robot_type"] = self.robot_type
         if self.episode_gap_s is not None:
             out["episode_gap_s"] = self.episode_gap_s
+        if self.license is not None:
+            out["license"] = self.license
+        if self.source_license is not None:
+            out["source_license"] = self.source_license
         feats: dict[str, Any] = {}
         for name, feat in self.features.items():
             table: dict[str, Any] = {"dtype": feat.dtype}

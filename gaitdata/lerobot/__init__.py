@@ -2,7 +2,8 @@
 
 :class:`DatasetWriter` / :func:`write_dataset` write, :class:`Dataset` opens and validates (every
 problem at once in one :class:`~gaitdata.errors.DatasetFormatError`), :class:`Feature` describes a
-column. The format matches what lerobot 0.4.4 writes (tests/compat checks it with the real library).
+column; :mod:`.edit` merges, splits, deletes, selects and renames (new datasets), :mod:`.card`
+writes the README.md dataset card. The format matches what lerobot 0.4.4 writes (tests/compat checks it with the real library).
 """
 
 from __future__ import annotations
@@ -13,6 +14,15 @@ from gaitdata.lerobot._format import (
     STATS_KEYS,
     Feature,
     feature_dim_names,
+)
+from gaitdata.lerobot.card import dataset_card
+from gaitdata.lerobot.edit import (
+    delete_episodes,
+    merge_datasets,
+    parse_predicate,
+    rename_task,
+    select_features,
+    split_dataset,
 )
 from gaitdata.lerobot.example import write_example_dataset
 from gaitdata.lerobot.parts import PartSpec, WrittenPart
@@ -28,8 +38,15 @@ __all__ = [
     "Feature",
     "PartSpec",
     "WrittenPart",
+    "dataset_card",
     "dataset_sha256",
+    "delete_episodes",
     "feature_dim_names",
+    "merge_datasets",
+    "parse_predicate",
+    "rename_task",
+    "select_features",
+    "split_dataset",
     "write_dataset",
     "write_example_dataset",
 ]

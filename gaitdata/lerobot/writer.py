@@ -18,6 +18,7 @@ Layout written (lerobot 0.4.4 v3.0)::
     root/meta/tasks.parquet                      index "task" (str), column task_index (int64)
     root/meta/episodes/chunk-000/file-000.parquet  one row per episode (bounds, tasks, stats/…)
     root/meta/gaitdata.json                      our provenance + per-episode metadata
+    root/README.md                               the dataset card (gaitdata.lerobot.card)
     root/data/chunk-CCC/file-FFF.parquet         frames; one row group per episode; rollover at
                                                  ``data_file_size_mb``, ``chunks_size`` files/chunk
 """
@@ -64,6 +65,7 @@ from gaitdata.lerobot._format import (
 )
 from gaitdata.lerobot._staging import remove_stale, staging_name
 from gaitdata.lerobot._stats import aggregate_stats, episode_stats
+from gaitdata.lerobot.card import CARD_PATH, dataset_card
 from gaitdata.lerobot.parts import PARTS_DIR, PartSpec, WrittenPart, remove_part_folders
 from gaitdata.util import VERSION, atomic_write
 
@@ -79,7 +81,7 @@ _RESERVED_META = {
     "writes",
 }
 GAITDATA_FORMAT_VERSION = 1
-_META_FILES = {INFO_PATH, STATS_PATH, TASKS_PATH, GAITDATA_PATH}
+_META_FILES = {INFO_PATH, STATS_PATH, TASKS_PATH, GAITDATA_PATH, CARD_PATH}
 
 
 def _utc_now() -> str:
@@ -582,7 +584,13 @@ class DatasetWriter:
             "features": self._info_features(),
         }
         _write_json(tmp / INFO_PATH, info)
-        _write_json(tmp / GAITDATA_PATH, self._gaitdata_json())
+        meta = self._gaitdata_json()
+        _write_json(tmp / GAITDATA_PATH, meta)
+        card = dataset_card(info, meta, list(self._tasks), list(zip(
+            episodes.column("episode_index").to_pylist(),
+            [t[0] for t in episodes.column("tasks").to_pylist()],
+            episodes.column("length").to_pylist(), strict=True)), name=self.root.name)
+        atomic_write(tmp / CARD_PATH, lambda p: p.write_text(card, encoding="utf-8"))
         self._swap()
 
     def _swap(self) -> None:
