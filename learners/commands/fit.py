@@ -125,6 +125,11 @@ def load_data(kind: str, path: Path, name: str, config: dict[str, Any]) -> Any:
             f"{path}: no such file or directory; `gait fit {name}` fits {kind}: {_HOW[kind]}"
         )
     found = kind_of(path)
+    if kind == "tuples" and found == "frames":  # a dataset: its system's tuples hook builds them
+        from gaitdata.lerobot import Dataset
+        from gaitdata.tuples import extract
+
+        return extract(Dataset.open(path), config.pop("tuples", None))
     if found is not None and found != kind:
         what = {
             "frames": "a dataset directory",

@@ -14,12 +14,15 @@ papers/rl-aan-gait-training-adhdp.txt, Sec. IV, on the ``ankle-aan`` simulator:
             climb_back_median_strides, erms_B_mean, erms_P_mean, p_erms, ephi_B_mean,
             ephi_P_mean, p_ephi, arms: {adhdp, fixed_2deg, fixed_10deg, fixed_20deg,
             unassisted}), report.md, Fig. 3, Fig. 4;
-4 pre-train the training strides as tuples with their cost (strides.parquet) and an ADHDP fitted
-            offline from them (``gait fit adhdp``'s path), saved beside.
+4 pre-train the training strides as tuples with their cost (strides.parquet), the same strides as
+            a LeRobot v3.0 dataset (``dataset/``, one frame per stride, which ``gait fit adhdp
+            dataset`` reads) and an ADHDP fitted offline from them (``gait fit adhdp``'s path),
+            saved beside.
 """
 
 from __future__ import annotations
 
+import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -80,9 +83,17 @@ def ankle_demo(
     res = report.trajectories.extras["protocol"]
     ts = res.tuples()
     strides = ts.save(out / "strides.parquet")
+    from replay.systems.ankle_aan.record import write_stride_dataset
+
+    ds_root = out / "dataset"
+    prov = ds_root / "meta" / "gaitdata.json"
+    if prov.is_file() and '"problem": "ankle-aan"' in prov.read_text(encoding="utf-8"):
+        shutil.rmtree(ds_root)  # this demo's dataset from an earlier run into the same folder
+    ds = write_stride_dataset(res, ds_root)
     pre = learners.ADHDP(x_scale=list(STATE_SCALE), epochs=2, seed=seed).fit(ts)
     pre.save(out / "policies" / "adhdp-pretrained")
-    log(f"[4/4] pre-train: {len(ts)} strides -> {strides.name}; offline ADHDP -> "
+    log(f"[4/4] pre-train: {len(ts)} strides -> {strides.name} and {ds_root.name}/ "
+        f"({ds.num_episodes} episodes, {ds.num_frames} frames = strides); offline ADHDP -> "
         f"{out / 'policies' / 'adhdp-pretrained'} (Ū_c {pre.uc_:.0f}, tier {pre.tiers_.tier})")
     for line in report.summary_lines():
         log(line)

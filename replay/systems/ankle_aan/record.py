@@ -15,6 +15,15 @@ splits the bag into one episode per walk. Topics (header stamps = simulation tim
 Messages are serialised columnar with the shared bag writer :mod:`replay.bags` (one message
 serialised by the rosbags typestore with sentinels, the other messages' bytes filled in with numpy)
 and checked against the typestore's serialiser for the first message of every topic.
+
+:func:`write_stride_dataset` writes the training sessions as a LeRobot v3.0 dataset with ONE FRAME
+PER STRIDE (not per control step): one episode per learning walker and training trial, frame k =
+stride k: ``observation.state`` = S(k) = [e_φ (1), e_p (rad), e_rms (rad)] measured over the
+stride, ``action`` = d_k (rad, the width applied during the stride), ``cost`` = r(k) of eq. 6
+(%²/deg²), all float64. ``fps`` is :data:`STRIDE_FPS` = 1, so ``timestamp`` counts strides, not
+seconds. :func:`stride_tuples` (the ``ankle-aan.tuples`` hook, so ``gait fit adhdp DATASET`` and
+``gait tuples DATASET`` read it) rebuilds exactly ``ProtocolResult.tuples()``: x = S(k−1),
+u = d_k, cost = r(k), x' = S(k) within each episode.
 """
 
 from __future__ import annotations
@@ -41,7 +50,14 @@ from replay.bags import (
 )
 from replay.systems.ankle_aan.protocol import ProtocolResult
 
-__all__ = ["ANKLE_TOPICS", "AnkleRecordSummary", "record_protocol"]
+__all__ = [
+    "ANKLE_TOPICS",
+    "STRIDE_FPS",
+    "AnkleRecordSummary",
+    "record_protocol",
+    "stride_tuples",
+    "write_stride_dataset",
+]
 
 ANKLE_TOPICS: dict[str, str] = {
     "/ankle/joint_states": "sensor_msgs/msg/JointState",
@@ -156,3 +172,75 @@ def record_protocol(
         total += 3 * int(t_ns.size)
     return AnkleRecordSummary(paths=paths, walks=names, messages=total)
 
+
+
+STRIDE_FPS = 1
+"""Frames per second of the stride dataset: one frame per stride, ``timestamp`` = stride number."""
+
+
+def write_stride_dataset(res: ProtocolResult, root: str | os.PathLike[str], *,
+                         group: str = "learning") -> Any:
+    """The training strides of ``res`` (the ``group`` walkers) as a LeRobot dataset at ``root``,
+    one frame per stride (see the module docstring); returns the opened
+    :class:`~gaitdata.lerobot.Dataset`. Trials without strides are left out."""
+    from gaitdata.lerobot import DatasetWriter, Feature
+    from replay.systems.ankle_aan.problem import ACTION_NAMES, STATE_NAMES, STATE_UNITS
+
+    features = {
+        "observation.state": Feature("float64", (3,), names=list(STATE_NAMES),
+                                     extra={"unit": list(STATE_UNITS)}),
+        "action": Feature("float64", (1,), names=list(ACTION_NAMES), extra={"unit": ["rad"]}),
+        "cost": Feature("float64", (1,), names=["stride_cost"], extra={"unit": ["%^2/deg^2"]}),
+    }
+    meta = {"problem": "ankle-aan", "frame": "one frame per stride (timestamp = stride number)",
+            "group": group, "subjects": list(res.subject_ids),
+            "license": "apache-2.0", "source_license": "simulated (gaitdata ankle-aan simulator)"}
+    n = res.n_subjects
+    with DatasetWriter(root, fps=STRIDE_FPS, features=features, robot_type="ankle_orthosis",
+                       gaitdata_meta=meta) as w:
+        for t in res.trials:
+            if not t.startswith("T"):
+                continue
+            rows = res.strides[t][:n] if group == "learning" else res.strides[t][n:]
+            for j, r in enumerate(rows):
+                if r.shape[0] == 0:
+                    continue
+                w.add_episode(
+                    {"observation.state": r[:, :3], "action": r[:, 4:5], "cost": r[:, 3]},
+                    task=f"assisted walking, training trial {t}",
+                    metadata={"trial": t, "walker": j if group == "learning" else n + j,
+                              "subject": int(res.subject_ids[j % n]), "group": group})
+    from gaitdata.lerobot import Dataset
+
+    return Dataset.open(root)
+
+
+def stride_tuples(ds: Any, cfg: Any = None, *, cycles: Any = None) -> Any:
+    """The ``ankle-aan.tuples`` hook: tuples (x = S(k−1), u = d_k, cost = r(k), x' = S(k)) of a
+    stride dataset (:func:`write_stride_dataset`) as a :class:`~gaitdata.tuples.TupleSet`;
+    ``cfg`` and ``cycles`` are not used (a frame is already a stride)."""
+    from gaitdata.lerobot import dataset_sha256
+    from gaitdata.tuples import TupleSet
+    from replay.systems.ankle_aan.problem import ACTION_NAMES, STATE_NAMES, STATE_UNITS
+
+    need = {"observation.state": list(STATE_NAMES), "action": list(ACTION_NAMES),
+            "cost": ["stride_cost"]}
+    bad = [f"{ds.root}: feature {k!r} with dimensions {v} is missing (found "
+           f"{ds.dim_names(k) if k in ds.features else 'none'}); expected an ankle-aan stride "
+           "dataset (replay.systems.ankle_aan.record.write_stride_dataset)"
+           for k, v in need.items() if k not in ds.features or ds.dim_names(k) != v]
+    if bad:
+        raise ConfigError(bad)
+    x = ds.to_numpy("observation.state").astype(np.float64)
+    u = ds.to_numpy("action").reshape(-1, 1).astype(np.float64)
+    c = ds.to_numpy("cost").reshape(-1).astype(np.float64)
+    ep = ds.to_numpy("episode_index").reshape(-1)
+    same = ep[1:] == ep[:-1]  # pairs (k-1, k) inside one episode
+    if not same.any():
+        raise ConfigError(f"{ds.root}: no episode has two strides; no tuples to build")
+    return TupleSet(x=x[:-1][same], u=u[1:][same], x_next=x[1:][same],
+                    state_names=list(STATE_NAMES), action_names=list(ACTION_NAMES),
+                    episode=ep[1:][same].astype(np.int64), cost=c[1:][same],
+                    state_units=list(STATE_UNITS), action_units=["rad"],
+                    provenance={"dataset": str(ds.root), "dataset_sha256": dataset_sha256(ds.root),
+                                "frame": "one frame per stride"})

@@ -102,5 +102,7 @@ def test_demo_quick_runs_study_report_and_pretraining(run_gait, tmp_path: Path) 
         if name != "adhdp":
             assert "p_ep_change_vs_learned" in arm
     assert (tmp_path / "strides.parquet").is_file()
+    from gaitdata.lerobot import Dataset  # the same strides as a dataset, one frame per stride
+    assert Dataset.open(tmp_path / "dataset").num_frames > 0
     assert learners.load(tmp_path / "policies" / "adhdp-pretrained").is_fitted
     assert "[4/4] pre-train" in out
