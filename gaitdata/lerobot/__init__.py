@@ -3,7 +3,8 @@
 :class:`DatasetWriter` / :func:`write_dataset` write, :class:`Dataset` opens and validates (every
 problem at once in one :class:`~gaitdata.errors.DatasetFormatError`), :class:`Feature` describes a
 column; :mod:`.edit` merges, splits, deletes, selects and renames (new datasets), :mod:`.card`
-writes the README.md dataset card. The format matches what lerobot 0.4.4 writes (tests/compat checks it with the real library).
+writes the README.md dataset card. The format matches what lerobot 0.4.4 writes (tests/compat
+checks it with the real library).
 """
 
 from __future__ import annotations

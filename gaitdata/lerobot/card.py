@@ -111,7 +111,8 @@ def dataset_card(
         counts[t] = counts.get(t, 0) + 1
     for i, t in enumerate(tasks):
         out.append(f"| {i} | {_cell(t)} | {counts.get(t, 0)} |")
-    out += ["", "## Episodes", "", "| episode | task | frames | duration (s) |", "|---|---|---|---|"]
+    out += ["", "## Episodes", "", "| episode | task | frames | duration (s) |",
+            "|---|---|---|---|"]
     for ep, t, n in episodes[:MAX_EPISODE_ROWS]:
         out.append(f"| {ep} | {_cell(t)} | {n} | {n / fps:.2f} |")
     if len(episodes) > MAX_EPISODE_ROWS:

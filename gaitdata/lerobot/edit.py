@@ -371,7 +371,7 @@ def split_dataset(
         ep_df = ds.episodes
         match = []
         for e in range(n):
-            meta = {**ds.episode_metadata(e), "task": list(ep_df["tasks"].iloc[e])[0],
+            meta = {**ds.episode_metadata(e), "task": next(iter(ep_df["tasks"].iloc[e])),
                     "length": int(ep_df["length"].iloc[e])}
             if pred(meta):
                 match.append(e)

@@ -4,13 +4,15 @@ Usage: python lerobot_check.py REQUEST.json OUTPUT.json
 REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...]}, ...]
 OUTPUT:  [{"root", "len", "num_episodes", "fps", "features", "columns": {feature: [value per
           frame]}, "task": [str per frame], "episodes": {"from", "to", "length", "tasks"},
-          "stats": {feature: {stat: list}}, "subset": {...}} | {"root", "error"}, ...]
+          "stats": {feature: {stat: list}}, "subset": {...}, "card": README.md front matter as
+          huggingface_hub's DatasetCard reads it} | {"root", "error"}, ...]
 Standard library + lerobot only (it runs outside the gaitdata venv).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import traceback
 
@@ -62,6 +64,11 @@ def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
         "stats": {k: {s: _value(v) for s, v in st.items()}
                   for k, st in (ds.meta.stats or {}).items()},
     }
+    card = os.path.join(root, "README.md")
+    if os.path.isfile(card):  # the dataset card as the hub library parses it
+        from huggingface_hub import DatasetCard
+
+        out["card"] = DatasetCard.load(card).data.to_dict()
     if subset:
         sub = LeRobotDataset(repo_id, root=root, episodes=subset)
         out["subset"] = {

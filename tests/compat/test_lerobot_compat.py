@@ -20,7 +20,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from lerobot_compat import compare, run_lerobot
 
-from gaitdata.lerobot import Dataset, DatasetWriter, Feature, write_example_dataset
+from gaitdata.lerobot import (
+    Dataset,
+    DatasetWriter,
+    Feature,
+    delete_episodes,
+    merge_datasets,
+    rename_task,
+    select_features,
+    split_dataset,
+    write_example_dataset,
+)
 
 ALL_DTYPES = {
     "observation.state": Feature("float32", (3,), names=["knee_angle_rad", "knee_vel_rad_s",
@@ -120,6 +130,18 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
     roots["c3d_real"] = base / "c3d_real"
     c3d = write_c3d_strides(gait_data_dir / C3D, roots["c3d_real"])
 
+    # the outputs of gait edit (issue 30): each must load with zero mismatches too
+    roots["edit_merge"] = merge_datasets([roots["appended"], roots["appended"]],
+                                         base / "edit_merge").root
+    split = split_dataset(roots["all_dtypes"], base / "edit_split", fraction=0.6, seed=0)
+    roots["edit_split_train"] = split["train"].root
+    roots["edit_split_test"] = split["test"].root
+    roots["edit_delete"] = delete_episodes(roots["c3d_real"], [0, 4, 9], base / "edit_delete").root
+    roots["edit_select"] = select_features(roots["all_dtypes"], base / "edit_select",
+                                           drop=["contact", "counters"]).root
+    roots["edit_rename"] = rename_task(roots["all_dtypes"], "level walking", "stairs ascent",
+                                       base / "edit_rename").root
+
     ref_root = base / "lerobot_written"
     ref_spec: dict[str, Any] = {
         "fps": 50,
@@ -160,8 +182,12 @@ def test_multiple_data_files_were_forced(lerobot_results: dict[str, Any]) -> Non
     assert ds.episodes["data/file_index"].nunique() >= 2 and len(ds.tasks) == 3
 
 
+EDIT_OUTPUTS = ["edit_merge", "edit_split_train", "edit_split_test", "edit_delete", "edit_select",
+                "edit_rename"]
+
+
 @pytest.mark.parametrize("name", ["all_dtypes", "appended", "example", "c3d_real",
-                                  "lerobot_appended"])
+                                  "lerobot_appended", *EDIT_OUTPUTS])
 def test_real_lerobot_loads_ours_with_zero_mismatches(lerobot_results: dict[str, Any],
                                                       name: str) -> None:
     root = lerobot_results["roots"][name]
@@ -235,3 +261,32 @@ def test_append_to_a_lerobot_written_dataset(lerobot_results: dict[str, Any]) ->
     assert ds.episodes["data/file_index"].tolist() == [0, 0, 1]
     assert ds.to_numpy("counters", episodes=2).tolist() == [[1, 2], [3, 4], [5, 6]]
     assert lerobot_results["results"]["lerobot_appended"]["task"][-1] == "ramp"
+
+
+@pytest.mark.parametrize("name", ["all_dtypes", "c3d_real", *EDIT_OUTPUTS])
+def test_dataset_card_front_matter_as_the_hub_reads_it(lerobot_results: dict[str, Any],
+                                                       name: str) -> None:
+    """huggingface_hub's DatasetCard (in the lerobot environment) parses our README.md."""
+    card = lerobot_results["results"][name]["card"]
+    assert card["license"] == "unknown" and card["task_categories"] == ["robotics"]
+    assert card["tags"][:2] == ["LeRobot", "gaitdata"]
+    assert card["configs"] == [{"config_name": "default", "data_files": "data/*/*.parquet"}]
+    root = lerobot_results["roots"][name]
+    assert sorted(root.glob(card["configs"][0]["data_files"]))  # the glob finds the data files
+
+
+def test_edit_outputs_have_the_known_counts(lerobot_results: dict[str, Any]) -> None:
+    roots, results = lerobot_results["roots"], lerobot_results["results"]
+    app = Dataset.open(roots["appended"])
+    assert results["edit_merge"]["num_episodes"] == 2 * app.num_episodes
+    assert results["edit_merge"]["len"] == 2 * app.num_frames
+    assert results["edit_merge"]["episodes"]["tasks"] == 2 * [[t] for t in
+                                                               ["walk", "run", "stairs", "walk"]]
+    n_split = results["edit_split_train"]["len"] + results["edit_split_test"]["len"]
+    assert n_split == Dataset.open(roots["all_dtypes"]).num_frames
+    lengths = results["c3d_real"]["episodes"]["length"]
+    assert results["edit_delete"]["episodes"]["length"] == [
+        n for i, n in enumerate(lengths) if i not in (0, 4, 9)]
+    assert set(results["edit_select"]["features"]) == set(
+        Dataset.open(roots["all_dtypes"]).features) - {"contact", "counters"}
+    assert set(results["edit_rename"]["task"]) == {"stairs ascent", "ramp descent"}

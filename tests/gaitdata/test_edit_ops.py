@@ -91,8 +91,8 @@ def test_merge_renumbers_and_recomputes(two: dict[str, Any], tmp_path: Path) -> 
     _same_as_scratch(out, union, tmp_path / "scratch")
     assert out.num_episodes == 7 and out.num_frames == 40 + 25 + 60 + 33 + 1 + 50 + 12
     assert out.tasks == ["walk", "stairs", "ramp"]  # first use across a then b
-    assert out.to_numpy("episode_index").tolist() == sum(
-        ([e] * n for e, n in enumerate([40, 25, 60, 33, 1, 50, 12])), [])
+    assert out.to_numpy("episode_index").tolist() == [
+        e for e, n in enumerate([40, 25, 60, 33, 1, 50, 12]) for _ in range(n)]
     assert out.to_numpy("index").tolist() == list(range(out.num_frames))
     # every source's provenance kept; episode metadata carried with its origin
     assert [s["path"] for s in out.meta["sources"]] == ["a.mcap", "b.mcap"]
@@ -182,7 +182,8 @@ def test_split_by_episodes_task_and_predicate(two: dict[str, Any], tmp_path: Pat
     with pytest.raises(ConfigError, match=r"would have no episode"):
         split_dataset(b.root, tmp_path / "z", where="subject=S9")
     assert not (tmp_path / "z").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["e", "p", "q", "s0", "t"]  # no staging left
+    # no staging folder left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e", "p", "q", "s0", "t"]
 
 
 @settings(max_examples=40, deadline=None)
