@@ -37,6 +37,7 @@ COMMANDS: tuple[str, ...] = (
     "ingest",
     "cycles",
     "tuples",
+    "edit",
     "fit",
     "bo",
     "simulate",

@@ -168,9 +168,14 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
         with DatasetWriter(roots["lerobot_appended"], fps=50, features=None, mode="append") as w:
             w.add_episode({"observation.state": np.full((3, 2), 0.25, np.float32),
                            "counters": np.array([[1, 2], [3, 4], [5, 6]])}, task="ramp")
-        results.update(zip(["lerobot_appended"], run_lerobot([{
-            "root": str(roots["lerobot_appended"]), "repo_id": "gaitdata/lerobot_appended",
-            "subset": [2]}]), strict=True))
+        # gait edit on a dataset lerobot wrote: lerobot must load the result
+        roots["edit_of_lerobot"] = merge_datasets([ref_root, roots["lerobot_appended"]],
+                                                  base / "edit_of_lerobot").root
+        results.update(zip(["lerobot_appended", "edit_of_lerobot"], run_lerobot([
+            {"root": str(roots["lerobot_appended"]), "repo_id": "gaitdata/lerobot_appended",
+             "subset": [2]},
+            {"root": str(roots["edit_of_lerobot"]), "repo_id": "gaitdata/edit_of_lerobot",
+             "subset": [4, 0]}]), strict=True))
     return {"roots": roots, "results": results, "ref_spec": ref_spec, "c3d": c3d}
 
 
@@ -183,7 +188,7 @@ def test_multiple_data_files_were_forced(lerobot_results: dict[str, Any]) -> Non
 
 
 EDIT_OUTPUTS = ["edit_merge", "edit_split_train", "edit_split_test", "edit_delete", "edit_select",
-                "edit_rename"]
+                "edit_rename", "edit_of_lerobot"]
 
 
 @pytest.mark.parametrize("name", ["all_dtypes", "appended", "example", "c3d_real",
@@ -290,3 +295,6 @@ def test_edit_outputs_have_the_known_counts(lerobot_results: dict[str, Any]) -> 
     assert set(results["edit_select"]["features"]) == set(
         Dataset.open(roots["all_dtypes"]).features) - {"contact", "counters"}
     assert set(results["edit_rename"]["task"]) == {"stairs ascent", "ramp descent"}
+    assert results["edit_of_lerobot"]["episodes"]["length"] == [6, 4, 6, 4, 3]
+    assert results["edit_of_lerobot"]["episodes"]["tasks"] == [["walk"], ["stairs"], ["walk"],
+                                                               ["stairs"], ["ramp"]]
