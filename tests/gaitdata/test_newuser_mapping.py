@@ -43,7 +43,8 @@ def test_near_miss_keys_suggest_the_right_one() -> None:
         '[event]\nhs = { topic = "/fsm", field = "hs" }\n'
     )
     assert "m.toml: event: unknown key (did you mean \"events\"?); expected one of fps, task, " \
-        "robot_type, clock, episode_gap_s, features, time, events, fsm, episode" in problems
+        "robot_type, clock, episode_gap_s, features, time, events, fsm, episode, license, " \
+        "source_license" in problems
     assert any(p.startswith('m.toml: features.x.knee.feild: unknown key (did you mean "field"?)')
                for p in problems)
     assert any(p.startswith('m.toml: features.x.knee.units: unknown key (did you mean "unit"?)')
@@ -56,7 +57,8 @@ def test_near_miss_keys_suggest_the_right_one() -> None:
 def test_far_off_keys_get_no_suggestion() -> None:
     (line,) = _problems('fps = 100\nzebra = 1\n[features.x]\na = { topic = "", field = "a" }\n')
     assert line == ("m.toml: zebra: unknown key; expected one of fps, task, robot_type, clock, "
-                    "episode_gap_s, features, time, events, fsm, episode")
+                    "episode_gap_s, features, time, events, fsm, episode, license, "
+                    "source_license")
 
 
 @pytest.mark.parametrize(("field", "unit"), [("t_ms", "ms"), ("time_us", "us"), ("T_NS", "ns")])
