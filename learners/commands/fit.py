@@ -129,7 +129,13 @@ def load_data(kind: str, path: Path, name: str, config: dict[str, Any]) -> Any:
         from gaitdata.lerobot import Dataset
         from gaitdata.tuples import extract
 
-        return extract(Dataset.open(path), config.pop("tuples", None))
+        try:
+            return extract(Dataset.open(path), config.pop("tuples", None))
+        except ConfigError as err:
+            raise ConfigError(
+                [f"{path}: is a dataset directory (frames), but `gait fit {name}` fits {kind} "
+                 f"and none could be built from it; {_HOW[kind]}", *err.problems]
+            ) from err
     if found is not None and found != kind:
         what = {
             "frames": "a dataset directory",
