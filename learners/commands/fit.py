@@ -125,6 +125,17 @@ def load_data(kind: str, path: Path, name: str, config: dict[str, Any]) -> Any:
             f"{path}: no such file or directory; `gait fit {name}` fits {kind}: {_HOW[kind]}"
         )
     found = kind_of(path)
+    if kind == "tuples" and found == "frames":  # a dataset: its system's tuples hook builds them
+        from gaitdata.lerobot import Dataset
+        from gaitdata.tuples import extract
+
+        try:
+            return extract(Dataset.open(path), config.pop("tuples", None))
+        except ConfigError as err:
+            raise ConfigError(
+                [f"{path}: is a dataset directory (frames), but `gait fit {name}` fits {kind} "
+                 f"and none could be built from it; {_HOW[kind]}", *err.problems]
+            ) from err
     if found is not None and found != kind:
         what = {
             "frames": "a dataset directory",
