@@ -1,0 +1,69 @@
+"""Child script run with the lerobot-env python: items and DataLoader speed of ``LeRobotDataset``.
+
+Usage: python lerobot_items.py REQUEST.json OUTPUT.json
+REQUEST: [{"root", "repo_id", "delta_timestamps": {...} | null, "episodes": [...] | null,
+           "indices": [i, ...],                      # items to dump
+           "bench": {"batch_size", "batches", "seed"} | null}, ...]
+OUTPUT:  [{"len", "items": [{key: {"dtype", "shape", "value"} | str}], "bench": {"frames",
+           "seconds", "frames_per_s"}} | {"error", "traceback"}, ...]
+Standard library + lerobot only (it runs outside the gaitdata venv); torch pinned to 1 thread.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import traceback
+
+
+def _enc(v):
+    if isinstance(v, str):
+        return v
+    if hasattr(v, "tolist"):
+        return {"dtype": str(v.dtype), "shape": list(v.shape), "value": v.tolist()}
+    return {"dtype": type(v).__name__, "shape": None, "value": v}
+
+
+def run(req: dict) -> dict:
+    import torch
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    torch.set_num_threads(1)
+    ds = LeRobotDataset(req["repo_id"], root=req["root"], episodes=req.get("episodes"),
+                        delta_timestamps=req.get("delta_timestamps"))
+    out: dict = {"len": len(ds), "items": []}
+    for i in req.get("indices", []):
+        item = ds[i]
+        out["items"].append({k: _enc(v) for k, v in item.items()})
+    bench = req.get("bench")
+    if bench:
+        gen = torch.Generator().manual_seed(int(bench["seed"]))
+        loader = torch.utils.data.DataLoader(ds, batch_size=int(bench["batch_size"]),
+                                             shuffle=True, num_workers=0, generator=gen)
+        frames, want = 0, int(bench["batches"])
+        t0 = time.perf_counter()
+        while frames < want * int(bench["batch_size"]):
+            for batch in loader:
+                frames += len(batch["index"])
+                if frames >= want * int(bench["batch_size"]):
+                    break
+        dt = time.perf_counter() - t0
+        out["bench"] = {"frames": frames, "seconds": dt, "frames_per_s": frames / dt}
+    return out
+
+
+def main() -> None:
+    requests = json.loads(open(sys.argv[1]).read())
+    results = []
+    for req in requests:
+        try:
+            results.append(run(req))
+        except Exception as err:  # reported to the parent, which fails the test with it
+            results.append({"error": repr(err), "traceback": traceback.format_exc()})
+    with open(sys.argv[2], "w") as f:
+        json.dump(results, f)
+
+
+if __name__ == "__main__":
+    main()
