@@ -54,7 +54,8 @@ def run(req: dict) -> dict:
 
 
 def main() -> None:
-    requests = json.loads(open(sys.argv[1]).read())
+    with open(sys.argv[1]) as f:
+        requests = json.load(f)
     results = []
     for req in requests:
         try:
