@@ -3,9 +3,10 @@
 Usage: python lerobot_items.py REQUEST.json OUTPUT.json
 REQUEST: [{"root", "repo_id", "delta_timestamps": {...} | null, "episodes": [...] | null,
            "indices": [i, ...],                      # items to dump
-           "bench": {"batch_size", "batches", "seed"} | null}, ...]
-OUTPUT:  [{"len", "items": [{key: {"dtype", "shape", "value"} | str}], "bench": {"frames",
-           "seconds", "frames_per_s"}} | {"error", "traceback"}, ...]
+           "bench": {"batch_size", "batches", "seed", "repeats"} | null}, ...]
+OUTPUT:  [{"len", "items": [{key: {"dtype", "shape", "value"} | str}], "bench": [{"frames",
+           "wall_s", "cpu_s", "frames_per_s", "frames_per_cpu_s"} per repeat]}
+          | {"error", "traceback"}, ...]
 Standard library + lerobot only (it runs outside the gaitdata venv); torch pinned to 1 thread.
 """
 
@@ -25,6 +26,27 @@ def _enc(v):
     return {"dtype": type(v).__name__, "shape": None, "value": v}
 
 
+def _time_loader(ds, bench: dict, repeat: int) -> dict:
+    """Frames per second (wall and process CPU) of ``batches`` shuffled DataLoader batches."""
+    import torch
+
+    bs, want = int(bench["batch_size"]), int(bench["batches"])
+    gen = torch.Generator().manual_seed(int(bench["seed"]) + repeat)
+    loader = torch.utils.data.DataLoader(ds, batch_size=bs, shuffle=True, num_workers=0,
+                                         generator=gen)
+    frames, batches = 0, 0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while batches < want:
+        for batch in loader:
+            frames += len(batch["index"])
+            batches += 1
+            if batches >= want:
+                break
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"frames": frames, "wall_s": wall, "cpu_s": cpu, "frames_per_s": frames / wall,
+            "frames_per_cpu_s": frames / cpu}
+
+
 def run(req: dict) -> dict:
     import torch
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -38,18 +60,7 @@ def run(req: dict) -> dict:
         out["items"].append({k: _enc(v) for k, v in item.items()})
     bench = req.get("bench")
     if bench:
-        gen = torch.Generator().manual_seed(int(bench["seed"]))
-        loader = torch.utils.data.DataLoader(ds, batch_size=int(bench["batch_size"]),
-                                             shuffle=True, num_workers=0, generator=gen)
-        frames, want = 0, int(bench["batches"])
-        t0 = time.perf_counter()
-        while frames < want * int(bench["batch_size"]):
-            for batch in loader:
-                frames += len(batch["index"])
-                if frames >= want * int(bench["batch_size"]):
-                    break
-        dt = time.perf_counter() - t0
-        out["bench"] = {"frames": frames, "seconds": dt, "frames_per_s": frames / dt}
+        out["bench"] = [_time_loader(ds, bench, r) for r in range(int(bench.get("repeats", 1)))]
     return out
 
 
