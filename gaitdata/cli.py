@@ -37,6 +37,7 @@ COMMANDS: tuple[str, ...] = (
     "ingest",
     "cycles",
     "tuples",
+    "view",
     "fit",
     "bo",
     "simulate",
