@@ -38,6 +38,7 @@ COMMANDS: tuple[str, ...] = (
     "cycles",
     "tuples",
     "edit",
+    "view",
     "fit",
     "bo",
     "simulate",
