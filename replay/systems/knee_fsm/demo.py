@@ -42,11 +42,13 @@ import numpy as np
 from gaitdata.errors import ConfigError
 from gaitdata.options import int_problems, refuse, unknown_keys
 from replay.demo_folder import prepare_demo_folder
+from replay.systems.knee_fsm.acclimation import ACCLIMATION_CYCLES
 from replay.systems.knee_fsm.problem import RECIPE_TUPLES
 
 __all__ = [
     "DEMO_TUPLES",
     "DURATION_POLICY",
+    "LSTDQ_POLICY",
     "MODEL_POLICY",
     "PAPER_FINAL_PEAK_ERROR_DEG",
     "PAPER_INITIAL_PEAK_ERROR_DEG",
@@ -78,9 +80,30 @@ class DemoResult:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
-PAPER_POLICY: dict[str, Any] = {"gamma": 0.8, "phase_params": None}
-"""The paper's policy-iteration configuration (Sec. IV-B): γ = 0.8 and Ru = I in every phase
-(Rx = diag(10, 1), Table I bounds: the :class:`learners.QuadraticPolicyIteration` defaults)."""
+PAPER_POLICY: dict[str, Any] = {
+    "gamma": 0.8,
+    "evaluation": "residual",
+    "Rx": [10.0, 1.0],
+    "max_iter": 100,
+    "tol": 0.0,
+    "phase_params": None,
+}
+"""The paper's configuration (Sec. III-B, IV-B): each policy evaluated by the Bellman-residual
+convex programme of eq. (15) with S ⪰ 0 (``QuadraticPolicyIteration(evaluation="residual")``),
+γ = 0.8, Rx = diag(10, 1), Ru = I, 100 iterations of Algorithm 1 (``tol`` 0: all of them, as the
+paper's Fig. 2), zero initial policy, Table I bounds. ``run_demo(policy="paper")``."""
+
+LSTDQ_POLICY: dict[str, Any] = {
+    "gamma": 0.8,
+    "evaluation": "lstd",
+    "Rx": [10.0, 1.0],
+    "phase_params": None,
+}
+"""A named variant: the paper's cost and γ with each policy evaluated by LSTD-Q (the least-squares
+fixed point, consistent under transition noise where eq. (15) is biased; DESIGN.md, Learner notes)
+instead of eq. (15): γ = 0.8, Rx = diag(10, 1), Ru = I, Table I bounds, the learner's default
+iterations and tolerance. ``run_demo(policy="lstdq")``; what ``policy="paper"`` ran before
+eq. (15) was wired in."""
 
 DURATION_POLICY: dict[str, Any] = {"gamma": 0.95, "phase_params": {"SWF": {"Ru": [0.1, 0.1, 1.0]}}}
 """A configuration that corrects swing durations: the paper's Rx and Table I bounds, with
@@ -94,11 +117,11 @@ closed-loop duration mode of the learned policy has eigenvalue ≈ 1 (SWF 0.998,
 not corrected), and people whose natural swing timing is off by 1.5–2.5 % stay outside ±2 %.
 With the longer horizon and the cheaper swing-flexion stiffness/damping steps the SWF duration
 mode contracts (eigenvalue ≈ 0.92) and the SWE one no longer drifts — when the duration terms of
-Q̂ are well determined: it passes more unseen people than the paper's configuration on every
-realisation of simulator tuples measured, but fitted on the demo's own 4 recorded sessions it
-does not (21/30, 12/30 vs 22/30, 11/30 at seed 4242); with 3 sessions per person it does
-(SWEEP.md §9–10), at about three times the demo's simulate time. Superseded as the demo's
-default by MODEL_POLICY (SWEEP.md §12)."""
+Q̂ are well determined: it passes more unseen people than the LSTD-Q configuration
+(LSTDQ_POLICY) on every realisation of simulator tuples measured, but fitted on the demo's own
+4 recorded sessions it does not (21/30, 12/30 vs 22/30, 11/30 at seed 4242); with 3 sessions
+per person it does (SWEEP.md §9–10), at about three times the demo's simulate time. Superseded
+as the demo's default by MODEL_POLICY (SWEEP.md §12)."""
 
 MODEL_POLICY: dict[str, Any] = {
     "gamma": 0.8,
@@ -120,7 +143,8 @@ worse (§2); in the model's B every duration lever the policy needs is resolved 
 standard errors from the same tuples (the demo's 280 per phase), and with
 it the duration weight corrects the durations instead of trading peak error for them. Through the
 demo's own 4 recorded sessions it passes 27–30/30 on the training subject and 24–28/30 on unseen
-people at six sweep seeds (the paper's configuration: 21–25 and 11–19).
+people at six sweep seeds (the LSTD-Q configuration, LSTDQ_POLICY, then called "paper": 21–25
+and 11–19).
 
 Limitation (measured): Rx weighs the *normalised* errors (the tuples' max |x|, the paper's
 convention), so the weight of a duration percent depends on how far the durations spread in the
@@ -130,10 +154,15 @@ episode); with 4 × 12 (``--quick``, 48 tuples) it passes."""
 
 POLICIES: dict[str, dict[str, Any]] = {
     "paper": PAPER_POLICY,
+    "lstdq": LSTDQ_POLICY,
     "duration": DURATION_POLICY,
     "model": MODEL_POLICY,
 }
-"""The knee demo's policy configurations by name (``run_demo(policy=…)``)."""
+"""The knee demo's policy configurations by name (``run_demo(policy=…)``); ``"default"`` is an
+alias of the default, ``"model"`` (:data:`POLICY_ALIASES`)."""
+
+POLICY_ALIASES: dict[str, str] = {"default": "model"}
+"""Other names ``run_demo(policy=…)`` accepts, and the configuration each means."""
 
 TRAINING_SUBJECT = 0
 """The simulated person who walks the validation episodes (one of the training sessions' people)."""
@@ -225,14 +254,19 @@ def run_demo(
     SeedSequence streams) for ``updates`` + ``hold_updates`` updates, from the paper-like initial
     sets of :func:`paper_like_initial`. ``project``: fit the policy with the safe-range
     projection (``False``: the plain policy, as the paper; for comparisons). ``policy``:
-    ``"model"`` (default) fits with :data:`MODEL_POLICY`, ``"paper"`` with :data:`PAPER_POLICY`
-    (the paper's γ = 0.8, Rx = diag(10, 1), Ru = I, LSTD-Q), ``"duration"`` with
-    :data:`DURATION_POLICY`.
+    ``"model"`` (default; ``"default"`` is the same) fits with :data:`MODEL_POLICY`, ``"paper"``
+    with :data:`PAPER_POLICY` (the paper's configuration: eq. (15) evaluation, γ = 0.8,
+    Rx = diag(10, 1), Ru = I, 100 iterations, zero initial policy), ``"lstdq"`` with
+    :data:`LSTDQ_POLICY` (the same with LSTD-Q evaluation), ``"duration"`` with
+    :data:`DURATION_POLICY`. The report adds the paper's before/after measure: the initial and
+    final errors as 20-cycle acclimation averages (:mod:`.acclimation`), beside the errors of
+    the first and last 4-cycle update (``peak_error_vs_paper``).
     """
-    if policy not in POLICIES:
+    if policy not in POLICIES and policy not in POLICY_ALIASES:
         raise ConfigError(
-            f"gait demo: policy {policy!r}: expected one of {', '.join(sorted(POLICIES))}"
+            f"gait demo: policy {policy!r}: expected one of {', '.join(_policy_names())}"
         )
+    policy = POLICY_ALIASES.get(policy, policy)
     subjects = list(range(sessions)) if training_subjects is None else list(training_subjects)
     out = Path(out_dir)
     prepare_demo_folder(out, _ENTRIES, "gait demo")
@@ -333,6 +367,8 @@ def run_demo(
         "quadratic policy iteration per phase (iterations: "
         + ", ".join(f"{p} {n}" for p, n in iters.items())
         + (f"; identified model ({base.model})" if base.evaluation == "model" else "")
+        + ("; eq. (15) Bellman-residual evaluation" if base.evaluation == "residual" else "")
+        + ("; LSTD-Q evaluation" if base.evaluation == "lstd" else "")
         + f"; gamma {base.gamma:g}; Rx diag({', '.join(map(str, rx))})"
         + ("; SWF Ru diag(0.1, 0.1, 1)" if design["phase_params"] else "; Ru = I")
         + f"; safe-range projection {'on' if project else 'off'}) -> {paths['policy']}",
@@ -364,6 +400,7 @@ def run_demo(
         }
         for i, p in enumerate(PHASES)
     }
+    acclimation = _acclimation_comparison(rep, seed + 1)
     unseen = _min_distance_to_logged(rep.trajectories.settings[:, 0], ds)
     rep.dataset = {
         "role": "training data of the policy",
@@ -384,6 +421,7 @@ def run_demo(
         "(spread 1.0) whose initial |peak error| per phase is nearest the paper's means",
         "initial_screen_peak_error_deg": initial_peaks.tolist(),
         "peak_error_vs_paper": comparison,
+        "acclimation_peak_error_vs_paper": acclimation,
         "policy": {
             "learner": "PhasedPolicy(QuadraticPolicyIteration)",
             "gamma": base.gamma,
@@ -392,6 +430,8 @@ def run_demo(
             "Ru": "identity" if not design["phase_params"] else "identity, phase_params aside",
             "phase_params": design["phase_params"],
             "design": policy,
+            "max_iter": base.max_iter,
+            "tol": base.tol,
             "safe_range_projection": project,
         },
         "note": "initial impedance sets come from SeedSequence(seed + 1), a stream the training "
@@ -423,6 +463,13 @@ def run_demo(
             f"  {p}: {a[0]:.1f} ± {a[1]:.1f}° -> {b[0]:.2f} ± {b[1]:.2f}°   "
             f"(paper {pa[0]:.1f} ± {pa[1]:.1f}° -> {pb[0]:.2f} ± {pb[1]:.2f}°)"
         )
+    log(
+        f"the same as the paper measures it, {ACCLIMATION_CYCLES}-cycle acclimation averages at "
+        "the initial and final impedance:"
+    )
+    for p, c in acclimation["phases"].items():
+        a, b = c["initial_deg"], c["final_deg"]
+        log(f"  {p}: {a[0]:.1f} ± {a[1]:.1f}° -> {b[0]:.2f} ± {b[1]:.2f}°")
     log("")
     log(f"report:    {files['markdown']}")
     log(f"json:      {files['json']}")
@@ -463,16 +510,17 @@ def knee_demo(
 ) -> int:
     """``gait demo`` / ``gait demo knee-fsm``: :func:`run_demo` with ``options`` (``episodes``,
     ``sessions`` — session s walked by simulated person s mod 4 —, ``session_updates``,
-    ``updates``, ``hold_updates``, ``policy`` = ``"model"`` | ``"paper"`` | ``"duration"``);
+    ``updates``, ``hold_updates``, ``policy`` = ``"model"`` (= ``"default"``) | ``"paper"`` |
+    ``"lstdq"`` | ``"duration"``);
     ``quick`` records
     shorter sessions."""
     allowed = {"episodes", "sessions", "session_updates", "updates", "hold_updates", "policy"}
     refuse(unknown_keys("gait demo knee-fsm", options, allowed))
     problems = []
     pol = options.get("policy", "model")
-    if pol not in POLICIES:
+    if pol not in POLICIES and pol not in POLICY_ALIASES:
         problems.append(
-            f"gait demo knee-fsm: policy must be one of {', '.join(sorted(POLICIES))}, got {pol!r}"
+            f"gait demo knee-fsm: policy must be one of {', '.join(_policy_names())}, got {pol!r}"
         )
     ints = {"episodes": 1, "sessions": 1, "session_updates": 2, "updates": 1, "hold_updates": 0}
     refuse(problems + int_problems("gait demo knee-fsm", options, ints))
@@ -491,3 +539,52 @@ def knee_demo(
         hold_updates=kw.get("hold_updates", 30),
         policy=str(pol),
     ).status
+
+
+def _policy_names() -> list[str]:
+    """Every name ``policy=`` accepts, sorted."""
+    return sorted({*POLICIES, *POLICY_ALIASES})
+
+
+def _pass_interval(k: int, n: int) -> dict[str, Any]:
+    """The 95 % Clopper–Pearson interval of ``k`` passing episodes of ``n``, with a ``text``."""
+    from gaitdata.stats import clopper_pearson
+
+    ci = clopper_pearson(k, n, 0.95)
+    return {"passed": k, "episodes": n, **ci.to_dict(), "text": f"[{ci.low:.2f}, {ci.high:.2f}]"}
+
+
+def _acclimation_comparison(rep: Any, seed: int) -> dict[str, Any]:
+    """Initial and final |peak error| (°) and |duration error| (%) per phase, mean ± SD over the
+    episodes, from 20-cycle acclimation walks at each episode's initial and final impedance
+    (:func:`.acclimation.acclimation_errors`, seeds :func:`.acclimation.acclimation_seed`),
+    beside the paper's (Sec. IV-C), and the pass count with its 95 % interval."""
+    from replay.systems.knee_fsm.acclimation import acclimation_errors, acclimation_seed
+    from replay.systems.knee_fsm.problem import PHASES
+
+    settings = rep.trajectories.settings
+    subjects = [int(s) for s in rep.config["subjects"]]
+    before = acclimation_errors(settings[:, 0], subjects, acclimation_seed(seed, 0))
+    after = acclimation_errors(settings[:, -1], subjects, acclimation_seed(seed, 1))
+
+    def ms(a: Any) -> list[float]:
+        return [float(np.nanmean(a)), float(np.nanstd(a))]
+
+    phases = {
+        p: {
+            "initial_deg": ms(np.degrees(np.abs(before[:, 2 * i]))),
+            "final_deg": ms(np.degrees(np.abs(after[:, 2 * i]))),
+            "initial_duration_pct": ms(100 * np.abs(before[:, 2 * i + 1])),
+            "final_duration_pct": ms(100 * np.abs(after[:, 2 * i + 1])),
+            "paper_initial_deg": list(PAPER_INITIAL_PEAK_ERROR_DEG[p]),
+            "paper_final_deg": list(PAPER_FINAL_PEAK_ERROR_DEG[p]),
+        }
+        for i, p in enumerate(PHASES)
+    }
+    passed = [bool(v) for v in rep.episode_passed()]
+    return {
+        "cycles": ACCLIMATION_CYCLES,
+        "seeds": [acclimation_seed(seed, 0), acclimation_seed(seed, 1)],
+        "phases": phases,
+        "pass_interval_95": _pass_interval(sum(passed), len(passed)),
+    }
