@@ -13,9 +13,13 @@ and returns the mean error per phase (eq. 3), the state the paper contrasts befo
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from replay.systems.knee_fsm.physics import SimConfig
 
 __all__ = ["ACCLIMATION_CYCLES", "acclimation_errors", "acclimation_seed"]
 
@@ -36,16 +40,18 @@ def acclimation_errors(
     subjects: Sequence[int],
     seed: int,
     cycles: int = ACCLIMATION_CYCLES,
+    config: SimConfig | None = None,
 ) -> NDArray[np.float64]:
     """Mean error per phase (E, 8) over ``cycles`` cycles walked under ``impedance`` (E, 12) SI.
 
     Episode ``e`` is walked by simulated person ``subjects[e]`` with cycle variability from
     ``seed``; rows are eq. (3)'s state phase-major (peak error rad, duration error fraction of the
-    cycle), averaged over the cycles (NaN where a phase was never reached).
+    cycle), averaged over the cycles (NaN where a phase was never reached). ``config``: the
+    simulator's (default :class:`.physics.SimConfig`, as :func:`replay.validate` walks).
     """
     from replay.systems.knee_fsm.physics import KneeFSMBatch
 
     imp = np.asarray(impedance, dtype=np.float64)
     ids = [int(s) for s in subjects]
-    sim = KneeFSMBatch(len(ids), seed=int(seed), subjects=ids)
+    sim = KneeFSMBatch(len(ids), seed=int(seed), config=config, subjects=ids)
     return np.asarray(sim.run(imp, int(cycles)).errors.mean(axis=1), dtype=np.float64)

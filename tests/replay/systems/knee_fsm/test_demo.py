@@ -174,14 +174,20 @@ def test_gait_demo_bad_input_exits_2(run_gait: Any, tmp_path: Path) -> None:
 def test_knee_demo_policy_and_sessions_options_are_checked(tmp_path: Path) -> None:
     from replay.systems.knee_fsm.demo import (
         DURATION_POLICY,
+        LSTDQ_POLICY,
         MODEL_POLICY,
         PAPER_POLICY,
         POLICIES,
         knee_demo,
     )
 
-    assert POLICIES == {"paper": PAPER_POLICY, "duration": DURATION_POLICY, "model": MODEL_POLICY}
-    assert PAPER_POLICY == {"gamma": 0.8, "phase_params": None}  # the paper's Sec. IV-B
+    assert POLICIES == {
+        "paper": PAPER_POLICY,
+        "lstdq": LSTDQ_POLICY,
+        "duration": DURATION_POLICY,
+        "model": MODEL_POLICY,
+    }
+    assert PAPER_POLICY["evaluation"] == "residual"  # eq. (15), the paper's Sec. III-B
     with pytest.raises(ConfigError) as info:
         knee_demo(
             tmp_path / "d",
@@ -191,7 +197,8 @@ def test_knee_demo_policy_and_sessions_options_are_checked(tmp_path: Path) -> No
             log=lambda _: None,
         )
     problems = info.value.problems
-    assert any("policy must be one of duration, model, paper, got 'fast'" in p for p in problems)
+    want = "policy must be one of default, duration, lstdq, model, paper, got 'fast'"
+    assert any(want in p for p in problems)
     assert any("sessions must be an integer >= 1" in p for p in problems)
     assert not (tmp_path / "d").exists()
     with pytest.raises(ConfigError, match="gait demo: policy 'fast'"):
