@@ -18,6 +18,7 @@ Per configuration:
 
     nice -n 10 env PYTHONPATH=. .venv/bin/python bench/bench_knee_configs.py --out /tmp/knee-configs
         [--configs paper,lstdq,model] [--episodes 100] [--seeds 20261223] [--json OUT.json]
+    PYTHONPATH=. .venv/bin/python bench/bench_knee_configs.py --tables A.json B.json  # merged
 
 Not run by the test suite (minutes per configuration on a shared core).
 """
@@ -51,17 +52,29 @@ design sweeps used 100–129)."""
 TARGET_LOWER_BOUND = 0.8
 
 
-def one_config(name: str, out: Path, episodes: int, seeds: tuple[int, ...]) -> dict[str, Any]:
-    """The demo (paper protocol) and the target cohort for configuration ``name``."""
+def one_config(
+    name: str, out: Path, episodes: int, seeds: tuple[int, ...], reuse: bool = False
+) -> dict[str, Any]:
+    """The demo (paper protocol) and the target cohort for configuration ``name``; ``reuse``: take
+    the demo's policy and report from ``out/name`` when an earlier run left them there."""
     t0 = time.perf_counter()
-    res = run_demo(out / name, policy=name, log=lambda _: None)
+    saved = out / name / "report" / "report.json"
+    if reuse and saved.is_file():
+        rj = json.loads(saved.read_text())
+        policy_dir = out / name / "policy"
+        passed = [bool(ep["passed"]) for ep in rj["episodes"]]
+        d = rj["config"]["demo"]
+    else:
+        res = run_demo(out / name, policy=name, log=lambda _: None)
+        policy_dir = res.paths["policy"]
+        passed = [bool(v) for v in res.report.episode_passed()]
+        d = res.report.config["demo"]
     demo_s = time.perf_counter() - t0
-    d = res.report.config["demo"]
     row: dict[str, Any] = {
         "config": name,
         "demo_s": demo_s,
-        "demo_passed": int(sum(res.report.episode_passed())),
-        "demo_episodes": len(res.report.episode_passed()),
+        "demo_passed": int(sum(passed)),
+        "demo_episodes": len(passed),
         "acclimation": d["acclimation_peak_error_vs_paper"]["phases"],
         "update_errors": d["peak_error_vs_paper"],
         "target": [],
@@ -70,7 +83,7 @@ def one_config(name: str, out: Path, episodes: int, seeds: tuple[int, ...]) -> d
     for seed in seeds:
         t1 = time.perf_counter()
         rep = validate(
-            res.paths["policy"],
+            policy_dir,
             "knee-fsm",
             episodes=episodes,
             updates=10,
@@ -146,16 +159,39 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def merge(runs: list[list[dict[str, Any]]]) -> list[dict[str, Any]]:
+    """Rows of several runs (``--json`` files) of the same configurations at different target
+    seeds: the demo columns from the first, the target seeds concatenated and pooled again."""
+    rows = [dict(r) for r in runs[0]]
+    for r in rows:
+        same = [q for run in runs for q in run if q["config"] == r["config"]]
+        r["target"] = [t for q in same for t in q["target"]]
+        k = sum(t["passed"] for t in r["target"])
+        n = sum(t["episodes"] for t in r["target"])
+        iv = clopper_pearson(k, n).to_dict()
+        r["target_pooled"] = {"passed": k, "episodes": n, "interval": iv}
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--out", type=Path, required=True, help="folder for the three demo runs")
+    ap.add_argument("--out", type=Path, help="folder for the three demo runs")
+    ap.add_argument(
+        "--tables", type=Path, nargs="+", help="only print the tables of these --json files, merged"
+    )
     ap.add_argument("--configs", default="paper,lstdq,model")
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seeds", default=",".join(map(str, TARGET_SEEDS[:1])))
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--reuse", action="store_true", help="reuse the demo runs found in --out")
     a = ap.parse_args(argv)
+    if a.tables:
+        print(table(merge([json.loads(p.read_text()) for p in a.tables])))
+        return 0
+    if a.out is None:
+        ap.error("give --out DIR (or --tables JSON...)")
     import torch
 
     torch.set_num_threads(1)
@@ -164,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name in a.configs.split(","):
         print(f"{name}:", flush=True)
-        rows.append(one_config(name, a.out, a.episodes, seeds))
+        rows.append(one_config(name, a.out, a.episodes, seeds, a.reuse))
         if a.json:
             a.json.write_text(json.dumps(rows, indent=1, default=float))
     print(table(rows))
