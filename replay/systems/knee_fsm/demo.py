@@ -13,15 +13,19 @@ Stages (each prints a progress line with its wall time), everything under ``out_
                 QuadraticPolicyIteration) with Q̂ from an identified increment model and the
                 duration weighted as the peak (MODEL_POLICY: gamma 0.8, Rx = diag(10, 10),
                 Ru = I, Table I bounds); ``policy="paper"`` is the paper's own configuration
-                (PAPER_POLICY: LSTD-Q on the tuples, Rx = diag(10, 1)), ``policy="duration"``
-                DURATION_POLICY; with the safe-range projection (PhasedPolicy safe_range = the
-                simulator's SAFE_RANGE: each update is eq. (17) over the room left to the limits)
+                (PAPER_POLICY: eq. (15) Bellman-residual evaluation, Rx = diag(10, 1), 100
+                iterations from the zero policy), ``policy="lstdq"`` the same with LSTD-Q
+                (LSTDQ_POLICY), ``policy="duration"`` DURATION_POLICY; with the safe-range
+                projection (PhasedPolicy safe_range = the simulator's SAFE_RANGE: each update
+                is eq. (17) over the room left to the limits)
     6 validate  closed loop in the simulator, the paper's protocol (Sec. IV): three sessions of
                 10 updates to reach the band and 30 more to stay in it (40 updates), on the
                 training subject 0, from three initial impedance sets with starting errors like
                 the paper's: of 30 sets drawn from the whole safe range with a seed stream the
                 training never used, the three whose initial |peak error| per phase is closest to
                 the paper's means (4.2°, 4.3°, 4.9°, 3.2°)
+                (the paper's before/after measure too: 20-cycle acclimation walks at each
+                episode's initial and final impedance, :mod:`.acclimation`)
     7 report    report.json + report.md + errors.png / impedance.png / knee.png
 
 Folder layout: ``recording/`` (the bag), ``dataset/``, ``tuples.parquet``, ``policy/``,
