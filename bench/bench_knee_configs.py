@@ -94,9 +94,12 @@ def one_config(
         )
         k = int(sum(rep.episode_passed()))
         failed: dict[str, int] = {}
+        by_dim: dict[str, set[int]] = {}
         for g in rep.gates:
             if g.failed_episodes():
                 failed[g.name] = len(g.failed_episodes())
+            for v in g.violations:
+                by_dim.setdefault(f"{g.name}:{v.what}", set()).add(int(v.episode))
         row["target"].append(
             {
                 "seed": seed,
@@ -104,6 +107,7 @@ def one_config(
                 "episodes": episodes,
                 "interval": clopper_pearson(k, episodes).to_dict(),
                 "episodes_failing_per_gate": failed,
+                "episodes_failing_per_dimension": {k: len(v) for k, v in sorted(by_dim.items())},
                 "elapsed_s": time.perf_counter() - t1,
             }
         )
