@@ -60,7 +60,7 @@ def main() -> None:
         print(f"first run incl. compiling or loading the kernel: {t_compile:.2f} s")
         print(f"{'mode':<14}{'episodes':>9}{'old c/s':>10}{'new c/s':>10}{'numpy c/s':>11}"
               f"{'new/old':>9}{'new/target':>12}   range over the repeats (c/s)")
-        for mode in MODES:
+        for mode in MODES[:3]:  # the old path has no baseline mode
             pol = _policy if mode == "imitation" else None
             for e in args.episodes:
                 cfg = HipLiftConfig(cycles=args.cycles)

@@ -10,12 +10,17 @@ Stages (each prints a progress line with its wall time), everything under ``out_
                    ξ = [Δx_p, ẋ_p,u, x_r] (.lfd)
     4 fit          GMR with 9 components (learners.GMR) -> policy/ (`gait fit gmr` does the same)
     5 imitate      the robot alone follows the GMR for the tracked patient state, 5 sessions of
-                   the same patient (fresh seeds); the same patient unassisted for comparison;
-                   gates: no scuffing, rope force, robot speed, finite
+                   the same patient (fresh seeds); the same patient unassisted and as the
+                   paper's baseline (no cord, no robot) for comparison; gates: no scuffing,
+                   rope force, robot speed, finite. Then the paper's rows: an inexperienced
+                   therapist demonstrates (stages 1-4 again, under paper/), the robot imitates
+                   with the paper's settings (K_d = 311.29 N/m, ẋ_d = 0)
     6 report       report.json (summary), report.md (Table I, gates, KS), fig4.png, fig5.png
 
-Also in the report (not in the summary): the imitation with the paper's own imitation settings
-(K_d = 311.29 N/m, ẋ_d = 0), which this simulator finds too soft (see the README).
+``summary.max_clearance_mm`` holds the simulator's defaults (experienced therapist, K_d = 911.29
+N/m, ẋ_d from the GMR); ``summary.paper_settings`` the same table under the paper's settings.
+Also in report.md (not in the summary): the defaults' GMR imitated with the paper's K_d and
+ẋ_d = 0 (the extra row).
 """
 
 from __future__ import annotations
@@ -31,9 +36,14 @@ from gaitdata.errors import ConfigError
 from gaitdata.options import int_problems, refuse, unknown_keys
 from replay.demo_folder import prepare_demo_folder
 
-__all__ = ["HipLiftDemoResult", "hip_lift_demo", "recipe_path", "run_hip_lift_demo"]
+__all__ = ["PAPER_SETTINGS", "HipLiftDemoResult", "hip_lift_demo", "recipe_path",
+           "run_hip_lift_demo"]
 
-_ENTRIES = ("recording", "dataset", "policy", "report")
+_ENTRIES = ("recording", "dataset", "policy", "report", "paper")
+PAPER_SETTINGS: dict[str, Any] = {"therapist_skill": "inexperienced",
+                                  "stiffness_imitation": 311.29, "velocity_feedforward": False}
+"""The paper's imitation settings (Sec. III: K_d = 311.29 N/m, desired velocity 0) and its
+demonstrator (inexperienced users played the therapist)."""
 
 
 @dataclass
@@ -139,6 +149,22 @@ def run_hip_lift_demo(
         b = HipLiftBatch(n_val, seed=seed + 1, config=paper, subjects=[0] * n_val)
         extras["extra_runs"] = {"imitation, paper's K_d = 311.29 N/m, ẋ_d = 0": b.run(
             "imitation", policy_function(gmr))}
+        # the paper's rows: its demonstrator taught, its imitation settings
+        pcfg = dataclasses.replace(cfg, **PAPER_SETTINGS)
+        prec = record_sessions(out / "paper" / "recording" / "demonstrations.mcap",
+                               sessions=sessions, mode="demonstration", seed=seed, cycles=cycles,
+                               config=pcfg)
+        pds = out / "paper" / "dataset"
+        ingest([prec.path], mapping=recipe_path(), out=pds, progress=False)
+        pgmr = GMR(n_components=n_components, seed=seed).fit(
+            lfd_frames(pds, {"samples_per_cycle": samples_per_cycle}))
+        paths["paper.policy"] = Path(pgmr.save(out / "paper" / "policy"))
+        pb = HipLiftBatch(n_val, seed=seed + 1, config=pcfg, subjects=[0] * n_val)
+        extras["paper_runs"] = {
+            "unassisted": pb.run("unassisted"), "demonstration": prec.run,
+            "imitation": pb.run("imitation", policy_function(pgmr)),
+            "baseline": pb.run("baseline")}
+        extras["paper_settings"] = dict(PAPER_SETTINGS)
     rep.dataset = {"role": "training data of the policy (the recorded demonstrations)",
                    "path": str(paths["dataset"])}
     rep.config["demo"] = {
@@ -147,7 +173,8 @@ def run_hip_lift_demo(
         "cycles": cycles, "samples_per_cycle": samples_per_cycle,
         "demonstration_scenario": "the recorded demonstration sessions (the training data)",
     }
-    stage(5, "imitate", t0, f"{n_val} sessions -> {'PASSED' if rep.passed else 'FAILED'}")
+    stage(5, "imitate", t0, f"{n_val} sessions -> {'PASSED' if rep.passed else 'FAILED'}"
+          + (" (+ the paper's rows)" if paper_settings else ""))
 
     t0 = time.perf_counter()
     from replay.report import write_report

@@ -107,7 +107,13 @@ class LoopInputs:
     ``m_d``, ``b_d``, ``k_d`` (2,) per Cartesian axis [hold, lift]; ``x_hold`` / ``home_y`` the
     home position of the end effector (m); rope ``k_rope`` (N/m), ``c_rope`` (N·s/m); patient
     ``m_pat`` (kg), ``b_pat`` (N·s/m), ``k_pat`` (N/m); hand ``k_hand``, ``b_hand`` and its
-    damping feed-forward ``b_ff`` (= B_d); ``dt`` the control step (s).
+    damping feed-forward ``b_ff`` (= B_d); ``dt`` the control step (s); ``preload_n`` the
+    harness load the rope carries at the patient's supported rest (N; 0: the rope just taut, the
+    ``cooperative`` patient; see :data:`.physics.PATIENTS`): tension
+    ``T = max(0, preload + k_rope s + c_rope ṡ)`` while ``preload + k_rope s > 0``, the patient
+    ``m ÿ + b ẏ + k y = T − preload`` (y from the supported rest; ``k = k_below`` where y < 0,
+    the stance leg taking back the weight the harness gave up; None: ``k_pat``) and, in a
+    demonstration, the therapist's hand carries the preload as feed-forward.
     """
 
     true: RobotParams
@@ -132,27 +138,32 @@ class LoopInputs:
     dt: float
     rec_every: int
     n_steps: int
+    preload_n: float = 0.0
+    k_below: float | None = None
 
 
 class RopeLift:
     """The rope and the patient's hip lift for E episodes (physics module doc, items 4 and 6)."""
 
     def __init__(self, k_rope: float, c_rope: float, m: float, b: float, k: float,
-                 n: int) -> None:
+                 n: int, preload_n: float = 0.0, k_below: float | None = None) -> None:
         self.k_rope, self.c_rope, self.m, self.b, self.k = k_rope, c_rope, m, b, k
+        self.preload_n = preload_n
+        self.k_below = k if k_below is None else k_below
         self.y = np.zeros(n)
         self.dy = np.zeros(n)
 
     def rope(self, x_lift: Array, v_lift: Array) -> Array:
         """Rope tension (E,) N for the robot's lift-axis displacement and velocity."""
         stretch = x_lift - self.y
-        t = self.k_rope * stretch + self.c_rope * (v_lift - self.dy)
-        out: Array = np.maximum(0.0, t) * (stretch > 0.0)
+        t = self.k_rope * stretch + self.c_rope * (v_lift - self.dy) + self.preload_n
+        out: Array = np.maximum(0.0, t) * (self.k_rope * stretch + self.preload_n > 0.0)
         return out
 
     def step(self, rope: Array, dt: float) -> None:
-        """Advance ``m ÿ + b ẏ + k y = T`` by one step (semi-implicit Euler)."""
-        acc = (rope - self.b * self.dy - self.k * self.y)
+        """Advance ``m ÿ + b ẏ + k y = T − preload`` by one step (semi-implicit Euler)."""
+        k = self.k if self.k_below == self.k else np.where(self.y < 0.0, self.k_below, self.k)
+        acc = (rope - self.preload_n - self.b * self.dy - k * self.y)
         self.dy = self.dy + dt * acc / self.m
         self.y = self.y + dt * self.dy
 
@@ -179,7 +190,8 @@ def loop_numpy(li: LoopInputs) -> tuple[Array, Array]:
     demo = li.therapist is not None
     rec_every = li.rec_every
     arm = FusedLoop(li.true, li.nominal, li.th0, li.m_d, li.b_d, li.k_d, li.x_hold, li.dt)
-    pat = RopeLift(li.k_rope, li.c_rope, li.m_pat, li.b_pat, li.k_pat, e)
+    pat = RopeLift(li.k_rope, li.c_rope, li.m_pat, li.b_pat, li.k_pat, e, li.preload_n,
+                   li.k_below)
     n_rec = (n_steps + rec_every - 1) // rec_every
     rec = np.zeros((len(RECORDED), e, n_rec))
     zeros = np.zeros(e)
@@ -188,7 +200,7 @@ def loop_numpy(li: LoopInputs) -> tuple[Array, Array]:
         x_lift = ey - li.home_y
         if demo:
             hand = (li.k_hand * (r[:, k] - x_lift) + li.b_hand * (dr[:, k] - v_lift)
-                    + li.k_pat * r[:, k] + li.b_ff * dr[:, k])
+                    + li.k_pat * r[:, k] + li.b_ff * dr[:, k] + li.preload_n)
         else:
             hand = zeros
         rope = pat.rope(x_lift, v_lift)
@@ -212,6 +224,7 @@ def _params(li: LoopInputs) -> Array:
         li.m_d[0], li.m_d[1], li.b_d[0], li.b_d[1], li.k_d[0], li.k_d[1], li.x_hold, li.home_y,
         li.k_rope, li.c_rope, li.m_pat, li.b_pat, li.k_pat, li.k_hand, li.b_hand, li.b_ff,
         li.dt, float(li.therapist is not None), float(li.rec_every), *_therapist_params(li),
+        li.preload_n, li.k_pat if li.k_below is None else li.k_below,
     ], dtype=np.float64)
 
 
@@ -245,6 +258,7 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, cyc: NDArray
     demo = par[31] != 0.0
     rec_every = int(par[32])
     onset, peak, release, lift_limit = par[33], par[34], par[35], par[36]
+    preload, k_below = par[37], par[38]
     n_ep, n_steps = th0.shape[0], t_s.shape[0]
     half_pi = 0.5 * math.pi
     for e in range(n_ep):
@@ -309,14 +323,15 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, cyc: NDArray
                 tgt = home_y + r_k
                 v_tgt = 0.0
                 hand = (k_hand * (r_k - x_lift) + b_hand * (dr_k - vy)
-                        + k_pat * r_k + b_ff * dr_k)
+                        + k_pat * r_k + b_ff * dr_k + preload)
             else:
                 tgt = target[e, k]
                 v_tgt = v_target[e, k]
                 hand = 0.0
             stretch = x_lift - y
-            tt = k_rope * stretch + c_rope * (vy - dy)
-            rope = (tt if (tt > 0.0 or tt != tt) else 0.0) * (1.0 if stretch > 0.0 else 0.0)
+            tt = k_rope * stretch + c_rope * (vy - dy) + preload
+            taut = k_rope * stretch + preload > 0.0
+            rope = (tt if (tt > 0.0 or tt != tt) else 0.0) * (1.0 if taut else 0.0)
             if k % rec_every == 0:
                 i = k // rec_every
                 rec[0, e, i] = x
@@ -369,7 +384,8 @@ def _kernel(par: Array, th0: Array, target: Array, v_target: Array, cyc: NDArray
             t1 = t1 + dt * w1
             t2 = t2 + dt * w2
             # patient (semi-implicit Euler), as RopeLift.step
-            acc = (rope - b_pat * dy - k_pat * y)
+            kk = k_below if y < 0.0 else k_pat
+            acc = (rope - preload - b_pat * dy - kk * y)
             dy = dy + dt * acc / m_pat
             y = y + dt * dy
         final[e, 0] = t1

@@ -14,13 +14,16 @@ swing-foot geometry and toe clearance (:mod:`.walker`) at the record rate
 3. the robot's lift target: none (``"unassisted"``: the robot holds its home position, the rope
    just taut), the therapist's hand (``"demonstration"``, K_d = 0, :mod:`.therapist`), or the
    policy's ``x_r`` for the current patient state, held between camera frames (``"imitation"``,
-   K_d = 311.29 N/m);
-4. rope tension ``T = max(0, k_rope s + c_rope ṡ)`` for stretch ``s = lift_robot − y_lift > 0``
-   (a rope only pulls), sensed force on the end effector ``f_p = f_hand − T`` (lift axis);
+   K_d = ``stiffness_imitation``: 911.29 N/m by default, the paper's 311.29 N/m by option);
+   ``"baseline"`` is the paper's baseline: no cord (the affected foot walks normally), no rope
+   (the robot holds home, disconnected), the patient's own gait;
+4. rope tension ``T = max(0, T_0 + k_rope s + c_rope ṡ)`` while ``T_0 + k_rope s > 0`` for
+   stretch ``s = lift_robot − y_lift`` (a rope only pulls; ``T_0`` the harness load of the
+   patient model, :data:`PATIENTS`), sensed force on the end effector ``f_p = f_hand − T``;
 5. robot: TDE impedance control (eq. 7) and the plant (eq. 1), :mod:`.robot`;
-6. patient: the hip lift ``y_lift`` as a mass–spring–damper driven by the rope tension,
-   ``m ÿ + b ẏ + k y = T`` (a cooperative participant: ``k`` is how much the patient resists
-   being lifted, not a musculoskeletal model).
+6. patient: the hip lift ``y_lift`` (from the supported rest) as a mass–spring–damper driven by
+   the rope tension, ``m ÿ + b ẏ + k y = T − T_0`` (``k`` is how much the patient resists being
+   lifted, not a musculoskeletal model).
 
 Steps 4–6 run in :mod:`.loop`: a numba kernel over episodes × steps where numba is installed
 (the ``fast`` extra), else one numpy loop over steps; both give the same trajectories (tested to
@@ -57,9 +60,11 @@ __all__ = [
     "HOME_JOINTS_RAD",
     "MID_SWING",
     "MODES",
+    "PATIENTS",
     "HipLiftBatch",
     "HipLiftConfig",
     "HipLiftRun",
+    "PatientModel",
     "Policy",
     "RopePatient",
     "gait_kinematics",
@@ -70,7 +75,35 @@ Array = NDArray[np.float64]
 Policy = Callable[[Array], Array]
 """Imitation policy: patient states (E, 2) [Δx_p m, ẋ_p,u m/s] -> robot x_r (E,) or (E, 1), m."""
 
-MODES: tuple[str, ...] = ("unassisted", "demonstration", "imitation")
+MODES: tuple[str, ...] = ("unassisted", "demonstration", "imitation", "baseline")
+"""Run modes; ``"baseline"`` = the paper's baseline (no cord, no robot: the patient's own gait)."""
+
+
+
+@dataclass(frozen=True)
+class PatientModel:
+    """A named patient model: the harness load ``harness_load_n`` T_0 the rope carries at the
+    supported rest (N), and ``support_stiffness_n_per_m``: the stiffness below that rest (y < 0:
+    the stance leg takes back the weight the harness gives up; None: the lift stiffness)."""
+
+    harness_load_n: float
+    support_stiffness_n_per_m: float | None
+
+
+PATIENTS: dict[str, PatientModel] = {
+    "cooperative": PatientModel(0.0, None),
+    "bws": PatientModel(5.0 * 9.81, 20000.0),
+}
+"""Patient models by name (``HipLiftConfig.patient``).
+
+``"cooperative"`` (the default): a cooperative able-bodied participant, the rope just taut at
+rest (T_0 = 0). ``"bws"``: the same participant under body-weight support from the robot's
+harness: the rope carries T_0 = 5 kg × 9.81 m/s² = 49.05 N at rest — the paper's set-up (a
+waist harness hung from a Motoman SIA-5F, rated payload 5 kg; the paper gives no support
+percentage, see docs/systems/hip-lift.md) — carried by the therapist's hand in a demonstration,
+by the impedance (eq. 5, no load feed-forward, as the paper) otherwise; below the supported rest
+the stance leg carries the weight (20 kN/m, the order of the leg's vertical stiffness in
+walking; an assumption, not from the paper)."""
 HOME_JOINTS_RAD = (-0.6, 1.9)
 """Robot home joint angles: the lift axis at rest, rope just taut."""
 MID_SWING = (0.10, 0.90)
@@ -87,9 +120,11 @@ class HipLiftConfig:
     ``lift_stiffness_n_per_m``, ``lift_damping_ns_per_m``, ``lift_mass_kg``; rope:
     ``rope_stiffness_n_per_m``, ``rope_damping_ns_per_m``. Robot: ``robot`` (plant),
     ``nominal_fraction`` (M̄, C̄ = true × this), impedance ``mass_d`` / ``damping_d`` (paper),
-    ``stiffness_demonstration`` (0) and ``stiffness_imitation`` (311.29), the held axis
+    ``stiffness_demonstration`` (0) and ``stiffness_imitation`` (911.29 N/m, the stiff-arm value;
+    the paper's imitations used 311.29 N/m with ``velocity_feedforward`` off), the held axis
     ``hold_stiffness`` / ``hold_damping``. Therapist: ``therapist_skill``, ``therapist_lift_m``
-    (mean peak target). Sensing: ``camera_hz``, ``marker_noise_m``. Limits (gates):
+    (mean peak target). Patient: ``patient`` (a name of :data:`PATIENTS`). Sensing:
+    ``camera_hz``, ``marker_noise_m``. Limits (gates):
     ``rope_force_limit_n``, ``robot_speed_limit_m_s``, ``lift_limit_m`` (robot target above home).
     ``noise`` and ``subject_spread`` multiply the per-cycle and between-subject variability.
     """
@@ -128,6 +163,7 @@ class HipLiftConfig:
     noise: float = 1.0
     subject_spread: float = 1.0
     population_seed: int = 0
+    patient: str = "cooperative"
 
     def __post_init__(self) -> None:
         problems = []
@@ -168,6 +204,9 @@ class HipLiftConfig:
         lo, hi = self.stance_fraction
         if not 0.5 < lo <= hi < 0.8:
             problems.append("hip-lift: stance_fraction: expected within (0.5, 0.8)")
+        if self.patient not in PATIENTS:
+            problems.append(f"hip-lift: patient={self.patient!r}: expected one of "
+                            f"{', '.join(PATIENTS)}")
         try:
             profile(self.therapist_skill)
         except ConfigError as err:
@@ -290,14 +329,19 @@ class RopePatient(RopeLift):
 
     def __init__(self, c: HipLiftConfig, n: int) -> None:
         super().__init__(c.rope_stiffness_n_per_m, c.rope_damping_ns_per_m, c.lift_mass_kg,
-                         c.lift_damping_ns_per_m, c.lift_stiffness_n_per_m, n)
+                         c.lift_damping_ns_per_m, c.lift_stiffness_n_per_m, n,
+                         PATIENTS[c.patient].harness_load_n,
+                         PATIENTS[c.patient].support_stiffness_n_per_m)
         self.c = c
 
 
 def gait_kinematics(
-    b: HipLiftBatch, n_cyc: int, rng: np.random.Generator
+    b: HipLiftBatch, n_cyc: int, rng: np.random.Generator, cord: bool = True
 ) -> tuple[Array, dict[str, Array], NDArray[np.bool_]]:
     """Gait of every episode (independent of the lift, which only adds to the swing foot's height).
+
+    ``cord``: the affected foot wears the foot-drop cord (False: the paper's baseline, a normal
+    foot; the same random draws either way).
 
     Returns (heel strikes (E, C + 2), arrays, camera mask): ``t``, ``cycle``, ``t0`` at every
     control step (n,) / (E, n); the geometry (``phase``, toe positions, ``swing_*``) at the record
@@ -335,7 +379,7 @@ def gait_kinematics(
     sc_s = (f[1, 0].ravel().take(flat_s), f[1, 1].ravel().take(flat_s),
             f[1, 2].ravel().take(flat_s))
     drop_a = drop.ravel().take(flat_g)
-    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop_a, sc_a)
+    tx_a, ty_a, sup_a, st_a = toe_and_support(tab, s_a, hh, sf, drop_a if cord else None, sc_a)
     tx_s, ty_s, sup_s, st_s = toe_and_support(tab, s_s, hh, sf, None, sc_s)
     y_hip = hip_height(sup_a, st_a, sup_s, st_s)
     cam_every = round(c.control_hz / c.camera_hz) // rec_every
@@ -372,7 +416,8 @@ def _simulate(
 ) -> HipLiftRun:
     c, sub, e = b.config, b.subjects, b.n
     dt = 1.0 / c.control_hz
-    hs, kin, cam = gait_kinematics(b, n_cyc, rng)
+    baseline = mode == "baseline"
+    hs, kin, cam = gait_kinematics(b, n_cyc, rng, cord=not baseline)
     n_steps = kin["t"].size
     rec_every = round(c.control_hz / c.record_hz)
     cam_every = round(c.control_hz / c.camera_hz)
@@ -413,10 +458,13 @@ def _simulate(
         v_target=v_target, therapist=therapist,
         m_d=np.array([c.mass_d, c.mass_d]), b_d=np.array([c.hold_damping, c.damping_d]),
         k_d=np.array([c.hold_stiffness, k_lift]), x_hold=float(home[0]), home_y=float(home[1]),
-        k_rope=c.rope_stiffness_n_per_m, c_rope=c.rope_damping_ns_per_m, m_pat=c.lift_mass_kg,
+        k_rope=0.0 if baseline else c.rope_stiffness_n_per_m,
+        c_rope=0.0 if baseline else c.rope_damping_ns_per_m, m_pat=c.lift_mass_kg,
         b_pat=c.lift_damping_ns_per_m, k_pat=c.lift_stiffness_n_per_m,
         k_hand=prof.hand_stiffness_n_per_m, b_hand=prof.hand_damping_ns_per_m, b_ff=c.damping_d,
         dt=dt, rec_every=rec_every, n_steps=n_steps,
+        preload_n=0.0 if baseline else PATIENTS[c.patient].harness_load_n,
+        k_below=None if baseline else PATIENTS[c.patient].support_stiffness_n_per_m,
     )
     rec_arr, final = run_loop(li, b.backend)
     rec = dict(zip(RECORDED, rec_arr, strict=True))

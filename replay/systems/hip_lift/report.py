@@ -13,7 +13,8 @@ papers/therapist-taught-gmm-gmr-foot-drop.txt, Sec. III-B:
   indices at once.
 
 Scenarios: ``"unassisted"`` (foot drop, no help), ``"demonstration"`` (the therapist),
-``"imitation"`` (the learned policy). Feet: ``"affected"`` (foot drop, left) and ``"sound"``.
+``"imitation"`` (the learned policy), ``"baseline"`` (the paper's baseline: no cord, no robot,
+the patient's own gait). Feet: ``"affected"`` (foot drop, left) and ``"sound"``.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
-SCENARIOS = ("unassisted", "demonstration", "imitation")
+SCENARIOS = ("unassisted", "demonstration", "imitation", "baseline")
 FEET = ("affected", "sound")
 _KEY = {"affected": "toe_affected_y_m", "sound": "toe_sound_y_m"}
 
@@ -100,15 +101,18 @@ def table_i(runs: Mapping[str, HipLiftRun]) -> dict[str, dict[str, dict[str, flo
     return out
 
 
-def summary(runs: Mapping[str, HipLiftRun]) -> dict[str, Any]:
+def summary(runs: Mapping[str, HipLiftRun], paper: Mapping[str, HipLiftRun] | None = None,
+            paper_settings: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The demo's ``report.json`` summary (shape fixed by the issue)::
 
         {"swings": N, "scuff_fraction": {scenario: f}, "max_clearance_mm":
-         {scenario: {"affected": mm, "sound": mm}}}
+         {scenario: {"affected": mm, "sound": mm}}[, "paper_settings": {"settings": {...},
+         "swings": N, "scuff_fraction": {...}, "max_clearance_mm": {...}}]}
 
     ``swings``: affected-foot swings per scenario (the imitation's count); scuff fraction: the
     share of affected-foot swings whose minimum mid-swing toe clearance is ≤ 0; max clearance:
-    Table I's means.
+    Table I's means. ``paper`` (optional): the same table under the paper's imitation settings
+    (``paper_settings`` describes them), as ``"paper_settings"``.
     """
     tab = table_i(runs)
     scuff = {}
@@ -124,7 +128,8 @@ def summary(runs: Mapping[str, HipLiftRun]) -> dict[str, Any]:
             sc: {foot: round(tab[sc][foot]["mean_mm"], 2) for foot in FEET}
             for sc in SCENARIOS if sc in tab
         },
-    }
+    } | ({"paper_settings": {"settings": dict(paper_settings or {}), **summary(paper)}}
+         if paper else {})
 
 
 def table_i_markdown(runs: Mapping[str, HipLiftRun], extra: Mapping[str, HipLiftRun] | None = None
@@ -162,7 +167,8 @@ def fig4_plot(runs: Mapping[str, HipLiftRun], path: Path, n: int = 5000) -> None
     curves = _curves(runs, n)
     x = np.linspace(0.0, 100.0, n)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    colours = {"unassisted": "tab:red", "demonstration": "tab:blue", "imitation": "tab:green"}
+    colours = {"unassisted": "tab:red", "demonstration": "tab:blue", "imitation": "tab:green",
+               "baseline": "tab:gray"}
     for ax, foot in zip(axes, FEET, strict=True):
         for sc in runs:
             cv = curves[(sc, foot)] * 1000.0

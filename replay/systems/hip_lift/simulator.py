@@ -3,7 +3,8 @@
 One update = one gait cycle of the affected leg; ``rollout`` lets the robot follow the policy
 (imitation: x_r for the tracked patient state, TDE impedance control) for ``n_updates + 1`` cycles
 of every episode, and — for the paper's comparison in the report — runs the same patients
-unassisted and with the simulated therapist (demonstration). Trajectories: ``state`` the
+unassisted, with the simulated therapist (demonstration) and as the paper's baseline (no cord,
+no robot). Trajectories: ``state`` the
 cycle-mean patient state, ``settings`` the cycle-mean lift target, ``actions`` the cycle-mean
 policy output; signals per cycle: ``min_toe_clearance_affected_m`` / ``_sound_m`` (mid swing),
 ``max_toe_clearance_*``, ``peak_rope_force_n``, ``peak_robot_speed_m_s``.
@@ -193,6 +194,8 @@ class HipLiftSimulator(Simulator):
             runs["unassisted"] = batch.run("unassisted")
             runs["demonstration"] = batch.run("demonstration")
         runs["imitation"] = im = batch.run("imitation", recorded)
+        if self.config.get("compare", True):  # after the others: their seeds stay as they were
+            runs["baseline"] = batch.run("baseline")
         cyc = n_updates + 1
         ct = "camera_t_s"
         state = np.stack([_cycle_means(im, ct, im.trace["camera_state_dx_m"], cyc),
@@ -215,7 +218,9 @@ class HipLiftSimulator(Simulator):
     def summary(self, report: Any) -> dict[str, Any] | None:
         from replay.systems.hip_lift.report import summary
 
-        return summary(self._runs(report))
+        extras = report.trajectories.extras
+        return summary(self._runs(report), extras.get("paper_runs"),
+                       extras.get("paper_settings"))
 
     def summary_lines(self, report: Any) -> list[str]:
         from replay.systems.hip_lift.report import table_i_markdown
@@ -230,6 +235,12 @@ class HipLiftSimulator(Simulator):
         extra = report.trajectories.extras.get("extra_runs") or {}
         lines = ["## Table I — maximum toe clearance per swing, mean ± SD", ""]
         lines += table_i_markdown(runs, extra)
+        paper = report.trajectories.extras.get("paper_runs")
+        if paper:
+            st = report.trajectories.extras.get("paper_settings") or {}
+            lines += ["", "## Table I under the paper's settings — " + ", ".join(
+                f"{k} {v}" for k, v in st.items()), ""]
+            lines += table_i_markdown(paper)
         ks = ks_results(runs) if len(runs) > 1 else {}
         if ks:
             lines += ["", "## Fig. 5 — Kolmogorov–Smirnov per normalised index", "",

@@ -179,7 +179,8 @@ def test_lfd_pipeline_through_the_command_line(tmp_path: Path, run_gait) -> None
     assert status == (0 if doc["passed"] else 1), err
     s = doc["summary"]
     assert set(s) == {"swings", "scuff_fraction", "max_clearance_mm"}
-    assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation"}
+    assert set(s["scuff_fraction"]) == {"unassisted", "demonstration", "imitation", "baseline"}
+    assert s["scuff_fraction"]["baseline"] == 0.0  # no cord: the patient's own gait clears
     assert all(set(v) == {"affected", "sound"} for v in s["max_clearance_mm"].values())
     assert s["swings"] == 2 * 4
     assert s["scuff_fraction"]["unassisted"] > 0.5
@@ -200,9 +201,16 @@ def test_demo_writes_the_summary_of_the_issue(tmp_path: Path, run_gait) -> None:
     doc = json.loads((out / "report" / "report.json").read_text())
     assert status == (0 if doc["passed"] else 1), err
     s = doc["summary"]
-    assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm"] and s["swings"] == 6
-    assert list(s["scuff_fraction"]) == ["unassisted", "demonstration", "imitation"]
+    assert list(s) == ["swings", "scuff_fraction", "max_clearance_mm", "paper_settings"]
+    assert s["swings"] == 6
+    scen = ["unassisted", "demonstration", "imitation", "baseline"]
+    assert list(s["scuff_fraction"]) == scen and list(s["max_clearance_mm"]) == scen
     assert all(isinstance(v["affected"], float) for v in s["max_clearance_mm"].values())
+    p = s["paper_settings"]
+    assert p["settings"] == {"therapist_skill": "inexperienced", "stiffness_imitation": 311.29,
+                             "velocity_feedforward": False}
+    assert list(p["max_clearance_mm"]) == scen and p["swings"] == 6
+    assert s["scuff_fraction"]["baseline"] == p["scuff_fraction"]["baseline"] == 0.0
     assert "paper's K_d = 311.29" in (out / "report" / "report.md").read_text()
     assert "[6/6] report" in text
     status, _, err = run_gait("demo", "hip-lift", "--out", out, "--set", "nosuch=1")

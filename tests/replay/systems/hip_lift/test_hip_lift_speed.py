@@ -103,9 +103,10 @@ def _therapist(rng: np.random.Generator, e: int, n: int, dt: float,
 
 @settings(max_examples=8)
 @given(seed=st.integers(0, 2**31 - 1), k_lift=st.sampled_from([0.0, 311.29, 911.29]),
-       demo=st.booleans(), skill=st.sampled_from(["experienced", "inexperienced"]))
+       demo=st.booleans(), skill=st.sampled_from(["experienced", "inexperienced"]),
+       preload_n=st.sampled_from([0.0, 49.05]))
 def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, demo: bool,
-                                                   skill: str) -> None:
+                                                   skill: str, preload_n: float) -> None:
     rng = np.random.default_rng(seed)
     e, n, dt = 3, 1500, 2e-3
     p = RobotParams()
@@ -119,7 +120,8 @@ def test_kernel_equals_numpy_loop_on_random_inputs(seed: int, k_lift: float, dem
         m_d=np.array([4.94, 4.94]), b_d=np.array([300.0, 80.52]), k_d=np.array([3000.0, k_lift]),
         x_hold=float(home[0, 0]), home_y=float(home[0, 1]), k_rope=4000.0, c_rope=20.0,
         m_pat=2.0, b_pat=25.0, k_pat=80.0, k_hand=1500.0, b_hand=40.0, b_ff=80.52, dt=dt,
-        rec_every=int(rng.integers(1, 6)), n_steps=n,
+        rec_every=int(rng.integers(1, 6)), n_steps=n, preload_n=preload_n,
+        k_below=20000.0 if preload_n else None,
     )
     rec_np, fin_np = loop_numpy(li)
     rec_nb, fin_nb = loop_compiled(li)
