@@ -75,3 +75,23 @@ def test_the_default_patient_is_the_cooperative_one_and_names_are_checked() -> N
     assert PATIENTS["cooperative"].harness_load_n == 0.0
     with pytest.raises(ConfigError, match="patient='heavy': expected one of cooperative, bws"):
         HipLiftConfig(patient="heavy")
+
+
+def test_study_pools_runs_with_wilson_and_t_intervals() -> None:
+    from replay.systems.hip_lift.study import markdown, study_rows
+
+    rec = [{"model": "bws", "patient": p, "seed": 0, "configuration": "paper",
+            "scenario": "imitation", "scuffed": float(k), "swings": 5.0,
+            "affected_mm": mm, "sound_mm": 100.0 + p}
+           for p, k, mm in ((0, 1, 1.0), (1, 2, 2.0), (2, 0, 3.0))]
+    (row,) = study_rows(rec)
+    assert (row["scuffed"], row["swings"], row["runs"]) == (3, 15, 3)
+    # Wilson 95 % for 3 / 15, by its formula
+    z, n, ph = 1.959963984540054, 15, 0.2
+    c = (ph + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * np.sqrt(ph * (1 - ph) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    assert row["scuff_ci"] == pytest.approx([c - h, c + h], abs=1e-9)
+    # t interval of 1, 2, 3: 2 ± t(0.975, 2) · 1 / √3, t(0.975, 2) = 4.302652729911275
+    half = 4.302652729911275 / np.sqrt(3.0)
+    assert row["affected_mm"] == pytest.approx((2.0, 2.0 - half, 2.0 + half), abs=1e-9)
+    assert "3 / 15" in markdown([row])[-1]
