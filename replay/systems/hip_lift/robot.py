@@ -24,7 +24,8 @@ everything else (eq. 3–4) from the previous control step (T = one step)::
 
 so the end effector behaves as the desired impedance ``M_d, B_d, K_d`` (per Cartesian axis). The
 paper's values: M_d = 4.94 N·s²/m, B_d = 80.52 N·s/m; K_d = 0 for demonstrations and 311.29 N/m
-for imitations; ẍ_d = ẋ_d = 0 and x_d from the regression. ``θ̈(t−T)`` is the backward
+for imitations; ẍ_d = ẋ_d = 0 and x_d from the regression (the simulator's defaults differ:
+K_d = 911.29 N/m and ẋ_d from the GMR, :class:`.physics.HipLiftConfig`). ``θ̈(t−T)`` is the backward
 difference of the measured joint velocities.
 """
 
