@@ -44,9 +44,12 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "gaitdata"))
 sys.path.insert(0, str(REPO / "bench"))
 sys.path.insert(0, str(REPO))
+if "--code" in sys.argv:  # a phase of --baseline: import gaitdata from that checkout
+    sys.path.insert(0, sys.argv[sys.argv.index("--code") + 1])
 
 MSG_PER_S = 2000
 MODES = ("local", "pool-2", "dask-1", "dask-2")
+BASE = "@base"  # suffix of a mode run with --baseline's code
 
 
 def _vm_hwm_mb() -> float:
@@ -74,9 +77,11 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     """One measurement, run in a fresh interpreter."""
     from bench_ingest import MAPPING
 
+    import gaitdata
     from gaitdata.pipeline import ingest
 
-    res: dict[str, Any] = {"mode": mode}
+    res: dict[str, Any] = {"mode": mode, "code": str(Path(gaitdata.__file__).parents[1])}
+    mode = mode.removesuffix(BASE)
     if mode.startswith("dask-"):
         from gaitdata.cluster import connect
 
@@ -118,6 +123,12 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             kids = resource.getrusage(resource.RUSAGE_CHILDREN)
             res["worker_rss_mb"] = [kids.ru_maxrss / 1024]
             res["worker_cpu_s"] = [kids.ru_utime + kids.ru_stime]  # all children, both pools
+    # the serial validation pass the local path pays too (timed again, warm, the same work)
+    from gaitdata.pipeline import load_mapping, validate_sources
+
+    c0 = time.process_time()
+    validate_sources([Path(p) for p in paths], load_mapping(MAPPING), None)
+    res["validate_cpu_s"] = time.process_time() - c0
     res["episodes"] = ds.num_episodes
     res["frames"] = ds.num_frames
     res["coordinator_rss_mb"] = _vm_hwm_mb()
@@ -138,13 +149,39 @@ def _probe(path: str) -> dict[str, Any]:
             "frames": sum(ep.n_frames for ep in r.episodes)}
 
 
-def _run(args: list[str]) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    res = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
-                         check=False, env=env)
+def _run(args: list[str], code: str | None = None) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": code or str(REPO)}
+    extra = ["--code", code] if code else []
+    res = subprocess.run([sys.executable, __file__, *extra, *args], capture_output=True,
+                         text=True, check=False, env=env)
     if res.returncode != 0:
         raise SystemExit(f"phase {args[:2]} failed:\n{res.stderr[-3000:]}")
     out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> dict[str, Any]:
+    """What a dask mode costs per file beyond the in-process ingest, on each side, per round
+    (the local run of the same round is the reference: the same load).
+
+    workers:     (CPU of all workers - CPU of the local ingest without its validation pass) / n
+    coordinator: (the coordinator's CPU - its validation pass, which the local path pays too) / n
+    (the coordinator's figure includes the LocalCluster's scheduler, which runs in-process, and
+    the metadata finalise the local path also does: an upper bound.)
+    """
+    out: dict[str, Any] = {}
+    for mode, rs in rounds.items():
+        if not mode.startswith("dask-"):
+            continue
+        w, c = [], []
+        for r, loc in zip(rs, rounds["local"], strict=True):
+            work = loc["coordinator_cpu_s"] - loc["validate_cpu_s"]
+            w.append(1e3 * (sum(r["worker_cpu_s"]) - work) / n_files)
+            c.append(1e3 * (r["coordinator_cpu_s"] - r["validate_cpu_s"]) / n_files)
+        out[mode] = {"workers_ms": statistics.median(w), "workers_ms_min": min(w),
+                     "workers_ms_max": max(w), "coordinator_ms": statistics.median(c),
+                     "coordinator_ms_min": min(c), "coordinator_ms_max": max(c),
+                     "workers_ms_all": w, "coordinator_ms_all": c}
     return out
 
 
@@ -167,6 +204,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--probe-s", type=float, default=60.0, help="memory probe bag length")
     ap.add_argument("--rounds", type=int, default=3, help="runs per mode, interleaved (median)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--modes", default=",".join(MODES),
+                    help=f"comma-separated subset of {', '.join(MODES)}")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="a checkout of older code: its dask modes run too, interleaved "
+                    "(mode@base), for before/after ratios on the same load")
+    ap.add_argument("--no-probe", action="store_true", help="skip the memory probe")
+    ap.add_argument("--code", help=argparse.SUPPRESS)
     ap.add_argument("--phase", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
     ap.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
@@ -190,12 +234,16 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp_s)
         bag = write_bag(tmp / "bag", "mcap", duration_s=args.seconds, fast=True)
         paths = [str(p) for p in _copies(bag, args.bags)]
-        rounds: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
+        modes = [m for m in args.modes.split(",") if m]
+        if args.baseline:
+            modes += [m + BASE for m in modes if m.startswith("dask-")]
+        rounds: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
         for i in range(args.rounds):
             print(f" round {i + 1}/{args.rounds} (load average {os.getloadavg()[0]:.1f})")
-            for mode in MODES:
+            for mode in modes:
                 out = tmp / f"out_{mode}_{i}"
-                r = _run(["--phase", mode, "--out", str(out), *paths])
+                code = args.baseline if mode.endswith(BASE) else None
+                r = _run(["--phase", mode, "--out", str(out), *paths], code)
                 shutil.rmtree(out)
                 r["files_per_s"] = args.bags / r["seconds"]
                 r["messages_per_s"] = args.bags * msgs / r["seconds"]
@@ -204,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
                 start = (f" (start-up {r['startup_s']:.1f} s, warm-up {r['warm_up_s']:.1f} s)"
                          if "startup_s" in r else f" (warm-up {r['warm_up_s']:.1f} s)")
                 cpu = ", ".join(f"{v:.1f}" for v in r.get("worker_cpu_s", [])) or "-"
-                print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
+                print(f"  {mode:12s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
                       f"files/s, {r['messages_per_s'] / 1e3:6.1f} k msg/s; peak RSS coordinator "
                       f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
                       f"{r['coordinator_bytes_per_episode']:.0f} B/episode; CPU coordinator "
@@ -216,15 +264,37 @@ def main(argv: list[str] | None = None) -> int:
         print("medians: " + ", ".join(
             f"{m} {r['seconds']:.2f} s ({r['messages_per_s'] / 1e3:.1f} k msg/s)"
             for m, r in runs.items()))
-        ratios = {  # of the medians
-            "dask-2 / dask-1": runs["dask-1"]["seconds"] / runs["dask-2"]["seconds"],
-            "dask-2 / local": runs["local"]["seconds"] / runs["dask-2"]["seconds"],
-            "dask-2 / pool-2": runs["pool-2"]["seconds"] / runs["dask-2"]["seconds"],
-            "pool-2 / local": runs["local"]["seconds"] / runs["pool-2"]["seconds"],
-        }
+        def ratio(a: str, b: str) -> float | None:  # speed of a over b (b's time / a's)
+            if a in runs and b in runs:
+                return float(runs[b]["seconds"] / runs[a]["seconds"])
+            return None
+
+        pairs = [("dask-2", "dask-1"), ("dask-2", "local"), ("dask-2", "pool-2"),
+                 ("pool-2", "local"), ("dask-2", "dask-2" + BASE), ("dask-1", "dask-1" + BASE),
+                 ("dask-2" + BASE, "local")]
+        ratios = {f"{a} / {b}": v for a, b in pairs if (v := ratio(a, b)) is not None}
         results["speed_ratios"] = ratios
-        print("speed ratios (higher = first faster): "
+        print("speed ratios of the medians (higher = first faster): "
               + ", ".join(f"{k} {v:.2f}×" for k, v in ratios.items()))
+        per_round = {k: [rounds[b][i]["seconds"] / rounds[a][i]["seconds"]
+                         for i in range(args.rounds)]
+                     for a, b in pairs if a in rounds and b in rounds
+                     for k in [f"{a} / {b}"]}
+        results["speed_ratios_per_round"] = per_round
+        for k, v in per_round.items():
+            print(f"  {k} per round: " + ", ".join(f"{x:.2f}×" for x in v))
+        if "local" in rounds:
+            results["per_file_ms"] = _per_file_costs(rounds, args.bags)
+            for m, c in results["per_file_ms"].items():
+                print(f"  cluster cost per file, {m}: workers {c['workers_ms']:.1f} ms "
+                      f"[{c['workers_ms_min']:.1f}, {c['workers_ms_max']:.1f}], coordinator "
+                      f"{c['coordinator_ms']:.1f} ms [{c['coordinator_ms_min']:.1f}, "
+                      f"{c['coordinator_ms_max']:.1f}] (median [range] over rounds)")
+        if args.no_probe:
+            results["load_avg_end"] = os.getloadavg()[0]
+            if args.json:
+                Path(args.json).write_text(json.dumps(results, indent=2, default=str) + "\n")
+            return 0
         probes = {}
         for s in (args.probe_s, 2 * args.probe_s):
             p = write_bag(tmp / f"probe_{s:g}", "mcap", duration_s=s, fast=True)

@@ -202,24 +202,115 @@ def _describe(read: _Read | _Failed) -> _Failed | _Light:
                   [int(ep.n_frames) for ep in eps], read.info)
 
 
-def _write(
-    read: _Read, spec: Any, write_episodes: Callable[[DatasetWriter, Any, Any], int]
+@dataclass(frozen=True)
+class _Batch:
+    """Consecutive jobs read by one task and written as one data file by another: the cluster's
+    cost is per batch, not per file. ``key``: unique in the ingest (the workers' cache key)."""
+
+    key: str
+    jobs: tuple[FileJob, ...]
+
+
+# On a worker: the batches it has read, until their write task takes them (the aligned arrays
+# never leave the worker that read them; a write task that runs elsewhere reads them again).
+_READS: dict[str, list[_Read | _Failed]] = {}
+
+
+def _read_batch(
+    process: Callable[[str], Any], batch: _Batch, finish_info: Callable[[Any, str], Any] | None
+) -> tuple[list[_Failed | _Light], str | None]:
+    """Worker: read + align the batch's files, keep them here, return their descriptions and this
+    worker's address (the coordinator sends the batch's write task there)."""
+    reads = [_read(process, job, finish_info) for job in batch.jobs]
+    address: str | None
+    try:
+        from distributed import get_worker
+
+        address = get_worker().address
+    except (ImportError, ValueError):  # pragma: no cover - not on a dask worker
+        address = None
+    _READS[batch.key] = reads
+    return [_describe(r) for r in reads], address
+
+
+def _write_batch(
+    process: Callable[[str], Any],
+    batch: _Batch,
+    finish_info: Callable[[Any, str], Any] | None,
+    spec: Any,
+    write_episodes: Callable[[DatasetWriter, Any, Any], int],
 ) -> WrittenPart:
-    """Worker: write one file's episodes as one data file into the staging folder."""
+    """Worker: write the batch's episodes as one data file into the staging folder: the reads
+    from this worker's cache, or read again (deterministic: the same frames) when the worker that
+    read them was lost."""
     from gaitdata.lerobot import DatasetWriter
 
+    reads = _READS.pop(batch.key, None)
+    if reads is None:
+        reads = [_read(process, job, finish_info) for job in batch.jobs]
     part = DatasetWriter.open_part(spec)
     try:
-        write_episodes(part, read.result, read.info)
+        for read in reads:
+            if isinstance(read, _Read):
+                write_episodes(part, read.result, read.info)
     except BaseException:
         part.abort()
         raise
     return part.finish_part()
 
 
+def _forget(prefix: str) -> int:
+    """On a worker: drop the cached reads of an ingest (keys starting with ``prefix``)."""
+    keys = [k for k in _READS if k.startswith(prefix)]
+    for k in keys:
+        del _READS[k]
+    return len(keys)
+
+
 def _executing(prefix: str, dask_worker: Any = None) -> int:
     """On a worker: how many of our tasks (keys starting with ``prefix``) are running."""
     return sum(str(ts.key).startswith(prefix) for ts in dask_worker.state.executing)
+
+
+def _source_bytes(path: str) -> int:
+    """Size of a source on disk: a file, or the files of a bag folder (0 when unreadable)."""
+    try:
+        if os.path.isdir(path):
+            return sum(e.stat().st_size for e in os.scandir(path) if e.is_file())
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
+_BATCH_BYTES = 64 * 1024 * 1024
+"""At most this much source data in one batch (a batch of one file when a file is larger)."""
+_BATCHES_PER_THREAD = 4
+"""At least this many batches per worker thread when there are enough files (load balance)."""
+
+
+def make_batches(
+    jobs: Sequence[FileJob], n_threads: int, prefix: str, *, max_files: int | None = None
+) -> list[_Batch]:
+    """``jobs`` in input order, grouped into consecutive batches of at most ``max_files`` files
+    (default ``ceil(len(jobs) / (4 n_threads))``: every worker thread gets several batches) and
+    at most 64 MB of source (a larger file is a batch of its own)."""
+    n = len(jobs)
+    if max_files is None:
+        max_files = -(-n // (_BATCHES_PER_THREAD * max(1, n_threads)))
+    per = max(1, max_files)
+    out: list[_Batch] = []
+    cur: list[FileJob] = []
+    size = 0
+    for job in jobs:
+        b = _source_bytes(job.path)
+        if cur and (len(cur) >= per or size + b > _BATCH_BYTES):
+            out.append(_Batch(f"{prefix}{len(out)}", tuple(cur)))
+            cur, size = [], 0
+        cur.append(job)
+        size += b
+    if cur:
+        out.append(_Batch(f"{prefix}{len(out)}", tuple(cur)))
+    return out
 
 
 # ---------------------------------------------------------------------- the coordinator
@@ -235,6 +326,7 @@ def ingest_files(
     on_bad: Callable[[Any, GaitDataError], None] | None = None,
     finish_info: Callable[[Any, str], Any] | None = None,
     window: int | None = None,
+    batch_files: int | None = None,
 ) -> None:
     """Read, align and write ``jobs`` on the cluster into ``writer``'s staging folder; adopt them
     in input order (see the module docstring).
@@ -243,24 +335,26 @@ def ingest_files(
     its episodes (worker, into a part writer); ``finish_info(info, path)`` completes a job's info
     on the worker after the read (e.g. its sha256); ``on_file(info, result_without_frames,
     frames)`` runs on the coordinator per file in input order (summary, progress), with the
-    completed info. ``on_bad(info, error)``:
-    skip a bad-input file (else its error fails the ingest). Raises the file's error, or
+    completed info. ``on_bad(info, error)``: skip a bad-input file (else its error fails the
+    ingest). ``window``: batches in flight (2 per worker thread by default); ``batch_files``:
+    files per batch (default: see :func:`make_batches`). Raises the file's error, or
     :class:`SourceError` when the cluster could not run a file.
     """
     from gaitdata.lerobot._format import next_chunk_file
 
     distributed = require_distributed()
     client = session.client
-    n = len(jobs)
-    win = window if window is not None else max(2, 2 * session.n_threads)
+    n_threads = session.n_threads
     prefix = f"gait-ingest-{uuid.uuid4().hex[:10]}-"
+    batches = make_batches(jobs, n_threads, f"{prefix}batch-", max_files=batch_files)
+    n = len(batches)
+    win = window if window is not None else max(2, 2 * n_threads)
     (writer.staging / "data").mkdir(exist_ok=True)
-    reads: dict[int, Any] = {}
-    futures: dict[str, tuple[str, int]] = {}
-    lights: dict[int, _Failed | _Light] = {}
-    ready: dict[int, tuple[_Failed | _Light, WrittenPart | None]] = {}
-    writes: dict[int, Any] = {}
-    written: dict[int, _Light] = {}  # files being written: their descriptions until adopted
+    live: dict[str, Any] = {}  # key -> future we still hold
+    kinds: dict[str, tuple[str, int]] = {}
+    lights: dict[int, tuple[list[_Failed | _Light], str | None]] = {}
+    ready: dict[int, tuple[list[_Failed | _Light], WrittenPart | None]] = {}
+    written: dict[int, list[_Failed | _Light]] = {}  # batches being written, until adopted
     episode, frame = writer.num_episodes, writer.total_frames
     chunk, file = writer.next_data_file
     nxt = {"submit": 0, "plan": 0, "adopt": 0}
@@ -269,91 +363,94 @@ def ingest_files(
     def submit_reads() -> None:
         while nxt["submit"] < n and nxt["submit"] - nxt["adopt"] < win:
             k = nxt["submit"]
-            r = client.submit(_read, process, jobs[k], finish_info, key=f"{prefix}read-{k}",
-                              priority=-k)
-            d = client.submit(_describe, r, key=f"{prefix}describe-{k}", priority=-k)
-            reads[k] = r
-            futures[d.key] = ("describe", k)
-            ac.add(d)
+            r = client.submit(_read_batch, process, batches[k], finish_info,
+                              key=f"{prefix}read-{k}", priority=-k, pure=False)
+            live[r.key] = r
+            kinds[r.key] = ("read", k)
+            ac.add(r)
             nxt["submit"] += 1
 
     def plan() -> None:
         nonlocal episode, frame, chunk, file
         while nxt["plan"] in lights:
             k = nxt["plan"]
-            light = lights.pop(k)
-            if isinstance(light, _Failed):
-                if on_bad is None:
+            descs, address = lights.pop(k)
+            for light in descs:
+                if isinstance(light, _Failed) and on_bad is None:
                     raise light.exception()
-                ready[k] = (light, None)
-                reads.pop(k).release()
-            elif not light.frames:
-                ready[k] = (light, None)
-                reads.pop(k).release()
+            frames = [f for light in descs if isinstance(light, _Light) for f in light.frames]
+            if not frames:
+                ready[k] = (descs, None)
             else:
                 spec = writer.part_spec(chunk_index=chunk, file_index=file, first_episode=episode,
                                         first_frame=frame, task=task)
-                w = client.submit(_write, reads[k], spec, write_episodes,
-                                  key=f"{prefix}write-{k}", priority=n)
-                writes[k] = w
-                written[k] = light
-                futures[w.key] = ("write", k)
+                w = client.submit(_write_batch, process, batches[k], finish_info, spec,
+                                  write_episodes, key=f"{prefix}write-{k}", priority=n,
+                                  workers=[address] if address else None,
+                                  allow_other_workers=True, pure=False)
+                live[w.key] = w
+                kinds[w.key] = ("write", k)
+                written[k] = descs
                 ac.add(w)
-                episode += len(light.frames)
-                frame += sum(light.frames)
+                episode += len(frames)
+                frame += sum(frames)
                 chunk, file = next_chunk_file(chunk, file, writer.chunks_size)
             nxt["plan"] += 1
 
     def adopt() -> None:
         while nxt["adopt"] in ready:
             k = nxt["adopt"]
-            light, part = ready.pop(k)
-            if isinstance(light, _Failed):
-                assert on_bad is not None
-                on_bad(jobs[k].info, light.exception())
-            else:
-                if part is not None:
-                    writer.adopt_part(part)
-                    writes.pop(k).release()
-                    reads.pop(k).release()
-                on_file(light.info, light.result, sum(light.frames))
+            descs, part = ready.pop(k)
+            if part is not None:
+                writer.adopt_part(part)
+            for job, light in zip(batches[k].jobs, descs, strict=True):
+                if isinstance(light, _Failed):
+                    assert on_bad is not None
+                    on_bad(job.info, light.exception())
+                else:
+                    on_file(light.info, light.result, sum(light.frames))
             nxt["adopt"] += 1
         submit_reads()
 
     def result(fut: Any, k: int) -> Any:
+        files = batches[k].jobs
+        which = files[0].given + (f" (or one of the {len(files) - 1} file(s) after it, read in "
+                                  "the same task)" if len(files) > 1 else "")
         try:
             return fut.result()
         except GaitDataError:
             raise
         except distributed.KilledWorker as err:
             raise SourceError(
-                f"{jobs[k].given}: the cluster lost the workers processing it repeatedly "
-                f"({err}); check the workers' memory (one decoded file per worker thread), "
-                "then ingest again"
+                f"{which}: the cluster lost the workers processing it repeatedly ({err}); check "
+                "the workers' memory (one decoded file per worker thread), then ingest again"
             ) from err
         except Exception as err:
             raise SourceError(
-                f"{jobs[k].given}: failed on the cluster ({type(err).__name__}: {err})"
+                f"{which}: failed on the cluster ({type(err).__name__}: {err})"
             ) from err
 
     done = False
     try:
         submit_reads()
         for fut in ac:
-            kind, k = futures.pop(fut.key)
+            kind, k = kinds.pop(fut.key)
             value = result(fut, k)
-            if kind == "describe":
+            live.pop(fut.key).release()
+            if kind == "read":
                 lights[k] = value
                 plan()
             else:
                 ready[k] = (written.pop(k), value)
             adopt()
         if nxt["adopt"] != n:  # pragma: no cover - every future is accounted for above
-            raise SourceError(f"cluster ingest stopped after {nxt['adopt']} of {n} file(s)")
+            raise SourceError(f"cluster ingest stopped after {nxt['adopt']} of {n} batch(es)")
         done = True
     finally:
         if not done:
-            _cancel(session, [*reads.values(), *writes.values()], prefix)
+            _cancel(session, list(live.values()), prefix)
+        with contextlib.suppress(Exception):  # reads whose write ran on another worker
+            client.run(_forget, prefix)
 
 
 def _cancel(session: ClusterSession, futures: list[Any], prefix: str) -> None:
