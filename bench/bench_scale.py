@@ -52,6 +52,20 @@ MODES = ("local", "pool-2", "dask-1", "dask-2")
 BASE = "@base"  # suffix of a mode run with --baseline's code
 
 
+def _mapping() -> dict[str, Any]:
+    """bench_ingest.py's mapping without its /tf dimension (these bags have no /tf): the 11
+    dimensions over the four topics the capacity plan was measured with."""
+    import copy
+
+    from bench_ingest import MAPPING
+
+    m = copy.deepcopy(MAPPING)
+    for dims in m["features"].values():
+        for name in [k for k, d in dims.items() if d.get("topic") == "/tf"]:
+            del dims[name]
+    return m
+
+
 def _vm_hwm_mb() -> float:
     """Peak resident memory of this process (MB), from /proc (ru_maxrss survives exec)."""
     for line in Path("/proc/self/status").read_text().splitlines():
@@ -75,10 +89,10 @@ def _coordinator_bytes_per_episode(out: Path) -> float:
 
 def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     """One measurement, run in a fresh interpreter."""
-    from bench_ingest import MAPPING
-
     import gaitdata
     from gaitdata.pipeline import ingest
+
+    MAPPING = _mapping()
 
     res: dict[str, Any] = {"mode": mode, "code": str(Path(gaitdata.__file__).parents[1])}
     mode = mode.removesuffix(BASE)
@@ -93,13 +107,15 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             # with a first small ingest (timed apart) before the measured one
             t0 = time.perf_counter()
             ingest(paths[: 2 * n], mapping=MAPPING, out=out.with_name(out.name + "_warm"),
-                   progress=False, cluster=session.client)
+                   progress=False, cluster=session.client,
+                   allow_duplicate=True)
             res["warm_up_s"] = time.perf_counter() - t0
             shutil.rmtree(out.with_name(out.name + "_warm"))
             w0 = session.client.run(time.process_time)
             c0 = time.process_time()
             t1 = time.perf_counter()
-            ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client)
+            ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client,
+                        allow_duplicate=True)
             res["seconds"] = time.perf_counter() - t1
             res["coordinator_cpu_s"] = time.process_time() - c0
             w1 = session.client.run(time.process_time)
@@ -111,12 +127,13 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
         workers = 2 if mode == "pool-2" else 1
         t0 = time.perf_counter()  # the same warm-up (a pool starts its processes per ingest)
         ingest(paths[:2], mapping=MAPPING, out=out.with_name(out.name + "_warm"), progress=False,
-               workers=workers)
+               workers=workers, allow_duplicate=True)
         res["warm_up_s"] = time.perf_counter() - t0
         shutil.rmtree(out.with_name(out.name + "_warm"))
         c0 = time.process_time()
         t1 = time.perf_counter()
-        ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers)
+        ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers,
+                    allow_duplicate=True)
         res["seconds"] = time.perf_counter() - t1
         res["coordinator_cpu_s"] = time.process_time() - c0
         if mode == "pool-2":  # the largest pool child (the pool has exited)
@@ -124,7 +141,8 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             res["worker_rss_mb"] = [kids.ru_maxrss / 1024]
             res["worker_cpu_s"] = [kids.ru_utime + kids.ru_stime]  # all children, both pools
     # the serial validation pass the local path pays too (timed again, warm, the same work)
-    from gaitdata.pipeline import load_mapping, validate_sources
+    from gaitdata.pipeline import load_mapping
+    from gaitdata.pipeline.files import validate_sources
 
     c0 = time.process_time()
     validate_sources([Path(p) for p in paths], load_mapping(MAPPING), None)
@@ -138,9 +156,9 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
 
 def _probe(path: str) -> dict[str, Any]:
     """Peak RSS of reading + aligning one file (what a worker holds per file in flight)."""
-    from bench_ingest import MAPPING
-
     from gaitdata.pipeline import load_mapping, process_file
+
+    MAPPING = _mapping()
 
     before = _vm_hwm_mb()
     t0 = time.perf_counter()

@@ -1,38 +1,42 @@
 """Ingest on a ``dask.distributed`` cluster (``gait ingest … --cluster local:N | tcp://HOST:PORT``).
 
 The session (a LocalCluster or a running scheduler) comes from :func:`gaitdata.cluster.connect`.
-The division of work::
+Consecutive files are grouped into batches (:func:`make_batches`: several per worker thread, at
+most 64 MB of source each, a large file alone), so the cluster's cost — tasks, round trips, a part
+writer — is paid per batch, not per file. The division of work::
 
     coordinator (this process)                    workers
     ───────────────────────────                   ─────────────────────────────────────────────
-    validate mapping + sources (open, check;      read + align file k, hash it   (read task)
-      no hashing), open the staging folder  ──>   describe it: episodes, frames  (small, sent back)
-    probe: every worker sees the staging          ...the aligned arrays stay on the worker
-      folder and the sources (shared FS)
-    in input order, per file: assign the    ──>   write its episodes as ONE data file
-      global episode / frame offsets and            data/chunk-CCC/file-FFF.parquet straight into
-      the data file index                           the staging folder (part writer: the same
+    validate mapping + sources (open, check;      read + align batch b's files, hash each one
+      no hashing), open the staging folder  ──>   (ONE read task); keep the aligned arrays in
+    probe: every worker sees the staging          this worker's memory, send back per file its
+      folder and the sources (shared FS)          episodes and frame counts (small)
+    in input order, per batch: assign the   ──>   ONE write task, sent to the worker holding the
+      global episode / frame offsets and            reads: its episodes as ONE data file
+      the data file index                           data/chunk-CCC/file-FFF.parquet straight into
+                                                    the staging folder (part writer: the same
                                                     add_episode as the local path)
     adopt the written parts in input order  <──   rows + per-episode stats (no frames)
     aggregate stats, write meta, rename the
       finished dataset into place (as locally)
 
 The coordinator holds one episodes-table row and one set of per-episode stats per episode: its
-memory grows with episodes, not frames. At most ``window`` files (2 per worker thread) are decoded
-on the cluster at any time. Workers and the coordinator must share the output folder's file system
-(same absolute path) and see the sources at the same paths; :func:`check_shared_folder` proves it
-before any data is read (a probe file each way).
+memory grows with episodes, not frames. At most ``window`` batches (2 per worker thread) are
+decoded on the cluster at any time. Workers and the coordinator must share the output folder's
+file system (same absolute path) and see the sources at the same paths;
+:func:`check_shared_folder` proves it before any data is read (a probe file each way).
 
-Faults: the tasks of a worker that dies run again on the others (dask recomputes a lost in-memory
-result from its inputs; a nanny, where there is one, restarts the worker; a part is written under
-a temporary name and renamed onto its final path, so a rerun replaces, never corrupts). A file
+Faults: the tasks of a worker that dies run again on the others (a nanny, where there is one,
+restarts the worker); a write task whose reads died with their worker reads the batch again
+(reading is a pure function of (path, mapping): the same frames); a part is written under a
+temporary name and renamed onto its final path, so a rerun replaces, never corrupts. A file
 that fails to read on a worker (damaged data) fails the ingest with its own error lines (or, with
 ``skip_bad``, is left out and listed; problems the coordinator's up-front pass finds — missing
 files, a mapping that does not fit — always fail it, all at once); any failure or
 Ctrl-C cancels the outstanding tasks, waits until no worker is still writing into the staging
 folder, and the writer removes it: nothing is left.
 
-The data files differ from a local ingest only in layout (one data file per source file with
+The data files differ from a local ingest only in layout (one data file per batch with
 episodes, instead of files rolled over at ~100 MB): info.json, the episodes (bounds, lengths,
 stats), frame values, stats.json and the metadata are the same.
 """
@@ -60,7 +64,9 @@ from gaitdata.util import VERSION
 if TYPE_CHECKING:
     from gaitdata.lerobot import DatasetWriter, WrittenPart
 
-__all__ = ["FileJob", "check_shared_folder", "ingest_files", "ingest_on_cluster"]
+__all__ = [
+    "FileJob", "check_shared_folder", "ingest_files", "ingest_on_cluster", "make_batches",
+]
 
 _DRAIN_TIMEOUT_S = 60.0
 
