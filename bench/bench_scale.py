@@ -96,6 +96,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
 
     res: dict[str, Any] = {"mode": mode, "code": str(Path(gaitdata.__file__).parents[1])}
     mode = mode.removesuffix(BASE)
+    loop_cpu = _time_loops(res)
     if mode.startswith("dask-"):
         from gaitdata.cluster import connect
 
@@ -111,6 +112,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
                    allow_duplicate=True)
             res["warm_up_s"] = time.perf_counter() - t0
             shutil.rmtree(out.with_name(out.name + "_warm"))
+            loop_cpu.clear()
             w0 = session.client.run(time.process_time)
             c0 = time.process_time()
             t1 = time.perf_counter()
@@ -130,6 +132,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
                workers=workers, allow_duplicate=True)
         res["warm_up_s"] = time.perf_counter() - t0
         shutil.rmtree(out.with_name(out.name + "_warm"))
+        loop_cpu.clear()
         c0 = time.process_time()
         t1 = time.perf_counter()
         ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers,
@@ -140,6 +143,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             kids = resource.getrusage(resource.RUSAGE_CHILDREN)
             res["worker_rss_mb"] = [kids.ru_maxrss / 1024]
             res["worker_cpu_s"] = [kids.ru_utime + kids.ru_stime]  # all children, both pools
+    res["loop_cpu_s"] = sum(loop_cpu)
     # the serial validation pass the local path pays too (timed again, warm, the same work)
     from gaitdata.pipeline import load_mapping
     from gaitdata.pipeline.files import validate_sources
@@ -152,6 +156,40 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     res["coordinator_rss_mb"] = _vm_hwm_mb()
     res["coordinator_bytes_per_episode"] = _coordinator_bytes_per_episode(out)
     return res
+
+
+def _time_loops(res: dict[str, Any]) -> list[float]:
+    """Wrap the ingest's per-file loop to time its CPU (this process, all threads), into the
+    returned list: locally the reads, aligns and writes (``process_files`` + ``write_files`` of
+    gaitdata.pipeline.run); on a cluster the coordinator's loop (``ingest_files``: scheduling, the
+    in-process scheduler's work, adopting the parts) while the workers do the files."""
+    import gaitdata.pipeline.cluster as pc
+    import gaitdata.pipeline.run as pr
+
+    spent: list[float] = []
+    process_files, write_files, ingest_files = pr.process_files, pr.write_files, pc.ingest_files
+
+    def timed_process(*a: Any, **k: Any) -> Any:
+        it = process_files(*a, **k)
+        c0 = time.process_time()
+        first = next(it)  # read before write_files starts (its CPU is outside write_files)
+        spent.append(time.process_time() - c0)
+        yield first
+        yield from it
+
+    def timed(fn: Any) -> Any:
+        def run(*a: Any, **k: Any) -> Any:
+            c0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent.append(time.process_time() - c0)
+        return run
+
+    pr.process_files = timed_process  # type: ignore[assignment]
+    pr.write_files = timed(write_files)
+    pc.ingest_files = timed(ingest_files)
+    return spent
 
 
 def _probe(path: str) -> dict[str, Any]:
@@ -180,12 +218,13 @@ def _run(args: list[str], code: str | None = None) -> dict[str, Any]:
 
 def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> dict[str, Any]:
     """What a dask mode costs per file beyond the in-process ingest, on each side, per round
-    (the local run of the same round is the reference: the same load).
+    (the local run of the same round is the reference: the same load):
 
-    workers:     (CPU of all workers - CPU of the local ingest without its validation pass) / n
-    coordinator: (the coordinator's CPU - its validation pass, which the local path pays too) / n
-    (the coordinator's figure includes the LocalCluster's scheduler, which runs in-process, and
-    the metadata finalise the local path also does: an upper bound.)
+    workers:     (CPU of all workers during the ingest - CPU of the local per-file loop: read,
+                 align, write, hash) / n
+    coordinator: CPU of the coordinator's per-file loop on the cluster (``ingest_files``:
+                 submitting, the LocalCluster's scheduler, which runs in this process, adopting
+                 the parts) / n — its validation pass and finalise are the local path's too
     """
     out: dict[str, Any] = {}
     for mode, rs in rounds.items():
@@ -193,9 +232,8 @@ def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> di
             continue
         w, c = [], []
         for r, loc in zip(rs, rounds["local"], strict=True):
-            work = loc["coordinator_cpu_s"] - loc["validate_cpu_s"]
-            w.append(1e3 * (sum(r["worker_cpu_s"]) - work) / n_files)
-            c.append(1e3 * (r["coordinator_cpu_s"] - r["validate_cpu_s"]) / n_files)
+            w.append(1e3 * (sum(r["worker_cpu_s"]) - loc["loop_cpu_s"]) / n_files)
+            c.append(1e3 * r["loop_cpu_s"] / n_files)
         out[mode] = {"workers_ms": statistics.median(w), "workers_ms_min": min(w),
                      "workers_ms_max": max(w), "coordinator_ms": statistics.median(c),
                      "coordinator_ms_min": min(c), "coordinator_ms_max": max(c),
