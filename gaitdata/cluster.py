@@ -107,8 +107,13 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
             import dask
 
             # no statistical profiler sampling the reading thread every 10 ms (we have no use
-            # for it without a dashboard, and it costs CPU on small machines)
-            with dask.config.set({"distributed.worker.profile.enabled": False}), _no_sigint():
+            # for it without a dashboard, and it costs CPU on small machines); the event loops'
+            # tick monitor (it only logs a blocked loop) every 1 s instead of 20 ms: it halves
+            # what the idle scheduler and workers burn (5 -> 2.5 % of a core on the coordinator,
+            # 2.5 -> 1 % per worker, measured on 2 cores), CPU the files' work can use
+            settings = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.tick.interval": "1s"}
+            with dask.config.set(settings), _no_sigint():
                 owned_cluster = distributed.LocalCluster(
                     n_workers=int(arg),
                     threads_per_worker=1,
