@@ -160,9 +160,10 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
 
 def _time_loops(res: dict[str, Any]) -> list[float]:
     """Wrap the ingest's per-file loop to time its CPU (this process, all threads), into the
-    returned list: locally the reads, aligns and writes (``process_files`` + ``write_files`` of
-    gaitdata.pipeline.run); on a cluster the coordinator's loop (``ingest_files``: scheduling, the
-    in-process scheduler's work, adopting the parts) while the workers do the files."""
+    returned list: locally the reads, aligns, writes and hashes (``process_files`` +
+    ``write_files`` + the wait for ``hash_sources`` of gaitdata.pipeline.run); on a cluster the
+    coordinator's loop (``ingest_files``: scheduling, the in-process scheduler's work, adopting
+    the parts) while the workers do the files."""
     import gaitdata.pipeline.cluster as pc
     import gaitdata.pipeline.run as pr
 
@@ -186,6 +187,20 @@ def _time_loops(res: dict[str, Any]) -> list[float]:
                 spent.append(time.process_time() - c0)
         return run
 
+    hash_sources = pr.hash_sources
+
+    class _TimedResult:  # the local path waits for its hashing thread outside both loops
+        def __init__(self, fut: Any) -> None:
+            self._fut = fut
+
+        def result(self) -> Any:
+            c0 = time.process_time()
+            try:
+                return self._fut.result()
+            finally:
+                spent.append(time.process_time() - c0)
+
+    pr.hash_sources = lambda *a, **k: _TimedResult(hash_sources(*a, **k))  # type: ignore[assignment]
     pr.process_files = timed_process  # type: ignore[assignment]
     pr.write_files = timed(write_files)
     pc.ingest_files = timed(ingest_files)
@@ -221,7 +236,7 @@ def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> di
     (the local run of the same round is the reference: the same load):
 
     workers:     (CPU of all workers during the ingest - CPU of the local per-file loop: read,
-                 align, write, hash) / n
+                 align, write, and the sha256 the workers also compute) / n
     coordinator: CPU of the coordinator's per-file loop on the cluster (``ingest_files``:
                  submitting, the LocalCluster's scheduler, which runs in this process, adopting
                  the parts) / n — its validation pass and finalise are the local path's too
