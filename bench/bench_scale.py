@@ -44,9 +44,26 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "gaitdata"))
 sys.path.insert(0, str(REPO / "bench"))
 sys.path.insert(0, str(REPO))
+if "--code" in sys.argv:  # a phase of --baseline: import gaitdata from that checkout
+    sys.path.insert(0, sys.argv[sys.argv.index("--code") + 1])
 
 MSG_PER_S = 2000
 MODES = ("local", "pool-2", "dask-1", "dask-2")
+BASE = "@base"  # suffix of a mode run with --baseline's code
+
+
+def _mapping() -> dict[str, Any]:
+    """bench_ingest.py's mapping without its /tf dimension (these bags have no /tf): the 11
+    dimensions over the four topics the capacity plan was measured with."""
+    import copy
+
+    from bench_ingest import MAPPING
+
+    m = copy.deepcopy(MAPPING)
+    for dims in m["features"].values():
+        for name in [k for k, d in dims.items() if d.get("topic") == "/tf"]:
+            del dims[name]
+    return m
 
 
 def _vm_hwm_mb() -> float:
@@ -72,11 +89,14 @@ def _coordinator_bytes_per_episode(out: Path) -> float:
 
 def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     """One measurement, run in a fresh interpreter."""
-    from bench_ingest import MAPPING
-
+    import gaitdata
     from gaitdata.pipeline import ingest
 
-    res: dict[str, Any] = {"mode": mode}
+    MAPPING = _mapping()
+
+    res: dict[str, Any] = {"mode": mode, "code": str(Path(gaitdata.__file__).parents[1])}
+    mode = mode.removesuffix(BASE)
+    loop_cpu = _time_loops(res)
     if mode.startswith("dask-"):
         from gaitdata.cluster import connect
 
@@ -88,13 +108,16 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             # with a first small ingest (timed apart) before the measured one
             t0 = time.perf_counter()
             ingest(paths[: 2 * n], mapping=MAPPING, out=out.with_name(out.name + "_warm"),
-                   progress=False, cluster=session.client)
+                   progress=False, cluster=session.client,
+                   allow_duplicate=True)
             res["warm_up_s"] = time.perf_counter() - t0
             shutil.rmtree(out.with_name(out.name + "_warm"))
+            loop_cpu.clear()
             w0 = session.client.run(time.process_time)
             c0 = time.process_time()
             t1 = time.perf_counter()
-            ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client)
+            ds = ingest(paths, mapping=MAPPING, out=out, progress=False, cluster=session.client,
+                        allow_duplicate=True)
             res["seconds"] = time.perf_counter() - t1
             res["coordinator_cpu_s"] = time.process_time() - c0
             w1 = session.client.run(time.process_time)
@@ -106,18 +129,28 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
         workers = 2 if mode == "pool-2" else 1
         t0 = time.perf_counter()  # the same warm-up (a pool starts its processes per ingest)
         ingest(paths[:2], mapping=MAPPING, out=out.with_name(out.name + "_warm"), progress=False,
-               workers=workers)
+               workers=workers, allow_duplicate=True)
         res["warm_up_s"] = time.perf_counter() - t0
         shutil.rmtree(out.with_name(out.name + "_warm"))
+        loop_cpu.clear()
         c0 = time.process_time()
         t1 = time.perf_counter()
-        ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers)
+        ds = ingest(paths, mapping=MAPPING, out=out, progress=False, workers=workers,
+                    allow_duplicate=True)
         res["seconds"] = time.perf_counter() - t1
         res["coordinator_cpu_s"] = time.process_time() - c0
         if mode == "pool-2":  # the largest pool child (the pool has exited)
             kids = resource.getrusage(resource.RUSAGE_CHILDREN)
             res["worker_rss_mb"] = [kids.ru_maxrss / 1024]
             res["worker_cpu_s"] = [kids.ru_utime + kids.ru_stime]  # all children, both pools
+    res["loop_cpu_s"] = sum(loop_cpu)
+    # the serial validation pass the local path pays too (timed again, warm, the same work)
+    from gaitdata.pipeline import load_mapping
+    from gaitdata.pipeline.files import validate_sources
+
+    c0 = time.process_time()
+    validate_sources([Path(p) for p in paths], load_mapping(MAPPING), None)
+    res["validate_cpu_s"] = time.process_time() - c0
     res["episodes"] = ds.num_episodes
     res["frames"] = ds.num_frames
     res["coordinator_rss_mb"] = _vm_hwm_mb()
@@ -125,11 +158,60 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     return res
 
 
+def _time_loops(res: dict[str, Any]) -> list[float]:
+    """Wrap the ingest's per-file loop to time its CPU (this process, all threads), into the
+    returned list: locally the reads, aligns, writes and hashes (``process_files`` +
+    ``write_files`` + the wait for ``hash_sources`` of gaitdata.pipeline.run); on a cluster the
+    coordinator's loop (``ingest_files``: scheduling, the in-process scheduler's work, adopting
+    the parts) while the workers do the files."""
+    import gaitdata.pipeline.cluster as pc
+    import gaitdata.pipeline.run as pr
+
+    spent: list[float] = []
+    process_files, write_files, ingest_files = pr.process_files, pr.write_files, pc.ingest_files
+
+    def timed_process(*a: Any, **k: Any) -> Any:
+        it = process_files(*a, **k)
+        c0 = time.process_time()
+        first = next(it)  # read before write_files starts (its CPU is outside write_files)
+        spent.append(time.process_time() - c0)
+        yield first
+        yield from it
+
+    def timed(fn: Any) -> Any:
+        def run(*a: Any, **k: Any) -> Any:
+            c0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent.append(time.process_time() - c0)
+        return run
+
+    hash_sources = pr.hash_sources
+
+    class _TimedResult:  # the local path waits for its hashing thread outside both loops
+        def __init__(self, fut: Any) -> None:
+            self._fut = fut
+
+        def result(self) -> Any:
+            c0 = time.process_time()
+            try:
+                return self._fut.result()
+            finally:
+                spent.append(time.process_time() - c0)
+
+    pr.hash_sources = lambda *a, **k: _TimedResult(hash_sources(*a, **k))  # type: ignore[assignment]
+    pr.process_files = timed_process  # type: ignore[assignment]
+    pr.write_files = timed(write_files)
+    pc.ingest_files = timed(ingest_files)
+    return spent
+
+
 def _probe(path: str) -> dict[str, Any]:
     """Peak RSS of reading + aligning one file (what a worker holds per file in flight)."""
-    from bench_ingest import MAPPING
-
     from gaitdata.pipeline import load_mapping, process_file
+
+    MAPPING = _mapping()
 
     before = _vm_hwm_mb()
     t0 = time.perf_counter()
@@ -138,13 +220,39 @@ def _probe(path: str) -> dict[str, Any]:
             "frames": sum(ep.n_frames for ep in r.episodes)}
 
 
-def _run(args: list[str]) -> dict[str, Any]:
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    res = subprocess.run([sys.executable, __file__, *args], capture_output=True, text=True,
-                         check=False, env=env)
+def _run(args: list[str], code: str | None = None) -> dict[str, Any]:
+    env = {**os.environ, "PYTHONPATH": code or str(REPO)}
+    extra = ["--code", code] if code else []
+    res = subprocess.run([sys.executable, __file__, *extra, *args], capture_output=True,
+                         text=True, check=False, env=env)
     if res.returncode != 0:
         raise SystemExit(f"phase {args[:2]} failed:\n{res.stderr[-3000:]}")
     out: dict[str, Any] = json.loads(res.stdout.strip().splitlines()[-1])
+    return out
+
+
+def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> dict[str, Any]:
+    """What a dask mode costs per file beyond the in-process ingest, on each side, per round
+    (the local run of the same round is the reference: the same load):
+
+    workers:     (CPU of all workers during the ingest - CPU of the local per-file loop: read,
+                 align, write, and the sha256 the workers also compute) / n
+    coordinator: CPU of the coordinator's per-file loop on the cluster (``ingest_files``:
+                 submitting, the LocalCluster's scheduler, which runs in this process, adopting
+                 the parts) / n — its validation pass and finalise are the local path's too
+    """
+    out: dict[str, Any] = {}
+    for mode, rs in rounds.items():
+        if not mode.startswith("dask-"):
+            continue
+        w, c = [], []
+        for r, loc in zip(rs, rounds["local"], strict=True):
+            w.append(1e3 * (sum(r["worker_cpu_s"]) - loc["loop_cpu_s"]) / n_files)
+            c.append(1e3 * r["loop_cpu_s"] / n_files)
+        out[mode] = {"workers_ms": statistics.median(w), "workers_ms_min": min(w),
+                     "workers_ms_max": max(w), "coordinator_ms": statistics.median(c),
+                     "coordinator_ms_min": min(c), "coordinator_ms_max": max(c),
+                     "workers_ms_all": w, "coordinator_ms_all": c}
     return out
 
 
@@ -167,6 +275,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--probe-s", type=float, default=60.0, help="memory probe bag length")
     ap.add_argument("--rounds", type=int, default=3, help="runs per mode, interleaved (median)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--modes", default=",".join(MODES),
+                    help=f"comma-separated subset of {', '.join(MODES)}")
+    ap.add_argument("--baseline", metavar="DIR",
+                    help="a checkout of older code: its dask modes run too, interleaved "
+                    "(mode@base), for before/after ratios on the same load")
+    ap.add_argument("--no-probe", action="store_true", help="skip the memory probe")
+    ap.add_argument("--code", help=argparse.SUPPRESS)
     ap.add_argument("--phase", help=argparse.SUPPRESS)
     ap.add_argument("--out", help=argparse.SUPPRESS)
     ap.add_argument("paths", nargs="*", help=argparse.SUPPRESS)
@@ -190,12 +305,16 @@ def main(argv: list[str] | None = None) -> int:
         tmp = Path(tmp_s)
         bag = write_bag(tmp / "bag", "mcap", duration_s=args.seconds, fast=True)
         paths = [str(p) for p in _copies(bag, args.bags)]
-        rounds: dict[str, list[dict[str, Any]]] = {m: [] for m in MODES}
+        modes = [m for m in args.modes.split(",") if m]
+        if args.baseline:
+            modes += [m + BASE for m in modes if m.startswith("dask-")]
+        rounds: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
         for i in range(args.rounds):
             print(f" round {i + 1}/{args.rounds} (load average {os.getloadavg()[0]:.1f})")
-            for mode in MODES:
+            for mode in modes:
                 out = tmp / f"out_{mode}_{i}"
-                r = _run(["--phase", mode, "--out", str(out), *paths])
+                code = args.baseline if mode.endswith(BASE) else None
+                r = _run(["--phase", mode, "--out", str(out), *paths], code)
                 shutil.rmtree(out)
                 r["files_per_s"] = args.bags / r["seconds"]
                 r["messages_per_s"] = args.bags * msgs / r["seconds"]
@@ -204,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
                 start = (f" (start-up {r['startup_s']:.1f} s, warm-up {r['warm_up_s']:.1f} s)"
                          if "startup_s" in r else f" (warm-up {r['warm_up_s']:.1f} s)")
                 cpu = ", ".join(f"{v:.1f}" for v in r.get("worker_cpu_s", [])) or "-"
-                print(f"  {mode:7s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
+                print(f"  {mode:12s} {r['seconds']:6.2f} s{start}: {r['files_per_s']:5.2f} "
                       f"files/s, {r['messages_per_s'] / 1e3:6.1f} k msg/s; peak RSS coordinator "
                       f"{r['coordinator_rss_mb']:.0f} MB, per worker [{workers}] MB; coordinator "
                       f"{r['coordinator_bytes_per_episode']:.0f} B/episode; CPU coordinator "
@@ -216,15 +335,37 @@ def main(argv: list[str] | None = None) -> int:
         print("medians: " + ", ".join(
             f"{m} {r['seconds']:.2f} s ({r['messages_per_s'] / 1e3:.1f} k msg/s)"
             for m, r in runs.items()))
-        ratios = {  # of the medians
-            "dask-2 / dask-1": runs["dask-1"]["seconds"] / runs["dask-2"]["seconds"],
-            "dask-2 / local": runs["local"]["seconds"] / runs["dask-2"]["seconds"],
-            "dask-2 / pool-2": runs["pool-2"]["seconds"] / runs["dask-2"]["seconds"],
-            "pool-2 / local": runs["local"]["seconds"] / runs["pool-2"]["seconds"],
-        }
+        def ratio(a: str, b: str) -> float | None:  # speed of a over b (b's time / a's)
+            if a in runs and b in runs:
+                return float(runs[b]["seconds"] / runs[a]["seconds"])
+            return None
+
+        pairs = [("dask-2", "dask-1"), ("dask-2", "local"), ("dask-2", "pool-2"),
+                 ("pool-2", "local"), ("dask-2", "dask-2" + BASE), ("dask-1", "dask-1" + BASE),
+                 ("dask-2" + BASE, "local")]
+        ratios = {f"{a} / {b}": v for a, b in pairs if (v := ratio(a, b)) is not None}
         results["speed_ratios"] = ratios
-        print("speed ratios (higher = first faster): "
+        print("speed ratios of the medians (higher = first faster): "
               + ", ".join(f"{k} {v:.2f}×" for k, v in ratios.items()))
+        per_round = {k: [rounds[b][i]["seconds"] / rounds[a][i]["seconds"]
+                         for i in range(args.rounds)]
+                     for a, b in pairs if a in rounds and b in rounds
+                     for k in [f"{a} / {b}"]}
+        results["speed_ratios_per_round"] = per_round
+        for k, v in per_round.items():
+            print(f"  {k} per round: " + ", ".join(f"{x:.2f}×" for x in v))
+        if "local" in rounds:
+            results["per_file_ms"] = _per_file_costs(rounds, args.bags)
+            for m, c in results["per_file_ms"].items():
+                print(f"  cluster cost per file, {m}: workers {c['workers_ms']:.1f} ms "
+                      f"[{c['workers_ms_min']:.1f}, {c['workers_ms_max']:.1f}], coordinator "
+                      f"{c['coordinator_ms']:.1f} ms [{c['coordinator_ms_min']:.1f}, "
+                      f"{c['coordinator_ms_max']:.1f}] (median [range] over rounds)")
+        if args.no_probe:
+            results["load_avg_end"] = os.getloadavg()[0]
+            if args.json:
+                Path(args.json).write_text(json.dumps(results, indent=2, default=str) + "\n")
+            return 0
         probes = {}
         for s in (args.probe_s, 2 * args.probe_s):
             p = write_bag(tmp / f"probe_{s:g}", "mcap", duration_s=s, fast=True)
