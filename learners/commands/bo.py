@@ -39,6 +39,15 @@ left as it was.
 
 STATE = "state.json"
 PLOT = "posterior.png"
+NEXT = "next.json"
+"""The next suggestion, computed when the session's state was last written (``init``,
+``observe``; a ``suggest`` that had to compute it writes it too). ``ask`` is a pure function of
+the configuration and the trials (learners/optimize.py), so the value stored under the SHA-256 of
+the exact ``state.json`` bytes (and the toolkit version) is the value ``ask`` returns for that
+state: ``suggest`` prints it without importing numpy or fitting the GP (issue 31: start-up within
+0.25 s). A missing, damaged or stale file (its hash differs) is ignored and the suggestion is
+computed as before."""
+NEXT_FORMAT = "gaitdata.bo-next"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -137,6 +146,7 @@ def _init(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.config}: {err}") from err
     session.mkdir(parents=True, exist_ok=True)
     opt.save(session / STATE)
+    _write_next(session, opt)
     ranges = ", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]" for lo, hi in opt.bounds)
     goal = "maximise" if opt.maximize else "minimise"
     print(f"started {session} ({type(opt).__name__}, {goal} the outcome over {ranges}); "
@@ -144,15 +154,76 @@ def _init(args: argparse.Namespace) -> int:
     return 0
 
 
-def _suggest(args: argparse.Namespace) -> int:
-    opt = _load(args.session)
+def _state_key(state_bytes: bytes) -> str:
+    import hashlib
+
+    from gaitdata.util import VERSION
+
+    return f"{VERSION}:sha256:{hashlib.sha256(state_bytes).hexdigest()}"
+
+
+def _next_doc(opt: Any) -> dict[str, Any]:
+    """What ``suggest`` prints for ``opt``: ``{"n_trials", "phase", "x"}`` (x: floats)."""
     x = opt.ask()
     phase = (
         "initial design" if opt.n_trials < getattr(opt, "n_initial", 0)
         else type(opt).__name__
     )
-    values = " ".join(_fmt(float(v)) for v in x)
-    print(f"trial {opt.n_trials + 1} ({phase}): try x = {values}")
+    return {"n_trials": int(opt.n_trials), "phase": phase, "x": [float(v) for v in x]}
+
+
+def _suggest_line(doc: dict[str, Any]) -> str:
+    values = " ".join(_fmt(float(v)) for v in doc["x"])
+    return f"trial {doc['n_trials'] + 1} ({doc['phase']}): try x = {values}"
+
+
+def _write_next(session: Path, opt: Any, doc: dict[str, Any] | None = None) -> None:
+    """Store ``opt``'s next suggestion (``doc``, default ``_next_doc(opt)``) in SESSION/next.json,
+    keyed by state.json's bytes (which ``opt`` was just saved to or loaded from). Best effort: a session that cannot be written
+    (read-only) simply has no stored suggestion."""
+    import json
+
+    from gaitdata.util import atomic_write
+
+    try:
+        key = _state_key((session / STATE).read_bytes())
+    except OSError:
+        return
+    out = {"format": NEXT_FORMAT, "state": key, **(doc if doc is not None else _next_doc(opt))}
+    text = json.dumps(out, allow_nan=False) + "\n"
+    try:
+        atomic_write(session / NEXT, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    except OSError:
+        pass
+
+
+def _stored_next(session: Path) -> dict[str, Any] | None:
+    """The suggestion in SESSION/next.json if it belongs to the current state.json, else None."""
+    import json
+    import math
+
+    try:
+        key = _state_key((session / STATE).read_bytes())
+        doc = json.loads((session / NEXT).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    ok = (
+        isinstance(doc, dict) and doc.get("format") == NEXT_FORMAT and doc.get("state") == key
+        and isinstance(doc.get("n_trials"), int) and isinstance(doc.get("phase"), str)
+        and isinstance(doc.get("x"), list) and len(doc["x"]) > 0
+        and all(isinstance(v, float) and math.isfinite(v) for v in doc["x"])
+    )
+    return doc if ok else None
+
+
+def _suggest(args: argparse.Namespace) -> int:
+    session: Path = args.session
+    doc = _stored_next(session)
+    if doc is None:
+        opt = _load(session)
+        doc = _next_doc(opt)
+        _write_next(session, opt, doc)
+    print(_suggest_line(doc))
     return 0
 
 
@@ -163,6 +234,7 @@ def _observe(args: argparse.Namespace) -> int:
         opt = _load(session)
         opt.tell(args.x, args.y)
         opt.save(session / STATE)
+        _write_next(session, opt)
     print(f"trial {opt.n_trials} recorded: x = {' '.join(_fmt(v) for v in args.x)}, "
           f"y = {_fmt(args.y)}")
     return 0
