@@ -178,9 +178,9 @@ def _suggest_line(doc: dict[str, Any]) -> str:
 
 
 def _write_next(session: Path, opt: Any, doc: dict[str, Any] | None = None) -> None:
-    """Store ``opt``'s next suggestion (``doc``, default ``_next_doc(opt)``) in SESSION/next.json,
-    keyed by state.json's bytes (which ``opt`` was just saved to or loaded from). Best effort: a session that cannot be written
-    (read-only) simply has no stored suggestion."""
+    """Store ``opt``'s next suggestion (``doc``, default ``_next_doc(opt)``) in
+    SESSION/next.json, keyed by state.json's bytes (which ``opt`` was just saved to or loaded
+    from). Best effort: a session that cannot be written (read-only) has no stored suggestion."""
     import json
 
     from gaitdata.util import atomic_write
@@ -191,10 +191,8 @@ def _write_next(session: Path, opt: Any, doc: dict[str, Any] | None = None) -> N
         return
     out = {"format": NEXT_FORMAT, "state": key, **(doc if doc is not None else _next_doc(opt))}
     text = json.dumps(out, allow_nan=False) + "\n"
-    try:
+    with contextlib.suppress(OSError):
         atomic_write(session / NEXT, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-    except OSError:
-        pass
 
 
 def _stored_next(session: Path) -> dict[str, Any] | None:

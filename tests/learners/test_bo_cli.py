@@ -95,7 +95,7 @@ def test_an_interrupted_write_keeps_the_previous_state(run_gait, tmp_path: Path,
     code, _, _ = run_gait("bo", "observe", s, "--x", "0.4", "--y", "2.0")
     assert code == 130
     assert (s / "state.json").read_bytes() == before
-    assert sorted(p.name for p in s.iterdir()) == [".lock", "state.json"]
+    assert sorted(p.name for p in s.iterdir()) == [".lock", "next.json", "state.json"]
 
 
 _CHILD = """
@@ -113,7 +113,11 @@ def test_sigkill_mid_session_loses_no_trial(run_gait, tmp_path: Path) -> None:  
     """Kill -9 a process that observes trial after trial, at arbitrary moments (mostly while a
     state file is being written); every trial it reported done is in the state, in order."""
     s = tmp_path / "s"
-    run_gait("bo", "init", s, "--bounds", "0.1", "1.0")
+    # observe also stores the next suggestion; a random search keeps that instant, so the kills
+    # land in the state writes (a GP fit per trial would take most of each observe)
+    cfg = tmp_path / "random.toml"
+    cfg.write_text('optimizer = "random"\n')
+    run_gait("bo", "init", s, "--bounds", "0.1", "1.0", "--config", cfg)
     child = tmp_path / "child.py"
     child.write_text(_CHILD)
     env = dict(os.environ, PYTHONPATH=str(REPO))
