@@ -29,7 +29,8 @@ CONFIGS = {
 
 def _suggest_both(run_gait, s: Path) -> str:  # type: ignore[no-untyped-def]
     assert (s / "next.json").is_file()
-    code, stored, _ = run_gait("bo", "suggest", s)
+    code, stored = run_gait("bo", "suggest", s)[:2]
+    assert isinstance(stored, str)
     assert code == 0
     (s / "next.json").unlink()
     code, computed, _ = run_gait("bo", "suggest", s)
