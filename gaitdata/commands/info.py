@@ -56,7 +56,8 @@ def summary(path: Any) -> dict[str, Any]:
     from gaitdata.lerobot import DEFAULT_FEATURES, Dataset, feature_dim_names
 
     ds = path if isinstance(path, Dataset) else Dataset.open(path)
-    lengths = ds.episodes["length"].to_numpy()
+    episodes = ds.episodes_table  # pyarrow: the summary needs no pandas (issue 31)
+    lengths = [int(n) for n in episodes.column("length").to_pylist()]
     features = []
     for name, ft in ds.features.items():
         k = int(ft["shape"][0])
@@ -83,7 +84,7 @@ def summary(path: Any) -> dict[str, Any]:
             "dims": stats,
         })
     task_counts = {t: 0 for t in ds.tasks}
-    for ts in ds.episodes["tasks"]:
+    for ts in episodes.column("tasks").to_pylist():
         for t in ts:
             task_counts[t] = task_counts.get(t, 0) + 1
     events: dict[str, dict[str, int]] = {}  # name -> {"count": n, "episodes": episodes with it}
@@ -113,7 +114,7 @@ def summary(path: Any) -> dict[str, Any]:
         "fps": ds.fps,
         "duration_s": ds.num_frames / ds.fps,
         "episode_length_frames": {
-            "min": int(lengths.min()), "mean": float(lengths.mean()), "max": int(lengths.max()),
+            "min": min(lengths), "mean": _mean(lengths), "max": max(lengths),
         },
         "data_files": len(ds._files),
         "tasks": [{"task_index": i, "task": t, "episodes": task_counts.get(t, 0)}
@@ -122,6 +123,13 @@ def summary(path: Any) -> dict[str, Any]:
         "events": events,
         "provenance": provenance,
     }
+
+
+def _mean(values: list[int]) -> float:
+    """The mean as ``np.mean`` computes it for an int64 array (pairwise float64 sum / n)."""
+    import numpy as np
+
+    return float(np.asarray(values, dtype=np.int64).mean())
 
 
 def _item(v: Any, i: int) -> Any:

@@ -3,9 +3,12 @@
 :class:`DatasetWriter` / :func:`write_dataset` write, :class:`Dataset` opens and validates (every
 problem at once in one :class:`~gaitdata.errors.DatasetFormatError`), :class:`Feature` describes a
 column. The format matches what lerobot 0.4.4 writes (tests/compat checks it with the real library).
+The writer (which needs pandas) is imported on first use, so reading needs pyarrow and numpy only.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from gaitdata.lerobot._format import (
     CODEBASE_VERSION,
@@ -14,10 +17,18 @@ from gaitdata.lerobot._format import (
     Feature,
     feature_dim_names,
 )
-from gaitdata.lerobot.example import write_example_dataset
 from gaitdata.lerobot.parts import PartSpec, WrittenPart
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
-from gaitdata.lerobot.writer import DatasetWriter, write_dataset
+
+if TYPE_CHECKING:
+    from gaitdata.lerobot.example import write_example_dataset
+    from gaitdata.lerobot.writer import DatasetWriter, write_dataset
+
+_LAZY = {
+    "DatasetWriter": "gaitdata.lerobot.writer",
+    "write_dataset": "gaitdata.lerobot.writer",
+    "write_example_dataset": "gaitdata.lerobot.example",
+}
 
 __all__ = [
     "CODEBASE_VERSION",
@@ -33,3 +44,15 @@ __all__ = [
     "write_dataset",
     "write_example_dataset",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The writer's names, imported on first access (module ``__getattr__``, PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'gaitdata.lerobot' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

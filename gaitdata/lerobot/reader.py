@@ -4,6 +4,10 @@
 "LeRobot v3.0 rules") and raises one :class:`~gaitdata.errors.DatasetFormatError` listing every
 problem, one line each, naming the file and the field. Reading projects columns and, for an
 episode subset, reads only the row groups that hold those episodes.
+
+pandas is imported only where a DataFrame is returned (:attr:`Dataset.episodes`,
+:meth:`Dataset.frames`) or a tasks file is not in the canonical layout: opening a dataset and its
+metadata (:attr:`Dataset.episodes_table`) need pyarrow and numpy only (issue 31: `gait info`).
 """
 
 from __future__ import annotations
@@ -13,12 +17,10 @@ import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from numpy.typing import NDArray
 
@@ -35,6 +37,9 @@ from gaitdata.lerobot._format import (
     arrow_type,
     feature_dim_names,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["Dataset"]
 
@@ -158,6 +163,11 @@ class Dataset:
         return int(self.info["total_frames"])
 
     @property
+    def episodes_table(self) -> pa.Table:
+        """:attr:`episodes` as the pyarrow table it is read from (no pandas)."""
+        return self._episodes_table
+
+    @property
     def episodes(self) -> pd.DataFrame:
         """One row per episode (the episodes parquet), indexed 0..E-1."""
         if self._episodes_df is None:
@@ -221,7 +231,7 @@ class Dataset:
         tables: list[pa.Table] = []
         if eps is None:
             for f in self._files:
-                tables.append(pq.read_table(self.root / f.rel, columns=list(columns)))
+                tables.append(_read_parquet(self.root / f.rel, list(columns)))
         else:
             ranges = self._bounds[eps]  # sorted, disjoint [lo, hi) row ranges
             for f in self._files:
@@ -252,6 +262,8 @@ class Dataset:
         ``columns``: feature names or ``"feature.dim"`` names (a scalar column each); default all
         features. ``episodes``: an episode index or indices; default all. Rows in index order.
         """
+        import pandas as pd
+
         names = list(columns) if columns is not None else list(self.features)
         resolved = [self._resolve(c) for c in names]
         base = list(dict.fromkeys(f for f, _ in resolved))
@@ -272,9 +284,9 @@ class Dataset:
         k = self._width(feat)
         dtype = DTYPES.get(self.features[feat]["dtype"])
         if k == 1 and not pa.types.is_fixed_size_list(col.type):
-            arr: NDArray[Any] = np.asarray(col.to_numpy())
+            arr: NDArray[Any] = _column_to_numpy(col)
             return arr.astype(dtype, copy=False) if dtype is not None else arr
-        chunks = [c.flatten().to_numpy(zero_copy_only=False) for c in col.chunks]
+        chunks = [_chunk_to_numpy(c.flatten()) for c in col.chunks]
         flat = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
         arr2 = flat.reshape(-1, k)
         if dtype is not None:
@@ -295,6 +307,79 @@ class Dataset:
     def __repr__(self) -> str:
         return (f"Dataset({str(self.root)!r}, episodes={self.num_episodes}, "
                 f"frames={self.num_frames}, fps={self.fps})")
+
+
+def _numpy_dtype(t: pa.DataType) -> np.dtype[Any] | None:
+    """The numpy dtype holding a fixed-width integer or floating arrow type's values, else None."""
+    if pa.types.is_integer(t):
+        return np.dtype(f"{'i' if pa.types.is_signed_integer(t) else 'u'}{t.bit_width // 8}")
+    if pa.types.is_floating(t):
+        return np.dtype(f"f{t.bit_width // 8}")
+    return None
+
+
+def _chunk_to_numpy(a: pa.Array) -> NDArray[Any]:
+    """``a.to_numpy(zero_copy_only=False)``: a read-only view of the values buffer for integers
+    and floats without nulls (pyarrow's own conversion imports pandas, ~0.5 s, when installed);
+    anything else goes through pyarrow."""
+    dtype = _numpy_dtype(a.type)
+    if dtype is None or a.null_count:
+        out: NDArray[Any] = a.to_numpy(zero_copy_only=False)
+        return out
+    buf = a.buffers()[1]
+    if buf is None or len(a) == 0:
+        return np.zeros(0, dtype=dtype)
+    view: NDArray[Any] = np.frombuffer(buf, dtype=dtype, count=len(a),
+                                       offset=a.offset * dtype.itemsize)
+    return view
+
+
+def _column_to_numpy(col: pa.ChunkedArray) -> NDArray[Any]:
+    """``col.to_numpy()`` through :func:`_chunk_to_numpy` (no pandas for plain numbers)."""
+    if col.num_chunks == 1:
+        return _chunk_to_numpy(col.chunk(0))
+    dtype = _numpy_dtype(col.type)
+    if col.num_chunks == 0 and dtype is not None:
+        return np.zeros(0, dtype=dtype)
+    if col.num_chunks == 0 or dtype is None or col.null_count:
+        out: NDArray[Any] = col.to_numpy()
+        return out
+    return np.concatenate([_chunk_to_numpy(c) for c in col.chunks])
+
+
+def _read_parquet(path: Path, columns: list[str] | None = None) -> pa.Table:
+    """One parquet file as a table, like ``pq.read_table(path, columns=columns)`` on a single
+    file — but without ``pyarrow.dataset``, which ``read_table`` imports and which imports pandas
+    (~0.4 s)."""
+    with pq.ParquetFile(path) as pf:
+        table: pa.Table = pf.read(columns=columns)
+    return table
+
+
+def _canonical_tasks(path: Path) -> list[str] | None:
+    """The task strings of a tasks.parquet in the layout the writer (pandas) produces — one string
+    column ``task`` recorded as the pandas index, one integer column ``task_index`` = 0..T-1, no
+    nulls, unique tasks — read with pyarrow only; ``None`` for anything else (the caller then
+    validates it with pandas and names the problems)."""
+    try:
+        table = _read_parquet(path)
+        pandas_meta = json.loads((table.schema.metadata or {}).get(b"pandas", b"null"))
+    except Exception:  # noqa: BLE001 - any failure: the pandas path reports it
+        return None
+    if (
+        not isinstance(pandas_meta, dict) or pandas_meta.get("index_columns") != ["task"]
+        or table.column_names != ["task_index", "task"]
+    ):
+        return None
+    task, index = table.column("task"), table.column("task_index")
+    if (not pa.types.is_string(task.type) and not pa.types.is_large_string(task.type)) or (
+        task.null_count or index.null_count or not pa.types.is_integer(index.type)
+    ):
+        return None
+    names = [str(t) for t in task.to_pylist()]
+    if len(set(names)) != len(names) or index.to_pylist() != list(range(len(names))):
+        return None
+    return names
 
 
 def _overlaps(lo: NDArray[np.int64], hi: NDArray[np.int64], ranges: NDArray[np.int64]
@@ -473,6 +558,15 @@ class _Validator:
         if not path.is_file():
             self.p(TASKS_PATH, "missing")
             return
+        tasks = _canonical_tasks(path)
+        if tasks is not None:  # every check below holds: the same result without pandas
+            if _is_int(info.get("total_tasks")) and len(tasks) != info["total_tasks"]:
+                self.p(INFO_PATH, f"field 'total_tasks' is {info['total_tasks']} but "
+                       f"{TASKS_PATH} has {len(tasks)} tasks")
+            self.ds.tasks = tasks
+            return
+        import pandas as pd
+
         try:
             df = pd.read_parquet(path)
         except Exception as err:  # pyarrow raises several types on a damaged file
@@ -514,7 +608,7 @@ class _Validator:
         tables = []
         for f in files:
             try:
-                tables.append(pq.read_table(f))
+                tables.append(_read_parquet(f))
             except Exception as err:
                 self.p(f.relative_to(self.root).as_posix(), f"cannot be read ({err})")
                 return
@@ -541,12 +635,12 @@ class _Validator:
                    f"{table.num_rows} episodes (lerobot would look for the rest on the Hub)")
         if missing:
             return
-        ep = table.column("episode_index").to_numpy()
+        ep = _column_to_numpy(table.column("episode_index"))
         if not np.array_equal(ep, np.arange(table.num_rows)):
             self.p(rel, f"column 'episode_index' is not 0..{table.num_rows - 1} in row order")
-        length = table.column("length").to_numpy()
-        lo = table.column("dataset_from_index").to_numpy()
-        hi = table.column("dataset_to_index").to_numpy()
+        length = _column_to_numpy(table.column("length"))
+        lo = _column_to_numpy(table.column("dataset_from_index"))
+        hi = _column_to_numpy(table.column("dataset_to_index"))
         bounds_ok = self._episode_bounds(rel, info, length, lo, hi)
         self._episode_tasks(rel, table)
         for name, ft in features.items():
@@ -611,14 +705,15 @@ class _Validator:
             if not (pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type)):
                 self.p(rel, f"column {c!r} has type {col.type}; expected a list per episode")
                 continue
-            lens = pc.list_value_length(col).fill_null(-1).to_numpy()
+            values = col.to_pylist()  # one list per episode (pyarrow.compute costs ~75 ms)
+            lens = np.array([-1 if v is None else len(v) for v in values], dtype=np.int64)
             bad = np.flatnonzero(lens != want)
             if len(bad):
                 i = int(bad[0])
                 self.p(rel, f"column {c!r} of episode {i} is {col[i].as_py()!r}; expected a "
                        f"list of {want} values ({len(bad)} episodes wrong)")
             elif s == "count":
-                counts = pc.list_flatten(col).to_numpy()
+                counts = np.array([np.nan if v[0] is None else v[0] for v in values])
                 bad = np.flatnonzero(counts != length)
                 if len(bad):
                     i = int(bad[0])
@@ -692,7 +787,7 @@ class _Validator:
             if len(present) == len(DEFAULT_FEATURES):
                 t = pf.read(columns=present)
                 for name in present:
-                    cols[name].append(t.column(name).to_numpy())
+                    cols[name].append(_column_to_numpy(t.column(name)))
         total = info["total_frames"]
         if start != total:
             self.p(INFO_PATH, f"field 'total_frames' is {total} but the data files hold {start} "
@@ -793,8 +888,8 @@ class _Validator:
     ) -> None:
         """Each episode lies in the data file its episodes row names (``n``: rows in all)."""
         file_rows = np.array([f.start for f in files] + [n])
-        chunk = table.column("data/chunk_index").to_numpy()
-        fidx = table.column("data/file_index").to_numpy()
+        chunk = _column_to_numpy(table.column("data/chunk_index"))
+        fidx = _column_to_numpy(table.column("data/file_index"))
         for e, (lo, hi) in enumerate(bounds):
             a = int(np.searchsorted(file_rows, lo, side="right") - 1)
             b = int(np.searchsorted(file_rows, hi - 1, side="right") - 1)
