@@ -364,7 +364,7 @@ def _canonical_tasks(path: Path) -> list[str] | None:
     try:
         table = _read_parquet(path)
         pandas_meta = json.loads((table.schema.metadata or {}).get(b"pandas", b"null"))
-    except Exception:  # noqa: BLE001 - any failure: the pandas path reports it
+    except Exception:  # any failure: the pandas path names the problem
         return None
     if (
         not isinstance(pandas_meta, dict) or pandas_meta.get("index_columns") != ["task"]
