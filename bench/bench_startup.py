@@ -1,9 +1,12 @@
 """Benchmark: wall time of short `gait` commands as whole processes, against a bare interpreter.
 
 Each command runs as a new process (what a user or a script looping over files pays): ``gait
---help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at 100 Hz),
+--help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at 100 Hz;
+also with ``--no-cycles``, the metadata alone: the default gait-cycle count reads the data
+through ``gaitdata.gait``, which needs pandas),
 ``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data (segbot_arm__grab_2015.bag), ``gait bo
-suggest`` on a session with 8 observations (the Gaussian-process step). The baseline is ``python -c
+suggest`` on a session with 8 observations (the Gaussian-process step; ``observe`` stores the
+suggestion in the session, so ``suggest`` reads it). The baseline is ``python -c
 pass`` of the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...);
 the table shows medians of ``--repeats`` runs (wall time and the child's CPU time) and the
 difference to the baseline against the budget of 0.25 s (issue 31). ``--before DIR``: also run the
@@ -57,6 +60,7 @@ def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
     return {
         "gait --help": ["--help"],
         "gait info": ["info", str(ds)],
+        "gait info --no-cycles": ["info", str(ds), "--no-cycles"],
         "gait inspect": ["inspect", str(bag)],
         "gait bo suggest": ["bo", "suggest", str(session)],
     }
@@ -102,14 +106,14 @@ def main() -> None:
           f"{len(base)}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     print("differences to python -c pass, ms (wall: what a user waits on this machine now; CPU:"
           " user + system, the same on an idle core)")
-    head = f"{'command':<18}{'wall':>7}{'CPU':>7}{'budget':>8}"
+    head = f"{'command':<24}{'wall':>7}{'CPU':>7}{'budget':>8}"
     if "before" in pythons:
         head += f"{'before wall':>13}{'before CPU':>12}{'CPU ratio':>11}"
     print(head)
     for label in cmds:
         now_w = med(times[("now", label)], 0) - bw
         now_c = med(times[("now", label)], 1) - bc
-        line = f"{label:<18}{now_w * 1000:>7.0f}{now_c * 1000:>7.0f}"
+        line = f"{label:<24}{now_w * 1000:>7.0f}{now_c * 1000:>7.0f}"
         line += f"{'ok' if now_c <= BUDGET_S else 'OVER':>8}"
         if "before" in pythons:
             bef_w = med(times[("before", label)], 0) - bw

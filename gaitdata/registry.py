@@ -138,13 +138,18 @@ def _discover(kind: str) -> dict[str, Entry]:
         if not _declared:
             _declared.update({k: {} for k in KINDS})
             installed = importlib.metadata.entry_points()
+            names: dict[int, str] = {}  # id(dist) -> its name: one METADATA parse per distribution
             for group in KINDS:
                 found = _declared[group]
                 for ep in installed.select(group=GROUP_PREFIX + group):
                     if ep.name in found:  # the same name declared twice: the first found wins
                         continue
                     dist = getattr(ep, "dist", None)
-                    dist_name = dist.metadata["Name"] if dist is not None else None
+                    dist_name = None
+                    if dist is not None:
+                        if id(dist) not in names:
+                            names[id(dist)] = dist.metadata["Name"]
+                        dist_name = names[id(dist)]
                     target = ep.value.split("[", 1)[0].strip()
                     found[ep.name] = Entry(group, ep.name, target, dist_name)
         return _declared[kind]
