@@ -66,11 +66,11 @@ def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
     }
 
 
-def _run(cmd: list[str]) -> tuple[float, float]:
-    """(wall s, CPU s = user + system of the child) of one run."""
+def _run(cmd: list[str], cwd: Path | None = None) -> tuple[float, float]:
+    """(wall s, CPU s = user + system of the child) of one run, in folder ``cwd``."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True)
+    p = subprocess.run(cmd, capture_output=True, cwd=cwd)
     dt = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
@@ -96,7 +96,10 @@ def main() -> None:
             for label, argv in cmds.items():
                 for which, py in pythons.items():
                     base.append(_run([str(now), "-c", "pass"]))
-                    times.setdefault((which, label), []).append(_run([*_gait(py), *argv]))
+                    # in the checkout of that interpreter: `python -c` puts the current folder
+                    # first on sys.path, so from another folder it would import that folder's code
+                    times.setdefault((which, label), []).append(
+                        _run([*_gait(py), *argv], cwd=py.parents[2]))
 
     def med(runs: list[tuple[float, float]], i: int) -> float:
         return statistics.median(r[i] for r in runs)
