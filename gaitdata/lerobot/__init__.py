@@ -4,10 +4,13 @@
 problem at once in one :class:`~gaitdata.errors.DatasetFormatError`), :class:`Feature` describes a
 column; :mod:`.edit` merges, splits, deletes, selects and renames (new datasets), :mod:`.card`
 writes the README.md dataset card. The format matches what lerobot 0.4.4 writes (tests/compat
-checks it with the real library).
+checks it with the real library). The writer and the edits (the writer needs pandas) are imported
+on first use, so reading needs pyarrow and numpy only.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from gaitdata.lerobot._format import (
     CODEBASE_VERSION,
@@ -17,18 +20,29 @@ from gaitdata.lerobot._format import (
     feature_dim_names,
 )
 from gaitdata.lerobot.card import dataset_card
-from gaitdata.lerobot.edit import (
-    delete_episodes,
-    merge_datasets,
-    parse_predicate,
-    rename_task,
-    select_features,
-    split_dataset,
-)
-from gaitdata.lerobot.example import write_example_dataset
 from gaitdata.lerobot.parts import PartSpec, WrittenPart
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
-from gaitdata.lerobot.writer import DatasetWriter, write_dataset
+
+if TYPE_CHECKING:
+    from gaitdata.lerobot.edit import (
+        delete_episodes,
+        merge_datasets,
+        parse_predicate,
+        rename_task,
+        select_features,
+        split_dataset,
+    )
+    from gaitdata.lerobot.example import write_example_dataset
+    from gaitdata.lerobot.writer import DatasetWriter, write_dataset
+
+_LAZY = {
+    "DatasetWriter": "gaitdata.lerobot.writer",
+    "write_dataset": "gaitdata.lerobot.writer",
+    "write_example_dataset": "gaitdata.lerobot.example",
+    **{name: "gaitdata.lerobot.edit" for name in (
+        "delete_episodes", "merge_datasets", "parse_predicate", "rename_task", "select_features",
+        "split_dataset")},
+}
 
 __all__ = [
     "CODEBASE_VERSION",
@@ -51,3 +65,15 @@ __all__ = [
     "write_dataset",
     "write_example_dataset",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The writer's names, imported on first access (module ``__getattr__``, PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'gaitdata.lerobot' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
