@@ -3,6 +3,8 @@
 - :func:`atomic_write` — single-file writes through a temporary sibling and ``os.replace``: a reader
   never sees a half-written file, and a failed write leaves the previous file untouched; the result
   gets ordinary permissions (``0o666`` less the umask), not ``mkstemp``'s ``0o600``;
+- :func:`replace_dir` — a finished temporary folder moved onto its destination (the old one set
+  aside first and removed after, so the destination is always whole);
 - :func:`file_sha256` / :func:`tree_sha256` — streamed SHA-256 of a file and of a folder tree (one
   implementation for every provenance hash: datasets, policy artifacts, weights). A tree hash covers
   each kept file's relative POSIX path and the digest of its bytes, in sorted order: renaming the
@@ -16,12 +18,13 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["VERSION", "atomic_write", "file_sha256", "to_jsonable", "tree_sha256"]
+__all__ = ["VERSION", "atomic_write", "file_sha256", "replace_dir", "to_jsonable", "tree_sha256"]
 
 VERSION = "0.1.0"
 
@@ -51,6 +54,18 @@ def atomic_write(
         tmp.unlink(missing_ok=True)
         raise
     return out
+
+
+def replace_dir(tmp: Path, dest: Path) -> None:
+    """Move the finished folder ``tmp`` onto ``dest`` (a sibling): an existing ``dest`` is renamed
+    aside first and removed only after ``tmp`` took its place."""
+    if dest.exists():
+        old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
+        os.replace(dest, old / dest.name)
+        os.replace(tmp, dest)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, dest)
 
 
 def file_sha256(path: str | Path) -> str:

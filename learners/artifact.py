@@ -22,7 +22,6 @@ replaced only after the new one is complete.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping
@@ -33,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError, PolicyFormatError
-from gaitdata.util import file_sha256
+from gaitdata.util import file_sha256, replace_dir
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "POLICY_FILE", "read_artifact", "write_artifact"]
 
@@ -91,13 +90,7 @@ def write_artifact(
         (tmp / POLICY_FILE).write_text(text + "\n", encoding="utf-8")
         for name, writer in (extras or {}).items():
             writer(tmp / name)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        replace_dir(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -18,7 +18,6 @@ replaced only when it is empty or an export itself.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import tempfile
@@ -32,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import ConfigError
-from gaitdata.util import VERSION, file_sha256
+from gaitdata.util import VERSION, file_sha256, replace_dir
 from learners.export.c import c_sources, test_main, test_vectors_header
 from learners.export.loader import MANIFEST, MANIFEST_FORMAT, load_export
 from learners.export.model import Envelope, ExportModel, apply_envelope, export_model
@@ -297,13 +296,7 @@ def export_policy(
                                     encoding="utf-8")
         (tmp / "README.md").write_text(_readme(m, name, real, target, man), encoding="utf-8")
         shutil.rmtree(tmp / ".build", ignore_errors=True)
-        if dest.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
-            os.replace(dest, old / dest.name)
-            os.replace(tmp, dest)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, dest)
+        replace_dir(tmp, dest)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

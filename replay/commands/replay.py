@@ -400,16 +400,7 @@ def run(args: argparse.Namespace) -> int:
             args.policy, args.dataset, mode=args.mode, tuples_config=args.tuples_config
         )
     else:
-        from replay.simulators import default_name, get
-
-        name = args.sim or default_name()
-        info = get(name)
-        cfg: dict[str, Any] = {}
-        if args.sim_config is not None:
-            cfg = read_toml(args.sim_config, "simulator config")
-        cfg = merge(cfg, parse_sets(args.sets))
-        gates_table = cfg.pop("gates", {})
-        gates = gate_config(info.spec, gates_table if isinstance(gates_table, dict) else {})
+        name, gates, cfg = _closed_loop_setup(args)
         report = validate(
             args.policy,
             name,
