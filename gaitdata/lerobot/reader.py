@@ -638,6 +638,18 @@ class _Validator:
         ep = _column_to_numpy(table.column("episode_index"))
         if not np.array_equal(ep, np.arange(table.num_rows)):
             self.p(rel, f"column 'episode_index' is not 0..{table.num_rows - 1} in row order")
+        null_bounds = False
+        for col in ("length", "dataset_from_index", "dataset_to_index"):
+            if table.column(col).null_count:
+                rows = [i for i, v in enumerate(table.column(col).to_pylist()) if v is None]
+                self.p(rel, f"column {col!r} has no value for {len(rows)} episodes (first: "
+                       f"{rows[:10]}); expected an integer per episode: restore meta/episodes "
+                       "from a copy or write the dataset again")
+                null_bounds = True
+        if null_bounds:  # bounds and per-episode stats cannot be checked without them
+            self._episode_tasks(rel, table)
+            self.ds._episodes_table = table
+            return
         length = _column_to_numpy(table.column("length"))
         lo = _column_to_numpy(table.column("dataset_from_index"))
         hi = _column_to_numpy(table.column("dataset_to_index"))

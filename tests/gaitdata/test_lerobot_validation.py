@@ -175,6 +175,18 @@ def test_dataset_to_index_wrong(good: Path) -> None:
     _one(good, EPISODES, "'dataset_to_index' is wrong", "episode 2 has 74, expected 75")
 
 
+@pytest.mark.parametrize("col", ["length", "dataset_from_index", "dataset_to_index"])
+def test_episode_bound_null_is_a_problem_not_a_crash(good: Path, col: str) -> None:
+    """A null in an episode's length or row bound (was a ValueError traceback from gait info)."""
+    def fn(t: pa.Table) -> pa.Table:
+        i = t.schema.get_field_index(col)
+        values = t.column(col).to_pylist()
+        values[1] = None
+        return t.set_column(i, col, pa.array(values, pa.int64()))
+    _edit_table(good / EPISODES, fn)
+    _one(good, EPISODES, f"column {col!r} has no value for 1 episodes (first: [1])")
+
+
 def test_episode_length_wrong(good: Path) -> None:
     def fn(t: pa.Table) -> pa.Table:
         i = t.schema.get_field_index("length")
