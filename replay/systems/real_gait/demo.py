@@ -5,7 +5,7 @@ not see (no simulator).
 
 Stages, everything under ``out``::
 
-    1 ingest     the Vicon C3D trial (datasets/real-gait/) -> a LeRobot dataset with
+    1 ingest     the Vicon C3D trial (../shared/data/gait/) -> a LeRobot dataset with
                  mapping.toml (angles, moments, events per side)
     2 cycles     lab A: that trial's cycles per side (the side's own heel strikes and features);
                  lab B: the 11 OpenSim cycles of the MATLAB file (mat-cycles.toml); each lab's
@@ -56,6 +56,7 @@ from replay.systems.real_gait.sources import (
     c3d_cycles,
     data_dir,
     mat_cycles,
+    recordings_dir,
     winter_bands,
 )
 
@@ -134,7 +135,7 @@ def run_real_gait_demo(out_dir: str | Path = "demo-real-gait", *, seed: int = 0,
 
     out = Path(out_dir)
     prepare_demo_folder(out, _ENTRIES, "gait demo real-gait")
-    src = data_dir()
+    src, rec = data_dir(), recordings_dir()
     timings: dict[str, float] = {}
 
     def stage(i: int, name: str, t0: float, what: str) -> None:
@@ -142,14 +143,14 @@ def run_real_gait_demo(out_dir: str | Path = "demo-real-gait", *, seed: int = 0,
         log(f"[{i}/6] {name:<10} {what} ({timings[name]:.1f} s)")
 
     t0 = time.perf_counter()
-    c3d = src / "gaitalytics_treadmill_events.c3d"
+    c3d = rec / "gaitalytics_treadmill_events.c3d"
     ds = ingest([c3d], mapping=src / "mapping.toml", out=out / "dataset" / "c3d",
                 progress=False)
     stage(1, "ingest", t0, f"{c3d.name}: {ds.num_episodes} episode, {ds.num_frames} frames")
 
     t0 = time.perf_counter()
     lab_a = c3d_cycles(ds, "lab A")
-    lab_b = mat_cycles(src / "falisse3dpredictsim_ExperimentalData.mat", src / "mat-cycles.toml",
+    lab_b = mat_cycles(rec / "falisse3dpredictsim_ExperimentalData.mat", src / "mat-cycles.toml",
                        "lab B")
     held_paths = {"lab A": write_cycles(out / "dataset" / "lab-a-cycles", lab_a, source=c3d.name),
                   "lab B": write_cycles(out / "dataset" / "lab-b-cycles", lab_b,
@@ -187,7 +188,7 @@ def run_real_gait_demo(out_dir: str | Path = "demo-real-gait", *, seed: int = 0,
                                      for k, r in replays.items()))
 
     t0 = time.perf_counter()
-    w = winter_bands(src / "winter_normative_EpicToolbox_Biomechanics_Data.xlsx")
+    w = winter_bands(rec / "winter_normative_EpicToolbox_Biomechanics_Data.xlsx")
     doc: dict[str, Any] = {
         "kind": "real_gait",
         "passed": status == 0,

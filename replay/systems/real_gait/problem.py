@@ -7,8 +7,8 @@ Its gates (:func:`open_loop_gates`, the hook ``real-gait.open_loop_gates`` that
 
 - ``prediction_error``: the held-out MAE of the ankle moment at most :data:`MAE_LIMIT_NM_PER_KG`,
   the mean over the stride of the between-person SD of the ankle moment in Winter's
-  natural-cadence table (``datasets/real-gait/winter_normative_EpicToolbox_Biomechanics_Data.xlsx``;
-  a test recomputes it from the file): a policy whose error exceeds the spread between healthy
+  natural-cadence table (``../shared/data/gait/``'s Winter workbook; a test recomputes it from
+  the file): a policy whose error exceeds the spread between healthy
   people tells a device nothing about *this* person.
 - ``ankle_moment_range`` (the spec's signal range): every predicted sample within
   −1.0 … 3.0 N·m/kg, wider than Winter's mean ± 3 SD at every 2 % of the stride (−0.68 … 2.39,

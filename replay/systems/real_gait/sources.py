@@ -1,5 +1,6 @@
-"""The two labs' gait cycles and Winter's normative bands, read from the files in
-``datasets/real-gait/`` through the project's readers.
+"""The two labs' gait cycles and Winter's normative bands, read through the project's readers
+from the recordings in ``gait/`` of ``../shared/data`` beside the checkout (or of
+``$GAITDATA_SHARED_DATA``); the mappings are in ``datasets/real-gait/``.
 
 A :class:`Cycle` is one gait cycle of one leg, heel strike to the next heel strike of the same
 leg: ``n`` samples with their gait phase in [0, 1), the same side's sagittal hip, knee and ankle
@@ -18,6 +19,7 @@ ankle moment (N·m/kg, plantarflexor positive — Winter's convention).
 from __future__ import annotations
 
 import itertools
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,11 +32,13 @@ from gaitdata.errors import ConfigError, DatasetFormatError
 
 __all__ = [
     "JOINTS",
+    "RECORDINGS",
     "Cycle",
     "WinterBands",
     "c3d_cycles",
     "data_dir",
     "mat_cycles",
+    "recordings_dir",
     "winter_bands",
 ]
 
@@ -71,13 +75,38 @@ class Cycle:
         return f"{self.lab} {self.side} cycle {self.index}"
 
 
+#: the recordings :func:`recordings_dir` must find (``../shared/data/PROVENANCE.md`` names them)
+RECORDINGS = (
+    "gaitalytics_treadmill_events.c3d",
+    "falisse3dpredictsim_ExperimentalData.mat",
+    "winter_normative_EpicToolbox_Biomechanics_Data.xlsx",
+)
+
+
 def data_dir() -> Path:
-    """``datasets/real-gait`` of this checkout (the copied files and their mappings)."""
+    """``datasets/real-gait`` of this checkout (the mappings and the attribution)."""
     d = Path(__file__).resolve().parents[3] / "datasets" / "real-gait"
     if not (d / "mapping.toml").is_file():
         raise ConfigError(
-            f"gait demo real-gait: {d} with the copied recordings is missing; run from a "
-            "gaitdata checkout (the files are in its datasets/ folder)"
+            f"gait demo real-gait: {d} with the mappings is missing; run from a gaitdata "
+            "checkout (they are in its datasets/ folder)"
+        )
+    return d
+
+
+def recordings_dir() -> Path:
+    """``gait/`` of ``$GAITDATA_SHARED_DATA`` or of ``../shared/data`` beside this checkout: the
+    three recordings of :data:`RECORDINGS` (written by other people; not copied into the
+    repository)."""
+    env = os.environ.get("GAITDATA_SHARED_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[4] / "shared" / "data"
+    d = root / "gait"
+    missing = [name for name in RECORDINGS if not (d / name).is_file()]
+    if missing:
+        raise ConfigError(
+            f"gait demo real-gait: {', '.join(missing)} not found in {d}; expected the shared "
+            "recordings beside the checkout (../shared/data/gait/): set GAITDATA_SHARED_DATA "
+            "to the folder that holds gait/"
         )
     return d
 

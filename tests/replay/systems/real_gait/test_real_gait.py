@@ -1,5 +1,5 @@
 """gait demo real-gait and the open-loop-only real-gait problem, on the real files in
-datasets/real-gait (known answers read independently: scipy.io / openpyxl, not our readers)."""
+../shared/data/gait (known answers read independently: scipy.io / openpyxl, not our readers)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ from hypothesis import strategies as st
 from replay.logged import open_loop_arrays
 from replay.systems.real_gait import MAE_LIMIT_NM_PER_KG, REAL_GAIT
 from replay.systems.real_gait.evaluate import bootstrap_mean
-from replay.systems.real_gait.sources import data_dir, mat_cycles, winter_bands
+from replay.systems.real_gait.sources import data_dir, mat_cycles, recordings_dir, winter_bands
 
-DATA = Path(__file__).resolve().parents[4] / "datasets" / "real-gait"
+DATA = recordings_dir()
 WINTER = DATA / "winter_normative_EpicToolbox_Biomechanics_Data.xlsx"
 MAT = DATA / "falisse3dpredictsim_ExperimentalData.mat"
 
@@ -234,7 +234,7 @@ def test_the_recipe_bc_toml_is_the_demos_configuration() -> None:
 
     from replay.systems.real_gait.evaluate import BC_CONFIG
 
-    cfg = tomllib.loads((DATA / "bc.toml").read_text(encoding="utf-8"))
+    cfg = tomllib.loads((data_dir() / "bc.toml").read_text(encoding="utf-8"))
     frames = cfg.pop("frames")
     assert cfg.pop("seed") == 0 and frames == {"x": ["observation.state"], "y": ["action"]}
     assert {**cfg, "hidden_sizes": tuple(cfg["hidden_sizes"])} == BC_CONFIG
