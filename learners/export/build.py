@@ -1,10 +1,13 @@
 """Compile an exported C policy with the system compiler, and measure its footprint.
 
-The flags are the issue's: ``cc -std=c99 -Wall -Wextra -Werror -pedantic -O2`` (``-fPIC -shared``
-for the library the loader calls through ctypes; ``-fstack-usage`` for the stack of the step
-function). Text and data sizes are read from the compiled object's ELF section headers (the
-``size`` tool's Berkeley columns: text = allocated read-only and executable sections, data =
-writable, bss = no bits), so no binutils are needed.
+The flags are the issue's, ``cc -std=c99 -Wall -Wextra -Werror -pedantic -O2``, plus
+``-ffp-contract=off``: no fused multiply-add contraction, so that the C rounds every product and
+sum as the Python policy does (GCC's default in ISO C mode already, explicit here against
+GNU-mode defaults and other compilers; with it the ADHDP actor is bit-identical to ``predict``).
+``-fPIC -shared`` builds the library the loader calls through ctypes, ``-fstack-usage`` measures
+the stack of the step function. Text and data sizes are read from the compiled object's ELF
+section headers (the ``size`` tool's Berkeley columns: text = allocated read-only and executable
+sections, data = writable, bss = no bits), so no binutils are needed.
 """
 
 from __future__ import annotations
@@ -23,8 +26,9 @@ from gaitdata.errors import ConfigError
 __all__ = ["CFLAGS", "Footprint", "compile_library", "compile_object", "elf_sizes", "footprint",
            "run_test_program"]
 
-CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2")
-"""The flags every export is compiled with."""
+CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
+          "-ffp-contract=off")
+"""The flags every export is compiled with: the issue's and no floating-point contraction."""
 
 
 def _cc() -> str:

@@ -141,10 +141,13 @@ u = sess.run(None, {{"x": x}})[0]
 `{name}.h` / `{name}.c`: C99, `<math.h>` only, no heap, no mutable global state. Build with
 
 ```text
-cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -c {name}.c
+cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off -c {name}.c
 ```
 
-and link with `-lm`. Call it once per update:
+and link with `-lm`. Keep floating-point contraction off (no fused multiply-add: gcc/clang
+`-ffp-contract=off`, no `-ffast-math`) and the C library's `exp`/`tanh`: the test vectors are
+the Python policy's outputs, and the ADHDP actor matches them bit for bit only so. Call it
+once per update:
 
 ```text
 #include "{name}.h"
@@ -170,7 +173,8 @@ Constants: `{up}_SHA256`, `{up}_LEARNER`, `{up}_VERSION`, `{up}_PROBLEM`, `{up}_
 `{name}_test.c` runs them:
 
 ```text
-cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 {name}.c {name}_test.c -lm -o {name}_test
+cc -std=c99 -Wall -Wextra -Werror -pedantic -O2 -ffp-contract=off {name}.c {name}_test.c \
+   -lm -o {name}_test
 ./{name}_test {TOLERANCE[real]:g}
 ```
 """

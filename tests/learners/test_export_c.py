@@ -70,7 +70,9 @@ def _scaled_error(got: np.ndarray, want: np.ndarray) -> float:
 
 
 def test_the_flags_are_the_issue_s() -> None:
-    assert list(CFLAGS) == ISSUE_FLAGS
+    """The issue's flags, and floating-point contraction off (no fused multiply-add, so the C
+    rounds as the Python policy does; GCC's default under -std=c99, explicit for the others)."""
+    assert list(CFLAGS) == [*ISSUE_FLAGS, "-ffp-contract=off"]
 
 
 @pytest.mark.parametrize("name", ["QuadraticPolicyIteration", "PhasedPolicy", "GMR",
