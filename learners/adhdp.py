@@ -92,6 +92,7 @@ from numpy.typing import NDArray
 from gaitdata.errors import ConfigError, DatasetFormatError
 from gaitdata.tuples import TupleSet
 from learners.base import ExampleData, Invalid, Learner, Param, integer, interval, one_of, register
+from learners.exactmath import affine_in_order, libm
 from learners.tiers import TierLaw
 
 __all__ = ["ADHDP", "CostTuples", "as_cost_tuples"]
@@ -205,12 +206,6 @@ def as_cost_tuples(data: Any, who: str, cost: Any = None) -> CostTuples:
 
 def _sigmoid(z: Array | float) -> Any:
     return 1.0 / (1.0 + np.exp(-np.clip(z, -60.0, 60.0)))
-
-
-def _libm(fn: Callable[[float], float], v: Array) -> Array:
-    """``fn`` (a ``math`` function: the C library's) on every element of ``v``, as float64."""
-    return np.fromiter(map(fn, v.reshape(-1).tolist()), dtype=np.float64,
-                       count=v.size).reshape(v.shape)
 
 
 @register
@@ -395,25 +390,18 @@ class ADHDP(Learner):
         pre-activation is ``v = b1_i; v += W1_ij·xs_j`` for j = 0…dx−1, the output
         ``z = 0; z += tanh(v_i)·w2_i`` for i = 0…ha−1, then ``z += b2``, clipped to ±60, and
         d̃ = 1 / (1 + exp(−z)); ``tanh`` and ``exp`` are the C library's (``math``), the ones
-        the C calls. Vectorised over the batch only: numpy's elementwise + and × are correctly
-        rounded, so every row is the scalar loop's result, whereas a matrix product (BLAS: its
-        own summation order and fused multiply-adds) and numpy's SIMD ``tanh`` / ``exp`` differ
-        from the C by an ulp now and then — and the saturated, bang-bang actor of ``ankle-aan``
-        turns one ulp into a width switching a stride earlier in the closed loop (measured,
-        docs/export.md). Learning (:meth:`_a1`, :meth:`_logit1`) keeps the numpy products."""
+        the C calls (:mod:`learners.exactmath`). Vectorised over the batch and the hidden units
+        only: numpy's elementwise + and × are correctly rounded, so every entry is the scalar
+        loop's result, whereas a matrix product (BLAS: its own summation order and fused
+        multiply-adds) and numpy's SIMD ``tanh`` differ from the C by an ulp now and then — and
+        the saturated, bang-bang actor of ``ankle-aan`` turns one ulp into a width switching a
+        stride earlier in the closed loop (measured, docs/export.md). Learning (:meth:`_a1`,
+        :meth:`_logit1`) keeps the numpy products."""
         a = self.actor_
-        w1, b1, w2 = a["W1"], a["b1"], a["w2"]
-        n = xs.shape[0]
-        h = np.empty((n, w1.shape[0]))
-        z = np.zeros(n)
-        for i in range(w1.shape[0]):
-            v = np.full(n, b1[i])
-            for j in range(w1.shape[1]):
-                v = v + w1[i, j] * xs[:, j]
-            h[:, i] = _libm(math.tanh, v)
-            z = z + h[:, i] * w2[i]
+        h = libm(math.tanh, affine_in_order(xs, a["W1"], a["b1"]))
+        z = affine_in_order(h, a["w2"].reshape(1, -1), np.zeros(1))[:, 0]
         z = np.clip(z + a["b2"][0], -60.0, 60.0)
-        return 1.0 / (1.0 + _libm(math.exp, -z)), h
+        return 1.0 / (1.0 + libm(math.exp, -z)), h
 
     def _critic(self, xs: Array, ut: Array) -> tuple[Array, Array, Array]:
         """Q (B,) in value units, hidden activations (B, hc) and inputs (B, dx+1)."""
