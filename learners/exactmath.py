@@ -11,7 +11,8 @@ correctly rounded, so every entry is the scalar loop's result, bit for bit, and 
 functions are the C library's, the ones the compiled C links to. :meth:`learners.ADHDP.predict`
 (the frozen actor, ~30 weights) uses them. The behaviour-cloning MLP does not: its ``predict``
 (``einsum``) differs from its C by ≤ 4.4e-16 on a third of the outputs, and these loops were
-6–20× slower on a 64 × 64 MLP (measured), too much for the per-step policy of a simulation.
+6–23× slower on a 64 × 64 relu MLP (measured, 1 to 100,000 rows), too much for the per-step
+policy of a simulation.
 """
 
 from __future__ import annotations
