@@ -1,12 +1,18 @@
 """Child script run with the lerobot-env python: load datasets with the real lerobot, dump JSON.
 
 Usage: python lerobot_check.py REQUEST.json OUTPUT.json
-REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...]}, ...]
-OUTPUT:  [{"root", "len", "num_episodes", "fps", "features", "columns": {feature: [value per
-          frame]}, "task": [str per frame], "episodes": {"from", "to", "length", "tasks"},
-          "stats": {feature: {stat: list}}, "subset": {...}, "card": README.md front matter as
-          huggingface_hub's DatasetCard reads it} | {"root", "error"}, ...]
-Standard library + lerobot only (it runs outside the gaitdata venv).
+REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...],
+           "window": {"delta_timestamps": {...}, "indices": [i, ...]} | absent}, ...]
+OUTPUT:  [{"root", "versions", "len", "num_episodes", "fps", "features", "columns": {feature:
+          [value per frame]}, "task": [str per frame], "episodes": {"from", "to", "length",
+          "tasks"}, "stats": {feature: {stat: list}}, "subset": {...}, "card": README.md front
+          matter as huggingface_hub's DatasetCard reads it, "window": the items at ``indices`` of
+          ``LeRobotDataset(..., delta_timestamps=...)`` as lerobot_items.py encodes them}
+          | {"root", "error"}, ...]
+Standard library + lerobot only (it runs outside the gaitdata venv). Runs under lerobot 0.4.4
+(Python 3.11) and 0.6.x (Python >= 3.12): the calls used here (``LeRobotDataset(repo_id,
+root=, episodes=, delta_timestamps=)``, ``meta.episodes`` columns, ``meta.stats``, ``create``,
+``add_frame``, ``save_episode``, ``finalize``) are the same in both.
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ def _value(v):  # torch tensor / numpy / python -> JSON value
     return v
 
 
-def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
+def dump(root: str, repo_id: str, subset: list[int] | None, window: dict | None = None) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset(repo_id, root=root)
@@ -77,6 +83,12 @@ def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
             "index": [int(sub[i]["index"]) for i in range(len(sub))],
             "episode_index": [int(sub[i]["episode_index"]) for i in range(len(sub))],
         }
+    if window:  # delta_timestamps items, encoded as lerobot_items.py does (for compare_items)
+        from lerobot_items import encode
+
+        win = LeRobotDataset(repo_id, root=root, delta_timestamps=window["delta_timestamps"])
+        out["window"] = {"len": len(win), "items": [{k: encode(v) for k, v in win[i].items()}
+                                                    for i in window["indices"]]}
     return out
 
 
@@ -108,7 +120,8 @@ def main() -> int:
             if "write" in req:
                 results.append(write_reference(req["root"], req["write"]))
                 continue
-            results.append(dump(req["root"], req["repo_id"], req.get("subset")))
+            results.append(dump(req["root"], req["repo_id"], req.get("subset"),
+                                req.get("window")))
         except Exception as err:  # report, keep checking the others
             results.append({"root": req["root"], "error": f"{type(err).__name__}: {err}",
                             "traceback": traceback.format_exc()})

@@ -1,7 +1,16 @@
-"""Check datasets against the real lerobot 0.4.4 (in its own cached environment).
+"""Check datasets against real lerobot releases, each in its own cached environment.
+
+Two environments (``ENVS``), built once by tests/compat/make_lerobot_env.sh:
+
+- ``"0.4.4"``: lerobot 0.4.4, the newest release for Python 3.11, in ``.cache/lerobot-env``
+  (lock requirements/lerobot.txt);
+- ``"latest"``: the current release (0.6.x, Python >= 3.12) in ``.cache/lerobot-latest-env``
+  (lock requirements/lerobot-latest.txt), built from the Python >= 3.12 that
+  ``newest_python.find_python312`` finds; ``LerobotEnv.python`` is None when there is none, and
+  the tests then say so in their output (``newest_python.missing_message``).
 
 ``check_with_real_lerobot(roots)`` loads each dataset root with ``LeRobotDataset(repo_id, root=…)``
-in a child process (``tests/compat/lerobot_check.py`` under ``.cache/lerobot-env/bin/python``,
+in a child process (``tests/compat/lerobot_check.py`` under the env's python,
 ``HF_HUB_OFFLINE=1``, HF caches in a temporary folder) and compares what lerobot sees with what
 ``gaitdata.lerobot.Dataset`` reads: ``len``, episode boundaries, every frame value of every feature,
 ``item["task"]``, ``meta.stats`` keys and values. (lerobot returns float64 features as float32
@@ -13,77 +22,159 @@ Any dataset root works, so ingest tests can add theirs.
 from __future__ import annotations
 
 import fcntl
+import functools
 import hashlib
 import json
 import os
+import re
 import subprocess
+import sys
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-ENV_DIR = Path(os.environ.get("GAITDATA_LEROBOT_ENV", REPO / ".cache" / "lerobot-env"))
-"""Where the lerobot environment lives (``$GAITDATA_LEROBOT_ENV`` overrides; gitignored default)."""
 _HERE = Path(__file__).resolve().parent
+if str(_HERE) not in sys.path:
+    sys.path.insert(0, str(_HERE))
+
+from newest_python import find_python312, missing_message  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+_find_python312 = functools.cache(find_python312)  # one search per test process
 
 
-LOCK = os.environ.get("GAITDATA_LEROBOT_LOCK", str(REPO / "requirements" / "lerobot.txt"))
-"""Pip constraints the env is built from (``$GAITDATA_LEROBOT_LOCK``; empty: newest releases)."""
+@dataclass(frozen=True)
+class LerobotEnv:
+    """One cached environment holding a real lerobot release (see make_lerobot_env.sh)."""
+
+    name: str
+    """``"0.4.4"`` or ``"latest"`` (test ids)."""
+    dir: Path
+    """Where the venv lives (gitignored, under .cache/)."""
+    lock: str
+    """Pip constraints it is built from; empty: the newest releases the script's ranges allow."""
+    version_spec: str
+    """lerobot's pip version spec (``==0.4.4``, ``>=0.5``)."""
+    needs_py312: bool
+    """Built from the Python >= 3.12 found on the machine (else from the script's ``python3``)."""
+
+    @property
+    def python(self) -> str | None:
+        """Interpreter the venv is made from (None: script default); see ``available``."""
+        return _find_python312() if self.needs_py312 else None
+
+    @property
+    def available(self) -> bool:
+        """False only when the env needs Python >= 3.12 and the machine has none."""
+        return not self.needs_py312 or _find_python312() is not None
+
+    @property
+    def unavailable_reason(self) -> str:
+        """The line the tests print when ``available`` is False."""
+        return missing_message()
+
+    def locked_version(self) -> str | None:
+        """The lerobot version pinned in the lock (None when unlocked)."""
+        if not self.lock:
+            return None
+        m = re.search(r"^lerobot==(\S+)$", Path(self.lock).read_text(), flags=re.MULTILINE)
+        return m.group(1) if m else None
+
+    def is_current(self) -> bool:
+        """The env is finished and built from today's lock (``.complete`` holds the lock's hash)."""
+        done = self.dir / ".complete"
+        if not done.exists():
+            return False
+        want = hashlib.sha256(Path(self.lock).read_bytes()).hexdigest() if self.lock else "latest"
+        return done.read_text().strip() == want
 
 
-def _env_is_current() -> bool:
-    """The env is finished and built from today's lock (``.complete`` holds the lock's hash)."""
-    done = ENV_DIR / ".complete"
-    if not done.exists():
-        return False
-    want = hashlib.sha256(Path(LOCK).read_bytes()).hexdigest() if LOCK else "latest"
-    return done.read_text().strip() == want
+ENVS: dict[str, LerobotEnv] = {
+    "0.4.4": LerobotEnv(
+        "0.4.4",
+        Path(os.environ.get("GAITDATA_LEROBOT_ENV", REPO / ".cache" / "lerobot-env")),
+        os.environ.get("GAITDATA_LEROBOT_LOCK", str(REPO / "requirements" / "lerobot.txt")),
+        "==0.4.4", needs_py312=False),
+    "latest": LerobotEnv(
+        "latest",
+        Path(os.environ.get("GAITDATA_LEROBOT_LATEST_ENV",
+                            REPO / ".cache" / "lerobot-latest-env")),
+        os.environ.get("GAITDATA_LEROBOT_LATEST_LOCK",
+                       str(REPO / "requirements" / "lerobot-latest.txt")),
+        ">=0.5", needs_py312=True),
+}
+"""The lerobot environments; ``$GAITDATA_LEROBOT_ENV`` / ``$GAITDATA_LEROBOT_LOCK`` (0.4.4) and
+``$GAITDATA_LEROBOT_LATEST_ENV`` / ``$GAITDATA_LEROBOT_LATEST_LOCK`` (latest) override the
+defaults (an empty lock: the newest releases, as ``make test-latest`` does)."""
+DEFAULT_ENV = ENVS["0.4.4"]
+AVAILABLE_ENVS = [name for name, env in ENVS.items() if env.available]
+"""The environments this machine can build (``latest`` needs a Python >= 3.12); test params."""
+ENV_DIR = DEFAULT_ENV.dir
+"""Where the 0.4.4 environment lives (kept for callers of the single-env API)."""
+LOCK = DEFAULT_ENV.lock
 
 
-def ensure_lerobot_env() -> Path:
-    """Build the lerobot env once (file lock: parallel workers wait); return its python."""
-    python = ENV_DIR / "bin" / "python"
-    if _env_is_current():
+class NoPythonForLerobot(RuntimeError):
+    """The environment needs Python >= 3.12 and this machine has none."""
+
+
+def ensure_lerobot_env(env: LerobotEnv = DEFAULT_ENV) -> Path:
+    """Build ``env`` once (file lock: parallel workers wait); return its python."""
+    python = env.dir / "bin" / "python"
+    if env.is_current():
         return python
-    ENV_DIR.parent.mkdir(parents=True, exist_ok=True)
-    with open(ENV_DIR.parent / "lerobot-env.lock", "w") as lock:
+    if not env.available:
+        raise NoPythonForLerobot(env.unavailable_reason)
+    env.dir.parent.mkdir(parents=True, exist_ok=True)
+    with open(env.dir.parent / f"{env.dir.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
-            if not _env_is_current():
-                subprocess.run(["bash", str(_HERE / "make_lerobot_env.sh"), str(ENV_DIR)],
-                               check=True, timeout=3600)
+            if not env.is_current():
+                build_env = {**os.environ, "GAITDATA_LEROBOT_LOCK": env.lock,
+                             "GAITDATA_LEROBOT_VERSION": env.version_spec}
+                if env.python is not None:
+                    build_env["PYTHON"] = env.python
+                subprocess.run(["bash", str(_HERE / "make_lerobot_env.sh"), str(env.dir)],
+                               check=True, timeout=3600, env=build_env)
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
     return python
 
 
-def run_lerobot(requests: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Run the child script on ``requests`` and return its JSON results."""
-    python = ensure_lerobot_env()
+def child_env(tmp: str) -> dict[str, str]:
+    """Environment of a lerobot child process: offline, HF caches under ``tmp``, one thread."""
+    env = {
+        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+        "HOME": tmp,
+        "HF_HUB_OFFLINE": "1",
+        "HF_DATASETS_OFFLINE": "1",
+        "HF_HOME": str(Path(tmp) / "hf"),
+        "HF_LEROBOT_HOME": str(Path(tmp) / "lerobot"),
+        "HF_DATASETS_CACHE": str(Path(tmp) / "hf" / "datasets"),
+        "TQDM_DISABLE": "1",
+        "OMP_NUM_THREADS": "1",
+    }
+    # to try other library versions against the same env (e.g. a --target dir of datasets 4.x)
+    extra = os.environ.get("GAITDATA_LEROBOT_PYTHONPATH")
+    if extra:
+        env["PYTHONPATH"] = extra
+    return env
+
+
+def run_lerobot(requests: list[dict[str, Any]], env: LerobotEnv = DEFAULT_ENV
+                ) -> list[dict[str, Any]]:
+    """Run the child script on ``requests`` in ``env`` and return its JSON results."""
+    python = ensure_lerobot_env(env)
     with tempfile.TemporaryDirectory(prefix="lerobot-check-") as tmp:
         req_path, out_path = Path(tmp) / "request.json", Path(tmp) / "out.json"
         req_path.write_text(json.dumps(requests))
-        env = {
-            "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
-            "HOME": tmp,
-            "HF_HUB_OFFLINE": "1",
-            "HF_DATASETS_OFFLINE": "1",
-            "HF_HOME": str(Path(tmp) / "hf"),
-            "HF_LEROBOT_HOME": str(Path(tmp) / "lerobot"),
-            "HF_DATASETS_CACHE": str(Path(tmp) / "hf" / "datasets"),
-            "TQDM_DISABLE": "1",
-            "OMP_NUM_THREADS": "1",
-        }
-        # to try other library versions against the same env (e.g. a --target dir of datasets 4.x)
-        extra = os.environ.get("GAITDATA_LEROBOT_PYTHONPATH")
-        if extra:
-            env["PYTHONPATH"] = extra
         proc = subprocess.run(
             [str(python), str(_HERE / "lerobot_check.py"), str(req_path), str(out_path)],
-            env=env, capture_output=True, text=True, timeout=1800,
+            env=child_env(tmp), capture_output=True, text=True, timeout=1800,
         )
         if proc.returncode != 0 or not out_path.exists():
             raise RuntimeError(f"lerobot child failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
@@ -168,15 +259,16 @@ def compare(root: Path, seen: dict[str, Any]) -> list[str]:
 
 
 def check_with_real_lerobot(roots: Sequence[os.PathLike[str] | str],
-                            subsets: Sequence[list[int] | None] | None = None) -> list[str]:
-    """Load every dataset root with the real lerobot; return all mismatch lines (empty = ok)."""
+                            subsets: Sequence[list[int] | None] | None = None,
+                            env: LerobotEnv = DEFAULT_ENV) -> list[str]:
+    """Load every dataset root with the real lerobot of ``env``; return all mismatch lines."""
     paths = [Path(r).resolve() for r in roots]
     reqs = [
         {"root": str(p), "repo_id": f"gaitdata/{p.name}",
          "subset": (subsets[i] if subsets is not None else None)}
         for i, p in enumerate(paths)
     ]
-    results = run_lerobot(reqs)
+    results = run_lerobot(reqs, env)
     out: list[str] = []
     for p, seen in zip(paths, results, strict=True):
         out.extend(compare(p, seen))

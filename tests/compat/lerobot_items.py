@@ -18,7 +18,7 @@ import time
 import traceback
 
 
-def _enc(v):
+def encode(v):
     if isinstance(v, str):
         return v
     if hasattr(v, "tolist"):
@@ -57,7 +57,7 @@ def run(req: dict) -> dict:
     out: dict = {"len": len(ds), "items": []}
     for i in req.get("indices", []):
         item = ds[i]
-        out["items"].append({k: _enc(v) for k, v in item.items()})
+        out["items"].append({k: encode(v) for k, v in item.items()})
     bench = req.get("bench")
     if bench:
         out["bench"] = [_time_loader(ds, bench, r) for r in range(int(bench.get("repeats", 1)))]

@@ -1,7 +1,15 @@
-"""The real lerobot 0.4.4 loads what gaitdata writes (and gaitdata reads what lerobot writes).
+"""Real lerobot releases load what gaitdata writes (and gaitdata reads what lerobot writes).
 
-Runs in the normal test run, never skipped: the lerobot environment is built once into
-<repo>/.cache/lerobot-env (tests/compat/make_lerobot_env.sh; minutes on the first run).
+Every check runs once per lerobot environment (``lerobot_compat.ENVS``): 0.4.4 (Python 3.11,
+<repo>/.cache/lerobot-env) and the current release, 0.6.x (Python >= 3.12,
+<repo>/.cache/lerobot-latest-env). Each is built once by tests/compat/make_lerobot_env.sh from
+its lock (minutes on the first run). The datasets (gaitdata-written ones with every dtype and
+several data files, an appended one, the example, a real C3D trial, a simulated knee-prosthesis
+session ingested as ``gait demo knee-fsm`` does, the outputs of every ``gait edit`` subcommand, and
+datasets lerobot itself wrote) are built once and loaded by both: every frame, with
+``delta_timestamps`` windows against ``GaitDataset``'s items, episode subsets, stats, the card.
+Never skipped: on a machine without Python >= 3.12 the newest-lerobot half is not collected and
+``test_newest_lerobot_is_checked_or_says_why`` prints (and warns) what to install.
 """
 
 from __future__ import annotations
@@ -10,6 +18,7 @@ import copy
 import itertools
 import shutil
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +27,12 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from lerobot_compat import compare, run_lerobot
+from lerobot_compat import AVAILABLE_ENVS, ENVS, LerobotEnv, compare, run_lerobot
+from newest_python import candidates, find_python312, missing_message, version_of
+from torch_loader_compat import compare_items
 
 from gaitdata.lerobot import (
+    DEFAULT_FEATURES,
     Dataset,
     DatasetWriter,
     Feature,
@@ -31,6 +43,7 @@ from gaitdata.lerobot import (
     split_dataset,
     write_example_dataset,
 )
+from gaitdata.torch import GaitDataset
 
 ALL_DTYPES = {
     "observation.state": Feature("float32", (3,), names=["knee_angle_rad", "knee_vel_rad_s",
@@ -102,9 +115,50 @@ def write_c3d_strides(path: Path, root: Path) -> dict[str, Any]:
     return {"strikes": strikes, "state_rad": state_rad}
 
 
+def write_simulated_session(root: Path) -> Path:
+    """One simulated knee-prosthesis session, recorded and ingested as ``gait demo knee-fsm`` does.
+
+    ``gait simulate knee-fsm`` (its recorder writes a ROS 2 MCAP bag) then ``gait ingest`` with the
+    recipe datasets/knee-fsm-sim/mapping.toml; 1 session x 1 update x 3 cycles.
+    """
+    from gaitdata.pipeline import ingest
+    from replay.systems.knee_fsm.demo import recipe_path
+    from replay.systems.knee_fsm.record import record_sessions
+
+    written = record_sessions(root.parent / f"{root.name}-recording", sessions=1, fmt="mcap",
+                              seed=0, updates=1, cycles_per_update=3, subjects=[0])
+    bag = Path(written.path)
+    sources = [bag] if bag.is_file() or (bag / "metadata.yaml").is_file() else sorted(
+        p for p in bag.iterdir() if p.suffix == ".mcap" or (p / "metadata.yaml").is_file())
+    ingest(sources, mapping=recipe_path(), out=root, progress=False)
+    return root
+
+
+def window_of(ds: Dataset) -> tuple[dict[str, list[float]], list[int]]:
+    """``delta_timestamps`` over a dataset's own features, and the items to compare.
+
+    A past window on the first feature, a future one on the last (both leave the episode at its
+    ends, so padding is exercised), one on ``timestamp``; items: the first two and last two frames
+    of every episode (at most 12 episodes) and a seeded sample of 8 more.
+    """
+    names = [n for n in ds.features if n not in DEFAULT_FEATURES]
+    f = ds.fps
+    delta = {names[0]: [-3 / f, -1 / f, 0.0], "timestamp": [-1 / f, 0.0]}
+    if len(names) > 1:
+        delta[names[-1]] = [0.0, 1 / f, 2 / f, 5 / f]
+    picked: set[int] = set()
+    for e in range(min(ds.num_episodes, 12)):
+        a, b = ds.episode_bounds(e)
+        picked |= {i for i in (a, a + 1, b - 2, b - 1) if a <= i < b}
+    rng = np.random.default_rng(0)
+    picked |= set(rng.choice(ds.num_frames, size=min(8, ds.num_frames), replace=False).tolist())
+    return delta, sorted(picked)
+
+
 @pytest.fixture(scope="module")
-def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Path
-                    ) -> dict[str, Any]:
+def compat_roots(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Path
+                 ) -> dict[str, Any]:
+    """The gaitdata-written datasets every lerobot environment loads (built once)."""
     base = tmp_path_factory.mktemp("compat")
     rng = np.random.default_rng(42)
     roots: dict[str, Path] = {}
@@ -130,6 +184,8 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
     roots["c3d_real"] = base / "c3d_real"
     c3d = write_c3d_strides(gait_data_dir / C3D, roots["c3d_real"])
 
+    roots["simulated"] = write_simulated_session(base / "simulated")
+
     # the outputs of gait edit (issue 30): each must load with zero mismatches too
     roots["edit_merge"] = merge_datasets([roots["appended"], roots["appended"]],
                                          base / "edit_merge").root
@@ -141,7 +197,17 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
                                            drop=["contact", "counters"]).root
     roots["edit_rename"] = rename_task(roots["all_dtypes"], "level walking", "stairs ascent",
                                        base / "edit_rename").root
+    return {"base": base, "roots": roots, "c3d": c3d}
 
+
+@pytest.fixture(scope="module", params=AVAILABLE_ENVS)
+def lerobot_results(request: pytest.FixtureRequest, compat_roots: dict[str, Any]
+                    ) -> dict[str, Any]:
+    """What one real lerobot release sees of every dataset (one child process per phase)."""
+    env: LerobotEnv = ENVS[request.param]
+    base = compat_roots["base"] / f"lerobot-{env.name}"
+    base.mkdir()
+    roots: dict[str, Path] = dict(compat_roots["roots"])
     ref_root = base / "lerobot_written"
     ref_spec: dict[str, Any] = {
         "fps": 50,
@@ -154,13 +220,15 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
                                               "counters": [[7, i] for i in range(4)]}},
         ],
     }
+    windows = {k: window_of(Dataset.open(p)) for k, p in roots.items()}
     reqs: list[dict[str, Any]] = [
         {"root": str(p), "repo_id": f"gaitdata/{k}",
-         "subset": [Dataset.open(p).num_episodes - 1, 0]}
+         "subset": [Dataset.open(p).num_episodes - 1, 0],
+         "window": {"delta_timestamps": windows[k][0], "indices": windows[k][1]}}
         for k, p in roots.items()
     ]
     reqs.append({"root": str(ref_root), "write": ref_spec})
-    results = dict(zip([*roots, "lerobot_written"], run_lerobot(reqs), strict=True))
+    results = dict(zip([*roots, "lerobot_written"], run_lerobot(reqs, env), strict=True))
     # gaitdata appends to the dataset lerobot wrote; lerobot must load the result
     roots["lerobot_appended"] = base / "lerobot_appended"
     if results["lerobot_written"].get("written"):
@@ -171,16 +239,40 @@ def lerobot_results(tmp_path_factory: pytest.TempPathFactory, gait_data_dir: Pat
         # gait edit on a dataset lerobot wrote: lerobot must load the result
         roots["edit_of_lerobot"] = merge_datasets([ref_root, roots["lerobot_appended"]],
                                                   base / "edit_of_lerobot").root
+        for k in ("lerobot_appended", "edit_of_lerobot"):
+            windows[k] = window_of(Dataset.open(roots[k]))
         results.update(zip(["lerobot_appended", "edit_of_lerobot"], run_lerobot([
-            {"root": str(roots["lerobot_appended"]), "repo_id": "gaitdata/lerobot_appended",
-             "subset": [2]},
-            {"root": str(roots["edit_of_lerobot"]), "repo_id": "gaitdata/edit_of_lerobot",
-             "subset": [4, 0]}]), strict=True))
-    return {"roots": roots, "results": results, "ref_spec": ref_spec, "c3d": c3d}
+            {"root": str(roots[k]), "repo_id": f"gaitdata/{k}", "subset": subset,
+             "window": {"delta_timestamps": windows[k][0], "indices": windows[k][1]}}
+            for k, subset in (("lerobot_appended", [2]), ("edit_of_lerobot", [4, 0]))], env),
+            strict=True))
+    return {"env": env, "roots": roots, "results": results, "ref_spec": ref_spec,
+            "c3d": compat_roots["c3d"], "windows": windows}
 
 
-def test_multiple_data_files_were_forced(lerobot_results: dict[str, Any]) -> None:
-    root = lerobot_results["roots"]["all_dtypes"]
+def test_newest_lerobot_is_checked_or_says_why() -> None:
+    """The current lerobot (>= 0.5) is checked wherever a Python >= 3.12 exists; else one line says
+    so (printed, and as a warning in the summary of the run) with what to install."""
+    env = ENVS["latest"]
+    python = find_python312()
+    if python is not None:
+        v = version_of(python)
+        assert v is not None and v >= (3, 12)
+        assert "latest" in AVAILABLE_ENVS and env.python == python
+        print(f"newest lerobot checked: lerobot {env.locked_version() or '(unlocked)'} "
+              f"on Python {v[0]}.{v[1]} ({python})")
+        return
+    line = missing_message()
+    print(line)
+    warnings.warn(line, stacklevel=1)
+    assert "latest" not in AVAILABLE_ENVS and not env.available
+    for c in candidates():  # nothing that was looked at runs as >= 3.12
+        v = version_of(c)
+        assert v is None or v < (3, 12), c
+
+
+def test_multiple_data_files_were_forced(compat_roots: dict[str, Any]) -> None:
+    root = compat_roots["roots"]["all_dtypes"]
     files = sorted((root / "data").glob("*/*.parquet"))
     assert len(files) >= 2
     ds = Dataset.open(root)
@@ -191,8 +283,11 @@ EDIT_OUTPUTS = ["edit_merge", "edit_split_train", "edit_split_test", "edit_delet
                 "edit_rename", "edit_of_lerobot"]
 
 
-@pytest.mark.parametrize("name", ["all_dtypes", "appended", "example", "c3d_real",
-                                  "lerobot_appended", *EDIT_OUTPUTS])
+LOADED = ["all_dtypes", "appended", "example", "c3d_real", "simulated", "lerobot_appended",
+          *EDIT_OUTPUTS]
+
+
+@pytest.mark.parametrize("name", LOADED)
 def test_real_lerobot_loads_ours_with_zero_mismatches(lerobot_results: dict[str, Any],
                                                       name: str) -> None:
     root = lerobot_results["roots"][name]
@@ -200,13 +295,40 @@ def test_real_lerobot_loads_ours_with_zero_mismatches(lerobot_results: dict[str,
     assert "error" not in seen, seen.get("traceback")
     mismatches = compare(root, seen)
     assert mismatches == []
-    assert seen["versions"]["lerobot"] == "0.4.4", seen["versions"]
+    assert_lerobot_version(lerobot_results["env"], seen["versions"]["lerobot"])
     ds = Dataset.open(root)
     assert seen["len"] == ds.num_frames > 0
     assert len(seen["task"]) == ds.num_frames
     assert set(seen["columns"]) == set(ds.features)
     assert seen["subset"]["len"] == sum(
         ds.episode_bounds(e)[1] - ds.episode_bounds(e)[0] for e in seen["subset"]["episodes"])
+
+
+def assert_lerobot_version(env: LerobotEnv, got: str) -> None:
+    """The child ran the release the env's lock pins (unlocked: 0.4.x resp. >= 0.5)."""
+    want = env.locked_version()
+    if want is not None:
+        assert got == want, (env.name, got)
+    else:
+        major_minor = tuple(int(x) for x in got.split(".")[:2])
+        assert (major_minor >= (0, 5)) == env.needs_py312, (env.name, got)
+
+
+@pytest.mark.parametrize("name", LOADED)
+def test_delta_timestamps_items_equal_gaitdataset(lerobot_results: dict[str, Any],
+                                                  name: str) -> None:
+    """``LeRobotDataset(root, delta_timestamps=…)`` items equal ``GaitDataset``'s exactly (keys in
+    order, dtype, shape, values, ``*_is_pad``, task) at every episode edge and a seeded sample."""
+    root = lerobot_results["roots"][name]
+    seen = lerobot_results["results"][name]
+    assert "error" not in seen, seen.get("traceback")
+    delta, indices = lerobot_results["windows"][name]
+    ours = GaitDataset(root, delta_timestamps=delta)
+    assert compare_items(ours, seen["window"], indices) == []
+    pads = [k for it in seen["window"]["items"] for k, v in it.items()
+            if k.endswith("_is_pad") and any(v["value"])]
+    assert pads  # the windows left an episode somewhere: padding was compared too
+    assert len(seen["window"]["items"]) == len(indices) > 0
 
 
 def test_compare_detects_mismatches(lerobot_results: dict[str, Any]) -> None:
@@ -219,7 +341,12 @@ def test_compare_detects_mismatches(lerobot_results: dict[str, Any]) -> None:
     seen["episodes"]["to"][0] += 1
     seen["stats"]["action"]["q50"][0] += 1.0
     seen["len"] += 1
+    seen["window"]["items"][1]["timestamp_is_pad"]["value"][0] ^= True
     text = "\n".join(compare(root, seen))
+    delta, indices = lerobot_results["windows"]["all_dtypes"]
+    window_text = "\n".join(compare_items(GaitDataset(root, delta_timestamps=delta),
+                                           seen["window"], indices))
+    assert f"item {indices[1]} timestamp_is_pad value" in window_text, window_text
     for needle in ("feature 'observation.state': 1 frames differ (first at 17",
                    "feature 'contact': 1 frames differ (first at 3", "item['task'] differs",
                    "episode boundaries differ", "stats action.q50", "len(dataset)"):
@@ -268,7 +395,7 @@ def test_append_to_a_lerobot_written_dataset(lerobot_results: dict[str, Any]) ->
     assert lerobot_results["results"]["lerobot_appended"]["task"][-1] == "ramp"
 
 
-@pytest.mark.parametrize("name", ["all_dtypes", "c3d_real", *EDIT_OUTPUTS])
+@pytest.mark.parametrize("name", ["all_dtypes", "c3d_real", "simulated", *EDIT_OUTPUTS])
 def test_dataset_card_front_matter_as_the_hub_reads_it(lerobot_results: dict[str, Any],
                                                        name: str) -> None:
     """huggingface_hub's DatasetCard (in the lerobot environment) parses our README.md."""

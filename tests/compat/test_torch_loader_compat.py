@@ -1,4 +1,6 @@
-"""``gaitdata.torch.GaitDataset`` items equal the real lerobot 0.4.4 ``LeRobotDataset``'s.
+"""``gaitdata.torch.GaitDataset`` items equal the real ``LeRobotDataset``'s, in lerobot 0.4.4 and
+in the current release (each in its environment, ``lerobot_compat.ENVS``; the newest only where a
+Python >= 3.12 exists, see test_lerobot_compat.test_newest_lerobot_is_checked_or_says_why).
 
 The same dataset (written by gaitdata: float32, float64, int64 and bool features, three episodes)
 and the same ``delta_timestamps`` (past and future windows that leave the episode at both ends,
@@ -12,9 +14,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from lerobot_compat import AVAILABLE_ENVS, ENVS
 from torch_loader_compat import compare_items, run_lerobot_items
 
 from gaitdata.lerobot import DatasetWriter, Feature
@@ -47,7 +51,8 @@ def _write(root: Path) -> None:
             }, task=task)
 
 
-def test_items_equal_lerobot(tmp_path: Path) -> None:
+@pytest.mark.parametrize("env_name", AVAILABLE_ENVS)
+def test_items_equal_lerobot(tmp_path: Path, env_name: str) -> None:
     root = tmp_path / "ds"
     _write(root)
     full = GaitDataset(root, delta_timestamps=DELTA)
@@ -62,7 +67,7 @@ def test_items_equal_lerobot(tmp_path: Path) -> None:
          "episodes": [0, 2], "indices": idx_sub},
         {"root": str(root), "repo_id": "local/ds", "delta_timestamps": None,
          "episodes": None, "indices": [0, 30]},
-    ])
+    ], ENVS[env_name])
     problems = compare_items(full, seen[0], idx_full)
     problems += compare_items(sub, seen[1], idx_sub)
     problems += compare_items(GaitDataset(root), seen[2], [0, 30])

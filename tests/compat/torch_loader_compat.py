@@ -6,7 +6,6 @@ Shared by tests/compat/test_torch_loader_compat.py and bench/bench_loader.py.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -16,24 +15,18 @@ from typing import Any
 _HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(_HERE))
 
-from lerobot_compat import ensure_lerobot_env  # noqa: E402
+from lerobot_compat import DEFAULT_ENV, LerobotEnv, child_env, ensure_lerobot_env  # noqa: E402
 
 
-def run_lerobot_items(requests: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The child's JSON results for ``requests`` (see lerobot_items.py)."""
-    python = ensure_lerobot_env()
+def run_lerobot_items(requests: list[dict[str, Any]], env: LerobotEnv = DEFAULT_ENV
+                      ) -> list[dict[str, Any]]:
+    """The child's JSON results for ``requests`` (see lerobot_items.py), run in ``env``."""
+    python = ensure_lerobot_env(env)
     with tempfile.TemporaryDirectory(prefix="lerobot-items-") as tmp:
         req, out = Path(tmp) / "request.json", Path(tmp) / "out.json"
         req.write_text(json.dumps(requests))
-        env = {
-            "PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOME": tmp,
-            "HF_HUB_OFFLINE": "1", "HF_DATASETS_OFFLINE": "1", "HF_HOME": str(Path(tmp) / "hf"),
-            "HF_LEROBOT_HOME": str(Path(tmp) / "lerobot"),
-            "HF_DATASETS_CACHE": str(Path(tmp) / "hf" / "datasets"),
-            "TQDM_DISABLE": "1", "OMP_NUM_THREADS": "1",
-        }
         proc = subprocess.run([str(python), str(_HERE / "lerobot_items.py"), str(req), str(out)],
-                              env=env, capture_output=True, text=True, timeout=1800)
+                              env=child_env(tmp), capture_output=True, text=True, timeout=1800)
         if proc.returncode != 0 or not out.exists():
             raise RuntimeError(f"lerobot child failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
         result: list[dict[str, Any]] = json.loads(out.read_text())
