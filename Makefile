@@ -8,6 +8,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements/main.txt
 LEROBOT_LOCK := requirements/lerobot.txt
+LEROBOT_LATEST_LOCK := requirements/lerobot-latest.txt
 LINT_PATHS := gaitdata learners replay tests bench requirements
 PYTEST := -m pytest -n 2 --dist loadfile -q
 
@@ -38,8 +39,9 @@ lint: $(STAMP)
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
-# Regenerate both lock files from the ranges (newest releases the ranges allow), each in a fresh
-# environment under .cache/; review the diff it prints, then commit requirements/.
+# Regenerate the lock files from the ranges (newest releases the ranges allow), each in a fresh
+# environment under .cache/; review the diff it prints, then commit requirements/. The newest-lerobot
+# lock is made with the Python >= 3.12 tests/compat/newest_python.py finds (none: make lock fails there).
 lock:
 	rm -rf .cache/lock-env .cache/lock-lerobot-env
 	$(PYTHON) -m venv .cache/lock-env
@@ -53,15 +55,24 @@ lock:
 	.cache/lock-lerobot-env/bin/pip freeze --all > .cache/lock-lerobot.freeze
 	$(PYTHON) requirements/lock.py diff $(LEROBOT_LOCK) .cache/lock-lerobot.freeze || true
 	$(PYTHON) requirements/lock.py write $(LEROBOT_LOCK) .cache/lock-lerobot.freeze 'tests/compat/make_lerobot_env.sh'
+	py312="$$($(PYTHON) tests/compat/newest_python.py)" && rm -rf .cache/lock-lerobot-latest-env && \
+	PYTHON="$$py312" GAITDATA_LEROBOT_VERSION='>=0.5' GAITDATA_LEROBOT_LOCK= \
+	    bash tests/compat/make_lerobot_env.sh .cache/lock-lerobot-latest-env
+	.cache/lock-lerobot-latest-env/bin/pip freeze --all > .cache/lock-lerobot-latest.freeze
+	$(PYTHON) requirements/lock.py diff $(LEROBOT_LATEST_LOCK) .cache/lock-lerobot-latest.freeze || true
+	.cache/lock-lerobot-latest-env/bin/python requirements/lock.py write $(LEROBOT_LATEST_LOCK) \
+	    .cache/lock-lerobot-latest.freeze "tests/compat/make_lerobot_env.sh with GAITDATA_LEROBOT_VERSION='>=0.5'"
 
 # Drift before users see it: the suite and lint against the newest releases the ranges allow, in
-# environments of their own (.cache/latest-env, .cache/lerobot-env-latest); prints what changed
+# environments of their own (.cache/latest-env, .cache/lerobot-env-latest,
+# .cache/lerobot-latest-env-unlocked); prints what changed
 # against the lock files first. Not part of .ci/run. The lock-equality test is left out here: this
 # environment is unlocked by design, and the diff printed above is its report.
 LATEST := .cache/latest-env
 LEROBOT_LATEST := $(CURDIR)/.cache/lerobot-env-latest
+LEROBOT_NEWEST := $(CURDIR)/.cache/lerobot-latest-env-unlocked
 test-latest:
-	rm -rf $(LATEST) $(LEROBOT_LATEST)
+	rm -rf $(LATEST) $(LEROBOT_LATEST) $(LEROBOT_NEWEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/pip install -q --upgrade pip
 	$(LATEST)/bin/pip install -q torch==2.13.0
@@ -72,6 +83,7 @@ test-latest:
 	$(PYTHON) requirements/lock.py diff $(LOCK) .cache/latest-main.freeze
 	$(PYTHON) requirements/lock.py diff $(LEROBOT_LOCK) .cache/latest-lerobot.freeze
 	GAITDATA_LEROBOT_LOCK= GAITDATA_LEROBOT_ENV=$(LEROBOT_LATEST) \
+	GAITDATA_LEROBOT_LATEST_LOCK= GAITDATA_LEROBOT_LATEST_ENV=$(LEROBOT_NEWEST) \
 	    $(LATEST)/bin/python $(PYTEST) --deselect tests/test_lock.py::test_installed_distributions_equal_the_lock
 	$(LATEST)/bin/ruff check $(LINT_PATHS)
 	$(LATEST)/bin/mypy

@@ -41,10 +41,11 @@ case "$spec" in
             jsonlines draccus==0.10.0 einops "packaging<26" termcolor "deepdiff>=7,<9" gymnasium \
             accelerate pandas pyarrow numpy
         ;;
-    *)  # lerobot >= 0.5 (Python >= 3.12): the ranges of its core and `dataset` extra that
-        # the dataset code imports, resolved together in one pip run
+    *)  # lerobot >= 0.5 (Python >= 3.12): what the dataset code imports, in ranges that both
+        # 0.6.x and 0.7.x declare (core + `dataset` extra), resolved together in one pip run;
+        # its opencv-python-headless and cmake are left out (pip names them as "not installed")
         "$dir/bin/pip" install -q "${c[@]}" "torch>=2.7,<2.12" "torchvision>=0.22,<0.27" \
-            "datasets>=4.8,<5" "huggingface-hub>=1.6,<2" "av>=15,<16" "jsonlines>=4,<5" \
+            "datasets>=4.8,<5" "huggingface-hub>=1.31,<2" "av>=15,<16" "jsonlines>=4,<5" \
             "draccus>=0.11.6,<0.12" "einops>=0.8,<0.9" "packaging>=24.2,<26" "termcolor>=2.4,<4" \
             "pandas>=2,<3" "pyarrow>=21,<30" "numpy>=2,<2.3" "pillow>=10,<13" \
             "safetensors>=0.4.3,<1" "gymnasium>=1.1.1,<2" "tqdm>=4.66,<5" "requests>=2.32,<3"

@@ -223,7 +223,7 @@ def lerobot_results(request: pytest.FixtureRequest, compat_roots: dict[str, Any]
     windows = {k: window_of(Dataset.open(p)) for k, p in roots.items()}
     reqs: list[dict[str, Any]] = [
         {"root": str(p), "repo_id": f"gaitdata/{k}",
-         "subset": [Dataset.open(p).num_episodes - 1, 0],
+         "subset": list(dict.fromkeys([Dataset.open(p).num_episodes - 1, 0])),
          "window": {"delta_timestamps": windows[k][0], "indices": windows[k][1]}}
         for k, p in roots.items()
     ]
