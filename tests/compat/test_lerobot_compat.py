@@ -425,3 +425,26 @@ def test_edit_outputs_have_the_known_counts(lerobot_results: dict[str, Any]) -> 
     assert results["edit_of_lerobot"]["episodes"]["length"] == [6, 4, 6, 4, 3]
     assert results["edit_of_lerobot"]["episodes"]["tasks"] == [["walk"], ["stairs"], ["walk"],
                                                                ["stairs"], ["ramp"]]
+
+
+@pytest.mark.parametrize("env_name", AVAILABLE_ENVS)
+def test_environment_is_exactly_its_lock(env_name: str) -> None:
+    """Reproducible: every distribution in the built env has the locked version, nothing else is
+    installed (unlocked, as in `make test-latest`: lerobot is the series the env is for)."""
+    import importlib.util
+
+    from lerobot_compat import ensure_lerobot_env
+
+    env = ENVS[env_name]
+    python = ensure_lerobot_env(env)
+    spec = importlib.util.spec_from_file_location(
+        "lock_tool", Path(__file__).resolve().parents[2] / "requirements" / "lock.py")
+    assert spec is not None and spec.loader is not None
+    lock_tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lock_tool)
+    have = lock_tool.installed(str(python))
+    have.pop("gaitdata", None)  # the checkout's own metadata, seen from the cwd (as lock.py check)
+    if env.lock:
+        assert lock_tool.diff(lock_tool.parse(Path(env.lock)), have) == []
+        assert have["lerobot"] == env.locked_version()
+    assert_lerobot_version(env, have["lerobot"])
