@@ -1,6 +1,6 @@
 """Child script run with the lerobot-env python: load datasets with the real lerobot, dump JSON.
 
-Usage: python lerobot_check.py REQUEST.json OUTPUT.json
+Usage: python lerobot_check.py REQUEST.json OUTPUT.json [--then]   (--then: see ``main``)
 REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...],
            "window": {"delta_timestamps": {...}, "indices": [i, ...]} | absent}, ...]
 OUTPUT:  [{"root", "versions", "len", "num_episodes", "fps", "features", "columns": {feature:
@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 import traceback
 
 
@@ -111,9 +112,7 @@ def write_reference(root: str, spec: dict) -> dict:
     return {"root": root, "written": True}
 
 
-def main() -> int:
-    with open(sys.argv[1]) as f:
-        request = json.load(f)
+def process(request: list[dict]) -> list[dict]:
     results = []
     for req in request:
         try:
@@ -125,8 +124,32 @@ def main() -> int:
         except Exception as err:  # report, keep checking the others
             results.append({"root": req["root"], "error": f"{type(err).__name__}: {err}",
                             "traceback": traceback.format_exc()})
-    with open(sys.argv[2], "w") as f:
+    return results
+
+
+def _write(path: str, results: list[dict]) -> None:
+    with open(path + ".tmp", "w") as f:  # atomic: the parent polls for the file
         json.dump(results, f)
+    os.replace(path + ".tmp", path)
+
+
+def main() -> int:
+    """REQUEST OUTPUT [--then]: with --then, after writing OUTPUT wait for REQUEST.then (the
+    parent's follow-up requests, made from OUTPUT) and answer it in OUTPUT.then, in this same
+    process (torch and lerobot are imported once)."""
+    with open(sys.argv[1]) as f:
+        request = json.load(f)
+    _write(sys.argv[2], process(request))
+    if "--then" in sys.argv[3:]:
+        follow = sys.argv[1] + ".then"
+        deadline = time.monotonic() + 1800
+        while not os.path.exists(follow):
+            if time.monotonic() > deadline:
+                return 1
+            time.sleep(0.05)
+        with open(follow) as f:
+            request = json.load(f)
+        _write(sys.argv[2] + ".then", process(request))
     return 0
 
 

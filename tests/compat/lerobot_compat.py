@@ -30,7 +30,8 @@ import re
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -165,21 +166,53 @@ def child_env(tmp: str) -> dict[str, str]:
     return env
 
 
-def run_lerobot(requests: list[dict[str, Any]], env: LerobotEnv = DEFAULT_ENV
+def run_lerobot(requests: list[dict[str, Any]], env: LerobotEnv = DEFAULT_ENV,
+                then: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None
                 ) -> list[dict[str, Any]]:
-    """Run the child script on ``requests`` in ``env`` and return its JSON results."""
+    """Run the child script on ``requests`` in ``env`` and return its JSON results.
+
+    ``then(results)``, if given, makes follow-up requests from the first results (e.g. after
+    changing a dataset lerobot wrote); the same child answers them (one torch + lerobot import,
+    ~20 s on a loaded machine) and their results are appended to the returned list.
+    """
     python = ensure_lerobot_env(env)
     with tempfile.TemporaryDirectory(prefix="lerobot-check-") as tmp:
         req_path, out_path = Path(tmp) / "request.json", Path(tmp) / "out.json"
         req_path.write_text(json.dumps(requests))
-        proc = subprocess.run(
-            [str(python), str(_HERE / "lerobot_check.py"), str(req_path), str(out_path)],
-            env=child_env(tmp), capture_output=True, text=True, timeout=1800,
-        )
-        if proc.returncode != 0 or not out_path.exists():
-            raise RuntimeError(f"lerobot child failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
-        result: list[dict[str, Any]] = json.loads(out_path.read_text())
+        argv = [str(python), str(_HERE / "lerobot_check.py"), str(req_path), str(out_path)]
+        log = Path(tmp) / "child.log"
+        with open(log, "w") as log_f:
+            proc = subprocess.Popen([*argv, *(["--then"] if then else [])], env=child_env(tmp),
+                                    stdout=log_f, stderr=subprocess.STDOUT, text=True)
+            try:
+                result = _await(proc, out_path, log)
+                if then is not None:
+                    follow = then(result)
+                    tmp_req = req_path.with_name("then.tmp")
+                    tmp_req.write_text(json.dumps(follow))
+                    tmp_req.replace(req_path.with_name(req_path.name + ".then"))
+                    result = result + _await(proc, out_path.with_name(out_path.name + ".then"),
+                                             log)
+                proc.wait(timeout=1800)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
         return result
+
+
+def _await(proc: subprocess.Popen[str], out_path: Path, log: Path) -> list[dict[str, Any]]:
+    """The child's JSON at ``out_path`` once written (atomically); its log if it died first."""
+    deadline = time.monotonic() + 1800
+    while not out_path.exists():
+        if proc.poll() is not None and not out_path.exists():
+            raise RuntimeError(f"lerobot child failed ({proc.returncode}):\n"
+                               f"{log.read_text()[-4000:]}")
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"lerobot child: no {out_path.name} after 1800 s")
+        time.sleep(0.05)
+    result: list[dict[str, Any]] = json.loads(out_path.read_text())
+    return result
 
 
 # lerobot's __getitem__ turns every value into torch.tensor(python value) (hf_transform_to_torch),

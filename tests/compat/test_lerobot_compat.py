@@ -228,24 +228,29 @@ def lerobot_results(request: pytest.FixtureRequest, compat_roots: dict[str, Any]
         for k, p in roots.items()
     ]
     reqs.append({"root": str(ref_root), "write": ref_spec})
-    results = dict(zip([*roots, "lerobot_written"], run_lerobot(reqs, env), strict=True))
-    # gaitdata appends to the dataset lerobot wrote; lerobot must load the result
-    roots["lerobot_appended"] = base / "lerobot_appended"
-    if results["lerobot_written"].get("written"):
+    follow_names = ["lerobot_appended", "edit_of_lerobot"]
+
+    def after(first: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """gaitdata appends to the dataset lerobot wrote, and merges the two (gait edit); the same
+        lerobot child then loads both."""
+        if not first[-1].get("written"):
+            return []
+        roots["lerobot_appended"] = base / "lerobot_appended"
         shutil.copytree(ref_root, roots["lerobot_appended"])
         with DatasetWriter(roots["lerobot_appended"], fps=50, features=None, mode="append") as w:
             w.add_episode({"observation.state": np.full((3, 2), 0.25, np.float32),
                            "counters": np.array([[1, 2], [3, 4], [5, 6]])}, task="ramp")
-        # gait edit on a dataset lerobot wrote: lerobot must load the result
         roots["edit_of_lerobot"] = merge_datasets([ref_root, roots["lerobot_appended"]],
                                                   base / "edit_of_lerobot").root
-        for k in ("lerobot_appended", "edit_of_lerobot"):
+        for k in follow_names:
             windows[k] = window_of(Dataset.open(roots[k]))
-        results.update(zip(["lerobot_appended", "edit_of_lerobot"], run_lerobot([
-            {"root": str(roots[k]), "repo_id": f"gaitdata/{k}", "subset": subset,
-             "window": {"delta_timestamps": windows[k][0], "indices": windows[k][1]}}
-            for k, subset in (("lerobot_appended", [2]), ("edit_of_lerobot", [4, 0]))], env),
-            strict=True))
+        return [{"root": str(roots[k]), "repo_id": f"gaitdata/{k}", "subset": subset,
+                 "window": {"delta_timestamps": windows[k][0], "indices": windows[k][1]}}
+                for k, subset in zip(follow_names, ([2], [4, 0]), strict=True)]
+
+    names = [*roots, "lerobot_written"]
+    seen = run_lerobot(reqs, env, then=after)
+    results = dict(zip(names + follow_names[:len(seen) - len(names)], seen, strict=True))
     return {"env": env, "roots": roots, "results": results, "ref_spec": ref_spec,
             "c3d": compat_roots["c3d"], "windows": windows}
 
