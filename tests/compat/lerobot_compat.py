@@ -32,9 +32,8 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -48,9 +47,11 @@ REPO = Path(__file__).resolve().parents[2]
 _find_python312 = functools.cache(find_python312)  # one search per test process
 
 
-@dataclass(frozen=True)
-class LerobotEnv:
-    """One cached environment holding a real lerobot release (see make_lerobot_env.sh)."""
+class LerobotEnv(NamedTuple):
+    """One cached environment holding a real lerobot release (see make_lerobot_env.sh).
+
+    (A NamedTuple, not a dataclass: other tests load this file by path, outside sys.modules.)
+    """
 
     name: str
     """``"0.4.4"`` or ``"latest"`` (test ids)."""
