@@ -1,12 +1,18 @@
 """Child script run with the lerobot-env python: load datasets with the real lerobot, dump JSON.
 
-Usage: python lerobot_check.py REQUEST.json OUTPUT.json
-REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...]}, ...]
-OUTPUT:  [{"root", "len", "num_episodes", "fps", "features", "columns": {feature: [value per
-          frame]}, "task": [str per frame], "episodes": {"from", "to", "length", "tasks"},
-          "stats": {feature: {stat: list}}, "subset": {...}, "card": README.md front matter as
-          huggingface_hub's DatasetCard reads it} | {"root", "error"}, ...]
-Standard library + lerobot only (it runs outside the gaitdata venv).
+Usage: python lerobot_check.py REQUEST.json OUTPUT.json [--then]   (--then: see ``main``)
+REQUEST: [{"root": "...", "repo_id": "...", "subset": [episode, ...],
+           "window": {"delta_timestamps": {...}, "indices": [i, ...]} | absent}, ...]
+OUTPUT:  [{"root", "versions", "len", "num_episodes", "fps", "features", "columns": {feature:
+          [value per frame]}, "task": [str per frame], "episodes": {"from", "to", "length",
+          "tasks"}, "stats": {feature: {stat: list}}, "subset": {...}, "card": README.md front
+          matter as huggingface_hub's DatasetCard reads it, "window": the items at ``indices`` of
+          ``LeRobotDataset(..., delta_timestamps=...)`` as lerobot_items.py encodes them}
+          | {"root", "error"}, ...]
+Standard library + lerobot only (it runs outside the gaitdata venv). Runs under lerobot 0.4.4
+(Python 3.11) and 0.6.x (Python >= 3.12): the calls used here (``LeRobotDataset(repo_id,
+root=, episodes=, delta_timestamps=)``, ``meta.episodes`` columns, ``meta.stats``, ``create``,
+``add_frame``, ``save_episode``, ``finalize``) are the same in both.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 import traceback
 
 
@@ -23,7 +30,7 @@ def _value(v):  # torch tensor / numpy / python -> JSON value
     return v
 
 
-def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
+def dump(root: str, repo_id: str, subset: list[int] | None, window: dict | None = None) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     ds = LeRobotDataset(repo_id, root=root)
@@ -77,6 +84,12 @@ def dump(root: str, repo_id: str, subset: list[int] | None) -> dict:
             "index": [int(sub[i]["index"]) for i in range(len(sub))],
             "episode_index": [int(sub[i]["episode_index"]) for i in range(len(sub))],
         }
+    if window:  # delta_timestamps items, encoded as lerobot_items.py does (for compare_items)
+        from lerobot_items import encode
+
+        win = LeRobotDataset(repo_id, root=root, delta_timestamps=window["delta_timestamps"])
+        out["window"] = {"len": len(win), "items": [{k: encode(v) for k, v in win[i].items()}
+                                                    for i in window["indices"]]}
     return out
 
 
@@ -99,21 +112,44 @@ def write_reference(root: str, spec: dict) -> dict:
     return {"root": root, "written": True}
 
 
-def main() -> int:
-    with open(sys.argv[1]) as f:
-        request = json.load(f)
+def process(request: list[dict]) -> list[dict]:
     results = []
     for req in request:
         try:
             if "write" in req:
                 results.append(write_reference(req["root"], req["write"]))
                 continue
-            results.append(dump(req["root"], req["repo_id"], req.get("subset")))
+            results.append(dump(req["root"], req["repo_id"], req.get("subset"),
+                                req.get("window")))
         except Exception as err:  # report, keep checking the others
             results.append({"root": req["root"], "error": f"{type(err).__name__}: {err}",
                             "traceback": traceback.format_exc()})
-    with open(sys.argv[2], "w") as f:
+    return results
+
+
+def _write(path: str, results: list[dict]) -> None:
+    with open(path + ".tmp", "w") as f:  # atomic: the parent polls for the file
         json.dump(results, f)
+    os.replace(path + ".tmp", path)
+
+
+def main() -> int:
+    """REQUEST OUTPUT [--then]: with --then, after writing OUTPUT wait for REQUEST.then (the
+    parent's follow-up requests, made from OUTPUT) and answer it in OUTPUT.then, in this same
+    process (torch and lerobot are imported once)."""
+    with open(sys.argv[1]) as f:
+        request = json.load(f)
+    _write(sys.argv[2], process(request))
+    if "--then" in sys.argv[3:]:
+        follow = sys.argv[1] + ".then"
+        deadline = time.monotonic() + 1800
+        while not os.path.exists(follow):
+            if time.monotonic() > deadline:
+                return 1
+            time.sleep(0.05)
+        with open(follow) as f:
+            request = json.load(f)
+        _write(sys.argv[2] + ".then", process(request))
     return 0
 
 
