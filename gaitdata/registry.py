@@ -11,7 +11,12 @@ code — is an :class:`Entry` in one of the groups :data:`KINDS`:
       [project.entry-points."gaitdata.simulators"]
       my-sim = "my_pkg.sim:MySimulator"
 
-  found through ``importlib.metadata`` the first time a kind is listed; nothing is imported then.
+  found the first time a kind is listed, in one scan of the ``*.dist-info`` / ``*.egg-info``
+  folders on ``sys.path`` that reads what ``importlib.metadata.entry_points()`` reads (the first
+  distribution of a name on the path wins; its ``entry_points.txt``; its ``Name`` header) without
+  importing ``importlib.metadata`` and ``email`` (≈ 30–60 ms that every ``gait`` command paid,
+  issue 31); a path entry that is a zip file or holds ``.egg`` folders is read by
+  ``importlib.metadata`` itself. Nothing is imported then.
 - **Registered at run time** with :func:`register` (a notebook, a test), which wins over a declared
   entry of the same name only with ``replace=True``.
 
@@ -25,7 +30,9 @@ This module knows no system and imports nothing above the standard library at mo
 from __future__ import annotations
 
 import importlib
-import importlib.metadata
+import os
+import re
+import sys
 import threading
 from dataclasses import dataclass, field
 from typing import Any
@@ -131,27 +138,121 @@ def _check_kind(kind: str) -> None:
         raise ConfigError(f"registry: unknown kind {kind!r}; expected one of {', '.join(KINDS)}")
 
 
+def _normalize(name: str) -> str:
+    """A distribution name as ``importlib.metadata`` compares them (PEP 503, ``-`` as ``_``)."""
+    return re.sub(r"[-_.]+", "-", name).lower().replace("-", "_")
+
+
+def _read_text(path: str) -> str | None:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError):
+        return None
+
+
+def _metadata_name(info: str) -> str | None:
+    """The ``Name`` header of a distribution's METADATA (or PKG-INFO) in folder ``info``."""
+    text = _read_text(os.path.join(info, "METADATA")) or _read_text(os.path.join(info, "PKG-INFO"))
+    for line in (text or "").splitlines():
+        if not line.strip():
+            break  # the end of the headers
+        key, sep, value = line.partition(":")
+        if sep and key.strip().lower() == "name":
+            return value.strip()
+    return None
+
+
+def _entry_point_lines(text: str) -> list[tuple[str, str, str]]:
+    """``(group, name, value)`` of an ``entry_points.txt``, read as ``importlib.metadata`` reads
+    it: stripped lines, ``#`` comments, ``[group]`` headers, ``name = value``."""
+    out = []
+    group = None
+    for line in map(str.strip, text.splitlines()):
+        if not line or line.startswith("#"):
+            continue
+        if line.startswith("[") and line.endswith("]"):
+            group = line.strip("[]")
+        elif group is not None and "=" in line:
+            name, _, value = line.partition("=")
+            out.append((group, name.strip(), value.strip()))
+    return out
+
+
+def _scan_path() -> list[tuple[str, str, str, str | None]] | None:
+    """``(group, name, value, distribution)`` of every ``gaitdata.*`` entry point of the
+    distributions on ``sys.path``, in ``importlib.metadata``'s order; ``None`` when a path entry
+    needs ``importlib.metadata`` itself (a zip file, ``.egg`` folders, an unusual folder name)."""
+    seen: set[str] = set()
+    out: list[tuple[str, str, str, str | None]] = []
+    for root in sys.path:
+        try:
+            children = os.listdir(root or ".")
+        except OSError:
+            if os.path.isfile(root):
+                return None  # a zip on the path
+            continue
+        infos: dict[str, list[str]] = {}
+        for child in children:
+            low = child.lower()
+            if low.endswith(".egg") or (root.lower().endswith(".egg") and low == "egg-info"):
+                return None
+            if low.endswith((".dist-info", ".egg-info")):
+                if not child.endswith((".dist-info", ".egg-info")):
+                    return None  # importlib.metadata then reads the name from METADATA
+                infos.setdefault(_normalize(low.rpartition(".")[0].partition("-")[0]), []).append(
+                    os.path.join(root, child)
+                )
+        for normalized, paths in infos.items():
+            for info in paths:
+                if normalized in seen:
+                    continue
+                seen.add(normalized)
+                text = _read_text(os.path.join(info, "entry_points.txt"))
+                if not text or GROUP_PREFIX not in text:
+                    continue
+                lines = [r for r in _entry_point_lines(text) if r[0].startswith(GROUP_PREFIX)]
+                if lines:
+                    dist_name = _metadata_name(info)
+                    out += [(group, name, value, dist_name) for group, name, value in lines]
+    return out
+
+
+def _scan_metadata() -> list[tuple[str, str, str, str | None]]:
+    """What :func:`_scan_path` returns (by kind, then in path order), read by
+    ``importlib.metadata``."""
+    import importlib.metadata
+
+    out: list[tuple[str, str, str, str | None]] = []
+    names: dict[int, str] = {}  # id(dist) -> its name: one METADATA parse per distribution
+    installed = importlib.metadata.entry_points()
+    for kind in KINDS:
+        for ep in installed.select(group=GROUP_PREFIX + kind):
+            dist = getattr(ep, "dist", None)
+            dist_name = None
+            if dist is not None:
+                if id(dist) not in names:
+                    names[id(dist)] = dist.metadata["Name"]
+                dist_name = names[id(dist)]
+            out.append((ep.group, ep.name, ep.value, dist_name))
+    return out
+
+
 def _discover(kind: str) -> dict[str, Entry]:
     """The entry points of group ``gaitdata.<kind>`` of every installed distribution: every kind is
     read in the one scan of the installed metadata that the first call makes (then cached)."""
     with _lock:
         if not _declared:
             _declared.update({k: {} for k in KINDS})
-            installed = importlib.metadata.entry_points()
-            names: dict[int, str] = {}  # id(dist) -> its name: one METADATA parse per distribution
-            for group in KINDS:
-                found = _declared[group]
-                for ep in installed.select(group=GROUP_PREFIX + group):
-                    if ep.name in found:  # the same name declared twice: the first found wins
-                        continue
-                    dist = getattr(ep, "dist", None)
-                    dist_name = None
-                    if dist is not None:
-                        if id(dist) not in names:
-                            names[id(dist)] = dist.metadata["Name"]
-                        dist_name = names[id(dist)]
-                    target = ep.value.split("[", 1)[0].strip()
-                    found[ep.name] = Entry(group, ep.name, target, dist_name)
+            installed = _scan_path()
+            if installed is None:
+                installed = _scan_metadata()
+            for group, name, value, dist_name in installed:
+                found = _declared.get(group[len(GROUP_PREFIX):])
+                if found is None or name in found:  # declared twice: the first found wins
+                    continue
+                target = value.split("[", 1)[0].strip()
+                found[name] = Entry(group[len(GROUP_PREFIX):], name, target, dist_name)
         return _declared[kind]
 
 

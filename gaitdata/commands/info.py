@@ -30,24 +30,29 @@ def cycles_summary(ds: Any) -> dict[str, Any]:
     """Gait cycles found by ``gaitdata.gait.segment`` with automatic event detection.
 
     ``{"count", "episodes", "duration_s": {"mean", "std"}, "stance_fraction_mean"}``, or
-    ``{"count": 0, "note": why}`` when none can be found (this never fails ``gait info``).
+    ``{"count": 0, "note": why}`` when none can be found (this never fails ``gait info``). Counted
+    on the rows of :func:`gaitdata.gait.dataset.segment_rows` (the same cycles in the same order,
+    without pandas: ``gait info`` starts in numpy + pyarrow, issue 31).
     """
+    import numpy as np
+
     from gaitdata.errors import GaitDataError
-    from gaitdata.gait import segment
+    from gaitdata.gait.dataset import segment_rows
 
     try:
-        cyc = segment(ds)
+        cyc = segment_rows(ds)
     except (GaitDataError, KeyError, ValueError) as err:
         why = err.problems[0] if isinstance(err, GaitDataError) else str(err)
         return {"count": 0, "note": f"{why} (see `gait cycles --help` to name the signals)"}
     if len(cyc) == 0:
         return {"count": 0, "note": "no complete gait cycle found; try `gait cycles --contact F`"}
-    dur = cyc["duration_s"].to_numpy(dtype=float)
+    dur = np.array([r["duration_s"] for r in cyc], dtype=float)
+    stance = np.array([r["stance_fraction"] for r in cyc], dtype=float)
     return {
         "count": len(cyc),
-        "episodes": int(cyc["episode"].nunique()),
+        "episodes": len({r["episode"] for r in cyc}),
         "duration_s": {"mean": float(dur.mean()), "std": float(dur.std())},
-        "stance_fraction_mean": float(cyc["stance_fraction"].to_numpy(dtype=float).mean()),
+        "stance_fraction_mean": float(stance.mean()),
     }
 
 

@@ -21,13 +21,15 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["BOUNDARY_FRAMES", "CycleMetrics", "CycleWindow", "cycle_table"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["BOUNDARY_FRAMES", "CycleMetrics", "CycleWindow", "cycle_rows", "cycle_table"]
 
 BOUNDARY_FRAMES = 2
 """A change of the action within this many frames of a cycle start counts as at the boundary."""
@@ -61,7 +63,7 @@ CycleMetrics = Callable[[CycleWindow], Mapping[str, float]]
 """A system's per-cycle metrics: the columns it adds to a cycle's row (e.g. per-phase errors)."""
 
 
-def cycle_table(
+def cycle_rows(
     fps: float,
     n_frames: int,
     heel_strike_s: ArrayLike,
@@ -76,15 +78,9 @@ def cycle_table(
     metrics: CycleMetrics | None = None,
     episode: int = 0,
     side: str | None = None,
-) -> pd.DataFrame:
-    """Cycle table of one episode from arrays (see the module docstring for the columns).
-
-    ``heel_strike_s`` / ``toe_off_s`` event times in s; ``knee_rad`` (n_frames,) knee flexion, rad;
-    ``fsm`` (n_frames,) phase indices into ``phases`` (-1 none) or ``None``; ``action``
-    (n_frames, k) with ``action_names`` (k,); ``metrics``: a system's per-cycle columns, called
-    with each cycle's :class:`CycleWindow` (``target`` is passed on to it); ``side`` the side of
-    the events (``"left"`` / ``"right"`` / ``None``), the ``side`` column.
-    """
+) -> list[dict[str, Any]]:
+    """The rows of :func:`cycle_table`, one dict per cycle (the same arguments), built without
+    pandas (what ``gait info`` counts)."""
     hs = np.sort(np.asarray(heel_strike_s, dtype=np.float64).ravel())
     to = np.sort(np.asarray(toe_off_s if toe_off_s is not None else [], dtype=np.float64).ravel())
     q = None if knee_rad is None else np.asarray(knee_rad, dtype=np.float64)
@@ -146,4 +142,49 @@ def cycle_table(
             seg = act[max(lo - 1, 0) : max(hi, lo - 1)]
             row["action_changed"] = bool(seg.shape[0] > 1 and np.any(seg[1:] != seg[:-1]))
         rows.append(row)
-    return pd.DataFrame(rows)
+    return rows
+
+
+def cycle_table(
+    fps: float,
+    n_frames: int,
+    heel_strike_s: ArrayLike,
+    toe_off_s: ArrayLike | None = None,
+    *,
+    knee_rad: ArrayLike | None = None,
+    fsm: ArrayLike | None = None,
+    phases: Sequence[str] = (),
+    action: ArrayLike | None = None,
+    action_names: Sequence[str] = (),
+    target: Any = None,
+    metrics: CycleMetrics | None = None,
+    episode: int = 0,
+    side: str | None = None,
+) -> pd.DataFrame:
+    """Cycle table of one episode from arrays (see the module docstring for the columns).
+
+    ``heel_strike_s`` / ``toe_off_s`` event times in s; ``knee_rad`` (n_frames,) knee flexion, rad;
+    ``fsm`` (n_frames,) phase indices into ``phases`` (-1 none) or ``None``; ``action``
+    (n_frames, k) with ``action_names`` (k,); ``metrics``: a system's per-cycle columns, called
+    with each cycle's :class:`CycleWindow` (``target`` is passed on to it); ``side`` the side of
+    the events (``"left"`` / ``"right"`` / ``None``), the ``side`` column.
+    """
+    import pandas as pd
+
+    return pd.DataFrame(
+        cycle_rows(
+            fps,
+            n_frames,
+            heel_strike_s,
+            toe_off_s,
+            knee_rad=knee_rad,
+            fsm=fsm,
+            phases=phases,
+            action=action,
+            action_names=action_names,
+            target=target,
+            metrics=metrics,
+            episode=episode,
+            side=side,
+        )
+    )

@@ -29,14 +29,14 @@ else a :class:`ConfigError` gives the reason.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError, GaitDataError
-from gaitdata.gait.cycles import CycleMetrics, cycle_table
+from gaitdata.gait.cycles import CycleMetrics, cycle_rows
 from gaitdata.gait.events import (
     GaitEvents,
     detect_contact_events,
@@ -58,6 +58,8 @@ from gaitdata.gait.sides import (
 )
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from gaitdata.lerobot import Dataset
 
 __all__ = [
@@ -75,6 +77,7 @@ __all__ = [
     "problem_hooks",
     "regular_strides",
     "segment",
+    "segment_rows",
     "sparse_events_reason",
     "toe_off_name",
 ]
@@ -258,7 +261,7 @@ def find_dim(ds: Dataset, *words: str) -> str | None:
     return None
 
 
-def segment(
+def _segmentation(
     ds: Dataset,
     *,
     contact: str | None = None,
@@ -271,41 +274,8 @@ def segment(
     target: Any = None,
     gyro: str | None = None,
     problem: str | None = None,
-    speed_m_s: float | None = None,
-    heel: str | None = None,
-) -> pd.DataFrame:
-    """The cycle table of every episode and side (columns: :mod:`gaitdata.gait.cycles` and
-    :data:`gaitdata.gait.spatiotemporal.SPATIOTEMPORAL_COLUMNS`).
-
-    ``contact``/``knee``/``fsm``/``events``: feature names (``feature.dim`` for one dimension).
-    ``gyro``: a sagittal gyroscope rate for the kinematic fallback. A ``contact`` or ``gyro``
-    signal of one side (``…_left``) brings the other side's (``…_right``) along, unless a side is
-    fixed by ``knee`` or ``problem``. Without any event source,
-    ``events="heel_strike"`` is used when logged, else the side-specific heel strikes of *both*
-    sides (``heel_strike_left`` / ``heel_strike_right``, any side spelling of
-    :mod:`gaitdata.gait.sides`), else a feature dimension named like ``load``/``force``/``grf``,
-    else the knee fallback (per side when both knees exist). ``knee`` defaults to the dimension
-    named like ``knee`` and ``angle`` *of the events' side* (never the other side's; a side-less
-    event source with knees of both sides has none unless a metric needs one, which is then
-    refused naming the candidates). ``threshold``: a fraction (0–1) of body weight or range, or an
-    absolute level in the signal's units. ``action`` a vector feature (default ``"action"`` when
-    present); its dimension names label the ``action.*`` columns.
-
-    ``problem``: a registered problem (``gaitdata.problems``) whose system knowledge to use — its
-    phases are the FSM codes 0, 1, … when the mapping declares none; its setting (or action) names
-    label an action feature without dimension names of the same size; and the hooks it registers
-    (:func:`problem_hooks`) add per-frame phases from the kinematics when no FSM state is logged
-    (``<problem>.fsm_phases``) and per-cycle metrics (``<problem>.cycle_metrics``, which receives
-    ``target``, e.g. a knee's (4, 2) target points). A problem's metrics are computed on one side:
-    with events of both sides, name one (``events=`` or a sided ``knee=``).
-
-    Spatiotemporal columns use the other side's events where they exist, ``speed_m_s`` (default
-    the episode metadata ``treadmill_speed_m_s`` / ``speed_m_s``) or ``heel`` (a heel marker's
-    position along the walking direction in m, ``feature.dim`` of one side; the other side's by
-    swapping the side word). Cycles that look like standing are left out and cycles that look like
-    steps are flagged (:mod:`gaitdata.gait.checks`); ``attrs["event_notes"]`` say so.
-    ``attrs["knee_by_side"]`` maps each side to the knee angle its metrics used.
-    """
+) -> _Segmentation:
+    """:func:`segment` up to its rows (see there)."""
     fsm, code_map = fsm_feature(ds, fsm)
     spec_phases, spec_names, frame_phases, metrics = problem_hooks(problem)
     if code_map is None and spec_phases:
@@ -358,7 +328,7 @@ def segment(
     needs_knee = problem is not None
     knee_by_side: dict[str, str | None] = {}
     events_by: dict[tuple[int, str | None], GaitEvents] = {}
-    tables: list[pd.DataFrame] = []
+    tables: list[tuple[list[dict[str, Any]], NDArray[np.bool_] | None]] = []
     for run_side, run_events, run_contact, run_gyro in runs:
         run_knee = _run_knee(ds, knee, knee_side, run_side, run_events is None
                              and run_contact is None and run_gyro is None, needs_knee)
@@ -386,20 +356,114 @@ def segment(
             used.add(source)
             events_by[(ep, run_side)] = ev
             run_tables.append(
-                _episode_table(ds, ep, ev, run_side, run_knee, fsm, code_map, frame_phases,
-                               spec_phases, action, names, target, metrics)
+                _episode_rows(ds, ep, ev, run_side, run_knee, fsm, code_map, frame_phases,
+                              spec_phases, action, names, target, metrics)
             )
-        run_tables = _plausible(ds, run_tables, run_side, run_knee, notes)
-        tables += run_tables
-    tables = [
-        _with_spatiotemporal(ds, t, events_by, runs, speed_m_s, heel) for t in tables if len(t)
-    ]
-    out = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+        tables += zip(run_tables, _plausible(ds, run_tables, run_side, run_knee, notes),
+                      strict=True)
     if not used:
         used.add("logged" if events else "contact" if contact else "gyro" if gyro else "knee")
-    out.attrs["event_source"] = "+".join(sorted(used))
-    out.attrs["event_notes"] = notes
-    out.attrs["knee_by_side"] = knee_by_side
+    return _Segmentation(tables, runs, events_by, "+".join(sorted(used)), notes, knee_by_side)
+
+
+@dataclass
+class _Segmentation:
+    """What :func:`segment` builds its table from: per episode and side the rows of
+    :func:`gaitdata.gait.cycles.cycle_rows` and the mask of those left out as standing
+    (``None``: none), the runs (side, events, contact, gyro), the events by (episode, side)."""
+
+    tables: list[tuple[list[dict[str, Any]], NDArray[np.bool_] | None]]
+    runs: list[tuple[str | None, str | None, str | None, str | None]]
+    events_by: dict[tuple[int, str | None], GaitEvents]
+    event_source: str
+    notes: list[str]
+    knee_by_side: dict[str, str | None]
+
+
+def segment(
+    ds: Dataset,
+    *,
+    contact: str | None = None,
+    threshold: float | None = None,
+    knee: str | None = None,
+    fsm: str | None = None,
+    action: str | None = None,
+    events: str | None = None,
+    sign: float | str = "auto",
+    target: Any = None,
+    gyro: str | None = None,
+    problem: str | None = None,
+    speed_m_s: float | None = None,
+    heel: str | None = None,
+) -> pd.DataFrame:
+    """The cycle table of every episode and side (columns: :mod:`gaitdata.gait.cycles` and
+    :data:`gaitdata.gait.spatiotemporal.SPATIOTEMPORAL_COLUMNS`).
+
+    ``contact``/``knee``/``fsm``/``events``: feature names (``feature.dim`` for one dimension).
+    ``gyro``: a sagittal gyroscope rate for the kinematic fallback. A ``contact`` or ``gyro``
+    signal of one side (``…_left``) brings the other side's (``…_right``) along, unless a side is
+    fixed by ``knee`` or ``problem``. Without any event source,
+    ``events="heel_strike"`` is used when logged, else the side-specific heel strikes of *both*
+    sides (``heel_strike_left`` / ``heel_strike_right``, any side spelling of
+    :mod:`gaitdata.gait.sides`), else a feature dimension named like ``load``/``force``/``grf``,
+    else the knee fallback (per side when both knees exist). ``knee`` defaults to the dimension
+    named like ``knee`` and ``angle`` *of the events' side* (never the other side's; a side-less
+    event source with knees of both sides has none unless a metric needs one, which is then
+    refused naming the candidates). ``threshold``: a fraction (0–1) of body weight or range, or an
+    absolute level in the signal's units. ``action`` a vector feature (default ``"action"`` when
+    present); its dimension names label the ``action.*`` columns.
+
+    ``problem``: a registered problem (``gaitdata.problems``) whose system knowledge to use — its
+    phases are the FSM codes 0, 1, … when the mapping declares none; its setting (or action) names
+    label an action feature without dimension names of the same size; and the hooks it registers
+    (:func:`problem_hooks`) add per-frame phases from the kinematics when no FSM state is logged
+    (``<problem>.fsm_phases``) and per-cycle metrics (``<problem>.cycle_metrics``, which receives
+    ``target``, e.g. a knee's (4, 2) target points). A problem's metrics are computed on one side:
+    with events of both sides, name one (``events=`` or a sided ``knee=``).
+
+    Spatiotemporal columns use the other side's events where they exist, ``speed_m_s`` (default
+    the episode metadata ``treadmill_speed_m_s`` / ``speed_m_s``) or ``heel`` (a heel marker's
+    position along the walking direction in m, ``feature.dim`` of one side; the other side's by
+    swapping the side word). Cycles that look like standing are left out and cycles that look like
+    steps are flagged (:mod:`gaitdata.gait.checks`); ``attrs["event_notes"]`` say so.
+    ``attrs["knee_by_side"]`` maps each side to the knee angle its metrics used.
+    """
+    import pandas as pd
+
+    seg = _segmentation(
+        ds, contact=contact, threshold=threshold, knee=knee, fsm=fsm, action=action, events=events,
+        sign=sign, target=target, gyro=gyro, problem=problem
+    )
+    tables = []
+    for rows, standing in seg.tables:
+        t = pd.DataFrame(rows)
+        if standing is not None:
+            t = t[~standing].reset_index(drop=True)
+        tables.append(t)
+    tables = [
+        _with_spatiotemporal(ds, t, seg.events_by, seg.runs, speed_m_s, heel)
+        for t in tables
+        if len(t)
+    ]
+    out = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+    out.attrs["event_source"] = seg.event_source
+    out.attrs["event_notes"] = seg.notes
+    out.attrs["knee_by_side"] = seg.knee_by_side
+    return out
+
+
+def segment_rows(ds: Dataset, **options: Any) -> list[dict[str, Any]]:
+    """The cycles of :func:`segment` (its options but ``speed_m_s`` / ``heel``, which only the
+    spatiotemporal columns use; same order, standing cycles left out) as
+    the rows of :func:`gaitdata.gait.cycles.cycle_rows`, without pandas and without the
+    spatiotemporal columns (``duration_s`` and ``stance_fraction`` are the table's): what ``gait
+    info`` counts."""
+    options = {k: v for k, v in options.items() if k not in ("speed_m_s", "heel")}
+    seg = _segmentation(ds, **options)
+    out: list[dict[str, Any]] = []
+    for rows, standing in seg.tables:
+        out += rows if standing is None else [r for r, s in zip(rows, standing, strict=True)
+                                              if not s]
     return out
 
 
@@ -466,7 +530,7 @@ def _run_knee(
         return None
 
 
-def _episode_table(
+def _episode_rows(
     ds: Dataset,
     ep: int,
     ev: GaitEvents,
@@ -480,8 +544,8 @@ def _episode_table(
     names: list[str],
     target: Any,
     metrics: CycleMetrics | None,
-) -> pd.DataFrame:
-    """One episode's cycle table for one side's events."""
+) -> list[dict[str, Any]]:
+    """One episode's cycle rows for one side's events."""
     lo, hi = ds.episode_bounds(ep)
     n = hi - lo
     q = (
@@ -505,7 +569,7 @@ def _episode_table(
     act = None
     if action is not None:
         act = np.asarray(ds.to_numpy(action, episodes=[ep]), dtype=np.float64).reshape(n, -1)
-    return cycle_table(
+    return cycle_rows(
         ds.fps,
         n,
         ev.heel_strike_s,
@@ -524,26 +588,30 @@ def _episode_table(
 
 def _plausible(
     ds: Dataset,
-    tables: list[pd.DataFrame],
+    tables: list[list[dict[str, Any]]],
     side: str | None,
     knee: str | None,
     notes: list[str],
-) -> list[pd.DataFrame]:
-    """One side's episode tables without the cycles that look like standing, with a note for
-    those and for cycles that look like steps (:mod:`gaitdata.gait.checks`)."""
+) -> list[NDArray[np.bool_] | None]:
+    """The masks of the cycles that look like standing in one side's episode rows (``None``:
+    none), with a note for those and for cycles that look like steps
+    (:mod:`gaitdata.gait.checks`)."""
     from gaitdata.gait.checks import standing_cycles, steps_reason
 
     label = f"{side} side" if side is not None else "cycles"
-    out = []
+    masks: list[NDArray[np.bool_] | None] = []
+    kept: list[list[dict[str, Any]]] = []
     for t in tables:
-        if not len(t):
-            out.append(t)
+        if not t:
+            masks.append(None)
             continue
-        mask = standing_cycles(t["duration_s"], t["stance_fraction"])
+        duration = np.array([r["duration_s"] for r in t], dtype=np.float64)
+        stance = np.array([r["stance_fraction"] for r in t], dtype=np.float64)
+        mask = standing_cycles(duration, stance)
         if mask.any():
-            ep = int(t["episode"].iloc[0])
-            d_bad = t["duration_s"].to_numpy(dtype=np.float64)[mask]
-            s_bad = t["stance_fraction"].to_numpy(dtype=np.float64)[mask]
+            ep = int(t[0]["episode"])
+            d_bad = duration[mask]
+            s_bad = stance[mask]
             listed = ", ".join(
                 f"{d:.2g} s with "
                 + (f"{100 * st:.0f} % stance" if np.isfinite(st) else "no toe off")
@@ -554,19 +622,27 @@ def _plausible(
                 f"look like standing, not walking ({listed}); check the event source "
                 "(a standing period, or a sensor that is not on the foot)"
             )
-            t = t[~mask].reset_index(drop=True)
-        out.append(t)
-    kept = [t for t in out if len(t)]
+            masks.append(mask)
+            t = [r for r, m in zip(t, mask, strict=True) if not m]
+        else:
+            masks.append(None)
+        if t:
+            kept.append(t)
     if not kept:
-        return out
-    dur = np.concatenate([t["duration_s"].to_numpy(dtype=np.float64) for t in kept])
+        return masks
+    dur = np.concatenate([np.array([r["duration_s"] for r in t], dtype=np.float64) for t in kept])
     curves = None
     probe = knee
     if probe is None:  # side-less events, knees of both sides: either knee shows alternation
         probe = next((d for d in dataset_dims(ds) if "knee" in d.lower() and "angle" in d.lower()),
                      None)
     if probe is not None:
-        curves = np.concatenate([cycle_curves(ds, t, probe, 51) for t in kept])
+        curves = np.concatenate([
+            _curves(ds, np.array([r["episode"] for r in t]),
+                    np.array([r["start_s"] for r in t], dtype=np.float64),
+                    np.array([r["end_s"] for r in t], dtype=np.float64), probe, 51)
+            for t in kept
+        ])
     why = steps_reason(dur, curves, probe or "the joint angle")
     if why is not None:
         notes.append(
@@ -574,7 +650,7 @@ def _plausible(
             "boundaries must be contacts of one foot: split the event stream by its side label "
             "(split_by in the mapping) and use --events NAME_left / NAME_right"
         )
-    return out
+    return masks
 
 
 def _with_spatiotemporal(
@@ -705,12 +781,36 @@ def cycle_curves(
 ) -> NDArray[np.float64]:
     """``feature`` (a scalar feature or ``feature.dim``) time-normalised over every cycle of the
     table: shape (len(cycles), n), row i = cycle i at 0 … 100 % (``kind`` linear or cubic)."""
+    if not len(cycles):
+        return np.full((0, int(n)), np.nan)
+    return _curves(
+        ds,
+        cycles["episode"].to_numpy(),
+        cycles["start_s"].to_numpy(dtype=np.float64),
+        cycles["end_s"].to_numpy(dtype=np.float64),
+        feature,
+        n,
+        kind,
+    )
+
+
+def _curves(
+    ds: Dataset,
+    episode: NDArray[Any],
+    start_s: NDArray[np.float64],
+    end_s: NDArray[np.float64],
+    feature: str,
+    n: int = 101,
+    kind: str = "linear",
+) -> NDArray[np.float64]:
+    """:func:`cycle_curves` of the cycles given by their columns ``episode``, ``start_s``,
+    ``end_s`` (c,)."""
     from gaitdata.gait.normalize import normalize_cycle
 
-    out = np.full((len(cycles), int(n)), np.nan)
-    if not len(cycles):
+    out = np.full((len(episode), int(n)), np.nan)
+    if not len(episode):
         return out
-    for ep in np.unique(cycles["episode"].to_numpy()):
+    for ep in np.unique(episode):
         v = np.asarray(ds.to_numpy(feature, episodes=[int(ep)]), dtype=np.float64)
         if v.ndim > 1 and v.shape[1] != 1:
             raise ConfigError(
@@ -718,9 +818,9 @@ def cycle_curves(
             )
         v = v.reshape(-1)
         t = np.arange(v.size) / ds.fps
-        rows = np.flatnonzero(cycles["episode"].to_numpy() == ep)
+        rows = np.flatnonzero(episode == ep)
         for i in rows:
-            a, b = float(cycles["start_s"].iloc[i]), float(cycles["end_s"].iloc[i])
+            a, b = float(start_s[i]), float(end_s[i])
             sel = np.flatnonzero((t >= a - 1.0 / ds.fps) & (t <= b + 1.0 / ds.fps))
             out[i] = normalize_cycle(t[sel], v[sel], a, b, n, kind)
     return out

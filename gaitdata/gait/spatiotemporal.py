@@ -22,11 +22,13 @@ Symmetry index (Robinson et al. 1987): SI = 100 · (L − R) / ((L + R) / 2) %, 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "SPATIOTEMPORAL_COLUMNS",
@@ -78,6 +80,8 @@ def add_spatiotemporal(
     """
     out = cycles.copy()
     if not len(out):
+        import pandas as pd
+
         for col in SPATIOTEMPORAL_COLUMNS:
             out[col] = pd.Series(dtype=float)
         return out
