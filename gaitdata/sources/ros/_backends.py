@@ -31,9 +31,10 @@ from typing import Any
 from gaitdata.errors import SourceError
 from gaitdata.sources.ros._base import Backend, TopicMeta, fail, rosbags_errors
 from gaitdata.sources.ros._frames import RawFrames
-from gaitdata.sources.ros._mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
 from gaitdata.sources.ros._ros1 import read_ros1_index, ros1_batches, ros1_index_batches
-from gaitdata.sources.ros._sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
+
+# the MCAP and sqlite back ends are imported by the functions that open such files: a ROS 1 bag
+# needs neither (issue 31: `gait inspect` starts faster)
 
 __all__ = ["Backend", "TopicMeta", "open_backend"]
 
@@ -83,7 +84,7 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
             except rosbags_errors() as err:
                 raise fail(path, "cannot read messages (file truncated or damaged?)", err) from err
 
-    if readers and all(isinstance(r, SqliteStorage) for r in readers):
+    if _all_sqlite(readers, fmt):
 
         def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
             for r in readers:
@@ -93,6 +94,16 @@ def _rosbags_backend(path: Path, readers: list[Any], fmt: str, wire: str) -> Bac
                         yield ids[cid], frames
 
     return Backend(path, fmt, topics, iterate, close, batches=batches)
+
+
+def _all_sqlite(readers: list[Any], fmt: str) -> bool:
+    """Every reader a :class:`~._sqlite.SqliteStorage` (a ROS 1 bag's never is: no sqlite
+    import for it)."""
+    if fmt == "ros1" or not readers:
+        return False
+    from gaitdata.sources.ros._sqlite import SqliteStorage
+
+    return all(isinstance(r, SqliteStorage) for r in readers)
 
 
 def _open_rosbags(cls: Any, p: Path, shown: Path) -> Any:
@@ -113,11 +124,11 @@ def _open_rosbags(cls: Any, p: Path, shown: Path) -> Any:
 
 
 def _ros1(path: Path, *, salvage: bool = False) -> Backend:
-    from rosbags.rosbag1 import Reader
-
     fast = _ros1_indexed(path)
     if fast is not None:
         return fast
+    from rosbags.rosbag1 import Reader
+
     from gaitdata.sources.ros._ros1_salvage import salvaged_backend, truncation
 
     try:
@@ -140,7 +151,6 @@ def _ros1_indexed(path: Path) -> Backend | None:
     index = read_ros1_index(path)
     if index is None:
         return None
-    errors = rosbags_errors()
     topics: dict[str, TopicMeta] = {}
     for c in index.connections:
         meta = topics.setdefault(c.topic, TopicMeta(c.topic, c.msgtype, 0, "ros1"))
@@ -151,7 +161,7 @@ def _ros1_indexed(path: Path) -> Backend | None:
     def batches(names: set[str], size: int) -> Iterator[tuple[str, RawFrames]]:
         try:
             yield from ros1_index_batches(path, index, names, size)
-        except errors as err:
+        except rosbags_errors() as err:
             raise fail(path, "cannot read messages (file truncated or damaged?)", err) from err
 
     def iterate(names: set[str]) -> Iterator[tuple[str, int, bytes]]:
@@ -210,6 +220,9 @@ def _ros2_folder(path: Path, *, salvage: bool) -> Backend:
 
 
 def _bare_files(shown: Path, files: list[Path], *, salvage: bool) -> Backend:
+    from gaitdata.sources.ros._mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
+    from gaitdata.sources.ros._sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
+
     readers: list[Any] = []
     warnings: list[str] = []
     tmpdirs: list[tempfile.TemporaryDirectory[str]] = []
@@ -289,6 +302,8 @@ def open_backend(path: Path, *, salvage: bool = False) -> Backend:
         backend.format = "ros2"
         return backend
     if suffix == ".mcap":
+        from gaitdata.sources.ros._mcap import is_ros2_mcap, mcap_backend
+
         if is_ros2_mcap(path):
             backend = _bare_files(path, [path], salvage=salvage)
             backend.format = "mcap"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import sqlite3
 import struct
+import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,14 +56,22 @@ def fail(path: Path, what: str, err: BaseException | None = None) -> SourceError
     return SourceError(f"{path}: {what}{detail}")
 
 
-@functools.cache
 def rosbags_errors() -> tuple[type[BaseException], ...]:
-    from rosbags.rosbag1 import ReaderError as R1Error
-    from rosbags.rosbag2 import ReaderError as R2Error
+    """What a read of a damaged file raises: the ``ReaderError`` of ``rosbags.rosbag1`` /
+    ``rosbags.rosbag2`` where that reader is imported (only its code raises it; importing
+    ``rosbags.rosbag2`` costs ruamel.yaml, ~0.1 s, that a ROS 1 bag does not need), the
+    libraries' errors and the built-in ones. Call it where the error is caught (``except
+    rosbags_errors()``), after the reader ran."""
+    loaded = tuple(
+        m.ReaderError for name in ("rosbags.rosbag1", "rosbags.rosbag2")
+        if (m := sys.modules.get(name)) is not None and hasattr(m, "ReaderError")
+    )
+    return loaded + _other_errors()
 
+
+@functools.cache
+def _other_errors() -> tuple[type[BaseException], ...]:
     return (
-        R1Error,
-        R2Error,
         OSError,
         EOFError,
         ValueError,

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from gaitdata.sources.ros._base import U32
 from gaitdata.sources.ros._frames import Batcher, RawFrames, gather
 
-__all__ = ["Ros1Index", "read_ros1_index", "ros1_batches", "ros1_index_batches"]
+__all__ = ["Ros1Index", "normalize_topic", "read_ros1_index", "ros1_batches", "ros1_index_batches"]
 
 _OP_MSGDATA = b"op=\x02"
 
@@ -165,11 +165,17 @@ def _record(buf: bytes, pos: int) -> tuple[dict[str, bytes], int, int]:
     return header, dstart, dstart + dlen
 
 
+def normalize_topic(name: str) -> str:
+    """A topic name as ``rosbags.rosbag1.reader.normalize`` writes it (one leading ``/`` kept,
+    empty parts dropped): here so that the index path does not import the rosbags reader, its
+    writer and lz4 (issue 31)."""
+    return ("/" if name[:1] == "/" else "") + "/".join(x for x in name.split("/") if x)
+
+
 def read_ros1_index(path: Path) -> Ros1Index | None:
     """Connections and chunk infos of an indexed, unencrypted ROS 1 bag (one read of the index
     section at ``index_pos``, no per-message index objects), or None for anything else (the
     rosbags reader then opens the file and explains what is wrong with it)."""
-    from rosbags.rosbag1.reader import normalize
     from rosbags.typesys.msg import normalize_msgtype
 
     try:
@@ -197,7 +203,7 @@ def read_ros1_index(path: Path) -> Ros1Index | None:
             idx.connections.append(
                 Ros1Conn(
                     U32.unpack(h["conn"])[0],
-                    normalize(h["topic"].decode()),
+                    normalize_topic(h["topic"].decode()),
                     normalize_msgtype(d["type"].decode()),
                     d["message_definition"].decode(),
                 )
