@@ -15,14 +15,14 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
 import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+# hashlib, shutil and tempfile are imported where used: `import gaitdata` (every `gait` command)
+# needs VERSION only (shutil brings bz2 and lzma; issue 31)
 
 __all__ = ["VERSION", "atomic_write", "file_sha256", "replace_dir", "to_jsonable", "tree_sha256"]
 
@@ -39,6 +39,8 @@ def atomic_write(
     ``suffix`` is the temporary file's ending (e.g. ``".png"`` for writers that infer the format
     from the name). Creates the parent folder. Returns ``path``.
     """
+    import tempfile
+
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_s = tempfile.mkstemp(prefix=f".{out.name}.", suffix=suffix, dir=out.parent)
@@ -59,6 +61,9 @@ def atomic_write(
 def replace_dir(tmp: Path, dest: Path) -> None:
     """Move the finished folder ``tmp`` onto ``dest`` (a sibling): an existing ``dest`` is renamed
     aside first and removed only after ``tmp`` took its place."""
+    import shutil
+    import tempfile
+
     if dest.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".old", dir=dest.parent))
         os.replace(dest, old / dest.name)
@@ -70,6 +75,8 @@ def replace_dir(tmp: Path, dest: Path) -> None:
 
 def file_sha256(path: str | Path) -> str:
     """Hex SHA-256 of one file's bytes (what ``sha256sum`` prints), read in 1 MiB chunks."""
+    import hashlib
+
     h = hashlib.sha256()
     with Path(path).open("rb") as fh:
         while chunk := fh.read(_CHUNK):
@@ -79,6 +86,8 @@ def file_sha256(path: str | Path) -> str:
 
 def tree_sha256(root: str | Path, keep: Callable[[str], bool] = lambda rel: True) -> str:
     """Hex SHA-256 over the files below ``root`` whose relative path ``keep`` accepts."""
+    import hashlib
+
     base = Path(root)
     h = hashlib.sha256()
     for f in sorted(q for q in base.rglob("*") if q.is_file()):
