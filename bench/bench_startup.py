@@ -13,7 +13,15 @@ difference to the baseline against the budget of 0.25 s (issue 31). ``--before D
 same commands with DIR/.venv (another checkout, e.g. the main branch) in the same interleaving, and
 print the ratio before / now of the differences.
 
+Bytecode: the children write and read compiled modules in a cache folder of their own
+(``PYTHONPYCACHEPREFIX`` in the temporary folder, ``PYTHONDONTWRITEBYTECODE`` removed), filled by
+one untimed run of every command (and of ``python -c pass``) per interpreter: what an installed
+toolkit pays. ``--no-bytecode-cache`` keeps the environment as it is (with
+``PYTHONDONTWRITEBYTECODE=1``, as on the shared machine, every run compiles the project's modules
+from source).
+
     .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
+        [--no-bytecode-cache]
 """
 
 from __future__ import annotations
@@ -66,11 +74,21 @@ def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
     }
 
 
-def _run(cmd: list[str], cwd: Path | None = None) -> tuple[float, float]:
+def _env(pycache: Path | None) -> dict[str, str]:
+    """The children's environment: a bytecode cache in ``pycache`` (``None``: as it is)."""
+    env = dict(os.environ)
+    if pycache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
+    return env
+
+
+def _run(cmd: list[str], cwd: Path | None = None,
+         env: dict[str, str] | None = None) -> tuple[float, float]:
     """(wall s, CPU s = user + system of the child) of one run, in folder ``cwd``."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    p = subprocess.run(cmd, capture_output=True, cwd=cwd)
+    p = subprocess.run(cmd, capture_output=True, cwd=cwd, env=env)
     dt = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
@@ -83,6 +101,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--before", type=Path, default=None,
                     help="another checkout whose .venv runs the same commands (e.g. /work/main)")
+    ap.add_argument("--no-bytecode-cache", action="store_true",
+                    help="run the children in this environment as it is (no bytecode cache)")
     args = ap.parse_args()
     now = Path(sys.executable)
     pythons = {"now": now}
@@ -90,26 +110,35 @@ def main() -> None:
         pythons["before"] = args.before / ".venv" / "bin" / "python"
     with tempfile.TemporaryDirectory() as d:
         cmds = _setup(Path(d), now)
+        envs = {which: _env(None if args.no_bytecode_cache else Path(d) / f"pyc-{which}")
+                for which in pythons}
+        base_env = _env(None if args.no_bytecode_cache else Path(d) / "pyc-pass")
+        _run([str(now), "-c", "pass"], env=base_env)  # fills the bytecode caches, untimed
+        for which, py in pythons.items():
+            for argv in cmds.values():
+                _run([*_gait(py), *argv], cwd=py.parents[2], env=envs[which])
         base: list[tuple[float, float]] = []
         times: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for _ in range(args.repeats):
             for label, argv in cmds.items():
                 for which, py in pythons.items():
-                    base.append(_run([str(now), "-c", "pass"]))
+                    base.append(_run([str(now), "-c", "pass"], env=base_env))
                     # in the checkout of that interpreter: `python -c` puts the current folder
                     # first on sys.path, so from another folder it would import that folder's code
                     times.setdefault((which, label), []).append(
-                        _run([*_gait(py), *argv], cwd=py.parents[2]))
+                        _run([*_gait(py), *argv], cwd=py.parents[2], env=envs[which]))
 
     def med(runs: list[tuple[float, float]], i: int) -> float:
         return statistics.median(r[i] for r in runs)
 
     bw, bc = med(base, 0), med(base, 1)
     print(f"python -c pass: {bw * 1000:.0f} ms wall, {bc * 1000:.0f} ms CPU (median of "
-          f"{len(base)}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"{len(base)}); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
+          + ("no bytecode cache (the environment as it is)" if args.no_bytecode_cache
+             else "bytecode cached"))
     print("differences to python -c pass, ms (wall: what a user waits on this machine now; CPU:"
           " user + system, the same on an idle core)")
-    head = f"{'command':<24}{'wall':>7}{'CPU':>7}{'budget':>8}"
+    head = f"{'command':<24}{'wall':>7}{'CPU':>7}{'budget wall':>13}{'budget CPU':>12}"
     if "before" in pythons:
         head += f"{'before wall':>13}{'before CPU':>12}{'CPU ratio':>11}"
     print(head)
@@ -117,7 +146,8 @@ def main() -> None:
         now_w = med(times[("now", label)], 0) - bw
         now_c = med(times[("now", label)], 1) - bc
         line = f"{label:<24}{now_w * 1000:>7.0f}{now_c * 1000:>7.0f}"
-        line += f"{'ok' if now_c <= BUDGET_S else 'OVER':>8}"
+        line += f"{'ok' if now_w <= BUDGET_S else 'OVER':>13}"
+        line += f"{'ok' if now_c <= BUDGET_S else 'OVER':>12}"
         if "before" in pythons:
             bef_w = med(times[("before", label)], 0) - bw
             bef_c = med(times[("before", label)], 1) - bc

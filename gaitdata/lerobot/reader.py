@@ -286,7 +286,7 @@ class Dataset:
         if k == 1 and not pa.types.is_fixed_size_list(col.type):
             arr: NDArray[Any] = _column_to_numpy(col)
             return arr.astype(dtype, copy=False) if dtype is not None else arr
-        chunks = [_chunk_to_numpy(c.flatten()) for c in col.chunks]
+        chunks = [_chunk_to_numpy(_flat_values(c)) for c in col.chunks]
         flat = np.concatenate(chunks) if chunks else np.zeros(0, dtype=dtype)
         arr2 = flat.reshape(-1, k)
         if dtype is not None:
@@ -332,6 +332,18 @@ def _chunk_to_numpy(a: pa.Array) -> NDArray[Any]:
     view: NDArray[Any] = np.frombuffer(buf, dtype=dtype, count=len(a),
                                        offset=a.offset * dtype.itemsize)
     return view
+
+
+def _flat_values(a: pa.Array) -> pa.Array:
+    """``a.flatten()`` of a list array: for a fixed-size list without nulls the slice of its
+    values that its offset and length cover (``flatten`` imports pyarrow.compute, ~75 ms, that
+    reading a vector feature does not need otherwise); anything else through ``flatten``."""
+    if pa.types.is_fixed_size_list(a.type) and a.null_count == 0:
+        k = a.type.list_size
+        values: pa.Array = a.values.slice(a.offset * k, len(a) * k)
+        return values
+    flat: pa.Array = a.flatten()
+    return flat
 
 
 def _column_to_numpy(col: pa.ChunkedArray) -> NDArray[Any]:

@@ -281,3 +281,45 @@ def test_ros1_topic_names_as_rosbags_normalises_them(parts: list[str], lead: boo
     name = ("/" if lead else "") + "/".join(parts) + ("/" if trail else "")
     if name:
         assert normalize_topic(name) == normalize(name)
+
+
+def test_vector_features_read_without_compute_equal_pyarrows_flatten(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    episodes = [({"observation.state": rng.normal(size=(n, 3)).astype(np.float32)}, "walk")
+                for n in (37, 5, 61, 1)]
+    for size in (1e-3, None):  # a file per episode; every episode in one file
+        _check_vectors(tmp_path / f"vec-{size}", episodes, size)
+
+
+def _check_vectors(root: Path, episodes: list[Any], size: float | None) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    options = {} if size is None else {"data_file_size_mb": size}
+    write_dataset(root, episodes, fps=50, **options,
+                  features={"observation.state": Feature("float32", (3,), ["a", "b", "c"])})
+    ds = Dataset.open(root)
+    files = sorted((root / "data").rglob("*.parquet"))
+    table = pa.concat_tables([pq.read_table(f) for f in files])
+    ep_index = table.column("episode_index").to_numpy()
+    full = np.concatenate([c.flatten().to_numpy() for c in
+                           table.column("observation.state").chunks]).reshape(-1, 3)
+    for e in range(len(episodes)):
+        ref = full[ep_index == e]
+        assert np.array_equal(ds.to_numpy("observation.state", episodes=[e]), ref)
+        assert np.array_equal(ds.to_numpy("observation.state.b", episodes=[e]), ref[:, 1])
+        assert np.array_equal(ref, episodes[e][0]["observation.state"])
+
+
+@given(st.lists(st.one_of(st.none(), st.lists(st.floats(width=32, allow_nan=False), min_size=2, max_size=2)),
+                min_size=0, max_size=12),
+       st.integers(0, 12), st.integers(0, 12))
+def test_flat_values_of_a_sliced_fixed_size_list_equal_flatten(
+    rows: list[list[float] | None], start: int, length: int
+) -> None:
+    import pyarrow as pa
+
+    from gaitdata.lerobot.reader import _flat_values
+
+    arr = pa.array(rows, type=pa.list_(pa.float32(), 2)).slice(start, length)
+    assert _flat_values(arr).equals(arr.flatten())
