@@ -3,10 +3,11 @@
 Each command runs as a new process (what a user or a script looping over files pays): ``gait
 --help``, ``gait info`` on a small dataset (the example dataset: 3 episodes, ~6 s each at 100 Hz;
 also with ``--no-cycles``, the metadata alone: the default gait-cycle count reads the data
-through ``gaitdata.gait``, which needs pandas),
+through ``gaitdata.gait``: numpy and pyarrow since issue 31),
 ``gait inspect`` on an 11 kB ROS 1 bag of ../shared/data (segbot_arm__grab_2015.bag), ``gait bo
 suggest`` on a session with 8 observations (the Gaussian-process step; ``observe`` stores the
-suggestion in the session, so ``suggest`` reads it). The baseline is ``python -c
+suggestion in the session, so ``suggest`` reads it); and two floors, the third-party
+imports these commands cannot avoid (:data:`FLOORS`). The baseline is ``python -c
 pass`` of the same interpreter. Runs are interleaved (baseline, command, baseline, command, ...);
 the table shows medians of ``--repeats`` runs (wall time and the child's CPU time) and the
 difference to the baseline against the budget of 0.25 s (issue 31). ``--before DIR``: also run the
@@ -71,7 +72,22 @@ def _setup(tmp: Path, python: Path) -> dict[str, list[str]]:
         "gait info --no-cycles": ["info", str(ds), "--no-cycles"],
         "gait inspect": ["inspect", str(bag)],
         "gait bo suggest": ["bo", "suggest", str(session)],
+        **FLOORS,
     }
+
+
+FLOORS = {
+    "floor: numpy+pyarrow.pq": ["-c", "import numpy, pyarrow.parquet"],
+    "floor: numpy+rosbag1": ["-c", "import numpy, rosbags.rosbag1, rosbags.typesys"],
+}
+"""Third-party imports the commands cannot do without (`gait info` reads parquet; `gait inspect`
+of a ROS 1 bag decompresses chunks with rosbags' reader and parses definitions with its type
+system): the rows show what is left of the budget for the toolkit itself."""
+
+
+def _argv(py: Path, args: list[str]) -> list[str]:
+    """The command line: ``gait ARGS`` with interpreter ``py``, or ``py ARGS`` for a floor row."""
+    return [str(py), *args] if args[:1] == ["-c"] else [*_gait(py), *args]
 
 
 def _env(pycache: Path | None) -> dict[str, str]:
@@ -116,7 +132,7 @@ def main() -> None:
         _run([str(now), "-c", "pass"], env=base_env)  # fills the bytecode caches, untimed
         for which, py in pythons.items():
             for argv in cmds.values():
-                _run([*_gait(py), *argv], cwd=py.parents[2], env=envs[which])
+                _run(_argv(py, argv), cwd=py.parents[2], env=envs[which])
         base: list[tuple[float, float]] = []
         times: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for _ in range(args.repeats):
@@ -126,7 +142,7 @@ def main() -> None:
                     # in the checkout of that interpreter: `python -c` puts the current folder
                     # first on sys.path, so from another folder it would import that folder's code
                     times.setdefault((which, label), []).append(
-                        _run([*_gait(py), *argv], cwd=py.parents[2], env=envs[which]))
+                        _run(_argv(py, argv), cwd=py.parents[2], env=envs[which]))
 
     def med(runs: list[tuple[float, float]], i: int) -> float:
         return statistics.median(r[i] for r in runs)
