@@ -311,7 +311,8 @@ def _check_vectors(root: Path, episodes: list[Any], size: float | None) -> None:
         assert np.array_equal(ref, episodes[e][0]["observation.state"])
 
 
-@given(st.lists(st.one_of(st.none(), st.lists(st.floats(width=32, allow_nan=False), min_size=2, max_size=2)),
+@given(st.lists(st.one_of(st.none(), st.lists(st.floats(width=32, allow_nan=False), min_size=2,
+                                              max_size=2)),
                 min_size=0, max_size=12),
        st.integers(0, 12), st.integers(0, 12))
 def test_flat_values_of_a_sliced_fixed_size_list_equal_flatten(
