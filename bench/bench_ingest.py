@@ -150,9 +150,16 @@ def _phase(kind: str, fmt: str, paths: list[Path], out: Path) -> dict[str, float
     else:
         from gaitdata.pipeline import ingest
 
-        ds = ingest([str(p) for p in paths], mapping=MAPPING, out=out, progress=False)
+        # the copies of ``ingest x3`` are the same content on purpose (memory must stay flat)
+        ds = ingest(
+            [str(p) for p in paths], mapping=MAPPING, out=out, progress=False,
+            allow_duplicate=len(paths) > 1,
+        )
         count = -1 if ds.num_frames <= 0 else 0
-    return {"seconds": time.perf_counter() - t0, "count": float(count), "maxrss_mb": _maxrss_mb()}
+    seconds = time.perf_counter() - t0
+    use = resource.getrusage(resource.RUSAGE_SELF)  # every thread, interpreter start included
+    return {"seconds": seconds, "count": float(count), "maxrss_mb": _maxrss_mb(),
+            "cpu_s": use.ru_utime + use.ru_stime}
 
 
 def _env(tmp: Path) -> dict[str, str]:
@@ -268,6 +275,9 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((fmt, res, n))
             times = {k: "/".join(f"{r['seconds']:.2f}" for r in v) for k, v in runs.items()}
             print(f"  {fmt} seconds per run: " + ", ".join(f"{k} {t}" for k, t in times.items()))
+            cpus = {k: "/".join(f"{r['cpu_s']:.2f}" for r in v) for k, v in runs.items()}
+            print(f"  {fmt} CPU seconds per run (all threads): "
+                  + ", ".join(f"{k} {t}" for k, t in cpus.items()))
             for p in tmp.glob(f"{path.stem}*"):
                 if p.is_dir():
                     shutil.rmtree(p)
@@ -276,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     print()
     head = f"{'format':8} {'messages':>9} | {'raw msg/s':>10} {'deser msg/s':>11} "
     head += f"{'ingest msg/s':>12} | "
-    head += f"{'ingest/deser':>12} {'ingest/raw':>10} | {'RSS MB 1 file':>13} {'3 files':>8}"
+    head += f"{'ingest/deser':>12} {'ingest/raw':>10} {'CPU raw/ingest':>14} | "
+    head += f"{'RSS MB 1 file':>13} {'3 files':>8}"
     print(head)
     print("-" * len(head))
     for fmt, res, n in rows:
@@ -284,7 +295,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{fmt:8} {n:>9,} | {rate['raw']:>10,.0f} {rate['deser']:>11,.0f} "
             f"{rate['ingest']:>12,.0f} | "
-            f"{rate['ingest'] / rate['deser']:>11.2f}x {rate['ingest'] / rate['raw']:>9.2f}x | "
+            f"{rate['ingest'] / rate['deser']:>11.2f}x {rate['ingest'] / rate['raw']:>9.2f}x "
+            f"{res['raw']['cpu_s'] / res['ingest']['cpu_s']:>13.2f}x | "
             f"{res['ingest']['maxrss_mb']:>13.0f} {res['ingest x3']['maxrss_mb']:>8.0f}"
         )
     return 0

@@ -192,3 +192,78 @@ def test_files_it_does_not_read_are_left_to_sql(tmp_path: Path) -> None:
         assert open_pages(wal, con) is None
     finally:
         con.close()
+
+
+def _encode_varint(v: int) -> bytes:
+    """SQLite's varint of unsigned 64-bit ``v`` (the file format's definition, written out)."""
+    if v >= 1 << 56:  # nine bytes: eight 7-bit groups, then a full byte
+        out = [v & 0xFF]
+        v >>= 8
+        for _ in range(8):
+            out.append(0x80 | (v & 0x7F))
+            v >>= 7
+        return bytes(reversed(out))
+    out = [v & 0x7F]
+    v >>= 7
+    while v:
+        out.append(0x80 | (v & 0x7F))
+        v >>= 7
+    return bytes(reversed(out))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    values=st.lists(
+        st.one_of(
+            st.integers(0, 2**64 - 1),
+            st.sampled_from([0, 127, 128, 2**14 - 1, 2**14, 2**21, 2**28 - 1, 2**28, 2**56,
+                             2**63, 2**64 - 1]),
+            st.integers(0, 2**28 - 1),
+        ),
+        min_size=1, max_size=40,
+    ),
+    gaps=st.lists(st.binary(max_size=3), min_size=41, max_size=41),
+)
+def test_varints_of_every_length_decode_to_their_values(
+    values: list[int], gaps: list[bytes]
+) -> None:
+    """The word-wise decoder (lengths 1-4) and the byte-wise one (5-9, the buffer's end) against
+    values encoded independently, at unaligned positions, the last one flush with the end."""
+    import numpy as np
+
+    from gaitdata.sources.ros._sqlpages import _varint, _varint_bytes
+
+    buf = b""
+    pos = []
+    for v, gap in zip(values, gaps, strict=False):
+        buf += gap
+        pos.append(len(buf))
+        buf += _encode_varint(v)
+    b = np.frombuffer(buf, dtype=np.uint8)
+    p = np.asarray(pos, dtype=np.int64)
+    for decode in (_varint, _varint_bytes):
+        val, ln = decode(b, p)
+        assert val.view(np.uint64).tolist() == values
+        assert ln.tolist() == [len(_encode_varint(v)) for v in values]
+
+
+def test_rowids_of_every_varint_length_are_read_from_the_pages(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Row ids from 1 to 2**62 (one- to nine-byte varints in the cells) and payload sizes across
+    the 1/2-byte boundary: the pages deliver what sqlite returns for the same query, without
+    handing over (sqlite is asked directly: the SQL path scans id ranges, 2**62 / size of them)."""
+    ids = sorted({*range(1, 300, 7), *(2**k + j for k in range(7, 63, 3) for j in range(3))})
+    rows = [(i, TOPIC_IDS[n % 5], 10**18 + n, bytes([n % 251]) * (n % 260)) for n, i in
+            enumerate(ids)]
+    path = _db(tmp_path / "a.db3", rows, page_size=1024)
+    calls = _spy_sql(monkeypatch)
+    got = _read(path, set(TOPIC_IDS), pages=True, size=50, monkeypatch=monkeypatch)
+    assert calls == []
+    with sqlite3.connect(path) as con:
+        want: dict[int, list[tuple[int, bytes]]] = {}
+        for cid, t, data in con.execute("SELECT topic_id, timestamp, data FROM messages "
+                                        "ORDER BY id"):
+            want.setdefault(cid, []).append((t, bytes(data)))
+    assert got == want
+    assert sum(map(len, got.values())) == len(ids)

@@ -97,7 +97,35 @@ def _u16(b: NDArray[np.uint8], pos: Ints) -> Ints:
 
 def _varint(b: NDArray[np.uint8], pos: Ints) -> tuple[Ints, Ints]:
     """SQLite varints (big-endian 7-bit groups, high bit: more; the 9th byte has 8 bits) at
-    ``pos``: (values, byte lengths). Bytes past the buffer read as 0 (callers bound-check)."""
+    ``pos``: (values, byte lengths). Bytes past the buffer read as 0 (callers bound-check).
+
+    The four bytes at every position are read as one big-endian word: a varint of up to four
+    bytes (every payload size and rowid below 2**28) is its 7-bit groups packed together and
+    shifted right by the groups it does not use, its length one plus the run of continuation
+    bits; the rest (longer varints, positions near the buffer's end) are read byte by byte
+    (:func:`_varint_bytes`, the same values)."""
+    n = pos.shape[0]
+    if n == 0 or int(pos.min()) < 0 or int(pos.max()) + 4 > b.shape[0]:
+        return _varint_bytes(b, pos)
+    word = gather(b, pos, ">u4")  # uint32
+    c0 = word >> 31
+    c01 = c0 & (word >> 23)
+    c012 = c01 & (word >> 15)
+    longer = c012 & (word >> 7) & 1  # four continuation bits: five bytes or more
+    ln = (1 + c0 + (c01 & 1) + (c012 & 1)).astype(np.int64)
+    packed = (
+        ((word & 0x7F000000) >> 3) | ((word & 0x7F0000) >> 2) | ((word & 0x7F00) >> 1)
+        | (word & 0x7F)
+    )
+    val = (packed >> (7 * (4 - ln)).astype(np.uint32)).astype(np.int64)
+    if longer.any():
+        other = np.flatnonzero(longer)
+        val[other], ln[other] = _varint_bytes(b, pos[other])
+    return val, ln
+
+
+def _varint_bytes(b: NDArray[np.uint8], pos: Ints) -> tuple[Ints, Ints]:
+    """:func:`_varint`, byte by byte (any length, any position)."""
     last = b.shape[0] - 1
     byte = b[np.minimum(pos, last)].astype(np.int64)
     val = byte & 0x7F
@@ -256,18 +284,23 @@ class PageScan:
         end = pay + local + np.where(spill, 4, 0)  # an overflowing cell ends with a page number
         if (end > page0 + us).any() or (plen < 1).any():
             raise _Bad("cell runs past its page")
-        hsize, lh = _varint(buf, pay)
-        pos = pay + lh
-        types = []
-        for _ in range(4):
-            st, ln = _varint(buf, pos)
-            types.append(st)
-            pos = pos + ln
-        if ((pos - pay) != hsize).any() or (hsize > local).any():
+        # the record header: its size, then the serial types of id (0: NULL, the rowid alias),
+        # topic_id and timestamp (integers: types below 10, one byte each), data (a varint); a
+        # first byte of 0x80 or more in any of the four single-byte places is a header this
+        # reader does not read (a longer header, or a type that is not an integer)
+        if int(pay.max()) + 4 >= buf.shape[0]:
+            raise _Bad("a record header outside the group")
+        hsize = buf[pay].astype(np.int64)
+        s_id, t_topic, t_t = buf[pay + 1], buf[pay + 2], buf[pay + 3]
+        if ((hsize | s_id | t_topic | t_t) >= 0x80).any():
             raise _Bad("a record that is not (id, topic_id, timestamp, data)")
-        s_id, s_topic, s_t, s_data = types
-        if (s_id != 0).any():
+        s_data, ln = _varint(buf, pay + 4)
+        if ((4 + ln) != hsize).any() or (hsize > local).any():
+            raise _Bad("a record that is not (id, topic_id, timestamp, data)")
+        if s_id.any():
             raise _Bad("the id is not the rowid alias")
+        s_topic: Ints = t_topic.astype(np.int64)
+        s_t: Ints = t_t.astype(np.int64)
         width = _width(s_topic)
         body = pay + hsize
         if (hsize + width > local).any():
