@@ -110,9 +110,16 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
             # for it without a dashboard, and it costs CPU on small machines); the event loops'
             # tick monitor (it only logs a blocked loop) every 1 s instead of 20 ms: it halves
             # what the idle scheduler and workers burn (5 -> 2.5 % of a core on the coordinator,
-            # 2.5 -> 1 % per worker, measured on 2 cores), CPU the files' work can use
+            # 2.5 -> 1 % per worker, measured on 2 cores), CPU the files' work can use; the
+            # system monitor (psutil: CPU, memory, network and disk counters) every 5 s instead
+            # of 0.5 s and the worker's memory check every 1 s instead of 0.1 s (an idle worker
+            # 9.6 -> 3.1 ms of CPU per second, the coordinator with its scheduler 15 -> 6, at
+            # load ~16 on 2 cores: what a small file's ingest spent beside its work); a worker
+            # over its memory limit is then stopped within 1 s
             settings = {"distributed.worker.profile.enabled": False,
-                        "distributed.admin.tick.interval": "1s"}
+                        "distributed.admin.tick.interval": "1s",
+                        "distributed.admin.system-monitor.interval": "5s",
+                        "distributed.worker.memory.monitor-interval": "1s"}
             with dask.config.set(settings), _no_sigint():
                 owned_cluster = distributed.LocalCluster(
                     n_workers=int(arg),

@@ -129,6 +129,38 @@ def check_shared_folder(session: ClusterSession, folder: Path, sources: Sequence
         raise ConfigError([*problems, f"{folder.name}: nothing was written"])
 
 
+def _preload(modules: list[str]) -> bool:
+    """On a worker: import what the read and write tasks will (the readers of the sources'
+    formats, the pipeline, the dataset writer with pyarrow), once, in a thread of its own (the
+    worker's event loop answers the folder probe meanwhile; a task that needs a module waits on
+    its import lock instead of importing it again); a module that fails to import is left for
+    the task to report."""
+    import importlib
+    import threading
+
+    def run() -> None:
+        for name in modules:
+            with contextlib.suppress(Exception):
+                importlib.import_module(name)
+
+    threading.Thread(target=run, name="gaitdata-preload", daemon=True).start()
+    return True
+
+
+def _preload_modules(paths: Sequence[str]) -> list[str]:
+    """The modules the tasks of an ingest of ``paths`` import (see :func:`_preload`)."""
+    from gaitdata.sources import reader_module
+
+    readers: set[str] = set()
+    for p in paths:
+        try:
+            name = reader_module(Path(p))
+        except GaitDataError:
+            continue
+        readers.add(name if "." in name else f"gaitdata.sources.{name}")
+    return [*sorted(readers), "gaitdata.pipeline.files", "gaitdata.lerobot.writer"]
+
+
 # ---------------------------------------------------------------------- worker tasks
 class _Result(Protocol):
     """What ``process`` returns (a :class:`gaitdata.pipeline.FileResult`, a dataclass)."""
@@ -511,6 +543,8 @@ def ingest_on_cluster(
         bar.update(1)
 
     with connect(cluster, announce=announce) as session:
+        with contextlib.suppress(Exception):  # an optimisation: the tasks import what they need
+            session.client.run(_preload, _preload_modules([j.path for j in jobs]))
         check_shared_folder(session, writer.staging, [j.path for j in jobs])
         ingest_files(
             session,
