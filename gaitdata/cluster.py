@@ -115,8 +115,13 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
             # of 0.5 s and the worker's memory check every 1 s instead of 0.1 s (an idle worker
             # 9.6 -> 3.1 ms of CPU per second, the coordinator with its scheduler 15 -> 6, at
             # load ~16 on 2 cores: what a small file's ingest spent beside its work); a worker
-            # over its memory limit is then stopped within 1 s
+            # over its memory limit is then stopped within 1 s. No work stealing: an ingest's
+            # write task is sent to the worker holding its batch's reads (allowed elsewhere only
+            # so that a lost worker's batch still completes), and a worker that stole it from a
+            # busy one read the whole batch again (measured: 4 of 32 files read twice on 2
+            # workers); the reads are balanced by the scheduler's placement alone
             settings = {"distributed.worker.profile.enabled": False,
+                        "distributed.scheduler.work-stealing": False,
                         "distributed.admin.tick.interval": "1s",
                         "distributed.admin.system-monitor.interval": "5s",
                         "distributed.worker.memory.monitor-interval": "1s"}
