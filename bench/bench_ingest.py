@@ -52,6 +52,15 @@ in a thread), reading and parsing the leaf pages ~0.35-0.4 (a thread), decoding 
 JointState ``position[1]`` and TFMessage ``transforms[1]`` went message by message through the
 same-layout path), sha256 of the source ~0.17 (a thread), validation ~0.04, sort + align + write
 + finalise + open ~0.17.
+
+Each phase also reports its CPU seconds (every thread, ``getrusage``) and the table the CPU ratio
+raw / ingest: on a machine whose load average exceeds its cores several times, wall times
+scatter by 2-3x between runs of the same phase while CPU seconds stay within ~15 %. Issue 31
+(``--messages 1000000 --formats sqlite3 --repeat 3``, 2026-12-23 23:00-23:10 UTC, load average
+16-20 on the 2 shared cores): wall raw 18.2 / 9.4 / 24.2 s, ingest 7.4 / 16.9 / 23.6 s (medians:
+1.08x); CPU raw 2.50 / 2.78 / 2.45 s, ingest 2.21 / 1.95 / 1.94 s (medians: 1.28x, target 1.5x
+not met). Of the ingest's ~2 CPU seconds, ~0.4 are importing pandas, which pyarrow imports on
+the first ``pa.array`` of the writer (its pandas shim checks every input for pandas types).
 """
 
 from __future__ import annotations
