@@ -87,6 +87,45 @@ def _coordinator_bytes_per_episode(out: Path) -> float:
     return len(pickle.dumps((rows, meta))) / max(1, ds.num_episodes)
 
 
+def _instrument_worker() -> bool:
+    """On a worker: count the thread CPU of the files' own work — read + align
+    (``process_file``), hashing (``hashed_info``), writing (``write_file_episodes``) — and the
+    reads, so that the rest of the worker's CPU is the cluster's machinery (tasks, messages,
+    event loop, monitors), measured inside the worker, not against another process."""
+    import gaitdata.pipeline.cluster as pc
+    import gaitdata.pipeline.files as pf
+    import gaitdata.pipeline.hashing as ph
+
+    pc.__dict__["_BENCH_WORK"] = {"cpu_s": 0.0, "reads": 0}
+
+    def wrap(owner: Any, name: str, counts_read: bool) -> None:
+        f = getattr(owner, name)
+        f = getattr(f, "_bench_original", f)
+
+        def timed(*a: Any, **k: Any) -> Any:
+            c0 = time.thread_time()
+            try:
+                return f(*a, **k)
+            finally:
+                w = pc.__dict__["_BENCH_WORK"]
+                w["cpu_s"] += time.thread_time() - c0
+                w["reads"] += int(counts_read)
+
+        timed._bench_original = f  # type: ignore[attr-defined]
+        setattr(owner, name, timed)
+
+    wrap(pf, "process_file", True)
+    wrap(pf, "write_file_episodes", False)
+    wrap(ph, "hashed_info", False)
+    return True
+
+
+def _worker_work() -> dict[str, float]:
+    import gaitdata.pipeline.cluster as pc
+
+    return {**pc.__dict__.get("_BENCH_WORK", {}), "process_cpu_s": time.process_time()}
+
+
 def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
     """One measurement, run in a fresh interpreter."""
     import gaitdata
@@ -113,6 +152,7 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             res["warm_up_s"] = time.perf_counter() - t0
             shutil.rmtree(out.with_name(out.name + "_warm"))
             loop_cpu.clear()
+            session.client.run(_instrument_worker)
             w0 = session.client.run(time.process_time)
             c0 = time.process_time()
             t1 = time.perf_counter()
@@ -122,6 +162,9 @@ def _phase(mode: str, paths: list[str], out: Path) -> dict[str, Any]:
             res["coordinator_cpu_s"] = time.process_time() - c0
             w1 = session.client.run(time.process_time)
             res["worker_cpu_s"] = sorted(w1[k] - w0[k] for k in w0)
+            work = session.client.run(_worker_work)
+            res["worker_work_cpu_s"] = sum(v.get("cpu_s", 0.0) for v in work.values())
+            res["worker_reads"] = int(sum(v.get("reads", 0) for v in work.values()))
             res["worker_rss_mb"] = sorted(session.client.run(_vm_hwm_mb).values())
     else:
         import resource
@@ -249,6 +292,12 @@ def _per_file_costs(rounds: dict[str, list[dict[str, Any]]], n_files: int) -> di
         for r, loc in zip(rs, rounds["local"], strict=True):
             w.append(1e3 * (sum(r["worker_cpu_s"]) - loc["loop_cpu_s"]) / n_files)
             c.append(1e3 * r["loop_cpu_s"] / n_files)
+        m = [1e3 * (sum(r["worker_cpu_s"]) - r["worker_work_cpu_s"]) / n_files
+             for r in rs if "worker_work_cpu_s" in r]
+        if m:
+            out[mode + " machinery"] = {"ms": statistics.median(m), "ms_min": min(m),
+                                        "ms_max": max(m), "ms_all": m,
+                                        "reads": [r["worker_reads"] for r in rs]}
         out[mode] = {"workers_ms": statistics.median(w), "workers_ms_min": min(w),
                      "workers_ms_max": max(w), "coordinator_ms": statistics.median(c),
                      "coordinator_ms_min": min(c), "coordinator_ms_max": max(c),
@@ -357,6 +406,12 @@ def main(argv: list[str] | None = None) -> int:
         if "local" in rounds:
             results["per_file_ms"] = _per_file_costs(rounds, args.bags)
             for m, c in results["per_file_ms"].items():
+                if m.endswith(" machinery"):
+                    print(f"  worker CPU per file outside the files' own work (read, align, "
+                          f"hash, write), {m.removesuffix(' machinery')}: {c['ms']:.1f} ms "
+                          f"[{c['ms_min']:.1f}, {c['ms_max']:.1f}]; files read per round "
+                          f"{c['reads']} (of {args.bags})")
+                    continue
                 print(f"  cluster cost per file, {m}: workers {c['workers_ms']:.1f} ms "
                       f"[{c['workers_ms_min']:.1f}, {c['workers_ms_max']:.1f}], coordinator "
                       f"{c['coordinator_ms']:.1f} ms [{c['coordinator_ms_min']:.1f}, "
