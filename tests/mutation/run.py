@@ -41,7 +41,7 @@ GROUPS: dict[str, tuple[str, list[str]]] = {
     "decode": ("gaitdata/sources/ros/_decode.py", ["tests/gaitdata/test_ros_reader.py"]),
     "stats": ("gaitdata/lerobot/_stats.py", ["tests/gaitdata/test_lerobot_roundtrip.py", "-k",
                                              "not property_round_trip_with_append"]),
-    "bo": ("learners/bo.py", ["tests/learners/test_bo.py"]),
+    "bo": ("learners/bo.py", ["tests/learners/test_bo_core.py"]),
     "projection": ("learners/qp.py", ["tests/learners/test_safe_range_projection.py",
                                      "tests/learners/test_qpi_qp.py"]),
     "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py"]),
