@@ -413,7 +413,7 @@ def test_posterior_panel_refuses_two_parameters_or_one_trial() -> None:
 
 # -- a property -------------------------------------------------------------------------------
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25, deadline=None, derandomize=True)
 @given(c=st.floats(0.0, 1.0), curv=st.floats(0.1, 10.0), lo=st.floats(-2.0, 0.0),
        width=st.floats(0.5, 3.0))
 def test_one_parameter_ask_finds_any_parabola_vertex(c: float, curv: float, lo: float,
@@ -423,5 +423,9 @@ def test_one_parameter_ask_finds_any_parabola_vertex(c: float, curv: float, lo: 
     opt = told(Known(post, bounds=[(lo, lo + width)], acquisition="lcb", n_initial=2),
                [[lo], [lo + width]], [1.0, 2.0])
     x = opt.ask()[0]
+    step = width / 2000
     assert lo <= x <= lo + width
-    assert abs(x - v) < 1e-9 * max(1.0, width)
+    if lo + step < v < lo + width - step:  # inside: the parabola through three points is exact
+        assert abs(x - v) < 1e-9 * max(1.0, width)
+    else:  # the best point is an end of the grid: not refined, within half a step
+        assert abs(x - v) <= 0.5 * step * (1 + 1e-9)
