@@ -120,7 +120,7 @@ def _runs(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
 def _rise_time(x: FloatArray, lo: int, hi: int, level: float) -> float:
     """Fractional sample index where ``x`` last rises through ``level`` in [lo, hi] (hi: above)."""
     seg = x[lo : hi + 1]
-    below = np.flatnonzero(seg < level)
+    below = np.flatnonzero(seg <= level)  # <=: a level met at the minimum (onset_frac=0)
     if below.size == 0:
         return float(lo)
     i = lo + int(below[-1])
@@ -133,7 +133,7 @@ def _rise_time(x: FloatArray, lo: int, hi: int, level: float) -> float:
 def _fall_time(x: FloatArray, lo: int, hi: int, level: float) -> float:
     """Fractional sample index where ``x`` first falls through ``level`` in [lo, hi] (lo: above)."""
     seg = x[lo : hi + 1]
-    below = np.flatnonzero(seg < level)
+    below = np.flatnonzero(seg <= level)  # <=: a level met at the minimum (onset_frac=0)
     if below.size == 0:
         return float(hi)
     i = lo + int(below[0])
