@@ -43,7 +43,8 @@ GROUPS: dict[str, tuple[str, list[str]]] = {
     "stats": ("gaitdata/lerobot/_stats.py", ["tests/gaitdata/test_lerobot_roundtrip.py", "-k",
                                              "not property_round_trip_with_append"]),
     "bo": ("learners/bo.py", ["tests/learners/test_bo_core.py"]),
-    "projection": ("learners/qp.py", ["tests/learners/test_safe_range_projection.py",
+    "projection": ("learners/qp.py", ["tests/learners/test_qp_core.py",
+                                     "tests/learners/test_safe_range_projection.py",
                                      "tests/learners/test_qpi_qp.py"]),
     "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py"]),
 }
