@@ -273,12 +273,14 @@ def test_a_flat_acquisition_sends_the_next_trial_farthest_from_every_trial() -> 
 
 
 def test_tie_break_values_known_answer() -> None:
-    """Ties within 1e-12·max(1, |top|) of the top get 1e-9·max(1, |top|)·gap, the gap measured
-    in box-widths; no tie (a single top): the acquisition unchanged."""
-    bounds = [(0.0, 1.0), (0.0, 10.0)]
-    x = np.array([[0.5, 0.0], [0.0, 5.0], [1.0, 10.0], [0.2, 2.0]])
-    obs = [[0.0, 0.0], [1.0, 0.0]]
-    # gaps in box-widths: (0.5, 0) -> 0.5; (0, 5) -> 0.5; (1, 10) -> 1; (0.2, 2) -> sqrt(.04+.04)
+    """Ties within 1e-12·max(1, |top|) of the top (inclusive) get 1e-9·max(1, |top|)·gap, the gap
+    the distance to the nearest trial in box widths; one top: the acquisition unchanged."""
+    bounds = [(1.0, 2.0), (10.0, 20.0)]  # widths 1 and 10
+    x = np.array([[1.5, 10.0], [1.0, 15.0], [2.0, 20.0], [1.2, 12.0], [1.9, 19.0]])
+    obs = [[1.0, 10.0], [2.0, 10.0]]
+    # gaps in box widths to the nearest trial: (0.5, 0) -> 0.5; (0, 0.5) -> 0.5; (0, 1) -> 1;
+    # (0.2, 0.2) -> sqrt(0.08); (0.1, 0.9) -> sqrt(0.82)
+    gap = np.array([0.5, 0.5, 1.0, np.sqrt(0.08), np.sqrt(0.82)])
 
     def known(top: float, deltas: list[float]) -> tuple[np.ndarray, np.ndarray]:
         vals = np.array([top - d for d in deltas])
@@ -288,15 +290,33 @@ def test_tie_break_values_known_answer() -> None:
         opt = told(Known(post, bounds=bounds, acquisition="lcb", kappa=0.0), obs, [1.0, 2.0])
         return vals, opt._acquisition_tie_broken(x)
 
-    gap = np.array([0.5, 0.5, 1.0, math.sqrt(0.08)])
     for top, scale in ((1.0, 1.0), (0.01, 1.0), (100.0, 100.0), (-100.0, 100.0)):
         tol = 1e-12 * scale
-        deltas = [0.0, 0.4 * tol, 0.9 * tol, 1.6 * tol]
-        vals, got = known(top, deltas)
-        tie = np.array([1.0, 1.0, 1.0, 0.0])
-        np.testing.assert_array_equal(got, vals + 1e-9 * scale * tie * gap)
-    vals, got = known(1.0, [0.0, 1e-6, 2e-6, 3e-6])  # one top: unchanged
+        vals, got = known(top, [0.0, 0.4 * tol, 0.9 * tol, 1.6 * tol, 3.0 * tol])
+        np.testing.assert_array_equal(got, vals + 1e-9 * scale * np.array([1, 1, 1, 0, 0]) * gap)
+    # exactly at the tolerance is a tie; two ties are ties
+    vals = np.array([1.0, 1.0 - 1e-12 * 1.0, 0.5, 0.4, 0.3])
+    vals, got = known(1.0, list(1.0 - vals))
+    assert vals[1] == 1.0 - 1e-12
+    np.testing.assert_array_equal(got, vals + 1e-9 * np.array([1, 1, 0, 0, 0]) * gap)
+    vals, got = known(1.0, [0.0, 1e-6, 2e-6, 3e-6, 4e-6])  # one top: unchanged
     np.testing.assert_array_equal(got, vals)
+
+
+def test_two_parameters_without_a_gradient_keep_the_best_candidate() -> None:
+    """A piecewise-constant acquisition (the score of the nearest candidate): L-BFGS-B cannot
+    move from its starts, so the answer is the best of the 2048 Sobol candidates itself."""
+    bounds = np.array([[0.0, 1.0], [0.0, 1.0]])
+    cand = initial_design(bounds, 2048, 1)
+    score = np.random.default_rng(3).permutation(2048).astype(float)
+
+    def mu(q: np.ndarray) -> np.ndarray:
+        near = np.argmin(((q[:, None, :] - cand[None, :, :]) ** 2).sum(-1), axis=1)
+        return np.asarray(-score[near])
+
+    opt = told(Known(Posterior(mu, lambda q: 0.0 * q[:, 0]), bounds=bounds, acquisition="lcb",
+                     kappa=0.0, n_initial=2, seed=0), [[0.5, 0.5], [0.6, 0.6]], [1.0, 2.0])
+    np.testing.assert_array_equal(opt.ask(), cand[int(np.argmax(score))])
 
 
 # -- recommendation ---------------------------------------------------------------------------
@@ -310,6 +330,17 @@ def test_recommend_is_the_posterior_mean_minimum_once_two_trials_exist() -> None
     opt.tell([0.1], 3.0)
     np.testing.assert_allclose(opt.recommend(), [0.4321], atol=1e-10)
     np.testing.assert_array_equal(opt.recommend(kind="observed"), [0.1])
+    # the minimum shared by two neighbouring grid points: the parabola's vertex is half way
+    g = np.linspace(0.0, 1.0, 2001)
+    flat = Posterior(lambda x: np.where((x[:, 0] >= g[700]) & (x[:, 0] <= g[701]), 0.0, 1.0),
+                     lambda x: 0.0 * x[:, 0])
+    two = told(Known(flat, bounds=[(0.0, 1.0)]), [[0.9], [0.1]], [5.0, 3.0])
+    np.testing.assert_allclose(two.recommend(), [g[700] + 0.5 * (g[1] - g[0])], atol=1e-15)
+    # a vertex between the first two / last two grid points is refined too
+    for v in (g[1] + 0.2 * g[1], g[1999] - 0.2 * g[1]):
+        near = Posterior(lambda x, v=v: (x[:, 0] - v) ** 2, lambda x: 0.0 * x[:, 0])
+        opt_v = told(Known(near, bounds=[(0.0, 1.0)]), [[0.9], [0.1]], [5.0, 3.0])
+        np.testing.assert_allclose(opt_v.recommend(), [v], atol=1e-12)
     mx = told(Known(post, bounds=[(0.0, 1.0)], maximize=True), [[0.9], [0.1]], [5.0, 3.0])
     np.testing.assert_array_equal(mx.recommend(kind="observed"), [0.9])
     np.testing.assert_allclose(mx.recommend(), [0.4321], atol=1e-10)  # the model is of the loss
@@ -400,6 +431,12 @@ def test_posterior_panel_fields(maximize: bool) -> None:
     assert panel.acquisition_name == "acquisition (lcb)"
     assert panel.next_x == pytest.approx(0.25, abs=1e-10)
     assert panel.recommended == pytest.approx(0.25, abs=1e-10)
+    # the default grid has 400 points; with n_initial 1 the design is 2 trials, then the
+    # acquisition is shown
+    one = told(Known(post, bounds=[(0.0, 1.0)], n_initial=1, acquisition="lcb"),
+               [[0.1], [0.9]], [1.0, 2.0])
+    panel = posterior_panel(one, title="k")
+    assert panel.grid.shape == (400,) and panel.acquisition is not None
 
 
 def test_posterior_panel_refuses_two_parameters_or_one_trial() -> None:
