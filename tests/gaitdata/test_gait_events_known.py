@@ -247,6 +247,20 @@ def test_gyro_settings_move_the_events_as_documented() -> None:
     np.testing.assert_array_equal(deep.toe_off_s, np.array(want90, dtype=float) / FPS)
 
 
+def test_gyro_is_unit_free_and_needs_an_amplitude() -> None:
+    starts = [30, 180, 330, 480]
+    g = gyro_strides(starts, 620)
+    small = events_from_gyro(0.1 * g, FPS)  # amplitude below 1: the same events
+    np.testing.assert_array_equal(small.toe_off_s, (np.array(starts) - 5.0) / FPS)
+    np.testing.assert_allclose(small.heel_strike_s, (np.array(starts) + 38.75) / FPS, atol=1e-12)
+    # the 1st percentile equals the median (0.5 % of the samples below): no amplitude, no
+    # swing, even though a 0.2 s excursion lies below the median
+    z = np.zeros(4000)
+    z[2000:2020] = -10.0
+    ev = events_from_gyro(z, FPS)
+    assert ev.toe_off_s.shape == (0,) and ev.heel_strike_s.shape == (0,)
+
+
 def test_gyro_flat_and_bad_input() -> None:
     ev = events_from_gyro(np.full(100, 1.5), FPS)
     assert ev.heel_strike_s.shape == (0,) and ev.toe_off_s.shape == (0,) and ev.source == "gyro"
@@ -350,6 +364,14 @@ def test_contact_sign_histogram_rule_known_answers() -> None:
     # a cluster near the top, plus 0.5 % outliers far above: the 99th percentile ignores them
     f = np.concatenate([np.full(400, 0.8), rng.uniform(0.0, 1.0, 595), np.full(5, 100.0)])
     assert contact_sign(f) == -1.0
+    # ... and the histogram spans [1st, 99th] too: 0.5 % outliers far below do not widen it
+    f = np.concatenate([np.full(400, 0.8), rng.uniform(0.0, 1.0, 595), np.full(5, -100.0)])
+    assert contact_sign(f) == -1.0
+    # percentiles exactly 0 and 1 (2 % of the samples at each): 50 bins of 0.02; a cluster at
+    # 0.495 is in the bin [0.48, 0.50), centre 0.49 < 0.5 (with 51 bins its centre would be 0.5)
+    f = np.concatenate([np.zeros(20), np.ones(20), np.full(400, 0.495), rng.uniform(0, 1, 560)])
+    assert tuple(np.percentile(f, [1.0, 99.0])) == (0.0, 1.0)
+    assert contact_sign(f) == 1.0
     # 1.5 % outliers far below: the 1st percentile is among them (range [-100, 1], centre
     # -49.5, the cluster at 0.4 is in the upper half); the 2nd would not be
     f = np.concatenate([np.full(15, -100.0), np.full(400, 0.4), rng.uniform(0.0, 1.0, 585)])
