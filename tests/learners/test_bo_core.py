@@ -214,7 +214,9 @@ def test_one_parameter_maximum_at_a_bound_stays_on_it(c: float, want: float) -> 
 
 def test_two_parameters_sobol_candidates_then_l_bfgs_b_refines() -> None:
     bounds = np.array([[0.0, 1.0], [-2.0, 2.0]])
-    post = Posterior(lambda x: (x[:, 0] - 0.3141) ** 2 + 0.1 * (x[:, 1] - 0.777) ** 2,
+    # (the acquisition -mu is positive near its maximum: a refinement compared with the wrong
+    # sign would never be taken)
+    post = Posterior(lambda x: (x[:, 0] - 0.3141) ** 2 + 0.1 * (x[:, 1] - 0.777) ** 2 - 5.0,
                      lambda x: 0.0 * x[:, 0])
     opt = told(Known(post, bounds=bounds, acquisition="lcb", n_initial=2, seed=5),
                [[0.9, -1.5], [0.1, 1.5]], [1.0, 2.0])
@@ -226,13 +228,15 @@ def test_two_parameters_sobol_candidates_then_l_bfgs_b_refines() -> None:
     err = np.abs(x - [0.3141, 0.777])
     assert np.all(err < 1e-4)
     assert np.max(err) < 0.1 * np.max(np.abs(best_sobol - [0.3141, 0.777]))
-    # an optimum outside the box: the result is on the bound, inside the box
-    post2 = Posterior(lambda x: (x[:, 0] - 0.5) ** 2 + (x[:, 1] - 3.0) ** 2,
-                      lambda x: 0.0 * x[:, 0])
+    # an optimum outside the box, coupled: the unconstrained one is (0.5, 3); on the bound
+    # x1 = 2 the best x0 is 0.5 - 0.3 = 0.2 (a refinement ignoring the box, then clipped,
+    # would give 0.5)
+    post2 = Posterior(lambda x: (x[:, 0] - 0.5 - 0.3 * (x[:, 1] - 3.0)) ** 2
+                      + (x[:, 1] - 3.0) ** 2, lambda x: 0.0 * x[:, 0])
     opt2 = told(Known(post2, bounds=bounds, acquisition="lcb", n_initial=2, seed=5),
                 [[0.9, -1.5], [0.1, 1.5]], [1.0, 2.0])
     x2 = opt2.ask()
-    assert x2[1] == 2.0 and abs(x2[0] - 0.5) < 1e-4
+    assert x2[1] == 2.0 and abs(x2[0] - 0.2) < 1e-4
 
 
 def test_the_blas_is_pinned_to_one_thread_while_asking() -> None:
