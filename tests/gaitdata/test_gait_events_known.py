@@ -108,7 +108,7 @@ def test_knee_shortest_swing_is_min_swing_s() -> None:
 
 @pytest.mark.parametrize(("tail", "n", "last_hs"), [
     # the record ends in a swing that dips and rises again above the level: no heel strike
-    ([(335, 1.0), (340, 0.7), (345, 0.9)], 347, None),
+    ([(335, 1.0), (340, 0.7), (346, 0.9)], 347, None),
     # it ends after the swing while the knee still extends: the minimum is the last sample
     ([(335, 1.0), (349, 0.0)], 350, None),
     # the minimum is the second-to-last sample: a real minimum
@@ -148,8 +148,11 @@ def test_knee_flat_and_bad_input() -> None:
 # -- the gyroscope fallback -----------------------------------------------------------------------
 
 # one stride of 150 frames from the swing start r: a push-off peak +2 at r-5, the swing rotation
-# down to -5 at r+20, back up through the stance level 0 at r+38.75 to +0.6 at r+41, 0 at r+46
-GYRO = [(-10, 0.0), (-5, 2.0), (0, 0.0), (20, -5.0), (41, 0.6), (46, 0.0)]
+# down to -5 at r+20, back up through the stance level 0 at r+38.75 (between -0.3 at r+38 and
+# 0.1 at r+39; a kink there, so extrapolating from the next samples would miss it) to +0.6 at
+# r+41, 0 at r+46
+GYRO = [(-10, 0.0), (-5, 2.0), (0, 0.0), (20, -5.0), (38, -0.3), (39, 0.1), (41, 0.6),
+        (46, 0.0)]
 
 
 def gyro_strides(starts: list[int], n: int, extra: Sequence[tuple[float, float]] = ()
@@ -259,6 +262,24 @@ def test_gyro_is_unit_free_and_needs_an_amplitude() -> None:
     z[2000:2020] = -10.0
     ev = events_from_gyro(z, FPS)
     assert ev.toe_off_s.shape == (0,) and ev.heel_strike_s.shape == (0,)
+
+
+def test_gyro_square_swings_at_their_edges() -> None:
+    """Square strides: push-off +2 on the 5 frames before each swing, swing -5; the threshold is
+    0 - 0.3 * 5 = -1.5, so each swing is exactly its -5 frames. The first swing starts at frame
+    15 = pre_swing_s · fps (its push-off window starts at frame 0: toe off); a swing of exactly
+    min_swing_s = 15 frames is kept; the heel strike is the first sample back at 0."""
+    g = np.zeros(700)
+    for a, w in ((15, 20), (200, 15), (400, 20)):
+        g[a - 5 : a] = 2.0
+        g[a : a + w] = -5.0
+    ev = events_from_gyro(g, FPS)
+    np.testing.assert_array_equal(ev.toe_off_s, np.array([10.0, 195.0, 395.0]) / FPS)
+    np.testing.assert_array_equal(ev.heel_strike_s, np.array([35.0, 215.0, 420.0]) / FPS)
+    # the record ends one sample after the last swing rises back: that sample is its heel strike
+    end = g[:421]
+    np.testing.assert_array_equal(events_from_gyro(end, FPS).heel_strike_s,
+                                  np.array([35.0, 215.0, 420.0]) / FPS)
 
 
 def test_gyro_flat_and_bad_input() -> None:
@@ -523,16 +544,26 @@ def test_no_stance_at_all_is_an_empty_result_with_the_levels() -> None:
 def test_running_baseline_is_the_documented_filter() -> None:
     from tests.gaitdata.test_gait_events import HS, TO, stance_signal
 
-    f = stance_signal([8, *HS[1:]], [40, *TO[1:]], 600) + np.linspace(0.0, 200.0, 600)
-    for window_s, w in ((0.03, 3), (0.3, 30), (1.5, 150)):
+    # a drift falling from 200 to 0 (the running minimum slopes at the record's start, where the
+    # first heel strike is) and sensor noise
+    f = (stance_signal([8, *HS[1:]], [40, *TO[1:]], 600) + np.linspace(200.0, 0.0, 600)
+         + np.random.default_rng(2).normal(0.0, 3.0, 600))
+
+    def by_hand(w: int) -> np.ndarray:
+        return np.asarray(
+            f - uniform_filter1d(minimum_filter1d(f, w, mode="nearest"), w, mode="nearest"))
+
+    for window_s, w in ((0.01, 3), (0.03, 3), (0.3, 30), (1.5, 150)):  # at least 3 frames
         ev = detect_contact_events(f, FPS, baseline_window_s=window_s)
-        by_hand = f - uniform_filter1d(minimum_filter1d(f, w, mode="nearest"), w, mode="nearest")
-        ref = detect_contact_events(by_hand, FPS)
+        ref = detect_contact_events(by_hand(w), FPS)
         np.testing.assert_array_equal(ev.heel_strike_s, ref.heel_strike_s)
         np.testing.assert_array_equal(ev.toe_off_s, ref.toe_off_s)
-    # windows shorter than 3 frames are 3 frames
-    np.testing.assert_array_equal(detect_contact_events(f, FPS, baseline_window_s=0.01).toe_off_s,
-                                  detect_contact_events(f, FPS, baseline_window_s=0.03).toe_off_s)
+        assert ev.info == ref.info
+    # (the comparison can tell neighbouring windows apart)
+    assert detect_contact_events(by_hand(4), FPS).info != ref.info
+    assert detect_contact_events(by_hand(4), FPS).info != detect_contact_events(
+        f, FPS, baseline_window_s=0.03).info
+    assert detect_contact_events(f, FPS, baseline_window_s=1.5).heel_strike_s.size == len(HS)
 
 
 def test_hysteresis_state_is_int8_and_gaps_are_filled() -> None:
@@ -549,5 +580,6 @@ def test_hysteresis_state_is_int8_and_gaps_are_filled() -> None:
     np.testing.assert_array_equal(ev.toe_off_s, ref.toe_off_s)
     with pytest.raises(ConfigError, match="contact signal: the signal has no finite sample"):
         detect_contact_events(np.full(3, np.nan), FPS)
-    with pytest.raises(ConfigError, match=r"min_stance_s / min_swing_s: expected durations >= 0 s"):
+    with pytest.raises(ConfigError) as info:
         detect_contact_events(f, FPS, min_swing_s=-1.0)
+    assert info.value.problems == ["min_stance_s / min_swing_s: expected durations >= 0 s"]
