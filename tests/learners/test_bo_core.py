@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from scipy.stats import qmc
 
 import learners.bo as bo_module
-from gaitdata.errors import ConfigError
+from gaitdata.errors import ConfigError, DatasetFormatError
 from learners import BayesianOptimizer, GaussianProcess
 from learners.bo import initial_design, posterior_panel
 
@@ -405,9 +405,11 @@ def test_the_model_passes_kernel_and_restarts() -> None:
                           min_length_scale=0.05, seed=gp.seed).fit((opt.X, opt.y))
     grid = np.linspace(0.0, 1.0, 7).reshape(-1, 1)
     np.testing.assert_allclose(gp.predict(grid), ref.predict(grid), rtol=1e-12)
-    top = told(BayesianOptimizer(bounds=[(0.0, 1.0)], seed=2**32 - 1), [[0.1], [0.9]],
-               [1.0, 2.0])
-    assert top.model().seed == ((2**32 - 1) * 1_000_003 + 2) % 2**32  # wraps into [0, 2^32)
+    for seed in (2**32 - 1, 2**31):  # wraps into [0, 2^32)
+        top = told(BayesianOptimizer(bounds=[(0.0, 1.0)], seed=seed), [[0.1], [0.9]], [1.0, 2.0])
+        assert top.model().seed == (seed * 1_000_003 + 2) % 2**32
+    with pytest.raises(DatasetFormatError, match="no trials to fit"):  # nothing cached yet
+        BayesianOptimizer(bounds=[(0.0, 1.0)]).model()
 
 
 # -- the posterior panel ----------------------------------------------------------------------
