@@ -13,6 +13,7 @@ of ``docs/mutation.md`` between the ``<!-- mutate:begin -->`` / ``<!-- mutate:en
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 import re
@@ -38,13 +39,36 @@ GROUPS: dict[str, tuple[str, list[str]]] = {
     "tiers": ("learners/tiers.py", ["tests/learners/test_tiers.py"]),
     "events": ("gaitdata/gait/events.py", ["tests/gaitdata/test_gait_events.py", "-k",
                                             "not c3d and not gaitmap"]),
-    "decode": ("gaitdata/sources/ros/_decode.py", ["tests/gaitdata/test_ros_reader.py"]),
-    "stats": ("gaitdata/lerobot/_stats.py", ["tests/gaitdata/test_lerobot_roundtrip.py", "-k",
+    "decode": ("gaitdata/sources/ros/_decode.py", ["tests/gaitdata/test_ros_reader.py",
+                                                   "tests/gaitdata/test_ros_decode_paths.py"]),
+    "stats": ("gaitdata/lerobot/_stats.py", ["tests/gaitdata/test_lerobot_stats_known.py",
+                                             "tests/gaitdata/test_lerobot_roundtrip.py", "-k",
                                              "not property_round_trip_with_append"]),
     "bo": ("learners/bo.py", ["tests/learners/test_bo.py"]),
     "projection": ("learners/qp.py", ["tests/learners/test_safe_range_projection.py",
                                      "tests/learners/test_qpi_qp.py"]),
-    "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py"]),
+    "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py",
+                                    "tests/learners/test_adhdp_behaviour.py"]),
+    "vector": ("gaitdata/sources/ros/_vector.py", ["tests/gaitdata/test_ros_vector.py",
+                                                   "tests/gaitdata/test_ros_decode_paths.py"]),
+    "columnar": ("gaitdata/sources/ros/_columnar.py", ["tests/gaitdata/test_ros_columnar.py",
+                                                       "tests/gaitdata/test_ros_decode_paths.py"]),
+    "writer": ("gaitdata/lerobot/writer.py", ["tests/gaitdata/test_lerobot_writer_indices.py"]),
+}
+# group -> the mutants run (fnmatch patterns of mutmut's names); a group not listed runs all.
+# The writer: its episode / frame / task indices and the meta files, not its I/O plumbing.
+# ADHDP: the learner's core (networks, TD / actor steps of a stride, the width map, the guard),
+# not its parameter checks, reports, persistence or example data.
+ONLY: dict[str, list[str]] = {
+    "adhdp": [f"learners.adhdp.{p}__mutmut_*" for p in (
+        "x__sigmoid", *(f"x\u01c1ADHDP\u01c1{m}" for m in (
+            "_stride", "_critic_step", "_a1", "_c1", "_actor", "_critic", "_logit1",
+            "_guard_band", "_width", "predict", "explore_action", "value", "partial_fit",
+            "fit")))],
+    "writer": [f"gaitdata.lerobot.writer.{p}__mutmut_*" for p in (
+        "x\u01c1DatasetWriter\u01c1add_episode", "x\u01c1DatasetWriter\u01c1_episodes_table",
+        "x\u01c1DatasetWriter\u01c1_finalize", "x\u01c1DatasetWriter\u01c1_gaitdata_json",
+        "x\u01c1DatasetWriter\u01c1_roll_if_needed", "x\u01c1DatasetWriter\u01c1_load_existing")],
 }
 COPY = ["gaitdata", "learners", "replay", "tests", "pyproject.toml"]
 
@@ -152,18 +176,22 @@ def run_group(py: Path, group: str, children: int, survivors_only: bool = False
     else:
         d = prepare(group)
         cmd = ["nice", "-n", "10", str(py), "-m", "mutmut", "run", "--max-children",
-               str(children)]
+               str(children), *ONLY.get(group, [])]
     log = d / "mutmut.log"
     with log.open("a" if survivors_only else "w") as fh:
         subprocess.run(cmd, cwd=d, env=env, stdout=fh, stderr=subprocess.STDOUT, check=False)
     status = _status(py, d, env)
+    if group in ONLY:  # the group's scope only (the module's other mutants are not run)
+        status = {k: v for k, v in status.items()
+                  if any(fnmatch.fnmatch(k, pat) for pat in ONLY[group])}
     survivors = sorted(k for k, v in status.items() if v == "survived")
     killed = sum(v == "killed" for v in status.values())
     diffs = _diffs(py, d, env, survivors)
     counts: dict[str, int] = {}
     for v in status.values():
         counts[v] = counts.get(v, 0) + 1
-    return {"module": GROUPS[group][0], "tests": GROUPS[group][1], "counts": counts,
+    module = GROUPS[group][0] + (" (scope: see ONLY in run.py)" if group in ONLY else "")
+    return {"module": module, "tests": GROUPS[group][1], "counts": counts,
             "killed": killed, "total": len(status), "survivors": diffs,
             "seconds": round(time.time() - t0)}
 
