@@ -14,7 +14,10 @@ the output folder is empty (no dataset, no staging folder); after exit 0 the dat
 and its values are compared with an independent read: exact analytic values for an intact
 recording under a mutated mapping (every feature whose entry survived), and for a damaged
 recording every frame inside the envelope of the values rosbags / Python's csv module read from
-the same damaged file (a decoder that garbles numbers lands outside it).
+the same damaged file (a decoder that garbles numbers lands outside it). A MAT / C3D input is
+first loaded by its C extension in a forked child: a crash there (a signal: scipy 1.17's MAT v5
+reader segfaults on some damaged array flags) fails the example and keeps the input as
+``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` instead of killing the fuzzer.
 
 Deterministic (``derandomize``) and small in CI (≤ 30 s); ``make fuzz`` runs many more examples
 with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``).
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import io
 import math
 import os
@@ -237,6 +241,44 @@ def _dims(ds: Dataset) -> dict[str, np.ndarray]:
 # ------------------------------------------------------------------ one run
 
 
+def _native_load(src: Path) -> None:
+    """What the reader hands to a C extension, with the reader's options (scipy's MAT v5 reader,
+    ezc3d)."""
+    if src.suffix == ".mat":
+        scipy.io.loadmat(str(src), squeeze_me=False, struct_as_record=True,
+                         chars_as_strings=True)
+    elif src.suffix == ".c3d":
+        import ezc3d
+
+        ezc3d.c3d(str(src))
+
+
+def _native_crash_check(src: Path) -> None:
+    """A damaged input that crashes a C extension (a signal, not an exception) would kill the
+    fuzzer's process with it, losing the input: load it first in a forked child; a child killed
+    by a signal fails the example (hypothesis then shrinks it) and keeps the input as a
+    reproducer in the temp folder."""
+    if src.suffix not in (".mat", ".c3d") or not hasattr(os, "fork"):
+        return
+    pid = os.fork()
+    if pid == 0:  # the child: load, whatever it raises, and leave without cleanup
+        code = 0
+        try:
+            with contextlib.redirect_stderr(io.StringIO()):
+                _native_load(src)
+        except BaseException:
+            code = 1
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    if os.WIFSIGNALED(status):
+        data = src.read_bytes()
+        keep = Path(tempfile.gettempdir()) / (
+            f"gaitdata-fuzz-crash-{hashlib.sha256(data).hexdigest()[:12]}{src.suffix}")
+        keep.write_bytes(data)
+        raise AssertionError(f"{src.suffix} reader killed by signal {os.WTERMSIG(status)} "
+                             f"(a crash in C code, not an exception); input kept: {keep}")
+
+
 def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
             check: Callable[[Dataset, Path], None] | None = None) -> int:
     """One ``gait ingest`` run; asserts exit 0/2, one-line errors, nothing half-written, and
@@ -254,6 +296,7 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
         args = ["ingest", str(src), "--mapping", str(m), "--out", str(out), "--no-progress"]
         if salvage:
             args.append("--salvage")
+        _native_crash_check(src)
         err = io.StringIO()
         with (contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()),
               mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"})):
