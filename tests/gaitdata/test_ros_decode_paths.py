@@ -21,6 +21,7 @@ from gaitdata.recording import FieldRef
 from gaitdata.sources.ros import _decode
 from gaitdata.sources.ros import _limits as ros_limits
 from gaitdata.sources.ros._base import Backend, TopicMeta
+from gaitdata.sources.ros._columnar import columnar
 from gaitdata.sources.ros._context import Context
 from gaitdata.sources.ros._frames import RawFrames
 
@@ -53,17 +54,18 @@ def _raw(wire: str, msg: Any) -> bytes:
     return bytes(out)
 
 
-def _header(wire: str, k: int) -> Any:
+def _header(wire: str, k: int, frame: str | None = None) -> Any:
     ty = STORE[wire].types
     stamp = ty["builtin_interfaces/msg/Time"](sec=100 + k, nanosec=1000 * k)
     extra = {"seq": k} if wire == "ros1" else {}
-    return ty["std_msgs/msg/Header"](stamp=stamp, frame_id="f" * (k % 3), **extra)
+    return ty["std_msgs/msg/Header"](stamp=stamp, frame_id="f" * (k % 3) if frame is None
+                                     else frame, **extra)
 
 
-def _joint_state(wire: str, k: int, names: list[str]) -> Any:
+def _joint_state(wire: str, k: int, names: list[str], frame: str | None = None) -> Any:
     ty = STORE[wire].types
     m = len(names)
-    return ty[JS](header=_header(wire, k), name=names,
+    return ty[JS](header=_header(wire, k, frame), name=names,
                   position=np.arange(m, dtype=np.float64) + 10.0 * k,
                   velocity=np.arange(m, dtype=np.float64) - 0.5 * k,
                   effort=np.zeros(m, dtype=np.float64))
@@ -269,3 +271,107 @@ def test_json_messages_are_decoded_one_by_one_in_their_own_types(
     np.testing.assert_array_equal(out[refs[2]].values, [0.0, 0.25, 0.5, 0.75, 1.0])
     for ref in refs:  # json carries no type: no header stamp is decoded, even if one is there
         assert out[ref].t_header_ns is None
+
+
+# ------------------------------------------------------------------ same-layout groups, directly
+
+
+def _columnar(wire: str, msgtype: str, msgs: list[Any], refs: list[FieldRef],
+              ctx: Context | None = None) -> tuple[Context, dict[FieldRef, Any],
+                                                   dict[FieldRef, Any], list[int]]:
+    raws = [_raw(wire, m) for m in msgs]
+    ctx = ctx or Context(Path("mem.bag"))
+    values: dict[FieldRef, Any] = {}
+    ok = {r: np.zeros(len(raws), dtype=bool) for r in refs}
+    left = columnar(ctx, _backend(wire, msgtype, len(raws)), T, refs, raws, values, ok)
+    return ctx, values, ok, [int(i) for i in left]
+
+
+@pytest.mark.parametrize("wire", ["cdr", "ros1"])
+@pytest.mark.parametrize("layouts", [1, 2, 3])
+def test_same_layout_groups_one_layout_at_a_time(
+    wire: str, layouts: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Three layouts (two names, other names of the same byte lengths, three names), interleaved;
+    ``MAX_LAYOUTS`` of them are decoded, in the order their first message comes; the rest are
+    returned for the per-message path, untouched."""
+    monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", layouts)
+    lists = [["knee", "hip"], ["hip", "knee"], ["knee", "toe", "hip"]]
+    which = [0, 1, 0, 2, 1, 0, 2]
+    msgs = [_joint_state(wire, k, lists[w], "base") for k, w in enumerate(which)]
+    refs = [FieldRef(T, "position", key="knee"), FieldRef(T, "velocity[1]"),
+            FieldRef(T, "header.stamp.sec")]
+    ctx, values, ok, left = _columnar(wire, JS, msgs, refs)
+    done = [k for k, w in enumerate(which) if w < layouts]
+    assert left == [k for k in range(7) if k not in done]
+    for r in refs:
+        assert ok[r].tolist() == [k in done for k in range(7)]
+    knee = [lists[w].index("knee") for w in which]
+    np.testing.assert_array_equal(values[refs[0]][done], [10.0 * k + knee[k] for k in done])
+    np.testing.assert_array_equal(values[refs[1]][done], [1.0 - 0.5 * k for k in done])
+    assert values[refs[2]].dtype == np.int32  # the field's own type
+    np.testing.assert_array_equal(values[refs[2]][done], [100 + k for k in done])
+    assert not values[refs[0]][left].any()  # rows left over are not written
+    # the element velocity[1] names, per layout seen: "hip", "knee", "toe"
+    assert ctx.idents[(T, "velocity[1]", "name#1")] == {"hip", "knee", "toe"}.intersection(
+        lists[w][1] for w in range(layouts))
+    assert ctx.elements[refs[0]] == set().union(*(lists[w] for w in range(layouts)))
+
+
+def test_a_key_missing_from_a_layout_leaves_its_rows_absent() -> None:
+    msgs = [_joint_state("cdr", k, ["knee", "hip"] if k % 2 else ["ankle", "hip"], "b")
+            for k in range(4)]
+    ref = FieldRef(T, "position", key="knee")
+    ctx, values, ok, left = _columnar("cdr", JS, msgs, [ref])
+    assert left == [] and ok[ref].tolist() == [False, True, False, True]
+    np.testing.assert_array_equal(values[ref][[1, 3]], [10.0, 30.0])
+    assert ctx.elements[ref] == {"knee", "hip", "ankle"}
+
+
+def _tf(wire: str, k: int, children: list[str]) -> Any:
+    ty = STORE[wire].types
+    V, Q = ty["geometry_msgs/msg/Vector3"], ty["geometry_msgs/msg/Quaternion"]
+    out = []
+    for j, child in enumerate(children):
+        tr = ty["geometry_msgs/msg/Transform"](
+            translation=V(x=float(k + 10 * j), y=float(j), z=0.0),
+            rotation=Q(x=0.0, y=0.0, z=0.0, w=1.0))
+        out.append(ty["geometry_msgs/msg/TransformStamped"](
+            header=_header(wire, 0), child_frame_id=child, transform=tr))
+    return ty[TF](transforms=out)
+
+
+@pytest.mark.parametrize("wire", ["cdr", "ros1"])
+def test_selectors_pick_the_element_by_its_name_in_every_layout(wire: str) -> None:
+    """``shin`` and ``foot`` have the same length: both orders are one byte layout, told apart by
+    the selector's strings (``same_bytes``); a name no element has lists the names seen."""
+    order = [["shin", "foot"], ["foot", "shin"], ["shin", "foot"], ["foot", "shin", "hand"]]
+    msgs = [_tf(wire, k, o) for k, o in enumerate(order)]
+    refs = [FieldRef(T, "transforms[child_frame_id=foot].transform.translation.x"),
+            FieldRef(T, "transforms[child_frame_id=toe].transform.translation.x"),
+            FieldRef(T, "transforms[1].transform.translation.y")]
+    ctx, values, ok, left = _columnar(wire, TF, msgs, refs)
+    assert left == []
+    foot = [o.index("foot") for o in order]
+    np.testing.assert_array_equal(values[refs[0]], [k + 10.0 * foot[k] for k in range(4)])
+    assert ok[refs[0]].all() and not ok[refs[1]].any() and refs[1] not in values
+    assert ctx.elements[refs[1]] == {"shin", "foot", "hand"}
+    np.testing.assert_array_equal(values[refs[2]], [1.0] * 4)
+    assert ctx.idents[(T, "transforms[1].transform.translation.y",
+                       "transforms[1].child_frame_id")] == {"foot", "shin"}
+
+
+def test_layouts_that_vary_message_by_message_go_per_message() -> None:
+    """A first layout that only its own message has, among more than a thousand messages of which
+    most are left: columnar decoding stops after it (it does not pay)."""
+    n = 1202
+    lengths = [1] + [2 + (k % 3) for k in range(n - 1)]
+    msgs = [_multi_array("cdr", [float(k)] * m) for k, m in enumerate(lengths)]
+    ref = FieldRef(T, "data[0]")
+    _ctx, values, ok, left = _columnar("cdr", MA, msgs, [ref])
+    assert left == list(range(1, n))  # only message 0 decoded, three layouts were allowed
+    assert ok[ref].tolist() == [True] + [False] * (n - 1) and values[ref][0] == 0.0
+    few = [_multi_array("cdr", [float(k)] * m) for k, m in enumerate(lengths[:30])]
+    _ctx, values, ok, left = _columnar("cdr", MA, few, [ref])
+    assert left == [] and ok[ref].all()  # a small batch: every layout decoded
+    np.testing.assert_array_equal(values[ref], np.arange(30.0))
