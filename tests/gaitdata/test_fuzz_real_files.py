@@ -16,7 +16,7 @@ recording under a mutated mapping (every feature whose entry survived), and for 
 recording every frame inside the envelope of the values rosbags / Python's csv module read from
 the same damaged file (a decoder that garbles numbers lands outside it). A MAT / C3D input is
 first loaded by its C extension in a forked child: a crash there (a signal: scipy 1.17's MAT v5
-reader segfaults on some damaged array flags) fails the example and keeps the input as
+reader and ezc3d segfault on some damaged files) fails the example and keeps the input as
 ``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` instead of killing the fuzzer.
 
 Deterministic (``derandomize``) and small in CI (≤ 30 s); ``make fuzz`` runs many more examples
@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import faulthandler
 import hashlib
 import io
 import math
@@ -262,6 +263,7 @@ def _native_crash_check(src: Path) -> None:
         return
     pid = os.fork()
     if pid == 0:  # the child: load, whatever it raises, and leave without cleanup
+        faulthandler.disable()  # its crash is reported by the parent, once
         code = 0
         try:
             with contextlib.redirect_stderr(io.StringIO()):
