@@ -55,9 +55,11 @@ def _write(root: Path) -> None:
             assert w.add_episode(_episode(e), task=TASKS[e], metadata=META[e]) == e
 
 
-@pytest.fixture(scope="module")
-def root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    r = tmp_path_factory.mktemp("w") / "ds"
+@pytest.fixture
+def root(tmp_path: Path) -> Path:
+    """Written anew for every test (a shared one would hide from mutation testing which test
+    depends on which part of the writer)."""
+    r = tmp_path / "w" / "ds"
     _write(r)
     return r
 
@@ -194,3 +196,29 @@ def test_an_append_without_episodes_changes_nothing(root: Path, tmp_path: Path) 
           DatasetWriter(tmp_path / "empty", fps=FPS, features=FEATURES)):
         pass
     assert not (tmp_path / "empty").exists()
+
+
+def test_an_append_must_match_the_dataset(root: Path) -> None:
+    """Every mismatch at once, each naming what differs; the dataset is left as it was."""
+    before = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    other = {**FEATURES, "phase": Feature("float64", (1,)), "load_n": Feature("float32", (1,))}
+    with pytest.raises(ConfigError) as err:
+        DatasetWriter(root, fps=FPS + 10, features=other, mode="append")
+    problems = err.value.problems
+    assert len(problems) == 3, problems
+    assert problems[0] == f"{root}: fps {FPS + 10} differs from the dataset's fps {FPS}"
+    assert "feature 'load_n' is None in the dataset but {'dtype': 'float32'" in problems[1]
+    assert "feature 'phase' is {'dtype': 'int64'" in problems[2]
+    assert "but {'dtype': 'float64'" in problems[2]
+    assert all("features must match exactly (write a new dataset instead)" in p
+               for p in problems[1:])
+    after = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+    assert after == before
+    # the same features given explicitly are accepted, and the robot type is kept
+    with DatasetWriter(root, fps=FPS, features=FEATURES, mode="append") as w:
+        w.add_episode(_episode(0), task="walk")
+    info = _json(root, "meta/info.json")
+    assert info["robot_type"] == "knee" and info["total_episodes"] == 6
+    with DatasetWriter(root, fps=FPS, features=None, mode="append", robot_type="hip") as w:
+        w.add_episode(_episode(1), task="walk")
+    assert _json(root, "meta/info.json")["robot_type"] == "hip"
