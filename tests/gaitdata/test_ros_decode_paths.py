@@ -375,3 +375,19 @@ def test_layouts_that_vary_message_by_message_go_per_message() -> None:
     _ctx, values, ok, left = _columnar("cdr", MA, few, [ref])
     assert left == [] and ok[ref].all()  # a small batch: every layout decoded
     np.testing.assert_array_equal(values[ref], np.arange(30.0))
+
+
+def test_leftover_rows_keep_the_field_type_whichever_slow_path_decodes_them(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The long message left by the vector decoder goes message by message here (no same-layout
+    group takes it): rosbags gives Python ints, the column keeps its int32 of the definition."""
+    monkeypatch.setattr(_decode, "columnar", lambda *a: np.arange(len(a[4])))
+    long_names = [f"j{i}" for i in range(1100)] + ["knee"]
+    msgs = [_joint_state("cdr", k, long_names if k == 1 else ["knee"]) for k in range(3)]
+    refs = [FieldRef(T, "header.stamp.sec"), FieldRef(T, "position", key="knee")]
+    out = _decode_batch("cdr", JS, [_raw("cdr", m) for m in msgs], refs)
+    assert out[refs[0]].values.dtype == np.int32
+    np.testing.assert_array_equal(out[refs[0]].values, [100, 101, 102])
+    assert out[refs[1]].values.dtype == np.float64
+    np.testing.assert_array_equal(out[refs[1]].values, [0.0, 1100.0 + 10.0, 20.0])
