@@ -391,3 +391,11 @@ def test_leftover_rows_keep_the_field_type_whichever_slow_path_decodes_them(
     np.testing.assert_array_equal(out[refs[0]].values, [100, 101, 102])
     assert out[refs[1]].values.dtype == np.float64
     np.testing.assert_array_equal(out[refs[1]].values, [0.0, 1100.0 + 10.0, 20.0])
+
+
+def test_a_selector_onto_a_non_number_gives_no_value() -> None:
+    msgs = [_tf("cdr", k, ["shin", "foot"]) for k in range(3)]
+    refs = [FieldRef(T, "transforms[child_frame_id=foot].child_frame_id"),
+            FieldRef(T, "transforms[child_frame_id=foot].transform.translation")]
+    _ctx, values, ok, left = _columnar("cdr", TF, msgs, refs)
+    assert left == [] and values == {} and not any(o.any() for o in ok.values())

@@ -187,3 +187,16 @@ def test_offline_fit_equals_strides_learned_online() -> None:
     assert fitted.tiers_.state() == online.tiers_.state()
     assert fitted.tiers_.n_strides == 4
     assert fitted.data_hash_ == online.data_hash_
+
+
+def test_fit_errors_name_the_learner() -> None:
+    from gaitdata.errors import DatasetFormatError
+
+    ts = TupleSet(x=np.zeros((3, 3)), u=np.zeros((3, 1)), x_next=np.zeros((3, 3)),
+                  state_names=NAMES, action_names=["d_rad"])
+    with pytest.raises(DatasetFormatError) as err:
+        learners.ADHDP().fit(ts)
+    assert str(err.value).startswith("ADHDP: the tuples have no cost column")
+    with pytest.raises(DatasetFormatError) as err:
+        learners.ADHDP().fit((np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 3))))
+    assert "ADHDP: expected one action (the width d), got 2" in str(err.value)
