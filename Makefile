@@ -87,7 +87,7 @@ mutate: $(STAMP)
 # The fuzzer at length (not part of .ci/run): many more examples than CI's, new inputs each run.
 FUZZ_EXAMPLES ?= 300
 fuzz: $(STAMP)
-	GAITDATA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) GAITDATA_FUZZ_RANDOM=1 nice -n 10 \
+	GAITDATA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) GAITDATA_FUZZ_RANDOM=1 GAITDATA_FUZZ_MEMORY_MB=4096 nice -n 10 \
 	    $(BIN)/python -m pytest -q -p no:cacheprovider tests/gaitdata/test_fuzz_real_files.py
 
 clean:

@@ -53,6 +53,15 @@ from gaitdata.pipeline.files import RAISE_READER_CRASHES
 T0 = 1_700_000_000_000_000_000
 EXAMPLES = int(os.environ.get("GAITDATA_FUZZ_EXAMPLES", "6"))
 RANDOM = os.environ.get("GAITDATA_FUZZ_RANDOM", "") == "1"  # explore new inputs each run
+# ``make fuzz`` caps this process's heap (MB): a damaged length field that makes a reader allocate
+# gigabytes fails that example with a MemoryError instead of the kernel's OOM killer ending the
+# run (``make fuzz`` was killed at 12.5 GB once) and crowding the machine
+MEMORY_MB = int(os.environ.get("GAITDATA_FUZZ_MEMORY_MB", "0"))
+if MEMORY_MB > 0:
+    import resource
+
+    _soft, _hard = resource.getrlimit(resource.RLIMIT_DATA)
+    resource.setrlimit(resource.RLIMIT_DATA, (MEMORY_MB * 1024 * 1024, _hard))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=not RANDOM,
                 suppress_health_check=[HealthCheck.too_slow])
 
