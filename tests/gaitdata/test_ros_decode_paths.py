@@ -399,3 +399,19 @@ def test_a_selector_onto_a_non_number_gives_no_value() -> None:
             FieldRef(T, "transforms[child_frame_id=foot].transform.translation")]
     _ctx, values, ok, left = _columnar("cdr", TF, msgs, refs)
     assert left == [] and values == {} and not any(o.any() for o in ok.values())
+
+
+@pytest.mark.parametrize("wire", ["cdr", "ros1"])
+def test_same_length_names_in_another_order_are_another_group(
+    wire: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two orders of three same-length names: exactly two groups (MAX_LAYOUTS = 2 suffices),
+    each picking ``foot`` where its own messages have it, the last name alike in both."""
+    monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", 2)
+    order = [["shin", "foot", "hand"], ["foot", "shin", "hand"]] * 3
+    msgs = [_tf(wire, k, o) for k, o in enumerate(order)]
+    ref = FieldRef(T, "transforms[child_frame_id=foot].transform.translation.x")
+    _ctx, values, ok, left = _columnar(wire, TF, msgs, [ref])
+    assert left == [] and ok[ref].all()
+    np.testing.assert_array_equal(values[ref], [k + 10.0 * order[k].index("foot")
+                                                for k in range(6)])

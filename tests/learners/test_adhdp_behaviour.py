@@ -170,8 +170,10 @@ def test_offline_fit_equals_strides_learned_online() -> None:
     cost = rng.uniform(0, 40, n)
     episode = np.repeat([0, 1, 2], 4)
     ts = TupleSet(x=x, u=u, x_next=xn, state_names=NAMES, action_names=["d_rad"],
-                  episode=episode)
+                  episode=episode, state_units=["1", "rad", "rad"], action_units=["rad"])
     fitted = learners.ADHDP(epochs=2, seed=1).fit(ts, cost=cost)
+    assert fitted.state_names_ == NAMES and fitted.action_names_ == ["d_rad"]
+    assert fitted.state_units_ == ["1", "rad", "rad"] and fitted.action_units_ == ["rad"]
     want_scale = np.max(np.abs(np.vstack([x, xn])), axis=0)
     want_scale[2] = 1.0
     np.testing.assert_array_equal(fitted.x_scale_, want_scale)
