@@ -202,3 +202,23 @@ def test_fit_errors_name_the_learner() -> None:
     with pytest.raises(DatasetFormatError) as err:
         learners.ADHDP().fit((np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2), np.zeros((2, 3))))
     assert "ADHDP: expected one action (the width d), got 2" in str(err.value)
+
+
+def test_calls_before_fit_and_bad_shapes_say_what_was_asked() -> None:
+    from gaitdata.errors import ConfigError
+
+    fresh = learners.ADHDP()
+    for call, what in ((lambda: fresh.value(X[None], [0.1]), "evaluate"),
+                       (lambda: fresh.predict(X), "predict"),
+                       (lambda: fresh.explore_action(X), "act")):
+        with pytest.raises(Exception, match=rf"^ADHDP: cannot {what} before fit; call fit"):
+            call()
+    m = _model()
+    for call, who in ((lambda: m.value(np.zeros((2, 4)), [0.1, 0.2]), "value"),
+                      (lambda: m.predict(np.zeros(4)), "predict"),
+                      (lambda: m.explore_action(np.zeros(4)), "explore_action")):
+        with pytest.raises(ConfigError, match=rf"^ADHDP: {who} expects x of shape \(3,\)"):
+            call()
+    # one state and a bare width: the width is one value
+    assert m.value(X, 0.1).shape == (1,)
+    assert m.value(X, 0.1)[0] == pytest.approx(m.value(X[None], [0.1])[0], rel=1e-15)
