@@ -296,11 +296,11 @@ def test_same_layout_groups_one_layout_at_a_time(
     ``MAX_LAYOUTS`` of them are decoded, in the order their first message comes; the rest are
     returned for the per-message path, untouched."""
     monkeypatch.setattr(ros_limits, "MAX_LAYOUTS", layouts)
-    lists = [["knee", "hip"], ["hip", "knee"], ["knee", "toe", "hip"]]
+    lists = [["knee", "hips"], ["hips", "knee"], ["knee", "toes", "hips"]]  # same lengths
     which = [0, 1, 0, 2, 1, 0, 2]
     msgs = [_joint_state(wire, k, lists[w], "base") for k, w in enumerate(which)]
     refs = [FieldRef(T, "position", key="knee"), FieldRef(T, "velocity[1]"),
-            FieldRef(T, "header.stamp.sec")]
+            FieldRef(T, "header.stamp.sec"), FieldRef(T, "velocity", key="hips")]
     ctx, values, ok, left = _columnar(wire, JS, msgs, refs)
     done = [k for k, w in enumerate(which) if w < layouts]
     assert left == [k for k in range(7) if k not in done]
@@ -309,23 +309,32 @@ def test_same_layout_groups_one_layout_at_a_time(
     knee = [lists[w].index("knee") for w in which]
     np.testing.assert_array_equal(values[refs[0]][done], [10.0 * k + knee[k] for k in done])
     np.testing.assert_array_equal(values[refs[1]][done], [1.0 - 0.5 * k for k in done])
+    hips = [lists[w].index("hips") for w in which]
+    np.testing.assert_array_equal(values[refs[3]][done], [hips[k] - 0.5 * k for k in done])
     assert values[refs[2]].dtype == np.int32  # the field's own type
     np.testing.assert_array_equal(values[refs[2]][done], [100 + k for k in done])
     assert not values[refs[0]][left].any()  # rows left over are not written
     # the element velocity[1] names, per layout seen: "hip", "knee", "toe"
-    assert ctx.idents[(T, "velocity[1]", "name#1")] == {"hip", "knee", "toe"}.intersection(
+    assert ctx.idents[(T, "velocity[1]", "name#1")] == {"hips", "knee", "toes"}.intersection(
         lists[w][1] for w in range(layouts))
     assert ctx.elements[refs[0]] == set().union(*(lists[w] for w in range(layouts)))
 
 
 def test_a_key_missing_from_a_layout_leaves_its_rows_absent() -> None:
-    msgs = [_joint_state("cdr", k, ["knee", "hip"] if k % 2 else ["ankle", "hip"], "b")
+    """``ankl`` has the length of ``knee``: one byte layout, told apart by the names' bytes."""
+    msgs = [_joint_state("cdr", k, ["knee", "hip"] if k % 2 else ["ankl", "hip"], "b")
             for k in range(4)]
-    ref = FieldRef(T, "position", key="knee")
-    ctx, values, ok, left = _columnar("cdr", JS, msgs, [ref])
-    assert left == [] and ok[ref].tolist() == [False, True, False, True]
-    np.testing.assert_array_equal(values[ref][[1, 3]], [10.0, 30.0])
-    assert ctx.elements[ref] == {"knee", "hip", "ankle"}
+    ty = STORE["cdr"].types
+    short = ty[JS](header=_header("cdr", 4, "b"), name=["hip", "ab", "knee"],
+                   position=np.array([1.0, 2.0]), velocity=np.array([5.0, 6.0, 7.0]),
+                   effort=np.zeros(0))  # knee is named, but has no position
+    refs = [FieldRef(T, "position", key="knee"), FieldRef(T, "velocity[0]")]
+    ctx, values, ok, left = _columnar("cdr", JS, [*msgs, short], refs)
+    assert left == [] and ok[refs[0]].tolist() == [False, True, False, True, False]
+    np.testing.assert_array_equal(values[refs[0]][[1, 3]], [10.0, 30.0])
+    assert ctx.elements[refs[0]] == {"knee", "hip", "ankl", "ab"}
+    assert ok[refs[1]].all()
+    np.testing.assert_array_equal(values[refs[1]], [0.0, -0.5, -1.0, -1.5, 5.0])
 
 
 def _tf(wire: str, k: int, children: list[str]) -> Any:
@@ -415,3 +424,31 @@ def test_same_length_names_in_another_order_are_another_group(
     assert left == [] and ok[ref].all()
     np.testing.assert_array_equal(values[ref], [k + 10.0 * order[k].index("foot")
                                                 for k in range(6)])
+
+
+def test_same_layout_groups_of_short_arrays_and_trajectories() -> None:
+    """``data[3]`` exists only in messages with four values; a trajectory's key is looked up in
+    the list the reader found (``joint_names``); a selector matching nothing lists the names of
+    every element, the first one included."""
+    data = [[1.0, 2.0, 3.0, 4.0], [5.0], [6.0, 7.0, 8.0, 9.5]]
+    ref = FieldRef(T, "data[3]")
+    _ctx, values, ok, left = _columnar("cdr", MA, [_multi_array("cdr", d) for d in data], [ref])
+    assert left == [] and ok[ref].tolist() == [True, False, True]
+    np.testing.assert_array_equal(values[ref][[0, 2]], [4.0, 9.5])
+    ty = STORE["cdr"].types
+    P = ty["trajectory_msgs/msg/JointTrajectoryPoint"]
+    D = ty["builtin_interfaces/msg/Duration"]
+    trajs = [ty[JT](header=_header("cdr", k, "b"), joint_names=["hip", "knee"], points=[
+        P(positions=np.array([1.0 + k, 2.0 + k]), velocities=np.zeros(0),
+          accelerations=np.zeros(0), effort=np.zeros(0),
+          time_from_start=D(sec=0, nanosec=0))]) for k in range(3)]
+    key = FieldRef(T, "points[0].positions", key="knee")
+    ctx = Context(Path("mem.bag"))
+    ctx.keylists[key] = "joint_names"
+    _ctx, values, ok, left = _columnar("cdr", JT, trajs, [key], ctx)
+    assert left == [] and ok[key].all()
+    np.testing.assert_array_equal(values[key], [2.0, 3.0, 4.0])
+    none = FieldRef(T, "transforms[child_frame_id=toe].transform.translation.x")
+    ctx, values, ok, left = _columnar("cdr", TF, [_tf("cdr", k, ["shin", "foot", "hand"])
+                                                  for k in range(2)], [none])
+    assert left == [] and ctx.elements[none] == {"shin", "foot", "hand"}

@@ -72,15 +72,16 @@ def columnar(
             names = layout.strings.get(ctx.keylists.get(r, parent + "name"))
             if names is not None and len(ids := ctx.elements.setdefault(r, set())) < _MAX_IDS:
                 ids.update(names[2])
+            if names is not None:  # the group shares these names' bytes, key found or not
+                start, end = names[0], names[1]
+                exact = (
+                    (start, end) if exact is None else (min(exact[0], start), max(exact[1], end))
+                )
             if names is None or r.key not in names[2]:
                 leaf[r] = None
                 continue
             cand = f"{canon}[{names[2].index(r.key)}]"
             leaf[r] = cand if cand in layout.leaves else None
-            start, end = names[0], names[1]
-            exact = (
-                (start, end) if exact is None else (min(exact[0], start), max(exact[1], end))
-            )
         cand_rows = remaining[lengths[remaining] == layout.size]
         buf = (
             b"".join(raws) if cand_rows.size == n else b"".join([raws[int(i)] for i in cand_rows])
