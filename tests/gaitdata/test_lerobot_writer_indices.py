@@ -222,3 +222,34 @@ def test_an_append_must_match_the_dataset(root: Path) -> None:
     with DatasetWriter(root, fps=FPS, features=None, mode="append", robot_type="hip") as w:
         w.add_episode(_episode(1), task="walk")
     assert _json(root, "meta/info.json")["robot_type"] == "hip"
+
+
+def test_an_append_continues_after_the_last_data_file(tmp_path: Path) -> None:
+    """One data file (chunk 0, file 0): the appended episodes start file 1 of chunk 0; a dataset
+    without ``meta/gaitdata.json`` (as lerobot writes one) gets a fresh one; the old info's
+    video file size is kept."""
+    root = tmp_path / "one"
+    with DatasetWriter(root, fps=FPS, features=FEATURES) as w:
+        w.add_episode(_episode(0), task="walk")
+    (root / "meta/gaitdata.json").unlink()
+    info = _json(root, "meta/info.json")
+    info["video_files_size_in_mb"] = 500
+    (root / "meta/info.json").write_text(json.dumps(info))
+    with DatasetWriter(root, fps=FPS, features=None, mode="append",
+                       gaitdata_meta={"mapping": "m"}) as w:
+        w.add_episode(_episode(1), task="walk")
+    ep = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert [(r["data/chunk_index"], r["data/file_index"]) for r in ep] == [(0, 0), (0, 1)]
+    assert _json(root, "meta/info.json")["video_files_size_in_mb"] == 500
+    meta = _json(root, "meta/gaitdata.json")
+    assert meta["format"] == "gaitdata" and meta["mapping"] == "m"
+    assert meta["created_utc"] == meta["updated_utc"]
+    assert [w["mode"] for w in meta["writes"]] == ["append"]
+    assert meta["episodes"] == {"0": {}, "1": {}}
+    # a gaitdata.json without per-episode metadata: the appended episode's is added
+    doc = _json(root, "meta/gaitdata.json")
+    del doc["episodes"]
+    (root / "meta/gaitdata.json").write_text(json.dumps(doc))
+    with DatasetWriter(root, fps=FPS, features=None, mode="append") as w:
+        w.add_episode(_episode(2), task="walk", metadata={"trial": 9})
+    assert _json(root, "meta/gaitdata.json")["episodes"] == {"0": {}, "1": {}, "2": {"trial": 9}}
