@@ -195,7 +195,8 @@ class MatReader(NoSalvageReader):
             return None
         leaf = tree.leaf(topic, name)
         if leaf is None:
-            names = [a.name for a in tree.structs[topic]]
+            # a damaged file's names may hold newlines: shown quoted, the problem stays one line
+            names = [a.name if a.name.isprintable() else repr(a.name) for a in tree.structs[topic]]
             problems.add(
                 f"{self.path}: {what}: struct {topic or '(top level)'} has no array {name!r} "
                 f"(arrays: {closest(name, names) if names else 'none'}){hint}"

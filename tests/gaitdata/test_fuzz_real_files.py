@@ -26,6 +26,7 @@ with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``
 from __future__ import annotations
 
 import contextlib
+import copy
 import csv
 import faulthandler
 import hashlib
@@ -464,7 +465,7 @@ def _apply_edit(doc: dict[str, Any], edit: tuple[str, int, str, int]) -> tuple[s
     elif op == "rename":
         parent[new_key if new_key != key else key + "x"] = parent.pop(key)
     else:
-        parent[key] = _OTHER_VALUES[value_i]
+        parent[key] = copy.deepcopy(_OTHER_VALUES[value_i])  # shared, it could nest in itself
     return path
 
 
