@@ -222,3 +222,15 @@ def test_calls_before_fit_and_bad_shapes_say_what_was_asked() -> None:
     # one state and a bare width: the width is one value
     assert m.value(X, 0.1).shape == (1,)
     assert m.value(X, 0.1)[0] == pytest.approx(m.value(X[None], [0.1])[0], rel=1e-15)
+
+
+def test_partial_fit_refuses_every_non_finite_input() -> None:
+    from gaitdata.errors import DatasetFormatError
+
+    bad = np.array([0.0, math.nan, 0.0])
+    for args in ((bad, 0.1, 1.0, XN), (X, math.inf, 1.0, XN), (X, 0.1, math.nan, XN),
+                 (X, 0.1, 1.0, bad)):
+        m = _model()
+        with pytest.raises(DatasetFormatError, match="non-finite x, u, cost or x_next"):
+            m.partial_fit(*args)
+        assert m.n_updates_ == 0
