@@ -253,3 +253,17 @@ def test_an_append_continues_after_the_last_data_file(tmp_path: Path) -> None:
     with DatasetWriter(root, fps=FPS, features=None, mode="append") as w:
         w.add_episode(_episode(2), task="walk", metadata={"trial": 9})
     assert _json(root, "meta/gaitdata.json")["episodes"] == {"0": {}, "1": {}, "2": {"trial": 9}}
+
+
+def test_episode_errors_name_the_episode_and_a_closed_writer(tmp_path: Path) -> None:
+    root = tmp_path / "e"
+    w = DatasetWriter(root, fps=FPS, features=FEATURES)
+    w.add_episode(_episode(0), task="walk")
+    with pytest.raises(ConfigError, match=r"^episode 1: missing features \['phase'\]"):
+        w.add_episode({"observation.state": _episode(1)["observation.state"]}, task="walk")
+    with pytest.raises(ConfigError, match=r"^episode 1: task must be a non-empty string"):
+        w.add_episode(_episode(1), task="")
+    w.close()
+    with pytest.raises(ConfigError, match=r"the writer is closed; open a new DatasetWriter$"):
+        w.add_episode(_episode(1), task="walk")
+    assert _json(root, "meta/info.json")["total_episodes"] == 1
