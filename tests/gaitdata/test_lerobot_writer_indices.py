@@ -267,3 +267,22 @@ def test_episode_errors_name_the_episode_and_a_closed_writer(tmp_path: Path) -> 
     with pytest.raises(ConfigError, match=r"the writer is closed; open a new DatasetWriter$"):
         w.add_episode(_episode(1), task="walk")
     assert _json(root, "meta/info.json")["total_episodes"] == 1
+
+
+def test_data_files_are_laid_out_as_lerobot_writes_them(tmp_path: Path) -> None:
+    """Snappy, one row group per episode, dictionary-encoded episode / task indices."""
+    root = tmp_path / "l"
+    with DatasetWriter(root, fps=FPS, features=FEATURES) as w:
+        for e in range(3):
+            w.add_episode(_episode(e), task=TASKS[e])
+    md = pq.ParquetFile(root / "data/chunk-000/file-000.parquet").metadata
+    assert md.num_row_groups == 3
+    assert [md.row_group(g).num_rows for g in range(3)] == LENGTHS[:3]
+    names = [md.schema.column(i).name for i in range(md.num_columns)]
+    for g in range(3):
+        rg = md.row_group(g)
+        for i, name in enumerate(names):
+            col = rg.column(i)
+            assert col.compression == "SNAPPY", name
+            dict_enc = any("DICTIONARY" in enc for enc in col.encodings)
+            assert dict_enc == (name in ("episode_index", "task_index")), (name, col.encodings)
