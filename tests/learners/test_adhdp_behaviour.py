@@ -234,3 +234,45 @@ def test_partial_fit_refuses_every_non_finite_input() -> None:
         with pytest.raises(DatasetFormatError, match="non-finite x, u, cost or x_next"):
             m.partial_fit(*args)
         assert m.n_updates_ == 0
+
+
+def test_one_critic_step_is_the_semi_gradient_of_eq8() -> None:
+    """Every critic parameter moves by lr·δ·∂Q/∂θ (target held fixed), computed here by hand
+    from the critic before the step; ``shrink`` scales W1 and w2 first (weight decay)."""
+    for shrink in (1.0, 0.5, 2.0):
+        m = _model(critic_iters=1, actor_iters=0, lr_critic=0.01)
+        c = {k: v.copy() for k, v in m.critic_.items()}
+        xs = X / np.array(XS)
+        ut, target = 0.3, 1.7
+        z = np.append(xs, ut)
+        h = np.tanh(c["W1"] @ z + c["b1"])
+        delta = target - (float(c["w2"] @ h) + float(c["b2"][0]))
+        gh = delta * c["w2"] * (1.0 - h**2)
+        got = m._critic_step(xs, ut, target, shrink=shrink)
+        assert got == pytest.approx(delta, rel=1e-12)
+        np.testing.assert_allclose(m.critic_["w2"], shrink * c["w2"] + 0.01 * delta * h,
+                                   rtol=1e-12)
+        np.testing.assert_allclose(m.critic_["b2"], c["b2"] + 0.01 * delta, rtol=1e-12)
+        np.testing.assert_allclose(m.critic_["W1"], shrink * c["W1"] + 0.01 * np.outer(gh, z),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(m.critic_["b1"], c["b1"] + 0.01 * gh, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("p", "held"), [(0.025, True), (0.0285, False)])
+def test_the_guard_band_edge_is_the_margin_over_the_width_range(p: float, held: bool) -> None:
+    """m = windup_margin / (ρ − d_min) = 0.5° / 19° = 0.0263 in d̃: an actor at d̃ = 0.025 pushed
+    down is held, at 0.0285 it is not."""
+    m = learners.ADHDP(x_scale=XS, critic_iters=1, lr_critic=1e-12, actor_iters=1,
+                       tiers={"uc0": 5.0}, seed=1)
+    m.initialize(NAMES, x_scale=XS)
+    m.actor_["W1"][:] = 0.0
+    m.actor_["w2"][:] = 0.0
+    m.actor_["b2"][:] = math.log(p / (1.0 - p))
+    c = m.critic_
+    c["W1"][:] = 0.0
+    c["W1"][:, -1] = 0.5
+    c["w2"][:] = 1.0
+    c["b2"][:] = 3.0  # Ṽ far above Ū_c = 5: E_a pushes d down
+    assert (m.windup_margin / (m.rho - m.d_min)) == pytest.approx(0.5 / 19.0)
+    m.partial_fit(X, m.predict(X)[0], 30.0, XN)
+    assert m.history_["held"] == [1.0 if held else 0.0]
