@@ -133,6 +133,10 @@ def test_explore_action_adds_seeded_noise_to_the_logit() -> None:
         z = rng.normal()
         want = m.d_min + (m.rho - m.d_min) / (1.0 + math.exp(-(logit + 0.4 * z)))
         assert m.explore_action(X) == pytest.approx(want, rel=1e-9)
+    loud = _model(explore=1.0, seed=5)  # any non-zero spread draws noise
+    z = np.random.default_rng(np.random.SeedSequence(5).spawn(1)[0]).normal()
+    want = m.d_min + (m.rho - m.d_min) / (1.0 + math.exp(-(logit + z)))
+    assert loud.explore_action(X) == pytest.approx(want, rel=1e-9)
     quiet = _model(explore=0.0, seed=5)
     assert quiet.explore_action(X) == pytest.approx(quiet.predict(X)[0], rel=1e-15)
 
@@ -231,7 +235,8 @@ def test_partial_fit_refuses_every_non_finite_input() -> None:
     for args in ((bad, 0.1, 1.0, XN), (X, math.inf, 1.0, XN), (X, 0.1, math.nan, XN),
                  (X, 0.1, 1.0, bad)):
         m = _model()
-        with pytest.raises(DatasetFormatError, match="non-finite x, u, cost or x_next"):
+        with pytest.raises(DatasetFormatError,
+                           match=r"^ADHDP: partial_fit got non-finite x, u, cost or x_next$"):
             m.partial_fit(*args)
         assert m.n_updates_ == 0
 
@@ -276,3 +281,61 @@ def test_the_guard_band_edge_is_the_margin_over_the_width_range(p: float, held: 
     assert (m.windup_margin / (m.rho - m.d_min)) == pytest.approx(0.5 / 19.0)
     m.partial_fit(X, m.predict(X)[0], 30.0, XN)
     assert m.history_["held"] == [1.0 if held else 0.0]
+
+
+def test_one_actor_step_follows_the_numeric_gradient_of_every_weight() -> None:
+    """E_a = ½(Ṽ(x', π(x')) − Ū_c)² (eq. 12) through the critic after its step: the actor's
+    W1, b1 (the hidden layer) and w2, b2 all move by −lr·∂E_a/∂θ (central differences)."""
+    lr = 1e-7
+    m = learners.ADHDP(x_scale=XS, critic_iters=1, actor_iters=1, lr_critic=lr, lr_actor=lr,
+                       tiers={"uc0": 5.0, "m_up": [50, 60, 70]})
+    m.initialize(NAMES, x_scale=XS)
+    before = {k: v.copy() for k, v in m.actor_.items()}
+    m.partial_fit(X, 0.1, 30.0, XN)
+    m2 = learners.ADHDP(x_scale=XS).initialize(NAMES, x_scale=XS)
+    m2.critic_ = {k: v.copy() for k, v in m.critic_.items()}
+    m2.actor_ = {k: v.copy() for k, v in before.items()}
+
+    def e_a() -> float:
+        return float(0.5 * (m2.value(XN[None], m2.predict(XN))[0] / 10 - 0.5) ** 2)
+
+    for key in ("W1", "b1", "w2", "b2"):
+        w = m2.actor_[key]
+        num = np.zeros_like(w)
+        for idx in np.ndindex(w.shape):
+            for sgn in (1, -1):
+                w[idx] += sgn * 1e-6
+                num[idx] += sgn * e_a() / 2e-6
+                w[idx] -= sgn * 1e-6
+        step = (before[key] - m.actor_[key]) / lr
+        np.testing.assert_allclose(step, num, rtol=2e-3, atol=1e-10, err_msg=key)
+        assert np.max(np.abs(num)) > 1e-9
+
+
+def test_partial_fit_from_scratch_and_state_sizes() -> None:
+    from gaitdata.errors import ConfigError
+
+    m = learners.ADHDP(x_scale=XS)
+    m.partial_fit(X, 0.1, 3.0, XN)  # first use: initialised with x0, x1, x2
+    assert m.state_names_ == ["x0", "x1", "x2"] and m.n_updates_ == 1
+    for xa, xb, sizes in ((X, np.zeros(4), "3 and 4"), (np.zeros(2), XN, "2 and 3")):
+        with pytest.raises(ConfigError,
+                           match=f"^ADHDP: partial_fit expects states of 3 values, got {sizes}$"):
+            m.partial_fit(xa, 0.1, 3.0, xb)
+    assert m.n_updates_ == 1
+
+
+@pytest.mark.parametrize("edge", ["floor", "ceiling"])
+def test_a_flat_critic_at_the_edge_is_not_a_hold(edge: str) -> None:
+    """∂Ṽ/∂d = 0: the actor's gradient is exactly 0, nothing pushes d out, nothing is held."""
+    m = learners.ADHDP(x_scale=XS, critic_iters=1, lr_critic=1e-12, actor_iters=2,
+                       tiers={"uc0": 5.0}, seed=1)
+    m.initialize(NAMES, x_scale=XS)
+    m.actor_["b2"][:] = -8.0 if edge == "floor" else 8.0
+    m.critic_["W1"][:] = 0.0  # the critic ignores d (and x), and its step keeps W1 at 0
+    m.critic_["w2"][:] = 0.0
+    before = {k: v.copy() for k, v in m.actor_.items()}
+    m.partial_fit(X, m.predict(X)[0], 30.0, XN)
+    assert m.history_["held"] == [0.0]
+    for k, v in before.items():
+        np.testing.assert_array_equal(m.actor_[k], v)
