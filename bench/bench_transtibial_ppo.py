@@ -248,8 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{len(todo)} to run", flush=True)
     chains: dict[tuple[str, str, str, int], list[str]] = {}
     for c in todo:
-        v, b, cond, o, s = c.split("/")
-        chains.setdefault((v, cond, o, int(s[1:])), []).append(b)
+        v, b, cond, o, s_name = c.split("/")
+        chains.setdefault((v, cond, o, int(s_name[1:])), []).append(b)
     refs: dict[str, Any] = {}
     demos: dict[str, Any] = {}
     for (v, cond, o, s), budgets in chains.items():

@@ -174,7 +174,7 @@ def _fit_actor(model: Any, obs_rms: Any, demonstrations: Demonstrations, config:
         order = torch.randperm(len(zt), generator=gen)
         for lo in range(0, len(zt), config.reuse_batch_size):
             i = order[lo : lo + config.reuse_batch_size]
-            loss = torch.mean((mean_action(zt[i]) - yt[i]) ** 2)
+            loss: Any = torch.mean((mean_action(zt[i]) - yt[i]) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -246,7 +246,7 @@ def train_ppo(condition: str, observation_set: str, config: PPOConfig, *, seed: 
     monitor: Any = venv.envs[0]
     pending = sorted(set(snapshots))
 
-    class _Snapshots(BaseCallback):  # type: ignore[misc]
+    class _Snapshots(BaseCallback):
         def _on_rollout_start(self) -> None:
             # Called before each roll-out, i.e. after the update of the previous one.
             while pending and self.num_timesteps >= pending[0]:

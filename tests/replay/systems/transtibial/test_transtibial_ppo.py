@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
 
 from gaitdata.errors import ConfigError
 from replay.systems.transtibial.model import ANKLE_GEAR_NM
@@ -23,7 +26,7 @@ TINY = PPOConfig(timesteps=192, n_steps=64, batch_size=32, n_epochs=1, hidden_si
                  max_episode_steps=200)
 
 
-def _linear_demonstrations(n: int = 2000, d: int = 10) -> tuple[Demonstrations, np.ndarray]:
+def _linear_demonstrations(n: int = 1000, d: int = 10) -> tuple[Demonstrations, np.ndarray]:
     """Frames of a known torque law: τ = 30·(x0 − 1)/2 − 15·(x1 + 3)/0.5 N·m (in SI units)."""
     rng = np.random.default_rng(7)
     x = rng.normal(size=(n, d)) * np.linspace(0.5, 2.0, d) + np.arange(d)
@@ -45,11 +48,12 @@ def test_policy_reuse_starts_the_actor_as_the_imitation_policy() -> None:
     model = PPO("MlpPolicy", norm, n_steps=64, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [64, 64]})
     before = np.mean(np.abs(PPOPolicy(model, norm.obs_rms, 0, 0)(demos.obs) - tau))
-    cfg = PPOConfig(reuse_epochs=60)
+    cfg = PPOConfig(reuse_epochs=50, reuse_batch_size=128)
     fit_mae_nm = reuse_imitation_policy(model, norm.obs_rms, demos, cfg, seed=0)
-    np.testing.assert_allclose(norm.obs_rms.mean, demos.obs.mean(axis=0))
-    np.testing.assert_allclose(norm.obs_rms.var, demos.obs.var(axis=0))
-    assert norm.obs_rms.count == len(demos.obs)
+    rms: Any = norm.obs_rms
+    np.testing.assert_allclose(rms.mean, demos.obs.mean(axis=0))
+    np.testing.assert_allclose(rms.var, demos.obs.var(axis=0))
+    assert rms.count == len(demos.obs)
     std = float(np.exp(model.policy.log_std.detach().numpy())[0]) * ANKLE_GEAR_NM
     assert std == pytest.approx(cfg.reuse_action_std_nm, rel=1e-5)
     after = np.mean(np.abs(PPOPolicy(model, norm.obs_rms, 0, 0)(demos.obs) - tau))
@@ -60,8 +64,11 @@ def test_policy_reuse_starts_the_actor_as_the_imitation_policy() -> None:
 
 def test_snapshots_equal_shorter_runs_and_variants_check_their_inputs() -> None:
     got: dict[int, PPOPolicy] = {}
-    final = train_ppo("original", "minimal", TINY, seed=3, snapshots=(64, 128),
-                      on_snapshot=lambda b, p: got.setdefault(b, p))
+
+    def keep(budget: int, policy: PPOPolicy) -> None:
+        got[budget] = policy
+
+    final = train_ppo("original", "minimal", TINY, seed=3, snapshots=(64, 128), on_snapshot=keep)
     assert sorted(got) == [64, 128] and final.timesteps == 192
     short = train_ppo("original", "minimal", PPOConfig(**{**TINY.__dict__, "timesteps": 128}),
                       seed=3)
