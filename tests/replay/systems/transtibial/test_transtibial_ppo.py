@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
-torch = pytest.importorskip("torch")
-torch.set_num_threads(1)
 
 from gaitdata.errors import ConfigError
 from replay.systems.transtibial.model import ANKLE_GEAR_NM
@@ -21,6 +19,14 @@ from replay.systems.transtibial.ppo import (
     reuse_imitation_policy,
     train_ppo,
 )
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread() -> None:
+    import torch
+
+    torch.set_num_threads(1)
+
 
 TINY = PPOConfig(timesteps=192, n_steps=64, batch_size=32, n_epochs=1, hidden_sizes=(16, 16),
                  max_episode_steps=200)
