@@ -13,7 +13,8 @@ papers/il-vs-rl-transtibial-prosthesis-mujoco.txt. Pieces:
 - :func:`rollout` (:mod:`.protocol`) — batched closed-loop roll-outs; :func:`compare` — the
   paper's MAE metrics;
 - :func:`record_demonstrations` — expert roll-outs as a LeRobot dataset;
-- :func:`train_ppo` — the stable-baselines3 PPO comparator;
+- :func:`train_ppo` — the stable-baselines3 PPO comparator, ``plain`` or ``enhanced`` (policy
+  reuse of the imitation policy, :class:`Demonstrations`; :data:`PPO_VARIANTS`);
 - :func:`run_il_vs_rl` — ``gait demo il-vs-rl``.
 
 Needs ``mujoco`` (extra ``mujoco``); PPO needs ``stable-baselines3`` (extra ``rl``), BC ``torch``.
@@ -37,7 +38,7 @@ if TYPE_CHECKING:
     from replay.systems.transtibial.demo import ComparisonConfig, run_il_vs_rl
     from replay.systems.transtibial.env import TranstibialEnv
     from replay.systems.transtibial.physics import Walker, WalkerConfig
-    from replay.systems.transtibial.ppo import PPOConfig, train_ppo
+    from replay.systems.transtibial.ppo import PPO_VARIANTS, Demonstrations, PPOConfig, train_ppo
     from replay.systems.transtibial.protocol import Episode, compare, cycle_profiles, rollout
     from replay.systems.transtibial.record import record_demonstrations
 
@@ -46,7 +47,9 @@ __all__ = [
     "OBSERVATION_NAMES",
     "OBSERVATION_SETS",
     "PAPER_DIMS",
+    "PPO_VARIANTS",
     "ComparisonConfig",
+    "Demonstrations",
     "Episode",
     "PPOConfig",
     "TranstibialEnv",
@@ -64,6 +67,7 @@ __all__ = [
 _LAZY = {
     "ComparisonConfig": "demo", "run_il_vs_rl": "demo",
     "record_demonstrations": "record", "TranstibialEnv": "env", "PPOConfig": "ppo",
+    "PPO_VARIANTS": "ppo", "Demonstrations": "ppo",
     "train_ppo": "ppo", "Episode": "protocol", "compare": "protocol", "cycle_profiles": "protocol",
     "rollout": "protocol", "Walker": "physics", "WalkerConfig": "physics",
 }
