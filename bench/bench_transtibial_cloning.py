@@ -112,7 +112,8 @@ def run_row(condition: str, oset: str, variants: Sequence[str], log: Any = print
         t0 = time.perf_counter()
         if v == "expert-floor":
             other = rollout(None, condition=condition, seeds=FLOOR_SEEDS, max_steps=MAX_STEPS)
-            out[v] = {**compare(other, expert), "label_error_nm": None}
+            out[v] = {**compare(other, expert), "label_error_nm": None,
+                      "steps": [e.steps_before_fall for e in other]}
         elif v == "noisy-floor":
             noisy = _stochastic_expert(condition, EVAL_SEEDS, MAX_STEPS)
             out[v] = {**compare(noisy, expert), "label_error_nm": None,
