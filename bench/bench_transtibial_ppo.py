@@ -28,6 +28,8 @@ comma-separated shell patterns over these names.
         --cells 'enhanced/200k/*'
     nice -n 10 env PYTHONPATH=. .venv/bin/python bench/bench_transtibial_ppo.py \
         --cells 'enhanced/1M/*'
+    nice -n 10 env PYTHONPATH=. .venv/bin/python bench/bench_transtibial_ppo.py \
+        --cells 'enhanced/0/*/s0'    # the reused imitation policy before any PPO step
     PYTHONPATH=. .venv/bin/python bench/bench_transtibial_ppo.py --list      # done / not yet run
     PYTHONPATH=. .venv/bin/python bench/bench_transtibial_ppo.py --table     # markdown table
 
@@ -66,6 +68,9 @@ DEMO_SEEDS = tuple(range(8))
 DEMO_STEPS = 3000
 DEMO_NOISE_NM = 10.0
 BUDGETS = {"50k": 50_000, "200k": 200_000, "1M": 1_000_000}
+START = {"0": 0}
+"""Budget 0, by name only (not in the grid): PPO's starting point, e.g. ``enhanced/0/…`` = the
+reused imitation policy before any PPO step."""
 ROWS = (("original", "full"), ("original", "reduced"), ("original", "minimal"),
         ("prosthesis", "full"), ("prosthesis", "reduced"), ("prosthesis", "minimal"))
 KEY_ROWS = (("original", "full"), ("prosthesis", "reduced"))
@@ -85,6 +90,11 @@ def grid(variant: str) -> list[str]:
         rows = ROWS if budget == "200k" else KEY_ROWS
         cells += [cell_name(variant, budget, c, o, s) for c, o in rows for s in SEEDS]
     return cells
+
+
+def named_cells(variant: str) -> list[str]:
+    """Cells that exist by name beyond the grid: budget 0 of every row and seed."""
+    return [cell_name(variant, b, c, o, s) for b in START for c, o in ROWS for s in SEEDS]
 
 
 def load_results(path: Path = RESULTS) -> list[dict[str, Any]]:
@@ -132,8 +142,12 @@ def run_chain(variant: str, condition: str, oset: str, seed: int, budgets: Seque
     if condition not in refs:
         refs[condition] = rollout(None, condition=condition, seeds=EVAL_SEEDS,
                                   max_steps=MAX_STEPS)
-    steps = sorted(BUDGETS[b] for b in budgets)
-    names = {BUDGETS[b]: b for b in budgets}
+    every = {**START, **BUDGETS}
+    if "0" in budgets and len(budgets) > 1:
+        run_chain(variant, condition, oset, seed, ["0"], refs, demos, log)
+        budgets = [b for b in budgets if b != "0"]
+    steps = sorted(every[b] for b in budgets)
+    names = {every[b]: b for b in budgets}
     cfg = PPOConfig(timesteps=steps[-1], variant=variant)
     t0 = time.perf_counter()
     clock = {"train_s": 0.0, "last": t0}
@@ -178,7 +192,8 @@ def run_chain(variant: str, condition: str, oset: str, seed: int, budgets: Seque
 
 def _table(results: list[dict[str, Any]]) -> str:
     """Markdown: one line per cell (budget × row × seed), then per budget × row over seeds."""
-    order = {c: i for i, c in enumerate(grid("enhanced") + grid("plain"))}
+    order = {c: i for i, c in enumerate(named_cells("enhanced") + grid("enhanced")
+                                         + named_cells("plain") + grid("plain"))}
     rs = sorted(results, key=lambda r: order.get(r["cell"], 10**6))
     out = ["| variant | budget | condition / set (dims) | seed "
            "| steps before a fall (3 eval seeds) | falls (Wilson 95 %) | angle MAE | torque MAE "
@@ -229,7 +244,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     torch.set_num_threads(1)
     results = load_results()
     done = {r["cell"] for r in results}
-    every = grid("enhanced") + grid("plain")
+    every = grid("enhanced") + grid("plain") + named_cells("enhanced") + named_cells("plain")
     pats = [s.strip() for s in args.cells.split(",") if s.strip()]
     chosen = [c for c in every if any(fnmatch.fnmatchcase(c, pat) for pat in pats)]
     if args.table:

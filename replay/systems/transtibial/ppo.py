@@ -84,8 +84,8 @@ class PPOConfig:
         if self.variant not in PPO_VARIANTS:
             problems.append(f"PPOConfig.variant {self.variant!r}: expected one of "
                             f"{', '.join(PPO_VARIANTS)}")
-        if self.timesteps < 1:
-            problems.append(f"PPOConfig.timesteps must be >= 1, got {self.timesteps}")
+        if self.timesteps < 0:
+            problems.append(f"PPOConfig.timesteps must be >= 0, got {self.timesteps}")
         if not 0.0 < self.reuse_action_std_nm <= ANKLE_GEAR_NM:
             problems.append(f"PPOConfig.reuse_action_std_nm must be in (0, {ANKLE_GEAR_NM}] N·m, "
                             f"got {self.reuse_action_std_nm}")
@@ -207,6 +207,9 @@ def train_ppo(condition: str, observation_set: str, config: PPOConfig, *, seed: 
               on_snapshot: Callable[[int, PPOPolicy], None] | None = None) -> PPOPolicy:
     """Train PPO (``config.variant``) for ``config.timesteps`` steps; torch on one thread.
 
+    ``timesteps`` 0 returns the initial policy (for ``"enhanced"``: the reused imitation policy,
+    PPO's starting point).
+
     ``demonstrations`` are required by ``"enhanced"`` (policy reuse) and refused by ``"plain"``.
     For each budget in ``snapshots`` (each < ``config.timesteps``) ``on_snapshot(budget, policy)``
     is called with a frozen copy once training has passed it (module docstring). Returns the
@@ -264,7 +267,7 @@ def train_ppo(condition: str, observation_set: str, config: PPOConfig, *, seed: 
     try:
         policy_kwargs: dict[str, Any] = {"net_arch": list(config.hidden_sizes)}
         model = PPO(
-            "MlpPolicy", norm, n_steps=min(config.n_steps, config.timesteps),
+            "MlpPolicy", norm, n_steps=min(config.n_steps, config.timesteps or config.n_steps),
             batch_size=config.batch_size, n_epochs=config.n_epochs,
             learning_rate=config.learning_rate, gamma=config.gamma,
             gae_lambda=config.gae_lambda, clip_range=config.clip_range,
@@ -272,7 +275,8 @@ def train_ppo(condition: str, observation_set: str, config: PPOConfig, *, seed: 
         )
         if demonstrations is not None:
             reuse_imitation_policy(model, norm.obs_rms, demonstrations, config, seed=seed)
-        model.learn(total_timesteps=config.timesteps, callback=_Snapshots())
+        if config.timesteps > 0:
+            model.learn(total_timesteps=config.timesteps, callback=_Snapshots())
     finally:
         torch.set_num_threads(threads)
     episodes = len(monitor.get_episode_lengths())

@@ -101,3 +101,7 @@ def test_enhanced_ppo_trains_from_the_reused_policy() -> None:
     assert np.all(np.abs(policy.obs_mean - demos.obs.mean(axis=0))
                   < 64 / len(demos.obs) * (np.abs(demos.obs).max(axis=0) + 20.0))
     assert math.isfinite(float(policy(demos.obs[:5]).sum()))
+    start = train_ppo("original", "minimal", PPOConfig(**{**cfg.__dict__, "timesteps": 0}), seed=1,
+                      demonstrations=demos)
+    assert start.timesteps == 0 and start.training_episodes == 0
+    np.testing.assert_allclose(start.obs_mean, demos.obs.mean(axis=0))
