@@ -219,39 +219,82 @@ def presumed_equivalent(diff: str) -> bool:
     return all(_norm(a) == _norm(b) for a, b in zip(minus, plus, strict=True))
 
 
-def render(results: dict[str, dict[str, object]]) -> str:
-    rows = ["| module | tests | mutants | killed | survived (of which presumed equivalent) | "
-            "no test runs it | score: killed / (killed + survived) | score without the presumed "
-            "equivalents | killed / all |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in results.values():
-        counts: dict[str, int] = r["counts"]  # type: ignore[assignment]
-        total, killed = int(r["total"]), int(r["killed"])  # type: ignore[call-overload]
-        surv = counts.get("survived", 0)
-        untested = total - killed - surv
-        judged = killed + surv
-        score = f"{100 * killed / judged:.1f} %" if judged else "n/a"
-        overall = f"{100 * killed / total:.1f} %" if total else "n/a"
-        diffs: dict[str, str] = r["survivors"]  # type: ignore[assignment]
-        eq = sum(presumed_equivalent(x) for x in diffs.values())
-        net = f"{100 * killed / (judged - eq):.1f} %" if judged - eq else "n/a"
-        tests = ", ".join(f"`{t}`" for t in r["tests"] if str(t).startswith("tests/"))  # type: ignore[attr-defined]
-        note = (f" (partial run: {counts.get('not checked', 0)} not checked, "
-                f"{counts.get('timeout', 0)} timed out)" if r.get("partial") else "")
-        rows.append(f"| `{r['module']}`{note} | {tests} | {total} | {killed} | {surv} ({eq}) | "
-                    f"{untested} | {score} | {net} | {overall} |")
-    parts = ["\n".join(rows), ""]
-    for r in results.values():
-        surv: dict[str, str] = r["survivors"]  # type: ignore[no-redef]
-        if not surv:
-            continue
-        parts.append(f"#### Survivors in `{r['module']}`\n")
-        for name, diff in surv.items():
-            body = "\n".join(ln for ln in diff.splitlines()
-                             if ln.startswith(("-", "+")) and not ln.startswith(("---", "+++")))
-            fate = " — presumed equivalent (dtype / copy / strict argument)" if (
-                presumed_equivalent(diff)) else ""
-            parts.append(f"- `{name}`{fate}\n\n```diff\n{body}\n```\n")
-    return "\n".join(parts)
+def _row(r: dict[str, object]) -> str:
+    counts: dict[str, int] = r["counts"]  # type: ignore[assignment]
+    total, killed = int(r["total"]), int(r["killed"])  # type: ignore[call-overload]
+    surv = counts.get("survived", 0)
+    untested = total - killed - surv
+    judged = killed + surv
+    score = f"{100 * killed / judged:.1f} %" if judged else "n/a"
+    overall = f"{100 * killed / total:.1f} %" if total else "n/a"
+    diffs: dict[str, str] = r["survivors"]  # type: ignore[assignment]
+    eq = sum(presumed_equivalent(x) for x in diffs.values())
+    net = f"{100 * killed / (judged - eq):.1f} %" if judged - eq else "n/a"
+    tests = ", ".join(f"`{t}`" for t in r["tests"] if str(t).startswith("tests/"))  # type: ignore[attr-defined]
+    note = (f" (partial run: {counts.get('not checked', 0)} not checked, "
+            f"{counts.get('timeout', 0)} timed out)" if r.get("partial") else "")
+    return (f"| `{r['module']}`{note} | {tests} | {total} | {killed} | {surv} ({eq}) | "
+            f"{untested} | {score} | {net} | {overall} |")
+
+
+def _section(r: dict[str, object]) -> str:
+    surv: dict[str, str] = r["survivors"]  # type: ignore[assignment]
+    if not surv:
+        return ""
+    parts = [f"#### Survivors in `{r['module']}`\n"]
+    for name, diff in surv.items():
+        body = "\n".join(ln for ln in diff.splitlines()
+                         if ln.startswith(("-", "+")) and not ln.startswith(("---", "+++")))
+        fate = " — presumed equivalent (dtype / copy / strict argument)" if (
+            presumed_equivalent(diff)) else ""
+        parts.append(f"- `{name}`{fate}\n\n```diff\n{body}\n```\n")
+    return "\n".join(parts) + "\n"
+
+
+def _module_key(text: str) -> str:
+    """The module path a table row or survivor heading names (before any ``(scope …)``)."""
+    start = text.index("`") + 1
+    return text[start : text.index("`", start)].split(" (")[0]
+
+
+def parse_region(region: str) -> tuple[dict[str, str], dict[str, str]]:
+    """The rows and survivor sections already in the doc's marked region, by module path."""
+    rows: dict[str, str] = {}
+    sections: dict[str, str] = {}
+    for line in region.splitlines():
+        if line.startswith("| `"):
+            rows[_module_key(line)] = line
+    chunks = region.split("#### Survivors in `")
+    for chunk in chunks[1:]:
+        text = "#### Survivors in `" + chunk
+        sections[_module_key(text)] = text.rstrip("\n") + "\n\n"
+    return rows, sections
+
+
+HEADER = ("| module | tests | mutants | killed | survived (of which presumed equivalent) | "
+          "no test runs it | score: killed / (killed + survived) | score without the presumed "
+          "equivalents | killed / all |\n|---|---|---|---|---|---|---|---|---|")
+
+
+def render(results: dict[str, dict[str, object]], previous: str = "") -> str:
+    """The marked region: rows and survivors of ``results`` (groups in ``GROUPS`` order).
+
+    A module with no result here keeps its row and survivors from ``previous`` (the doc's region),
+    so one group's run on a fresh clone (no ``results.json``) leaves the other modules' rows.
+    """
+    old_rows, old_sections = parse_region(previous)
+    new = {str(r["module"]).split(" (")[0]: r for r in results.values()}
+    order = [GROUPS[g][0] for g in GROUPS]
+    order += [m for m in list(old_rows) + list(new) if m not in order]
+    rows, sections = [HEADER], []
+    for m in dict.fromkeys(order):
+        if m in new:
+            rows.append(_row(new[m]))
+            sections.append(_section(new[m]))
+        elif m in old_rows:
+            rows.append(old_rows[m])
+            sections.append(old_sections.get(m, ""))
+    return "\n".join(rows) + "\n\n" + "".join(sections).rstrip("\n") + "\n"
 
 
 def main(argv: list[str]) -> int:
@@ -275,9 +318,9 @@ def main(argv: list[str]) -> int:
         RESULTS.write_text(json.dumps(results, indent=1))
     text = DOC.read_text() if DOC.exists() else f"# Mutation testing\n\n{BEGIN}\n{END}\n"
     pre, _, rest = text.partition(BEGIN)
-    _, _, post = rest.partition(END)
+    region, _, post = rest.partition(END)
     ordered = {g: results[g] for g in GROUPS if g in results}
-    DOC.write_text(f"{pre}{BEGIN}\n{render(ordered)}\n{END}{post}")
+    DOC.write_text(f"{pre}{BEGIN}\n{render(ordered, region)}\n{END}{post}")
     return 0
 
 
