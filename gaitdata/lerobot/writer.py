@@ -37,12 +37,12 @@ from types import TracebackType
 from typing import Any, Literal
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError, DatasetFormatError
+from gaitdata.lerobot._arrays import numpy_array, pylist_array, tasks_table
 from gaitdata.lerobot._format import (
     CODEBASE_VERSION,
     DATA_PATH,
@@ -404,11 +404,11 @@ class DatasetWriter:
         columns: list[pa.Array] = []
         for fld in self._schema:
             arr = arrays[fld.name]
-            if pa.types.is_fixed_size_list(fld.type):
-                flat = pa.array(arr.reshape(-1), type=fld.type.value_type)
+            if pa.types.is_fixed_size_list(fld.type):  # no pa.array: it imports pandas
+                flat = numpy_array(arr, fld.type.value_type)
                 columns.append(pa.FixedSizeListArray.from_arrays(flat, type=fld.type))
             else:
-                columns.append(pa.array(arr.reshape(-1), type=fld.type))
+                columns.append(numpy_array(arr, fld.type))
         table = pa.Table.from_arrays(columns, schema=self._schema)
         self._roll_if_needed(n)
         if self._writer is None:
@@ -477,14 +477,18 @@ class DatasetWriter:
         fields += [pa.field("meta/episodes/chunk_index", pa.int64()),
                    pa.field("meta/episodes/file_index", pa.int64())]
         schema = pa.schema(fields)
-        new = pa.Table.from_pylist(self._ep_rows, schema=schema)
+        new = pa.Table.from_arrays(  # as from_pylist (which imports pandas)
+            [pylist_array([r[f.name] for r in self._ep_rows], f.type) for f in schema],
+            schema=schema,
+        )
         if self._old_episodes is None:
             return new
         old = self._old_episodes
+        zeros = numpy_array(np.zeros(old.num_rows, dtype=np.int64), pa.int64())
         old = old.set_column(old.schema.get_field_index("meta/episodes/chunk_index"),
-                             "meta/episodes/chunk_index", pa.array([0] * old.num_rows, pa.int64()))
+                             "meta/episodes/chunk_index", zeros)
         old = old.set_column(old.schema.get_field_index("meta/episodes/file_index"),
-                             "meta/episodes/file_index", pa.array([0] * old.num_rows, pa.int64()))
+                             "meta/episodes/file_index", zeros)
         try:
             return pa.concat_tables([old, new], promote_options="permissive")
         except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
@@ -554,11 +558,8 @@ class DatasetWriter:
         path = tmp / EPISODES_PATH.format(chunk_index=0, file_index=0)
         path.parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(episodes, path, compression="snappy")
-        tasks = pd.DataFrame(
-            {"task_index": np.arange(len(self._tasks), dtype=np.int64)},
-            index=pd.Index(list(self._tasks), name="task", dtype=object),
-        )
-        tasks.to_parquet(tmp / TASKS_PATH)
+        # as pd.DataFrame({"task_index": ...}, index=pd.Index(tasks, name="task")).to_parquet
+        pq.write_table(tasks_table(list(self._tasks)), tmp / TASKS_PATH, compression="snappy")
         stats = {
             name: {s: v.tolist() for s, v in aggregate_stats(per_ep).items()}
             for name, per_ep in self._stats.items()
