@@ -1,7 +1,7 @@
 """Ingest on a ``dask.distributed`` cluster (``gait ingest … --cluster local:N | tcp://HOST:PORT``).
 
 The session (a LocalCluster or a running scheduler) comes from :func:`gaitdata.cluster.connect`.
-Consecutive files are grouped into batches (:func:`make_batches`: several per worker thread, at
+Consecutive files are grouped into batches (:func:`make_batches`: two or more per worker thread, at
 most 64 MB of source each, a large file alone), so the cluster's cost — tasks, round trips, a part
 writer — is paid per batch, not per file. The division of work::
 
@@ -322,15 +322,17 @@ def _source_bytes(path: str) -> int:
 
 _BATCH_BYTES = 64 * 1024 * 1024
 """At most this much source data in one batch (a batch of one file when a file is larger)."""
-_BATCHES_PER_THREAD = 4
-"""At least this many batches per worker thread when there are enough files (load balance)."""
+_BATCHES_PER_THREAD = 2
+"""At least this many batches per worker thread when there are enough files (load balance; the
+window keeps 2 per thread in flight). 4 before: each batch costs its worker ≈ 15 ms of CPU (two
+tasks, their messages, a part writer), paid per file as 1/files-per-batch of it."""
 
 
 def make_batches(
     jobs: Sequence[FileJob], n_threads: int, prefix: str, *, max_files: int | None = None
 ) -> list[_Batch]:
     """``jobs`` in input order, grouped into consecutive batches of at most ``max_files`` files
-    (default ``ceil(len(jobs) / (4 n_threads))``: every worker thread gets several batches) and
+    (default ``ceil(len(jobs) / (2 n_threads))``: every worker thread gets two batches or more) and
     at most 64 MB of source (a larger file is a batch of its own)."""
     n = len(jobs)
     if max_files is None:

@@ -100,8 +100,8 @@ def test_batched_cluster_ingest_equals_the_local_ingest(
     out = tmp_path / "c"
     ingest(bags, mapping=MAPPING, out=out, progress=False, cluster=client)
     _assert_same(local, out)
-    # 10 files on 2 threads: batches of ceil(10 / 8) = 2 files -> 5 data files, not 10
-    assert _data_files(out) == 5
+    # 10 files on 2 threads: batches of ceil(10 / 4) = 3 files (3, 3, 3, 1) -> 4 data files
+    assert _data_files(out) == 4
     assert len(pcluster._READS) == 0  # every cached read was taken by its write
 
 
@@ -131,9 +131,9 @@ def test_batches_keep_input_order_and_bounds(n: int, threads: int, max_files: in
     batches = pcluster.make_batches(jobs, threads, "p-", max_files=max_files)
     assert [j for b in batches for j in b.jobs] == jobs
     assert len({b.key for b in batches}) == len(batches)
-    per = max_files if max_files is not None else max(1, -(-n // (4 * threads)))
+    per = max_files if max_files is not None else max(1, -(-n // (2 * threads)))
     assert all(1 <= len(b.jobs) <= per for b in batches)
     # greedy: every batch but the last is full (the files have no size here)
     assert all(len(b.jobs) == per for b in batches[:-1])
-    if n >= 4 * threads and max_files is None:
-        assert len(batches) >= 2 * threads  # several batches per thread
+    if n >= 2 * threads and max_files is None:
+        assert len(batches) >= threads  # a batch per thread or more (two when n divides)
