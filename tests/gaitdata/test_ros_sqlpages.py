@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gaitdata.sources.ros import _sqlite
+from gaitdata.sources.ros import _sqlite, _sqlpages
 from gaitdata.sources.ros._sqlite import SqliteStorage
 from gaitdata.sources.ros._sqlpages import open_pages
 
@@ -107,6 +107,7 @@ ROWS = st.lists(
     delete_every=st.sampled_from([0, 0, 2, 3]),
     wanted=st.sets(st.sampled_from(TOPIC_IDS), min_size=1),
     size=st.sampled_from([1, 7, 1000]),
+    parse_bytes=st.sampled_from([1, 2048, _sqlpages.PARSE_BYTES]),
 )
 def test_pages_deliver_what_sql_delivers(
     tmp_path_factory: pytest.TempPathFactory,
@@ -117,7 +118,9 @@ def test_pages_deliver_what_sql_delivers(
     delete_every: int,
     wanted: set[int],
     size: int,
+    parse_bytes: int,
 ) -> None:
+    monkeypatch.setattr(_sqlpages, "PARSE_BYTES", parse_bytes)  # 1: one page per parse pass
     path = tmp_path_factory.mktemp("db") / "a.db3"
     ids = [(k * 7 + 3 if gaps else None) for k in range(len(rows))]
     _db(
@@ -267,3 +270,42 @@ def test_rowids_of_every_varint_length_are_read_from_the_pages(
             want.setdefault(cid, []).append((t, bytes(data)))
     assert got == want
     assert sum(map(len, got.values())) == len(ids)
+
+
+def test_a_group_parsed_in_slices_is_the_group_parsed_at_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Known answer for the sliced parse: 5,000 rows on 1 KiB pages (over 100 leaves) parsed
+    one page, three pages and all pages per pass give the same arrays, and those are the rows
+    sqlite returns (rowid, topic id, timestamp, the blob at start:start+size)."""
+    import os
+
+    import numpy as np
+
+    rows = [(k + 1, TOPIC_IDS[k % 5], (k * 7919) % 100_003 - 50_000, bytes([k % 251]) * (k % 37))
+            for k in range(5000)]
+    path = _db(tmp_path / "a.db3", rows, page_size=1024)
+    con = sqlite3.connect(path)
+    scan = open_pages(path, con)
+    con.close()
+    assert scan is not None
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        leaves = scan.leaves(fd)
+        assert leaves.shape[0] > 100
+        buf, base = scan._read(fd, leaves)
+        groups = []
+        for parse_bytes in (1, 3 * 1024, 1 << 30):
+            monkeypatch.setattr(_sqlpages, "PARSE_BYTES", parse_bytes)
+            groups.append(scan._parse(buf, base))
+    finally:
+        os.close(fd)
+    for g in groups:
+        assert g.rowid.tolist() == [r[0] for r in rows]
+        assert g.topic.tolist() == [r[1] for r in rows]
+        assert g.t.tolist() == [r[2] for r in rows]
+        assert not g.spill.any()
+        assert [bytes(g.buf[a : a + n]) for a, n in zip(g.start, g.size, strict=True)] == [
+            r[3] for r in rows]
+        for name in ("rowid", "topic", "t", "start", "size"):
+            assert np.array_equal(getattr(g, name), getattr(groups[0], name))

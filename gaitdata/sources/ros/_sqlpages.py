@@ -46,13 +46,17 @@ from numpy.typing import NDArray
 
 from gaitdata.sources.ros._frames import RawFrames, gather
 
-__all__ = ["GROUP_BYTES", "PREFETCH", "PageScan", "open_pages"]
+__all__ = ["GROUP_BYTES", "PARSE_BYTES", "PREFETCH", "PageScan", "open_pages"]
 
 #: leaf-page bytes parsed at a time (bounded memory; like the chunk batches of the other formats)
 GROUP_BYTES = 16 << 20
 #: groups read and parsed ahead by a worker thread while the caller decodes (0: in its thread;
 #: file reads and most numpy loops release the GIL)
 PREFETCH = 1
+#: a group's cells are parsed this many page bytes at a time: each of the parse's ~30 vector
+#: passes then runs over cells whose pages are still in the core's cache (parsing the 43,651
+#: leaf pages of a 1 M-message file: 0.34 s of CPU in 16 MB passes, 0.24 s in 2 MB ones)
+PARSE_BYTES = 2 << 20
 
 Ints = NDArray[np.int64]
 Bools = NDArray[np.bool_]
@@ -255,7 +259,21 @@ class PageScan:
         raise _Bad("b-tree deeper than 40 levels")
 
     def _parse(self, buf: NDArray[np.uint8], base: Ints) -> _Group:
-        """Every cell of the leaf pages at offsets ``base`` of ``buf`` (raises :class:`_Bad`)."""
+        """Every cell of the leaf pages at offsets ``base`` of ``buf`` (raises :class:`_Bad`),
+        :data:`PARSE_BYTES` of pages at a time (the same rows, in the same order: every cell is
+        parsed on its own)."""
+        per = max(1, PARSE_BYTES // self.page_size)
+        if base.shape[0] <= per:
+            return self._parse_pages(buf, base)
+        parts = [self._parse_pages(buf, base[k : k + per]) for k in range(0, base.shape[0], per)]
+        return _Group(
+            buf,
+            *(np.concatenate([getattr(p, name) for p in parts])
+              for name in ("rowid", "topic", "t", "start", "size", "spill")),
+        )
+
+    def _parse_pages(self, buf: NDArray[np.uint8], base: Ints) -> _Group:
+        """:meth:`_parse` of the pages at ``base``, all at once."""
         us = self.usable
         n_pages = base.shape[0]
         if not (buf[base] == _LEAF).all():
