@@ -120,7 +120,18 @@ def connect(cluster: str | Any, *, announce: bool = False) -> Iterator[ClusterSe
             # so that a lost worker's batch still completes), and a worker that stole it from a
             # busy one read the whole batch again (measured: 4 of 32 files read twice on 2
             # workers); the reads are balanced by the scheduler's placement alone
-            settings = {"distributed.worker.profile.enabled": False,
+            # Workers keep glibc's own malloc trimming: the nanny's default environment sets
+            # MALLOC_TRIM_THRESHOLD_=65536 (return freed memory to the system above 64 kB),
+            # which also fixes glibc's mmap threshold, so every large numpy array of a read is
+            # mapped, zero-filled page by page and unmapped again: a 1 M-message sqlite3
+            # ingest 1.3 -> 2.1 s of CPU in a process started with it (measured, 3 paired
+            # runs); the price is a worker that holds on to freed memory for reuse (its RSS
+            # stays near its peak between batches)
+            spawn_env = {k: v for k, v in dask.config.get(
+                "distributed.nanny.pre-spawn-environ", {}).items()
+                if k != "MALLOC_TRIM_THRESHOLD_"}
+            settings = {"distributed.nanny.pre-spawn-environ": spawn_env,
+                        "distributed.worker.profile.enabled": False,
                         "distributed.scheduler.work-stealing": False,
                         "distributed.admin.tick.interval": "1s",
                         "distributed.admin.system-monitor.interval": "5s",
