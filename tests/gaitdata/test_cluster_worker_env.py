@@ -19,6 +19,7 @@ def test_local_workers_keep_glibc_trimming_and_the_other_variables(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     import dask
+    import distributed  # noqa: F401  (loads its configuration defaults)
 
     assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"]
     # (an earlier default LocalCluster in this process may have put it into os.environ: the
