@@ -59,8 +59,12 @@ scatter by 2-3x between runs of the same phase while CPU seconds stay within ~15
 (``--messages 1000000 --formats sqlite3 --repeat 3``, 2026-12-23 23:00-23:10 UTC, load average
 16-20 on the 2 shared cores): wall raw 18.2 / 9.4 / 24.2 s, ingest 7.4 / 16.9 / 23.6 s (medians:
 1.08x); CPU raw 2.50 / 2.78 / 2.45 s, ingest 2.21 / 1.95 / 1.94 s (medians: 1.28x, target 1.5x
-not met). Of the ingest's ~2 CPU seconds, ~0.4 are importing pandas, which pyarrow imports on
+not met). Of the ingest's ~2 CPU seconds, ~0.4 were importing pandas, which pyarrow imports on
 the first ``pa.array`` of the writer (its pandas shim checks every input for pandas types).
+Since the writer builds its arrays from numpy buffers (no pandas) and the page parse runs in 2
+MB slices (2026-12-24 01:38-01:50 UTC, all formats, ``--repeat 3``, load average 5.4-8.4): CPU
+raw / ingest 5.13x (ROS 1), 1.32x (sqlite3: ingest 1.52-1.56 s, raw 1.97-2.15 s; target 1.5x
+not met), 3.34x (MCAP); wall ingest / raw 5.44x, 1.28x, 3.81x (bench/RESULTS.md).
 """
 
 from __future__ import annotations
