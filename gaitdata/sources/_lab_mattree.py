@@ -26,21 +26,39 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import SourceError
+from gaitdata.sources._lab_isolate import read_isolated
 from gaitdata.sources._lab_matbase import MatArray, MatTree, add_struct, join_path, walk_v5
 
-__all__ = ["MatArray", "MatTree", "load_tree"]
+__all__ = ["MatArray", "MatTree", "load_tree", "loadmat_v5"]
 
-def _load_v5(path: Path) -> MatTree:
+def loadmat_v5(path: Path) -> dict[str, Any]:
+    """scipy's ``loadmat`` with the reader's options (run in a child by :func:`_load_v5`)."""
     import warnings
 
     import scipy.io as sio
 
+    with warnings.catch_warnings():  # class objects: "Duplicate variable name None"
+        warnings.simplefilter("ignore", sio.matlab.MatReadWarning)
+        data: dict[str, Any] = sio.loadmat(
+            str(path), squeeze_me=False, struct_as_record=True, chars_as_strings=True
+        )
+    return data
+
+
+def _load_v5(path: Path) -> MatTree:
+    # scipy's C code segfaults on some damaged files: read in a forked child (_lab_isolate)
+    import scipy.io  # noqa: F401  # imported once, here: the child inherits it
+
     try:
-        with warnings.catch_warnings():  # class objects: "Duplicate variable name None"
-            warnings.simplefilter("ignore", sio.matlab.MatReadWarning)
-            data = sio.loadmat(
-                str(path), squeeze_me=False, struct_as_record=True, chars_as_strings=True
-            )
+        data = read_isolated(
+            lambda: loadmat_v5(path),
+            path,
+            reader="scipy's MAT v5 reader (scipy.io.loadmat)",
+            expected="a readable MATLAB v4/v5/v7 or v7.3 MAT-file",
+            advice="check the file (complete? copied intact?) and save it again from MATLAB",
+        )
+    except SourceError:
+        raise
     except Exception as err:  # scipy raises MatReadError, IndexError, ValueError, ... on damage
         msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise SourceError(

@@ -52,8 +52,9 @@ from gaitdata.sources._lab_common import (
     rising_edges_ns,
     samples_to_ns,
 )
+from gaitdata.sources._lab_isolate import read_isolated
 
-__all__ = ["C3DReader", "open"]
+__all__ = ["C3DReader", "load_c3d", "open"]
 
 _TYPE_GROUPS = {
     "ANGLES": "ANGLE_UNITS",
@@ -112,6 +113,15 @@ def check_structure(path: Path) -> None:
             )
 
 
+def load_c3d(path: Path) -> dict[str, Any]:
+    """ezc3d's read of a file as the mapping the reader uses: ``header``, ``parameters``,
+    ``data`` (ezc3d mappers; plain dicts when read in a child by ``read_isolated``)."""
+    import ezc3d
+
+    c = ezc3d.c3d(str(path))
+    return {k: c[k] for k in ("header", "parameters", "data")}
+
+
 def _f32_seconds(v: float) -> float:
     """A float32 (C3D REAL) as the float64 of its shortest decimal repr (0.64999998 -> 0.65)."""
     return float(str(np.float32(v)))
@@ -138,14 +148,23 @@ class C3DReader(NoSalvageReader):
             if self.path.stat().st_size == 0:
                 raise SourceError(f"{self.path}: empty file (0 bytes); expected a C3D trial")
             try:
-                import ezc3d
+                import ezc3d  # noqa: F401
             except ImportError as err:  # pragma: no cover - ezc3d is in the "lab" extra
                 raise SourceError(
                     f"{self.path}: C3D needs ezc3d: pip install 'gaitdata[lab]'"
                 ) from err
             check_structure(self.path)
-            try:
-                self._c3d = ezc3d.c3d(str(self.path))
+            try:  # ezc3d segfaults (or allocates without bound) on some damaged files
+                self._c3d = read_isolated(
+                    lambda: load_c3d(self.path),
+                    self.path,
+                    reader="ezc3d (the C3D reader)",
+                    expected="a readable C3D file",
+                    advice="check the file (complete? copied intact?) and export it again "
+                    "from the capture software",
+                )
+            except SourceError:
+                raise
             except Exception as err:  # ezc3d raises RuntimeError/IndexError/... from C++
                 msg = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
                 raise SourceError(f"{self.path}: not a readable C3D file: {msg}") from err
