@@ -47,6 +47,7 @@ __all__ = [
     "MEMORY_ENV",
     "TIMEOUT_ENV",
     "ChildReadError",
+    "array_classes",
     "decode_tree",
     "encode_tree",
     "isolation_available",
@@ -69,7 +70,7 @@ class _Unsupported(Exception):
 
 
 # --------------------------------------------------------------------------- codec (no pickle)
-def _array_classes() -> dict[str, type[Any]]:
+def array_classes() -> dict[str, type[Any]]:
     classes: dict[str, type[Any]] = {"ndarray": np.ndarray}
     try:
         from scipy.io.matlab import MatlabFunction, MatlabObject, MatlabOpaque
@@ -271,7 +272,7 @@ def _child(fd: int, load: Callable[[], Any], budget_bytes: int) -> None:
         try:
             _cap_memory(budget_bytes)
             bufs: list[memoryview] = []
-            tree = encode_tree(load(), bufs, _array_classes())
+            tree = encode_tree(load(), bufs, array_classes())
             _send(fd, {"status": "ok", "tree": tree}, bufs)
         except MemoryError:
             _send(fd, {"status": "memory"}, [])
@@ -371,7 +372,7 @@ def read_isolated(
             f"the file (damaged?); {todo}"
         )
     if status == "ok" and code == 0:
-        return decode_tree(header["tree"], bufs, _array_classes())
+        return decode_tree(header["tree"], bufs, array_classes())
     if status == "error" and code == 0:
         raise ChildReadError(str(header.get("message", "")))
     if status == "unsupported" and code == 0:
