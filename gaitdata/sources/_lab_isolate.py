@@ -70,15 +70,24 @@ class _Unsupported(Exception):
 
 
 # --------------------------------------------------------------------------- codec (no pickle)
+_SCIPY_CLASSES = ("MatlabOpaque", "MatlabFunction", "MatlabObject")
+
+
 def array_classes() -> dict[str, type[Any]]:
+    """The array classes the codec rebuilds, by name: ``ndarray`` and, once ``scipy.io`` is
+    imported (never imported here: a C3D read does not need it), scipy's MATLAB classes."""
     classes: dict[str, type[Any]] = {"ndarray": np.ndarray}
-    try:
-        from scipy.io.matlab import MatlabFunction, MatlabObject, MatlabOpaque
-    except ImportError:  # pragma: no cover - scipy is a dependency of the lab extra
-        return classes
-    classes.update(MatlabOpaque=MatlabOpaque, MatlabFunction=MatlabFunction,
-                   MatlabObject=MatlabObject)
+    mat = sys.modules.get("scipy.io.matlab")
+    for name in _SCIPY_CLASSES:
+        if mat is not None and hasattr(mat, name):
+            classes[name] = getattr(mat, name)
     return classes
+
+
+def _class(name: str) -> type[Any]:
+    if name in _SCIPY_CLASSES:
+        import scipy.io.matlab  # noqa: F401  # the child decoded one: scipy is in use
+    return array_classes()[name]
 
 
 def _dtype_enc(dt: np.dtype[Any]) -> Any:
@@ -171,7 +180,7 @@ def decode_tree(node: Any, bufs: list[memoryview], classes: dict[str, type[Any]]
         return {decode_tree(k, bufs, classes): decode_tree(v, bufs, classes) for k, v in node[1]}
     if tag == "g":
         return _plain(_dtype_dec(node[1]), bufs[node[2]], [], False)[()]
-    cls = classes[node[1]]
+    cls = classes[node[1]] if node[1] in classes else _class(node[1])
     attrs = node[2]
     if tag == "a":
         arr = _plain(_dtype_dec(node[3]), bufs[node[6]], node[4], node[5])
