@@ -274,7 +274,9 @@ def _send(fd: int, header: dict[str, Any], bufs: list[memoryview]) -> None:
 def _child(fd: int, load: Callable[[], Any], budget_bytes: int) -> None:
     """In the forked child: cap memory, load, send the result or the failure, never raise."""
     import faulthandler
+    import gc
 
+    gc.disable()  # a collection would touch (copy-on-write) the whole inherited heap
     if faulthandler.is_enabled():  # the crash is reported by the parent, in one line
         faulthandler.disable()
     try:
@@ -352,8 +354,14 @@ def read_isolated(
     fd = os.memfd_create("gaitdata-read", os.MFD_CLOEXEC)
     ctx = multiprocessing.get_context("fork")
     proc = ctx.Process(target=_child, args=(fd, load, int(budget_mb * 2**20)), daemon=True)
+    import gc
+
     try:
-        proc.start()
+        gc.freeze()  # the inherited objects: not scanned by the child's collector either
+        try:
+            proc.start()
+        finally:
+            gc.unfreeze()
         proc.join(timeout_s)
         if proc.is_alive():
             proc.kill()

@@ -14,10 +14,12 @@ the output folder is empty (no dataset, no staging folder); after exit 0 the dat
 and its values are compared with an independent read: exact analytic values for an intact
 recording under a mutated mapping (every feature whose entry survived), and for a damaged
 recording every frame inside the envelope of the values rosbags / Python's csv module read from
-the same damaged file (a decoder that garbles numbers lands outside it). A MAT / C3D input is
-first loaded by its C extension in a forked child: a crash there (a signal: scipy 1.17's MAT v5
-reader and ezc3d segfault on some damaged files) fails the example and keeps the input as
-``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` instead of killing the fuzzer.
+the same damaged file (a decoder that garbles numbers lands outside it). The MAT / C3D
+inputs go through the real ingest path only: ``gait ingest`` reads them in a forked child
+(``gaitdata.sources._lab_isolate``), so a crash of scipy's MAT v5 reader or of ezc3d on a damaged
+file is a ``SourceError`` and exit 2 like any other refusal; such an input is still kept as
+``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` (a finding about the C extension, for the record).
+Exit 2 must come from a ``GaitDataError`` raised by the command (its type is recorded).
 
 Deterministic (``derandomize``) and small in CI (≤ 30 s); ``make fuzz`` runs many more examples
 with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``).
@@ -28,7 +30,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import csv
-import faulthandler
 import hashlib
 import io
 import math
@@ -47,9 +48,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from realfiles import std, std1, write_ros1, write_ros2_mcap
 
+import gaitdata.commands.ingest as ingest_command
 from gaitdata.cli import main
+from gaitdata.errors import GaitDataError
 from gaitdata.lerobot import Dataset
 from gaitdata.pipeline.files import RAISE_READER_CRASHES
+from gaitdata.sources._lab_isolate import read_isolated
 
 T0 = 1_700_000_000_000_000_000
 EXAMPLES = int(os.environ.get("GAITDATA_FUZZ_EXAMPLES", "6"))
@@ -214,10 +218,14 @@ def _read_csv(path: Path) -> dict[str, np.ndarray] | None:
 
 
 def _read_mat(path: Path) -> dict[str, np.ndarray] | None:
+    """Log.knee as scipy reads it (its other options); in a child: scipy may crash on damage."""
     try:
-        log = scipy.io.loadmat(path, simplify_cells=True)["Log"]
-        return {"knee_angle": np.asarray(log["knee"], dtype=np.float64).ravel()}
-    except Exception:  # scipy cannot read the damage: nothing to compare with
+        knee = read_isolated(
+            lambda: np.asarray(scipy.io.loadmat(path, simplify_cells=True)["Log"]["knee"],
+                               dtype=np.float64).ravel(),
+            path, reader="the reference read", expected="a MAT file", advice="none")
+        return {"knee_angle": knee}
+    except Exception:  # scipy cannot read the damage (or crashed): nothing to compare with
         return None
 
 
@@ -252,43 +260,14 @@ def _dims(ds: Dataset) -> dict[str, np.ndarray]:
 # ------------------------------------------------------------------ one run
 
 
-def _native_load(src: Path) -> None:
-    """What the reader hands to a C extension, with the reader's options (scipy's MAT v5 reader,
-    ezc3d)."""
-    if src.suffix == ".mat":
-        scipy.io.loadmat(str(src), squeeze_me=False, struct_as_record=True,
-                         chars_as_strings=True)
-    elif src.suffix == ".c3d":
-        import ezc3d
-
-        ezc3d.c3d(str(src))
-
-
-def _native_crash_check(src: Path) -> None:
-    """A damaged input that crashes a C extension (a signal, not an exception) would kill the
-    fuzzer's process with it, losing the input: load it first in a forked child; a child killed
-    by a signal fails the example (hypothesis then shrinks it) and keeps the input as a
-    reproducer in the temp folder."""
-    if src.suffix not in (".mat", ".c3d") or not hasattr(os, "fork"):
+def _keep_crashing_input(src: Path, text: str) -> None:
+    """An input a C-extension reader crashed on (now one error line): keep it for the record."""
+    if "crashed (killed by signal" not in text and "ran out of memory" not in text:
         return
-    pid = os.fork()
-    if pid == 0:  # the child: load, whatever it raises, and leave without cleanup
-        faulthandler.disable()  # its crash is reported by the parent, once
-        code = 0
-        try:
-            with contextlib.redirect_stderr(io.StringIO()):
-                _native_load(src)
-        except BaseException:
-            code = 1
-        os._exit(code)
-    _, status = os.waitpid(pid, 0)
-    if os.WIFSIGNALED(status):
-        data = src.read_bytes()
-        keep = Path(tempfile.gettempdir()) / (
-            f"gaitdata-fuzz-crash-{hashlib.sha256(data).hexdigest()[:12]}{src.suffix}")
-        keep.write_bytes(data)
-        raise AssertionError(f"{src.suffix} reader killed by signal {os.WTERMSIG(status)} "
-                             f"(a crash in C code, not an exception); input kept: {keep}")
+    data = src.read_bytes()
+    keep = Path(tempfile.gettempdir()) / (
+        f"gaitdata-fuzz-crash-{hashlib.sha256(data).hexdigest()[:12]}{src.suffix}")
+    keep.write_bytes(data)
 
 
 def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
@@ -308,18 +287,30 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
         args = ["ingest", str(src), "--mapping", str(m), "--out", str(out), "--no-progress"]
         if salvage:
             args.append("--salvage")
-        _native_crash_check(src)
         err = io.StringIO()
+        raised: list[type[BaseException]] = []
+        command_run = ingest_command.run
+
+        def run(ns: Any) -> int:  # the ingest command, recording what it raises
+            try:
+                return int(command_run(ns))
+            except BaseException as e:
+                raised.append(type(e))
+                raise
+
         with (contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()),
-              mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"})):
+              mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"}),
+              mock.patch.object(ingest_command, "run", run)):
             status = main(args)  # an exception other than exit 0/2 escapes here: a failure
         text = err.getvalue()
         assert status in (0, 2), text
         assert "Traceback" not in text
         if status == 2:
+            assert len(raised) == 1 and issubclass(raised[0], GaitDataError), (raised, text)
             assert list((root / "out").iterdir()) == [], "exit 2 left output behind"
             assert text.strip() and all(line.startswith("gait ingest: error: ")
                                         for line in text.strip().splitlines())
+            _keep_crashing_input(src, text)
         else:
             assert [p.name for p in (root / "out").iterdir()] == ["ds"]  # no staging litter
             ds = Dataset.open(out)  # validates every LeRobot rule; raises on a half-written one
