@@ -250,24 +250,26 @@ def _cap_memory(budget_bytes: int) -> None:
     resource.setrlimit(resource.RLIMIT_DATA, (cap, hard))
 
 
-def _write_all(fd: int, data: bytes | memoryview) -> None:
-    view = memoryview(data).cast("B")
-    while view:
-        n = os.write(fd, view)
-        view = view[n:]
-
-
 def _send(fd: int, header: dict[str, Any], bufs: list[memoryview]) -> None:
     """The report into the (memory) file: 8-byte header length, JSON header, then each raw
-    buffer at the next 64-byte boundary; the length goes in last (0 until all is written)."""
+    buffer at the next 64-byte boundary (one ``writev`` per 512 pieces); the length goes in
+    last (0 until all is written)."""
     sizes = [b.nbytes for b in bufs]
     head = json.dumps({**header, "sizes": sizes}).encode()
-    _write_all(fd, bytes(8) + head + bytes(-(8 + len(head)) % _ALIGN))
+    pieces: list[bytes | memoryview] = [bytes(8) + head + bytes(-(8 + len(head)) % _ALIGN)]
+    pads = [bytes(k) for k in range(_ALIGN)]
     for b in bufs:
-        _write_all(fd, b)
-        pad = -b.nbytes % _ALIGN
-        if pad:
-            _write_all(fd, bytes(pad))
+        pieces.append(b.cast("B") if b.nbytes else b)
+        pieces.append(pads[-b.nbytes % _ALIGN])
+    pieces = [x for x in pieces if len(x)]
+    while pieces:
+        chunk, pieces = pieces[:512], pieces[512:]
+        done = os.writev(fd, chunk)
+        total = sum(len(x) for x in chunk)
+        if done < total:  # a short write: the rest of this chunk again, piece by piece
+            rest = memoryview(b"".join(bytes(x) for x in chunk))[done:]
+            while rest:
+                rest = rest[os.write(fd, rest):]
     os.pwrite(fd, struct.pack("<Q", len(head)), 0)
 
 
