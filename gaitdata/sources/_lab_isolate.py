@@ -62,7 +62,11 @@ _ALIGN = 64  # every raw buffer starts on a 64-byte boundary of the received blo
 
 class ChildReadError(Exception):
     """The loader raised an ordinary exception (in the child): ``str`` is its first line, or its
-    type name when it had no message."""
+    type name when it had no message; ``type_name`` the name of its type."""
+
+    def __init__(self, message: str, type_name: str = "Exception") -> None:
+        super().__init__(message)
+        self.type_name = type_name
 
 
 class _Unsupported(Exception):
@@ -295,7 +299,7 @@ def _child(fd: int, load: Callable[[], Any], budget_bytes: int) -> None:
             text = str(err).strip()
             msg = text.splitlines()[0] if text else type(err).__name__
             status = "memory" if "bad_alloc" in text else "error"
-            _send(fd, {"status": status, "message": msg}, [])
+            _send(fd, {"status": status, "message": msg, "type": type(err).__name__}, [])
     except BaseException:  # no room left for the report, an interrupt: the parent sees none
         os._exit(3)
 
@@ -393,7 +397,7 @@ def read_isolated(
     if status == "ok" and code == 0:
         return decode_tree(header["tree"], bufs, array_classes())
     if status == "error" and code == 0:
-        raise ChildReadError(str(header.get("message", "")))
+        raise ChildReadError(str(header.get("message", "")), str(header.get("type", "")))
     if status == "unsupported" and code == 0:
         return load()  # the child read the file without crashing: safe to repeat here
     raise SourceError(

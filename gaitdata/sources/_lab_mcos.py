@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gaitdata.errors import SourceError
+from gaitdata.sources._lab_isolate import read_isolated
 
 __all__ = ["has_objects", "has_objects_h5", "load_objects"]
 
@@ -170,14 +171,27 @@ def load_objects(path: Path, version: str, header: str) -> Any:
             f"{path}: holds MATLAB class objects (table, string, datetime …), which need "
             "mat-io: pip install 'gaitdata[lab]'"
         ) from err
-    try:
+    def load() -> Any:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            data = load_from_mat(str(path))
+            return load_from_mat(str(path))
+
+    try:  # mat-io's C code (its MAT v5 streams) may crash on damage: tried in a child first;
+        # its pandas objects do not travel back, so a clean child read is repeated here
+        data = read_isolated(
+            load,
+            path,
+            reader="mat-io (the MATLAB class-object reader)",
+            expected="a readable MATLAB MAT-file with table / string / datetime objects",
+            advice="check the file (complete? copied intact?) and save it again from MATLAB",
+        )
+    except SourceError:
+        raise
     except Exception as err:  # mat-io raises many kinds on objects it cannot decode
         raise SourceError(
             f"{path}: holds MATLAB class objects that mat-io cannot read "
-            f"({type(err).__name__}: {err}); save the data as numeric arrays or a struct"
+            f"({getattr(err, 'type_name', type(err).__name__)}: {err}); save the data as numeric "
+            "arrays or a struct"
         ) from err
     structs: dict[str, list[Any]] = {}
     notes: list[str] = []

@@ -241,3 +241,28 @@ def test_codec_round_trip_without_pickle() -> None:
     same(tree, back)
     assert back["fortran"].flags.f_contiguous and back["fortran"].dtype.str == ">i8"
     assert back["obj"].classname == "myclass"
+
+
+def test_crash_in_the_class_object_reader(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, run_gait: Any
+) -> None:
+    import warnings
+
+    import pandas as pd
+
+    with warnings.catch_warnings():  # mat-io sets a deprecated pandas option on import
+        warnings.simplefilter("ignore")
+        import matio
+
+    src = tmp_path / "table.mat"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        matio.save_to_mat(src, {"T": pd.DataFrame({"t": np.arange(5) / 100.0})}, version="v7")
+    status, out, _ = run_gait("inspect", src, "--json")
+    assert status == 0 and '"T"' in out  # read: in the child, then again here (pandas objects)
+    monkeypatch.setattr(matio, "load_from_mat", lambda *a, **k: _segv())
+    status, _, err = run_gait("inspect", src)
+    assert status == 2 and "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(src) in lines[0]
+    assert "mat-io (the MATLAB class-object reader) crashed (killed by signal 11" in lines[0]
