@@ -27,6 +27,7 @@ with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import copy
 import csv
@@ -36,7 +37,7 @@ import math
 import os
 import tempfile
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -260,6 +261,34 @@ def _dims(ds: Dataset) -> dict[str, np.ndarray]:
 # ------------------------------------------------------------------ one run
 
 
+# ``make fuzz`` (GAITDATA_FUZZ_RANDOM=1) prints, at the end, each input's examples by outcome
+TALLY: collections.Counter[tuple[str, str]] = collections.Counter()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _print_tally(request: pytest.FixtureRequest) -> Iterator[None]:
+    yield
+    term = request.config.pluginmanager.get_plugin("terminalreporter")
+    capman = request.config.pluginmanager.get_plugin("capturemanager")
+    if RANDOM and TALLY and term is not None and capman is not None:
+        with capman.global_and_fixture_disabled():
+            term.write_line("")
+            term.write_line("fuzz examples by input and outcome (ingest runs, incl. shrinking):")
+            for (k, o), n in sorted(TALLY.items()):
+                term.write_line(f"  {k}: {o}: {n}")
+
+
+def _outcome(status: int, text: str) -> str:
+    if status == 0:
+        return "exit 0"
+    for key, name in (("crashed (killed by signal", "exit 2 (C reader crashed)"),
+                      ("ran out of memory", "exit 2 (reader out of memory)"),
+                      ("did not finish within", "exit 2 (reader timed out)")):
+        if key in text:
+            return name
+    return "exit 2"
+
+
 def _keep_crashing_input(src: Path, text: str) -> None:
     """An input a C-extension reader crashed on (now one error line): keep it for the record."""
     if "crashed (killed by signal" not in text and "ran out of memory" not in text:
@@ -271,7 +300,7 @@ def _keep_crashing_input(src: Path, text: str) -> None:
 
 
 def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
-            check: Callable[[Dataset, Path], None] | None = None) -> int:
+            check: Callable[[Dataset, Path], None] | None = None, label: str = "") -> int:
     """One ``gait ingest`` run; asserts exit 0/2, one-line errors, nothing half-written, and
     (exit 0) ``check(dataset, source path)``. A non-GaitDataError from a reader escapes here."""
     with tempfile.TemporaryDirectory(prefix="gaitdata-fuzz-") as tmp:
@@ -303,6 +332,7 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
               mock.patch.object(ingest_command, "run", run)):
             status = main(args)  # an exception other than exit 0/2 escapes here: a failure
         text = err.getvalue()
+        TALLY[(label or entry, _outcome(status, text))] += 1
         assert status in (0, 2), text
         assert "Traceback" not in text
         if status == 2:
@@ -496,7 +526,7 @@ def test_structurally_mutated_mappings(originals, kind: str, edits) -> None:  # 
             np.testing.assert_allclose(got[name], want, rtol=1e-6, atol=1e-6,
                                        err_msg=f"{name} after edits at {touched}")
 
-    _ingest(files, entry, text, salvage=False, check=check)
+    _ingest(files, entry, text, salvage=False, check=check, label="mapping structure")
 
 
 _TOML_BITS = st.sampled_from([
@@ -516,4 +546,4 @@ def test_mutated_mapping_toml_exit_0_or_2(originals, cuts) -> None:  # type: ign
     for at_frac, drop, bits in cuts:
         at = int(at_frac * len(text))
         text = text[:at] + "".join(bits) + text[at + drop:]
-    _ingest(files, entry, text, salvage=False)
+    _ingest(files, entry, text, salvage=False, label="mapping TOML text")
