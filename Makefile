@@ -96,11 +96,14 @@ test-latest:
 mutate: $(STAMP)
 	$(BIN)/python tests/mutation/run.py $(GROUPS)
 
-# The fuzzer at length (not part of .ci/run): many more examples than CI's, new inputs each run.
-FUZZ_EXAMPLES ?= 300
+# The fuzzer at length (not part of .ci/run): many more examples than CI's 6, new inputs each run;
+# sized to end with a verdict in <= 15 min on the shared 2-core machine (docs/mutation.md).
+# The reader's child (MAT / C3D) gets 512 MB and 60 s: a damaged length field fails fast.
+FUZZ_EXAMPLES ?= 250
 fuzz: $(STAMP)
-	GAITDATA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) GAITDATA_FUZZ_RANDOM=1 GAITDATA_FUZZ_MEMORY_MB=4096 nice -n 10 \
-	    $(BIN)/python -m pytest -q -p no:cacheprovider tests/gaitdata/test_fuzz_real_files.py
+	GAITDATA_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) GAITDATA_FUZZ_RANDOM=1 GAITDATA_FUZZ_MEMORY_MB=4096 \
+	    GAITDATA_READER_MEMORY_MB=512 GAITDATA_READER_TIMEOUT_S=60 \
+	    $(BIN)/python -m pytest -q -p no:cacheprovider --durations=0 tests/gaitdata/test_fuzz_real_files.py
 
 clean:
 	rm -rf $(VENV) .cache demo-output

@@ -170,7 +170,7 @@ def originals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Original]:
         "ros1": ({"rec.bag": bag1.read_bytes()}, "rec.bag", ROS_MAPPING, "ros"),
         "mcap": ({"rec.mcap": mcap.read_bytes()}, "rec.mcap", ROS_MAPPING, "ros"),
         "sqlite3": ({f"bag/{p.name}": p.read_bytes() for p in sq.iterdir()}, "bag", ROS_MAPPING,
-                    "ros"),
+                    "sqlite"),
         "mat": ({"rec.mat": (d / "c.mat").read_bytes()}, "rec.mat", MAT_MAPPING, "mat"),
         "c3d": ({"rec.c3d": (d / "d.c3d").read_bytes()}, "rec.c3d", C3D_MAPPING, "c3d"),
         "csv": ({"rec.csv": f"t,knee,load\n{rows}".encode()}, "rec.csv", CSV_MAPPING, "csv"),
@@ -194,6 +194,33 @@ def _read_ros(path: Path) -> dict[str, np.ndarray] | None:
                 elif conn.topic == "/load":
                     out["load"].append((t, float(msg.data)))
     except Exception:  # the reference reader gave up on the damage: nothing to compare with
+        return None
+    return {k: np.array([v for _, v in sorted(rows)]) for k, rows in out.items()}
+
+
+def _read_sqlite(path: Path) -> dict[str, np.ndarray] | None:
+    """The same fields from the bag's ``.db3`` by Python's sqlite3 (a table scan: ``NOT INDEXED``)
+    and rosbags' CDR deserializer. Not rosbags' reader: it orders by the timestamp index, and a
+    damaged index hides rows that are in the table (``make fuzz`` 2026-12-24: "row 377 missing
+    from index timestamp_idx": rosbags read 149 /knee messages, gaitdata's page reader all 150)."""
+    import sqlite3
+
+    out: dict[str, list[tuple[int, float]]] = {"knee_angle": [], "load": []}
+    try:
+        con = sqlite3.connect(f"file:{next(path.glob('*.db3'))}?mode=ro", uri=True)
+        try:
+            topics = {i: (n, t) for i, n, t in con.execute("SELECT id, name, type FROM topics")}
+            for tid, t, raw in con.execute(
+                    "SELECT topic_id, timestamp, data FROM messages NOT INDEXED"):
+                name, msgtype = topics[tid]
+                if name == "/knee":
+                    msg = std.deserialize_cdr(raw, msgtype)
+                    out["knee_angle"].append((t, float(msg.position[list(msg.name).index("knee")])))
+                elif name == "/load":
+                    out["load"].append((t, float(std.deserialize_cdr(raw, msgtype).data)))
+        finally:
+            con.close()
+    except Exception:  # the reference read gives up on the damage: nothing to compare with
         return None
     return {k: np.array([v for _, v in sorted(rows)]) for k, rows in out.items()}
 
@@ -231,7 +258,7 @@ def _read_mat(path: Path) -> dict[str, np.ndarray] | None:
 
 
 READERS: dict[str, Callable[[Path], dict[str, np.ndarray] | None]] = {
-    "ros": _read_ros, "csv": _read_csv, "mat": _read_mat}
+    "ros": _read_ros, "sqlite": _read_sqlite, "csv": _read_csv, "mat": _read_mat}
 
 
 def _inside_envelope(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
