@@ -267,9 +267,13 @@ def _inside_envelope(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
         lo = hi = ref
     else:
         lo, hi = np.minimum(ref[:-1], ref[1:]), np.maximum(ref[:-1], ref[1:])
-    tol = 1e-6 * np.maximum(1.0, np.abs(values))[:, None]
-    v = values[:, None]
-    return np.asarray(((v >= lo - tol) & (v <= hi + tol)).any(axis=1))
+    out = np.empty(values.size, dtype=bool)
+    step = max(1, 2**22 // max(lo.size, 1))  # in blocks: a damaged time base can make 1.9M
+    for a in range(0, values.size, step):    # frames (make fuzz 2026-12-24: 4.2 GB at once)
+        v = values[a:a + step, None]
+        tol = 1e-6 * np.maximum(1.0, np.abs(v))
+        out[a:a + step] = ((v >= lo - tol) & (v <= hi + tol)).any(axis=1)
+    return out
 
 
 def _dims(ds: Dataset) -> dict[str, np.ndarray]:
@@ -376,7 +380,12 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
         return status
 
 
-def _envelope_check(reader: str) -> Callable[[Dataset, Path], None]:
+def _envelope_check(reader: str, intact: dict[str, np.ndarray] | None = None,
+                    ) -> Callable[[Dataset, Path], None]:
+    """After exit 0: every frame inside the envelope of the reference read of the damaged file;
+    where that read got fewer samples than from the intact file (rosbags' MCAP reader stops at a
+    damaged chunk: 17 of 150 /knee messages, make fuzz 2026-12-24, while gaitdata read all 150
+    with their exact values), inside the envelope of the intact file's samples instead."""
     def check(ds: Dataset, src: Path) -> None:
         ref = READERS[reader](src)
         if ref is None:
@@ -386,6 +395,9 @@ def _envelope_check(reader: str) -> Callable[[Dataset, Path], None]:
             if name not in got or r.size == 0:
                 continue
             ok = _inside_envelope(got[name], r)
+            full = intact.get(name) if intact is not None else None
+            if full is not None and r.size < full.size:  # the reference read stopped early
+                ok |= _inside_envelope(got[name], full)
             assert ok.all(), (f"{name}: {int((~ok).sum())} frame(s) outside what the reference "
                               f"reader read, e.g. {got[name][~ok][:3]}")
     return check
@@ -423,6 +435,12 @@ def test_mutated_recordings_exit_0_or_2(originals, kind: str) -> None:  # type: 
     assert set(TARGETS[kind]) <= set(files), sorted(files)
     check = _envelope_check(reader) if reader in READERS else None
     assert _ingest(files, entry, mapping, salvage=False, check=check) == 0  # the intact file
+    if reader in READERS:
+        with tempfile.TemporaryDirectory(prefix="gaitdata-fuzz-") as tmp:
+            for rel, data in files.items():
+                (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
+                (Path(tmp) / rel).write_bytes(data)
+            check = _envelope_check(reader, READERS[reader](Path(tmp) / entry))
 
     @FUZZ
     @given(how=_mutation, salvage=st.booleans(), target=st.sampled_from(TARGETS[kind]))
