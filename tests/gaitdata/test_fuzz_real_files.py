@@ -14,10 +14,12 @@ the output folder is empty (no dataset, no staging folder); after exit 0 the dat
 and its values are compared with an independent read: exact analytic values for an intact
 recording under a mutated mapping (every feature whose entry survived), and for a damaged
 recording every frame inside the envelope of the values rosbags / Python's csv module read from
-the same damaged file (a decoder that garbles numbers lands outside it). A MAT / C3D input is
-first loaded by its C extension in a forked child: a crash there (a signal: scipy 1.17's MAT v5
-reader and ezc3d segfault on some damaged files) fails the example and keeps the input as
-``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` instead of killing the fuzzer.
+the same damaged file (a decoder that garbles numbers lands outside it). The MAT / C3D
+inputs go through the real ingest path only: ``gait ingest`` reads them in a forked child
+(``gaitdata.sources._lab_isolate``), so a crash of scipy's MAT v5 reader or of ezc3d on a damaged
+file is a ``SourceError`` and exit 2 like any other refusal; such an input is still kept as
+``$TMPDIR/gaitdata-fuzz-crash-<sha>.<ext>`` (a finding about the C extension, for the record).
+Exit 2 must come from a ``GaitDataError`` raised by the command (its type is recorded).
 
 Deterministic (``derandomize``) and small in CI (≤ 30 s); ``make fuzz`` runs many more examples
 with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``).
@@ -25,17 +27,17 @@ with new inputs each run (``GAITDATA_FUZZ_EXAMPLES``, ``GAITDATA_FUZZ_RANDOM=1``
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import copy
 import csv
-import faulthandler
 import hashlib
 import io
 import math
 import os
 import tempfile
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from unittest import mock
@@ -47,9 +49,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from realfiles import std, std1, write_ros1, write_ros2_mcap
 
+import gaitdata.commands.ingest as ingest_command
 from gaitdata.cli import main
+from gaitdata.errors import GaitDataError
 from gaitdata.lerobot import Dataset
 from gaitdata.pipeline.files import RAISE_READER_CRASHES
+from gaitdata.sources._lab_isolate import read_isolated
 
 T0 = 1_700_000_000_000_000_000
 EXAMPLES = int(os.environ.get("GAITDATA_FUZZ_EXAMPLES", "6"))
@@ -165,7 +170,7 @@ def originals(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Original]:
         "ros1": ({"rec.bag": bag1.read_bytes()}, "rec.bag", ROS_MAPPING, "ros"),
         "mcap": ({"rec.mcap": mcap.read_bytes()}, "rec.mcap", ROS_MAPPING, "ros"),
         "sqlite3": ({f"bag/{p.name}": p.read_bytes() for p in sq.iterdir()}, "bag", ROS_MAPPING,
-                    "ros"),
+                    "sqlite"),
         "mat": ({"rec.mat": (d / "c.mat").read_bytes()}, "rec.mat", MAT_MAPPING, "mat"),
         "c3d": ({"rec.c3d": (d / "d.c3d").read_bytes()}, "rec.c3d", C3D_MAPPING, "c3d"),
         "csv": ({"rec.csv": f"t,knee,load\n{rows}".encode()}, "rec.csv", CSV_MAPPING, "csv"),
@@ -193,6 +198,33 @@ def _read_ros(path: Path) -> dict[str, np.ndarray] | None:
     return {k: np.array([v for _, v in sorted(rows)]) for k, rows in out.items()}
 
 
+def _read_sqlite(path: Path) -> dict[str, np.ndarray] | None:
+    """The same fields from the bag's ``.db3`` by Python's sqlite3 (a table scan: ``NOT INDEXED``)
+    and rosbags' CDR deserializer. Not rosbags' reader: it orders by the timestamp index, and a
+    damaged index hides rows that are in the table (``make fuzz`` 2026-12-24: "row 377 missing
+    from index timestamp_idx": rosbags read 149 /knee messages, gaitdata's page reader all 150)."""
+    import sqlite3
+
+    out: dict[str, list[tuple[int, float]]] = {"knee_angle": [], "load": []}
+    try:
+        con = sqlite3.connect(f"file:{next(path.glob('*.db3'))}?mode=ro", uri=True)
+        try:
+            topics = {i: (n, t) for i, n, t in con.execute("SELECT id, name, type FROM topics")}
+            for tid, t, raw in con.execute(
+                    "SELECT topic_id, timestamp, data FROM messages NOT INDEXED"):
+                name, msgtype = topics[tid]
+                if name == "/knee":
+                    msg = std.deserialize_cdr(raw, msgtype)
+                    out["knee_angle"].append((t, float(msg.position[list(msg.name).index("knee")])))
+                elif name == "/load":
+                    out["load"].append((t, float(std.deserialize_cdr(raw, msgtype).data)))
+        finally:
+            con.close()
+    except Exception:  # the reference read gives up on the damage: nothing to compare with
+        return None
+    return {k: np.array([v for _, v in sorted(rows)]) for k, rows in out.items()}
+
+
 def _read_csv(path: Path) -> dict[str, np.ndarray] | None:
     """The rows of the damaged CSV whose three cells are finite numbers, by Python's csv."""
     rows = []
@@ -214,15 +246,19 @@ def _read_csv(path: Path) -> dict[str, np.ndarray] | None:
 
 
 def _read_mat(path: Path) -> dict[str, np.ndarray] | None:
+    """Log.knee as scipy reads it (its other options); in a child: scipy may crash on damage."""
     try:
-        log = scipy.io.loadmat(path, simplify_cells=True)["Log"]
-        return {"knee_angle": np.asarray(log["knee"], dtype=np.float64).ravel()}
-    except Exception:  # scipy cannot read the damage: nothing to compare with
+        knee = read_isolated(
+            lambda: np.asarray(scipy.io.loadmat(path, simplify_cells=True)["Log"]["knee"],
+                               dtype=np.float64).ravel(),
+            path, reader="the reference read", expected="a MAT file", advice="none")
+        return {"knee_angle": knee}
+    except Exception:  # scipy cannot read the damage (or crashed): nothing to compare with
         return None
 
 
 READERS: dict[str, Callable[[Path], dict[str, np.ndarray] | None]] = {
-    "ros": _read_ros, "csv": _read_csv, "mat": _read_mat}
+    "ros": _read_ros, "sqlite": _read_sqlite, "csv": _read_csv, "mat": _read_mat}
 
 
 def _inside_envelope(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -231,9 +267,13 @@ def _inside_envelope(values: np.ndarray, ref: np.ndarray) -> np.ndarray:
         lo = hi = ref
     else:
         lo, hi = np.minimum(ref[:-1], ref[1:]), np.maximum(ref[:-1], ref[1:])
-    tol = 1e-6 * np.maximum(1.0, np.abs(values))[:, None]
-    v = values[:, None]
-    return np.asarray(((v >= lo - tol) & (v <= hi + tol)).any(axis=1))
+    out = np.empty(values.size, dtype=bool)
+    step = max(1, 2**22 // max(lo.size, 1))  # in blocks: a damaged time base can make 1.9M
+    for a in range(0, values.size, step):    # frames (make fuzz 2026-12-24: 4.2 GB at once)
+        v = values[a:a + step, None]
+        tol = 1e-6 * np.maximum(1.0, np.abs(v))
+        out[a:a + step] = ((v >= lo - tol) & (v <= hi + tol)).any(axis=1)
+    return out
 
 
 def _dims(ds: Dataset) -> dict[str, np.ndarray]:
@@ -252,47 +292,46 @@ def _dims(ds: Dataset) -> dict[str, np.ndarray]:
 # ------------------------------------------------------------------ one run
 
 
-def _native_load(src: Path) -> None:
-    """What the reader hands to a C extension, with the reader's options (scipy's MAT v5 reader,
-    ezc3d)."""
-    if src.suffix == ".mat":
-        scipy.io.loadmat(str(src), squeeze_me=False, struct_as_record=True,
-                         chars_as_strings=True)
-    elif src.suffix == ".c3d":
-        import ezc3d
-
-        ezc3d.c3d(str(src))
+# ``make fuzz`` (GAITDATA_FUZZ_RANDOM=1) prints, at the end, each input's examples by outcome
+TALLY: collections.Counter[tuple[str, str]] = collections.Counter()
 
 
-def _native_crash_check(src: Path) -> None:
-    """A damaged input that crashes a C extension (a signal, not an exception) would kill the
-    fuzzer's process with it, losing the input: load it first in a forked child; a child killed
-    by a signal fails the example (hypothesis then shrinks it) and keeps the input as a
-    reproducer in the temp folder."""
-    if src.suffix not in (".mat", ".c3d") or not hasattr(os, "fork"):
+@pytest.fixture(scope="module", autouse=True)
+def _print_tally(request: pytest.FixtureRequest) -> Iterator[None]:
+    yield
+    term = request.config.pluginmanager.get_plugin("terminalreporter")
+    capman = request.config.pluginmanager.get_plugin("capturemanager")
+    if RANDOM and TALLY and term is not None and capman is not None:
+        with capman.global_and_fixture_disabled():
+            term.write_line("")
+            term.write_line("fuzz examples by input and outcome (ingest runs, incl. shrinking):")
+            for (k, o), n in sorted(TALLY.items()):
+                term.write_line(f"  {k}: {o}: {n}")
+
+
+def _outcome(status: int, text: str) -> str:
+    if status == 0:
+        return "exit 0"
+    for key, name in (("crashed (killed by signal", "exit 2 (C reader crashed)"),
+                      ("ran out of memory", "exit 2 (reader out of memory)"),
+                      ("did not finish within", "exit 2 (reader timed out)")):
+        if key in text:
+            return name
+    return "exit 2"
+
+
+def _keep_crashing_input(src: Path, text: str) -> None:
+    """An input a C-extension reader crashed on (now one error line): keep it for the record."""
+    if "crashed (killed by signal" not in text and "ran out of memory" not in text:
         return
-    pid = os.fork()
-    if pid == 0:  # the child: load, whatever it raises, and leave without cleanup
-        faulthandler.disable()  # its crash is reported by the parent, once
-        code = 0
-        try:
-            with contextlib.redirect_stderr(io.StringIO()):
-                _native_load(src)
-        except BaseException:
-            code = 1
-        os._exit(code)
-    _, status = os.waitpid(pid, 0)
-    if os.WIFSIGNALED(status):
-        data = src.read_bytes()
-        keep = Path(tempfile.gettempdir()) / (
-            f"gaitdata-fuzz-crash-{hashlib.sha256(data).hexdigest()[:12]}{src.suffix}")
-        keep.write_bytes(data)
-        raise AssertionError(f"{src.suffix} reader killed by signal {os.WTERMSIG(status)} "
-                             f"(a crash in C code, not an exception); input kept: {keep}")
+    data = src.read_bytes()
+    keep = Path(tempfile.gettempdir()) / (
+        f"gaitdata-fuzz-crash-{hashlib.sha256(data).hexdigest()[:12]}{src.suffix}")
+    keep.write_bytes(data)
 
 
 def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
-            check: Callable[[Dataset, Path], None] | None = None) -> int:
+            check: Callable[[Dataset, Path], None] | None = None, label: str = "") -> int:
     """One ``gait ingest`` run; asserts exit 0/2, one-line errors, nothing half-written, and
     (exit 0) ``check(dataset, source path)``. A non-GaitDataError from a reader escapes here."""
     with tempfile.TemporaryDirectory(prefix="gaitdata-fuzz-") as tmp:
@@ -308,18 +347,31 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
         args = ["ingest", str(src), "--mapping", str(m), "--out", str(out), "--no-progress"]
         if salvage:
             args.append("--salvage")
-        _native_crash_check(src)
         err = io.StringIO()
+        raised: list[type[BaseException]] = []
+        command_run = ingest_command.run
+
+        def run(ns: Any) -> int:  # the ingest command, recording what it raises
+            try:
+                return int(command_run(ns))
+            except BaseException as e:
+                raised.append(type(e))
+                raise
+
         with (contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()),
-              mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"})):
+              mock.patch.dict(os.environ, {RAISE_READER_CRASHES: "1"}),
+              mock.patch.object(ingest_command, "run", run)):
             status = main(args)  # an exception other than exit 0/2 escapes here: a failure
         text = err.getvalue()
+        TALLY[(label or entry, _outcome(status, text))] += 1
         assert status in (0, 2), text
         assert "Traceback" not in text
         if status == 2:
+            assert len(raised) == 1 and issubclass(raised[0], GaitDataError), (raised, text)
             assert list((root / "out").iterdir()) == [], "exit 2 left output behind"
             assert text.strip() and all(line.startswith("gait ingest: error: ")
                                         for line in text.strip().splitlines())
+            _keep_crashing_input(src, text)
         else:
             assert [p.name for p in (root / "out").iterdir()] == ["ds"]  # no staging litter
             ds = Dataset.open(out)  # validates every LeRobot rule; raises on a half-written one
@@ -328,7 +380,12 @@ def _ingest(files: dict[str, bytes], entry: str, mapping: str, salvage: bool,
         return status
 
 
-def _envelope_check(reader: str) -> Callable[[Dataset, Path], None]:
+def _envelope_check(reader: str, intact: dict[str, np.ndarray] | None = None,
+                    ) -> Callable[[Dataset, Path], None]:
+    """After exit 0: every frame inside the envelope of the reference read of the damaged file;
+    where that read got fewer samples than from the intact file (rosbags' MCAP reader stops at a
+    damaged chunk: 17 of 150 /knee messages, make fuzz 2026-12-24, while gaitdata read all 150
+    with their exact values), inside the envelope of the intact file's samples instead."""
     def check(ds: Dataset, src: Path) -> None:
         ref = READERS[reader](src)
         if ref is None:
@@ -338,6 +395,9 @@ def _envelope_check(reader: str) -> Callable[[Dataset, Path], None]:
             if name not in got or r.size == 0:
                 continue
             ok = _inside_envelope(got[name], r)
+            full = intact.get(name) if intact is not None else None
+            if full is not None and r.size < full.size:  # the reference read stopped early
+                ok |= _inside_envelope(got[name], full)
             assert ok.all(), (f"{name}: {int((~ok).sum())} frame(s) outside what the reference "
                               f"reader read, e.g. {got[name][~ok][:3]}")
     return check
@@ -375,6 +435,12 @@ def test_mutated_recordings_exit_0_or_2(originals, kind: str) -> None:  # type: 
     assert set(TARGETS[kind]) <= set(files), sorted(files)
     check = _envelope_check(reader) if reader in READERS else None
     assert _ingest(files, entry, mapping, salvage=False, check=check) == 0  # the intact file
+    if reader in READERS:
+        with tempfile.TemporaryDirectory(prefix="gaitdata-fuzz-") as tmp:
+            for rel, data in files.items():
+                (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
+                (Path(tmp) / rel).write_bytes(data)
+            check = _envelope_check(reader, READERS[reader](Path(tmp) / entry))
 
     @FUZZ
     @given(how=_mutation, salvage=st.booleans(), target=st.sampled_from(TARGETS[kind]))
@@ -505,7 +571,7 @@ def test_structurally_mutated_mappings(originals, kind: str, edits) -> None:  # 
             np.testing.assert_allclose(got[name], want, rtol=1e-6, atol=1e-6,
                                        err_msg=f"{name} after edits at {touched}")
 
-    _ingest(files, entry, text, salvage=False, check=check)
+    _ingest(files, entry, text, salvage=False, check=check, label="mapping structure")
 
 
 _TOML_BITS = st.sampled_from([
@@ -525,4 +591,4 @@ def test_mutated_mapping_toml_exit_0_or_2(originals, cuts) -> None:  # type: ign
     for at_frac, drop, bits in cuts:
         at = int(at_frac * len(text))
         text = text[:at] + "".join(bits) + text[at + drop:]
-    _ingest(files, entry, text, salvage=False)
+    _ingest(files, entry, text, salvage=False, label="mapping TOML text")
