@@ -21,8 +21,15 @@ toolkit pays. ``--no-bytecode-cache`` keeps the environment as it is (with
 ``PYTHONDONTWRITEBYTECODE=1``, as on the shared machine, every run compiles the project's modules
 from source).
 
+``--same-as DIR``: instead of timing, run every command the start-up work touches with this
+checkout and with DIR (e.g. a checkout of main at the branch point) and compare stdout, stderr and
+exit status byte for byte (:func:`output_commands`: ``gait info`` on 7 datasets × 3 option sets
+plus a missing and a damaged dataset, ``gait inspect`` on every recording of ../shared/data/bags
+as text and ``--json`` and on those of ../shared/data/gait); exit 1 when one differs.
+
     .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
         [--no-bytecode-cache]
+    .venv/bin/python bench/bench_startup.py --same-as /work/main
 """
 
 from __future__ import annotations
@@ -112,6 +119,80 @@ def _run(cmd: list[str], cwd: Path | None = None,
     return dt, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
+def output_commands(tmp: Path) -> list[list[str]]:
+    """The argument lists (after ``gait``) whose outputs must not change: ``gait info`` on the
+    datasets of ``tests/gaitdata/test_startup_paths.py`` (both sides, standing, logged events,
+    sparse logged events, none) and the example with and without a dataset card, as text, ``--json``
+    and ``--no-cycles``; ``gait info`` of a folder that is not a dataset and of one whose episode
+    uses a task it does not list; ``gait inspect`` of every recording of ../shared/data."""
+    sys.path.insert(0, str(REPO))
+    from gaitdata.lerobot import write_example_dataset
+    from tests.gaitdata import test_startup_paths as t
+
+    roots = {
+        "ex": write_example_dataset(tmp / "ex").root,
+        "standing": t._two_sided(tmp / "standing"),
+        "both": t._logged_both_sides(tmp / "both"),
+        "logged": t._logged(tmp / "logged", False),
+        "sparse": t._logged(tmp / "sparse", True),
+        "xy": t._no_events(tmp / "xy"),
+    }
+    bad = write_example_dataset(tmp / "bad").root  # episode 0 says task 0 only: give it task 1
+    _retask(bad)
+    cmds = [["info", str(r), *opt] for r in (*roots.values(), bad)
+            for opt in ([], ["--json"], ["--no-cycles"])]
+    cmds.append(["info", str(tmp / "missing")])
+    data = _shared_data()
+    for f in sorted((data / "bags").iterdir()):
+        cmds += [["inspect", str(f)], ["inspect", str(f), "--json"]]
+    cmds += [["inspect", str(f)] for f in sorted((data / "gait").iterdir())]
+    return cmds
+
+
+def _retask(root: Path) -> None:
+    """Add a task to ``root``'s task table and use it in episode 0's data rows (its episodes row
+    keeps the old task): ``gait info`` reports the mismatch."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tasks_path = root / "meta" / "tasks.parquet"
+    tasks = pq.read_table(tasks_path)
+    extra = pa.table({name: [("another task" if name == "task" else tasks.num_rows)]
+                      for name in tasks.column_names}, schema=tasks.schema)
+    pq.write_table(pa.concat_tables([tasks, extra]), tasks_path)
+    for f in sorted((root / "data").rglob("*.parquet"))[:1]:
+        table = pq.read_table(f)
+        ti = table.column("task_index").to_pylist()
+        ep = table.column("episode_index").to_pylist()
+        new = pa.array([tasks.num_rows if e == ep[0] and i % 2 else v
+                        for i, (v, e) in enumerate(zip(ti, ep, strict=True))],
+                       type=table.schema.field("task_index").type)
+        pq.write_table(table.set_column(table.schema.get_field_index("task_index"),
+                                        "task_index", new), f)
+
+
+def same_outputs(other: Path) -> int:
+    """Run :func:`output_commands` with this checkout and ``other``; 0 when all are equal."""
+    pythons = {"now": Path(sys.executable), "other": other / ".venv" / "bin" / "python"}
+    same = differ = 0
+    with tempfile.TemporaryDirectory() as d:
+        for argv in output_commands(Path(d)):
+            out = {}
+            for which, py in pythons.items():
+                p = subprocess.run(_argv(py, argv), capture_output=True, cwd=py.parents[2])
+                out[which] = (p.returncode, p.stdout, p.stderr)
+            if out["now"] == out["other"]:
+                same += 1
+            else:
+                differ += 1
+                print(f"DIFFERS: gait {' '.join(argv)}", flush=True)
+                for which, (rc, so, se) in out.items():
+                    print(f"  {which}: exit {rc}; stdout {so[-300:]!r}; stderr {se[-300:]!r}")
+    print(f"{same} of {same + differ} outputs equal (stdout, stderr, exit status), "
+          f"{Path.cwd()} vs {other}")
+    return 1 if differ else 0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--repeats", type=int, default=9)
@@ -119,7 +200,11 @@ def main() -> None:
                     help="another checkout whose .venv runs the same commands (e.g. /work/main)")
     ap.add_argument("--no-bytecode-cache", action="store_true",
                     help="run the children in this environment as it is (no bytecode cache)")
+    ap.add_argument("--same-as", type=Path, default=None,
+                    help="compare the outputs of the commands with those of this checkout")
     args = ap.parse_args()
+    if args.same_as is not None:
+        raise SystemExit(same_outputs(args.same_as))
     now = Path(sys.executable)
     pythons = {"now": now}
     if args.before is not None:

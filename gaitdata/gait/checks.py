@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gaitdata.gait._orderstats import median, nanmedian
+
 __all__ = [
     "ALTERNATION_RATIO",
     "MAX_STANCE_FRACTION",
@@ -59,7 +61,7 @@ def alternation_ratio(curves: ArrayLike) -> float:
     with np.errstate(invalid="ignore"):
         d1 = np.sqrt(np.nanmean((c[1:] - c[:-1]) ** 2, axis=1))
         d2 = np.sqrt(np.nanmean((c[2:] - c[:-2]) ** 2, axis=1))
-    m1, m2 = float(np.nanmedian(d1)), float(np.nanmedian(d2))
+    m1, m2 = float(nanmedian(d1)), float(nanmedian(d2))
     if not (np.isfinite(m1) and np.isfinite(m2)) or m1 == 0:
         return float("nan")
     return m1 / m2 if m2 > 0 else float("inf")
@@ -77,9 +79,9 @@ def steps_reason(duration_s: ArrayLike, curves: ArrayLike | None = None,
                 f"{curve_name} alternates between consecutive cycles ({r:.1f}× more different "
                 "than cycles two apart): every other boundary is the other foot's contact"
             )
-    if d.size and float(np.median(d)) < MIN_STRIDE_S:
+    if d.size and float(median(d)) < MIN_STRIDE_S:
         return (
-            f"the median cycle lasts {float(np.median(d)):.3g} s, shorter than a walking stride "
+            f"the median cycle lasts {float(median(d)):.3g} s, shorter than a walking stride "
             f"(≥ {MIN_STRIDE_S:g} s): about half a stride, i.e. a step"
         )
     return None

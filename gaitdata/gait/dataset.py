@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError, GaitDataError
+from gaitdata.gait._orderstats import median, percentile
 from gaitdata.gait.cycles import CycleMetrics, cycle_rows
 from gaitdata.gait.events import (
     GaitEvents,
@@ -107,7 +108,7 @@ def finite_range(sig: NDArray[np.float64]) -> float | None:
     f = sig[np.isfinite(sig)]
     if f.size == 0:
         return None
-    return float(np.percentile(f, 98.0) - np.percentile(f, 2.0))
+    return float(percentile(f, 98.0) - percentile(f, 2.0))
 
 
 CONTACT_NAMES = {
@@ -238,9 +239,9 @@ def sparse_events_reason(
             return (
                 f"{hs.size} logged heel strikes but {n_contact} strides in the contact signal"
             )
-    if d.size and float(np.median(d)) > MAX_CYCLE_S:
+    if d.size and float(median(d)) > MAX_CYCLE_S:
         return (
-            f"the median cycle lasts {float(np.median(d)):.3g} s, longer than any walking stride "
+            f"the median cycle lasts {float(median(d)):.3g} s, longer than any walking stride "
             f"(≤ {MAX_CYCLE_S:g} s)"
         )
     if d.size >= 2 and d.min() > 0 and d.max() / d.min() > MAX_DURATION_RATIO:
@@ -810,7 +811,7 @@ def _curves(
     out = np.full((len(episode), int(n)), np.nan)
     if not len(episode):
         return out
-    for ep in np.unique(episode):
+    for ep in sorted(set(episode.tolist())):  # not np.unique: it imports numpy.ma
         v = np.asarray(ds.to_numpy(feature, episodes=[int(ep)]), dtype=np.float64)
         if v.ndim > 1 and v.shape[1] != 1:
             raise ConfigError(

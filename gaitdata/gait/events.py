@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gaitdata.errors import ConfigError
+from gaitdata.gait._orderstats import median, percentile
 
 __all__ = [
     "EventMatch",
@@ -178,7 +179,7 @@ def contact_sign(force: ArrayLike) -> float:
     that range, else -1. Invariant to offset and scale.
     """
     f = _as_signal(force, "contact signal")
-    lo, hi = float(np.percentile(f, 1.0)), float(np.percentile(f, 99.0))
+    lo, hi = float(percentile(f, 1.0)), float(percentile(f, 99.0))
     if not hi > lo:
         return 1.0
     counts, edges = np.histogram(f, bins=50, range=(lo, hi))
@@ -254,9 +255,9 @@ def detect_contact_events(
 
         w = max(3, round(baseline_window_s * fps))
         f = f - uniform_filter1d(minimum_filter1d(f, w, mode="nearest"), w, mode="nearest")
-    baseline = float(np.percentile(f, 2.0))
+    baseline = float(percentile(f, 2.0))
     scale = (
-        float(body_weight) if body_weight is not None else float(np.percentile(f, 98.0)) - baseline
+        float(body_weight) if body_weight is not None else float(percentile(f, 98.0)) - baseline
     )
     empty = GaitEvents(np.zeros(0), np.zeros(0), "contact", {"baseline": baseline, "scale": scale})
     if not scale > 0:
@@ -358,8 +359,8 @@ def events_from_gyro(
     """
     fps = _check_fps(fps)
     g = sign * _as_signal(gyro, "gyroscope signal")
-    level = float(np.median(g))
-    amp = level - float(np.percentile(g, 1.0))
+    level = float(median(g))
+    amp = level - float(percentile(g, 1.0))
     if not amp > 0:
         return GaitEvents(np.zeros(0), np.zeros(0), "gyro")
     swing = _runs(g < level - swing_frac * amp)
@@ -411,7 +412,7 @@ def events_from_knee(
     """
     fps = _check_fps(fps)
     q = _as_signal(knee_rad, "knee angle")
-    lo, hi = float(np.percentile(q, 2.0)), float(np.percentile(q, 98.0))
+    lo, hi = float(percentile(q, 2.0)), float(percentile(q, 98.0))
     if not hi > lo:
         return GaitEvents(np.zeros(0), np.zeros(0), "knee")
     level = lo + swing_level * (hi - lo)

@@ -901,7 +901,7 @@ class _Validator:
         lookup = {t: j for j, t in enumerate(self.ds.tasks)}
         for e, (lo, hi) in enumerate(bounds):
             allowed = {lookup.get(t, -1) for t in (ep_tasks[e] or [])}
-            used = set(np.unique(ti[lo:hi]).tolist())
+            used = set(ti[lo:hi].tolist())  # not np.unique: it imports numpy.ma (issue 31)
             if not used <= allowed:
                 self.p(self._file_of(files, int(lo)), f"column 'task_index' of episode "
                        f"{e} uses {sorted(used)} but the episode's tasks are "

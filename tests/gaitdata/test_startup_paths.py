@@ -7,7 +7,13 @@ that the faster paths compute what the slow ones did.
   logged events and no event source;
 - the registry reads ``entry_points.txt`` itself: the same entries as ``importlib.metadata``,
   with distributions shadowed on ``sys.path`` and a zip on the path;
-- the ROS 1 index path names topics as rosbags does.
+- the ROS 1 index path names topics as rosbags does;
+- `gait info` and `gait inspect` import no ``numpy.ma`` (``np.unique``, ``np.percentile``,
+  ``np.median`` and ``np.nanmedian`` do): the replacements in ``gaitdata.gait._orderstats`` and
+  the ROS decoder compute the same numbers bit for bit; ``gaitdata.gait`` imports its modules on
+  first use (the same names, the same objects);
+- the ROS inspection walks message definitions without generating rosbags' (de)serialisers:
+  :func:`~gaitdata.sources.ros._layout.msg_fields` equals ``get_msgdef(...).fields``.
 
 Imports are checked in fresh interpreters through ``sys.modules``; no timings (those are in
 bench/bench_startup.py).
@@ -24,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -49,16 +56,19 @@ def _loaded(code: str, names: tuple[str, ...]) -> list[str]:
 
 
 def test_gait_info_with_cycles_imports_no_pandas(tmp_path: Path) -> None:
-    write_example_dataset(tmp_path / "ex")
-    code = f"from gaitdata.cli import main\nassert main(['info', {str(tmp_path / 'ex')!r}]) == 0"
-    assert _loaded(code, SLOW) == []
+    roots = [write_example_dataset(tmp_path / "ex").root, _two_sided(tmp_path / "two"),
+             _logged(tmp_path / "sparse", sparse=True), _logged_both_sides(tmp_path / "both")]
+    code = "from gaitdata.cli import main\n" + "".join(
+        f"assert main(['info', {str(r)!r}]) == 0\n" for r in roots)
+    lazy = ("gaitdata.gait.bands", "gaitdata.gait.spatiotemporal", "gaitdata.gait.phase")
+    assert _loaded(code, (*SLOW, "numpy.ma", *lazy)) == []
 
 
 def test_gait_inspect_of_a_ros1_bag_imports_no_ros2_reader(bags_dir: Path) -> None:
     bag = bags_dir / "segbot_arm__grab_2015.bag"
     code = f"from gaitdata.cli import main\nassert main(['inspect', {str(bag)!r}]) == 0"
     heavy = (*SLOW, "rosbags.rosbag2", "ruamel.yaml", "gaitdata.sources.ros._sqlite",
-             "gaitdata.sources.ros._mcap", "mcap")
+             "gaitdata.sources.ros._mcap", "mcap", "numpy.ma")
     assert _loaded(code, heavy) == []
 
 
@@ -324,3 +334,100 @@ def test_flat_values_of_a_sliced_fixed_size_list_equal_flatten(
 
     arr = pa.array(rows, type=pa.list_(pa.float32(), 2)).slice(start, length)
     assert _flat_values(arr).equals(arr.flatten())
+
+
+# ---- no numpy.ma: the same order statistics, the same distinct values ------------------------
+
+_REALS = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0]))
+
+
+@given(st.lists(_REALS, min_size=1, max_size=40),
+       st.sampled_from(["float64", "float32", "int64", "uint8"]),
+       st.one_of(st.sampled_from([0, 1.0, 2.0, 50, 98.0, 99.0, 100]),
+                 st.floats(0.0, 100.0)))
+def test_percentile_is_numpys_bit_for_bit(values: list[float], dtype: str, q: float) -> None:
+    import warnings
+
+    from gaitdata.gait._orderstats import percentile
+
+    if dtype in ("int64", "uint8"):
+        a = np.array([int(abs(v)) % 250 if np.isfinite(v) else 7 for v in values], dtype=dtype)
+    else:
+        with np.errstate(over="ignore"):
+            a = np.array(values).astype(dtype)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ours, ref = percentile(a, q), np.percentile(a, q)
+    assert type(ours) is type(ref)
+    assert np.asarray(ours).tobytes() == np.asarray(ref).tobytes()
+
+
+@given(st.lists(_REALS, min_size=1, max_size=40), st.booleans())
+def test_median_is_numpys_bit_for_bit(values: list[float], f32: bool) -> None:
+    import warnings
+
+    from gaitdata.gait._orderstats import median, nanmedian
+
+    with np.errstate(over="ignore"):
+        a = np.array(values).astype(np.float32 if f32 else np.float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        assert np.asarray(median(a)).tobytes() == np.asarray(np.median(a)).tobytes()
+        ours, ref = nanmedian(a), np.nanmedian(a)
+    assert type(ours) is type(ref)
+    kept = a[~np.isnan(a)]
+    if kept.size and np.isfinite(kept).all() and ref != 0:  # a zero median: its sign may differ
+        assert np.asarray(ours).tobytes() == np.asarray(ref).tobytes()
+    else:
+        assert ours == ref or (np.isnan(ours) and np.isnan(ref))
+
+
+@given(st.lists(st.binary(min_size=3, max_size=3), max_size=30))
+def test_distinct_byte_strings_and_ints_are_np_unique(items: list[bytes]) -> None:
+    from gaitdata.sources.ros._vector import _distinct
+
+    flat = np.frombuffer(b"".join(items), dtype="V3") if items else np.zeros(0, dtype="V3")
+    assert [bytes(v) for v in _distinct(flat)] == [bytes(v) for v in np.unique(flat)]
+    ints = np.array([len(set(b)) * b[0] if b else 0 for b in items], dtype=np.int64)
+    assert _distinct(ints).tolist() == np.unique(ints).tolist()
+
+
+def test_gait_package_names_are_its_modules_objects() -> None:
+    import importlib
+
+    import gaitdata.gait as gait
+
+    for name in gait.__all__:
+        module = importlib.import_module(gait._LAZY[name])
+        assert getattr(gait, name) is getattr(module, name), name
+    assert gait.events is importlib.import_module("gaitdata.gait.events")
+    assert set(gait.__all__) <= set(dir(gait))
+
+
+def test_msg_fields_equal_rosbags_msgdef_fields(bags_dir: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from gaitdata.sources.ros import RosReader, _types
+    from gaitdata.sources.ros._layout import msg_fields
+
+    monkeypatch.setattr(_types, "_STORES", {})  # a store of this process may have decoded
+
+    humble = get_typestore(Stores.ROS2_HUMBLE)
+    names = sorted(humble.fielddefs)
+    assert len(names) > 100
+    for name in names[::3]:  # every third of the standard types: ~1 s of code generation
+        assert msg_fields(humble, name) == humble.get_msgdef(name).fields, name
+    stores = []
+    for bag in ("segbot_arm__grab_2015.bag", "rosbagjs__example.bag"):
+        reader = RosReader(bags_dir / bag)
+        try:
+            reader.inspect()
+            stores += [ts for ts, _ in reader._ctx.types.values()]
+        finally:
+            reader.close()
+    assert len(stores) == 2
+    for ts in stores:
+        assert not ts.cache  # inspecting generated no (de)serialiser
+        for name in sorted(ts.fielddefs):
+            assert msg_fields(ts, name) == ts.get_msgdef(name).fields, name

@@ -19,8 +19,10 @@ then read for all messages at once with a strided numpy view over the concatenat
 
 from __future__ import annotations
 
+import keyword
 import re
 import struct
+import weakref
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +36,7 @@ __all__ = [
     "LayoutError",
     "column",
     "conforming_mask",
+    "msg_fields",
     "parse_path",
     "walk",
 ]
@@ -58,6 +61,29 @@ _SIZE: dict[str, int] = {k: np.dtype(v).itemsize for k, v in NUMERIC.items()}
 _SIZE["float128"] = 16
 _U32 = struct.Struct("<I")
 _TOKEN = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def msg_fields(ts: Any, typename: str) -> list[tuple[str, Any]]:
+    """``ts.get_msgdef(typename).fields`` of a rosbags typestore: (name, field description) per
+    field, names normalised as rosbags does (a Python keyword gets a trailing ``_``), without
+    generating the type's thirteen (de)serialisers as ``get_msgdef`` does on first use (most of
+    ``gait inspect``'s time, issue 31). Kept per typestore; a ``KeyError`` for a type the store
+    lacks, as ``get_msgdef``."""
+    known = _FIELDS.get(ts)
+    if known is None:
+        known = _FIELDS[ts] = {}
+    fields = known.get(typename)
+    if fields is None:
+        done = ts.cache.get(typename)
+        fields = known[typename] = list(done.fields) if done is not None else [
+            (f"{n}_" if keyword.iskeyword(n) else n, d) for n, d in ts.fielddefs[typename][1]
+        ]
+    return fields
+
+
+_FIELDS: weakref.WeakKeyDictionary[Any, dict[str, list[tuple[str, Any]]]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 class LayoutError(ValueError):
@@ -104,7 +130,7 @@ def field_align(ts: Any, desc: Any) -> int:
     if desc[0] == Nodetype.BASE:
         return _basesize(desc[1][0])
     if desc[0] == Nodetype.NAME:
-        return field_align(ts, ts.get_msgdef(desc[1]).fields[0][1])
+        return field_align(ts, msg_fields(ts, desc[1])[0][1])
     if desc[0] == Nodetype.ARRAY:
         return field_align(ts, desc[1][0])
     return 4
@@ -116,7 +142,7 @@ def field_align_after(ts: Any, desc: Any) -> int:
     if desc[0] == Nodetype.BASE:
         return 1 if desc[1][0] == "string" else _SIZE[desc[1][0]]
     if desc[0] == Nodetype.NAME:
-        return field_align_after(ts, ts.get_msgdef(desc[1]).fields[-1][1])
+        return field_align_after(ts, msg_fields(ts, desc[1])[-1][1])
     if desc[0] == Nodetype.ARRAY:
         return field_align_after(ts, desc[1][0])
     return min(4, field_align_after(ts, desc[1][0]))
@@ -174,7 +200,7 @@ class _Walker:
         self.layout.strings[path] = (start + self.base, end + self.base, values)
 
     def message(self, typename: str, pos: int, prefix: str) -> int:
-        fields = self.ts.get_msgdef(typename).fields
+        fields = msg_fields(self.ts, typename)
         aligned = 8
         for i, (fname, desc) in enumerate(fields):
             path = f"{prefix}{fname}"

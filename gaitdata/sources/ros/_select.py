@@ -19,6 +19,8 @@ from typing import Any
 
 from rosbags.interfaces import Nodetype
 
+from gaitdata.sources.ros._layout import msg_fields
+
 __all__ = [
     "EXPAND",
     "FLAT_INDEX",
@@ -88,7 +90,7 @@ def parse_selector(field: str) -> Selector | None:
 
 def _element_type(ts: Any, msgtype: str, array: str) -> str | None:
     """The message type of the elements of the array at path ``array`` of ``msgtype``."""
-    fields = ts.get_msgdef(msgtype).fields
+    fields = msg_fields(ts, msgtype)
     desc: Any = None
     parts = array.split(".")
     for pos, part in enumerate(parts):
@@ -104,7 +106,7 @@ def _element_type(ts: Any, msgtype: str, array: str) -> str | None:
         if pos + 1 < len(parts):
             if desc[0] != Nodetype.NAME:
                 return None
-            fields = ts.get_msgdef(desc[1]).fields
+            fields = msg_fields(ts, desc[1])
     if desc is None or desc[0] not in (Nodetype.ARRAY, Nodetype.SEQUENCE):
         return None
     sub = desc[1][0]
@@ -117,7 +119,7 @@ def check_selector(ts: Any, msgtype: str, sel: Selector) -> str | None:
     elem = _element_type(ts, msgtype, sel.array)
     if elem is None:
         return f"{sel.array} is not an array of messages; [{sel.key}=...] selects such elements"
-    fields = ts.get_msgdef(elem).fields
+    fields = msg_fields(ts, elem)
     strings: list[str] = []
     _string_fields(ts, fields, "", strings, 0)
     if sel.key not in strings:
@@ -133,7 +135,7 @@ def _string_fields(ts: Any, fields: Any, prefix: str, out: list[str], depth: int
         if desc[0] == Nodetype.BASE and desc[1][0] == "string":
             out.append(prefix + name)
         elif desc[0] == Nodetype.NAME:
-            _string_fields(ts, ts.get_msgdef(desc[1]).fields, f"{prefix}{name}.", out, depth + 1)
+            _string_fields(ts, msg_fields(ts, desc[1]), f"{prefix}{name}.", out, depth + 1)
 
 
 def _attr(obj: Any, path: str) -> Any:
@@ -191,7 +193,7 @@ def key_list_path(ts: Any, msgtype: str, field: str) -> str | None:
         tokens = parse_path(field.replace(EXPAND, "[0]"))
     except ValueError:
         return None
-    fields = ts.get_msgdef(msgtype).fields
+    fields = msg_fields(ts, msgtype)
     levels: list[tuple[str, Any]] = [("", fields)]
     prefix = ""
     for name, idxs in tokens[:-1]:
@@ -206,7 +208,7 @@ def key_list_path(ts: Any, msgtype: str, field: str) -> str | None:
         if desc[0] != Nodetype.NAME:
             return None
         prefix += name + "".join(f"[{i}]" for i in idxs) + "."
-        fields = ts.get_msgdef(desc[1]).fields
+        fields = msg_fields(ts, desc[1])
         levels.append((prefix, fields))
     for at, level in reversed(levels):
         table = dict(level)
@@ -240,7 +242,7 @@ def check_expand(ts: Any, msgtype: str, field: str) -> str | None:
     elem = _element_type(ts, msgtype, array)
     if elem is None:
         return f"{array} is not an array of messages; [*] expands trajectory points"
-    names = {n for n, _ in ts.get_msgdef(elem).fields}
+    names = {n for n, _ in msg_fields(ts, elem)}
     if "time_from_start" not in names:
         return (f"[*] expands trajectory points by their time_from_start; the elements of {array} "
                 f"({elem}) have none")

@@ -13,7 +13,7 @@ from typing import Any
 
 from rosbags.interfaces import Nodetype
 
-from gaitdata.sources.ros._layout import NUMERIC, parse_path
+from gaitdata.sources.ros._layout import NUMERIC, msg_fields, parse_path
 
 __all__ = ["build_typestore", "check_field", "has_header", "list_fields", "load_msg_dir"]
 
@@ -65,7 +65,7 @@ def _check_resolvable(ts: Any, msgtype: str, seen: set[str]) -> None:
     if msgtype in seen:
         return
     seen.add(msgtype)
-    for _name, desc in ts.get_msgdef(msgtype).fields:
+    for _name, desc in msg_fields(ts, msgtype):
         sub = desc
         while sub[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
             sub = sub[1][0]
@@ -158,7 +158,7 @@ def list_fields(ts: Any, msgtype: str, prefix: str = "", depth: int = 0) -> list
     out: list[str] = []
     if depth > 8:
         return out
-    for name, desc in ts.get_msgdef(msgtype).fields:
+    for name, desc in msg_fields(ts, msgtype):
         path = f"{prefix}{name}"
         kind = desc[0]
         if kind == Nodetype.BASE:
@@ -183,13 +183,13 @@ def list_fields(ts: Any, msgtype: str, prefix: str = "", depth: int = 0) -> list
 
 def has_header(ts: Any, msgtype: str) -> bool:
     """Whether ``msgtype`` has a ``header`` of a Header type carrying ``stamp.sec/nanosec``."""
-    for name, desc in ts.get_msgdef(msgtype).fields:
+    for name, desc in msg_fields(ts, msgtype):
         if name == "header" and desc[0] == Nodetype.NAME and desc[1].endswith("/Header"):
-            sub = {n: d for n, d in ts.get_msgdef(desc[1]).fields}
+            sub = {n: d for n, d in msg_fields(ts, desc[1])}
             stamp = sub.get("stamp")
             if stamp is None or stamp[0] != Nodetype.NAME:
                 return False
-            names = {n for n, _ in ts.get_msgdef(stamp[1]).fields}
+            names = {n for n, _ in msg_fields(ts, stamp[1])}
             return {"sec", "nanosec"} <= names
     return False
 
@@ -203,7 +203,7 @@ def check_field(
         tokens = parse_path(field)
     except ValueError as err:
         return None, str(err)
-    fields = ts.get_msgdef(msgtype).fields
+    fields = msg_fields(ts, msgtype)
     desc: Any = None
     where = msgtype
     for pos, (name, idxs) in enumerate(tokens):
@@ -225,7 +225,7 @@ def check_field(
             if desc[0] != Nodetype.NAME:
                 return None, f"{name} is not a message, it has no field {tokens[pos + 1][0]!r}"
             where = desc[1]
-            fields = ts.get_msgdef(desc[1]).fields
+            fields = msg_fields(ts, desc[1])
     if key is None:
         if _is_numeric(desc):
             return NUMERIC[desc[1][0]], None

@@ -43,7 +43,13 @@ from rosbags.interfaces import Nodetype
 
 from gaitdata.recording import FieldRef
 from gaitdata.sources.ros._frames import RawFrames, gather
-from gaitdata.sources.ros._layout import NUMERIC, field_align, field_align_after, parse_path
+from gaitdata.sources.ros._layout import (
+    NUMERIC,
+    field_align,
+    field_align_after,
+    msg_fields,
+    parse_path,
+)
 from gaitdata.sources.ros._select import FLAT_INDEX, IDENTIFYING, KEY_LISTS, element_prefixes
 
 __all__ = ["LOOP_LIMIT", "MATRIX_MAX_BYTES", "Decoded", "decode_columns", "vector_path"]
@@ -231,7 +237,7 @@ class _Walk:
         if not sel.size:
             return out
         lens = length[sel]
-        for width in np.unique(lens).tolist():
+        for width in _distinct(lens).tolist():
             mine = sel[lens == width]
             win = np.lib.stride_tricks.as_strided(
                 self.buf, shape=(self.buf.shape[0] - width + 1, width), strides=(1, 1)
@@ -241,7 +247,7 @@ class _Walk:
             distinct = [part[0].tobytes()]
             if other.size:
                 flat = np.ascontiguousarray(other).view(np.dtype((np.void, width))).ravel()
-                distinct += [bytes(v) for v in np.unique(flat)]
+                distinct += [bytes(v) for v in _distinct(flat)]
             out.update(b.rstrip(b"\0").decode(errors="replace") for b in distinct)
         return out
 
@@ -282,7 +288,7 @@ class _Walk:
 
     # -- the walk (same control flow as _layout._Walker.message) -----------------------
     def message(self, typename: str, pos: Ints, prefix: str, act: Bools) -> Ints:
-        fields = self.ts.get_msgdef(typename).fields
+        fields = msg_fields(self.ts, typename)
         aligned = 8
         for i, (fname, desc) in enumerate(fields):
             path = f"{prefix}{fname}"
@@ -498,3 +504,12 @@ def _watch(w: _Walk, ref: FieldRef, path: str, idents: dict[tuple[str, str], set
         if got is not None and (rows := mine & got[2] & w.ok).any():
             seen = idents.setdefault((ref.field, f"{parent}{cand}#{i}"), set())
             seen.update(w.texts(got[0], got[1], rows))
+
+
+def _distinct(a: NDArray[Any]) -> NDArray[Any]:
+    """``np.unique(a)`` of a 1-D array without NaN (ints, byte strings), by a sort: ``np.unique``
+    imports ``numpy.ma`` (~15 ms of ``gait inspect``'s start, issue 31)."""
+    s = np.sort(a)
+    keep = np.ones(len(s), dtype=bool)
+    keep[1:] = s[1:] != s[:-1]
+    return s[keep]
