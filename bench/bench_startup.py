@@ -25,7 +25,8 @@ from source).
 checkout and with DIR (e.g. a checkout of main at the branch point) and compare stdout, stderr and
 exit status byte for byte (:func:`output_commands`: ``gait info`` on 7 datasets × 3 option sets
 plus a missing and a damaged dataset, ``gait inspect`` on every recording of ../shared/data/bags
-as text and ``--json`` and on those of ../shared/data/gait); exit 1 when one differs.
+as text and ``--json`` and on those of ../shared/data/gait, the help of ``gait``, ``gait info``
+and ``gait inspect`` and four argument errors); exit 1 when one differs.
 
     .venv/bin/python bench/bench_startup.py [--repeats 9] [--before /work/main]
         [--no-bytecode-cache]
@@ -124,7 +125,8 @@ def output_commands(tmp: Path) -> list[list[str]]:
     datasets of ``tests/gaitdata/test_startup_paths.py`` (both sides, standing, logged events,
     sparse logged events, none) and the example with and without a dataset card, as text, ``--json``
     and ``--no-cycles``; ``gait info`` of a folder that is not a dataset and of one whose episode
-    uses a task it does not list; ``gait inspect`` of every recording of ../shared/data."""
+    uses a task it does not list; ``gait inspect`` of every recording of ../shared/data; help
+    texts and argument errors (bare ``gait``, a missing or unknown option, an unknown command)."""
     sys.path.insert(0, str(REPO))
     from gaitdata.lerobot import write_example_dataset
     from tests.gaitdata import test_startup_paths as t
@@ -142,6 +144,8 @@ def output_commands(tmp: Path) -> list[list[str]]:
     cmds = [["info", str(r), *opt] for r in (*roots.values(), bad)
             for opt in ([], ["--json"], ["--no-cycles"])]
     cmds.append(["info", str(tmp / "missing")])
+    cmds += [["--help"], ["info", "--help"], ["inspect", "--help"], ["info"],
+             ["info", "--bogus", str(roots["ex"])], ["nope"], []]
     data = _shared_data()
     for f in sorted((data / "bags").iterdir()):
         cmds += [["inspect", str(f)], ["inspect", str(f), "--json"]]

@@ -22,6 +22,7 @@ stderr, no traceback), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -49,6 +50,41 @@ COMMANDS: tuple[str, ...] = (
 not named here follows, by name. Which commands exist is the registry's business."""
 
 
+def _terminal_columns() -> int:
+    """``shutil.get_terminal_size().columns`` (``COLUMNS`` if a positive integer and ``LINES``
+    too, else the terminal of ``sys.__stdout__``, else 80) without importing :mod:`shutil`, which
+    argparse's formatter imports for it (with bz2 and lzma: ~5 ms of every command, issue 31)."""
+    try:
+        columns = int(os.environ["COLUMNS"])
+    except (KeyError, ValueError):
+        columns = 0
+    try:
+        lines = int(os.environ["LINES"])
+    except (KeyError, ValueError):
+        lines = 0
+    if columns <= 0 or lines <= 0:
+        try:
+            size = os.get_terminal_size(sys.__stdout__.fileno())  # type: ignore[union-attr]
+        except (AttributeError, ValueError, OSError):
+            size = os.terminal_size((80, 24))
+        if columns <= 0:
+            columns = size.columns or 80
+    return columns
+
+
+class _Formatter(argparse.HelpFormatter):
+    """argparse's formatter at the width it would choose itself (:func:`_terminal_columns` − 2)."""
+
+    def __init__(self, prog: str, indent_increment: int = 2, max_help_position: int = 24,
+                 width: int | None = None) -> None:
+        super().__init__(prog, indent_increment, max_help_position,
+                         _terminal_columns() - 2 if width is None else width)
+
+
+class _RawDescription(_Formatter, argparse.RawDescriptionHelpFormatter):
+    """:class:`argparse.RawDescriptionHelpFormatter` at the same width as :class:`_Formatter`."""
+
+
 def command_names() -> list[str]:
     """Every registered command, in :data:`COMMANDS` order, then the others by name."""
     found = registry.names("commands")
@@ -62,17 +98,18 @@ def _add(sub: Any, name: str) -> None:
         name,
         help=module.HELP,
         description=module.DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=_RawDescription,
     )
     module.add_arguments(p)
     p.set_defaults(_run=module.run)
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    """The argument parser with every registered subcommand (``only``: just that one's options,
-    the others by name — what ``main`` uses to run one command without importing the rest)."""
+    """The argument parser with every registered subcommand (``only``: just that one — what
+    ``main`` uses to run one command without importing or building the rest)."""
     parser = argparse.ArgumentParser(
         prog="gait",
+        formatter_class=_Formatter,
         description=(
             "gaitdata: recorded gait logs of prostheses, orthoses and exoskeletons -> LeRobot v3.0 "
             "datasets -> gait cycles and tuples -> offline policies -> validation by replay."
@@ -85,8 +122,6 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     for name in command_names():
         if only is None or name == only:
             _add(sub, name)
-        else:
-            sub.add_parser(name)
     return parser
 
 

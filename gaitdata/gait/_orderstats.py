@@ -38,7 +38,7 @@ def percentile(a: ArrayLike, q: float) -> Any:
     else:
         hi = lo + 1
     gamma = float(virtual - np.intp(lo))
-    s = np.partition(arr, sorted({lo % n, hi % n, n - 1}))
+    s = np.partition(arr, sorted({0, -1, lo, hi}))  # numpy's indexes: the same order of ties
     if arr.dtype.kind == "f" and np.isnan(s[-1]):
         return np.percentile(arr, q)  # numpy's NaN result
     below, above = s[lo], s[hi]

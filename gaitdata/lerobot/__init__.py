@@ -19,11 +19,10 @@ from gaitdata.lerobot._format import (
     Feature,
     feature_dim_names,
 )
-from gaitdata.lerobot.card import dataset_card
-from gaitdata.lerobot.parts import PartSpec, WrittenPart
 from gaitdata.lerobot.reader import Dataset, dataset_sha256
 
 if TYPE_CHECKING:
+    from gaitdata.lerobot.card import dataset_card
     from gaitdata.lerobot.edit import (
         delete_episodes,
         merge_datasets,
@@ -33,9 +32,13 @@ if TYPE_CHECKING:
         split_dataset,
     )
     from gaitdata.lerobot.example import write_example_dataset
+    from gaitdata.lerobot.parts import PartSpec, WrittenPart
     from gaitdata.lerobot.writer import DatasetWriter, write_dataset
 
 _LAZY = {
+    "PartSpec": "gaitdata.lerobot.parts",
+    "WrittenPart": "gaitdata.lerobot.parts",
+    "dataset_card": "gaitdata.lerobot.card",
     "DatasetWriter": "gaitdata.lerobot.writer",
     "write_dataset": "gaitdata.lerobot.writer",
     "write_example_dataset": "gaitdata.lerobot.example",
@@ -68,7 +71,8 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
-    """The writer's names, imported on first access (module ``__getattr__``, PEP 562)."""
+    """The writer's names (and the card's, the parts'), imported on first access (module
+    ``__getattr__``, PEP 562): ``gait info`` needs the reader only (issue 31)."""
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'gaitdata.lerobot' has no attribute {name!r}")

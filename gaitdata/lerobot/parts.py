@@ -21,7 +21,6 @@ a task run again replaces it, never corrupts it; what a killed worker leaves in
 from __future__ import annotations
 
 import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -120,4 +119,6 @@ class WrittenPart:
 
 def remove_part_folders(staging: Path) -> None:
     """Remove what part writers left in ``staging`` (a killed worker's leftovers)."""
+    import shutil
+
     shutil.rmtree(staging / PARTS_DIR, ignore_errors=True)

@@ -431,3 +431,26 @@ def test_msg_fields_equal_rosbags_msgdef_fields(bags_dir: Path,
         assert not ts.cache  # inspecting generated no (de)serialiser
         for name in sorted(ts.fielddefs):
             assert msg_fields(ts, name) == ts.get_msgdef(name).fields, name
+
+
+def test_help_texts_are_argparses_at_every_width() -> None:
+    # the CLI's formatter finds the terminal width without shutil: the same texts as argparse's
+    code = (
+        "import argparse, json\n"
+        "from gaitdata import cli\n"
+        "def texts():\n"
+        "    p = cli.build_parser()\n"
+        "    subs = p._subparsers._group_actions[0].choices.values()\n"
+        "    return [p.format_help(), p.format_usage(), *(s.format_help() for s in subs)]\n"
+        "ours = texts()\n"
+        "cli._Formatter = argparse.HelpFormatter\n"
+        "cli._RawDescription = argparse.RawDescriptionHelpFormatter\n"
+        "print(json.dumps([ours, texts()]))\n"
+    )
+    for env in ({}, {"COLUMNS": "50", "LINES": "10"}, {"COLUMNS": "200"},
+                {"COLUMNS": "x", "LINES": "5"}, {"COLUMNS": "-3"}):
+        run_env = {k: v for k, v in os.environ.items() if k not in ("COLUMNS", "LINES")}
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env={**run_env, **env}, check=True)
+        ours, ref = json.loads(out.stdout)
+        assert ours == ref and len(ours) > 10, env

@@ -23,18 +23,20 @@ chunks' message indexes (:mod:`._mcap`). Shared records and error helpers: :mod:
 from __future__ import annotations
 
 import contextlib
-import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gaitdata.errors import SourceError
 from gaitdata.sources.ros._base import Backend, TopicMeta, fail, rosbags_errors
 from gaitdata.sources.ros._frames import RawFrames
 from gaitdata.sources.ros._ros1 import read_ros1_index, ros1_batches, ros1_index_batches
 
-# the MCAP and sqlite back ends are imported by the functions that open such files: a ROS 1 bag
-# needs neither (issue 31: `gait inspect` starts faster)
+if TYPE_CHECKING:
+    import tempfile
+
+# the MCAP and sqlite back ends (and tempfile, for a salvage) are imported by the functions that
+# open such files: a ROS 1 bag needs neither (issue 31: `gait inspect` starts faster)
 
 __all__ = ["Backend", "TopicMeta", "open_backend"]
 
@@ -220,6 +222,8 @@ def _ros2_folder(path: Path, *, salvage: bool) -> Backend:
 
 
 def _bare_files(shown: Path, files: list[Path], *, salvage: bool) -> Backend:
+    import tempfile
+
     from gaitdata.sources.ros._mcap import is_ros2_mcap, mcap_backend, mcap_files_batches
     from gaitdata.sources.ros._sqlite import SqliteStorage, count_rows, recover_sqlite, sqlite_wal
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import sqlite3
 import struct
 import sys
 from collections.abc import Callable, Iterator
@@ -71,6 +70,8 @@ def rosbags_errors() -> tuple[type[BaseException], ...]:
 
 @functools.cache
 def _other_errors() -> tuple[type[BaseException], ...]:
+    import sqlite3  # here: a ROS 1 bag needs no sqlite3 (issue 31)
+
     return (
         OSError,
         EOFError,
