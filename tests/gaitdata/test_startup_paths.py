@@ -11,7 +11,9 @@ that the faster paths compute what the slow ones did.
 - `gait info` and `gait inspect` import no ``numpy.ma`` (``np.unique``, ``np.percentile``,
   ``np.median`` and ``np.nanmedian`` do): the replacements in ``gaitdata.gait._orderstats`` and
   the ROS decoder compute the same numbers bit for bit; ``gaitdata.gait`` imports its modules on
-  first use (the same names, the same objects);
+  first use (the same names, the same objects); neither command imports ``shutil`` (the CLI's
+  help formatter finds the terminal width itself: the same help texts as argparse's), `gait
+  inspect` of a ROS 1 bag no ``sqlite3`` or ``tempfile``;
 - the ROS inspection walks message definitions without generating rosbags' (de)serialisers:
   :func:`~gaitdata.sources.ros._layout.msg_fields` equals ``get_msgdef(...).fields``.
 
@@ -60,15 +62,16 @@ def test_gait_info_with_cycles_imports_no_pandas(tmp_path: Path) -> None:
              _logged(tmp_path / "sparse", sparse=True), _logged_both_sides(tmp_path / "both")]
     code = "from gaitdata.cli import main\n" + "".join(
         f"assert main(['info', {str(r)!r}]) == 0\n" for r in roots)
-    lazy = ("gaitdata.gait.bands", "gaitdata.gait.spatiotemporal", "gaitdata.gait.phase")
-    assert _loaded(code, (*SLOW, "numpy.ma", *lazy)) == []
+    lazy = ("gaitdata.gait.bands", "gaitdata.gait.spatiotemporal", "gaitdata.gait.phase",
+            "gaitdata.lerobot.parts", "gaitdata.lerobot.card")
+    assert _loaded(code, (*SLOW, "numpy.ma", "shutil", *lazy)) == []
 
 
 def test_gait_inspect_of_a_ros1_bag_imports_no_ros2_reader(bags_dir: Path) -> None:
     bag = bags_dir / "segbot_arm__grab_2015.bag"
     code = f"from gaitdata.cli import main\nassert main(['inspect', {str(bag)!r}]) == 0"
     heavy = (*SLOW, "rosbags.rosbag2", "ruamel.yaml", "gaitdata.sources.ros._sqlite",
-             "gaitdata.sources.ros._mcap", "mcap", "numpy.ma")
+             "gaitdata.sources.ros._mcap", "mcap", "numpy.ma", "sqlite3", "tempfile", "shutil")
     assert _loaded(code, heavy) == []
 
 
