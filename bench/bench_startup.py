@@ -224,14 +224,16 @@ def main() -> None:
                 _run(_argv(py, argv), cwd=py.parents[2], env=envs[which])
         base: list[tuple[float, float]] = []
         times: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        paired: dict[tuple[str, str], list[float]] = {}  # CPU of a run minus its baseline's
         for _ in range(args.repeats):
             for label, argv in cmds.items():
                 for which, py in pythons.items():
                     base.append(_run([str(now), "-c", "pass"], env=base_env))
                     # in the checkout of that interpreter: `python -c` puts the current folder
                     # first on sys.path, so from another folder it would import that folder's code
-                    times.setdefault((which, label), []).append(
-                        _run(_argv(py, argv), cwd=py.parents[2], env=envs[which]))
+                    run = _run(_argv(py, argv), cwd=py.parents[2], env=envs[which])
+                    times.setdefault((which, label), []).append(run)
+                    paired.setdefault((which, label), []).append(run[1] - base[-1][1])
 
     def med(runs: list[tuple[float, float]], i: int) -> float:
         return statistics.median(r[i] for r in runs)
@@ -258,6 +260,27 @@ def main() -> None:
             bef_c = med(times[("before", label)], 1) - bc
             line += f"{bef_w * 1000:>13.0f}{bef_c * 1000:>12.0f}{bef_c / now_c:>10.2f}×"
         print(line, flush=True)
+    print("CPU − pass per run (each run minus the baseline run just before it), ms: median "
+          "[distribution-free interval of the median, coverage ≥ 95 % where the runs allow]")
+    for label in cmds:
+        print(f"{label:<24}" + "   ".join(
+            f"{which} {_median_interval(paired[(which, label)])}" for which in pythons))
+
+
+def _median_interval(values: list[float]) -> str:
+    """``median [lo, hi]`` in ms: the order statistics (k, n + 1 − k) around the median with the
+    largest k whose binomial coverage 1 − 2 P(B(n, ½) < k) is at least 95 % (n ≤ 5: the range)."""
+    import math
+
+    v = sorted(values)
+    n = len(v)
+    k = 1
+    while k + 1 <= n // 2 and 1 - 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2**n >= 0.95:
+        k += 1
+    cover = 1 - 2 * sum(math.comb(n, i) for i in range(k)) / 2**n
+    return (f"{statistics.median(v) * 1000:.0f} [{v[k - 1] * 1000:.0f}, {v[n - k] * 1000:.0f}]"
+            f" ({100 * cover:.0f} %)")
+
 
 if __name__ == "__main__":
     main()
