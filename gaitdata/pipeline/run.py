@@ -250,7 +250,7 @@ def ingest(
 
 
 def _warm_up_imports() -> None:
-    """Import the dataset writer (pyarrow, pandas: ~0.5 s of module code) in a thread while the
+    """Import the dataset writer (pyarrow, numpy and its own modules) in a thread while the
     sources are validated and the first one is read (which mostly runs outside the GIL)."""
     import importlib
 
