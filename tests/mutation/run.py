@@ -51,11 +51,12 @@ GROUPS: dict[str, tuple[str, list[str]]] = {
                                      "tests/learners/test_qpi_qp.py"]),
     "adhdp": ("learners/adhdp.py", ["tests/learners/test_adhdp.py",
                                     "tests/learners/test_adhdp_behaviour.py"]),
-    "vector": ("gaitdata/sources/ros/_vector.py", ["tests/gaitdata/test_ros_vector.py",
-                                                   "tests/gaitdata/test_ros_decode_paths.py"]),
+    "vector": ("gaitdata/sources/ros/_vector.py", ["tests/gaitdata/test_ros_vector_known.py",
+                                                   "tests/gaitdata/test_ros_vector.py"]),
     "columnar": ("gaitdata/sources/ros/_columnar.py", ["tests/gaitdata/test_ros_columnar.py",
                                                        "tests/gaitdata/test_ros_decode_paths.py"]),
-    "writer": ("gaitdata/lerobot/writer.py", ["tests/gaitdata/test_lerobot_writer_indices.py"]),
+    "writer": ("gaitdata/lerobot/writer.py", ["tests/gaitdata/test_lerobot_writer_indices.py",
+                                              "tests/gaitdata/test_lerobot_writer_carry.py"]),
 }
 # group -> the mutants run (fnmatch patterns of mutmut's names); a group not listed runs all.
 # The writer: its episode / frame / task indices and the meta files, not its I/O plumbing.
@@ -67,6 +68,14 @@ ONLY: dict[str, list[str]] = {
             "_stride", "_critic_step", "_a1", "_c1", "_actor", "_critic", "_logit1",
             "_guard_band", "_width", "predict", "explore_action", "value", "partial_fit",
             "fit")))],
+    # The vector decoder: the walk that decides every value and whether a message is handled
+    # (primitives, the message walk, key lookup, decode_columns), not the identity watching
+    # (``texts``, ``_watch``: which element-change warnings the reader prints) nor ``_matrix``
+    # (a faster copy of the same bytes for short messages).
+    "vector": [f"gaitdata.sources.ros._vector.{p}__mutmut_*" for p in (
+        "x_vector_path", "x__key_list", "x_decode_columns", *(f"x\u01c1_Walk\u01c1{m}" for m in (
+            "__init__", "read", "pad", "align", "align_after", "count", "loop_bound", "string",
+            "leaf", "numbers", "want_indices", "strings", "message")))],
     "writer": [f"gaitdata.lerobot.writer.{p}__mutmut_*" for p in (
         "x\u01c1DatasetWriter\u01c1add_episode", "x\u01c1DatasetWriter\u01c1_episodes_table",
         "x\u01c1DatasetWriter\u01c1_finalize", "x\u01c1DatasetWriter\u01c1_gaitdata_json",

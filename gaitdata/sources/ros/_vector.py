@@ -111,6 +111,9 @@ class _Walk:
         self.size = frames.size
         self.dlen = frames.size - self.base
         self.n = len(frames)
+        if not frames.buf.flags.c_contiguous:  # the byte windows below assume a stride of 1
+            frames = RawFrames(frames.t_log_ns, np.ascontiguousarray(frames.buf), frames.start,
+                               frames.size)
         self.mat = _matrix(frames)
         if self.mat is not None:  # message k = row k: a value at one offset in all rows is a column
             self.width = self.mat.shape[1]
@@ -375,21 +378,15 @@ def _matrix(frames: RawFrames) -> NDArray[np.uint8] | None:
             s, z = int(frames.start[k]), int(frames.size[k])
             mat[k, :z] = buf[s : s + z]
         return mat
-    if buf.flags.c_contiguous:  # rows as items of ``width`` bytes starting at every byte
-        items = np.ndarray(
-            shape=(buf.shape[0] - width + 1,), dtype=np.dtype((np.void, width)), buffer=buf,
-            strides=(1,),
-        )
+    # rows as items of ``width`` bytes starting at every byte (``buf`` is contiguous: _Walk)
+    items = np.ndarray(
+        shape=(buf.shape[0] - width + 1,), dtype=np.dtype((np.void, width)), buffer=buf,
+        strides=(1,),
+    )
 
-        def rows(at: NDArray[np.int64]) -> NDArray[np.uint8]:
-            return items[at].view(np.uint8).reshape(-1, width)
-    else:
-        win = np.lib.stride_tricks.as_strided(
-            buf, shape=(buf.shape[0] - width + 1, width), strides=(1, 1)
-        )
+    def rows(at: NDArray[np.int64]) -> NDArray[np.uint8]:
+        return items[at].view(np.uint8).reshape(-1, width)
 
-        def rows(at: NDArray[np.int64]) -> NDArray[np.uint8]:
-            return np.asarray(win[at])
     fits = frames.start + width <= buf.shape[0]
     if fits.all():
         return rows(frames.start)
