@@ -251,3 +251,29 @@ def test_the_roll_over_estimate_counts_every_frame_of_the_file(tmp_path: Path) -
     assert _files_of(tmp_path, "above", [3, 1, 4], estimate + 1) == [0, 0, 0]
     # the first two share the file: the second's estimate (s1 + s1/3) is below the limit
     assert s1 + s1 / 3 < estimate
+
+
+# ------------------------------------------------------------------ episode columns
+def test_timestamps_are_float32_and_their_stats_too(tmp_path: Path) -> None:
+    """``frame_index / fps`` rounded to float32 before the stats (1/50 s is not a float32)."""
+    root = tmp_path / "ds"
+    _write(root, [7])
+    frames = pq.read_table(root / "data/chunk-000/file-000.parquet")
+    assert frames.schema.field("timestamp").type == pa.float32()
+    ts32 = (np.arange(7) / FPS).astype(np.float32)
+    assert frames.column("timestamp").to_pylist() == ts32.tolist()
+    ep = pq.read_table(root / EPISODES_FILE).to_pylist()[0]
+    assert ep["stats/timestamp/max"] == [float(ts32[-1])]
+    assert ep["stats/timestamp/max"] != [6 / FPS]  # the float64 value differs
+
+
+def test_metadata_that_is_not_json_names_the_episode(tmp_path: Path) -> None:
+    from gaitdata.errors import ConfigError
+
+    with DatasetWriter(tmp_path / "ds", fps=FPS, features=FEATURES) as w:
+        w.add_episode(_episode(2), task="walk")
+        with pytest.raises(ConfigError) as err:
+            w.add_episode(_episode(2), task="walk", metadata={"when": object()})
+        (msg,) = err.value.problems
+        assert msg.startswith("episode 1: metadata is not JSON-serialisable (")
+        assert msg.endswith("); pass plain dicts, lists, strings and finite numbers")

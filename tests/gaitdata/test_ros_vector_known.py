@@ -26,12 +26,15 @@ from gaitdata.sources.ros._layout import parse_path
 from gaitdata.sources.ros._vector import LOOP_LIMIT, decode_columns
 
 SMALL, MIX, INNER = "test_msgs/msg/Small", "test_msgs/msg/Mix", "test_msgs/msg/Inner"
+LEAF, JOINTS = "test_msgs/msg/Leaf", "test_msgs/msg/Joints"
 _DEFS = {
     SMALL: "uint8 a\nfloat64 b\nstring s\nint32[] v\nuint16 c",
     INNER: "int16 a\nfloat64 b\nstring id",
+    LEAF: "string[] name\nfloat64[] position",
+    JOINTS: "string[] name\nfloat64[] position\ntest_msgs/Leaf sub",
     MIX: ("uint8 u8\nint64 i64\nstring label\nfloat32[3] fixed\nstring[2] tags\n"
           "test_msgs/Inner[2] pair\nint32[] seq\ntest_msgs/Inner[] inners\nstring[] name\n"
-          "float64[] position\nbool flag\nuint16 tail\nint8[] small"),
+          "float64[] position\nbool flag\nuint16 tail\nint8[] small\ntest_msgs/Joints js"),
 }
 
 
@@ -214,7 +217,7 @@ def test_loop_limit_for_string_and_message_sequences(cdr: bool) -> None:
                      seq=np.zeros(0, np.int32),
                      inners=[inner(a=i % 7, b=0.0, id="") for i in range(n_inners)],
                      name=["n"] * n_names, position=np.zeros(0), flag=False, tail=3,
-                     small=np.zeros(0, np.int8))
+                     small=np.zeros(0, np.int8), js=_joints([], [], [], []))
         return bytes(TS.serialize_cdr(msg, MIX) if cdr else TS.serialize_ros1(msg, MIX))
 
     raws = [mix(LOOP_LIMIT, 2), mix(LOOP_LIMIT + 1, 2), mix(0, LOOP_LIMIT), mix(0, LOOP_LIMIT + 1)]
@@ -227,13 +230,19 @@ def test_loop_limit_for_string_and_message_sequences(cdr: bool) -> None:
 
 
 # ------------------------------------------------------------------ the property
+def _joints(n1: list[str], p1: list[float], n2: list[str], p2: list[float]) -> Any:
+    sub = T[LEAF](name=n2, position=np.array(p2, dtype=np.float64))
+    return T[JOINTS](name=n1, position=np.array(p1, dtype=np.float64), sub=sub)
+
+
 TEXT = st.text(alphabet="abz_/", min_size=1, max_size=6)
 NAMES = ["knee", "hip", "kn", "ankle"]
 MIX_REFS = [FieldRef("t", f) for f in (
     "u8", "i64", "fixed[0]", "fixed[2]", "pair[0].a", "pair[1].b", "seq[0]", "seq[2]",
     "inners[0].a", "inners[1].b", "position[0]", "position[1]", "flag", "tail", "small[1]")]
 KEY_REFS = [FieldRef("t", "position", key="knee"), FieldRef("t", "position", key="hip"),
-            FieldRef("t", "seq", key="yz"), FieldRef("t", "small", key="knee")]
+            FieldRef("t", "seq", key="yz"), FieldRef("t", "small", key="knee"),
+            FieldRef("t", "js.position", key="knee"), FieldRef("t", "js.sub.position", key="hip")]
 KEY_LISTS = {KEY_REFS[2]: "tags"}
 
 
@@ -258,6 +267,8 @@ def mixes(draw: st.DrawFn) -> Any:
         position=np.array(draw(st.lists(st.floats(allow_nan=False), max_size=4))),
         flag=draw(st.booleans()), tail=draw(st.integers(0, 65535)),
         small=np.array(draw(st.lists(st.integers(-128, 127), max_size=3)), np.int8),
+        js=_joints(*(draw(st.lists(st.sampled_from(NAMES), max_size=3)) if i % 2 == 0 else
+                     draw(st.lists(st.floats(allow_nan=False), max_size=3)) for i in range(4))),
     )
 
 
@@ -269,8 +280,11 @@ def _expected(msg: Any, ref: FieldRef) -> Any:
             obj = getattr(obj, name)
             for i in idxs:
                 obj = obj[i]
-        if ref.key is not None:
-            names = list(getattr(msg, KEY_LISTS.get(ref, "name")))
+        if ref.key is not None:  # the key list: the chosen one, else ``name`` beside the array
+            owner = msg
+            for name, _ in parse_path(ref.field)[:-1]:
+                owner = getattr(owner, name)
+            names = list(getattr(msg if ref in KEY_LISTS else owner, KEY_LISTS.get(ref, "name")))
             obj = obj[names.index(ref.key)]
     except (IndexError, ValueError):
         return None
