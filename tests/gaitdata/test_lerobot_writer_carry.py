@@ -277,3 +277,47 @@ def test_metadata_that_is_not_json_names_the_episode(tmp_path: Path) -> None:
         (msg,) = err.value.problems
         assert msg.startswith("episode 1: metadata is not JSON-serialisable (")
         assert msg.endswith("); pass plain dicts, lists, strings and finite numbers")
+
+
+# ------------------------------------------------------------------ the meta files
+def test_meta_files_as_lerobot_reads_them(tmp_path: Path) -> None:
+    """tasks.parquet's index is a plain ``string`` column (as lerobot's pandas writes it, not
+    pandas 3's ``large_string``), the episodes file is snappy-compressed, the card is UTF-8 with
+    the dataset's folder name as its title."""
+    root = tmp_path / "marche_ds"
+    with DatasetWriter(root, fps=FPS, features=FEATURES) as w:
+        w.add_episode(_episode(3), task="marche à pied")
+    schema = pq.read_schema(root / "meta/tasks.parquet")
+    assert schema.field("task").type == pa.string()
+    assert schema.field("task_index").type == pa.int64()
+    md = pq.ParquetFile(root / EPISODES_FILE).metadata
+    assert {md.row_group(0).column(i).compression for i in range(md.num_columns)} == {"SNAPPY"}
+    card = (root / "README.md").read_bytes().decode("utf-8")
+    assert "\n# marche_ds\n" in card and "marche à pied" in card
+
+
+def test_no_episodes_message_word_for_word(tmp_path: Path) -> None:
+    from gaitdata.errors import ConfigError
+
+    root = tmp_path / "empty"
+    with pytest.raises(ConfigError) as err, DatasetWriter(root, fps=FPS, features=FEATURES):
+        pass
+    assert err.value.problems == [
+        f"{root}: no episodes were added; nothing was written (a LeRobot dataset needs at least "
+        "one episode)"]
+
+
+def test_an_append_merges_only_sources_and_starts_a_history(tmp_path: Path) -> None:
+    """Only ``sources`` lists are merged; another list-valued key keeps the first write's value;
+    an old gaitdata.json without ``writes`` gets a history of this write only."""
+    root = tmp_path / "ds"
+    _write(root, [3], gaitdata_meta={"tags": ["a"], "sources": [{"path": "a.bag"}]})
+    meta = _json(root, "meta/gaitdata.json")
+    del meta["writes"]
+    (root / "meta/gaitdata.json").write_text(json.dumps(meta))
+    _append_one(root, gaitdata_meta={"tags": ["b"], "sources": {"path": "c.bag"}})
+    got = _json(root, "meta/gaitdata.json")
+    assert got["tags"] == ["a"]
+    assert got["sources"] == [{"path": "a.bag"}]  # not a list: the first write's value stays
+    assert [w["mode"] for w in got["writes"]] == ["append"]
+    assert got["writes"][0]["meta"] == {"tags": ["b"], "sources": {"path": "c.bag"}}

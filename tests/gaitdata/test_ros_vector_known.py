@@ -229,6 +229,34 @@ def test_loop_limit_for_string_and_message_sequences(cdr: bool) -> None:
     assert d.values[refs[1]][2] == (LOOP_LIMIT - 1) % 7
 
 
+@pytest.mark.parametrize("cdr", [True, False])
+def test_a_damaged_message_stays_unhandled_through_the_sequences(cdr: bool) -> None:
+    """Messages that fail before the string / message sequences (a bad CDR encapsulation, a
+    truncation) stay unhandled however many sequences follow; a batch of only damaged
+    messages decodes nothing and raises nothing."""
+    inner = T[INNER]
+    msgs = [T[MIX](u8=k, i64=-k, label="ab", fixed=np.zeros(3, np.float32), tags=["x", "yz"],
+                   pair=[inner(a=1, b=2.0, id="p"), inner(a=3, b=4.0, id="q")],
+                   seq=np.arange(k, dtype=np.int32), inners=[inner(a=5, b=6.0, id="r")] * k,
+                   name=["knee", "hip"][:k], position=np.arange(k, dtype=np.float64),
+                   flag=True, tail=7 + k, small=np.zeros(0, np.int8),
+                   js=_joints(["knee"], [1.5], ["hip"], [2.5])) for k in range(3)]
+    raws = [bytes(TS.serialize_cdr(m, MIX) if cdr else TS.serialize_ros1(m, MIX)) for m in msgs]
+    bad = [b"\x00\x00" + raws[1][2:] if cdr else raws[1][:5], raws[2][:-3]]
+    refs = [FieldRef("t", "tail"), FieldRef("t", "inners[0].a"),
+            FieldRef("t", "position", key="hip"), FieldRef("t", "js.sub.position", key="hip")]
+    d = decode_columns(TS, MIX, _frames([raws[0], *bad, raws[2]]), refs, cdr=cdr)
+    assert d.handled.tolist() == [True, False, False, True]
+    assert d.values[refs[0]][[0, 3]].tolist() == [7, 9]
+    assert d.present[refs[1]].tolist() == [False, False, False, True]
+    assert d.present[refs[2]].tolist() == [False, False, False, True]
+    assert d.values[refs[2]][3] == 1.0
+    assert d.present[refs[3]].tolist() == [True, False, False, True]
+    d = decode_columns(TS, MIX, _frames(bad), refs, cdr=cdr)
+    assert d.handled.tolist() == [False, False]
+    assert not any(p.any() for p in d.present.values())
+
+
 # ------------------------------------------------------------------ the property
 def _joints(n1: list[str], p1: list[float], n2: list[str], p2: list[float]) -> Any:
     sub = T[LEAF](name=n2, position=np.array(p2, dtype=np.float64))
