@@ -23,13 +23,16 @@ from gaitdata.recording import FieldRef
 from gaitdata.sources.ros import _vector
 from gaitdata.sources.ros._frames import RawFrames
 from gaitdata.sources.ros._layout import parse_path
-from gaitdata.sources.ros._vector import LOOP_LIMIT, decode_columns
+from gaitdata.sources.ros._vector import LOOP_LIMIT, decode_columns, vector_path
 
 SMALL, MIX, INNER = "test_msgs/msg/Small", "test_msgs/msg/Mix", "test_msgs/msg/Inner"
 LEAF, JOINTS = "test_msgs/msg/Leaf", "test_msgs/msg/Joints"
+TAIL, NOTHING = "test_msgs/msg/Tail", "test_msgs/msg/Nothing"
 _DEFS = {
+    TAIL: "float64[] position\nstring[] name",
+    NOTHING: "",
     SMALL: "uint8 a\nfloat64 b\nstring s\nint32[] v\nuint16 c",
-    INNER: "int16 a\nfloat64 b\nstring id",
+    INNER: "int16 a\nfloat64 b\nstring id\nstring[] name",
     LEAF: "string[] name\nfloat64[] position",
     JOINTS: "string[] name\nfloat64[] position\ntest_msgs/Leaf sub",
     MIX: ("uint8 u8\nint64 i64\nstring label\nfloat32[3] fixed\nstring[2] tags\n"
@@ -213,9 +216,9 @@ def test_loop_limit_for_string_and_message_sequences(cdr: bool) -> None:
 
     def mix(n_names: int, n_inners: int) -> bytes:
         msg = T[MIX](u8=1, i64=2, label="", fixed=np.zeros(3, np.float32), tags=["", ""],
-                     pair=[inner(a=0, b=0.0, id=""), inner(a=0, b=0.0, id="")],
+                     pair=[inner(a=0, b=0.0, id="", name=[]), inner(a=0, b=0.0, id="", name=[])],
                      seq=np.zeros(0, np.int32),
-                     inners=[inner(a=i % 7, b=0.0, id="") for i in range(n_inners)],
+                     inners=[inner(a=i % 7, b=0.0, id="", name=[]) for i in range(n_inners)],
                      name=["n"] * n_names, position=np.zeros(0), flag=False, tail=3,
                      small=np.zeros(0, np.int8), js=_joints([], [], [], []))
         return bytes(TS.serialize_cdr(msg, MIX) if cdr else TS.serialize_ros1(msg, MIX))
@@ -236,8 +239,8 @@ def test_a_damaged_message_stays_unhandled_through_the_sequences(cdr: bool) -> N
     messages decodes nothing and raises nothing."""
     inner = T[INNER]
     msgs = [T[MIX](u8=k, i64=-k, label="ab", fixed=np.zeros(3, np.float32), tags=["x", "yz"],
-                   pair=[inner(a=1, b=2.0, id="p"), inner(a=3, b=4.0, id="q")],
-                   seq=np.arange(k, dtype=np.int32), inners=[inner(a=5, b=6.0, id="r")] * k,
+                   pair=[inner(a=1, b=2.0, id="p", name=["l"]), inner(a=3, b=4.0, id="q", name=[])],
+                   seq=np.arange(k, dtype=np.int32), inners=[inner(a=5, b=6.0, id="r", name=[])] * k,
                    name=["knee", "hip"][:k], position=np.arange(k, dtype=np.float64),
                    flag=True, tail=7 + k, small=np.zeros(0, np.int8),
                    js=_joints(["knee"], [1.5], ["hip"], [2.5])) for k in range(3)]
@@ -264,7 +267,7 @@ def _joints(n1: list[str], p1: list[float], n2: list[str], p2: list[float]) -> A
 
 
 TEXT = st.text(alphabet="abz_/", min_size=1, max_size=6)
-NAMES = ["knee", "hip", "kn", "ankle"]
+NAMES = ["knee", "hip", "kn", "ankle", "keen", "hop"]  # names of one length: bytes compared
 MIX_REFS = [FieldRef("t", f) for f in (
     "u8", "i64", "fixed[0]", "fixed[2]", "pair[0].a", "pair[1].b", "seq[0]", "seq[2]",
     "inners[0].a", "inners[1].b", "position[0]", "position[1]", "flag", "tail", "small[1]")]
@@ -280,7 +283,8 @@ def mixes(draw: st.DrawFn) -> Any:
 
     def inners(k: int) -> list[Any]:
         return [inner(a=draw(st.integers(-(2**15), 2**15 - 1)),
-                      b=draw(st.floats(allow_nan=False)), id=draw(TEXT)) for _ in range(k)]
+                      b=draw(st.floats(allow_nan=False)), id=draw(TEXT),
+                      name=draw(st.lists(TEXT, max_size=2))) for _ in range(k)]
 
     return T[MIX](
         u8=draw(st.integers(0, 255)), i64=draw(st.integers(-(2**63), 2**63 - 1)),
@@ -342,6 +346,8 @@ def test_every_field_kind_equals_the_message(cdr: bool, data: st.DataObject) -> 
             assert present == (want is not None), (k, ref)
             if want is not None:
                 assert d.values[ref][k].item() == want, (k, ref)
+            else:  # read() gives 0 outside the rows it reads
+                assert ref not in d.values or d.values[ref][k] == 0, (k, ref)
     # the identities a positional ref watches: the element's ``id``, entry 1 of ``name``
     ids = {m.pair[1].id for m in msgs}
     assert d.idents[("pair[1].b", "pair[1].id")] == ids
@@ -350,3 +356,54 @@ def test_every_field_kind_equals_the_message(cdr: bool, data: st.DataObject) -> 
     entries = {m.name[1] for m in msgs if len(m.name) > 1}
     assert d.idents.get(("position[1]", "name#1"), set()) == entries
     assert ("position[0]", "name#1") not in d.idents
+    assert {k: v for k, v in d.idents.items() if v} == _layout_idents(raws, cdr)
+
+
+def _layout_idents(raws: list[bytes], cdr: bool) -> dict[tuple[str, str], set[str]]:
+    """The identities the same-layout path collects, walking each message on its own (an
+    element's string list, ``pair[1].name``, is watched as one byte range)."""
+    from gaitdata.sources.ros._idents import identifying, listed, strings_in
+    from gaitdata.sources.ros._layout import walk
+
+    out: dict[tuple[str, str], set[str]] = {}
+    for raw in raws:
+        lay = walk(TS, MIX, raw, cdr=cdr)
+        for ref in MIX_REFS:
+            found = identifying(lay, ref, ref.field) + listed(lay, raw, ref, ref.field, cdr=cdr)
+            for _r, spath, (start, end) in found:
+                got = strings_in(raw, 1, len(raw), start, end, np.ones(1, dtype=bool))
+                out.setdefault((ref.field, spath), set()).update(got)
+    return {k: v for k, v in out.items() if v}
+
+
+def test_vector_path_serves_plain_paths_only() -> None:
+    assert vector_path(FieldRef("t", "pair[1].b")) == "pair[1].b"
+    assert vector_path(FieldRef("t", "grid[1][2]")) == "grid[1][2]"  # indexes of one name
+    assert vector_path(FieldRef("t", "position", key="knee")) == "position"
+    assert vector_path(FieldRef("t", "position[01]")) is None  # not written canonically
+    assert vector_path(FieldRef("t", "position[0]", key="knee")) is None
+    assert vector_path(FieldRef("t", "transforms[child_frame_id=foot].transform.x")) is None
+
+
+def test_a_key_list_at_the_end_of_the_buffer() -> None:
+    """The key is the last bytes of the batch (the byte windows reach the buffer's end)."""
+    for cdr in (True, False):
+        msgs = [T[TAIL](position=np.array([1.0, 2.0]), name=["hip", "knee"]),
+                T[TAIL](position=np.array([3.0]), name=["knee"])]
+        raws = [bytes(TS.serialize_cdr(m, TAIL) if cdr else TS.serialize_ros1(m, TAIL))
+                for m in msgs]
+        ref = FieldRef("t", "position", key="knee")
+        d = decode_columns(TS, TAIL, _frames(raws), [ref], cdr=cdr)
+        assert d.handled.all() and d.values[ref].tolist() == [2.0, 3.0]
+
+
+def test_a_message_without_fields() -> None:
+    """rosbags gives a definition without fields one ``uint8`` member: CDR writes it (header and
+    one byte, decoded here), ROS 1 writes no byte at all (left to rosbags, which reads b"")."""
+    assert [f for f, _ in TS.get_msgdef(NOTHING).fields] == ["structure_needs_at_least_one_member"]
+    d = decode_columns(TS, NOTHING, _frames([b"", b""]), [], cdr=False)
+    assert d.handled.tolist() == [False, False]
+    raw = bytes(TS.serialize_cdr(T[NOTHING](), NOTHING))
+    assert raw == b"\x00\x01\x00\x00\x00"
+    d = decode_columns(TS, NOTHING, _frames([raw, raw + b"\0" * 4, raw[:4]]), [], cdr=True)
+    assert d.handled.tolist() == [True, False, False]
