@@ -239,8 +239,10 @@ def test_a_damaged_message_stays_unhandled_through_the_sequences(cdr: bool) -> N
     messages decodes nothing and raises nothing."""
     inner = T[INNER]
     msgs = [T[MIX](u8=k, i64=-k, label="ab", fixed=np.zeros(3, np.float32), tags=["x", "yz"],
-                   pair=[inner(a=1, b=2.0, id="p", name=["l"]), inner(a=3, b=4.0, id="q", name=[])],
-                   seq=np.arange(k, dtype=np.int32), inners=[inner(a=5, b=6.0, id="r", name=[])] * k,
+                   pair=[inner(a=1, b=2.0, id="p", name=["l"]),
+                         inner(a=3, b=4.0, id="q", name=[])],
+                   seq=np.arange(k, dtype=np.int32),
+                   inners=[inner(a=5, b=6.0, id="r", name=[])] * k,
                    name=["knee", "hip"][:k], position=np.arange(k, dtype=np.float64),
                    flag=True, tail=7 + k, small=np.zeros(0, np.int8),
                    js=_joints(["knee"], [1.5], ["hip"], [2.5])) for k in range(3)]
