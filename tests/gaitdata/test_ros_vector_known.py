@@ -28,7 +28,13 @@ from gaitdata.sources.ros._vector import LOOP_LIMIT, decode_columns, vector_path
 SMALL, MIX, INNER = "test_msgs/msg/Small", "test_msgs/msg/Mix", "test_msgs/msg/Inner"
 LEAF, JOINTS = "test_msgs/msg/Leaf", "test_msgs/msg/Joints"
 TAIL, NOTHING = "test_msgs/msg/Tail", "test_msgs/msg/Nothing"
+ODD, STAMPED, ONE, SEQ = ("test_msgs/msg/Odd", "test_msgs/msg/Stamped", "test_msgs/msg/One",
+                          "test_msgs/msg/Seq")
 _DEFS = {
+    ODD: "string s\nuint16 c\nstring[2] t\nuint16 d",
+    STAMPED: "test_msgs/Inner inner\nuint16 after",
+    ONE: "string name\nfloat64[] position",
+    SEQ: "int64[] v",
     TAIL: "float64[] position\nstring[] name",
     NOTHING: "",
     SMALL: "uint8 a\nfloat64 b\nstring s\nint32[] v\nuint16 c",
@@ -409,3 +415,52 @@ def test_a_message_without_fields() -> None:
     assert raw == b"\x00\x01\x00\x00\x00"
     d = decode_columns(TS, NOTHING, _frames([raw, raw + b"\0" * 4, raw[:4]]), [], cdr=True)
     assert d.handled.tolist() == [True, False, False]
+
+
+@pytest.mark.parametrize("cdr", [True, False])
+def test_alignment_after_strings_and_nested_messages(cdr: bool) -> None:
+    """A uint16 after a string / a fixed string array (CDR pads odd ends to 2) and after a
+    nested message; values against the messages rosbags wrote."""
+    inner = T[INNER]
+    odd = [T[ODD](s="ab" * k, c=100 + k, t=["x" * k, "yz"[:k]], d=200 + k) for k in range(4)]
+    stamped = [T[STAMPED](inner=inner(a=k, b=0.5, id="i" * k, name=["n"] * k), after=300 + k)
+               for k in range(4)]
+    for msgtype, msgs, refs in ((ODD, odd, ["c", "d"]), (STAMPED, stamped, ["after", "inner.a"])):
+        raws = [bytes(TS.serialize_cdr(m, msgtype) if cdr else TS.serialize_ros1(m, msgtype))
+                for m in msgs]
+        frefs = [FieldRef("t", f) for f in refs]
+        d = decode_columns(TS, msgtype, _frames(raws, 1), frefs, cdr=cdr)
+        assert d.handled.all(), msgtype
+        for r in frefs:
+            want = [_expected(m, r) for m in msgs]
+            assert d.values[r].tolist() == want, (msgtype, r)
+
+
+@pytest.mark.parametrize("cdr", [True, False])
+def test_a_lone_name_string_names_entry_0(cdr: bool) -> None:
+    """``name`` a single string beside ``position``: ``position[0]``'s element is named by it
+    (a list of one), ``position[1]``'s by nothing."""
+    msgs = [T[ONE](name=n, position=np.array([1.0, 2.0])) for n in ("knee", "hip", "knee")]
+    raws = [bytes(TS.serialize_cdr(m, ONE) if cdr else TS.serialize_ros1(m, ONE)) for m in msgs]
+    refs = [FieldRef("t", "position[0]"), FieldRef("t", "position[1]")]
+    d = decode_columns(TS, ONE, _frames(raws, 2), refs, cdr=cdr)
+    assert d.handled.all() and d.values[refs[1]].tolist() == [2.0, 2.0, 2.0]
+    assert {k: v for k, v in d.idents.items() if v} == {("position[0]", "name#0"): {"knee", "hip"}}
+
+
+def test_reads_past_a_buffer_shorter_than_the_value() -> None:
+    """ROS 1 ``int64[] v`` with no element: 4 bytes in all; ``v[0]`` (8 bytes) is absent, the
+    message handled, the column int64 zeros. A one-byte buffer holding a one-byte message."""
+    ref = FieldRef("t", "v[0]")
+    for matrix in (True, False):
+        saved = _vector.MATRIX_MAX_BYTES
+        _vector.MATRIX_MAX_BYTES = saved if matrix else 0
+        try:
+            d = decode_columns(TS, SEQ, _frames([struct.pack("<I", 0)]), [ref], cdr=False)
+            one = decode_columns(TS, SMALL, _frames([b"\x07"]), [FieldRef("t", "a")], cdr=False)
+        finally:
+            _vector.MATRIX_MAX_BYTES = saved
+        assert d.handled.tolist() == [True] and d.present[ref].tolist() == [False]
+        assert d.values[ref].dtype == np.int64 and d.values[ref].tolist() == [0]
+        assert one.handled.tolist() == [False]  # the rest of Small is missing
+        assert one.values[FieldRef("t", "a")].tolist() == [7]
