@@ -31,7 +31,7 @@ TAIL, NOTHING = "test_msgs/msg/Tail", "test_msgs/msg/Nothing"
 ODD, STAMPED, ONE, SEQ = ("test_msgs/msg/Odd", "test_msgs/msg/Stamped", "test_msgs/msg/One",
                           "test_msgs/msg/Seq")
 _DEFS = {
-    ODD: "string s\nuint16 c\nstring[2] t\nuint16 d",
+    ODD: "string s\nuint16 c\nstring[2] t\nuint16 d\nstring[] u\nuint16 e",
     STAMPED: "test_msgs/Inner inner\nuint16 after",
     ONE: "string name\nfloat64[] position",
     SEQ: "int64[] v",
@@ -422,10 +422,12 @@ def test_alignment_after_strings_and_nested_messages(cdr: bool) -> None:
     """A uint16 after a string / a fixed string array (CDR pads odd ends to 2) and after a
     nested message; values against the messages rosbags wrote."""
     inner = T[INNER]
-    odd = [T[ODD](s="ab" * k, c=100 + k, t=["x" * k, "yz"[:k]], d=200 + k) for k in range(4)]
+    odd = [T[ODD](s="ab" * k, c=100 + k, t=["x" * k, "yz"[:k]], d=200 + k, u=["q"] * k,
+                  e=400 + k) for k in range(4)]
     stamped = [T[STAMPED](inner=inner(a=k, b=0.5, id="i" * k, name=["n"] * k), after=300 + k)
                for k in range(4)]
-    for msgtype, msgs, refs in ((ODD, odd, ["c", "d"]), (STAMPED, stamped, ["after", "inner.a"])):
+    for msgtype, msgs, refs in ((ODD, odd, ["c", "d", "e"]),
+                                (STAMPED, stamped, ["after", "inner.a"])):
         raws = [bytes(TS.serialize_cdr(m, msgtype) if cdr else TS.serialize_ros1(m, msgtype))
                 for m in msgs]
         frefs = [FieldRef("t", f) for f in refs]
@@ -464,3 +466,38 @@ def test_reads_past_a_buffer_shorter_than_the_value() -> None:
         assert d.values[ref].dtype == np.int64 and d.values[ref].tolist() == [0]
         assert one.handled.tolist() == [False]  # the rest of Small is missing
         assert one.values[FieldRef("t", "a")].tolist() == [7]
+
+
+def test_refs_the_walk_cannot_serve() -> None:
+    """A key ref whose name list the type lacks is absent (the refs after it still decoded); a
+    ref the vector decoder does not serve is refused with its name."""
+    raws = [_small_cdr(1, 2.0, b"s", [3, 4], 5)]
+    refs = [FieldRef("t", "v", key="knee"), FieldRef("t", "c")]  # Small has no ``name`` list
+    d = decode_columns(TS, SMALL, _frames(raws), refs, cdr=True)
+    assert d.handled.tolist() == [True]
+    assert refs[0] not in d.present and d.values[refs[1]].tolist() == [5]
+    bad = FieldRef("t", "v[01]")
+    with pytest.raises(ValueError, match=r"v\[01\].*: not served by the vector decoder"):
+        decode_columns(TS, SMALL, _frames(raws), [bad], cdr=True)
+
+
+def test_a_sequence_longer_than_its_bytes_is_refused() -> None:
+    """CDR ``int64[] v`` claiming 2 elements with bytes for 1: the walk ends past the message
+    (no element read beyond it), so the message is left to rosbags; ROS 1 the same."""
+    one = struct.pack("<Iq", 2, 7)
+    cdr = b"\x00\x01\x00\x00" + struct.pack("<I", 2) + b"\0" * 4 + struct.pack("<q", 7)
+    ref = FieldRef("t", "v[0]")
+    assert decode_columns(TS, SEQ, _frames([cdr]), [ref], cdr=True).handled.tolist() == [False]
+    assert decode_columns(TS, SEQ, _frames([one]), [ref], cdr=False).handled.tolist() == [False]
+    good = b"\x00\x01\x00\x00" + struct.pack("<I", 1) + b"\0" * 4 + struct.pack("<q", 7)
+    d = decode_columns(TS, SEQ, _frames([good]), [ref], cdr=True)
+    assert d.handled.tolist() == [True] and d.values[ref].tolist() == [7]
+
+
+def test_an_empty_key_matches_an_empty_name() -> None:
+    msgs = [T[LEAF](name=["", "knee"], position=np.array([1.0, 2.0])),
+            T[LEAF](name=["knee"], position=np.array([3.0]))]
+    raws = [bytes(TS.serialize_cdr(m, LEAF)) for m in msgs]
+    ref = FieldRef("t", "position", key="")
+    d = decode_columns(TS, LEAF, _frames(raws), [ref], cdr=True)
+    assert d.present[ref].tolist() == [True, False] and d.values[ref][0] == 1.0
