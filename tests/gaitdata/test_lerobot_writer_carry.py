@@ -229,7 +229,8 @@ def _sizes(tmp_path: Path, lengths: list[int]) -> list[int]:
 def _files_of(tmp_path: Path, name: str, lengths: list[int], limit_bytes: float) -> list[int]:
     root = tmp_path / name
     _write(root, lengths, data_file_size_mb=limit_bytes / MB)
-    return pq.read_table(root / EPISODES_FILE).column("data/file_index").to_pylist()
+    return [int(i) for i in
+            pq.read_table(root / EPISODES_FILE).column("data/file_index").to_pylist()]
 
 
 def test_a_data_file_rolls_over_at_its_estimated_size(tmp_path: Path) -> None:

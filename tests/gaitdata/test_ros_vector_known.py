@@ -294,6 +294,8 @@ def mixes(draw: st.DrawFn) -> Any:
                       b=draw(st.floats(allow_nan=False)), id=draw(TEXT),
                       name=draw(st.lists(TEXT, max_size=2))) for _ in range(k)]
 
+    js_names = st.lists(st.sampled_from(NAMES), max_size=3)
+    js_values = st.lists(st.floats(allow_nan=False), max_size=3)
     return T[MIX](
         u8=draw(st.integers(0, 255)), i64=draw(st.integers(-(2**63), 2**63 - 1)),
         label=draw(st.text(alphabet="ab", max_size=9)),
@@ -307,8 +309,7 @@ def mixes(draw: st.DrawFn) -> Any:
         position=np.array(draw(st.lists(st.floats(allow_nan=False), max_size=4))),
         flag=draw(st.booleans()), tail=draw(st.integers(0, 65535)),
         small=np.array(draw(st.lists(st.integers(-128, 127), max_size=3)), np.int8),
-        js=_joints(*(draw(st.lists(st.sampled_from(NAMES), max_size=3)) if i % 2 == 0 else
-                     draw(st.lists(st.floats(allow_nan=False), max_size=3)) for i in range(4))),
+        js=_joints(draw(js_names), draw(js_values), draw(js_names), draw(js_values)),
     )
 
 
