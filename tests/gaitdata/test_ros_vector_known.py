@@ -35,6 +35,9 @@ _DEFS = {
     STAMPED: "test_msgs/Inner inner\nuint16 after",
     ONE: "string name\nfloat64[] position",
     SEQ: "int64[] v",
+    "test_msgs/msg/Fixed": "float64 x\nuint16 y",
+    "test_msgs/msg/Names": "string[] names",
+    "test_msgs/msg/Str": "string s",
     TAIL: "float64[] position\nstring[] name",
     NOTHING: "",
     SMALL: "uint8 a\nfloat64 b\nstring s\nint32[] v\nuint16 c",
@@ -502,3 +505,15 @@ def test_an_empty_key_matches_an_empty_name() -> None:
     ref = FieldRef("t", "position", key="")
     d = decode_columns(TS, LEAF, _frames(raws), [ref], cdr=True)
     assert d.present[ref].tolist() == [True, False] and d.values[ref][0] == 1.0
+
+
+def test_a_big_endian_message_stays_refused_whatever_follows() -> None:
+    """A big-endian CDR message (otherwise well formed: the bytes of a little-endian one) of a
+    fixed layout, an empty sequence, an empty string list or an empty string: refused at the
+    encapsulation, and no later check (whose reads give 0 for it) lets it back in."""
+    cases = {"test_msgs/msg/Fixed": {"x": 1.5, "y": 2}, SEQ: {"v": np.zeros(0, np.int64)},
+             "test_msgs/msg/Names": {"names": []}, "test_msgs/msg/Str": {"s": ""}}
+    for msgtype, fields in cases.items():
+        raw = bytes(TS.serialize_cdr(T[msgtype](**fields), msgtype))
+        d = decode_columns(TS, msgtype, _frames([raw, b"\x00\x00" + raw[2:]]), [], cdr=True)
+        assert d.handled.tolist() == [True, False], msgtype
