@@ -511,7 +511,8 @@ def test_a_big_endian_message_stays_refused_whatever_follows() -> None:
     """A big-endian CDR message (otherwise well formed: the bytes of a little-endian one) of a
     fixed layout, an empty sequence, an empty string list or an empty string: refused at the
     encapsulation, and no later check (whose reads give 0 for it) lets it back in."""
-    cases = {"test_msgs/msg/Fixed": {"x": 1.5, "y": 2}, SEQ: {"v": np.zeros(0, np.int64)},
+    cases: dict[str, dict[str, Any]] = {
+        "test_msgs/msg/Fixed": {"x": 1.5, "y": 2}, SEQ: {"v": np.zeros(0, np.int64)},
              "test_msgs/msg/Names": {"names": []}, "test_msgs/msg/Str": {"s": ""}}
     for msgtype, fields in cases.items():
         raw = bytes(TS.serialize_cdr(T[msgtype](**fields), msgtype))
