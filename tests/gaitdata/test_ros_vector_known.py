@@ -513,7 +513,7 @@ def test_a_big_endian_message_stays_refused_whatever_follows() -> None:
     encapsulation, and no later check (whose reads give 0 for it) lets it back in."""
     cases: dict[str, dict[str, Any]] = {
         "test_msgs/msg/Fixed": {"x": 1.5, "y": 2}, SEQ: {"v": np.zeros(0, np.int64)},
-             "test_msgs/msg/Names": {"names": []}, "test_msgs/msg/Str": {"s": ""}}
+        "test_msgs/msg/Names": {"names": []}, "test_msgs/msg/Str": {"s": ""}}
     for msgtype, fields in cases.items():
         raw = bytes(TS.serialize_cdr(T[msgtype](**fields), msgtype))
         d = decode_columns(TS, msgtype, _frames([raw, b"\x00\x00" + raw[2:]]), [], cdr=True)
