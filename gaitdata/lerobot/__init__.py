@@ -4,9 +4,9 @@
 problem at once in one :class:`~gaitdata.errors.DatasetFormatError`), :class:`Feature` describes a
 column; :mod:`.edit` merges, splits, deletes, selects and renames (new datasets), :mod:`.card`
 writes the README.md dataset card. The format matches what lerobot 0.4.4 writes (tests/compat
-checks it with the real library). The writer and the edits are imported on first use; opening, validating
-and writing a dataset import no pandas (only reads that return a DataFrame do; the writer
-builds its arrow arrays from numpy buffers, :mod:`._arrays`).
+checks it with the real library). The writer and the edits are imported on first use;
+opening, validating and writing a dataset import no pandas (only reads that return a
+DataFrame do; the writer builds its arrow arrays from numpy buffers, :mod:`._arrays`).
 """
 
 from __future__ import annotations
