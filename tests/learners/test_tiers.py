@@ -152,3 +152,19 @@ def test_reset_state_and_the_kept_history() -> None:
     law.reset()
     assert (law.tier, law.uc, law.n_strides, law.cap_hits, list(law.costs)) == (1, 0.0, 0, 0, [])
     assert TierLaw(uc0=25.0).uc == 10.0  # Ū_c starts inside tier 1's ceiling (eq. 11)
+
+
+def test_config_rebuilds_the_same_law_and_names_every_setting() -> None:
+    """config() is what the ADHDP artifact stores: TierLaw(**config) must be the same law."""
+    import dataclasses
+    import json
+
+    law = TierLaw(beta_up=0.5, beta_down=3.0, m_up=(2, 4), eta_up=(25.0, 15.0),
+                  zeta=(5.0, 12.0), m_down=3, eta_down=40.0, uc0=1.5)
+    cfg = json.loads(json.dumps(law.config()))
+    settings = {f.name for f in dataclasses.fields(TierLaw) if f.init}
+    assert set(cfg) == settings
+    again = TierLaw(**cfg)
+    assert {k: getattr(again, k) for k in settings} == {k: getattr(law, k) for k in settings}
+    costs = [10.0, 10.0, 50.0, 5.0, 5.0, 5.0, 45.0, 45.0, 45.0, 1.0]
+    assert list(again.run(costs)) == list(law.run(costs))
