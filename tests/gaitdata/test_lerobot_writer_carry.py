@@ -322,3 +322,16 @@ def test_an_append_merges_only_sources_and_starts_a_history(tmp_path: Path) -> N
     assert got["sources"] == [{"path": "a.bag"}]  # not a list: the first write's value stays
     assert [w["mode"] for w in got["writes"]] == ["append"]
     assert got["writes"][0]["meta"] == {"tags": ["b"], "sources": {"path": "c.bag"}}
+
+
+def test_every_parquet_file_is_snappy_compressed_as_lerobot_writes_it(tmp_path: Path) -> None:
+    """Data, episodes and tasks files all use snappy (lerobot's own files: pandas' and pyarrow's
+    default codec), in every column chunk."""
+    root = tmp_path / "ds"
+    _write(root, [3, 4])
+    files = [*_data_files(root), EPISODES_FILE, "meta/tasks.parquet"]
+    for rel in files:
+        meta = pq.ParquetFile(root / rel).metadata
+        codecs = {meta.row_group(g).column(c).compression
+                  for g in range(meta.num_row_groups) for c in range(meta.num_columns)}
+        assert codecs == {"SNAPPY"}, (rel, codecs)
