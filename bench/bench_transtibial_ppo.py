@@ -275,9 +275,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--docs", action="store_true",
                    help="rewrite the generated table region of docs/systems/transtibial.md")
     args = p.parse_args(argv)
-    import torch
-
-    torch.set_num_threads(1)
     results = load_results()
     done = {r["cell"] for r in results}
     every = grid("enhanced") + grid("plain") + named_cells("enhanced") + named_cells("plain")
@@ -298,6 +295,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bench_transtibial_ppo: no cell matches {args.cells!r}; names look like "
               f"{every[0]}", file=sys.stderr)
         return 2
+    import torch  # only for training: --list, --table and --docs need none of it
+
+    torch.set_num_threads(1)
     todo = [c for c in chosen if c not in done]
     print(f"{len(chosen)} cells chosen, {len(chosen) - len(todo)} already done, "
           f"{len(todo)} to run", flush=True)
