@@ -18,10 +18,13 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from gaitdata.sources.ros._frames import RawFrames
 
 __all__ = [
     "HEADER_LAG_NS",
@@ -30,6 +33,7 @@ __all__ = [
     "TOPICS",
     "TopicSpec",
     "log_times",
+    "packed_frames",
     "signal",
     "write_bag",
 ]
@@ -54,6 +58,29 @@ TOPICS: dict[str, TopicSpec] = {
     "tf": TopicSpec("/tf", "tf2_msgs/msg/TFMessage", 100.0),
 }
 TF_FRAMES = ("shank", "foot")
+
+
+def packed_frames(raws: list[bytes], junk: int = 0, strided: bool = False) -> RawFrames:
+    """``raws`` as the readers hand them to the decoders: one buffer (a ``RawFrames``), ``junk``
+    bytes of 0xA5 before each message (offsets are not trivial); ``strided``: the buffer is a
+    non-contiguous view (every other byte of a larger array)."""
+    from gaitdata.sources.ros._frames import RawFrames
+
+    parts, starts, pos = [], [], 0
+    for raw in raws:
+        parts.append(b"\xa5" * junk + raw)
+        starts.append(pos + junk)
+        pos += junk + len(raw)
+    flat = np.frombuffer(b"".join(parts) or b"\0", dtype=np.uint8)
+    if strided:
+        big = np.zeros(2 * flat.shape[0], dtype=np.uint8)
+        big[::2] = flat
+        big[1::2] = 0x5A
+        flat = big[::2]
+        assert not flat.flags.c_contiguous
+    return RawFrames(np.arange(len(raws), dtype=np.int64), flat,
+                     np.asarray(starts, dtype=np.int64),
+                     np.asarray([len(r) for r in raws], dtype=np.int64))
 
 
 def log_times(rate_hz: float, duration_s: float) -> NDArray[np.int64]:

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from bagfactory import packed_frames as _frames
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
@@ -131,22 +132,6 @@ def _serialise(msgtype: str, msg: Any, wire: str) -> bytes:
 def _deserialise(raw: bytes, msgtype: str, wire: str) -> Any:
     ts = STORES[wire]
     return ts.deserialize_cdr(raw, msgtype) if wire == "cdr" else ts.deserialize_ros1(raw, msgtype)
-
-
-def _frames(raws: list[bytes], junk: int) -> RawFrames:
-    """The messages inside one buffer with ``junk`` bytes before each (offsets are not trivial)."""
-    parts, starts, pos = [], [], 0
-    for raw in raws:
-        parts.append(b"\xa5" * junk + raw)
-        starts.append(pos + junk)
-        pos += junk + len(raw)
-    buf = np.frombuffer(b"".join(parts) or b"\0", dtype=np.uint8)
-    return RawFrames(
-        np.arange(len(raws), dtype=np.int64),
-        buf,
-        np.asarray(starts, dtype=np.int64),
-        np.asarray([len(r) for r in raws], dtype=np.int64),
-    )
 
 
 def _check(msgtype: str, wire: str, raws: list[bytes], junk: int, matrix: bool) -> None:

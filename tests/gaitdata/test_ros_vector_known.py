@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from bagfactory import packed_frames as _frames
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from gaitdata.recording import FieldRef
 from gaitdata.sources.ros import _vector
-from gaitdata.sources.ros._frames import RawFrames
 from gaitdata.sources.ros._layout import parse_path
 from gaitdata.sources.ros._vector import LOOP_LIMIT, decode_columns, vector_path
 
@@ -59,26 +59,6 @@ def _store() -> Any:
 
 TS = _store()
 T = TS.types
-
-
-def _frames(raws: list[bytes], junk: int = 0, strided: bool = False) -> RawFrames:
-    """``raws`` in one buffer, ``junk`` bytes before each; ``strided``: the buffer is a
-    non-contiguous view (every other byte of a larger array)."""
-    parts, starts, pos = [], [], 0
-    for raw in raws:
-        parts.append(b"\xa5" * junk + raw)
-        starts.append(pos + junk)
-        pos += junk + len(raw)
-    flat = np.frombuffer(b"".join(parts) or b"\0", dtype=np.uint8)
-    if strided:
-        big = np.zeros(2 * flat.shape[0], dtype=np.uint8)
-        big[::2] = flat
-        big[1::2] = 0x5A
-        flat = big[::2]
-        assert not flat.flags.c_contiguous
-    return RawFrames(np.arange(len(raws), dtype=np.int64), flat,
-                     np.asarray(starts, dtype=np.int64),
-                     np.asarray([len(r) for r in raws], dtype=np.int64))
 
 
 def _decode(raws: list[bytes], refs: list[FieldRef], cdr: bool, msgtype: str = SMALL,
